@@ -1,0 +1,179 @@
+"""What every heeltoe node shares on the ROS side: QoS profiles, the process life cycle,
+parameter descriptors and diagnostics.
+
+The life cycle (:func:`run_node`) is written once: init rclpy with the process' arguments
+(``--ros-args`` included), build the node, spin it with the events executor until SIGINT or
+SIGTERM, destroy it and exit 0.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from typing import Callable, Iterable, Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from heeltoe_msgs_py.contract import QosSpec, TopicSpec
+from heeltoe_msgs_py.environment import apply_localhost_env
+
+
+def qos_profile(spec: QosSpec | TopicSpec) -> QoSProfile:
+    """The rclpy profile of a contract QoS (or of a topic's QoS)."""
+    q = spec.qos if isinstance(spec, TopicSpec) else spec
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=q.depth,
+        reliability=ReliabilityPolicy.RELIABLE if q.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if q.transient_local else DurabilityPolicy.VOLATILE,
+    )
+
+
+def float_descriptor(
+    description: str, lo: float, hi: float, *, read_only: bool = False, step: float = 0.0
+) -> ParameterDescriptor:
+    """Descriptor of a double parameter constrained to ``[lo, hi]``."""
+    return ParameterDescriptor(
+        description=description,
+        type=ParameterType.PARAMETER_DOUBLE,
+        read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi), step=step)],
+    )
+
+
+def int_descriptor(description: str, lo: int, hi: int, *, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=description,
+        type=ParameterType.PARAMETER_INTEGER,
+        read_only=read_only,
+        integer_range=[IntegerRange(from_value=int(lo), to_value=int(hi), step=1)],
+    )
+
+
+def bool_descriptor(description: str, *, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, type=ParameterType.PARAMETER_BOOL, read_only=read_only)
+
+
+def string_descriptor(
+    description: str, *, read_only: bool = False, choices: Sequence[str] | None = None
+) -> ParameterDescriptor:
+    extra = f" (one of: {', '.join(choices)})" if choices else ""
+    return ParameterDescriptor(
+        description=description + extra,
+        type=ParameterType.PARAMETER_STRING,
+        read_only=read_only,
+        additional_constraints=extra.strip(),
+    )
+
+
+def check_range(name: str, value: float, lo: float, hi: float) -> str | None:
+    """``None`` if ``lo <= value <= hi`` and finite, else a reason naming the parameter and limit."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{name} = {value!r} must be a number"
+    if not math.isfinite(value):
+        return f"{name} = {value} must be finite (allowed range [{lo}, {hi}])"
+    if value < lo or value > hi:
+        return f"{name} = {value} is outside the allowed range [{lo}, {hi}]"
+    return None
+
+
+def make_diagnostics(
+    node: Node, level: int, message: str, values: dict[str, object], name: str | None = None
+) -> DiagnosticArray:
+    """A one-status DiagnosticArray for ``node`` (``level``: DiagnosticStatus.OK/WARN/ERROR)."""
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    st = DiagnosticStatus()
+    st.level = bytes([level]) if isinstance(level, int) else level
+    st.name = name or node.get_fully_qualified_name()
+    st.hardware_id = "heeltoe"
+    st.message = message
+    st.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    arr.status = [st]
+    return arr
+
+
+DIAG_OK = DiagnosticStatus.OK
+DIAG_WARN = DiagnosticStatus.WARN
+DIAG_ERROR = DiagnosticStatus.ERROR
+
+
+def run_node(
+    factory: Callable[[], Node],
+    args: Sequence[str] | None = None,
+    *,
+    executor: str = "events",
+    on_shutdown: Iterable[Callable[[], None]] = (),
+) -> int:
+    """Run one node until SIGINT/SIGTERM; return the process exit code (0 on a clean stop).
+
+    ``factory`` builds the node after ``rclpy.init``.  rclpy's own signal handlers turn
+    SIGINT/SIGTERM into a context shutdown, which ends ``spin`` with
+    ``ExternalShutdownException`` (or ``KeyboardInterrupt``); both are the normal way out.
+    """
+    apply_localhost_env()
+    rclpy.init(args=list(sys.argv if args is None else args))
+    node: Node | None = None
+    code = 0
+    try:
+        node = factory()
+        if executor == "events":
+            from rclpy.experimental import EventsExecutor
+
+            ex = EventsExecutor()
+        elif executor == "multi":
+            from rclpy.executors import MultiThreadedExecutor
+
+            ex = MultiThreadedExecutor(num_threads=2)
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+
+            ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        try:
+            ex.spin()
+        finally:
+            ex.shutdown(timeout_sec=0.5)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as err:  # noqa: BLE001 - report and exit non-zero, never a traceback loop
+        print(f"[{getattr(node, 'get_name', lambda: '?')()}] fatal: {err!r}", file=sys.stderr)
+        import traceback
+
+        traceback.print_exc()
+        code = 1
+    finally:
+        for fn in on_shutdown:
+            try:
+                fn()
+            except Exception:  # noqa: BLE001
+                pass
+        if node is not None:
+            try:
+                close = getattr(node, "close", None)
+                if callable(close):
+                    close()
+                node.destroy_node()
+            except Exception:  # noqa: BLE001
+                pass
+        rclpy.try_shutdown()
+    return code
+
+
+def main_wrapper(factory: Callable[[], Node]) -> None:
+    """Console-script entry: run ``factory``'s node and exit with its code."""
+    code = run_node(factory)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code) if os.environ.get("HEELTOE_FAST_EXIT") else sys.exit(code)

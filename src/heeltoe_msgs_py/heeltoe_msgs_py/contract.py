@@ -1,0 +1,110 @@
+"""The product contract (``shared/design/interfaces.md``) as code: names every node uses.
+
+Pure Python (no rclpy): topic names, message types, QoS descriptions, frames, joint names,
+node names.  :mod:`heeltoe_msgs_py.base_node` turns the QoS descriptions into rclpy profiles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+# ---- joints and frames ----------------------------------------------------------------
+SIDES: Final = ("l_", "r_")
+LEG_JOINTS: Final = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
+JOINT_NAMES: Final[tuple[str, ...]] = tuple(s + j for s in SIDES for j in LEG_JOINTS)
+"""The 12 joints, left leg then right leg, each from the trunk down."""
+LEFT_JOINT_SLICE: Final = slice(0, 6)
+RIGHT_JOINT_SLICE: Final = slice(6, 12)
+
+FRAME_ODOM: Final = "odom"
+FRAME_BASE: Final = "base_link"
+LEG_FRAMES: Final = ("hip", "knee", "ankle", "sole", "toe", "heel")
+FRAMES: Final[tuple[str, ...]] = (FRAME_ODOM, FRAME_BASE) + tuple(
+    s + f for s in SIDES for f in LEG_FRAMES
+)
+ANKLE_FRAMES: Final = {"l_": "l_ankle", "r_": "r_ankle"}
+
+# ---- nodes ------------------------------------------------------------------------------
+NODE_PLANNER: Final = "heeltoe_planner"
+NODE_CONTROLLER: Final = "heeltoe_controller"
+NODE_SIM: Final = "heeltoe_sim"
+
+# ---- QoS --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile by name, independent of rclpy."""
+
+    name: str
+    reliable: bool
+    transient_local: bool
+    depth: int
+
+
+QOS_LATCHED: Final = QosSpec("latched", reliable=True, transient_local=True, depth=1)
+QOS_STATE: Final = QosSpec("state", reliable=True, transient_local=False, depth=10)
+QOS_CLOCK: Final = QosSpec("clock", reliable=False, transient_local=False, depth=1)
+"""rclpy's ``qos_profile_clock`` is best effort, keep last 1 -- what ``use_sim_time`` subscribes with."""
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    name: str
+    msg_type: str  # "pkg/msg/Type"
+    qos: QosSpec
+    frame_id: str | None = None
+
+
+# planner -> controller / viewers
+TOPIC_PLAN_JOINT_TRAJECTORY: Final = TopicSpec(
+    "/heeltoe_planner/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", QOS_LATCHED
+)
+TOPIC_PLAN_ZMP: Final = TopicSpec("/heeltoe_planner/zmp_reference", "nav_msgs/msg/Path", QOS_LATCHED, FRAME_ODOM)
+TOPIC_PLAN_COM: Final = TopicSpec("/heeltoe_planner/com_reference", "nav_msgs/msg/Path", QOS_LATCHED, FRAME_ODOM)
+TOPIC_PLAN_FOOTSTEPS: Final = TopicSpec(
+    "/heeltoe_planner/footsteps", "visualization_msgs/msg/MarkerArray", QOS_LATCHED, FRAME_ODOM
+)
+# sim -> controller
+TOPIC_JOINT_STATES: Final = TopicSpec("/joint_states", "sensor_msgs/msg/JointState", QOS_STATE)
+TOPIC_L_ANKLE_FT: Final = TopicSpec("/l_ankle_ft/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STATE, "l_ankle")
+TOPIC_R_ANKLE_FT: Final = TopicSpec("/r_ankle_ft/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STATE, "r_ankle")
+TOPIC_IMU: Final = TopicSpec("/imu/data", "sensor_msgs/msg/Imu", QOS_STATE, FRAME_BASE)
+TOPIC_ODOM: Final = TopicSpec("/heeltoe_sim/odom", "nav_msgs/msg/Odometry", QOS_STATE, FRAME_ODOM)
+TOPIC_CLOCK: Final = TopicSpec("/clock", "rosgraph_msgs/msg/Clock", QOS_CLOCK)
+TOPIC_PUSH: Final = TopicSpec("/heeltoe_sim/push", "geometry_msgs/msg/WrenchStamped", QOS_STATE, FRAME_BASE)
+# controller -> sim / viewers
+TOPIC_JOINT_COMMANDS: Final = TopicSpec("/joint_commands", "sensor_msgs/msg/JointState", QOS_STATE)
+TOPIC_ZMP_MEASURED: Final = TopicSpec(
+    "/heeltoe_controller/zmp_measured", "geometry_msgs/msg/PointStamped", QOS_STATE, FRAME_ODOM
+)
+TOPIC_ZMP_REFERENCE: Final = TopicSpec(
+    "/heeltoe_controller/zmp_reference", "geometry_msgs/msg/PointStamped", QOS_STATE, FRAME_ODOM
+)
+TOPIC_DIAGNOSTICS: Final = TopicSpec("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE)
+
+ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
+    TOPIC_PLAN_JOINT_TRAJECTORY,
+    TOPIC_PLAN_ZMP,
+    TOPIC_PLAN_COM,
+    TOPIC_PLAN_FOOTSTEPS,
+    TOPIC_JOINT_STATES,
+    TOPIC_L_ANKLE_FT,
+    TOPIC_R_ANKLE_FT,
+    TOPIC_IMU,
+    TOPIC_ODOM,
+    TOPIC_CLOCK,
+    TOPIC_PUSH,
+    TOPIC_JOINT_COMMANDS,
+    TOPIC_ZMP_MEASURED,
+    TOPIC_ZMP_REFERENCE,
+    TOPIC_DIAGNOSTICS,
+)
+
+# ---- services (std_srvs/srv/Trigger) -------------------------------------------------
+SERVICE_START: Final = "/heeltoe_controller/start"
+SERVICE_RESET: Final = "/heeltoe_sim/reset"
+
+# ---- controller states reported in /diagnostics ----------------------------------------
+CONTROLLER_STATES: Final = ("IDLE", "WALKING", "DONE", "FAULT", "FALLEN")

@@ -1,0 +1,440 @@
+"""numpy <-> ROS message conversions, with validation.
+
+Every ``*_to_arrays`` function validates what it reads and raises :class:`MessageError` (one
+error type, naming what is wrong) for a malformed message: length mismatch, NaN/inf, unknown,
+missing or duplicated joint names, non-monotonic trajectory time.  Nodes catch it, drop the
+message and count it.
+
+Quaternions: ROS and PyBullet store (x, y, z, w); Pinocchio's ``Quaternion(w, x, y, z)``
+constructor takes w first.  Arrays in heeltoe are always **(x, y, z, w)**; convert with
+:func:`quat_xyzw_to_wxyz` / :func:`quat_wxyz_to_xyzw` at the one place that needs w first.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, PointStamped, Pose, PoseStamped, Quaternion, Vector3, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import ColorRGBA, Header
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from heeltoe_msgs_py.contract import FRAME_BASE, FRAME_ODOM, JOINT_NAMES
+
+
+class MessageError(ValueError):
+    """A message is malformed; the text says which field and why."""
+
+
+# ---- time ----------------------------------------------------------------------------------
+def stamp_to_sec(stamp: Time | Duration) -> float:
+    """Seconds of a ``builtin_interfaces`` Time or Duration."""
+    return float(stamp.sec) + 1e-9 * float(getattr(stamp, "nanosec", 0))
+
+
+def sec_to_stamp(t: float) -> Time:
+    if not math.isfinite(t):
+        raise MessageError(f"time {t} is not finite")
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def sec_to_duration(t: float) -> Duration:
+    ns = int(round(t * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def header(t: float, frame_id: str = "") -> Header:
+    return Header(stamp=sec_to_stamp(t), frame_id=frame_id)
+
+
+# ---- quaternions -----------------------------------------------------------------------------
+def quat_xyzw_to_wxyz(q: Sequence[float]) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([w, x, y, z], dtype=float)
+
+
+def quat_wxyz_to_xyzw(q: Sequence[float]) -> np.ndarray:
+    w, x, y, z = q
+    return np.array([x, y, z, w], dtype=float)
+
+
+def quat_to_msg(q_xyzw: Sequence[float]) -> Quaternion:
+    x, y, z, w = (float(v) for v in q_xyzw)
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
+def quat_from_msg(q: Quaternion) -> np.ndarray:
+    return np.array([q.x, q.y, q.z, q.w], dtype=float)
+
+
+def quat_from_pitch(pitch: float) -> np.ndarray:
+    """(x, y, z, w) of a rotation by ``pitch`` [rad] about +y."""
+    return np.array([0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)])
+
+
+def rotation_matrix_from_quat(q_xyzw: Sequence[float]) -> np.ndarray:
+    x, y, z, w = (float(v) for v in q_xyzw)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0.0 or not math.isfinite(n):
+        raise MessageError(f"quaternion {tuple(q_xyzw)} has no rotation (norm {n})")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _finite(name: str, values: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        bad = np.flatnonzero(~np.isfinite(np.ravel(values)))
+        raise MessageError(f"{name} has non-finite values at index {bad.tolist()}")
+    return values
+
+
+def _vec3(v: Vector3 | Point) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+# ---- JointState ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JointSample:
+    """Positions [rad], velocities [rad/s] and efforts [N m] in :data:`JOINT_NAMES` order."""
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray | None
+    effort: np.ndarray | None
+
+
+def _joint_order(names: Sequence[str], expected: Sequence[str]) -> np.ndarray:
+    seen: set[str] = set()
+    dups = sorted({n for n in names if n in seen or seen.add(n)})  # type: ignore[func-returns-value]
+    if dups:
+        raise MessageError(f"duplicated joint names {dups}")
+    unknown = sorted(set(names) - set(expected))
+    if unknown:
+        raise MessageError(f"unknown joint names {unknown}")
+    missing = [n for n in expected if n not in seen]
+    if missing:
+        raise MessageError(f"missing joint names {missing}")
+    index = {n: i for i, n in enumerate(names)}
+    return np.array([index[n] for n in expected], dtype=int)
+
+
+def joint_state_to_arrays(
+    msg: JointState, expected: Sequence[str] = JOINT_NAMES, require_velocity: bool = False
+) -> JointSample:
+    """Validate a JointState and reorder it to ``expected``.
+
+    Raises :class:`MessageError` on unknown/missing/duplicated names, a position/velocity/
+    effort array whose length differs from ``name`` (velocity and effort may be empty), or
+    any NaN/inf.
+    """
+    names = list(msg.name)
+    n = len(names)
+    pos = np.asarray(msg.position, dtype=float)
+    if pos.size != n:
+        raise MessageError(f"JointState has {n} names but {pos.size} positions")
+    vel = np.asarray(msg.velocity, dtype=float)
+    eff = np.asarray(msg.effort, dtype=float)
+    if vel.size not in (0, n):
+        raise MessageError(f"JointState has {n} names but {vel.size} velocities")
+    if eff.size not in (0, n):
+        raise MessageError(f"JointState has {n} names but {eff.size} efforts")
+    if require_velocity and vel.size == 0:
+        raise MessageError("JointState has no velocities")
+    order = _joint_order(names, expected)
+    _finite("JointState.position", pos)
+    _finite("JointState.velocity", vel)
+    _finite("JointState.effort", eff)
+    return JointSample(
+        t=stamp_to_sec(msg.header.stamp),
+        position=pos[order],
+        velocity=vel[order] if vel.size else None,
+        effort=eff[order] if eff.size else None,
+    )
+
+
+def arrays_to_joint_state(
+    t: float,
+    position: Sequence[float],
+    velocity: Sequence[float] | None = None,
+    effort: Sequence[float] | None = None,
+    names: Sequence[str] = JOINT_NAMES,
+) -> JointState:
+    msg = JointState()
+    msg.header = header(t)
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
+    if effort is not None:
+        msg.effort = [float(v) for v in effort]
+    if len(msg.position) != len(msg.name):
+        raise MessageError(f"{len(msg.name)} names but {len(msg.position)} positions")
+    return msg
+
+
+# ---- JointTrajectory -------------------------------------------------------------------------
+def arrays_to_joint_trajectory(
+    t: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray | None = None,
+    names: Sequence[str] = JOINT_NAMES,
+    stamp: float = 0.0,
+) -> JointTrajectory:
+    """JointTrajectory with ``time_from_start = t[i]`` (positions (N, J), velocities (N, J))."""
+    t = np.asarray(t, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    msg = JointTrajectory()
+    msg.header = header(stamp)
+    msg.joint_names = list(names)
+    pts = []
+    for i in range(t.size):
+        p = JointTrajectoryPoint()
+        p.positions = positions[i].tolist()
+        if velocities is not None:
+            p.velocities = np.asarray(velocities[i], dtype=float).tolist()
+        p.time_from_start = sec_to_duration(float(t[i]))
+        pts.append(p)
+    msg.points = pts
+    return msg
+
+
+def joint_trajectory_to_arrays(
+    msg: JointTrajectory, expected: Sequence[str] = JOINT_NAMES
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(t (N,), positions (N, J), velocities (N, J) or None) in ``expected`` joint order."""
+    if not msg.points:
+        raise MessageError("JointTrajectory has no points")
+    order = _joint_order(list(msg.joint_names), expected)
+    n = len(msg.joint_names)
+    t = np.array([stamp_to_sec(p.time_from_start) for p in msg.points])
+    if np.any(np.diff(t) <= 0.0):
+        k = int(np.flatnonzero(np.diff(t) <= 0.0)[0])
+        raise MessageError(f"JointTrajectory time_from_start is not increasing at point {k + 1}")
+    pos = np.empty((len(msg.points), n))
+    has_vel = all(len(p.velocities) == n for p in msg.points)
+    vel = np.empty((len(msg.points), n)) if has_vel else None
+    for i, p in enumerate(msg.points):
+        if len(p.positions) != n:
+            raise MessageError(f"JointTrajectory point {i} has {len(p.positions)} positions for {n} joints")
+        pos[i] = p.positions
+        if vel is not None:
+            vel[i] = p.velocities
+    _finite("JointTrajectory.positions", pos)
+    if vel is not None:
+        _finite("JointTrajectory.velocities", vel)
+    return t, pos[:, order], (vel[:, order] if vel is not None else None)
+
+
+# ---- Path ------------------------------------------------------------------------------------
+def arrays_to_path(
+    t: np.ndarray,
+    positions: np.ndarray,
+    orientations_xyzw: np.ndarray | None = None,
+    frame_id: str = FRAME_ODOM,
+) -> Path:
+    """nav_msgs/Path, each pose stamped with its sample time ``t[i]`` [s]."""
+    t = np.asarray(t, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    if positions.ndim != 2 or positions.shape[1] not in (2, 3) or positions.shape[0] != t.size:
+        raise MessageError(f"positions must be (N, 2|3) with N = {t.size}; got {positions.shape}")
+    msg = Path()
+    msg.header = header(float(t[0]) if t.size else 0.0, frame_id)
+    poses = []
+    for i in range(t.size):
+        ps = PoseStamped()
+        ps.header = header(float(t[i]), frame_id)
+        p = positions[i]
+        ps.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]) if p.size > 2 else 0.0)
+        ps.pose.orientation = (
+            quat_to_msg(orientations_xyzw[i]) if orientations_xyzw is not None else Quaternion(w=1.0)
+        )
+        poses.append(ps)
+    msg.poses = poses
+    return msg
+
+
+def path_to_arrays(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t (N,), positions (N, 3), orientations (N, 4) xyzw) of a Path; validated."""
+    if not msg.poses:
+        raise MessageError("Path has no poses")
+    t = np.array([stamp_to_sec(p.header.stamp) for p in msg.poses])
+    if np.any(np.diff(t) <= 0.0):
+        k = int(np.flatnonzero(np.diff(t) <= 0.0)[0])
+        raise MessageError(f"Path stamps are not increasing at pose {k + 1}")
+    pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses])
+    quat = np.array([quat_from_msg(p.pose.orientation) for p in msg.poses])
+    _finite("Path positions", pos)
+    _finite("Path orientations", quat)
+    return t, pos, quat
+
+
+# ---- PointStamped ----------------------------------------------------------------------------
+def point_stamped(t: float, xyz: Sequence[float], frame_id: str = FRAME_ODOM) -> PointStamped:
+    x, y, *rest = (float(v) for v in xyz)
+    return PointStamped(header=header(t, frame_id), point=Point(x=x, y=y, z=rest[0] if rest else 0.0))
+
+
+def point_stamped_to_array(msg: PointStamped) -> tuple[float, np.ndarray]:
+    return stamp_to_sec(msg.header.stamp), _finite("PointStamped.point", _vec3(msg.point))
+
+
+# ---- WrenchStamped ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WrenchSample:
+    t: float
+    frame_id: str
+    force: np.ndarray  # [N]
+    torque: np.ndarray  # [N m]
+
+
+def arrays_to_wrench(t: float, force: Sequence[float], torque: Sequence[float], frame_id: str) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header = header(t, frame_id)
+    fx, fy, fz = (float(v) for v in force)
+    tx, ty, tz = (float(v) for v in torque)
+    msg.wrench.force = Vector3(x=fx, y=fy, z=fz)
+    msg.wrench.torque = Vector3(x=tx, y=ty, z=tz)
+    return msg
+
+
+def wrench_to_arrays(msg: WrenchStamped, expected_frame: str | None = None) -> WrenchSample:
+    """Validated wrench; a wrong ``frame_id`` (when ``expected_frame`` is given) is an error."""
+    if expected_frame is not None and msg.header.frame_id != expected_frame:
+        raise MessageError(f"WrenchStamped frame_id '{msg.header.frame_id}' is not '{expected_frame}'")
+    f = _finite("WrenchStamped.force", _vec3(msg.wrench.force))
+    tq = _finite("WrenchStamped.torque", _vec3(msg.wrench.torque))
+    return WrenchSample(stamp_to_sec(msg.header.stamp), msg.header.frame_id, f, tq)
+
+
+# ---- Imu -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ImuSample:
+    t: float
+    orientation_xyzw: np.ndarray
+    angular_velocity: np.ndarray  # [rad/s] in base_link
+    linear_acceleration: np.ndarray  # [m/s^2] specific force in base_link (includes -g)
+
+
+def arrays_to_imu(
+    t: float,
+    orientation_xyzw: Sequence[float],
+    angular_velocity: Sequence[float],
+    linear_acceleration: Sequence[float],
+    frame_id: str = FRAME_BASE,
+) -> Imu:
+    msg = Imu()
+    msg.header = header(t, frame_id)
+    msg.orientation = quat_to_msg(orientation_xyzw)
+    wx, wy, wz = (float(v) for v in angular_velocity)
+    ax, ay, az = (float(v) for v in linear_acceleration)
+    msg.angular_velocity = Vector3(x=wx, y=wy, z=wz)
+    msg.linear_acceleration = Vector3(x=ax, y=ay, z=az)
+    return msg
+
+
+def imu_to_arrays(msg: Imu) -> ImuSample:
+    q = _finite("Imu.orientation", quat_from_msg(msg.orientation))
+    return ImuSample(
+        stamp_to_sec(msg.header.stamp),
+        q,
+        _finite("Imu.angular_velocity", _vec3(msg.angular_velocity)),
+        _finite("Imu.linear_acceleration", _vec3(msg.linear_acceleration)),
+    )
+
+
+# ---- Odometry --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OdomSample:
+    t: float
+    position: np.ndarray  # base_link origin in odom [m]
+    orientation_xyzw: np.ndarray
+    linear_velocity: np.ndarray  # [m/s] expressed in odom (see arrays_to_odometry)
+    angular_velocity: np.ndarray  # [rad/s] expressed in odom
+
+
+def arrays_to_odometry(
+    t: float,
+    position: Sequence[float],
+    orientation_xyzw: Sequence[float],
+    linear_velocity: Sequence[float],
+    angular_velocity: Sequence[float],
+) -> Odometry:
+    """Odometry ``odom -> base_link``.
+
+    REP-105 puts the twist in ``child_frame_id``; heeltoe's ground truth reports it in
+    ``odom`` (the world) because that is what the preview controller integrates, and says so
+    by leaving ``child_frame_id = base_link`` with the twist rotated to the world -- see the
+    README ("frames").  Use :func:`odometry_to_arrays` to read it back.
+    """
+    msg = Odometry()
+    msg.header = header(t, FRAME_ODOM)
+    msg.child_frame_id = FRAME_BASE
+    px, py, pz = (float(v) for v in position)
+    msg.pose.pose = Pose(position=Point(x=px, y=py, z=pz), orientation=quat_to_msg(orientation_xyzw))
+    vx, vy, vz = (float(v) for v in linear_velocity)
+    wx, wy, wz = (float(v) for v in angular_velocity)
+    msg.twist.twist.linear = Vector3(x=vx, y=vy, z=vz)
+    msg.twist.twist.angular = Vector3(x=wx, y=wy, z=wz)
+    return msg
+
+
+def odometry_to_arrays(msg: Odometry) -> OdomSample:
+    return OdomSample(
+        stamp_to_sec(msg.header.stamp),
+        _finite("Odometry.position", _vec3(msg.pose.pose.position)),
+        _finite("Odometry.orientation", quat_from_msg(msg.pose.pose.orientation)),
+        _finite("Odometry.linear", _vec3(msg.twist.twist.linear)),
+        _finite("Odometry.angular", _vec3(msg.twist.twist.angular)),
+    )
+
+
+# ---- MarkerArray (footsteps, support polygons, ZMP) ----------------------------------------
+def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def footsteps_marker_array(
+    footprints: Sequence[np.ndarray],
+    support_polygons: Sequence[np.ndarray] = (),
+    zmp_xy: np.ndarray | None = None,
+    frame_id: str = FRAME_ODOM,
+    stamp: float = 0.0,
+) -> MarkerArray:
+    """Markers: footprints (closed LINE_STRIPs, namespace ``footprints``), support polygons
+    (namespace ``support_polygons``) and the reference ZMP (LINE_STRIP, namespace ``zmp``).
+    Each polygon is an (K, 2) array of vertices in ``odom``."""
+    out = MarkerArray()
+    markers: list[Marker] = [Marker(action=Marker.DELETEALL)]
+
+    def strip(ns: str, idx: int, pts: np.ndarray, color: ColorRGBA, width: float, closed: bool) -> Marker:
+        m = Marker()
+        m.header = header(stamp, frame_id)
+        m.ns, m.id, m.type, m.action = ns, idx, Marker.LINE_STRIP, Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x = width
+        m.color = color
+        seq = list(pts) + ([pts[0]] if closed and len(pts) else [])
+        m.points = [Point(x=float(p[0]), y=float(p[1]), z=0.001) for p in seq]
+        return m
+
+    for i, fp in enumerate(footprints):
+        markers.append(strip("footprints", i, np.asarray(fp), _color(0.1, 0.4, 0.9), 0.005, True))
+    for i, poly in enumerate(support_polygons):
+        markers.append(strip("support_polygons", i, np.asarray(poly), _color(0.9, 0.5, 0.1, 0.6), 0.003, True))
+    if zmp_xy is not None and len(zmp_xy):
+        markers.append(strip("zmp", 0, np.asarray(zmp_xy), _color(0.9, 0.1, 0.1), 0.004, False))
+    out.markers = markers
+    return out

@@ -1,0 +1,21 @@
+"""ROS 2 node heeltoe_sim (placeholder life cycle; the logic lands with its issue)."""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+
+from heeltoe_msgs_py.base_node import main_wrapper
+from heeltoe_msgs_py.contract import NODE_SIM
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_SIM)
+
+
+def main() -> None:
+    main_wrapper(SimNode)
+
+
+if __name__ == "__main__":
+    main()
