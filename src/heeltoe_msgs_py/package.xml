@@ -3,7 +3,7 @@
 <package format="3">
   <name>heeltoe_msgs_py</name>
   <version>0.1.0</version>
-  <description>heeltoe contract: topic names, QoS, frames, joint names, robot model, numpy <-> message conversions</description>
+  <description>heeltoe contract: topic names, QoS, frames, joint names, robot model, numpy to message conversions</description>
   <maintainer email="heeltoe@example.com">heeltoe developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -142,7 +142,12 @@ def run_node(
             ex = SingleThreadedExecutor()
         ex.add_node(node)
         try:
-            ex.spin()
+            # rclpy's signal handlers shut the context down on SIGINT/SIGTERM.  The events
+            # executor's blocking spin() does not notice that (measured: it never returns),
+            # so spin in bounded slices and check the context between them.
+            context = node.context
+            while context.ok():
+                ex.spin_once(timeout_sec=0.05)
         finally:
             ex.shutdown(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -420,3 +420,32 @@ def thesis_sagittal_fk(
         "heel": np.array([x_cof - heel * math.cos(a3), y, z_cof - heel * math.sin(a3)]),
         "cof": np.array([x_cof, y, z_cof]),
     }
+
+
+def stand_pose(robot: RobotParams, trunk_height: float) -> np.ndarray:
+    """The 12 joint angles of the stand pose at ``trunk_height`` [m] (JOINT_NAMES order).
+
+    Feet flat directly under the hips, trunk upright, base_link at ``trunk_height`` above the
+    ground: the hip-to-ankle distance is ``d = trunk_height - ankle_height`` and the sagittal
+    triangle (l_t, l_s, d) gives, by the law of cosines,
+
+        knee = π - arccos((l_t² + l_s² - d²) / (2 l_t l_s))            (knee bend, > 0)
+        hip_pitch = -arcsin(l_s sin(knee) / d)                         (thigh forward)
+        ankle_pitch = -(hip_pitch + knee)                               (foot flat)
+
+    (REP-103 signs: negative hip pitch swings the thigh forward.)  Raises
+    :class:`RobotModelError` if the height is out of the leg's reach.
+    """
+    d = trunk_height - robot.ankle_height
+    lt, ls = robot.thigh_length, robot.shank_length
+    if not (abs(lt - ls) < d <= lt + ls + 1e-12):
+        raise RobotModelError(
+            f"trunk_height = {trunk_height} m is out of reach: the hip-ankle distance must lie in "
+            f"({abs(lt - ls)}, {lt + ls}] m"
+        )
+    c = (lt * lt + ls * ls - d * d) / (2.0 * lt * ls)
+    knee = math.pi - math.acos(max(-1.0, min(1.0, c)))
+    hip = -math.asin(max(-1.0, min(1.0, ls * math.sin(knee) / d)))
+    ankle = -(hip + knee)
+    leg = [0.0, 0.0, hip, knee, ankle, 0.0]
+    return np.array(leg + leg, dtype=float)

@@ -1,0 +1,76 @@
+"""Shared pytest fixtures for heeltoe.
+
+* The whole test run uses one ROS domain id that no other heeltoe run on this machine holds
+  (:func:`heeltoe_msgs_py.environment.reserve_domain_id`) and keeps DDS on localhost; it is
+  applied to this process before anything initialises rclpy, and to every child process.
+* ``probe``: a :class:`~heeltoe_msgs_py.harness_node.GraphProbe` (a test node spun in a
+  background thread): wait for publisher/subscriber counts, collect messages with the
+  contract's QoS, call services, get/set parameters remotely as ``ros2 param set`` does.
+* ``nodes``: a :class:`~heeltoe_msgs_py.harness_node.ProcessGroup` to start node processes
+  with parameters; every process is stopped at teardown, also when the test fails (and the
+  tail of each node's log is printed on failure).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+
+from heeltoe_msgs_py.environment import apply_localhost_env, reserve_domain_id
+
+ROOT = Path(__file__).resolve().parents[1]
+DOMAIN_ID = reserve_domain_id()
+apply_localhost_env(domain_id=DOMAIN_ID)
+os.environ.setdefault("HEELTOE_ROBOT_CONFIG", str(ROOT / "config" / "robot.yaml"))
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return f"heeltoe: ROS_DOMAIN_ID={DOMAIN_ID} ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}"
+
+
+@pytest.fixture(scope="session")
+def domain_id() -> int:
+    return DOMAIN_ID
+
+
+@pytest.fixture(scope="session")
+def probe() -> Iterator["object"]:
+    from heeltoe_msgs_py.harness_node import GraphProbe
+
+    p = GraphProbe("heeltoe_test_probe")
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+@pytest.hookimpl(tryfirst=True, hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, "rep_" + rep.when, rep)
+
+
+@pytest.fixture
+def nodes(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator["object"]:
+    from heeltoe_msgs_py.harness_node import ProcessGroup
+
+    group = ProcessGroup(tmp_path / "logs", domain_id=DOMAIN_ID)
+    try:
+        yield group
+    finally:
+        group.stop_all(timeout=2.0)
+        failed = getattr(request.node, "rep_call", None)
+        if failed is not None and failed.failed:
+            for p in group.procs:
+                print(f"----- {p.name} (exit {p.returncode()}) log tail -----\n{p.tail(40)}")
+
+
+@pytest.fixture(scope="session")
+def robot():
+    from heeltoe_msgs_py.robot import load_robot
+
+    return load_robot(ROOT / "config" / "robot.yaml")

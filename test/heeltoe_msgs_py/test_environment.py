@@ -1,0 +1,31 @@
+"""Every child process keeps DDS on this machine and each test run has its own domain."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from heeltoe_msgs_py.environment import localhost_env, reserve_domain_id
+
+
+def test_localhost_env_sets_discovery_range_unless_the_user_did() -> None:
+    """ROS_AUTOMATIC_DISCOVERY_RANGE defaults to LOCALHOST, a user's own choice is kept."""
+    assert localhost_env({})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert localhost_env({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert localhost_env({}, domain_id=42)["ROS_DOMAIN_ID"] == "42"
+
+
+def test_this_test_run_holds_its_domain(domain_id: int) -> None:
+    """The run's ROS_DOMAIN_ID is applied to this process and held against other runs."""
+    import os
+
+    assert os.environ["ROS_DOMAIN_ID"] == str(domain_id)
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] in ("LOCALHOST", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"))
+    code = (
+        "import fcntl, sys; fh = open('/tmp/heeltoe-ros-domain-%d.lock', 'a+')\n"
+        "try:\n    fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)\nexcept OSError:\n    sys.exit(0)\n"
+        "sys.exit(1)" % domain_id
+    )
+    # another process cannot take the lock on this run's domain while the run lives
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+    assert reserve_domain_id() == domain_id  # this process already holds it
