@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""`make bench`: run every bench/bench_*.py's ``run()`` and write bench/results.json.
+
+Each module returns a flat dict of named figures ("planner.plan_ms": 12.3, ...).  Figures are
+measured side by side in this one run, so ratios between them are meaningful; a module that
+fails is reported (``<module>.error``) and the others still run.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import platform
+import sys
+import time
+import traceback
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv: list[str]) -> int:
+    only = set(argv[1:])
+    results: dict[str, object] = {}
+    failures = 0
+    for path in sorted(HERE.glob("bench_*.py")):
+        name = path.stem[len("bench_"):]
+        if only and name not in only:
+            continue
+        print(f"[bench] {name} ...", flush=True)
+        t0 = time.perf_counter()
+        try:
+            spec = importlib.util.spec_from_file_location(f"heeltoe_bench_{name}", path)
+            assert spec and spec.loader
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+            figures = mod.run()
+            for k, v in figures.items():
+                results[k] = v
+                print(f"  {k} = {v}")
+        except Exception:  # noqa: BLE001 - one failing benchmark must not hide the others
+            failures += 1
+            results[f"{name}.error"] = traceback.format_exc(limit=3).strip().splitlines()[-1]
+            traceback.print_exc()
+        results[f"{name}.bench_wall_s"] = round(time.perf_counter() - t0, 3)
+    results["meta.python"] = platform.python_version()
+    results["meta.machine"] = f"{platform.machine()} {platform.processor() or ''}".strip()
+    results["meta.timestamp"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    out = HERE / "results.json"
+    existing: dict[str, object] = {}
+    if only and out.exists():
+        existing = json.loads(out.read_text())
+    existing.update(results)
+    out.write_text(json.dumps(existing, indent=2, sort_keys=True) + "\n")
+    print(f"[bench] wrote {out} ({len(results)} figures, {failures} failed modules)")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,567 @@
+"""Robot kinematics on the generated URDF: frame poses, leg FK, Jacobians, COM, whole-body ZMP.
+
+Two layers, one robot:
+
+* :class:`LegGeometry` -- the closed-form forward kinematics and Jacobian of one 6-DoF leg in
+  plain ``math``/numpy (no Pinocchio), for the controller's hot path and the vectorised planner.
+  The chain is the one :func:`heeltoe_msgs_py.robot.generate_urdf` writes::
+
+      T_base_sole(q) = Trans(h_s) Rz(q1) Rx(q2) Ry(q3) Trans(0, 0, -l_t) Ry(q4)
+                       Trans(0, 0, -l_s) Ry(q5) Rx(q6) Trans(0, 0, -a_h)
+
+  with ``q = [hip_yaw, hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll]`` [rad], the hip point
+  ``h_s = (0, ±w_hip/2, 0)`` and the ankle height ``a_h`` [m].  Writing ``φ = q3 + q4 + q5``
+  for the foot pitch, the sole pose in ``base_link`` is
+
+      R = Rz(q1) Rx(q2) Ry(φ) Rx(q6)
+      p = h_s + Rz(q1) Rx(q2) [ -l_t sin q3 - l_s sin(q3 + q4) - a_h sin φ cos q6,
+                                 a_h sin q6,
+                                -l_t cos q3 - l_s cos(q3 + q4) - a_h cos φ cos q6 ]
+
+  which, for ``q1 = q2 = q6 = 0`` and ``a_h = 0``, is the thesis' centre-of-foot eq. (2.7) with
+  ``θ = -q`` (REP-103 pitch sign) -- see :func:`heeltoe_msgs_py.robot.thesis_sagittal_fk`.
+* :class:`RobotKinematics` -- a Pinocchio model of the URDF with a free-flyer base, for frame
+  poses in ``odom``, frame Jacobians, the total COM and the multi-body ZMP of a planned motion
+  (:meth:`RobotKinematics.whole_body_zmp`), which the planner uses to report the three-mass
+  model's error (eq. 2.1-2.2 vs eq. 2.3-2.4).
+
+Quaternions are (x, y, z, w) everywhere (heeltoe's convention).  Pinocchio's free-flyer
+configuration is ``[x, y, z, qx, qy, qz, qw, joints...]`` -- the same order -- so no conversion is
+needed there; rotation matrices of (x, y, z, w) quaternions come from
+:func:`heeltoe_msgs_py.conversions.rotation_matrix_from_quat`, and anything that needs
+``pin.Quaternion(w, x, y, z)`` (w first) must go through
+:func:`heeltoe_msgs_py.conversions.quat_xyzw_to_wxyz`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from heeltoe_msgs_py.contract import JOINT_NAMES, LEG_FRAMES, LEG_JOINTS, SIDES
+from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+from heeltoe_msgs_py.robot import GRAVITY, RobotParams, urdf_path_for
+
+ArrayLike = Sequence[float] | np.ndarray
+
+
+class KinematicsError(ValueError):
+    """Bad input to a kinematics function (unknown side or frame, wrong shape, NaN)."""
+
+
+def _check_side(side: str) -> str:
+    if side not in SIDES:
+        raise KinematicsError(f"side {side!r} must be one of {SIDES}")
+    return side
+
+
+def _as_array(name: str, value: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise KinematicsError(f"{name} has shape {arr.shape}, expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        raise KinematicsError(f"{name} = {arr.tolist()} has non-finite values")
+    return arr
+
+
+def _as_batch(name: str, value: ArrayLike, tail: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 1 + len(tail) or arr.shape[1:] != tail:
+        raise KinematicsError(f"{name} has shape {arr.shape}, expected (N, {', '.join(map(str, tail))})")
+    if not np.all(np.isfinite(arr)):
+        raise KinematicsError(f"{name} has non-finite values")
+    return arr
+
+
+# ---------------------------------------------------------------------------------------
+# small rotation helpers (vectorised)
+# ---------------------------------------------------------------------------------------
+def rot_x(a: float) -> np.ndarray:
+    """Rotation by ``a`` [rad] about +x."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    """Rotation by ``a`` [rad] about +y (a positive pitch; REP-103)."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    """Rotation by ``a`` [rad] about +z."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_y_many(a: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations about +y by the angles ``a`` (N,) [rad]."""
+    a = np.asarray(a, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros(a.shape + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 2] = s
+    out[..., 1, 1] = 1.0
+    out[..., 2, 0] = -s
+    out[..., 2, 2] = c
+    return out
+
+
+def quat_from_matrix_many(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (N, 4) in (x, y, z, w) order of rotation matrices ``R`` (N, 3, 3).
+
+    Shepperd's method (pick the largest of 4w², 4x², 4y², 4z² to divide by), sign chosen so
+    that w >= 0 (the hemisphere the modified Rodrigues parameters of eq. 6.10 are regular on).
+    """
+    R = np.asarray(R, dtype=float)
+    n = R.shape[0]
+    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    tr = m00 + m11 + m22
+    cand = np.stack([tr, m00, m11, m22], axis=1)
+    k = np.argmax(cand, axis=1)
+    q = np.empty((n, 4))
+    # case w largest
+    i = k == 0
+    s = np.sqrt(np.maximum(1.0 + tr[i], 1e-300)) * 2.0  # 4w
+    q[i, 3] = 0.25 * s
+    q[i, 0] = (R[i, 2, 1] - R[i, 1, 2]) / s
+    q[i, 1] = (R[i, 0, 2] - R[i, 2, 0]) / s
+    q[i, 2] = (R[i, 1, 0] - R[i, 0, 1]) / s
+    i = k == 1
+    s = np.sqrt(np.maximum(1.0 + m00[i] - m11[i] - m22[i], 1e-300)) * 2.0  # 4x
+    q[i, 3] = (R[i, 2, 1] - R[i, 1, 2]) / s
+    q[i, 0] = 0.25 * s
+    q[i, 1] = (R[i, 0, 1] + R[i, 1, 0]) / s
+    q[i, 2] = (R[i, 0, 2] + R[i, 2, 0]) / s
+    i = k == 2
+    s = np.sqrt(np.maximum(1.0 + m11[i] - m00[i] - m22[i], 1e-300)) * 2.0  # 4y
+    q[i, 3] = (R[i, 0, 2] - R[i, 2, 0]) / s
+    q[i, 0] = (R[i, 0, 1] + R[i, 1, 0]) / s
+    q[i, 1] = 0.25 * s
+    q[i, 2] = (R[i, 1, 2] + R[i, 2, 1]) / s
+    i = k == 3
+    s = np.sqrt(np.maximum(1.0 + m22[i] - m00[i] - m11[i], 1e-300)) * 2.0  # 4z
+    q[i, 3] = (R[i, 1, 0] - R[i, 0, 1]) / s
+    q[i, 0] = (R[i, 0, 2] + R[i, 2, 0]) / s
+    q[i, 1] = (R[i, 1, 2] + R[i, 2, 1]) / s
+    q[i, 2] = 0.25 * s
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[q[:, 3] < 0.0] *= -1.0
+    return q
+
+
+def rotation_angle_between(R0: np.ndarray, R1: np.ndarray) -> np.ndarray | float:
+    """Geodesic angle [rad] between rotations, ``|log(R0ᵀ R1)|``; works on (3,3) or (N,3,3)."""
+    tr = np.einsum("...ji,...ji->...", R0, R1)  # trace(R0ᵀ R1)
+    c = np.clip(0.5 * (tr - 1.0), -1.0, 1.0)
+    # acos loses precision near 0: use atan2(|sin|, cos) with |sin| from the skew part
+    M = np.einsum("...ji,...jk->...ik", R0, R1)
+    v = np.stack([M[..., 2, 1] - M[..., 1, 2], M[..., 0, 2] - M[..., 2, 0], M[..., 1, 0] - M[..., 0, 1]], -1)
+    s = 0.5 * np.linalg.norm(v, axis=-1)
+    ang = np.arctan2(s, c)
+    return float(ang) if np.ndim(ang) == 0 else ang
+
+
+# ---------------------------------------------------------------------------------------
+# closed-form leg geometry (no Pinocchio)
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LegGeometry:
+    """The numbers of one leg's chain (see the module docstring) [m]."""
+
+    thigh_length: float  # l_t
+    shank_length: float  # l_s
+    ankle_height: float  # a_h: ankle point above the sole along the foot's z
+    hip_y: dict[str, float]  # y of the hip point in base_link per side
+
+    @classmethod
+    def from_robot(cls, robot: RobotParams) -> "LegGeometry":
+        return cls(
+            thigh_length=robot.thigh_length,
+            shank_length=robot.shank_length,
+            ankle_height=robot.ankle_height,
+            hip_y={s: float(robot.hip_offsets[s][1]) for s in SIDES},
+        )
+
+    def hip_point(self, side: str) -> np.ndarray:
+        """Hip point (intersection of the three hip axes) in base_link [m]."""
+        return np.array([0.0, self.hip_y[_check_side(side)], 0.0])
+
+    # -- scalar, for the controller hot path ---------------------------------------------
+    def fk(self, side: str, q6: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Pose (R (3x3), p (3,) [m]) of ``<side>sole`` in base_link for the leg joints ``q6``."""
+        hy = self.hip_y[side]
+        q1, q2, q3, q4, q5, q6_ = (float(v) for v in q6)
+        lt, ls, ah = self.thigh_length, self.shank_length, self.ankle_height
+        c1, s1 = math.cos(q1), math.sin(q1)
+        c2, s2 = math.cos(q2), math.sin(q2)
+        c6, s6 = math.cos(q6_), math.sin(q6_)
+        a, b = q3, q3 + q4
+        phi = b + q5
+        cp, sp = math.cos(phi), math.sin(phi)
+        # ankle-to-sole offset and hip-to-ankle vector in the hip-pitch frame (after yaw, roll)
+        ux = -lt * math.sin(a) - ls * math.sin(b) - ah * sp * c6
+        uy = ah * s6
+        uz = -lt * math.cos(a) - ls * math.cos(b) - ah * cp * c6
+        # A = Rz(q1) Rx(q2)
+        a00, a01, a02 = c1, -s1 * c2, s1 * s2
+        a10, a11, a12 = s1, c1 * c2, -c1 * s2
+        a21, a22 = s2, c2
+        p = np.array(
+            [a00 * ux + a01 * uy + a02 * uz, hy + a10 * ux + a11 * uy + a12 * uz, a21 * uy + a22 * uz]
+        )
+        # B = Ry(phi) Rx(q6)
+        b00, b01, b02 = cp, sp * s6, sp * c6
+        b11, b12 = c6, -s6
+        b20, b21, b22 = -sp, cp * s6, cp * c6
+        R = np.array(
+            [
+                [a00 * b00 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21, a00 * b02 + a01 * b12 + a02 * b22],
+                [a10 * b00 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21, a10 * b02 + a11 * b12 + a12 * b22],
+                [a22 * b20, a21 * b11 + a22 * b21, a21 * b12 + a22 * b22],
+            ]
+        )
+        return R, p
+
+    # -- vectorised -------------------------------------------------------------------------
+    def _chain_many(self, side: str, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Joint axes and origins (in base_link) of the chain for (N, 6) joint vectors."""
+        hy = self.hip_y[side]
+        lt, ls, ah = self.thigh_length, self.shank_length, self.ankle_height
+        n = q.shape[0]
+        q1, q2, q3, q4, q5, q6 = (q[:, i] for i in range(6))
+        c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
+        c6, s6 = np.cos(q6), np.sin(q6)
+        a, b = q3, q3 + q4
+        phi = b + q5
+        cp, sp = np.cos(phi), np.sin(phi)
+        A = np.empty((n, 3, 3))
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = c1, -s1 * c2, s1 * s2
+        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2] = s1, c1 * c2, -c1 * s2
+        A[:, 2, 0], A[:, 2, 1], A[:, 2, 2] = 0.0, s2, c2
+        B = np.empty((n, 3, 3))
+        B[:, 0, 0], B[:, 0, 1], B[:, 0, 2] = cp, sp * s6, sp * c6
+        B[:, 1, 0], B[:, 1, 1], B[:, 1, 2] = 0.0, c6, -s6
+        B[:, 2, 0], B[:, 2, 1], B[:, 2, 2] = -sp, cp * s6, cp * c6
+        hip = np.array([0.0, hy, 0.0])
+        knee_u = np.stack([-lt * np.sin(a), np.zeros(n), -lt * np.cos(a)], axis=1)
+        ankle_u = knee_u + np.stack([-ls * np.sin(b), np.zeros(n), -ls * np.cos(b)], axis=1)
+        sole_u = ankle_u - ah * np.stack([sp * c6, -s6, cp * c6], axis=1)
+        return {
+            "A": A,
+            "R": np.einsum("nij,njk->nik", A, B),
+            "hip": np.broadcast_to(hip, (n, 3)),
+            "knee": hip + np.einsum("nij,nj->ni", A, knee_u),
+            "ankle": hip + np.einsum("nij,nj->ni", A, ankle_u),
+            "sole": hip + np.einsum("nij,nj->ni", A, sole_u),
+            "cp": cp,
+            "sp": sp,
+        }
+
+    def fk_many(self, side: str, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Sole poses (R (N,3,3), p (N,3)) in base_link for joint vectors ``q`` (N, 6)."""
+        ch = self._chain_many(_check_side(side), _as_batch("q", q, (6,)))
+        return ch["R"], ch["sole"]
+
+    def jacobian_many(self, side: str, q: ArrayLike) -> np.ndarray:
+        """(N, 6, 6) geometric Jacobians of ``<side>sole`` relative to base_link.
+
+        Rows ``[v; ω]`` (linear velocity of the sole origin, then angular velocity), both in
+        base_link axes -- Pinocchio's ``LOCAL_WORLD_ALIGNED`` with base_link as world.  Column
+        i is ``[z_i × (p_sole - o_i); z_i]`` for joint axis ``z_i`` through ``o_i``:
+        ``z1 = e_z`` and ``z2 = Rz(q1) e_x`` at the hip point, ``z3 = z4 = z5 = Rz Rx e_y``
+        at the hip, knee and ankle, ``z6 = Rz Rx Ry(φ) e_x`` at the ankle.
+        """
+        q = _as_batch("q", q, (6,))
+        ch = self._chain_many(_check_side(side), q)
+        A = ch["A"]
+        n = q.shape[0]
+        z1 = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (n, 3))
+        z2 = np.stack([np.cos(q[:, 0]), np.sin(q[:, 0]), np.zeros(n)], axis=1)
+        zy = A[:, :, 1]
+        z6 = A[:, :, 0] * ch["cp"][:, None] - A[:, :, 2] * ch["sp"][:, None]
+        axes = (z1, z2, zy, zy, zy, z6)
+        origins = (ch["hip"], ch["hip"], ch["hip"], ch["knee"], ch["ankle"], ch["ankle"])
+        J = np.empty((n, 6, 6))
+        for i, (z, o) in enumerate(zip(axes, origins)):
+            J[:, :3, i] = np.cross(z, ch["sole"] - o)
+            J[:, 3:, i] = z
+        return J
+
+
+# ---------------------------------------------------------------------------------------
+# Pinocchio model
+# ---------------------------------------------------------------------------------------
+class RobotKinematics:
+    """Pinocchio model of ``urdf_path_for(robot)`` with a free-flyer base (nq = 19, nv = 18).
+
+    Joint vectors ``q12`` are in :data:`heeltoe_msgs_py.contract.JOINT_NAMES` order; the base
+    pose is ``base_pos`` (3,) [m] and ``base_quat`` (4,) (x, y, z, w) of base_link in odom.
+    """
+
+    def __init__(self, robot: RobotParams) -> None:
+        self.robot = robot
+        self.urdf_path = urdf_path_for(robot)
+        self.model: pin.Model = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
+        self.data: pin.Data = self.model.createData()
+        # fixed-base model (base_link = universe) for leg quantities relative to the base
+        self.fixed_model: pin.Model = pin.buildModelFromUrdf(str(self.urdf_path))
+        self.fixed_data: pin.Data = self.fixed_model.createData()
+        self.geometry = LegGeometry.from_robot(robot)
+        self.total_mass = float(pin.computeTotalMass(self.model))
+        # q index (in the 19-vector) and v index (18) of each of the 12 joints
+        self._q_index = np.array([self.model.idx_qs[self.model.getJointId(n)] for n in JOINT_NAMES])
+        self._v_index = np.array([self.model.idx_vs[self.model.getJointId(n)] for n in JOINT_NAMES])
+        self._fq_index = np.array(
+            [self.fixed_model.idx_qs[self.fixed_model.getJointId(n)] for n in JOINT_NAMES]
+        )
+        self._fv_index = np.array(
+            [self.fixed_model.idx_vs[self.fixed_model.getJointId(n)] for n in JOINT_NAMES]
+        )
+        if min(self.model.getJointId(n) for n in JOINT_NAMES) >= self.model.njoints:
+            raise KinematicsError(f"URDF {self.urdf_path} lacks the joints {JOINT_NAMES}")
+        self.frame_names: tuple[str, ...] = ("base_link",) + tuple(s + f for s in SIDES for f in LEG_FRAMES)
+        self._frame_ids = {name: self._body_frame_id(self.model, name) for name in self.frame_names}
+        self._fixed_sole_ids = {s: self._body_frame_id(self.fixed_model, s + "sole") for s in SIDES}
+
+    @staticmethod
+    def _body_frame_id(model: pin.Model, name: str) -> int:
+        # 'l_knee' names both a joint frame and the link frame: ask for the link (BODY).
+        fid = model.getFrameId(name, pin.FrameType.BODY)
+        if fid >= model.nframes:
+            raise KinematicsError(f"frame {name!r} is not a link of the URDF")
+        return int(fid)
+
+    # ---- configurations ------------------------------------------------------------------
+    def configuration(self, base_pos: ArrayLike, base_quat: ArrayLike, q12: ArrayLike) -> np.ndarray:
+        """Pinocchio configuration (19,) ``[x, y, z, qx, qy, qz, qw, q(JOINT_NAMES order)]``."""
+        pos = _as_array("base_pos", base_pos, (3,))
+        quat = _as_array("base_quat", base_quat, (4,))
+        norm = float(np.linalg.norm(quat))
+        if norm < 1e-9:
+            raise KinematicsError(f"base_quat = {quat.tolist()} has zero norm")
+        q = np.empty(self.model.nq)
+        q[:3] = pos
+        q[3:7] = quat / norm  # free-flyer order is x, y, z, w: heeltoe's order
+        q[self._q_index] = _as_array("q12", q12, (12,))
+        return q
+
+    def leg_slice(self, side: str) -> slice:
+        """Indices of ``side``'s six joints in a 12-vector (JOINT_NAMES order)."""
+        return slice(0, 6) if _check_side(side) == "l_" else slice(6, 12)
+
+    def leg_joint_limits(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits [rad] of ``side``'s six joints."""
+        lo, hi = self.robot.joint_position_bounds()
+        sl = self.leg_slice(side)
+        return lo[sl], hi[sl]
+
+    # ---- frames in odom ------------------------------------------------------------------
+    def frame_id(self, frame: str) -> int:
+        try:
+            return self._frame_ids[frame]
+        except KeyError:
+            raise KinematicsError(f"frame {frame!r} must be one of {self.frame_names}") from None
+
+    def frame_poses(
+        self,
+        base_pos: ArrayLike,
+        base_quat: ArrayLike,
+        q12: ArrayLike,
+        frames: Iterable[str] | None = None,
+    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Poses ``{frame: (R (3x3), p (3,) [m])}`` in odom of the named link frames."""
+        names = tuple(frames) if frames is not None else self.frame_names
+        ids = [self.frame_id(n) for n in names]
+        pin.framesForwardKinematics(self.model, self.data, self.configuration(base_pos, base_quat, q12))
+        out = {}
+        for name, fid in zip(names, ids):
+            M = self.data.oMf[fid]
+            out[name] = (M.rotation.copy(), M.translation.copy())
+        return out
+
+    def frame_pose(
+        self, frame: str, base_pos: ArrayLike, base_quat: ArrayLike, q12: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Pose (R, p [m]) of one link frame in odom."""
+        return self.frame_poses(base_pos, base_quat, q12, (frame,))[frame]
+
+    def frame_jacobian(
+        self,
+        frame: str,
+        base_pos: ArrayLike,
+        base_quat: ArrayLike,
+        q12: ArrayLike,
+        reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED,
+    ) -> np.ndarray:
+        """(6, 18) frame Jacobian ``[v; ω]`` of ``frame`` w.r.t. the free-flyer velocity.
+
+        Columns 0-5 are the base twist (Pinocchio's free-flyer velocity, in the base frame),
+        columns 6-17 the joint rates in Pinocchio's joint order (= JOINT_NAMES order here,
+        see :attr:`joint_v_index`).
+        """
+        q = self.configuration(base_pos, base_quat, q12)
+        return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id(frame), reference).copy()
+
+    @property
+    def joint_v_index(self) -> np.ndarray:
+        """Velocity index (in nv = 18) of each joint in JOINT_NAMES order."""
+        return self._v_index.copy()
+
+    def com(self, base_pos: ArrayLike, base_quat: ArrayLike, q12: ArrayLike) -> np.ndarray:
+        """Total centre of mass (3,) [m] in odom."""
+        return pin.centerOfMass(self.model, self.data, self.configuration(base_pos, base_quat, q12)).copy()
+
+    # ---- one leg relative to base_link ----------------------------------------------------
+    def leg_fk(self, side: str, q6: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Pose (R (3x3), p (3,) [m]) of ``<side>sole`` in base_link -- closed form, fast."""
+        return self.geometry.fk(_check_side(side), q6)
+
+    def leg_fk_many(self, side: str, q6: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised :meth:`leg_fk` for (N, 6) joints: (R (N,3,3), p (N,3))."""
+        return self.geometry.fk_many(side, q6)
+
+    def _fixed_q(self, side: str, q6: ArrayLike) -> np.ndarray:
+        q12 = np.zeros(12)
+        q12[self.leg_slice(side)] = _as_array("q6", q6, (6,))
+        q = np.zeros(self.fixed_model.nq)
+        q[self._fq_index] = q12
+        return q
+
+    def leg_fk_pinocchio(self, side: str, q6: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Pose of ``<side>sole`` in base_link from Pinocchio (reference for :meth:`leg_fk`)."""
+        q = self._fixed_q(side, q6)
+        fid = self._fixed_sole_ids[side]
+        pin.forwardKinematics(self.fixed_model, self.fixed_data, q)
+        M = pin.updateFramePlacement(self.fixed_model, self.fixed_data, fid)
+        return M.rotation.copy(), M.translation.copy()
+
+    def leg_jacobian(self, side: str, q6: ArrayLike) -> np.ndarray:
+        """(6, 6) Pinocchio Jacobian of ``<side>sole`` relative to base_link (eq. 6.12).
+
+        ``LOCAL_WORLD_ALIGNED`` on the fixed-base model: rows ``[v; ω]`` of the sole origin in
+        base_link axes, columns the six leg joints [hip_yaw .. ankle_roll].
+        """
+        q = self._fixed_q(side, q6)
+        J = pin.computeFrameJacobian(
+            self.fixed_model, self.fixed_data, q, self._fixed_sole_ids[side], pin.LOCAL_WORLD_ALIGNED
+        )
+        return J[:, self._fv_index[self.leg_slice(side)]].copy()
+
+    def leg_jacobian_many(self, side: str, q6: ArrayLike) -> np.ndarray:
+        """Vectorised closed-form :meth:`leg_jacobian` (N, 6, 6); equals Pinocchio's."""
+        return self.geometry.jacobian_many(side, q6)
+
+    # ---- whole-body ZMP --------------------------------------------------------------------
+    def whole_body_zmp(
+        self, t: ArrayLike, base_pos: ArrayLike, base_quat: ArrayLike, q: ArrayLike
+    ) -> np.ndarray:
+        """Multi-body ZMP (N, 2) [m] on the ground z = 0 of a sampled motion.
+
+        The contact wrench must balance gravity and the rate of change of the centroidal
+        momentum: with total mass ``M``, COM ``c``, and angular momentum about the COM ``L``,
+
+            f   = M (c̈ + g e_z)
+            τ_O = c × f + L̇                     (moment of the contact forces about odom)
+
+        and the ZMP is where the horizontal moment vanishes, ``x = -τ_O,y / f_z``,
+        ``y = τ_O,x / f_z``:
+
+            x_zmp = (M c_x (c̈_z + g) - M c_z c̈_x - L̇_y) / (M (c̈_z + g))
+            y_zmp = (M c_y (c̈_z + g) - M c_z c̈_y + L̇_x) / (M (c̈_z + g))
+
+        This is eq. (2.1)-(2.2) for all bodies of the URDF including their rotational inertia
+        (for point masses ``L̇ = Σ m_i (r_i - c) × r̈_i`` turns it into eq. (2.1) exactly).
+
+        Numerics: ``c`` and ``L`` come from Pinocchio (``computeCentroidalMomentum``) at each
+        sample; the velocities it needs are second-order central differences of the samples
+        (joints: ``np.gradient``; base: ``v = Rᵀ ṗ``, ``ω = Rᵀ ω_odom`` with
+        ``ω_odom = 2 vec(q̇ ⊗ q̄)``), and ``c̈``, ``L̇`` are again central differences in time.
+
+        Args:
+            t: sample times (N,) [s], strictly increasing, N >= 3.
+            base_pos: base_link positions in odom (N, 3) [m].
+            base_quat: base_link orientations in odom (N, 4) (x, y, z, w).
+            q: joint angles (N, 12) [rad] in JOINT_NAMES order.
+        """
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 3:
+            raise KinematicsError(f"t has shape {t.shape}; need (N,) with N >= 3")
+        if not np.all(np.diff(t) > 0.0):
+            raise KinematicsError("t must be strictly increasing")
+        n = t.size
+        pos = _as_batch("base_pos", base_pos, (3,))
+        quat = _as_batch("base_quat", base_quat, (4,))
+        qj = _as_batch("q", q, (12,))
+        if pos.shape[0] != n or quat.shape[0] != n or qj.shape[0] != n:
+            raise KinematicsError(
+                f"t, base_pos, base_quat, q have {n}, {pos.shape[0]}, {quat.shape[0]}, {qj.shape[0]} samples"
+            )
+        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        # hemisphere continuity so that the finite differences of q are meaningful
+        flip = np.cumprod(np.where(np.einsum("ij,ij->i", quat[1:], quat[:-1]) < 0.0, -1.0, 1.0))
+        quat[1:] *= flip[:, None]
+        dpos = np.gradient(pos, t, axis=0, edge_order=2)
+        dquat = np.gradient(quat, t, axis=0, edge_order=2)
+        dqj = np.gradient(qj, t, axis=0, edge_order=2)
+        # ω_odom = 2 vec(q̇ ⊗ q*), q = (v, w): vec(a ⊗ b*) = w_b a_v - w_a b_v - a_v × b_v
+        qv, qw = quat[:, :3], quat[:, 3:]
+        dv, dw = dquat[:, :3], dquat[:, 3:]
+        omega_odom = 2.0 * (qw * dv - dw * qv - np.cross(dv, qv))
+        com = np.empty((n, 3))
+        ang = np.empty((n, 3))
+        model, data = self.model, self.data
+        qfull = np.empty(model.nq)
+        vfull = np.empty(model.nv)
+        for k in range(n):
+            qfull[:3] = pos[k]
+            qfull[3:7] = quat[k]
+            qfull[self._q_index] = qj[k]
+            Rt = rotation_matrix_from_quat(quat[k]).T
+            vfull[:3] = Rt @ dpos[k]
+            vfull[3:6] = Rt @ omega_odom[k]
+            vfull[self._v_index] = dqj[k]
+            pin.computeCentroidalMomentum(model, data, qfull, vfull)
+            com[k] = data.com[0]
+            ang[k] = data.hg.angular
+        ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
+        dL = np.gradient(ang, t, axis=0, edge_order=2)
+        return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+
+
+def zmp_from_momentum_rate(
+    mass: float, com: np.ndarray, com_acc: np.ndarray, ang_momentum_rate: np.ndarray
+) -> np.ndarray:
+    """ZMP (N, 2) [m] on z = 0 from COM (N,3) [m], c̈ (N,3) [m/s²] and L̇ about the COM (N,3) [N m].
+
+    See :meth:`RobotKinematics.whole_body_zmp` for the derivation.
+    """
+    c, a, dL = np.atleast_2d(com), np.atleast_2d(com_acc), np.atleast_2d(ang_momentum_rate)
+    fz = mass * (a[:, 2] + GRAVITY)
+    if np.any(fz <= 0.0):
+        k = int(np.flatnonzero(fz <= 0.0)[0])
+        raise KinematicsError(
+            f"vertical COM acceleration {a[k, 2]:.3f} m/s² <= -g at sample {k}: the robot would leave the ground"
+        )
+    x = (fz * c[:, 0] - mass * c[:, 2] * a[:, 0] - dL[:, 1]) / fz
+    y = (fz * c[:, 1] - mass * c[:, 2] * a[:, 1] + dL[:, 0]) / fz
+    return np.stack([x, y], axis=1)
+
+
+__all__ = [
+    "KinematicsError",
+    "LegGeometry",
+    "RobotKinematics",
+    "LEG_JOINTS",
+    "quat_from_matrix_many",
+    "rot_x",
+    "rot_y",
+    "rot_z",
+    "rot_y_many",
+    "rotation_angle_between",
+    "zmp_from_momentum_rate",
+]

@@ -1,0 +1,445 @@
+#!/usr/bin/env python3
+"""heeltoe walk: start the three nodes, walk the plan, record it, write the report (`make walk`).
+
+Starts ``sim_node``, ``planner_node`` and ``controller_node`` as separate processes (plain
+``subprocess``, the ``config/*.yaml`` parameter files, DDS kept on localhost in a domain of its
+own), waits until they are ready (topics discovered, plan received, services up -- never a fixed
+sleep), calls ``/heeltoe_controller/start``, shows progress, and stops every node cleanly
+(SIGINT, wait, then escalate; no orphan process, also on Ctrl-C or when one node dies -- then it
+says which node died and why).  Each run leaves ``runs/<timestamp>/`` (and ``runs/latest``):
+``summary.json``, ``report.html``, ``walk.gif`` and ``walk.mcap`` (every topic, ROS 2 CDR).
+
+Exit code 0 if and only if the walk succeeded; otherwise one line says why.
+
+Examples::
+
+    python walk.py                                   # table 7.1 walk + the two comparison walks
+    python walk.py --steps 4 --no-compare
+    python walk.py --param planner.step_length:=0.4 --param controller.preview_time:=1.2
+    python walk.py --push 5.5:60,0 --realtime
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent
+CONFIG = ROOT / "config"
+
+NODES = {
+    "sim": ("sim_node", "heeltoe_sim", CONFIG / "sim.yaml"),
+    "planner": ("planner_node", "heeltoe_planner", CONFIG / "planner.yaml"),
+    "controller": ("controller_node", "heeltoe_controller", CONFIG / "controller.yaml"),
+}
+ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_planner": "planner",
+           "controller": "controller", "heeltoe_controller": "controller"}
+
+
+class WalkFailed(RuntimeError):
+    """The walk did not succeed; the message is the one-line reason."""
+
+
+def parse_value(text: str) -> Any:
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_params(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``node.name:=value`` -> {node: {name: value}}; node is sim/planner/controller (or the node name)."""
+    out: dict[str, dict[str, Any]] = {k: {} for k in NODES}
+    for item in items:
+        if ":=" not in item or "." not in item.split(":=", 1)[0]:
+            raise SystemExit(f"--param expects node.name:=value, got '{item}'")
+        key, value = item.split(":=", 1)
+        node, name = key.split(".", 1)
+        if node not in ALIASES:
+            raise SystemExit(f"--param: unknown node '{node}' (one of {sorted(set(ALIASES))})")
+        out[ALIASES[node]][name] = parse_value(value)
+    return out
+
+
+def parse_push(text: str) -> tuple[float, float, float]:
+    try:
+        t, f = text.split(":", 1)
+        fx, fy = (float(v) for v in f.split(","))
+        return float(t), fx, fy
+    except ValueError as err:
+        raise SystemExit(f"--push expects TIME:FX,FY (e.g. 5.5:60,0), got '{text}'") from err
+
+
+def load_yaml_params(path: Path, node_name: str) -> dict[str, Any]:
+    import yaml
+
+    data = yaml.safe_load(path.read_text()) or {}
+    return dict((data.get(node_name) or {}).get("ros__parameters") or {})
+
+
+@dataclass
+class WalkResult:
+    label: str
+    ok: bool
+    reason: str
+    run_dir: Path
+    bag: Path | None
+    wall_s: float
+    sim_s: float
+    params: dict[str, dict[str, Any]]
+    final_state: str
+    controller_diag: dict[str, str] = field(default_factory=dict)
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+
+
+class Progress:
+    """One-line progress bar on a TTY; sparse lines otherwise (CI logs)."""
+
+    def __init__(self, label: str, total_s: float, n_steps: int, start_time: float, step_time: float, quiet: bool):
+        self.label, self.total_s, self.n_steps = label, total_s, n_steps
+        self.start_time, self.step_time, self.quiet = start_time, step_time, quiet
+        self.tty = sys.stdout.isatty()
+        self._last_print = 0.0
+
+    def step_of(self, t: float) -> int:
+        if t < self.start_time:
+            return 0
+        return int(min(self.n_steps, math.floor((t - self.start_time) / self.step_time) + 1))
+
+    def update(self, t: float, rtf: float, zmp_err_mm: float | None, state: str, final: bool = False) -> None:
+        if self.quiet:
+            return
+        frac = max(0.0, min(1.0, t / self.total_s)) if self.total_s > 0 else 0.0
+        width = 28
+        bar = "#" * int(frac * width) + "." * (width - int(frac * width))
+        err = f"{zmp_err_mm:5.1f} mm" if zmp_err_mm is not None else "   -   "
+        line = (f"[{self.label}] [{bar}] step {self.step_of(t):2d}/{self.n_steps}  t={t:6.2f}/{self.total_s:.2f} s"
+                f"  RTF {rtf:4.2f}x  ZMP err {err}  {state:<8}")
+        now = time.monotonic()
+        if self.tty:
+            sys.stdout.write("\r" + line + ("\n" if final else ""))
+            sys.stdout.flush()
+        elif final or now - self._last_print > 5.0:
+            print(line, flush=True)
+            self._last_print = now
+
+
+def _diag_values(msg: Any, node_name: str) -> dict[str, str] | None:
+    for st in msg.status:
+        if node_name in st.name:
+            vals = {kv.key: kv.value for kv in st.values}
+            vals.setdefault("message", st.message)
+            vals.setdefault("level", str(st.level[0] if isinstance(st.level, (bytes, bytearray)) else st.level))
+            return vals
+    return None
+
+
+def _state_of(vals: dict[str, str] | None) -> str:
+    if not vals:
+        return "?"
+    if "state" in vals:
+        return vals["state"]
+    words = vals.get("message", "").split()
+    return words[0] if words else "?"
+
+
+def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path, label: str,
+             params: dict[str, dict[str, Any]], record: bool) -> WalkResult:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PointStamped, WrenchStamped
+    from rosgraph_msgs.msg import Clock
+
+    from heeltoe_msgs_py import contract as c
+    from heeltoe_msgs_py.conversions import arrays_to_wrench
+    from heeltoe_msgs_py.harness_node import ProcessGroup
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    # effective parameters = yaml defaults + overrides, with the couplings kept consistent
+    eff = {k: load_yaml_params(NODES[k][2], NODES[k][1]) for k in NODES}
+    for k in NODES:
+        eff[k].update(params.get(k, {}))
+    if "control_rate_hz" not in params.get("sim", {}):
+        eff["sim"]["control_rate_hz"] = float(eff["controller"].get("rate_hz", 200.0))
+        params.setdefault("sim", {})["control_rate_hz"] = eff["sim"]["control_rate_hz"]
+    if "stand_height" not in params.get("sim", {}):
+        eff["sim"]["stand_height"] = float(eff["planner"].get("trunk_height", 0.55))
+        params.setdefault("sim", {})["stand_height"] = eff["sim"]["stand_height"]
+    if args.realtime:
+        params.setdefault("sim", {})["lockstep"] = False
+        eff["sim"]["lockstep"] = False
+    if args.gui:
+        params.setdefault("sim", {})["gui"] = True
+    pl = eff["planner"]
+    n_steps = int(pl.get("n_steps", 12))
+    duration = float(pl.get("start_time", 0.7)) + n_steps * float(pl.get("step_time", 1.0)) + float(pl.get("end_time", 0.8))
+
+    group = ProcessGroup(run_dir / "logs", domain_id=domain_id)
+    bag_path = run_dir / "walk.mcap" if record else None
+    recorder = None
+    clock = probe.collect(c.TOPIC_CLOCK, Clock)
+    diag = probe.collect(c.TOPIC_DIAGNOSTICS, DiagnosticArray)
+    zmp_meas = probe.collect(c.TOPIC_ZMP_MEASURED, PointStamped)
+    zmp_ref = probe.collect(c.TOPIC_ZMP_REFERENCE, PointStamped)
+    push_pub = probe.publisher(c.TOPIC_PUSH, WrenchStamped)
+    pushes = sorted(args.push or [])
+    t_wall0 = time.monotonic()
+    state = "?"
+    sim_t = 0.0
+    ok, reason = False, ""
+    ctrl_vals: dict[str, str] = {}
+    try:
+        if record:
+            from heeltoe_msgs_py.recorder_node import Recorder
+
+            recorder = Recorder(probe.node, bag_path)
+            recorder.start()
+        for key in ("sim", "planner", "controller"):
+            exe, node_name, yaml_path = NODES[key]
+            group.start(exe, name=node_name, params=params.get(key, {}), params_files=[yaml_path])
+        progress = Progress(label, duration, n_steps, float(pl.get("start_time", 0.7)), float(pl.get("step_time", 1.0)), args.quiet)
+
+        def check_alive() -> None:
+            dead = group.dead()
+            if dead:
+                p = dead[0]
+                tail = p.tail(8).strip().splitlines()
+                why = tail[-1] if tail else "no output"
+                raise WalkFailed(f"node {p.name} died (exit code {p.returncode()}): {why}")
+
+        def wait_until(pred: Any, timeout: float, what: str) -> None:
+            deadline = time.monotonic() + timeout
+            while not pred():
+                check_alive()
+                if time.monotonic() > deadline:
+                    raise WalkFailed(f"timeout: {what} not within {timeout:.0f} s")
+                time.sleep(0.02)
+
+        node = probe.node
+        wait_until(lambda: node.count_publishers(c.TOPIC_PLAN_JOINT_TRAJECTORY.name) >= 1, args.ready_timeout, "planner topics")
+        wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_STATES.name) >= 1, args.ready_timeout, "sim /joint_states")
+        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 2 if record else node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 1,
+                   args.ready_timeout, "controller subscribed to /joint_states")
+        wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout, "controller /joint_commands")
+        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout, "sim subscribed to /joint_commands")
+
+        def controller_ready() -> bool:
+            nonlocal ctrl_vals
+            for m in reversed(diag.messages[-20:]):
+                v = _diag_values(m, c.NODE_CONTROLLER)
+                if v:
+                    ctrl_vals = v
+                    return v.get("plan", v.get("has_plan", "")).lower() in ("true", "received", "yes", "1") or _state_of(v) == "IDLE" and "plan" not in v
+            return False
+
+        wait_until(controller_ready, args.ready_timeout, "controller received the plan")
+        res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
+        if not res.success:
+            raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")
+        # walk
+        deadline_wall = time.monotonic() + args.timeout
+        started = time.monotonic()
+        while True:
+            check_alive()
+            if clock.last is not None:
+                sim_t = clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
+            while pushes and sim_t >= pushes[0][0]:
+                tp, fx, fy = pushes.pop(0)
+                push_pub.publish(arrays_to_wrench(sim_t, [fx, fy, 0.0], [0.0, 0.0, 0.0], c.FRAME_BASE))
+                if not args.quiet:
+                    print(f"\n[{label}] push {fx:+.0f},{fy:+.0f} N at t = {sim_t:.2f} s", flush=True)
+            for m in reversed(diag.messages[-10:]):
+                v = _diag_values(m, c.NODE_CONTROLLER)
+                if v:
+                    ctrl_vals = v
+                    break
+            diag.messages[:-10] = []
+            state = _state_of(ctrl_vals)
+            err = None
+            if zmp_meas.last is not None and zmp_ref.last is not None:
+                a, b = zmp_meas.last.point, zmp_ref.last.point
+                err = 1000.0 * math.hypot(a.x - b.x, a.y - b.y)
+            zmp_meas.messages[:-2] = []
+            zmp_ref.messages[:-2] = []
+            clock.messages[:-2] = []
+            wall = time.monotonic() - started
+            progress.update(sim_t, sim_t / wall if wall > 0 else 0.0, err, state)
+            if state == "DONE":
+                ok, reason = True, f"walked {n_steps} steps in {sim_t:.2f} s sim time"
+                break
+            if state == "FALLEN":
+                raise WalkFailed(f"fell at t = {sim_t:.2f} s ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})")
+            if time.monotonic() > deadline_wall:
+                raise WalkFailed(f"timeout: walk not finished after {args.timeout:.0f} s wall (t = {sim_t:.2f} s, state {state})")
+            time.sleep(0.05)
+        progress.update(sim_t, sim_t / max(1e-9, time.monotonic() - started), None, state, final=True)
+    except WalkFailed as err:
+        ok, reason = False, str(err)
+        if not args.quiet:
+            print()
+    finally:
+        if recorder is not None:
+            recorder.stop()
+        codes = group.stop_all(timeout=2.0)
+        for sub in (clock, diag, zmp_meas, zmp_ref):
+            probe.node.destroy_subscription(sub.subscription)
+        probe.node.destroy_publisher(push_pub)
+    bad_exit = {k: v for k, v in codes.items() if v not in (0, None)}
+    if ok and bad_exit:
+        ok, reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
+    return WalkResult(label, ok, reason, run_dir, bag_path, time.monotonic() - t_wall0, sim_t, params, state,
+                      ctrl_vals, codes)
+
+
+def versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {"python": sys.version.split()[0]}
+    for dist in ("ros-jazzy-rclpy", "numpy", "scipy", "pybullet", "pin", "heeltoe-msgs-py"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    try:
+        import subprocess
+
+        out["git"] = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        pass
+    return out
+
+
+def analyse(result: WalkResult) -> dict[str, Any]:
+    """Metrics of one recorded walk (empty dict with a reason if there is no bag)."""
+    if result.bag is None or not result.bag.exists():
+        return {}
+    from heeltoe_sim.metrics import compute_metrics
+
+    return compute_metrics(result.bag, result.params.get("planner"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--param", action="append", default=[], metavar="NODE.NAME:=VALUE",
+                    help="any node parameter, e.g. planner.step_length:=0.5 (repeatable)")
+    ap.add_argument("--realtime", action="store_true", help="sim paced to the wall clock instead of lockstep")
+    ap.add_argument("--gui", action="store_true", help="PyBullet GUI window (needs a display)")
+    ap.add_argument("--no-record", action="store_true", help="no bag, no report (fastest)")
+    ap.add_argument("--no-compare", action="store_true", help="skip the zmp_feedback:=false and flat-foot comparison walks")
+    ap.add_argument("--push", action="append", type=parse_push, metavar="TIME:FX,FY", help="push the trunk at sim time TIME (repeatable)")
+    ap.add_argument("--out", type=Path, default=ROOT / "runs", help="where runs/<timestamp>/ goes")
+    ap.add_argument("--steps", type=int, default=None, help="number of steps (planner n_steps)")
+    ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
+    ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
+    ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+
+    params = parse_params(args.param)
+    if args.steps is not None:
+        params["planner"]["n_steps"] = args.steps
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = (args.out / stamp).resolve()
+    n = 1
+    while run_dir.exists():
+        run_dir = (args.out / f"{stamp}-{n}").resolve()
+        n += 1
+    run_dir.mkdir(parents=True)
+    latest = args.out / "latest"
+    try:
+        if latest.is_symlink() or latest.exists():
+            latest.unlink()
+        latest.symlink_to(run_dir.name)
+    except OSError:
+        pass
+
+    from heeltoe_msgs_py.environment import apply_localhost_env, reserve_domain_id
+
+    domain_id = int(os.environ["HEELTOE_DOMAIN_ID"]) if os.environ.get("HEELTOE_DOMAIN_ID") else reserve_domain_id()
+    apply_localhost_env(domain_id=domain_id)
+    from heeltoe_msgs_py.harness_node import GraphProbe
+
+    # Ctrl-C / SIGTERM: stop cleanly through the normal path (ProcessGroup.stop_all in finally)
+    def _interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _interrupt)
+    probe = GraphProbe("heeltoe_walk")
+    record = not args.no_record
+    results: dict[str, WalkResult] = {}
+    code = 1
+    try:
+        main_res = run_walk(args, probe, domain_id, run_dir, "heel-toe", params, record)
+        results["heel_toe"] = main_res
+        if record and not args.no_compare:
+            variants = {
+                "no_zmp_feedback": {"controller": {"zmp_feedback": False}},
+                "flat_foot": {"planner": {"heel_toe": False}},
+            }
+            for name, extra in variants.items():
+                p2 = {k: dict(v) for k, v in params.items()}
+                for k, v in extra.items():
+                    p2.setdefault(k, {}).update(v)
+                results[name] = run_walk(args, probe, domain_id, run_dir / "compare" / name, name, p2, record)
+        code = 0 if main_res.ok else 1
+    except KeyboardInterrupt:
+        print("\ninterrupted: every node stopped", file=sys.stderr)
+        code = 130
+    finally:
+        probe.close()
+
+    summary: dict[str, Any] = {"run_dir": str(run_dir), "domain_id": domain_id, "versions": versions(), "walks": {}}
+    metrics: dict[str, dict[str, Any]] = {}
+    for name, res in results.items():
+        entry: dict[str, Any] = {"ok": res.ok, "reason": res.reason, "wall_s": round(res.wall_s, 3), "sim_s": round(res.sim_s, 4),
+                                 "parameters": res.params, "final_state": res.final_state, "controller_diagnostics": res.controller_diag,
+                                 "exit_codes": res.exit_codes, "bag": str(res.bag) if res.bag else None}
+        try:
+            metrics[name] = analyse(res)
+        except Exception as err:  # noqa: BLE001 - a failed analysis must not hide the walk's outcome
+            metrics[name] = {"error": repr(err)}
+        entry["metrics"] = metrics[name]
+        summary["walks"][name] = entry
+    main_name = "heel_toe"
+    if main_name in results:
+        summary["ok"] = results[main_name].ok
+        summary["reason"] = results[main_name].reason
+        summary["metrics"] = metrics.get(main_name, {})
+        summary["real_time_factor"] = results[main_name].sim_s / results[main_name].wall_s if results[main_name].wall_s else None
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if record and main_name in results and results[main_name].bag and results[main_name].bag.exists():
+        try:
+            if not args.no_gif:
+                from heeltoe_sim.render import render_gif
+
+                render_gif(results[main_name].bag, run_dir / "walk.gif")
+            from heeltoe_sim.report import write_report
+
+            comps = {k: v for k, v in metrics.items() if k != main_name} or None
+            report = write_report(run_dir, metrics.get(main_name, {}), comps, results[main_name].bag, summary)
+            print(f"report: {report}")
+        except Exception as err:  # noqa: BLE001
+            print(f"report failed: {err!r}", file=sys.stderr)
+    print(f"run: {run_dir}")
+    if main_name in results:
+        res = results[main_name]
+        print(("walk succeeded: " if res.ok else "walk FAILED: ") + res.reason)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
