@@ -42,7 +42,7 @@ from typing import Iterable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from heeltoe_msgs_py.contract import JOINT_NAMES, LEG_FRAMES, LEG_JOINTS, SIDES
+from heeltoe_msgs_py.contract import JOINT_NAMES, LEG_FRAMES, SIDES
 from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams, urdf_path_for
 
@@ -556,7 +556,6 @@ __all__ = [
     "KinematicsError",
     "LegGeometry",
     "RobotKinematics",
-    "LEG_JOINTS",
     "quat_from_matrix_many",
     "rot_x",
     "rot_y",

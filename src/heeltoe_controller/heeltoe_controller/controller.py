@@ -1,0 +1,609 @@
+"""The controller core: ZMP preview control of the trunk closed on the measured ZMP (thesis ch. 5).
+
+One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
+
+1. validate the observation (any NaN/inf: keep the last safe command);
+2. trunk state estimate: the ground-truth base pose/twist (``trunk_state_source='odom'``) or
+   leg kinematics + IMU (``'kinematics'``: orientation from the IMU, position such that the
+   planned support foot sits at its planned pose: p_base = p_sole,plan - R_imu leg_fk(q)_p);
+   a tilt > ``fall_tilt`` or a height < ``fall_height`` latches FALLEN;
+3. measured ZMP from the ankle wrenches (:mod:`heeltoe_controller.zmp_measurement`) with the
+   ankle poses from leg FK of the measured joints and the estimated base pose;
+4. preview control (:mod:`heeltoe_controller.preview_control`) of a trunk correction δ per axis.
+   The plan's trunk X_ref already produces the plan's three-mass ZMP, so with
+   ``p = D (X_ref + δ) + E + F[k]`` the error is ``e[k] = D δ[k] - ε[k]``,
+   ``ε = p_ref - p_3m(plan) = r - D X_ref`` (the planner's own model mismatch), and eq. (5.16)
+   becomes, for the correction (incremental form, see :class:`PreviewLaw`; δ = 0 at rest
+   before the walk),
+
+       Δu[k] = -K_s e[k] - K_x Δδ[k] + Σ_{j=1}^{N} G[j] Δε[k+j],   δ[k+1] = A δ[k] + B u[k]
+
+   with e[k] the MEASURED error p_meas - p_ref (``zmp_feedback=True``; the model error when no
+   foot is loaded) or the model-predicted error D δ - ε (``zmp_feedback=False``).  The state fed
+   back through K_x is the controller's own cart state δ (the commanded correction; Kajita 2003),
+   the sensor enters through the integral of e;
+5. the command answering observation t_k is the desired state at t_{k+1} (what the world should
+   reach by the next observation): corrected trunk = planned trunk[k+1] + (δx, δy, 0); legs by
+   analytic IK of the planned sole poses relative to the corrected trunk,
+   ``p_sole^base = leg_fk(q_plan)_p - R_trunkᵀ (δx, δy, 0)``, orientation unchanged; joint
+   velocities = plan dq[k+1] + the finite difference of the IK correction
+   ``(Δq[k+1] - Δq[k]) / Δt``, Δq = q_ik - q_plan (the correction's velocity through the leg's
+   inverse Jacobian, to first order, without a Jacobian evaluation per tick).
+
+States: IDLE (hold the plan's first sample; with no plan ``stand_pose(robot, 0.55)``), WALKING,
+DONE (hold the final sample with the last correction frozen, so that nothing jumps), FAULT (set
+by the node on stale sensors: hold the last safe command; the plan pauses and resumes where it
+stopped), FALLEN (latched: hold).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from heeltoe_msgs_py.contract import SIDES
+from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+from heeltoe_msgs_py.robot import RobotParams, stand_pose
+from heeltoe_msgs_py.types import JointCommand, Observation
+
+from heeltoe_controller.preview_control import PreviewGains, PreviewLaw, gain_synthesis, offset_e, output_row
+from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
+from heeltoe_controller.zmp_measurement import measure_zmp
+
+_log = logging.getLogger(__name__)
+
+IDLE, WALKING, DONE, FAULT, FALLEN = "IDLE", "WALKING", "DONE", "FAULT", "FALLEN"
+CONTROLLER_STATES = (IDLE, WALKING, DONE, FAULT, FALLEN)
+TRUNK_STATE_SOURCES = ("odom", "kinematics")
+DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
+MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
+_CURRENT = object()
+
+
+class ControllerError(RuntimeError):
+    """An operation the controller refuses in its current state (message says why)."""
+
+
+class ControllerConfigError(ValueError):
+    """A controller parameter outside its limits; the message names the value and the limit."""
+
+
+# name -> (lower, upper, unit, description); the node's descriptors use the same ranges.
+RANGES: dict[str, tuple[float, float, str, str]] = {
+    "rate_hz": (10.0, 2000.0, "Hz", "control rate (the sim's control_rate_hz must match)"),
+    "preview_time": (0.0, 10.0, "s", "preview horizon N Δt (at least one tick)"),
+    "zmp_weight": (1e-9, 1e9, "", "Q: weight of the ZMP-error (integral) state, eq. 5.15"),
+    "jerk_weight": (1e-15, 1e3, "", "R: weight of the incremental trunk jerk, eq. 5.15"),
+    "contact_force_threshold": (1.0, 2000.0, "N", "a foot counts for the measured ZMP above this F_z"),
+    "sensor_timeout": (0.0, 10.0, "s", "sensor data older than this -> FAULT (at least one tick)"),
+    "max_correction": (0.0, 0.5, "m", "limit of the trunk correction per axis"),
+    "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
+    "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
+}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Controller parameters (contract defaults).  Units in brackets."""
+
+    rate_hz: float = 200.0  # [Hz]
+    preview_time: float = 1.6  # [s]
+    zmp_weight: float = 1.0  # Q [-]
+    jerk_weight: float = 1e-6  # R [-]
+    zmp_feedback: bool = True
+    contact_force_threshold: float = 20.0  # [N]
+    sensor_timeout: float = 0.05  # [s]
+    trunk_state_source: str = "odom"  # odom | kinematics
+    max_correction: float = 0.1  # [m]
+    fall_tilt: float = math.radians(15.0)  # [rad]
+    fall_height: float = 0.4  # [m]
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi, unit, _) in RANGES.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ControllerConfigError(f"{name} = {v!r} must be a number")
+            if not math.isfinite(v) or v < lo or v > hi:
+                raise ControllerConfigError(f"{name} = {v} {unit} is outside the allowed range [{lo}, {hi}] {unit}")
+        tick = 1.0 / self.rate_hz
+        if self.preview_time < tick:
+            raise ControllerConfigError(
+                f"preview_time = {self.preview_time} s is shorter than one control tick 1/rate_hz = {tick:.6g} s"
+            )
+        if self.sensor_timeout < tick:
+            raise ControllerConfigError(
+                f"sensor_timeout = {self.sensor_timeout} s is shorter than one control tick 1/rate_hz = {tick:.6g} s"
+            )
+        if not isinstance(self.zmp_feedback, bool):
+            raise ControllerConfigError(f"zmp_feedback = {self.zmp_feedback!r} must be a bool")
+        if self.trunk_state_source not in TRUNK_STATE_SOURCES:
+            raise ControllerConfigError(
+                f"trunk_state_source = {self.trunk_state_source!r} must be one of {TRUNK_STATE_SOURCES}"
+            )
+
+    @property
+    def dt(self) -> float:
+        """Control period Δt = 1 / rate_hz [s]."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def preview_steps(self) -> int:
+        """N = round(preview_time / Δt) (>= 1)."""
+        return max(1, int(round(self.preview_time * self.rate_hz)))
+
+    def with_changes(self, **changes: Any) -> "ControllerConfig":
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TrunkCommand:
+    position: np.ndarray  # (3,) commanded base_link position in odom [m]
+    velocity: np.ndarray  # (3,) [m/s]
+    correction: np.ndarray  # (2,) δ (x, y) [m]
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    command: JointCommand
+    zmp_measured: np.ndarray | None  # (2,) [m] in odom, None = undefined (no foot loaded)
+    zmp_reference: np.ndarray  # (2,) [m] reference at the observation time
+    zmp_error: np.ndarray | None  # (2,) measured - reference [m] (None if undefined)
+    zmp_model: np.ndarray  # (2,) model-predicted ZMP of the commanded motion at t_k [m]
+    state: str
+    trunk_command: TrunkCommand
+    tick: int  # plan tick k (-1 before the walk)
+    trunk_position_estimate: np.ndarray | None = None  # (3,) [m]
+    note: str = ""  # why the last safe command was held, if it was
+
+
+@dataclass
+class ControllerStats:
+    """Counters for diagnostics."""
+
+    ticks: int = 0
+    invalid_observations: int = 0
+    missed_ticks: int = 0
+    ik_saturations: int = 0
+    zmp_undefined: int = 0
+    saturated_corrections: int = 0
+    last_reason: str = ""
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Everything a config/reference change needs, computed off the control tick
+    (:meth:`PreviewController.prepare`) and swapped in at once (:meth:`PreviewController.apply`)."""
+
+    config: ControllerConfig
+    reference: ReferenceTrajectory | None
+    gains: PreviewGains
+    grid: ReferenceGrid | None
+    eps: np.ndarray | None  # (K, 2) ε = p_ref - p_3m(plan) [m] on the grid
+    deps: np.ndarray | None  # (K, 2) Δε[k] = ε[k] - ε[k-1] (Δε[0] = 0: at rest before the walk)
+    F: np.ndarray | None  # (K, 2) F[k] of eq. (5.10) [m]
+    r: np.ndarray | None  # (K, 2) r[k] = p_ref - E - F (eq. 5.11's p_base^ref) [m]
+    E: np.ndarray  # (2,)
+    trunk_height: float  # h used in D [m]
+    synthesis_ms: float  # time the gain synthesis took [ms]
+
+
+class PreviewController:
+    """See the module docstring.  ``reference`` may be None (stand until one is set)."""
+
+    def __init__(
+        self,
+        robot: RobotParams,
+        reference: ReferenceTrajectory | None = None,
+        config: ControllerConfig | None = None,
+        kinematics: object | None = None,
+    ) -> None:
+        from heeltoe_planner.inverse_kinematics import make_ik
+        from heeltoe_planner.kinematics import RobotKinematics
+
+        self.robot = robot
+        self.kinematics = kinematics if kinematics is not None else (
+            reference.kinematics if reference is not None else RobotKinematics(robot)
+        )
+        self._fk = self.kinematics.geometry.fk  # type: ignore[attr-defined]
+        self._ik = make_ik("analytic", robot)
+        self._ik_saturating = make_ik("analytic", robot, saturate=True)
+        self._stand = stand_pose(robot, DEFAULT_STAND_HEIGHT)
+        self.stats = ControllerStats()
+        self.state = IDLE
+        self._state_before_fault = IDLE
+        self._fault_since: float | None = None
+        self._t0: float | None = None
+        self._k_prev = -1
+        self._dq_corr_prev = np.zeros(12)
+        self._last_output: ControllerOutput | None = None
+        self._last_safe: JointCommand | None = None
+        self._prev_base: tuple[float, np.ndarray] | None = None
+        self._p: Prepared = self.prepare(config or ControllerConfig(), reference)  # type: ignore[has-type]
+        self.law = PreviewLaw(self._p.gains)
+        self._install(self._p)
+
+    # ---- configuration --------------------------------------------------------------------------
+    @property
+    def config(self) -> ControllerConfig:
+        return self._p.config
+
+    @property
+    def reference(self) -> ReferenceTrajectory | None:
+        return self._p.reference
+
+    @property
+    def gains(self) -> PreviewGains:
+        return self._p.gains
+
+    @property
+    def prepared(self) -> Prepared:
+        return self._p
+
+    def prepare(self, config: ControllerConfig, reference: ReferenceTrajectory | None | object = _CURRENT) -> Prepared:
+        """Gains (and the reference on the control grid) for ``config``; pure, thread-safe.
+
+        ``reference`` defaults to the current one.
+        """
+        ref = self._p.reference if reference is _CURRENT else reference
+        if ref is not None and not isinstance(ref, ReferenceTrajectory):
+            raise ControllerError(f"reference must be a ReferenceTrajectory or None, got {type(ref).__name__}")
+        h = ref.trunk_height if ref is not None else DEFAULT_STAND_HEIGHT
+        d = output_row(self.robot, h)
+        t_start = time.perf_counter()
+        gains = gain_synthesis(config.dt, config.preview_steps, d, config.zmp_weight, config.jerk_weight)
+        ms = (time.perf_counter() - t_start) * 1e3
+        E = offset_e(self.robot)
+        grid = eps = deps = F = r = None
+        if ref is not None:
+            grid = ref.grid(config.dt, pad_steps=config.preview_steps + 2)
+            X_pos = grid.trunk_pos[:, :2]
+            X_acc = grid.trunk_acc[:, :2]
+            DX = d[0] * X_pos + d[2] * X_acc  # D X_ref per axis
+            F = grid.zmp_model - DX - E
+            r = grid.zmp - E - F
+            eps = r - DX  # = p_ref - p_3m(plan)
+            deps = np.diff(eps, axis=0, prepend=eps[:1])
+        return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms)
+
+    def apply(self, prepared: Prepared) -> None:
+        """Swap in a :meth:`prepare` result (call from the control thread, between ticks)."""
+        if prepared.reference is not self._p.reference and self.state == WALKING:
+            raise ControllerError("a new reference is refused while WALKING (take it when IDLE or DONE)")
+        self._p = prepared
+        self.law.set_gains(prepared.gains)
+        self._install(prepared)
+
+    def _install(self, p: Prepared) -> None:
+        self._dt = p.config.dt
+        self._n = p.config.preview_steps
+        self._d = p.gains.d
+        self._thr = p.config.contact_force_threshold
+        if p.grid is not None:
+            g = p.grid
+            self._grid = g
+            self._last_k = g.n_plan - 1
+            self._kmax = g.size - 1
+            self._q_first = g.q[0].copy()
+            self._zmp_first = g.zmp[0].copy()
+        else:
+            self._grid = None  # type: ignore[assignment]
+            self._q_first = self._stand.copy()
+            self._zmp_first = np.zeros(2)
+
+    def reconfigure(self, config: ControllerConfig) -> Prepared:
+        """Recompute gains for ``config`` now and swap them in."""
+        p = self.prepare(config)
+        self.apply(p)
+        return p
+
+    def set_reference(self, reference: ReferenceTrajectory | None) -> None:
+        """Take a new plan (refused while WALKING); the state returns to IDLE."""
+        if self.state == WALKING:
+            raise ControllerError("a new reference is refused while WALKING (take it when IDLE or DONE)")
+        self.apply(self.prepare(self.config, reference))
+        if self.state == DONE:
+            self._set_state(IDLE, "new reference")
+        self._t0 = None
+        self._k_prev = -1
+
+    # ---- state machine --------------------------------------------------------------------------
+    def _set_state(self, state: str, why: str) -> None:
+        if state != self.state:
+            _log.info("controller state %s -> %s (%s)", self.state, state, why)
+            self.state = state
+
+    def start(self, t: float) -> None:
+        """Begin the walk at time ``t`` [s] (plan time 0 = t)."""
+        if not math.isfinite(t):
+            raise ControllerError(f"start time {t} must be finite")
+        if self._p.reference is None:
+            raise ControllerError("cannot start: no reference (plan) has been set")
+        if self.state not in (IDLE, DONE):
+            raise ControllerError(f"cannot start in state {self.state} (only from IDLE or DONE)")
+        self._t0 = float(t)
+        self._k_prev = -1
+        self.law.reset()
+        self._dq_corr_prev = np.zeros(12)
+        self._set_state(WALKING, f"start at t = {t:.3f} s")
+
+    def set_fault(self, reason: str, t: float | None = None) -> None:
+        """Enter FAULT (hold the last safe command) -- the node calls this on stale sensors."""
+        self.stats.last_reason = reason
+        if self.state in (FAULT, FALLEN):
+            return
+        self._state_before_fault = self.state
+        self._fault_since = t
+        self._set_state(FAULT, reason)
+
+    def clear_fault(self, t: float | None = None) -> None:
+        """Leave FAULT to the state before it; a walk resumes where it paused."""
+        if self.state != FAULT:
+            return
+        if self._state_before_fault == WALKING and self._t0 is not None and t is not None and self._fault_since is not None:
+            self._t0 += t - self._fault_since
+        self._fault_since = None
+        self._set_state(self._state_before_fault, "sensors fresh again")
+
+    def reset(self) -> None:
+        """Back to IDLE (also from FALLEN), integral and correction cleared."""
+        self.law.reset()
+        self._t0 = None
+        self._k_prev = -1
+        self._dq_corr_prev = np.zeros(12)
+        self._set_state(IDLE, "reset")
+
+    # ---- the tick ------------------------------------------------------------------------------
+    def update(self, obs: Observation, t: float) -> ControllerOutput:
+        """One control tick for the observation at time ``t`` [s]; see the module docstring."""
+        self.stats.ticks += 1
+        bad = _invalid_field(obs) if math.isfinite(t) else "t"
+        if bad is not None:
+            self.stats.invalid_observations += 1
+            return self._hold(f"observation field {bad} is not finite", t)
+        if self.state == FAULT:
+            return self._hold(self.stats.last_reason or "FAULT", t)
+        if self.state == FALLEN:
+            return self._hold("FALLEN", t)
+        g = self._grid
+        # plan tick of this observation
+        if self.state == WALKING and self._t0 is not None:
+            k = int(round((t - self._t0) / self._dt))
+            k = max(0, min(k, self._last_k))
+        elif self.state == DONE and g is not None:
+            k = self._last_k
+        else:
+            k = -1
+        # 2. trunk state estimate
+        R_base, p_base = self._trunk_estimate(obs, max(k, 0))
+        tilt = math.acos(max(-1.0, min(1.0, R_base[2, 2])))
+        cfg = self._p.config
+        if tilt > cfg.fall_tilt or p_base[2] < cfg.fall_height:
+            why = (
+                f"trunk tilt {math.degrees(tilt):.1f} deg > {math.degrees(cfg.fall_tilt):.1f} deg"
+                if tilt > cfg.fall_tilt
+                else f"trunk height {p_base[2]:.3f} m < {cfg.fall_height} m"
+            )
+            self.stats.last_reason = why
+            self._set_state(FALLEN, why)
+            return self._hold(why, t)
+        # 3. measured ZMP
+        poses = {}
+        q = obs.q
+        ah = self.robot.ankle_height
+        for i, side in enumerate(SIDES):
+            Rs, ps = self._fk(side, q[6 * i : 6 * i + 6])
+            Ra = R_base @ Rs
+            pa = R_base @ ps + p_base
+            if ah:
+                pa = pa + ah * Ra[:, 2]
+            poses[side] = (Ra, pa)
+        meas = measure_zmp({"l_": obs.wrench_l, "r_": obs.wrench_r}, poses, self._thr)
+        zmp_meas = None if meas is None else meas.zmp
+        if meas is None:
+            self.stats.zmp_undefined += 1
+        # 4./5. by state
+        if self.state == WALKING and g is not None:
+            out = self._walk_tick(k, zmp_meas, t, p_base)
+        else:
+            out = self._static_output(zmp_meas, t, p_base)
+        cmd = out.command
+        if not (np.all(np.isfinite(cmd.position)) and np.all(np.isfinite(cmd.velocity))):
+            self.stats.invalid_observations += 1
+            return self._hold("command not finite", t)
+        self._last_safe = cmd
+        self._last_output = out
+        return out
+
+    def _walk_tick(self, k: int, zmp_meas: np.ndarray | None, t: float, p_base: np.ndarray) -> ControllerOutput:
+        g, law, d = self._grid, self.law, self._d
+        eps, deps = self._p.eps, self._p.deps
+        assert eps is not None and deps is not None
+        n = self._n
+        if k <= self._k_prev and self._last_output is not None:
+            return self._last_output  # same tick again: the same answer
+        # catch up on missed ticks with the model error (no measurement for them)
+        start = self._k_prev + 1
+        if k - start > 0:
+            missed = k - start
+            self.stats.missed_ticks += missed
+            for j in range(max(start, k - MAX_CATCH_UP_STEPS), k):
+                e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[j]
+                law.step(e_model, deps[j + 1 : j + 1 + n])
+        self._k_prev = k
+        e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[k]
+        zmp_model = g.zmp[k] + e_model
+        if self._p.config.zmp_feedback and zmp_meas is not None:
+            e = zmp_meas - g.zmp[k]
+        else:
+            e = e_model
+        saturated = bool(np.any(np.abs(law.X[0]) >= self._p.config.max_correction))
+        law.step(e, deps[k + 1 : k + 1 + n], integrate=not saturated)
+        lim = self._p.config.max_correction
+        X = law.X
+        over = np.abs(X[0]) > lim
+        if np.any(over):
+            self.stats.saturated_corrections += 1
+            X[0] = np.clip(X[0], -lim, lim)
+            out_vel = over & (X[1] * X[0] > 0.0)
+            X[1, out_vel] = 0.0
+            X[2, over] = 0.0
+        k1 = min(k + 1, self._kmax)
+        cmd, trunk = self._command(k1, X[0], X[1])
+        if k1 >= self._last_k:
+            self._set_state(DONE, "end of the plan")
+        return ControllerOutput(
+            command=cmd,
+            zmp_measured=zmp_meas,
+            zmp_reference=g.zmp[k].copy(),
+            zmp_error=None if zmp_meas is None else zmp_meas - g.zmp[k],
+            zmp_model=zmp_model,
+            state=self.state,
+            trunk_command=trunk,
+            tick=k,
+            trunk_position_estimate=p_base,
+        )
+
+    def _command(self, k1: int, delta: np.ndarray, delta_vel: np.ndarray) -> tuple[JointCommand, TrunkCommand]:
+        g = self._grid
+        Rt = g.trunk_R[k1]
+        dx, dy = float(delta[0]), float(delta[1])
+        # R_tᵀ (δx, δy, 0)
+        sx = Rt[0, 0] * dx + Rt[1, 0] * dy
+        sy = Rt[0, 1] * dx + Rt[1, 1] * dy
+        sz = Rt[0, 2] * dx + Rt[1, 2] * dy
+        q_plan = g.q[k1]
+        q = np.empty(12)
+        for i, side in enumerate(SIDES):
+            p = g.sole_p_in_base[k1, i]
+            target = (p[0] - sx, p[1] - sy, p[2] - sz)
+            R = g.sole_R_in_base[k1, i]
+            try:
+                q[6 * i : 6 * i + 6] = self._ik.solve(side, R, target)
+            except Exception:  # IKError: out of reach / limits -> the nearest feasible pose
+                self.stats.ik_saturations += 1
+                q[6 * i : 6 * i + 6] = self._ik_saturating.solve(side, R, target)
+        dq_corr = q - q_plan
+        dq = g.dq[k1] + (dq_corr - self._dq_corr_prev) / self._dt
+        self._dq_corr_prev = dq_corr
+        pos = g.trunk_pos[k1].copy()
+        pos[0] += dx
+        pos[1] += dy
+        vel = g.trunk_vel[k1].copy()
+        vel[0] += float(delta_vel[0])
+        vel[1] += float(delta_vel[1])
+        return JointCommand(position=q, velocity=dq), TrunkCommand(pos, vel, np.array([dx, dy]))
+
+    def _static_output(self, zmp_meas: np.ndarray | None, t: float, p_base: np.ndarray) -> ControllerOutput:
+        g = self._grid
+        if self.state == DONE and g is not None:
+            k = self._last_k
+            delta = self.law.X[0].copy()
+            cmd, trunk = self._command(k, delta, np.zeros(2))
+            cmd = JointCommand(position=cmd.position, velocity=np.zeros(12))
+            trunk = TrunkCommand(trunk.position, np.zeros(3), trunk.correction)
+            zref = g.zmp[k].copy()
+            zmodel = zref + self._d[0] * delta
+            tick = k
+        else:  # IDLE
+            cmd = JointCommand(position=self._q_first.copy(), velocity=np.zeros(12))
+            if g is not None:
+                trunk = TrunkCommand(g.trunk_pos[0].copy(), np.zeros(3), np.zeros(2))
+            else:
+                trunk = TrunkCommand(np.array([0.0, 0.0, DEFAULT_STAND_HEIGHT]), np.zeros(3), np.zeros(2))
+            zref = self._zmp_first.copy()
+            zmodel = zref.copy()
+            tick = -1
+        return ControllerOutput(
+            command=cmd,
+            zmp_measured=zmp_meas,
+            zmp_reference=zref,
+            zmp_error=None if zmp_meas is None else zmp_meas - zref,
+            zmp_model=zmodel,
+            state=self.state,
+            trunk_command=trunk,
+            tick=tick,
+            trunk_position_estimate=p_base,
+        )
+
+    def _hold(self, why: str, t: float) -> ControllerOutput:
+        """The last safe command (or the stand pose before any) with the reason."""
+        cmd = self._last_safe
+        if cmd is None:
+            cmd = JointCommand(position=self._q_first.copy(), velocity=np.zeros(12))
+        cmd = JointCommand(position=cmd.position.copy(), velocity=np.zeros(12))
+        last = self._last_output
+        zref = last.zmp_reference if last is not None else self._zmp_first.copy()
+        trunk = last.trunk_command if last is not None else TrunkCommand(np.zeros(3), np.zeros(3), np.zeros(2))
+        return ControllerOutput(
+            command=cmd,
+            zmp_measured=None,
+            zmp_reference=zref,
+            zmp_error=None,
+            zmp_model=zref,
+            state=self.state,
+            trunk_command=trunk,
+            tick=last.tick if last is not None else -1,
+            note=why,
+        )
+
+    def _trunk_estimate(self, obs: Observation, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if self._p.config.trunk_state_source == "odom":
+            return rotation_matrix_from_quat(obs.base_orientation), np.asarray(obs.base_position, dtype=float)
+        R_imu = rotation_matrix_from_quat(obs.imu_orientation)
+        g = self._grid
+        if g is None:
+            sup, p_sole = 0, np.array([0.0, 0.5 * self.robot.hip_width, 0.0])
+        else:
+            kk = min(k, self._kmax)
+            sup = int(g.support[kk])
+            p_sole = g.sole_p[kk, sup]
+        side = SIDES[sup]
+        _, p_fk = self._fk(side, obs.q[6 * sup : 6 * sup + 6])
+        return R_imu, p_sole - R_imu @ p_fk
+
+
+def _invalid_field(obs: Observation) -> str | None:
+    """Name of the first non-finite field the controller uses, else None."""
+    fields: tuple[tuple[str, Any], ...] = (
+        ("q", obs.q),
+        ("dq", obs.dq),
+        ("wrench_l.force", obs.wrench_l.force),
+        ("wrench_l.torque", obs.wrench_l.torque),
+        ("wrench_r.force", obs.wrench_r.force),
+        ("wrench_r.torque", obs.wrench_r.torque),
+        ("imu_orientation", obs.imu_orientation),
+        ("base_position", obs.base_position),
+        ("base_orientation", obs.base_orientation),
+        ("base_linear_velocity", obs.base_linear_velocity),
+    )
+    for name, v in fields:
+        a = np.asarray(v, dtype=float)
+        if not np.isfinite(a).all():
+            return name
+    return None
+
+
+def observation_is_finite(obs: Observation) -> bool:
+    return _invalid_field(obs) is None
+
+
+__all__ = [
+    "ControllerConfig",
+    "ControllerConfigError",
+    "ControllerError",
+    "ControllerOutput",
+    "ControllerStats",
+    "PreviewController",
+    "Prepared",
+    "RANGES",
+    "TrunkCommand",
+    "CONTROLLER_STATES",
+]

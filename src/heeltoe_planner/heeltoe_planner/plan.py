@@ -1,0 +1,351 @@
+"""The assembled walk plan (thesis ch. 3-4 and 6.3-6.5): gait -> ZMP -> transitions -> feet and
+trunk -> inverse kinematics -> joint velocities.
+
+:func:`make_plan` runs the pipeline on the sample grid ``t_k = k · sample_time`` (plus the end
+time, see :meth:`~heeltoe_planner.gait.Gait.sample_times`):
+
+1. gait (eq. 3.1-3.3): footsteps and phases -- :func:`heeltoe_planner.gait.plan_gait`;
+2. reference ZMP (eq. 3.14-3.22) -- :func:`heeltoe_planner.zmp_interpolation.interpolate_zmp`;
+3. transition model (eq. 4.1-4.2): toe-off / heel-strike pitch and height --
+   :func:`heeltoe_planner.transition.solve_transitions` (skipped for the flat-foot baseline);
+4. feet (eq. 4.5, 4.8-4.9) -- :func:`heeltoe_planner.swing.foot_trajectories`;
+5. trunk (eq. 4.3-4.7, 2.3-2.4) as one boundary value problem, starting and ending at rest --
+   :func:`heeltoe_planner.three_mass.solve_trunk`;
+6. joints: the sole pose relative to the (upright) trunk, ``R = Ry(φ)``, ``p = p_sole - p_trunk``,
+   through the leg IK named by ``params.ik_method`` (6.4), vectorised over all samples;
+7. joint velocities, eq. (6.12)-(6.13): ``q̇ = J(q)⁻¹ [v_sole - v_trunk; (0, φ̇, 0)]`` with the
+   6x6 leg Jacobian relative to base_link (:mod:`heeltoe_planner.joint_velocities`), from the
+   feet's analytic velocities and the trunk's discrete ones.
+
+The plan's first and last samples are the stand pose (feet flat under the hips, base_link at
+``trunk_height``, knees bent; :func:`heeltoe_msgs_py.robot.stand_pose`), at rest.
+
+The summary reports (and never asserts) the multi-body ZMP of the planned joint motion on the
+real URDF mass distribution (Pinocchio, :meth:`RobotKinematics.whole_body_zmp`) against the
+plan's reference: the three-mass model's modelling error.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
+from heeltoe_msgs_py.robot import RobotParams, stand_pose
+from heeltoe_planner.gait import Gait, plan_gait
+from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_planner.swing import (
+    CONTACT_FLAT,
+    CONTACT_HEEL,
+    CONTACT_SWING,
+    CONTACT_TOE,
+    SWING_HEIGHT,
+    FootTrajectory,
+    contact_edge_height,
+    foot_trajectories,
+    lowest_sole_height,
+)
+from heeltoe_planner.three_mass import PointMass, TrunkSolution, multi_mass_zmp, solve_trunk
+from heeltoe_planner.transition import TransitionSolution, solve_transitions
+
+_log = logging.getLogger(__name__)
+
+MAX_FOOT_PITCH = 0.35  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
+UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
+CONTACT_NAMES = {CONTACT_SWING: "swing", CONTACT_FLAT: "flat", CONTACT_HEEL: "heel", CONTACT_TOE: "toe"}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A complete walk plan sampled at ``t`` (N,) [s]; everything in ``odom`` (REP-103).
+
+    zmp (N, 2): the reference ZMP the trunk tracks (the interpolated ZMP of ch. 3 plus the
+    start/end rest correction of :mod:`heeltoe_planner.three_mass`) [m]; zmp_interpolated (N, 2):
+    ch. 3's reference alone.  trunk_pos / trunk_vel / trunk_acc (N, 3): base_link position and
+    its discrete derivatives [m, m/s, m/s²]; trunk_quat (N, 4) (x, y, z, w), upright.
+    sole[side] (N, 4): x, y, z [m], pitch [rad] of ``<side>sole``; sole_vel[side] their rates;
+    contact[side] (N,): 0 swing, 1 flat, 2 on the heel, 3 on the toe.  q, dq (N, 12): joint
+    angles [rad] and velocities [rad/s] in JOINT_NAMES order.  transition: eq. (4.1)-(4.2)
+    solution with residuals (None for the flat-foot baseline).  three_mass_zmp (N, 2): eq. (2.3)
+    of the planned masses.  summary: figures (see :func:`make_plan`).
+    """
+
+    params: WalkParams
+    robot: RobotParams
+    gait: Gait
+    zmp_traj: Any
+    t: np.ndarray
+    zmp: np.ndarray
+    zmp_interpolated: np.ndarray
+    trunk_pos: np.ndarray
+    trunk_vel: np.ndarray
+    trunk_acc: np.ndarray
+    trunk_quat: np.ndarray
+    sole: Mapping[str, np.ndarray]
+    sole_vel: Mapping[str, np.ndarray]
+    contact: Mapping[str, np.ndarray]
+    q: np.ndarray
+    dq: np.ndarray
+    transition: TransitionSolution | None
+    corrected_segments: Sequence[int]
+    three_mass_zmp: np.ndarray
+    feet: Mapping[str, FootTrajectory] = field(repr=False)
+    trunk: TrunkSolution = field(repr=False)
+    summary: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t.size)
+
+    def footprints(self) -> list[np.ndarray]:
+        """The sole rectangles (4, 2) of every footstep, both feet, in time order per foot."""
+        return [fs.corners(self.robot) for s in SIDES for fs in self.gait.footsteps[s]]
+
+    def summary_line(self) -> str:
+        """One line for the log."""
+        s = self.summary
+        parts = [
+            f"{'heel-toe' if self.params.heel_toe else 'flat-foot'} plan",
+            f"{s['samples']} samples / {s['duration_s']:.2f} s",
+            f"ZMP margin {1e3 * s['min_zmp_margin_m']:.1f} mm",
+            f"three-mass ZMP err {1e3 * s['three_mass_zmp_error_max_m']:.2g} mm",
+        ]
+        if self.transition is not None:
+            parts.append(
+                f"θ_i {math.degrees(self.transition.theta_i):.1f}° z_i {1e3 * self.transition.z_i:.1f} mm"
+                f" (residual {s['max_transition_residual_m']:.1e} m)"
+            )
+        if "whole_body_zmp_error_rms_m" in s:
+            parts.append(
+                f"whole-body ZMP err rms {1e3 * s['whole_body_zmp_error_rms_m']:.1f} / max "
+                f"{1e3 * s['whole_body_zmp_error_max_m']:.1f} mm"
+            )
+        parts.append(f"planned in {s['planning_time_ms']:.0f} ms")
+        return ", ".join(parts)
+
+
+def _sole_targets(sole: np.ndarray, trunk_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R (N,3,3), p (N,3)) of a sole relative to the upright trunk."""
+    n = sole.shape[0]
+    c, s = np.cos(sole[:, 3]), np.sin(sole[:, 3])
+    R = np.zeros((n, 3, 3))
+    R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, s, 1.0, -s, c
+    p = sole[:, :3] - trunk_pos
+    return R, p
+
+
+KNEE_SINGULAR = 0.02  # [rad] below this knee bend the damped inverse of joint_velocities is used
+
+
+def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    """Eq. (6.13) ``q̇ = J⁻¹ ẋ`` for all samples: a batched LU solve, and the damped inverse of
+    :func:`heeltoe_planner.joint_velocities.damped_inverse_solve` where the knee is nearly
+    straight (the leg's only singularity).  Same result as
+    :func:`~heeltoe_planner.joint_velocities.leg_joint_velocities_many`, ~20x faster."""
+    from heeltoe_planner.joint_velocities import damped_inverse_solve
+
+    J = kin.leg_jacobian_many(side, q6)
+    out = np.empty_like(twist)
+    near = np.abs(q6[:, 3]) < KNEE_SINGULAR
+    ok = ~near
+    if np.any(ok):
+        out[ok] = np.linalg.solve(J[ok], twist[ok][..., None])[..., 0]
+    if np.any(near):
+        out[near] = damped_inverse_solve(J[near], twist[near])
+    return out
+
+
+def _ik_failure(err: Exception, side: str, plan_t: np.ndarray, gait: Gait, p_rel: np.ndarray, robot: RobotParams, params: WalkParams) -> InfeasibleGaitError:
+    """An InfeasibleGaitError that says when and in which phase the leg fails."""
+    import re
+
+    hip = robot.hip_offsets[side]
+    d = np.linalg.norm(p_rel - hip, axis=1)
+    m = re.search(r"sample (\d+) of", str(err))
+    k = int(m.group(1)) if m else int(np.argmax(d))
+    ph = gait.phase_at(float(plan_t[k]))
+    return InfeasibleGaitError(
+        f"inverse kinematics (6.4, ik_method = {params.ik_method}) fails for the {side} leg with "
+        f"step_length = {params.step_length} m, trunk_height = {params.trunk_height} m, "
+        f"step_time = {params.step_time} s, double_support_ratio = {params.double_support_ratio}: {err} "
+        f"(first failure at t = {plan_t[k]:.3f} s, {ph.kind} phase of step {ph.step_index}, hip-ankle distance "
+        f"{d[k]:.3f} m vs l_t + l_s = {robot.leg_length:.3f} m)"
+    )
+
+
+def make_plan(
+    params: WalkParams,
+    robot: RobotParams,
+    *,
+    swing_height: float = SWING_HEIGHT,
+    max_foot_pitch: float | None = MAX_FOOT_PITCH,
+    whole_body: bool = True,
+    kinematics: Any = None,
+    ik: Any = None,
+) -> Plan:
+    """Plan a walk (module docstring).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError`.
+
+    ``swing_height`` [m]: lift of the swing foot (:mod:`heeltoe_planner.swing`).
+    ``whole_body``: also compute the multi-body ZMP of the joint motion with Pinocchio (the
+    summary's ``whole_body_zmp_error_*``; costs a Python loop over the samples).
+    ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (they are built
+    from ``robot`` otherwise).
+
+    Summary keys: duration_s, samples, sample_time_s, heel_toe, ik_method, min_zmp_margin_m
+    (signed distance of the reference ZMP to the support polygon, > 0 inside), max_transition_
+    residual_m, three_mass_zmp_error_max_m, rest_correction_max_m, min_sole_height_m (lowest
+    point of any sole), max_contact_edge_height_m (|height| of the edges in contact),
+    max_joint_speed_rad_s, whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
+    in timing_ms).
+    """
+    from heeltoe_planner.inverse_kinematics import IKError, make_ik
+    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_planner.support_polygon import signed_distances
+    from heeltoe_planner.zmp_interpolation import interpolate_zmp
+
+    if not isinstance(params, WalkParams):
+        raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
+    tic = time.perf_counter()
+    stages: dict[str, float] = {}
+
+    def lap(name: str, t0: float) -> float:
+        now = time.perf_counter()
+        stages[name] = 1e3 * (now - t0)
+        return now
+
+    t0 = tic
+    h = params.trunk_height
+    if h - robot.ankle_height >= robot.leg_length:
+        raise InfeasibleGaitError(
+            f"trunk_height = {h} m: the legs (l_t + l_s = {robot.leg_length} m) must bend to stand at that height "
+            f"(trunk_height < {robot.leg_length + robot.ankle_height} m)"
+        )
+    gait = plan_gait(params, robot)
+    t = gait.sample_times()
+    n = t.size
+    zmp_traj = interpolate_zmp(gait, robot)
+    zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
+    t0 = lap("gait_zmp", t0)
+
+    transition = solve_transitions(robot, params.step_length, h, max_foot_pitch) if params.heel_toe else None
+    t0 = lap("transition", t0)
+
+    feet = foot_trajectories(gait, t, transition, swing_height)
+    masses = {s: PointMass(robot.leg_mass, *(lambda p: (p[0], p[2]))(f.point(0.0, robot.ankle_height))) for s, f in feet.items()}
+    last = gait.phases[-1].feet
+    first = gait.phases[0].feet
+    start_xy = (0.5 * (first["l_"].x + first["r_"].x), 0.5 * (first["l_"].y + first["r_"].y))
+    end_xy = (0.5 * (last["l_"].x + last["r_"].x), 0.5 * (last["l_"].y + last["r_"].y))
+    trunk = solve_trunk(
+        t, zmp_ref, list(masses.values()), robot.trunk_mass, h, start_xy, end_xy,
+        start_time=params.start_time, end_time=params.end_time,
+    )
+    trunk_mass = PointMass(robot.trunk_mass, trunk.pos, trunk.acc)
+    zmp3 = multi_mass_zmp([masses["l_"], trunk_mass, masses["r_"]])
+    t0 = lap("feet_trunk", t0)
+
+    ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
+    q = np.zeros((n, 12))
+    targets = {}
+    for j, side in enumerate(SIDES):
+        R, p_rel = _sole_targets(feet[side].pose, trunk.pos)
+        targets[side] = (R, p_rel)
+        try:
+            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        except IKError as err:
+            raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
+    t0 = lap("ik", t0)
+
+    kin = kinematics if kinematics is not None else RobotKinematics(robot)
+    dq = np.zeros((n, 12))
+    for j, side in enumerate(SIDES):
+        f = feet[side]
+        twist = np.zeros((n, 6))
+        twist[:, :3] = f.vel[:, :3] - trunk.vel
+        twist[:, 4] = f.vel[:, 3]
+        dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist)
+    t0 = lap("joint_velocities", t0)
+
+    mode = "thesis" if params.heel_toe else "hull"
+    margin = signed_distances(gait, t, trunk.zmp, mode=mode)
+    low = min(float(np.min(lowest_sole_height(robot, f))) for f in feet.values())
+    edge = max(float(np.nanmax(np.abs(contact_edge_height(robot, f)))) for f in feet.values())
+    summary: dict[str, Any] = {
+        "duration_s": float(t[-1]),
+        "samples": int(n),
+        "sample_time_s": params.sample_time,
+        "heel_toe": params.heel_toe,
+        "ik_method": params.ik_method,
+        "min_zmp_margin_m": float(np.min(margin)),
+        "min_zmp_margin_t_s": float(t[int(np.argmin(margin))]),
+        "max_transition_residual_m": transition.max_residual if transition is not None else 0.0,
+        "three_mass_zmp_error_max_m": float(np.max(np.abs(zmp3 - trunk.zmp))),
+        "rest_correction_max_m": float(np.max(np.abs(trunk.correction))),
+        "min_sole_height_m": low,
+        "max_contact_edge_height_m": edge,
+        "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
+        "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(trunk.acc, axis=1))),
+    }
+    if transition is not None:
+        summary.update({k: v for k, v in transition.summary().items() if k != "max_residual_m"})
+    trunk_quat = np.tile(UPRIGHT, (n, 1))
+    if whole_body:
+        wb = kin.whole_body_zmp(t, trunk.pos, trunk_quat, q)
+        err = np.linalg.norm(wb - trunk.zmp, axis=1)
+        summary["whole_body_zmp_error_rms_m"] = float(np.sqrt(np.mean(err * err)))
+        summary["whole_body_zmp_error_max_m"] = float(np.max(err))
+        t0 = lap("whole_body_zmp", t0)
+    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
+    summary["timing_ms"] = dict(stages)
+
+    plan = Plan(
+        params=params,
+        robot=robot,
+        gait=gait,
+        zmp_traj=zmp_traj,
+        t=t,
+        zmp=trunk.zmp,
+        zmp_interpolated=zmp_ref,
+        trunk_pos=trunk.pos,
+        trunk_vel=trunk.vel,
+        trunk_acc=trunk.acc,
+        trunk_quat=trunk_quat,
+        sole={s: f.pose for s, f in feet.items()},
+        sole_vel={s: f.vel for s, f in feet.items()},
+        contact={s: f.contact for s, f in feet.items()},
+        q=q,
+        dq=dq,
+        transition=transition,
+        corrected_segments=tuple(getattr(zmp_traj, "corrected_segments", ())),
+        three_mass_zmp=zmp3,
+        feet=feet,
+        trunk=trunk,
+        summary=summary,
+    )
+    _log.info(plan.summary_line())
+    return plan
+
+
+def check_feasible(params: WalkParams, robot: RobotParams) -> TransitionSolution | None:
+    """Quick feasibility check for parameter validation (no IK): gait, and the transition model
+    for heel-toe walking.  Raises like :func:`make_plan`; returns the transition solution."""
+    if params.trunk_height - robot.ankle_height >= robot.leg_length:
+        raise InfeasibleGaitError(
+            f"trunk_height = {params.trunk_height} m: the legs (l_t + l_s = {robot.leg_length} m) must bend to "
+            f"stand at that height (trunk_height < {robot.leg_length + robot.ankle_height} m)"
+        )
+    stand_pose(robot, params.trunk_height)
+    plan_gait(params, robot)
+    return solve_transitions(robot, params.step_length, params.trunk_height) if params.heel_toe else None
+
+
+__all__ = ["Plan", "make_plan", "check_feasible", "JOINT_NAMES", "CONTACT_NAMES"]

@@ -1,0 +1,269 @@
+"""Trunk trajectory of the three-mass model from the reference ZMP (thesis 2.2, 4.2, eq. 4.3-4.9).
+
+Three point masses (2.2): the two feet, each carrying the whole leg ``m_leg`` at its ankle point
+(the support foot m1 and the swing foot m3 of the thesis -- which is which changes every step,
+and the equation below does not care), and the trunk ``m2 = M - 2 m_leg`` at base_link, at the
+constant height ``z2 = h`` (4.2: "the change of height of the trunk is very small").  The ZMP of
+the three masses is eq. (2.3)-(2.4)::
+
+    p_x = Σ m_i ((z̈_i + g) x_i - z_i ẍ_i) / Σ m_i (z̈_i + g)                     (2.3)
+
+With the feet's trajectories known (:mod:`heeltoe_planner.swing`: eq. 4.5 in single support,
+the rotations of eq. 4.8 in double support, their z accelerations included), requiring p = the
+reference ZMP p_ref and solving for the trunk gives, per axis (x shown, y alike with ÿ_f = 0)::
+
+    m2 (g x2 - h ẍ2) = D p_ref - G,                                                 (★)
+    D = m2 g + Σ_f m_f (z̈_f + g),        G = Σ_f m_f ((z̈_f + g) x_f - z_f ẍ_f)
+
+which is eq. (4.4) in single support (the swing foot at constant height z_e, the support foot
+at rest on the ground) and eq. (4.7) in double support (both feet rotating).  Note that (4.3),
+(4.4) and (4.6) write ``M g p`` for ``D p``: exact only while the feet have no vertical
+acceleration; we keep the full denominator of (2.3), as (4.7) does.
+
+(★) is the linear inverted pendulum with a forcing term; its homogeneous solutions
+``e^{±ωt}``, ``ω = √(g/h)``, include an unstable one, so integrating it forward from the
+initial state diverges (the thesis' "analytic functions ... with respect to time" per phase have
+the same problem at every phase boundary).  We solve it as ONE boundary value problem over the
+whole walk instead: on the sample grid ``t_k`` (spacings ``h1 = t_k - t_{k-1}``,
+``h2 = t_{k+1} - t_k``) the exact discrete second derivative
+
+    ẍ_k = 2 [ (x_{k+1} - x_k)/h2 - (x_k - x_{k-1})/h1 ] / (h1 + h2)
+
+turns (★) at the interior samples into a tridiagonal linear system, closed by the boundary
+conditions ``x_0 = x_start`` and ``x_{N-1} = x_end`` (the stand pose) and solved with
+``scipy.linalg.solve_banded`` in O(N).
+
+**At rest at both ends.**  A second-order BVP takes two boundary conditions; "start and end at
+rest" asks for four (position AND zero velocity at each end).  For a given p_ref the Dirichlet
+solution generally starts with a velocity jump (the LIPM must move its COM away from the ZMP
+before it can follow it), so exact rest-to-rest tracking of an arbitrary reference is
+impossible.  We add the two missing degrees of freedom where the thesis leaves room -- the
+start and end phases, in which both feet are flat and the support polygon is largest: the
+reference is corrected by ``c_s β_s(t) + c_e β_e(t)`` with ``β_s = sin²(π t / t_start)`` on the
+start phase and ``β_e`` likewise on the end phase (zero with zero slope at the phase ends, so
+the corrected ZMP stays C¹), and ``c_s, c_e`` (per axis) are chosen so that ``x_1 = x_0`` and
+``x_{N-1} = x_{N-2}`` -- then (★) also holds at the end samples with a resting ghost sample
+outside the walk.  By linearity this is three banded solves (reference, β_s, β_e) and a 2×2
+system.  This is the anticipatory shift of the centre of pressure humans make before the first
+step (it moves toward the swing foot first); the corrected ZMP is the plan's reference.
+
+:func:`zmp_to_com` is the same BVP for a single mass (foot masses zero: the cart-table model,
+``x - (h/g) ẍ = p``), used by the Drake comparison benchmark.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy.linalg import solve_banded
+
+from heeltoe_msgs_py.robot import GRAVITY
+from heeltoe_planner.params import PlanningError
+
+
+@dataclass(frozen=True)
+class PointMass:
+    """A point mass with a sampled trajectory: mass [kg], pos/acc (N, 3) [m], [m/s²]."""
+
+    mass: float
+    pos: np.ndarray
+    acc: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrunkSolution:
+    """Trunk (m2) trajectory of the BVP (★): pos/vel/acc (N, 3) in odom, z = h.
+
+    zmp: (N, 2) the reference the trunk tracks (p_ref plus the rest correction) [m];
+    correction: (N, 2) that correction [m]; coefficients: (2, 2) [[c_s,x, c_e,x], [c_s,y, c_e,y]] [m].
+    """
+
+    t: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    zmp: np.ndarray
+    correction: np.ndarray
+    coefficients: np.ndarray
+
+
+def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The exact discrete second derivative used by the BVP (interior samples), zero-velocity
+    ghost samples at both ends (``x_{-1} = x_0``, ``x_N = x_{N-1}``) [unit/s²].  x: (N,) or (N, K)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    h1 = np.diff(t)
+    out = np.empty_like(x)
+    hl = h1[:-1].reshape((-1,) + (1,) * (x.ndim - 1))
+    hr = h1[1:].reshape((-1,) + (1,) * (x.ndim - 1))
+    out[1:-1] = 2.0 * ((x[2:] - x[1:-1]) / hr - (x[1:-1] - x[:-2]) / hl) / (hl + hr)
+    out[0] = (x[1] - x[0]) / h1[0] ** 2
+    out[-1] = (x[-2] - x[-1]) / h1[-1] ** 2
+    return out
+
+
+def first_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Second-order central first derivative on a (possibly non-uniform) grid; the end samples
+    use the resting ghost samples (so they are ``(x_1 - x_0)/(2 h)``-like, zero at rest)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    h1 = np.diff(t)
+    out = np.empty_like(x)
+    hl = h1[:-1].reshape((-1,) + (1,) * (x.ndim - 1))
+    hr = h1[1:].reshape((-1,) + (1,) * (x.ndim - 1))
+    out[1:-1] = (hl * hl * x[2:] + (hr * hr - hl * hl) * x[1:-1] - hr * hr * x[:-2]) / (hl * hr * (hl + hr))
+    out[0] = (x[1] - x[0]) / (2.0 * h1[0])
+    out[-1] = (x[-1] - x[-2]) / (2.0 * h1[-1])
+    return out
+
+
+def _operator(t: np.ndarray, h: float, g: float) -> np.ndarray:
+    """Banded (1, 1) form of ``g x - h ẍ`` at the interior rows and identity at the end rows."""
+    n = t.size
+    dt = np.diff(t)
+    h1, h2 = dt[:-1], dt[1:]
+    ab = np.zeros((3, n))
+    lower = -h * 2.0 / (h1 * (h1 + h2))
+    upper = -h * 2.0 / (h2 * (h1 + h2))
+    diag = g + h * 2.0 / (h1 * h2)
+    ab[1, 1:-1] = diag
+    ab[0, 2:] = upper  # superdiagonal: ab[0, j] = A[j-1, j]
+    ab[2, :-2] = lower  # subdiagonal: ab[2, j] = A[j+1, j]
+    ab[1, 0] = ab[1, -1] = 1.0
+    return ab
+
+
+def rest_bases(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
+    """β_s, β_e (N, 2): sin² bumps over the start phase [0, t_start] and end phase [T - t_end, T]."""
+    t = np.asarray(t, dtype=float)
+    T = float(t[-1])
+    bs = np.where(t <= start_time, np.sin(np.pi * np.clip(t / start_time, 0.0, 1.0)) ** 2, 0.0)
+    te0 = T - end_time
+    be = np.where(t >= te0, np.sin(np.pi * np.clip((t - te0) / end_time, 0.0, 1.0)) ** 2, 0.0)
+    return np.stack([bs, be], axis=1)
+
+
+def rest_bases_derivatives(t: np.ndarray, start_time: float, end_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """First and second time derivatives of :func:`rest_bases` (N, 2) each."""
+    t = np.asarray(t, dtype=float)
+    T = float(t[-1])
+    d1 = np.zeros((t.size, 2))
+    d2 = np.zeros((t.size, 2))
+    for j, (t0, dur) in enumerate(((0.0, start_time), (T - end_time, end_time))):
+        inside = (t >= t0) & (t <= t0 + dur)
+        w = np.pi / dur
+        arg = w * (t[inside] - t0)
+        d1[inside, j] = w * np.sin(2.0 * arg)  # d/dt sin²(w τ) = w sin(2 w τ)
+        d2[inside, j] = 2.0 * w * w * np.cos(2.0 * arg)
+    return d1, d2
+
+
+def solve_trunk(
+    t: np.ndarray,
+    zmp_ref: np.ndarray,
+    feet: Sequence[PointMass],
+    trunk_mass: float,
+    trunk_height: float,
+    start_xy: Sequence[float],
+    end_xy: Sequence[float],
+    *,
+    start_time: float | None = None,
+    end_time: float | None = None,
+    g: float = GRAVITY,
+) -> TrunkSolution:
+    """Solve the BVP (★) for the trunk on the grid ``t`` (N,) [s].
+
+    zmp_ref (N, 2) [m]; feet: the foot masses with their trajectories; trunk_mass m2 [kg];
+    trunk_height h [m]; start_xy / end_xy: the trunk's x, y at t[0] / t[-1] [m].  With
+    ``start_time`` and ``end_time`` [s] given, the reference is corrected in those phases so
+    the trunk starts and ends at rest (module docstring); otherwise plain Dirichlet conditions.
+    """
+    t = np.asarray(t, dtype=float)
+    zmp_ref = np.asarray(zmp_ref, dtype=float)
+    n = t.size
+    if n < 4 or zmp_ref.shape != (n, 2):
+        raise PlanningError(f"solve_trunk needs N >= 4 samples and zmp (N, 2); got t {t.shape}, zmp {zmp_ref.shape}")
+    if not np.all(np.diff(t) > 0.0):
+        raise PlanningError("solve_trunk: sample times must be strictly increasing")
+    if not (trunk_mass > 0.0 and trunk_height > 0.0):
+        raise PlanningError(f"trunk_mass = {trunk_mass} kg and trunk_height = {trunk_height} m must be > 0")
+    m2, h = float(trunk_mass), float(trunk_height)
+    D = np.full(n, m2 * g)
+    G = np.zeros((n, 2))
+    for f in feet:
+        fz = f.mass * (f.acc[:, 2] + g)
+        D += fz
+        G[:, 0] += fz * f.pos[:, 0] - f.mass * f.pos[:, 2] * f.acc[:, 0]
+        G[:, 1] += fz * f.pos[:, 1] - f.mass * f.pos[:, 2] * f.acc[:, 1]
+    if np.any(D <= 0.0):
+        k = int(np.argmin(D))
+        raise PlanningError(
+            f"eq. (2.3): the three-mass vertical force Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s "
+            "(the feet accelerate down faster than gravity)"
+        )
+    rest = start_time is not None and end_time is not None
+    cols = [(D[:, None] * zmp_ref - G) / m2]
+    if rest:
+        B = rest_bases(t, float(start_time), float(end_time))  # type: ignore[arg-type]
+        cols.append(D[:, None] * B / m2)
+    rhs = np.concatenate(cols, axis=1)
+    rhs[0, :] = 0.0
+    rhs[-1, :] = 0.0
+    rhs[0, 0:2] = start_xy
+    rhs[-1, 0:2] = end_xy
+    sol = solve_banded((1, 1), _operator(t, h, g), rhs)
+    base = sol[:, 0:2]
+    correction = np.zeros((n, 2))
+    coeffs = np.zeros((2, 2))
+    if rest:
+        Xs, Xe = sol[:, 2], sol[:, 3]
+        A = np.array([[Xs[1] - Xs[0], Xe[1] - Xe[0]], [Xs[-1] - Xs[-2], Xe[-1] - Xe[-2]]])
+        for ax in range(2):
+            b = -np.array([base[1, ax] - base[0, ax], base[-1, ax] - base[-2, ax]])
+            c = np.linalg.solve(A, b)
+            coeffs[ax] = c
+            base[:, ax] = base[:, ax] + c[0] * Xs + c[1] * Xe
+            correction[:, ax] = c[0] * B[:, 0] + c[1] * B[:, 1]
+    pos = np.column_stack([base, np.full(n, h)])
+    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
+    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
+    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs)
+
+
+def multi_mass_zmp(masses: Sequence[PointMass], g: float = GRAVITY) -> np.ndarray:
+    """ZMP (N, 2) [m] of point masses, eq. (2.1)-(2.2) / (2.3)-(2.4) with z accelerations."""
+    num = 0.0
+    den = 0.0
+    for m in masses:
+        fz = m.mass * (m.acc[:, 2] + g)
+        num = num + np.stack(
+            [fz * m.pos[:, 0] - m.mass * m.pos[:, 2] * m.acc[:, 0], fz * m.pos[:, 1] - m.mass * m.pos[:, 2] * m.acc[:, 1]],
+            axis=1,
+        )
+        den = den + fz
+    return num / np.asarray(den)[:, None]
+
+
+def zmp_to_com(
+    t: np.ndarray,
+    zmp_ref: np.ndarray,
+    height: float,
+    start_xy: Sequence[float],
+    end_xy: Sequence[float],
+    *,
+    start_time: float | None = None,
+    end_time: float | None = None,
+    g: float = GRAVITY,
+) -> TrunkSolution:
+    """Single-mass variant (foot masses zero): the cart-table COM ``x - (h/g) ẍ = p`` as a BVP."""
+    return solve_trunk(
+        t, zmp_ref, (), 1.0, height, start_xy, end_xy, start_time=start_time, end_time=end_time, g=g
+    )
+
+
+def omega(height: float, g: float = GRAVITY) -> float:
+    """ω = √(g/h) [1/s], the LIPM's time constant inverse."""
+    return math.sqrt(g / height)

@@ -1,0 +1,483 @@
+"""Transition model (thesis 4.1, eq. 4.1-4.2): the toe-off and heel-strike configurations.
+
+The transition model fixes how the feet are posed at the two ends of a double-support phase
+(DS).  What the planner takes from it are four numbers, per step length and trunk height:
+
+* ``theta_i``, ``z_i`` -- pitch [rad] and height [m] of the REAR foot's sole frame at the END of
+  DS (toe-off, "From Double Support to Single Support", 4.1.2, fig. 4.1 b, eq. 4.1);
+* ``theta_e``, ``z_e`` -- pitch and height of the FRONT foot's sole frame at the START of DS
+  (heel strike, "From Single Support to Double Support", 4.1.3, fig. 4.1 a, eq. 4.2).
+
+In DS the rear foot rotates about its toe edge from flat to ``theta_i`` and the front foot about
+its heel edge from ``theta_e`` to flat (eq. 4.8); in single support the swing foot goes from the
+toe-off pose to the next heel-strike pose (:mod:`heeltoe_planner.swing`).
+
+Geometry, in REP-103 terms (sagittal plane x forward, z up, pitch positive about +y, so a
+POSITIVE foot pitch lifts the heel and a NEGATIVE one lifts the toe; joint pitch ``q = -θ`` of
+the thesis).  Symbols: ``l_t, l_s`` thigh and shank, ``L = l_t + l_s``, ``l_f`` foot length,
+``η`` heel-to-ankle ratio, toe arm ``t = (1-η) l_f`` and heel arm ``e = η l_f`` (edges measured
+from the sole-frame origin under the ankle), ``a`` ankle height above the sole (0 in the
+thesis), ``h`` hip (base_link) height, ``l_step`` the x distance between the two sole frames in
+DS (the front foot lands flat ``l_step`` ahead of the rear foot).  A leg with absolute thigh
+pitch ``α1 = q_hip`` and shank pitch ``α2 = q_hip + q_knee`` puts its ankle at
+``(-l_t sin α1 - l_s sin α2, -l_t cos α1 - l_s cos α2)`` from the hip, and a point ``(ξ, -a)``
+of a foot with pitch ``φ`` at ``ankle + (ξ cos φ - a sin φ, -ξ sin φ - a cos φ)`` -- eq. (2.5)-
+(2.7) with ``θ = -q``.
+
+**Toe-off, eq. (4.1)** (end of DS).  The FRONT leg is straight with its foot flat; the REAR
+foot stands on its toe edge with its ankle at a right angle to the shank (thesis: "θ_3 = π/2",
+i.e. ankle joint 0, so the foot pitch is the shank pitch ``φ_i = q1 + q2``).  Unknowns: rear hip
+``q1``, rear knee ``q2`` (> 0, bent) and the front leg's angle from the vertical ``β`` (the hip
+is ``L sin β`` BEHIND the front ankle).  The rear toe edge has not moved since the rear foot was
+flat, so it lies ``l_step - t`` behind the front sole frame, on the ground::
+
+    r1 = l_t sin q1 + l_s sin φ_i - t cos φ_i + a sin φ_i + L sin β - (l_step - t) = 0
+    r2 = l_t cos q1 + l_s cos φ_i + t sin φ_i + a cos φ_i - h                   = 0
+    r3 = L cos β + a - h                                                         = 0
+
+With ``θ = -q`` and ``a = 0`` these are the thesis' three lines of (4.1), after two fixes:
+``(l_1 + l_2)`` is a typo for ``(l_t + l_s)`` (the straight front leg), and the ``θ_1 = 0``,
+``θ_3 = π/2`` of the property list name the FRONT knee and the REAR ankle (the unknowns are a
+different ``θ_1..θ_3``).  The rear foot's pitch is ``θ_i = φ_i > 0`` (heel up; the thesis'
+"θ_i = θ_2 + θ_3" is the same shank angle under its index shuffle) and the height of its sole
+frame (the "centre of foot" of eq. 2.7) is ``z_i = t sin θ_i = (1-η) l_f sin θ_i`` -- the thesis
+prints ``(1-η) sin θ_i``, which is missing ``l_f`` (and is not a length).
+
+**Heel strike, eq. (4.2)** (start of DS).  The REAR leg is straight with its foot flat; the
+FRONT foot touches with its heel edge, pitched toe-up.  Unknowns: front hip ``p1``, knee ``p2``
+(> 0), foot pitch ``φ_e = p1 + p2 + p3`` (ankle ``p3``; the thesis writes ``θ_1 + θ_2 - θ_3``,
+a sign slip against eq. 2.5's ``θ_h + θ_k + θ_a``) and the rear leg's angle ``γ`` (the hip is
+``L sin γ`` AHEAD of the rear ankle).  The front heel edge is where it will stay while the foot
+rotates down, ``e`` behind the front sole frame, so ``l_step - e`` ahead of the rear one::
+
+    r1 = -l_t sin p1 - l_s sin(p1+p2) - e cos φ_e - a sin φ_e + L sin γ - (l_step - e) = 0
+    r2 =  l_t cos p1 + l_s cos(p1+p2) - e sin φ_e + a cos φ_e - h                    = 0
+    r3 =  L cos γ + a - h                                                             = 0
+    r4 = -e sin φ_e - z_i                                                             = 0
+
+The thesis' right-hand side of the first line, ``l_step - l_f + η l_f = l_step - (1-η) l_f``,
+is the TOE arm; geometrically it must be the heel arm, ``l_step - η l_f`` (the two agree only
+at the thesis' η = 0.5).  Likewise the last line, printed ``(1-η) l_f sin(...) = z_i``: the
+front foot rotates about its heel, so its sole frame is ``e sin|φ_e| = η l_f sin|θ_e|`` above the
+ground.  Its meaning is continuity -- the swing foot's height at heel strike equals its height at
+toe-off, ``z_e = z_i`` (which is what lets the thesis keep the swing foot at constant height in
+eq. 4.4) -- and the heel-strike pitch is ``θ_e = φ_e < 0`` (toe up).  The thesis' final
+``z_e = (1-η) l_f sin θ_e`` is again the heel arm at η = 0.5.
+
+Note: the legs are straight only in these reference configurations.  The trunk itself is
+planned from the ZMP (:mod:`heeltoe_planner.three_mass`), so in the plan the legs bend at the
+transitions; with the thesis' ``h < l_t + l_s`` the straight-leg poses would even have the hip
+move backwards during DS.  The transition model supplies the feet's pitch and height only.
+
+The equations are solved with ``scipy.optimize.least_squares`` (analytic Jacobian, the knee
+bounded to the bent branch) to a residual far below the thesis' 1 mm IPOPT tolerance (6.3);
+the residuals are part of the result.  A parameter set with no solution raises
+:class:`~heeltoe_planner.params.InfeasibleGaitError` naming the equation, the parameters and
+the geometric reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_planner.params import InfeasibleGaitError
+
+RESIDUAL_TOL = 1e-9  # [m] a solution with a larger residual is "no solution"
+_KNEE_MAX = math.pi - 1e-3  # [rad] the knee stays on the bent (q_knee > 0) branch
+
+
+@dataclass(frozen=True)
+class LegPose:
+    """Sagittal joint angles of one leg (REP-103 signs) [rad]."""
+
+    hip_pitch: float
+    knee: float
+    ankle_pitch: float
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.hip_pitch, self.knee, self.ankle_pitch])
+
+
+@dataclass(frozen=True)
+class TransitionConfig:
+    """One transition configuration (toe-off or heel strike).
+
+    ``front``/``rear``: the legs' joint angles; ``hip_x``: x of the hip relative to the REAR
+    sole frame [m] (hip at height ``trunk_height``); ``pitch``/``height``: pitch [rad] and z [m]
+    of the rotating foot's sole frame (rear foot at toe-off, front foot at heel strike);
+    ``residual``: the equations' residuals [m] at the solution; ``unknowns``: the solver's
+    unknowns (see the module docstring).
+    """
+
+    name: str
+    equation: str
+    front: LegPose
+    rear: LegPose
+    hip_x: float
+    pitch: float
+    height: float
+    residual: np.ndarray
+    unknowns: np.ndarray
+    nfev: int
+    limited: bool = False  # pitch limited below eq. (4.1)'s solution (see solve_transitions)
+
+    @property
+    def max_residual(self) -> float:
+        return float(np.max(np.abs(self.residual)))
+
+
+@dataclass(frozen=True)
+class TransitionSolution:
+    """Both transition configurations for one (step_length, trunk_height) [eq. 4.1-4.2]."""
+
+    step_length: float  # l_step [m]
+    trunk_height: float  # h [m]
+    toe_off: TransitionConfig  # eq. (4.1), possibly pitch limited (what the plan uses)
+    heel_strike: TransitionConfig  # eq. (4.2) with the toe_off's z_i
+    toe_off_thesis: TransitionConfig | None = None  # eq. (4.1) without the pitch limit
+
+    @property
+    def limited(self) -> bool:
+        """True if the toe-off pitch was limited below eq. (4.1)'s."""
+        return self.toe_off.limited
+
+    @property
+    def theta_i(self) -> float:
+        """Toe-off pitch of the rear foot [rad] (> 0: heel up)."""
+        return self.toe_off.pitch
+
+    @property
+    def z_i(self) -> float:
+        """Toe-off height of the rear foot's sole frame [m]."""
+        return self.toe_off.height
+
+    @property
+    def theta_e(self) -> float:
+        """Heel-strike pitch of the front foot [rad] (< 0: toe up)."""
+        return self.heel_strike.pitch
+
+    @property
+    def z_e(self) -> float:
+        """Heel-strike height of the front foot's sole frame [m] (= z_i, eq. 4.2 last line)."""
+        return self.heel_strike.height
+
+    @property
+    def max_residual(self) -> float:
+        """Largest absolute residual of eq. (4.1) and (4.2) [m]."""
+        return max(self.toe_off.max_residual, self.heel_strike.max_residual)
+
+    def summary(self) -> dict[str, float]:
+        thesis = self.toe_off_thesis or self.toe_off
+        return {
+            "theta_i_thesis_rad": thesis.pitch,
+            "pitch_limited": float(self.limited),
+            "theta_i_rad": self.theta_i,
+            "z_i_m": self.z_i,
+            "theta_e_rad": self.theta_e,
+            "z_e_m": self.z_e,
+            "max_residual_m": self.max_residual,
+        }
+
+
+# ---------------------------------------------------------------------------------------
+# residuals and Jacobians
+# ---------------------------------------------------------------------------------------
+def toe_off_residual(v: np.ndarray, robot: RobotParams, step_length: float, trunk_height: float) -> np.ndarray:
+    """Residuals (r1, r2, r3) [m] of eq. (4.1) for unknowns ``v = (q1, q2, β)``."""
+    lt, ls, a = robot.thigh_length, robot.shank_length, robot.ankle_height
+    t, L, h = robot.toe_offset, robot.leg_length, trunk_height
+    q1, q2, beta = v
+    phi = q1 + q2
+    sp, cp = math.sin(phi), math.cos(phi)
+    return np.array(
+        [
+            lt * math.sin(q1) + ls * sp - t * cp + a * sp + L * math.sin(beta) - (step_length - t),
+            lt * math.cos(q1) + ls * cp + t * sp + a * cp - h,
+            L * math.cos(beta) + a - h,
+        ]
+    )
+
+
+def _toe_off_jac(v: np.ndarray, robot: RobotParams, step_length: float, trunk_height: float) -> np.ndarray:
+    lt, ls, a = robot.thigh_length, robot.shank_length, robot.ankle_height
+    t, L = robot.toe_offset, robot.leg_length
+    q1, q2, beta = v
+    phi = q1 + q2
+    sp, cp = math.sin(phi), math.cos(phi)
+    d1_phi = ls * cp + t * sp + a * cp
+    d2_phi = -ls * sp + t * cp - a * sp
+    return np.array(
+        [
+            [lt * math.cos(q1) + d1_phi, d1_phi, L * math.cos(beta)],
+            [-lt * math.sin(q1) + d2_phi, d2_phi, 0.0],
+            [0.0, 0.0, -L * math.sin(beta)],
+        ]
+    )
+
+
+def heel_strike_residual(
+    v: np.ndarray, robot: RobotParams, step_length: float, trunk_height: float, z_i: float
+) -> np.ndarray:
+    """Residuals (r1..r4) [m] of eq. (4.2) for unknowns ``v = (p1, p2, φ_e, γ)``."""
+    lt, ls, a = robot.thigh_length, robot.shank_length, robot.ankle_height
+    e, L, h = -robot.heel_offset, robot.leg_length, trunk_height
+    p1, p2, phi, gamma = v
+    sp, cp = math.sin(phi), math.cos(phi)
+    return np.array(
+        [
+            -lt * math.sin(p1) - ls * math.sin(p1 + p2) - e * cp - a * sp + L * math.sin(gamma) - (step_length - e),
+            lt * math.cos(p1) + ls * math.cos(p1 + p2) - e * sp + a * cp - h,
+            L * math.cos(gamma) + a - h,
+            -e * sp - z_i,
+        ]
+    )
+
+
+def _heel_strike_jac(
+    v: np.ndarray, robot: RobotParams, step_length: float, trunk_height: float, z_i: float
+) -> np.ndarray:
+    lt, ls, a = robot.thigh_length, robot.shank_length, robot.ankle_height
+    e, L = -robot.heel_offset, robot.leg_length
+    p1, p2, phi, gamma = v
+    sp, cp = math.sin(phi), math.cos(phi)
+    c12, s12 = math.cos(p1 + p2), math.sin(p1 + p2)
+    return np.array(
+        [
+            [-lt * math.cos(p1) - ls * c12, -ls * c12, e * sp - a * cp, L * math.cos(gamma)],
+            [-lt * math.sin(p1) - ls * s12, -ls * s12, -e * cp - a * sp, 0.0],
+            [0.0, 0.0, 0.0, -L * math.sin(gamma)],
+            [0.0, 0.0, -e * cp, 0.0],
+        ]
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# solver
+# ---------------------------------------------------------------------------------------
+def _solve(fun, jac, guesses, lower, upper, args):  # type: ignore[no-untyped-def]
+    best = None
+    for x0 in guesses:
+        x0 = np.clip(np.asarray(x0, dtype=float), lower + 1e-9, upper - 1e-9)
+        res = least_squares(
+            fun, x0, jac=jac, bounds=(lower, upper), args=args, method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+            max_nfev=200,
+        )
+        r = float(np.max(np.abs(res.fun)))
+        if best is None or r < best[0]:
+            best = (r, res)
+        if r < RESIDUAL_TOL:
+            break
+    assert best is not None
+    return best[1]
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def _check_common(robot: RobotParams, step_length: float, trunk_height: float) -> float:
+    L, a, h = robot.leg_length, robot.ankle_height, trunk_height
+    if not (math.isfinite(step_length) and math.isfinite(trunk_height)):
+        raise InfeasibleGaitError(
+            f"eq. (4.1)-(4.2): step_length = {step_length}, trunk_height = {trunk_height} must be finite"
+        )
+    if h - a > L:
+        raise InfeasibleGaitError(
+            f"eq. (4.1) third line (l_t + l_s) cos(β) = h - a: trunk_height = {_fmt(h)} m is higher than a "
+            f"straight leg reaches (l_t + l_s + ankle_height = {_fmt(L + a)} m)"
+        )
+    if h - a <= 0.0:
+        raise InfeasibleGaitError(
+            f"eq. (4.1)-(4.2): trunk_height = {_fmt(h)} m must exceed ankle_height = {_fmt(a)} m"
+        )
+    return math.acos((h - a) / L)
+
+
+def solve_toe_off(robot: RobotParams, step_length: float, trunk_height: float) -> TransitionConfig:
+    """Solve eq. (4.1): the toe-off configuration at the end of double support."""
+    beta0 = _check_common(robot, step_length, trunk_height)
+    lt, ls, t, a, L, h = (
+        robot.thigh_length, robot.shank_length, robot.toe_offset, robot.ankle_height, robot.leg_length, trunk_height,
+    )
+    # Rear toe edge relative to the hip with the front leg straight (the known target).
+    toe_x = t - step_length + L * math.sin(beta0)
+    toe_z = -h
+    dist = math.hypot(toe_x, toe_z)
+    reach = math.hypot(L + a, t)  # hip -> toe with the knee straight and the ankle at 90 deg
+    args = (robot, step_length, trunk_height)
+    lower = np.array([-math.pi / 2, 0.0, 0.0])
+    upper = np.array([math.pi / 2, _KNEE_MAX, math.pi / 2])
+    guesses = [(0.2, 0.5, beta0), (0.6, 0.2, beta0), (-0.2, 1.2, beta0), (0.1, 0.05, beta0)]
+    res = _solve(toe_off_residual, _toe_off_jac, guesses, lower, upper, args)
+    r = toe_off_residual(res.x, *args)
+    q1, q2, beta = (float(v) for v in res.x)
+    where = f"step_length = {_fmt(step_length)} m, trunk_height = {_fmt(h)} m"
+    if float(np.max(np.abs(r))) > RESIDUAL_TOL:
+        if toe_x > 0.0:
+            why = (
+                f"with the front leg straight the hip stands {_fmt(L * math.sin(beta0))} m behind the front ankle, "
+                f"which puts the rear toe {_fmt(toe_x)} m AHEAD of the hip: step too short for this trunk height"
+            )
+        elif dist > reach:
+            why = (
+                f"with the front leg straight (l_t + l_s = {_fmt(L)} m at {math.degrees(beta0):.1f} deg, the hip "
+                f"{_fmt(L * math.sin(beta0))} m behind the front ankle) the rear toe is {_fmt(dist)} m from the "
+                f"hip but the rear leg reaches at most {_fmt(reach)} m: step too long for the leg"
+            )
+        else:
+            why = (
+                "the rear leg cannot put its toe on the ground with its ankle at a right angle to the shank "
+                f"(hip -> rear toe {_fmt(toe_x)} m in x, {_fmt(toe_z)} m in z)"
+            )
+        raise InfeasibleGaitError(
+            f"eq. (4.1) (toe-off) has no solution for {where} (residual {float(np.max(np.abs(r))):.3g} m): {why}"
+        )
+    phi = q1 + q2
+    if phi <= 0.0:
+        raise InfeasibleGaitError(
+            f"eq. (4.1) (toe-off) for {where} puts the rear foot heel-DOWN (pitch {math.degrees(phi):.1f} deg): with "
+            f"the front leg straight the hip stands {_fmt(L * math.sin(beta0))} m behind the front ankle but the rear "
+            f"toe only {_fmt(step_length - t)} m behind it: step too short for this trunk height"
+        )
+    z_i = t * math.sin(phi)
+    hip_x = step_length - L * math.sin(beta)  # relative to the rear sole frame (front one at l_step)
+    return TransitionConfig(
+        name="toe_off",
+        equation="4.1",
+        front=LegPose(-beta, 0.0, beta),
+        rear=LegPose(q1, q2, 0.0),
+        hip_x=hip_x,
+        pitch=phi,
+        height=z_i,
+        residual=r,
+        unknowns=np.array(res.x, dtype=float),
+        nfev=int(res.nfev),
+    )
+
+
+def solve_heel_strike(robot: RobotParams, step_length: float, trunk_height: float, z_i: float) -> TransitionConfig:
+    """Solve eq. (4.2): the heel-strike configuration at the start of double support."""
+    gamma0 = _check_common(robot, step_length, trunk_height)
+    lt, ls, e, a, L, h = (
+        robot.thigh_length, robot.shank_length, -robot.heel_offset, robot.ankle_height, robot.leg_length,
+        trunk_height,
+    )
+    where = f"step_length = {_fmt(step_length)} m, trunk_height = {_fmt(h)} m"
+    if z_i > e:
+        raise InfeasibleGaitError(
+            f"eq. (4.2) last line η l_f sin|θ_e| = z_i: for {where} the toe-off height z_i = {_fmt(z_i)} m exceeds "
+            f"the heel arm η l_f = {_fmt(e)} m, so the front foot cannot land on its heel at that height"
+        )
+    phi0 = -math.asin(z_i / e)
+    args = (robot, step_length, trunk_height, z_i)
+    lower = np.array([-math.pi / 2, 0.0, -math.pi / 2, 0.0])
+    upper = np.array([math.pi / 2, _KNEE_MAX, 0.0, math.pi / 2])
+    guesses = [(-0.4, 0.6, phi0, gamma0), (-0.1, 0.2, phi0, gamma0), (-0.8, 1.2, phi0, gamma0), (0.2, 0.05, phi0, gamma0)]
+    res = _solve(heel_strike_residual, _heel_strike_jac, guesses, lower, upper, args)
+    r = heel_strike_residual(res.x, *args)
+    p1, p2, phi, gamma = (float(v) for v in res.x)
+    if float(np.max(np.abs(r))) > RESIDUAL_TOL:
+        # Front ankle relative to the hip with the rear leg straight and the heel on the ground.
+        ax = step_length - e + e * math.cos(phi0) - L * math.sin(gamma0)
+        az = -h + e * math.sin(-phi0)
+        dist = math.hypot(ax, az + a)
+        why = (
+            f"with the rear leg straight the front ankle is {_fmt(dist)} m from the hip but the leg reaches "
+            f"{_fmt(L)} m: step too long for the leg" if dist > L else "the front leg cannot reach its heel pose"
+        )
+        raise InfeasibleGaitError(
+            f"eq. (4.2) (heel strike) has no solution for {where} (residual {float(np.max(np.abs(r))):.3g} m): {why}"
+        )
+    hip_x = L * math.sin(gamma)
+    return TransitionConfig(
+        name="heel_strike",
+        equation="4.2",
+        front=LegPose(p1, p2, phi - p1 - p2),
+        rear=LegPose(gamma, 0.0, -gamma),
+        hip_x=hip_x,
+        pitch=phi,
+        height=-e * math.sin(phi),
+        residual=r,
+        unknowns=np.array(res.x, dtype=float),
+        nfev=int(res.nfev),
+    )
+
+
+def solve_transitions(
+    robot: RobotParams, step_length: float, trunk_height: float, max_pitch: float | None = None
+) -> TransitionSolution:
+    """Toe-off (eq. 4.1) then heel strike (eq. 4.2, which needs z_i) for one step length and trunk height.
+
+    ``max_pitch`` [rad] (None: no limit) caps the toe-off pitch the planner uses: when eq.
+    (4.1)'s θ_i exceeds it, the toe-off configuration keeps the toe on the ground but pitches
+    the rear foot by ``max_pitch`` only (its ankle then is not at the right angle), z_i follows
+    (``t sin θ``) and eq. (4.2) is solved with that z_i.  The unlimited solution of (4.1)
+    stays available as ``TransitionSolution.toe_off_thesis``.
+
+    Raises :class:`InfeasibleGaitError` if either system has no solution (residual above
+    :data:`RESIDUAL_TOL`) or if the toe-off foot would be heel-down (step too short for the
+    trunk height).  The reference configurations are not checked against the joint limits:
+    the planned trunk is not where the straight-leg configurations put it, the plan's IK is.
+    """
+    toe = solve_toe_off(robot, step_length, trunk_height)
+    thesis = toe
+    if max_pitch is not None:
+        if not (math.isfinite(max_pitch) and 0.0 < max_pitch < math.pi / 2):
+            raise InfeasibleGaitError(f"max_pitch = {max_pitch} rad must lie in (0, π/2)")
+        if toe.pitch > max_pitch:
+            toe = limit_toe_off(robot, toe, step_length, trunk_height, max_pitch)
+    heel = solve_heel_strike(robot, step_length, trunk_height, toe.height)
+    return TransitionSolution(step_length, trunk_height, toe, heel, thesis)
+
+
+def limit_toe_off(
+    robot: RobotParams, toe: TransitionConfig, step_length: float, trunk_height: float, max_pitch: float
+) -> TransitionConfig:
+    """The toe-off configuration with the rear foot's pitch limited to ``max_pitch`` [rad].
+
+    The front leg stays straight (eq. 4.1 third line, same β) and the rear toe edge stays on
+    the ground ``l_step - t`` behind the front sole frame; the rear foot is pitched by
+    ``max_pitch`` and its leg re-solved in closed form (law of cosines, knee bent), the rear
+    ankle taking the difference (the "right angle" condition is what the limit gives up).
+    Residuals: the rear leg's toe position error (x, z) and eq. (4.1)'s third line [m].
+    """
+    lt, ls, t, a = robot.thigh_length, robot.shank_length, robot.toe_offset, robot.ankle_height
+    L, h = robot.leg_length, trunk_height
+    beta = float(toe.unknowns[2])
+    toe_x, toe_z = t - step_length + L * math.sin(beta), -h  # rear toe relative to the hip
+    phi = float(max_pitch)
+    ax = toe_x - t * math.cos(phi) + a * math.sin(phi)  # its ankle point: toe - (t cos φ - a sin φ, -t sin φ - a cos φ)
+    az = toe_z + t * math.sin(phi) + a * math.cos(phi)
+    d = math.hypot(ax, az)
+    c4 = (d * d - lt * lt - ls * ls) / (2.0 * lt * ls)
+    if not -1.0 <= c4 <= 1.0:
+        raise InfeasibleGaitError(
+            f"eq. (4.1) with the toe-off pitch limited to {math.degrees(phi):.1f} deg (step_length = "
+            f"{_fmt(step_length)} m, trunk_height = {_fmt(h)} m): the rear ankle would be {d:.4f} m from the hip, "
+            f"out of the leg's reach [{abs(lt - ls)}, {lt + ls}] m"
+        )
+    knee = math.acos(c4)
+    # ankle = (-l_t sin q1 - l_s sin(q1 + q2), -l_t cos q1 - l_s cos(q1 + q2))
+    hip = math.atan2(-ax, -az) - math.atan2(ls * math.sin(knee), lt + ls * math.cos(knee))
+    ankle = phi - hip - knee
+    ex = -lt * math.sin(hip) - ls * math.sin(hip + knee) - ax
+    ez = -lt * math.cos(hip) - ls * math.cos(hip + knee) - az
+    r = np.array([ex, ez, L * math.cos(beta) + a - h])
+    return TransitionConfig(
+        name="toe_off",
+        equation="4.1 (pitch limited)",
+        front=toe.front,
+        rear=LegPose(hip, knee, ankle),
+        hip_x=toe.hip_x,
+        pitch=phi,
+        height=t * math.sin(phi),
+        residual=r,
+        unknowns=np.array([hip, knee, beta]),
+        nfev=0,
+        limited=True,
+    )

@@ -1,0 +1,568 @@
+"""The PyBullet world of heeltoe: ground, robot, joint servos, ankle force-torque sensors, IMU.
+
+The backend seam (``reset() / step(command) -> Observation / close()``, see
+:mod:`heeltoe_msgs_py.types`) so that the controller core runs against this world or an ideal
+model with the same code.  No rclpy here: :mod:`heeltoe_sim.node` is the ROS adapter.
+
+World
+-----
+* ``odom`` is the PyBullet world: x forward, y left, z up (REP-103), origin on the ground at the
+  midpoint between the feet at the start (the stand pose puts both soles on z = 0 under the hips,
+  so that midpoint is the world origin).
+* Ground: pybullet_data's ``plane.urdf`` (a static box whose top face is z = 0, with a checker
+  texture for :meth:`PyBulletBackend.render`), lateral friction 1, rolling and spinning friction
+  0, restitution 0.  Bullet combines friction coefficients as ``μ = μ_ground μ_foot`` (and
+  rolling/spinning as ``ρ_foot μ_ground + ρ_ground μ_foot``), so the contact coefficients are
+  the feet's, from ``robot.yaml`` (``foot_lateral_friction``, ``foot_rolling_friction``,
+  ``foot_spinning_friction``).
+* Foot contact: Bullet's soft contact on the foot links, ``CONTACT_STIFFNESS`` [N/m] and
+  ``CONTACT_DAMPING`` [N s/m] per contact point (Bullet turns them into a per-point ERP/CFM),
+  restitution 0, friction anchors on (the contact points stick while they exist, so a standing
+  foot does not creep).  With the 4 corner points of a flat foot this is 4e6 N/m per foot: the
+  robot sinks ~0.1 mm standing, the contact is over-damped (no bounce), and the load splits
+  between the feet as the compliance says instead of as the order of the constraint solver says
+  (a rigid contact splits a symmetric stance 49/51 %).
+* No link velocity damping (PyBullet's default 0.04 is set to 0); joint viscous damping is the
+  URDF's ``joint_damping`` from ``robot.yaml`` (Bullet applies ``τ_d = -d q̇``).
+
+Joint servo (the control law)
+-----------------------------
+Each joint is driven by Bullet's velocity-level motor constraint (``POSITION_CONTROL``), solved
+implicitly together with the contacts, with the URDF effort limit as the maximum torque.  Per
+physics step of length Δt it applies the torque ``|τ| <= τ_max`` that makes the joint velocity at
+the end of the step
+
+    q̇⁺ = q̇ + k_p (q_ref - q) / Δt + k_v (q̇_ref - q̇)  =  q̇_ref + (q_ref - q) / T_servo   (k_v = 1)
+
+with ``k_p = positionGain = Δt / T_servo`` and ``k_v = velocityGain = 1`` (Bullet's
+``btMultiBodyJointMotor`` constraint row: ``rhs = k_p (q_ref - q)/Δt + q̇ + k_v (q̇_ref - q̇)``,
+impulse bounded by ``τ_max Δt``).  Unsaturated
+and with ``q̇_ref = 0`` the position error decays by ``(1 - k_p)`` per step, i.e. with the time
+constant ``T_servo = SERVO_TIME_CONSTANT`` (10 ms) whatever ``physics_rate_hz`` is; the
+equivalent stiffness is ``I_eff k_p / Δt²`` (≈ 2e6 N m/rad for the stance ankle), i.e. the joints
+are position-stiff up to their effort limit -- the walk is position-controlled.  (Gains above
+k_p ≈ 0.3 at 1 kHz make the constraint solver chatter; 0.1 does not.)
+
+A command ``(q*, q̇*)`` for tick ``t_k`` is the reference at ``t_k``; over the control period the
+servo reference is extrapolated along the feed-forward velocity, ``q_ref(t) = q* + q̇* (t - t_k)``,
+evaluated at the start of each physics step (Bullet integrates ``q⁺ = q + Δt q̇⁺``, so a joint
+that tracks perfectly reaches ``q* + q̇* T`` at the end of the period).  Targets are clipped into
+the URDF position limits.  Applied torques are reported as ``Observation.tau``.
+
+Force-torque sensors
+--------------------
+An **ideal six-axis sensor under a massless foot**: the wrench the GROUND exerts on the foot
+(the convention of :class:`heeltoe_msgs_py.types.Wrench`), expressed in the ankle frame
+(``l_ankle`` / ``r_ankle``, the ``<s>ankle`` link frame, origin at the ankle point) and taken
+about the ankle point ``a``.  From the K contact points ``c_i`` of the foot with the ground
+(``p.getContactPoints``: position on the ground ``c_i``, normal ``n_i`` from the ground to the
+foot, normal force ``N_i``, friction forces ``φ1_i, φ2_i`` along ``d1_i, d2_i``):
+
+    f_i = N_i n_i - φ1_i d1_i - φ2_i d2_i          (ground on foot, world axes)
+    F = R_aᵀ Σ f_i ,    τ = R_aᵀ Σ (c_i - a) × f_i
+
+PyBullet reports the friction terms as the force on the *ground* (verified: a constant push
+``P`` on the standing robot is balanced by ``Σ f_i = -P``, see the tests), hence the minus
+signs.  Standing, ``F_z`` of the two sensors sums to ``M g``.  A real sensor between the shank
+and the foot would read this minus the foot's weight and inertia (3 kg per foot here); the
+ideal sensor is what eq. (6.1)-(6.2) assume.  With it, for a flat foot with the ankle on the
+sole (``ankle_height = 0``), the ZMP of one foot is ``p = a + R_a (-τ_y / F_z, τ_x / F_z, 0)``
+(moments about p vanish: ``τ_p = τ_a + (a - p) × F = 0`` in x and y).  The thesis' eq. (6.1)
+writes ``+τ_y / F_z``: its sensor reports the foot's wrench on the ground (the opposite sign)
+in its mirrored (y right) axes.
+
+The wrench is sampled at the last physics step of the control period (the state the
+Observation reports), not averaged.
+
+IMU (at base_link)
+------------------
+Orientation of ``base_link`` in odom; angular velocity in ``base_link``; linear acceleration in
+``base_link`` as a real accelerometer reports it, the specific force
+
+    a_imu = R_bᵀ (a_b - g_vec),  g_vec = (0, 0, -g),  a_b = (v_b(t_k) - v_b(t_{k-1})) / T
+
+(``+g`` along z at rest), with ``v_b`` the velocity of the base_link origin and ``T`` the control
+period (backward finite difference; 0 + g at the first observation after a reset).
+
+Determinism
+-----------
+``reset()`` rebuilds the world from scratch (``resetSimulation``), the broadphase pair order is
+deterministic (``deterministicOverlappingPairs``), and nothing is random: two backends given
+the same commands produce bit-identical observations, also in one process (each backend has
+its own physics client; every call passes its ``physicsClientId``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Sequence
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
+from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
+from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
+
+log = logging.getLogger(__name__)
+
+SERVO_TIME_CONSTANT = 0.01  # T_servo [s]: positionGain k_p = Δt / T_servo
+VELOCITY_GAIN = 1.0  # k_v [-]: Bullet velocityGain (full velocity feed-forward)
+CONTACT_STIFFNESS = 1.0e6  # [N/m] per foot contact point
+CONTACT_DAMPING = 2.0e4  # [N s/m] per foot contact point
+SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change under us
+SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
+SETTLE_HOLD = 0.2  # [s] then held, before t = 0
+FIXED_BASE_CLEARANCE = 0.3  # [m] feet above the ground when fixed_base
+GROUND_URDF = "plane.urdf"
+
+
+class SimError(ValueError):
+    """Bad input to the simulator (a command, a push, a rate); the text names value and limit."""
+
+
+def _vec(name: str, value: Sequence[float] | np.ndarray, n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise SimError(f"{name} must have shape ({n},); got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.flatnonzero(~np.isfinite(arr)).tolist()
+        raise SimError(f"{name} has non-finite values at index {bad}")
+    return arr
+
+
+def _rot(q_xyzw: Sequence[float]) -> np.ndarray:
+    return np.asarray(p.getMatrixFromQuaternion(q_xyzw), dtype=float).reshape(3, 3)
+
+
+def pitch_of(rotation: np.ndarray) -> float:
+    """Pitch [rad] about +y of a rotation matrix (the middle angle of ``R = Rz Ry Rx``)."""
+    return math.atan2(-rotation[2, 0], math.hypot(rotation[0, 0], rotation[1, 0]))
+
+
+class PyBulletBackend:
+    """PyBullet simulation of the heeltoe biped (see the module docstring for the models).
+
+    ``physics_rate_hz / control_rate_hz`` must be an integer ``n``: one :meth:`step` is ``n``
+    physics steps of ``Δt = 1 / physics_rate_hz`` [s].  ``seed`` is kept for sensor noise; the
+    world itself has no randomness.  ``fixed_base`` bolts ``base_link`` to the world with the
+    feet ``FIXED_BASE_CLEARANCE`` above the ground (joint-tracking tests with the legs in the air).
+    """
+
+    def __init__(
+        self,
+        robot: RobotParams,
+        physics_rate_hz: float = 1000.0,
+        control_rate_hz: float = 200.0,
+        gui: bool = False,
+        stand_height: float = 0.55,
+        push_duration: float = 0.1,
+        seed: int = 0,
+        *,
+        fixed_base: bool = False,
+    ) -> None:
+        self.robot = robot
+        self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
+        self.physics_dt = 1.0 / self.physics_rate_hz  # Δt [s]
+        self.control_period = self.substeps * self.physics_dt  # T [s]
+        try:
+            self.stand_q = stand_pose(robot, stand_height)
+        except RobotModelError as err:
+            raise SimError(f"stand_height = {stand_height}: {err}") from err
+        self.stand_height = float(stand_height)
+        self.push_duration = check_push_duration(push_duration)
+        self.seed = int(seed)
+        self.fixed_base = bool(fixed_base)
+        self.total_mass = float(robot.total_mass)
+        self._gui = bool(gui)
+        self._cid = p.connect(p.GUI if gui else p.DIRECT)
+        if self._cid < 0:
+            raise SimError("cannot connect to a PyBullet physics server")
+        self._closed = False
+        self._lower, self._upper = robot.joint_position_bounds()
+        self._effort = [robot.limit(n).effort for n in JOINT_NAMES]
+        self._kp = [self.physics_dt / SERVO_TIME_CONSTANT] * len(JOINT_NAMES)
+        self._kv = [VELOCITY_GAIN] * len(JOINT_NAMES)
+        self._urdf = str(urdf_path_for(robot))
+        self._tick = 0
+        self._hold: JointCommand = self.stand_command()
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        self._last: Observation | None = None
+
+    # ---- life cycle ---------------------------------------------------------------------------
+    def stand_command(self) -> JointCommand:
+        """The stand pose at ``stand_height`` with zero velocity."""
+        return JointCommand(self.stand_q.copy(), np.zeros(len(JOINT_NAMES)))
+
+    @property
+    def t(self) -> float:
+        """Sim time of the current observation [s] (0 after :meth:`reset`)."""
+        return self._tick * self.control_period
+
+    @property
+    def tick(self) -> int:
+        return self._tick
+
+    @property
+    def held_command(self) -> JointCommand:
+        """The command :meth:`step` applies when given ``None``."""
+        return self._hold
+
+    @property
+    def client_id(self) -> int:
+        return self._cid
+
+    def reset(self, q: Sequence[float] | np.ndarray | None = None) -> Observation:
+        """Rebuild the world with the robot in joint pose ``q`` (default: the stand pose), settled.
+
+        The robot is placed upright with the lowest point of its feet on z = 0 and the midpoint
+        of the two sole frames at the world origin, its joints held at ``q`` by the servos;
+        gravity is ramped up over ``SETTLE_RAMP`` and held for ``SETTLE_HOLD`` (so the contacts
+        are loaded without an impact).  Then the clock is set to t = 0 and ``q`` becomes the
+        held command.  Returns the observation at t = 0.
+        """
+        self._require_open()
+        q0 = self.stand_q.copy() if q is None else _vec("reset q", q, len(JOINT_NAMES))
+        q0 = np.clip(q0, self._lower, self._upper)
+        cid = self._cid
+        p.resetSimulation(physicsClientId=cid)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics_dt,
+            numSubSteps=0,
+            numSolverIterations=SOLVER_ITERATIONS,
+            deterministicOverlappingPairs=1,
+            physicsClientId=cid,
+        )
+        p.setTimeStep(self.physics_dt, physicsClientId=cid)
+        p.setGravity(0.0, 0.0, 0.0, physicsClientId=cid)
+        self._ground = p.loadURDF(
+            str(pybullet_data.getDataPath() + "/" + GROUND_URDF), useFixedBase=True, physicsClientId=cid
+        )
+        p.changeDynamics(
+            self._ground, -1, lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0,
+            restitution=0.0, physicsClientId=cid,
+        )
+        self._body = p.loadURDF(
+            self._urdf,
+            [0.0, 0.0, self.robot.stand_trunk_height()],
+            [0.0, 0.0, 0.0, 1.0],
+            useFixedBase=False,
+            flags=p.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=cid,
+        )
+        self._index_links()
+        for link in range(-1, p.getNumJoints(self._body, physicsClientId=cid)):
+            p.changeDynamics(self._body, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        for side in SIDES:
+            p.changeDynamics(
+                self._body, self._ankle_link[side],
+                lateralFriction=self.robot.foot_lateral_friction,
+                rollingFriction=self.robot.foot_rolling_friction,
+                spinningFriction=self.robot.foot_spinning_friction,
+                restitution=0.0,
+                contactStiffness=CONTACT_STIFFNESS,
+                contactDamping=CONTACT_DAMPING,
+                frictionAnchor=1,
+                physicsClientId=cid,
+            )
+        self._color_links()
+        for j, qj in zip(self._joints, q0):
+            p.resetJointState(self._body, j, float(qj), 0.0, physicsClientId=cid)
+        self._place_on_ground(FIXED_BASE_CLEARANCE if self.fixed_base else 0.0)
+        if self.fixed_base:
+            pos, orn = p.getBasePositionAndOrientation(self._body, physicsClientId=cid)
+            p.createConstraint(
+                self._body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos, childFrameOrientation=orn,
+                physicsClientId=cid,
+            )
+        self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        self._apply_targets(self._hold.position, self._hold.velocity)
+        n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
+        n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
+        for i in range(1, n_ramp + n_hold + 1):
+            if i <= n_ramp:
+                p.setGravity(0.0, 0.0, -GRAVITY * i / n_ramp, physicsClientId=cid)
+            p.stepSimulation(physicsClientId=cid)
+        self._tick = 0
+        self._v_prev = self._base_state()[2]
+        self._last = self._observe()
+        return self._last
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            try:
+                p.disconnect(physicsClientId=self._cid)
+            except p.error:  # already gone
+                pass
+
+    def __enter__(self) -> "PyBulletBackend":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+    # ---- stepping -----------------------------------------------------------------------------
+    def validate_command(self, command: JointCommand) -> JointCommand:
+        """``command`` with float arrays of shape (12,), all finite; else :class:`SimError`."""
+        n = len(JOINT_NAMES)
+        return JointCommand(_vec("command.position", command.position, n), _vec("command.velocity", command.velocity, n))
+
+    def step(self, command: JointCommand | None = None) -> Observation:
+        """Apply ``command`` (``None``: hold the last valid one) and advance one control period."""
+        self._require_world()
+        if command is not None:
+            self._hold = self.validate_command(command)
+        q_ref0 = np.clip(self._hold.position, self._lower, self._upper)
+        dq_ref = self._hold.velocity
+        moving = bool(np.any(dq_ref != 0.0))
+        cid = self._cid
+        for i in range(self.substeps):
+            if i == 0 or moving:
+                q_ref = q_ref0 if i == 0 else np.clip(q_ref0 + dq_ref * (i * self.physics_dt), self._lower, self._upper)
+                self._apply_targets(q_ref, dq_ref)
+            if self._push_steps > 0:
+                com = p.getBasePositionAndOrientation(self._body, physicsClientId=cid)[0]
+                p.applyExternalForce(self._body, -1, self._push_force.tolist(), com, p.WORLD_FRAME, physicsClientId=cid)
+                self._push_steps -= 1
+            p.stepSimulation(physicsClientId=cid)
+        self._tick += 1
+        self._last = self._observe()
+        return self._last
+
+    def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
+        """Push ``base_link`` at its centre of mass with ``force_xyz`` [N] (world axes) for
+        ``duration`` [s] (default ``push_duration``), from the next physics step on."""
+        force = _vec("push force", force_xyz, 3)
+        d = self.push_duration if duration is None else check_push_duration(duration)
+        self._push_force = force
+        self._push_steps = max(1, int(round(d * self.physics_rate_hz)))
+
+    @property
+    def pushing(self) -> bool:
+        return self._push_steps > 0
+
+    @property
+    def last_observation(self) -> Observation | None:
+        return self._last
+
+    # ---- ground truth helpers ---------------------------------------------------------------
+    def center_of_mass(self) -> np.ndarray:
+        """Whole-body centre of mass in odom [m] (Σ m_i c_i / Σ m_i over all links)."""
+        self._require_world()
+        cid = self._cid
+        total = 0.0
+        acc = np.zeros(3)
+        base_com = p.getBasePositionAndOrientation(self._body, physicsClientId=cid)[0]
+        m = self._masses[-1]
+        acc += m * np.asarray(base_com)
+        total += m
+        states = p.getLinkStates(self._body, self._all_links, computeForwardKinematics=1, physicsClientId=cid)
+        for link, st in zip(self._all_links, states):
+            m = self._masses[link]
+            if m > 0.0:
+                acc += m * np.asarray(st[0])
+                total += m
+        return acc / total
+
+    def render(self, width: int = 320, height: int = 240, distance: float = 2.6) -> np.ndarray:
+        """An RGB image (H, W, 3) uint8 from a camera following the trunk from the robot's
+        right side (looking along +y, x to the right), tiny software renderer (headless)."""
+        from heeltoe_sim.camera import side_view_matrices
+
+        self._require_world()
+        target = p.getBasePositionAndOrientation(self._body, physicsClientId=self._cid)[0]
+        view, proj = side_view_matrices(target, width, height, distance)
+        _, _, rgba, _, _ = p.getCameraImage(
+            int(width), int(height), view, proj, renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self._cid,
+        )
+        img = np.asarray(rgba, dtype=np.uint8).reshape(int(height), int(width), 4)
+        return np.ascontiguousarray(img[:, :, :3])
+
+    # ---- internals ----------------------------------------------------------------------------
+    def _require_open(self) -> None:
+        if self._closed:
+            raise SimError("the backend is closed")
+
+    def _require_world(self) -> None:
+        self._require_open()
+        if self._last is None:
+            raise SimError("call reset() before step()")
+
+    def _index_links(self) -> None:
+        cid, body = self._cid, self._body
+        by_joint: dict[str, int] = {}
+        by_link: dict[str, int] = {}
+        n = p.getNumJoints(body, physicsClientId=cid)
+        for j in range(n):
+            info = p.getJointInfo(body, j, physicsClientId=cid)
+            by_joint[info[1].decode()] = j
+            by_link[info[12].decode()] = j
+        missing = [name for name in JOINT_NAMES if name not in by_joint]
+        if missing:
+            raise SimError(f"URDF {self._urdf} lacks joints {missing}")
+        self._joints = [by_joint[name] for name in JOINT_NAMES]
+        self._ankle_link = {s: by_link[f"{s}ankle"] for s in SIDES}
+        self._sole_link = {s: by_link[f"{s}sole"] for s in SIDES}
+        self._all_links = list(range(n))
+        self._masses = {link: p.getDynamicsInfo(body, link, physicsClientId=cid)[0] for link in range(-1, n)}
+        info = p.getDynamicsInfo(body, -1, physicsClientId=cid)
+        # base_link frame relative to the base inertial frame (what PyBullet reports as the base pose)
+        self._base_from_com = p.invertTransform(info[3], info[4])
+        self._foot_corners = self._foot_corner_points()
+
+    def _foot_corner_points(self) -> np.ndarray:
+        """The 8 corners of a foot box in its ankle frame [m]."""
+        r = self.robot
+        z0, z1 = -r.ankle_height, -r.ankle_height + r.foot_thickness
+        return np.array(
+            [[x, y, z] for x in (r.heel_offset, r.toe_offset) for y in (-0.5 * r.foot_width, 0.5 * r.foot_width) for z in (z0, z1)]
+        )
+
+    def _color_links(self) -> None:
+        """Trunk grey-blue, left leg red, right leg green (for the rendered GIF)."""
+        cid, body = self._cid, self._body
+        p.changeVisualShape(body, -1, rgbaColor=[0.55, 0.6, 0.7, 1.0], physicsClientId=cid)
+        colors = {"l_": [0.85, 0.35, 0.3, 1.0], "r_": [0.3, 0.7, 0.4, 1.0]}
+        for j in range(p.getNumJoints(body, physicsClientId=cid)):
+            name = p.getJointInfo(body, j, physicsClientId=cid)[12].decode()
+            for side, rgba in colors.items():
+                if name.startswith(side):
+                    p.changeVisualShape(body, j, rgbaColor=rgba, physicsClientId=cid)
+
+    def _place_on_ground(self, clearance: float = 0.0) -> None:
+        """Shift the base so the lowest foot corner is at z = ``clearance`` [m] (0: on the
+        ground) and the soles' midpoint at x = y = 0."""
+        cid, body = self._cid, self._body
+        lowest = math.inf
+        mids = []
+        for side in SIDES:
+            st = p.getLinkState(body, self._ankle_link[side], computeForwardKinematics=1, physicsClientId=cid)
+            pos, R = np.asarray(st[4]), _rot(st[5])
+            corners = pos + self._foot_corners @ R.T
+            lowest = min(lowest, float(corners[:, 2].min()))
+            sole = p.getLinkState(body, self._sole_link[side], computeForwardKinematics=1, physicsClientId=cid)
+            mids.append(np.asarray(sole[4]))
+        mid = 0.5 * (mids[0] + mids[1])
+        base_pos, base_orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        shift = np.array([-mid[0], -mid[1], clearance - lowest])
+        p.resetBasePositionAndOrientation(body, (np.asarray(base_pos) + shift).tolist(), base_orn, physicsClientId=cid)
+
+    def _apply_targets(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> None:
+        p.setJointMotorControlArray(
+            self._body,
+            self._joints,
+            p.POSITION_CONTROL,
+            targetPositions=q_ref.tolist(),
+            targetVelocities=dq_ref.tolist(),
+            forces=self._effort,
+            positionGains=self._kp,
+            velocityGains=self._kv,
+            physicsClientId=self._cid,
+        )
+
+    def _base_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """base_link origin position, orientation (xyzw), linear and angular velocity, in odom."""
+        cid, body = self._cid, self._body
+        com_pos, com_orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+        pos, orn = p.multiplyTransforms(com_pos, com_orn, self._base_from_com[0], self._base_from_com[1])
+        v_com, w = p.getBaseVelocity(body, physicsClientId=cid)
+        pos_a, w_a = np.asarray(pos), np.asarray(w)
+        v = np.asarray(v_com) + np.cross(w_a, pos_a - np.asarray(com_pos))
+        return pos_a, np.asarray(orn), v, w_a
+
+    def _foot_wrench(self, side: str) -> tuple[Wrench, np.ndarray, np.ndarray]:
+        """(sensor wrench, contact points (K, 3) in odom, sole pose (x, y, z, pitch))."""
+        cid, body = self._cid, self._body
+        ankle, sole = p.getLinkStates(
+            body, [self._ankle_link[side], self._sole_link[side]], computeForwardKinematics=1, physicsClientId=cid
+        )
+        a = np.asarray(ankle[4])
+        R = _rot(ankle[5])
+        contacts = p.getContactPoints(body, self._ground, self._ankle_link[side], -1, physicsClientId=cid)
+        if contacts:
+            pts = np.array([c[6] for c in contacts], dtype=float)  # on the ground [m]
+            normal = np.array([c[7] for c in contacts], dtype=float)
+            scal = np.array([(c[9], c[10], c[12]) for c in contacts], dtype=float)
+            d1 = np.array([c[11] for c in contacts], dtype=float)
+            d2 = np.array([c[13] for c in contacts], dtype=float)
+            f = scal[:, 0:1] * normal - scal[:, 1:2] * d1 - scal[:, 2:3] * d2  # ground on foot
+            force = f.sum(axis=0)
+            moment = np.cross(pts - a, f).sum(axis=0)
+        else:
+            pts = np.zeros((0, 3))
+            force = np.zeros(3)
+            moment = np.zeros(3)
+        sole_R = _rot(sole[5])
+        sole_pose = np.array([sole[4][0], sole[4][1], sole[4][2], pitch_of(sole_R)])
+        return Wrench(force=R.T @ force, torque=R.T @ moment), pts, sole_pose
+
+    def _observe(self) -> Observation:
+        cid = self._cid
+        states = p.getJointStates(self._body, self._joints, physicsClientId=cid)
+        q = np.array([s[0] for s in states])
+        dq = np.array([s[1] for s in states])
+        tau = np.array([s[3] for s in states])
+        pos, orn, v, w = self._base_state()
+        R = _rot(orn)
+        accel = (v - self._v_prev) / self.control_period
+        self._v_prev = v
+        specific_force = R.T @ (accel - np.array([0.0, 0.0, -GRAVITY]))
+        wrenches: dict[str, Wrench] = {}
+        contacts: dict[str, np.ndarray] = {}
+        soles: dict[str, np.ndarray] = {}
+        for side in SIDES:
+            wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
+        return Observation(
+            t=self.t,
+            q=q,
+            dq=dq,
+            tau=tau,
+            wrench_l=wrenches["l_"],
+            wrench_r=wrenches["r_"],
+            imu_orientation=orn,
+            imu_angular_velocity=R.T @ w,
+            imu_linear_acceleration=specific_force,
+            base_position=pos,
+            base_orientation=orn,
+            base_linear_velocity=v,
+            base_angular_velocity=w,
+            contact_points=contacts,
+            sole_pose=soles,
+        )
+
+
+def check_rates(physics_rate_hz: float, control_rate_hz: float) -> tuple[float, float, int]:
+    """(physics_rate_hz, control_rate_hz, substeps) or :class:`SimError`: both finite and > 0,
+    ``physics_rate_hz / control_rate_hz`` an integer >= 1 (to 1e-9)."""
+    for name, val in (("physics_rate_hz", physics_rate_hz), ("control_rate_hz", control_rate_hz)):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0.0):
+            raise SimError(f"{name} = {val!r} must be a finite number > 0 [Hz]")
+    ratio = float(physics_rate_hz) / float(control_rate_hz)
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise SimError(
+            f"physics_rate_hz / control_rate_hz = {physics_rate_hz} / {control_rate_hz} = {ratio:g} "
+            "must be an integer >= 1 (physics steps per control tick)"
+        )
+    return float(physics_rate_hz), float(control_rate_hz), n
+
+
+def check_push_duration(duration: float) -> float:
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0.0):
+        raise SimError(f"push duration = {duration!r} must be a finite number > 0 [s]")
+    return float(duration)
+
