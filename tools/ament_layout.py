@@ -8,8 +8,8 @@ executable ``<prefix>/lib/<pkg>/<exe>``.  ``pip install -e`` puts console script
 
 * ``share/ament_index/resource_index/packages/<pkg>`` (the marker),
 * ``share/<pkg>/package.xml`` and ``share/<pkg>/config/*.yaml``,
-* ``lib/<pkg>/<exe>``: an executable that runs the package's console-script entry point
-  with the venv's interpreter.
+* ``lib/<pkg>/<exe>`` and ``bin/<exe>``: an executable that runs the package's console-script
+  entry point with the venv's interpreter.
 
 Usage: ``python tools/ament_layout.py <venv>`` (idempotent).
 """
@@ -58,9 +58,11 @@ def main(argv: list[str]) -> int:
             if ep.group != "console_scripts":
                 continue
             module, _, func = ep.value.partition(":")
-            exe = lib / ep.name
-            exe.write_text(WRAPPER.format(python=python, pkg=pkg, exe=ep.name, module=module, func=func))
-            exe.chmod(exe.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+            # lib/<pkg>/<exe> for ros2 run, and bin/<exe> so the venv's PATH has it too
+            # (setup.cfg's install_scripts sends pip's own scripts to lib/<pkg>/ as colcon wants).
+            for exe in (lib / ep.name, venv / "bin" / ep.name):
+                exe.write_text(WRAPPER.format(python=python, pkg=pkg, exe=ep.name, module=module, func=func))
+                exe.chmod(exe.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
     print(f"ament_layout: {len(PACKAGES)} packages indexed under {venv} (AMENT_PREFIX_PATH={venv})")
     return 0
 

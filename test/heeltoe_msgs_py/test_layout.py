@@ -60,6 +60,8 @@ def test_ament_index_resolves_every_package_in_the_venv() -> None:
         assert (Path(found[pkg]["share"]) / "config" / "robot.yaml").is_file()
     for pkg, (exe, _) in EXECUTABLES.items():
         assert found[pkg]["exe_ok"], f"{pkg}: {found[pkg]['exe']} is not an executable file"
+        on_path = VENV / "bin" / exe
+        assert on_path.is_file() and os.access(on_path, os.X_OK), f"{on_path} (the venv console script) is missing"
 
 
 @pytest.mark.parametrize("pkg", sorted(EXECUTABLES))

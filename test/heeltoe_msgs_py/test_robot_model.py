@@ -58,6 +58,11 @@ def pin_q(model, base_pos, base_quat_xyzw, q12):
     return q
 
 
+def link_state(cid, body, link):
+    """PyBullet link state: [0] COM position, [4]/[5] the URDF link frame position/orientation."""
+    return pybullet.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=cid)
+
+
 def body_frame(model, name):
     return model.getFrameId(name, pin.FrameType.BODY)
 
@@ -121,7 +126,7 @@ def test_pybullet_foot_box_and_link_lengths(robot, bullet):
         np.testing.assert_allclose(shapes[0][3], [robot.foot_length, robot.foot_width, robot.foot_thickness])
 
         def z(name):
-            return pybullet.getLinkState(body, links[side + name], computeForwardKinematics=True, physicsClientId=cid)[4]
+            return link_state(cid, body, links[side + name])[4]
 
         for j in range(pybullet.getNumJoints(body, physicsClientId=cid)):
             pybullet.resetJointState(body, j, 0.0, physicsClientId=cid)
@@ -178,7 +183,7 @@ def test_pybullet_and_pinocchio_agree_on_every_link_frame(robot, pin_model, bull
         weighted += m0 * np.array(pybullet.getBasePositionAndOrientation(body, physicsClientId=cid)[0])
         for side in SIDES:
             for link in LINKS:
-                state = pybullet.getLinkState(body, links[side + link], computeForwardKinematics=True, physicsClientId=cid)
+                state = link_state(cid, body, links[side + link])
                 fid = body_frame(model, side + link)
                 np.testing.assert_allclose(state[4], data.oMf[fid].translation, atol=1e-6)
                 R_bullet = np.array(pybullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)

@@ -112,7 +112,7 @@ def test_analytic_ik_of_fk_returns_the_joints(robot, kin, analytic, side):
     np.testing.assert_allclose(q_ik, q, atol=1e-9)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(derandomize=True, max_examples=25, deadline=None)
 @given(st.floats(0.005, 0.12), st.integers(0, 2**31 - 1))
 def test_analytic_ik_with_ankle_height(ankle_height, seed):
     """With the ankle above the sole (ankle_height > 0) FK(IK(x)) = x and IK(FK(q)) = q."""
@@ -217,7 +217,8 @@ def test_numerical_unreachable_targets_raise(robot, numerical):
 def test_numerical_solve_many_warm_start_equals_analytic(analytic, numerical, targets, side):
     """Warm-started numerical solve_many agrees with the analytic IK within 1e-6 rad."""
     R, p = targets[side]
-    np.testing.assert_allclose(numerical.solve_many(side, R[:40], p[:40]), analytic.solve_many(side, R[:40], p[:40]), atol=1e-6)
+    q_num = numerical.solve_many(side, R[:40], p[:40])
+    np.testing.assert_allclose(q_num, analytic.solve_many(side, R[:40], p[:40]), atol=1e-6)
 
 
 # ---- sampling --------------------------------------------------------------------------
@@ -354,7 +355,7 @@ quats = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(lambda v: 
 )
 
 
-@settings(max_examples=200, deadline=None)
+@settings(derandomize=True, max_examples=200, deadline=None)
 @given(quats, quats, quats)
 def test_eq_6_8_is_a_metric(a, b, c):
     """Eq. (6.8) ‖log(Q1⁻¹Q2)‖: zero on itself, symmetric, sign-invariant, triangle inequality."""
@@ -364,7 +365,7 @@ def test_eq_6_8_is_a_metric(a, b, c):
     assert quaternion_log_distance(a, c) <= quaternion_log_distance(a, b) + quaternion_log_distance(b, c) + 1e-12
 
 
-@settings(max_examples=100, deadline=None)
+@settings(derandomize=True, max_examples=100, deadline=None)
 @given(quats, quats)
 def test_eq_6_8_is_half_the_rotation_angle(a, b):
     """Eq. (6.8) equals half the geodesic angle between the rotation matrices."""
@@ -372,7 +373,7 @@ def test_eq_6_8_is_half_the_rotation_angle(a, b):
     assert quaternion_log_distance(a, b) == pytest.approx(0.5 * ang, abs=1e-7)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(derandomize=True, max_examples=100, deadline=None)
 @given(quats, quats, quats)
 def test_eq_6_9_ranks_like_eq_6_8_and_its_root_is_a_metric(a, b, c):
     """Eq. (6.9) 1-|λ| is a monotone function of eq. (6.8) (same neighbour ranking); sqrt(2(1-|λ|))
@@ -381,7 +382,8 @@ def test_eq_6_9_ranks_like_eq_6_8_and_its_root_is_a_metric(a, b, c):
         assert quaternion_inner_distance(x, y) == pytest.approx(1.0 - math.cos(quaternion_log_distance(x, y)), abs=1e-9)
     assert quaternion_inner_distance(a, b, w_r=3.0) == pytest.approx(3.0 * quaternion_inner_distance(a, b))
     d = quaternion_chordal_distance
-    assert d(a, c) <= d(a, b) + d(b, c) + 1e-9
+    assert d(a, b) == pytest.approx(math.sqrt(2.0 * quaternion_inner_distance(a, b)), abs=1e-6)
+    assert d(a, c) <= d(a, b) + d(b, c) + 1e-12
 
 
 def test_eq_6_9_itself_violates_the_triangle_inequality():
@@ -395,7 +397,7 @@ def test_eq_6_9_itself_violates_the_triangle_inequality():
     assert lhs > rhs
 
 
-@settings(max_examples=100, deadline=None)
+@settings(derandomize=True, max_examples=100, deadline=None)
 @given(quats)
 def test_mrp_round_trip_eq_6_10_6_11(q):
     """Eq. (6.11) inverts eq. (6.10) (up to the sign of Q), with |r| = tan(θ/4) <= 1."""
@@ -407,7 +409,7 @@ def test_mrp_round_trip_eq_6_10_6_11(q):
     assert np.linalg.norm(r) <= 1.0 + 1e-12
 
 
-@settings(max_examples=100, deadline=None)
+@settings(derandomize=True, max_examples=100, deadline=None)
 @given(quats, quats, quats, st.integers(0, 1000))
 def test_eq_6_7_is_a_metric_on_se3(a, b, c, seed):
     """Eq. (6.7) with eq. (6.8): symmetric and satisfies the triangle inequality."""
@@ -426,3 +428,30 @@ def test_mrp_key_distance_approximates_eq_6_8_for_small_rotations():
         q1 = quat_from_matrix_many(R[None])[0]
         key = 2.0 * np.linalg.norm(mrp_from_quat(q1) - mrp_from_quat(q0))
         assert key == pytest.approx(quaternion_log_distance(q0, q1), rel=1e-3)
+
+
+def test_sampling_rebuilds_a_corrupt_cache(robot, tmp_path):
+    """A corrupt cache file is not trusted: the database is rebuilt and the file rewritten."""
+    small = SamplingSettings(n_samples=2000)
+    first = SamplingLegIK(robot, small, cache_dir=tmp_path)
+    first.cache_path().write_bytes(b"not an npz file")
+    clear_memory_cache()
+    again = SamplingLegIK(robot, small, cache_dir=tmp_path)
+    assert not again.loaded_from_cache
+    assert again.n_samples == 2000
+    clear_memory_cache()
+    assert SamplingLegIK(robot, small, cache_dir=tmp_path).loaded_from_cache
+
+
+def test_numerical_ik_with_ankle_height():
+    """With ankle_height > 0 the numerical IK still returns FK(IK(x)) = x (generic URDF frames)."""
+    robot = dataclasses.replace(load_robot(), ankle_height=0.06)
+    kin_h = RobotKinematics(robot)
+    ik = NumericalLegIK(robot, kin_h)
+    q = random_limited_q(np.random.default_rng(13), robot, 20, knee_min=0.3)
+    q[:, [0, 1, 5]] *= 0.3  # near-walking yaw/roll
+    for side in SIDES:
+        R, p = kin_h.leg_fk_many(side, q)
+        q_ik = ik.solve_many(side, R, p)
+        dp, dr = fk_errors(kin_h, side, q_ik, R, p)
+        assert dp.max() < 1e-6 and dr.max() < 1e-6

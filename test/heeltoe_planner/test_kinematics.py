@@ -129,7 +129,8 @@ def test_pinocchio_quaternion_order_is_handled(kin):
     np.testing.assert_allclose(p, [-0.115, 0.0, 0.0], atol=1e-12)
     # and the one place w comes first agrees
     w, x, y, z = quat_xyzw_to_wxyz(quat)
-    np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), rotation_matrix_from_quat(quat), atol=1e-15)
+    R_pin = pin.Quaternion(w, x, y, z).toRotationMatrix()
+    np.testing.assert_allclose(R_pin, rotation_matrix_from_quat(quat), atol=1e-15)
 
 
 def test_frame_jacobian_matches_finite_differences(robot, kin):
@@ -194,7 +195,7 @@ def test_quat_from_matrix_many_equals_pinocchio():
         np.testing.assert_allclose(rotation_matrix_from_quat(qi), Ri, atol=1e-12)
 
 
-@settings(max_examples=50, deadline=None)
+@settings(derandomize=True, max_examples=50, deadline=None)
 @given(st.floats(-3.1, 3.1), st.lists(st.floats(-1, 1), min_size=3, max_size=3))
 def test_rotation_angle_between_recovers_the_angle(angle, axis):
     """rotation_angle_between(R, R·Rot(axis, a)) = |a| for any axis and a in (-π, π)."""

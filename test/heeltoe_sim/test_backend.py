@@ -94,7 +94,7 @@ def test_standing_vertical_forces_sum_to_weight(standing, robot):
 
 
 def test_standing_load_splits_evenly(standing, robot):
-    """Standing symmetric, each foot carries half the weight within 2 %."""
+    """Standing symmetric, each foot carries half the weight to within 1 % of the weight."""
     obs, _ = standing
     weight = robot.total_mass * GRAVITY
     share = obs[-1].wrench_l.force[2] / weight
@@ -346,3 +346,25 @@ def test_render_is_an_rgb_image_of_the_robot(robot):
     centre = img[20:80, 78:82].astype(float)
     edge = img[20:80, 2:6].astype(float)
     assert np.abs(centre - edge).mean() > 10.0
+
+
+def test_rendered_run_writes_an_animated_gif(robot, tmp_path):
+    """Frames rendered while the robot is pushed over write a looping GIF with one frame per
+    render at the requested frame rate."""
+    from PIL import Image
+
+    from heeltoe_sim.camera import write_gif
+
+    frames = []
+    with PyBulletBackend(robot) as sim:
+        sim.reset()
+        sim.push([400.0, 0.0, 0.0], duration=0.2)
+        for k in range(60):
+            sim.step(None)
+            if k % 20 == 0:
+                frames.append(sim.render(80, 60))
+    out = write_gif(frames, tmp_path / "run.gif", fps=10.0)
+    with Image.open(out) as im:
+        assert im.n_frames == len(frames) == 3
+        im.seek(1)
+        assert im.info["duration"] == 100

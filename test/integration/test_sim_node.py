@@ -50,6 +50,7 @@ SIM_TOPICS: tuple[tuple[TopicSpec, Any], ...] = (
     (TOPIC_JOINT_STATES, JointState),
     (TOPIC_DIAGNOSTICS, DiagnosticArray),
 )
+pytestmark = pytest.mark.timeout(120)
 N_RECORD = 200  # lockstep ticks compared between two runs (1 s of sim time)
 
 
@@ -124,7 +125,7 @@ def test_sim_topics_have_contract_types_and_qos(sim: NodeProcess, probe: Any) ->
     probe.wait_for_service(SERVICE_RESET)
 
 
-def test_sim_messages_carry_contract_frames(sim: NodeProcess, probe: Any) -> None:
+def test_sim_messages_carry_contract_frames(sim: NodeProcess, probe: Any, robot: Any) -> None:
     """Wrenches are in l_ankle / r_ankle, the IMU in base_link, odom is odom -> base_link and
     /joint_states has the 12 joints with position, velocity and effort."""
     cols = {spec.name: probe.collect(spec, typ) for spec, typ in SIM_TOPICS}
@@ -143,7 +144,8 @@ def test_sim_messages_carry_contract_frames(sim: NodeProcess, probe: Any) -> Non
     assert len(js.position) == len(js.velocity) == len(js.effort) == 12
     # standing: the two sensors carry the weight, the IMU reads +g
     fz = got[TOPIC_L_ANKLE_FT.name].wrench.force.z + got[TOPIC_R_ANKLE_FT.name].wrench.force.z
-    assert abs(fz - 80.0 * 9.81) < 0.01 * 80.0 * 9.81
+    weight = robot.total_mass * 9.81
+    assert abs(fz - weight) < 0.01 * weight
     assert abs(got[TOPIC_IMU.name].linear_acceleration.z - 9.81) < 0.05
 
 

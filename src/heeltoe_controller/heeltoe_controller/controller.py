@@ -18,8 +18,12 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
 
        Δu[k] = -K_s e[k] - K_x Δδ[k] + Σ_{j=1}^{N} G[j] Δε[k+j],   δ[k+1] = A δ[k] + B u[k]
 
-   with e[k] the MEASURED error p_meas - p_ref (``zmp_feedback=True``; the model error when no
-   foot is loaded) or the model-predicted error D δ - ε (``zmp_feedback=False``).  The state fed
+   with e[k] the MEASURED error (``zmp_feedback=True``; the model error when no foot is loaded)
+   or the model-predicted error e_model = D δ - ε (``zmp_feedback=False``).  A measurement that
+   is ``zmp_delay_ticks`` = d old is used for the model mismatch only:
+   ``e[k] = e_model[k] + (p_meas - p_model[k-d])``, p_model = p_ref + e_model; for d = 0 this is
+   exactly p_meas[k] - p_ref[k], and for d > 0 the fast, known part (the reference moving during
+   the delay) is not mistaken for an error;  The state fed
    back through K_x is the controller's own cart state δ (the commanded correction; Kajita 2003),
    the sensor enters through the integral of e;
 5. the command answering observation t_k is the desired state at t_{k+1} (what the world should
@@ -62,6 +66,7 @@ CONTROLLER_STATES = (IDLE, WALKING, DONE, FAULT, FALLEN)
 TRUNK_STATE_SOURCES = ("odom", "kinematics")
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
+MAX_ZMP_DELAY_TICKS = 20
 _CURRENT = object()
 
 
@@ -100,6 +105,7 @@ class ControllerConfig:
     sensor_timeout: float = 0.05  # [s]
     trunk_state_source: str = "odom"  # odom | kinematics
     max_correction: float = 0.1  # [m]
+    zmp_delay_ticks: int = 0  # age of the measured ZMP [ticks] (the ideal world's is 1)
     fall_tilt: float = math.radians(15.0)  # [rad]
     fall_height: float = 0.4  # [m]
 
@@ -118,6 +124,12 @@ class ControllerConfig:
         if self.sensor_timeout < tick:
             raise ControllerConfigError(
                 f"sensor_timeout = {self.sensor_timeout} s is shorter than one control tick 1/rate_hz = {tick:.6g} s"
+            )
+        if isinstance(self.zmp_delay_ticks, bool) or not isinstance(self.zmp_delay_ticks, int) or not (
+            0 <= self.zmp_delay_ticks <= MAX_ZMP_DELAY_TICKS
+        ):
+            raise ControllerConfigError(
+                f"zmp_delay_ticks = {self.zmp_delay_ticks!r} must be an integer in [0, {MAX_ZMP_DELAY_TICKS}]"
             )
         if not isinstance(self.zmp_feedback, bool):
             raise ControllerConfigError(f"zmp_feedback = {self.zmp_feedback!r} must be a bool")
@@ -223,6 +235,7 @@ class PreviewController:
         self._t0: float | None = None
         self._k_prev = -1
         self._dq_corr_prev = np.zeros(12)
+        self._zmp_model_hist = np.zeros((MAX_ZMP_DELAY_TICKS + 1, 2))  # ring buffer by tick
         self._last_output: ControllerOutput | None = None
         self._last_safe: JointCommand | None = None
         self._prev_base: tuple[float, np.ndarray] | None = None
@@ -304,15 +317,22 @@ class PreviewController:
         self.apply(p)
         return p
 
-    def set_reference(self, reference: ReferenceTrajectory | None) -> None:
-        """Take a new plan (refused while WALKING); the state returns to IDLE."""
+    def set_reference(self, reference: ReferenceTrajectory | None | Prepared) -> None:
+        """Take a new plan (refused while WALKING) -- a reference, or a :meth:`prepare` result
+        for it computed off the tick; the state returns to IDLE (DONE -> IDLE)."""
         if self.state == WALKING:
             raise ControllerError("a new reference is refused while WALKING (take it when IDLE or DONE)")
-        self.apply(self.prepare(self.config, reference))
-        if self.state == DONE:
-            self._set_state(IDLE, "new reference")
-        self._t0 = None
-        self._k_prev = -1
+        prepared = reference if isinstance(reference, Prepared) else self.prepare(self.config, reference)
+        changed = prepared.reference is not self._p.reference
+        self.apply(prepared)
+        if changed:
+            if self.state == DONE:
+                self._set_state(IDLE, "new reference")
+            self.law.reset()
+            self._t0 = None
+            self._k_prev = -1
+            self._last_safe = None
+            self._last_output = None
 
     # ---- state machine --------------------------------------------------------------------------
     def _set_state(self, state: str, why: str) -> None:
@@ -331,6 +351,8 @@ class PreviewController:
         self._t0 = float(t)
         self._k_prev = -1
         self.law.reset()
+        g = self._grid
+        self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self._dq_corr_prev = np.zeros(12)
         self._set_state(WALKING, f"start at t = {t:.3f} s")
 
@@ -436,12 +458,18 @@ class PreviewController:
             self.stats.missed_ticks += missed
             for j in range(max(start, k - MAX_CATCH_UP_STEPS), k):
                 e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[j]
+                self._zmp_model_hist[j % self._zmp_model_hist.shape[0]] = g.zmp[j] + e_model
                 law.step(e_model, deps[j + 1 : j + 1 + n])
         self._k_prev = k
         e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[k]
         zmp_model = g.zmp[k] + e_model
-        if self._p.config.zmp_feedback and zmp_meas is not None:
-            e = zmp_meas - g.zmp[k]
+        hist = self._zmp_model_hist
+        hist[k % hist.shape[0]] = zmp_model
+        cfg = self._p.config
+        if cfg.zmp_feedback and zmp_meas is not None:
+            kd = k - cfg.zmp_delay_ticks
+            model_then = hist[kd % hist.shape[0]] if kd >= 0 else g.zmp_model[0]
+            e = e_model + (zmp_meas - model_then)
         else:
             e = e_model
         saturated = bool(np.any(np.abs(law.X[0]) >= self._p.config.max_correction))

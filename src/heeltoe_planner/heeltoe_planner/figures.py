@@ -6,6 +6,8 @@
 * fig7_2_zmp_bounds.png     (a) time-domain ZMP bounds (3.4-3.12), (b) support polygons in x-y;
 * fig7_3_zmp_xy.png         ZMP in the x-y plane (a) before, (b) after the appendix-A correction;
 * fig7_4_zmp_time.png       ZMP vs time (a) before, (b) after the correction, with the bounds;
+  both drawn with the thesis' lateral frequency ω3 = π / t_s (where the parabolas overshoot the
+  foot, as in the thesis), with the default design of :func:`interpolate_zmp` dashed;
 * fig7_5_com.png            COM x/y and feet z, if :mod:`heeltoe_planner.plan` can make a plan
                             (see :func:`extra_figures`; otherwise skipped with a note).
 
@@ -15,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -74,10 +77,7 @@ def fig_bounds(gait: Gait, path: Path) -> None:
     """Figure 7.2: (a) time-domain bounds (eq. 3.4-3.12), (b) support polygons (3.8/3.13) in x-y."""
     t = gait.sample_times()
     b = zmp_bounds_array(gait, t)
-    fig = plt.figure(figsize=(12, 8))
-    ax1 = fig.add_subplot(2, 2, 1)
-    ax2 = fig.add_subplot(2, 2, 3)
-    ax3 = fig.add_subplot(1, 2, 2)
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(12, 10), gridspec_kw={"height_ratios": [1, 1, 1.1]})
     for ax, lo, hi, name in ((ax1, b[0], b[1], "x"), (ax2, b[2], b[3], "y")):
         _shade_phases(ax, gait)
         ax.plot(t, hi, "r-", lw=1, label=f"{name}_upper")
@@ -92,7 +92,7 @@ def fig_bounds(gait: Gait, path: Path) -> None:
         color = "b" if ph.kind == "ss" else "r"
         ax3.plot(closed[:, 0], closed[:, 1], color=color, lw=0.8)
     ax3.set_aspect("equal")
-    ax3.set_xlim(-0.3, min(2.6, gait.footsteps[LEFT][-1].x + 0.3))
+    ax3.set_xlim(-0.3, min(3.4, gait.footsteps[LEFT][-1].x + 0.3))
     ax3.set_xlabel("x [m]")
     ax3.set_ylabel("y [m] (left)")
     ax3.set_title("Fig. 7.2b support polygons (blue SS, red DS / start)")
@@ -107,15 +107,21 @@ def _polys(ax: Any, gait: Gait) -> None:
         ax.plot(closed[:, 0], closed[:, 1], color="b" if ph.kind == "ss" else "r", lw=0.6)
 
 
-def fig_zmp_xy(gait: Gait, traj: ZmpTrajectory, path: Path) -> None:
-    """Figure 7.3: the ZMP in the x-y plane before / after the appendix-A correction."""
+def fig_zmp_xy(gait: Gait, traj: ZmpTrajectory, path: Path, default: ZmpTrajectory | None = None) -> None:
+    """Figure 7.3: the ZMP in the x-y plane before / after the appendix-A correction.
+
+    ``traj`` is drawn before / after its correction; ``default`` (if given) is overlaid dashed.
+    """
     t = gait.sample_times()
     fig, axes = plt.subplots(2, 1, figsize=(12, 7), sharex=True)
     for ax, corrected in zip(axes, (False, True)):
         z = traj.evaluate(t) if corrected else traj.evaluate_uncorrected(t)
         sd = signed_distances(gait, t, z, "thesis")
         _polys(ax, gait)
-        ax.plot(z[:, 0], z[:, 1], "k-", lw=1)
+        ax.plot(z[:, 0], z[:, 1], "k-", lw=1, label=f"ω3 = {traj.lateral_omega:.2f} rad/s")
+        if default is not None and corrected:
+            zd = default.evaluate(t)
+            ax.plot(zd[:, 0], zd[:, 1], "--", color="tab:green", lw=1, label=f"default design (ω3 = {default.lateral_omega:.2f})")
         out = sd < -1e-9
         ax.plot(z[out, 0], z[out, 1], ".", color="orange", ms=3, label=f"outside ({out.sum()} samples)")
         ax.set_aspect("equal")
@@ -132,7 +138,7 @@ def fig_zmp_xy(gait: Gait, traj: ZmpTrajectory, path: Path) -> None:
     plt.close(fig)
 
 
-def fig_zmp_time(gait: Gait, traj: ZmpTrajectory, path: Path) -> None:
+def fig_zmp_time(gait: Gait, traj: ZmpTrajectory, path: Path, default: ZmpTrajectory | None = None) -> None:
     """Figure 7.4: ZMP x and y vs time before / after the correction, with the bounds."""
     t = gait.sample_times()
     b = zmp_bounds_array(gait, t)
@@ -144,7 +150,10 @@ def fig_zmp_time(gait: Gait, traj: ZmpTrajectory, path: Path) -> None:
             _shade_phases(ax, gait)
             ax.plot(t, hi, "r-", lw=0.7)
             ax.plot(t, lo, "b-", lw=0.7)
-            ax.plot(t, z[:, row], "k-", lw=1, label=f"{name}_zmp")
+            ax.plot(t, z[:, row], "k-", lw=1, label=f"{name}_zmp, ω3 = {traj.lateral_omega:.2f} rad/s")
+            if default is not None and corrected:
+                ax.plot(t, default.evaluate(t)[:, row], "--", color="tab:green", lw=1, label="default design")
+            ax.legend(loc="upper left", fontsize=7)
             ax.set_ylabel(f"{name} [m]")
             if row == 0:
                 ax.set_title(f"Fig. 7.4{'b' if corrected else 'a'} ZMP {'after' if corrected else 'before'} correction")
@@ -202,12 +211,15 @@ def make_figures(out_dir: Path, params: WalkParams | None = None, robot: RobotPa
     params = WalkParams() if params is None else params
     robot = load_robot() if robot is None else robot
     gait = plan_gait(params, robot)
-    traj = interpolate_zmp(gait, robot)
+    default = interpolate_zmp(gait, robot)
+    # figures 7.3 / 7.4 show the thesis' situation: with the lateral frequency ω3 = π / t_s the
+    # single-support parabolas leave the foot and get the appendix-A correction
+    traj = interpolate_zmp(gait, robot, lateral_omega=math.pi / params.step_time)
     paths = [out / "fig7_1_gait.png", out / "fig7_2_zmp_bounds.png", out / "fig7_3_zmp_xy.png", out / "fig7_4_zmp_time.png"]
     fig_gait(gait, paths[0])
     fig_bounds(gait, paths[1])
-    fig_zmp_xy(gait, traj, paths[2])
-    fig_zmp_time(gait, traj, paths[3])
+    fig_zmp_xy(gait, traj, paths[2], default)
+    fig_zmp_time(gait, traj, paths[3], default)
     try:
         from heeltoe_planner.plan import make_plan
 

@@ -199,7 +199,15 @@ class Gait:
         """Heaviside model (eq. 3.1-3.2): the footstep ``side`` stands on or is heading to at t."""
         if side not in (LEFT, RIGHT):
             raise ValueError(f"side = {side!r} must be 'l_' or 'r_'")
-        ph = self.phase_at(t)
+        return self._heading(self.phase_at(t), side)
+
+    def foot_poses(self, side: str, t: np.ndarray) -> np.ndarray:
+        """Vectorised :meth:`foot_at`: rows (x, y, yaw) of the footstep per time, shape (N, 3)."""
+        table = np.array([[f.x, f.y, f.yaw] for f in (self._heading(ph, side) for ph in self.phases)])
+        return table[np.atleast_1d(np.asarray(self.phase_index(np.atleast_1d(np.asarray(t, dtype=float)))))]
+
+    @staticmethod
+    def _heading(ph: Phase, side: str) -> Footstep:
         if ph.kind == "ss" and ph.swing == side:
             assert ph.swing_to is not None
             return ph.swing_to

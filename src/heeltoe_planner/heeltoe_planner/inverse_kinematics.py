@@ -186,8 +186,15 @@ def quaternion_inner_distance(q1: np.ndarray, q2: np.ndarray, w_r: float = 1.0) 
 
 
 def quaternion_chordal_distance(q1: np.ndarray, q2: np.ndarray) -> np.ndarray | float:
-    """``sqrt(2 (1 - |λ|))``: the metric version of eq. (6.9) (see :func:`quaternion_inner_distance`)."""
-    return np.sqrt(2.0 * quaternion_inner_distance(q1, q2))  # type: ignore[no-any-return]
+    """``sqrt(2 (1 - |λ|)) = min(‖Q1 - Q2‖, ‖Q1 + Q2‖)``: the metric version of eq. (6.9).
+
+    Computed from the second form, which does not cancel catastrophically for Q1 ≈ ±Q2 (see
+    :func:`quaternion_inner_distance`).
+    """
+    a = np.asarray(q1, dtype=float)
+    b = np.asarray(q2, dtype=float)
+    out = np.minimum(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+    return float(out) if np.ndim(out) == 0 else out
 
 
 def se3_distance(
@@ -459,7 +466,8 @@ class NumericalLegIK(LegIK):
     """Damped least-squares IK on Pinocchio's SE(3) error with random restarts (6.4.1).
 
     The fixed-base Pinocchio model (base_link = world, the other leg at zero) gives the sole
-    placement ``M(q)`` and its Jacobian columns for the six joints of this leg.  Each iteration (Gauss-Newton with Levenberg damping λ)::
+    placement ``M(q)`` and its Jacobian columns for the six joints of this leg.  Each
+    iteration (Gauss-Newton with Levenberg damping λ)::
 
         e  = log6(M(q)⁻¹ M_d)                    (twist error in the sole frame, eq. of [49] ch. 4)
         J  = -Jlog6(M_d⁻¹ M(q)) J_sole,local(q)  (Jacobian of e)
@@ -658,8 +666,8 @@ class SamplingLegIK(LegIK):
     Build (the joint samples are cached as ``.npz`` under ``$TMPDIR/heeltoe_ik_cache``, keyed
     by the URDF hash and the :class:`SamplingSettings`): draw ``n_samples`` seeded joint
     vectors of the left leg in the walking-workspace region, compute the sole pose by FK, and
-    insert each pair (p, q) into the cell ``floor(p / resolution)`` of a dict of fixed-resolution cells (an octomap's leaf
-    level); inside each cell a ``cKDTree`` over the 6-D keys::
+    insert each pair (p, q) into the cell ``floor(p / resolution)`` of a dict of
+    fixed-resolution cells (an octomap's leaf level); inside each cell a ``cKDTree`` over the 6-D keys::
 
         k = [w_t p, 2 w_r r],   r = MRP of the sole orientation (eq. 6.10)
 

@@ -35,8 +35,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import RobotParams, stand_pose
+from heeltoe_msgs_py.contract import SIDES
+from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.gait import Gait, plan_gait
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.swing import (
@@ -55,7 +55,7 @@ from heeltoe_planner.transition import TransitionSolution, solve_transitions
 
 _log = logging.getLogger(__name__)
 
-MAX_FOOT_PITCH = 0.35  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
+MAX_FOOT_PITCH = 0.6  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
 UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
 CONTACT_NAMES = {CONTACT_SWING: "swing", CONTACT_FLAT: "flat", CONTACT_HEEL: "heel", CONTACT_TOE: "toe"}
 
@@ -182,6 +182,85 @@ def _ik_failure(err: Exception, side: str, plan_t: np.ndarray, gait: Gait, p_rel
     )
 
 
+@dataclass(frozen=True)
+class Motion:
+    """The IK-free part of a plan (steps 1-5): gait, reference ZMP, transitions, feet, trunk.
+
+    masses: the three-mass model's foot masses per side and the trunk ('trunk'); zmp3: their
+    ZMP, eq. (2.3)-(2.4) (N, 2) [m]; stages: time per stage [ms].
+    """
+
+    params: WalkParams
+    robot: RobotParams
+    gait: Gait
+    zmp_traj: Any
+    t: np.ndarray
+    zmp_ref: np.ndarray
+    transition: TransitionSolution | None
+    feet: Mapping[str, FootTrajectory]
+    masses: Mapping[str, PointMass]
+    trunk: TrunkSolution
+    zmp3: np.ndarray
+    stages: Mapping[str, float]
+
+
+def _check_height(params: WalkParams, robot: RobotParams) -> None:
+    h = params.trunk_height
+    if h - robot.ankle_height >= robot.leg_length:
+        raise InfeasibleGaitError(
+            f"trunk_height = {h} m: the legs (l_t + l_s = {robot.leg_length} m) must bend to stand at that height "
+            f"(trunk_height < {robot.leg_length + robot.ankle_height} m)"
+        )
+
+
+def plan_motion(
+    params: WalkParams,
+    robot: RobotParams,
+    *,
+    swing_height: float = SWING_HEIGHT,
+    max_foot_pitch: float | None = MAX_FOOT_PITCH,
+    dt: float | None = None,
+) -> Motion:
+    """Steps 1-5 of :func:`make_plan` (no IK) on the grid ``gait.sample_times(dt)``."""
+    from heeltoe_planner.zmp_interpolation import interpolate_zmp
+
+    if not isinstance(params, WalkParams):
+        raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
+    stages: dict[str, float] = {}
+    t0 = time.perf_counter()
+
+    def lap(name: str, t0: float) -> float:
+        now = time.perf_counter()
+        stages[name] = 1e3 * (now - t0)
+        return now
+
+    _check_height(params, robot)
+    h = params.trunk_height
+    gait = plan_gait(params, robot)
+    t = gait.sample_times(dt)
+    zmp_traj = interpolate_zmp(gait, robot)
+    zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
+    t0 = lap("gait_zmp", t0)
+    transition = solve_transitions(robot, params.step_length, h, max_foot_pitch) if params.heel_toe else None
+    t0 = lap("transition", t0)
+    feet = foot_trajectories(gait, t, transition, swing_height)
+    masses: dict[str, PointMass] = {}
+    for side, f in feet.items():
+        pos, _, acc = f.point(0.0, robot.ankle_height)
+        masses[side] = PointMass(robot.leg_mass, pos, acc)
+    first, last = gait.phases[0].feet, gait.phases[-1].feet
+    start_xy = (0.5 * (first["l_"].x + first["r_"].x), 0.5 * (first["l_"].y + first["r_"].y))
+    end_xy = (0.5 * (last["l_"].x + last["r_"].x), 0.5 * (last["l_"].y + last["r_"].y))
+    trunk = solve_trunk(
+        t, zmp_ref, [masses["l_"], masses["r_"]], robot.trunk_mass, h, start_xy, end_xy,
+        start_time=params.start_time, end_time=params.end_time,
+    )
+    masses["trunk"] = PointMass(robot.trunk_mass, trunk.pos, trunk.acc)
+    zmp3 = multi_mass_zmp([masses["l_"], masses["trunk"], masses["r_"]])
+    lap("feet_trunk", t0)
+    return Motion(params, robot, gait, zmp_traj, t, zmp_ref, transition, feet, masses, trunk, zmp3, stages)
+
+
 def make_plan(
     params: WalkParams,
     robot: RobotParams,
@@ -195,8 +274,14 @@ def make_plan(
     """Plan a walk (module docstring).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError`.
 
     ``swing_height`` [m]: lift of the swing foot (:mod:`heeltoe_planner.swing`).
+    ``max_foot_pitch`` [rad]: limit of the toe-off / heel-strike pitch (None: eq. 4.1 as it
+    is).  Default :data:`MAX_FOOT_PITCH`: at table 7.1 eq. (4.1) gives θ_i = 61.9° (its only
+    bent-knee root; the rear leg kneels), with which the swinging foot passes the ankle's
+    joint limit (1.2 rad) and the double-support rotation needs > 20 rad/s; 0.6 rad is the
+    smallest round value with which table 7.1 stays within the legs' reach (less pitch lowers
+    the ankles at toe-off and heel strike and the leg runs out of reach by about 1 mm).
     ``whole_body``: also compute the multi-body ZMP of the joint motion with Pinocchio (the
-    summary's ``whole_body_zmp_error_*``; costs a Python loop over the samples).
+    summary's ``whole_body_zmp_error_*``; a Python loop over the samples, ~30 ms).
     ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (they are built
     from ``robot`` otherwise).
 
@@ -210,55 +295,24 @@ def make_plan(
     from heeltoe_planner.inverse_kinematics import IKError, make_ik
     from heeltoe_planner.kinematics import RobotKinematics
     from heeltoe_planner.support_polygon import signed_distances
-    from heeltoe_planner.zmp_interpolation import interpolate_zmp
 
-    if not isinstance(params, WalkParams):
-        raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
     tic = time.perf_counter()
-    stages: dict[str, float] = {}
+    motion = plan_motion(params, robot, swing_height=swing_height, max_foot_pitch=max_foot_pitch)
+    stages: dict[str, float] = dict(motion.stages)
 
     def lap(name: str, t0: float) -> float:
         now = time.perf_counter()
         stages[name] = 1e3 * (now - t0)
         return now
 
-    t0 = tic
-    h = params.trunk_height
-    if h - robot.ankle_height >= robot.leg_length:
-        raise InfeasibleGaitError(
-            f"trunk_height = {h} m: the legs (l_t + l_s = {robot.leg_length} m) must bend to stand at that height "
-            f"(trunk_height < {robot.leg_length + robot.ankle_height} m)"
-        )
-    gait = plan_gait(params, robot)
-    t = gait.sample_times()
+    t0 = time.perf_counter()
+    gait, t, zmp_traj, zmp_ref = motion.gait, motion.t, motion.zmp_traj, motion.zmp_ref
+    transition, feet, trunk, zmp3 = motion.transition, motion.feet, motion.trunk, motion.zmp3
     n = t.size
-    zmp_traj = interpolate_zmp(gait, robot)
-    zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
-    t0 = lap("gait_zmp", t0)
-
-    transition = solve_transitions(robot, params.step_length, h, max_foot_pitch) if params.heel_toe else None
-    t0 = lap("transition", t0)
-
-    feet = foot_trajectories(gait, t, transition, swing_height)
-    masses = {s: PointMass(robot.leg_mass, *(lambda p: (p[0], p[2]))(f.point(0.0, robot.ankle_height))) for s, f in feet.items()}
-    last = gait.phases[-1].feet
-    first = gait.phases[0].feet
-    start_xy = (0.5 * (first["l_"].x + first["r_"].x), 0.5 * (first["l_"].y + first["r_"].y))
-    end_xy = (0.5 * (last["l_"].x + last["r_"].x), 0.5 * (last["l_"].y + last["r_"].y))
-    trunk = solve_trunk(
-        t, zmp_ref, list(masses.values()), robot.trunk_mass, h, start_xy, end_xy,
-        start_time=params.start_time, end_time=params.end_time,
-    )
-    trunk_mass = PointMass(robot.trunk_mass, trunk.pos, trunk.acc)
-    zmp3 = multi_mass_zmp([masses["l_"], trunk_mass, masses["r_"]])
-    t0 = lap("feet_trunk", t0)
-
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
     q = np.zeros((n, 12))
-    targets = {}
     for j, side in enumerate(SIDES):
         R, p_rel = _sole_targets(feet[side].pose, trunk.pos)
-        targets[side] = (R, p_rel)
         try:
             q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
         except IKError as err:
@@ -335,17 +389,16 @@ def make_plan(
     return plan
 
 
-def check_feasible(params: WalkParams, robot: RobotParams) -> TransitionSolution | None:
+def check_feasible(
+    params: WalkParams, robot: RobotParams, max_foot_pitch: float | None = MAX_FOOT_PITCH
+) -> TransitionSolution | None:
     """Quick feasibility check for parameter validation (no IK): gait, and the transition model
     for heel-toe walking.  Raises like :func:`make_plan`; returns the transition solution."""
-    if params.trunk_height - robot.ankle_height >= robot.leg_length:
-        raise InfeasibleGaitError(
-            f"trunk_height = {params.trunk_height} m: the legs (l_t + l_s = {robot.leg_length} m) must bend to "
-            f"stand at that height (trunk_height < {robot.leg_length + robot.ankle_height} m)"
-        )
-    stand_pose(robot, params.trunk_height)
+    _check_height(params, robot)
     plan_gait(params, robot)
-    return solve_transitions(robot, params.step_length, params.trunk_height) if params.heel_toe else None
+    if not params.heel_toe:
+        return None
+    return solve_transitions(robot, params.step_length, params.trunk_height, max_foot_pitch)
 
 
-__all__ = ["Plan", "make_plan", "check_feasible", "JOINT_NAMES", "CONTACT_NAMES"]
+__all__ = ["Plan", "Motion", "make_plan", "plan_motion", "check_feasible", "MAX_FOOT_PITCH", "CONTACT_NAMES"]

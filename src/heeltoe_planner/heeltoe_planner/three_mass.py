@@ -136,20 +136,23 @@ def _operator(t: np.ndarray, h: float, g: float) -> np.ndarray:
     return ab
 
 
-def rest_bases(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
-    """β_s, β_e (N, 2): sin² bumps over the start phase [0, t_start] and end phase [T - t_end, T]."""
+def rest_bases(t: np.ndarray, start_time: float, end_time: float, duration: float | None = None) -> np.ndarray:
+    """β_s, β_e (N, 2): sin² bumps over the start phase [0, t_start] and end phase [T - t_end, T]
+    (T = ``duration``, default t[-1])."""
     t = np.asarray(t, dtype=float)
-    T = float(t[-1])
+    T = float(t[-1]) if duration is None else float(duration)
     bs = np.where(t <= start_time, np.sin(np.pi * np.clip(t / start_time, 0.0, 1.0)) ** 2, 0.0)
     te0 = T - end_time
     be = np.where(t >= te0, np.sin(np.pi * np.clip((t - te0) / end_time, 0.0, 1.0)) ** 2, 0.0)
     return np.stack([bs, be], axis=1)
 
 
-def rest_bases_derivatives(t: np.ndarray, start_time: float, end_time: float) -> tuple[np.ndarray, np.ndarray]:
+def rest_bases_derivatives(
+    t: np.ndarray, start_time: float, end_time: float, duration: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """First and second time derivatives of :func:`rest_bases` (N, 2) each."""
     t = np.asarray(t, dtype=float)
-    T = float(t[-1])
+    T = float(t[-1]) if duration is None else float(duration)
     d1 = np.zeros((t.size, 2))
     d2 = np.zeros((t.size, 2))
     for j, (t0, dur) in enumerate(((0.0, start_time), (T - end_time, end_time))):

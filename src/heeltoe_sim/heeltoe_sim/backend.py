@@ -24,6 +24,10 @@ World
   (a rigid contact splits a symmetric stance 49/51 %).
 * No link velocity damping (PyBullet's default 0.04 is set to 0); joint viscous damping is the
   URDF's ``joint_damping`` from ``robot.yaml`` (Bullet applies ``τ_d = -d q̇``).
+* Standing in the stand pose the ZMP is NOT the midpoint between the feet: the bent legs put
+  the thigh and shank masses ahead of the hip-ankle line, so the whole-body COM, and with it
+  the static ZMP, lies ``x = (m_thigh + m_shank) l_t sin(-q_hip) / M`` ≈ 31 mm ahead of the
+  ankles at h = 0.55 m (tested against this closed form).
 
 Joint servo (the control law)
 -----------------------------
@@ -47,7 +51,9 @@ A command ``(q*, q̇*)`` for tick ``t_k`` is the reference at ``t_k``; over the 
 servo reference is extrapolated along the feed-forward velocity, ``q_ref(t) = q* + q̇* (t - t_k)``,
 evaluated at the start of each physics step (Bullet integrates ``q⁺ = q + Δt q̇⁺``, so a joint
 that tracks perfectly reaches ``q* + q̇* T`` at the end of the period).  Targets are clipped into
-the URDF position limits.  Applied torques are reported as ``Observation.tau``.
+the URDF position limits; the URDF velocity limits are not enforced (Bullet's array motor
+interface has no velocity cap) -- the planner's joint velocities must respect them.  Applied
+torques (the motor's, without the damping torque) are reported as ``Observation.tau``.
 
 Force-torque sensors
 --------------------

@@ -37,13 +37,18 @@ def side_view_matrices(
 
 
 def write_gif(frames: Iterable[np.ndarray], path: str | os.PathLike[str], fps: float = 20.0) -> Path:
-    """Write (H, W, 3) uint8 frames to an animated GIF at ``fps`` frames per second."""
-    import imageio.v2 as imageio
+    """Write (H, W, 3) uint8 frames to an animated GIF at ``fps`` frames per second (looping)."""
+    from PIL import Image
 
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    if not images:
+        raise ValueError("no frames to write")
+    if not (np.isfinite(fps) and fps > 0.0):
+        raise ValueError(f"fps = {fps} must be a finite number > 0")
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    frames = [np.asarray(f, dtype=np.uint8) for f in frames]
-    if not frames:
-        raise ValueError("no frames to write")
-    imageio.mimsave(out, frames, duration=1.0 / float(fps), loop=0)
+    images[0].save(
+        out, save_all=True, append_images=images[1:], duration=max(10, int(round(1000.0 / fps))), loop=0,
+        optimize=False,
+    )
     return out
