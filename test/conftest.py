@@ -21,6 +21,15 @@ import pytest
 
 from heeltoe_msgs_py.environment import apply_localhost_env, reserve_domain_id
 
+from hypothesis import HealthCheck, settings
+
+# All randomness is seeded: hypothesis draws the same examples on every run (and in CI).
+settings.register_profile(
+    "heeltoe", derandomize=True, deadline=None, print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+settings.load_profile("heeltoe")
+
 ROOT = Path(__file__).resolve().parents[1]
 DOMAIN_ID = reserve_domain_id()
 apply_localhost_env(domain_id=DOMAIN_ID)

@@ -893,25 +893,38 @@ def summarise(metrics: Mapping[str, Any]) -> str:
 
 
 def iter_metric_rows(metrics: Mapping[str, Any]) -> Iterable[tuple[str, Any, str]]:
-    """(label, value, unit) rows for tables."""
-    rows = [
-        ("completed", metrics.get("completed"), ""),
+    """(label, value, unit) rows for tables (pairs "actual (planned)" as preformatted text)."""
+
+    def pair(a: str, b: str, fmt: str = ".2f") -> str:
+        va, vb = metrics.get(a), metrics.get(b)
+        return f"{'n/a' if va is None else format(va, fmt)} ({'n/a' if vb is None else format(vb, fmt)})"
+
+    inside = metrics.get("zmp_inside_fraction")
+    return [
+        ("completed (no fall)", metrics.get("completed"), ""),
         ("steps completed", f"{metrics.get('steps_completed')}/{metrics.get('n_steps')}", ""),
+        ("touchdowns (ground truth)", metrics.get("touchdowns"), ""),
         ("fall time", metrics.get("fall_time_s"), "s"),
-        ("planned distance", metrics.get("planned_distance_m"), "m"),
-        ("achieved distance", metrics.get("achieved_distance_m"), "m"),
+        ("achieved distance (planned)", pair("achieved_distance_m", "planned_distance_m", ".3f"), "m"),
         ("final position error", metrics.get("final_position_error_m"), "m"),
-        ("walking speed", metrics.get("walking_speed_mps"), "m/s"),
-        ("planned walking speed", metrics.get("planned_walking_speed_mps"), "m/s"),
+        ("walking speed (planned)", pair("walking_speed_mps", "planned_walking_speed_mps", ".3f"), "m/s"),
         ("ZMP RMS x", metrics.get("zmp_rms_x_mm"), "mm"),
         ("ZMP RMS y", metrics.get("zmp_rms_y_mm"), "mm"),
-        ("ZMP inside support polygon", metrics.get("zmp_inside_fraction"), "fraction"),
-        ("toe-off pitch max (planned)", f"{metrics.get('toe_off_max_deg')} ({metrics.get('toe_off_planned_max_deg')})", "deg"),
-        ("heel-strike pitch max (planned)", f"{metrics.get('heel_strike_max_deg')} ({metrics.get('heel_strike_planned_max_deg')})", "deg"),
+        ("ZMP max error x / y", f"{metrics.get('zmp_max_error_x_mm')} / {metrics.get('zmp_max_error_y_mm')}"
+         if metrics.get("zmp_max_error_x_mm") is None else
+         f"{metrics['zmp_max_error_x_mm']:.1f} / {metrics['zmp_max_error_y_mm']:.1f}", "mm"),
+        ("ZMP inside support polygon", None if inside is None else round(100.0 * inside, 2), "%"),
+        ("ZMP max distance outside", metrics.get("zmp_max_outside_mm"), "mm"),
+        ("toe-off pitch max (planned)", pair("toe_off_max_deg", "toe_off_planned_max_deg"), "deg"),
+        ("heel-strike pitch max (planned)", pair("heel_strike_max_deg", "heel_strike_planned_max_deg"), "deg"),
         ("foot pitch max error", metrics.get("foot_pitch_max_error_deg"), "deg"),
         ("energy", metrics.get("energy_j"), "J"),
         ("peak knee torque", metrics.get("peak_knee_torque_nm"), "N m"),
+        ("knee angle min / max", f"{metrics.get('knee_angle_min_deg')} / {metrics.get('knee_angle_max_deg')}"
+         if metrics.get("knee_angle_min_deg") is None else
+         f"{metrics['knee_angle_min_deg']:.1f} / {metrics['knee_angle_max_deg']:.1f}", "deg"),
         ("knee angle range", metrics.get("knee_angle_range_deg"), "deg"),
+        ("max trunk tilt", metrics.get("max_trunk_tilt_deg"), "deg"),
+        ("min trunk height", metrics.get("min_trunk_height_m"), "m"),
         ("real-time factor", metrics.get("real_time_factor"), ""),
     ]
-    return rows
