@@ -105,6 +105,7 @@ class WalkResult:
     final_state: str
     controller_diag: dict[str, str] = field(default_factory=dict)
     exit_codes: dict[str, int | None] = field(default_factory=dict)
+    effective: dict[str, dict[str, Any]] = field(default_factory=dict)  # yaml defaults + overrides
 
 
 class Progress:
@@ -302,7 +303,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     if ok and bad_exit:
         ok, reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
     return WalkResult(label, ok, reason, run_dir, bag_path, time.monotonic() - t_wall0, sim_t, params, state,
-                      ctrl_vals, codes)
+                      ctrl_vals, codes, eff)
 
 
 def versions() -> dict[str, str]:
@@ -329,7 +330,7 @@ def analyse(result: WalkResult) -> dict[str, Any]:
         return {}
     from heeltoe_sim.metrics import compute_metrics
 
-    return compute_metrics(result.bag, result.params.get("planner"))
+    return compute_metrics(result.bag, result.effective.get("planner"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -406,7 +407,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics: dict[str, dict[str, Any]] = {}
     for name, res in results.items():
         entry: dict[str, Any] = {"ok": res.ok, "reason": res.reason, "wall_s": round(res.wall_s, 3), "sim_s": round(res.sim_s, 4),
-                                 "parameters": res.params, "final_state": res.final_state, "controller_diagnostics": res.controller_diag,
+                                 "parameters": res.effective, "overrides": res.params, "final_state": res.final_state, "controller_diagnostics": res.controller_diag,
                                  "exit_codes": res.exit_codes, "bag": str(res.bag) if res.bag else None}
         try:
             metrics[name] = analyse(res)
@@ -430,7 +431,8 @@ def main(argv: list[str] | None = None) -> int:
             from heeltoe_sim.report import write_report
 
             comps = {k: v for k, v in metrics.items() if k != main_name} or None
-            report = write_report(run_dir, metrics.get(main_name, {}), comps, results[main_name].bag, summary)
+            report = write_report(run_dir, metrics.get(main_name, {}), comps, results[main_name].bag, summary,
+                                  render=not args.no_gif)
             print(f"report: {report}")
         except Exception as err:  # noqa: BLE001
             print(f"report failed: {err!r}", file=sys.stderr)

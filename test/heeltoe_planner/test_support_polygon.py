@@ -68,7 +68,7 @@ def test_single_support_polygon_is_support_foot() -> None:
     # hand-computed: the left foot's centre is u/2 from the long edges; 0.2 m left of the outer edge is outside
     assert signed_distance(GAIT, 1.0, [0.0, 0.115]) == pytest.approx(0.0735)
     assert signed_distance(GAIT, 1.0, [0.0, 0.1885 + 0.2]) == pytest.approx(-0.2)
-    assert signed_distance(GAIT, 1.0, [0.112 + 0.03, 0.1885 + 0.04]) == pytest.approx(0.05)
+    assert signed_distance(GAIT, 1.0, [0.112 + 0.03, 0.1885 + 0.04]) == pytest.approx(-0.05)  # 3-4-5 from the corner
 
 
 def test_double_support_parallelogram_vertices() -> None:
@@ -113,8 +113,10 @@ def test_second_double_support_corrected_eq_3_13() -> None:
     x_l, x_u = P.step_length + 0.5 * LF, 2 * P.step_length - 0.5 * LF
     den = x_u - x_l
     printed_up = (W * x_l - 0.5 * W * (x_u + x_l) - 0.5 * U * den) / den
-    rear_edge_ends = {-(0.5 * W + 0.5 * U), -(0.5 * W - 0.5 * U)}  # thesis y of the rear (right) toe edge ends
-    assert all(abs(printed_up - e) > 0.05 for e in rear_edge_ends)  # the printed line misses them
+    printed_lo = (W * x_l - 0.5 * W * (x_u + x_l) + 0.5 * U * den) / den
+    rear_edge_ends = (0.5 * W + 0.5 * U, 0.5 * W - 0.5 * U)  # thesis y (right +) of the rear right toe edge
+    # the printed lines pass the rear toe x on the other (left) foot's side: they miss the edge
+    assert all(abs(y - e) > 0.05 for y in (printed_up, printed_lo) for e in rear_edge_ends)
     x = np.linspace(x_l, x_u, 5)
     corrected_up = (-W * x + 0.5 * W * (x_u + x_l) + 0.5 * U * den) / den
     corrected_lo = (-W * x + 0.5 * W * (x_u + x_l) - 0.5 * U * den) / den

@@ -561,12 +561,16 @@ class PreviewController:
             trunk_position_estimate=p_base,
         )
 
-    def _hold(self, why: str, t: float) -> ControllerOutput:
-        """The last safe command (or the stand pose before any) with the reason."""
+    def held_command(self) -> JointCommand:
+        """The command FAULT/FALLEN hold: the last safe one at rest (the first sample before any)."""
         cmd = self._last_safe
         if cmd is None:
-            cmd = JointCommand(position=self._q_first.copy(), velocity=np.zeros(12))
-        cmd = JointCommand(position=cmd.position.copy(), velocity=np.zeros(12))
+            return JointCommand(position=self._q_first.copy(), velocity=np.zeros(12))
+        return JointCommand(position=cmd.position.copy(), velocity=np.zeros(12))
+
+    def _hold(self, why: str, t: float) -> ControllerOutput:
+        """The last safe command (or the stand pose before any) with the reason."""
+        cmd = self.held_command()
         last = self._last_output
         zref = last.zmp_reference if last is not None else self._zmp_first.copy()
         trunk = last.trunk_command if last is not None else TrunkCommand(np.zeros(3), np.zeros(3), np.zeros(2))

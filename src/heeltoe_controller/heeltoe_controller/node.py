@@ -1,19 +1,603 @@
-"""ROS 2 node heeltoe_controller (placeholder life cycle; the logic lands with its issue)."""
+"""ROS 2 node ``heeltoe_controller``: the thin adapter around :class:`PreviewController`.
+
+Subscribes ``/joint_states``, ``/l_ankle_ft/wrench``, ``/r_ankle_ft/wrench``, ``/imu/data``,
+``/heeltoe_sim/odom`` (state QoS) and the plan: ``/heeltoe_planner/joint_trajectory``,
+``/heeltoe_planner/zmp_reference``, ``/heeltoe_planner/com_reference`` (latched).  Publishes
+``/joint_commands`` (12 names, positions + velocities, ``header.stamp`` = the stamp of the
+observation it answers, copied bit for bit), ``/heeltoe_controller/zmp_measured`` (only while
+defined), ``/heeltoe_controller/zmp_reference`` (PointStamped, odom) and ``/diagnostics`` (1 Hz
+on the wall clock, so that it keeps coming while sim time stalls, and on every state change).
+Serves ``/heeltoe_controller/start`` (std_srvs/Trigger).
+
+Timing (the protocol agreed with the sim): at tick t_k the sim publishes ``/clock = t_k`` and the
+five observation messages stamped t_k, then (lockstep) waits for ``/joint_commands`` stamped
+t_k.  The node keeps the messages by stamp; a tick is computed for the complete set of a new
+stamp (at least half a period after the last answered one) as soon as it is complete: when the
+timer (rate_hz, node clock, ``use_sim_time`` true by default) fires first, the tick is deferred
+until the last of the five messages arrives and then computed in that callback -- and since a
+set is only ever complete after the sim published its clock, computing on completion even before
+the timer fires is the same rule, made independent of the timer's phase (a timer offset from the
+sim's grid cannot stall lockstep).  The timer checks freshness: sensor data older than
+``sensor_timeout`` (node clock) -> FAULT (the last safe command is held and republished, the
+reason named in diagnostics), recovery when fresh data returns.
+
+Parameters: every controller parameter of the contract with descriptor and range, validated in
+the on-set callback (no side effects; refusals name the parameter and the limit); accepted
+values are turned into gains on a worker thread and swapped in atomically between ticks.  A new
+plan is converted and prepared on the worker too; while WALKING it is refused (diagnostics and
+log say so) and taken when IDLE or DONE.  Malformed messages (NaN/inf, wrong names or lengths:
+:class:`heeltoe_msgs_py.conversions.MessageError`) are dropped and counted per topic.
+"""
 
 from __future__ import annotations
 
-from rclpy.node import Node
+import collections
+import math
+import os
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
 
-from heeltoe_msgs_py.base_node import main_wrapper
-from heeltoe_msgs_py.contract import NODE_CONTROLLER
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from heeltoe_msgs_py.base_node import (
+    DIAG_ERROR,
+    DIAG_OK,
+    DIAG_WARN,
+    bool_descriptor,
+    float_descriptor,
+    int_descriptor,
+    main_wrapper,
+    make_diagnostics,
+    qos_profile,
+    string_descriptor,
+)
+from heeltoe_msgs_py.contract import (
+    JOINT_NAMES,
+    NODE_CONTROLLER,
+    SERVICE_START,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_IMU,
+    TOPIC_JOINT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_L_ANKLE_FT,
+    TOPIC_ODOM,
+    TOPIC_PLAN_COM,
+    TOPIC_PLAN_JOINT_TRAJECTORY,
+    TOPIC_PLAN_ZMP,
+    TOPIC_R_ANKLE_FT,
+    TOPIC_ZMP_MEASURED,
+    TOPIC_ZMP_REFERENCE,
+)
+from heeltoe_msgs_py.conversions import (
+    MessageError,
+    imu_to_arrays,
+    joint_state_to_arrays,
+    joint_trajectory_to_arrays,
+    odometry_to_arrays,
+    path_to_arrays,
+    point_stamped,
+    wrench_to_arrays,
+)
+from heeltoe_msgs_py.robot import load_robot
+from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
+
+from heeltoe_controller.controller import (
+    RANGES,
+    TRUNK_STATE_SOURCES,
+    WALKING,
+    ControllerConfig,
+    ControllerConfigError,
+    ControllerError,
+    PreviewController,
+    Prepared,
+)
+from heeltoe_controller.reference import ReferenceTrajectory
+
+SENSOR_TOPICS = (TOPIC_JOINT_STATES, TOPIC_L_ANKLE_FT, TOPIC_R_ANKLE_FT, TOPIC_IMU, TOPIC_ODOM)
+PLAN_TOPICS = (TOPIC_PLAN_JOINT_TRAJECTORY, TOPIC_PLAN_ZMP, TOPIC_PLAN_COM)
+TUNABLE = (
+    "rate_hz",
+    "preview_time",
+    "zmp_weight",
+    "jerk_weight",
+    "zmp_feedback",
+    "sensor_timeout",
+    "contact_force_threshold",
+    "max_correction",
+    "zmp_delay_ticks",
+)
+TICK_WINDOW = 2000  # tick compute times kept for p50/p99
+MAX_PENDING_STAMPS = 50
+
+
+def _ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class ControllerNode(Node):
+    """See the module docstring."""
+
     def __init__(self) -> None:
         super().__init__(NODE_CONTROLLER)
+        overrides = getattr(self, "_parameter_overrides", {})
+        if "use_sim_time" not in overrides:  # contract: sim time unless told otherwise
+            self.set_parameters([Parameter("use_sim_time", value=True)])
+        d = ControllerConfig()
+
+        def fd(name: str, value: float) -> None:
+            lo, hi, unit, desc = RANGES[name]
+            self.declare_parameter(name, float(value), float_descriptor(f"{desc} [{unit}]" if unit else desc, lo, hi))
+
+        fd("rate_hz", d.rate_hz)
+        fd("preview_time", d.preview_time)
+        fd("zmp_weight", d.zmp_weight)
+        fd("jerk_weight", d.jerk_weight)
+        fd("sensor_timeout", d.sensor_timeout)
+        fd("contact_force_threshold", d.contact_force_threshold)
+        fd("max_correction", d.max_correction)
+        self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
+            "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
+        self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
+        self.declare_parameter("zmp_delay_ticks", d.zmp_delay_ticks, int_descriptor(
+            "age of the measured ZMP in control ticks (used for the model mismatch only)", 0, 20))
+        self.declare_parameter("trunk_state_source", d.trunk_state_source, string_descriptor(
+            "trunk state estimate", read_only=True, choices=TRUNK_STATE_SOURCES))
+        self.declare_parameter("robot_config", "", string_descriptor(
+            "robot description YAML (empty: the default config/robot.yaml)", read_only=True))
+        try:
+            self._config = self._config_from({})
+        except ControllerConfigError as err:
+            raise SystemExit(f"invalid controller parameters: {err}") from err
+        path = str(self.get_parameter("robot_config").value) or None
+        self._robot = load_robot(path)
+        self.ctrl = PreviewController(self._robot, None, self._config)
+        self._autostart = bool(self.get_parameter("autostart").value)
+
+        # ---- state shared with callbacks ----------------------------------------------------
+        self._sets: dict[int, dict[str, Any]] = {}  # stamp ns -> topic -> sample
+        self._stamp_msgs: dict[int, Any] = {}
+        self._last_answered_ns: int | None = None
+        self._pending_tick = False
+        self._last_stamp: dict[str, float] = {}
+        self._dropped = {t.name: 0 for t in SENSOR_TOPICS + PLAN_TOPICS}
+        self._tick_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
+        self._missed = 0
+        self._ticks = 0
+        self._last_error: np.ndarray | None = None
+        self._fault_reason = ""
+        self._plan_msgs: dict[str, Any] = {}
+        self._plan_gen = {t.name: 0 for t in PLAN_TOPICS}
+        self._plan_built_gen: dict[str, int] = {}
+        self._target_ref: ReferenceTrajectory | None = None
+        self._plan_error = ""
+        self._plan_refused_logged = False
+        self._plans_taken = 0
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
+        self._job: Future[Prepared] | None = None
+        self._job_key: tuple[ControllerConfig, ReferenceTrajectory | None] | None = None
+        self._plan_job: Future[ReferenceTrajectory] | None = None
+        self._last_state = self.ctrl.state
+
+        # ---- graph -----------------------------------------------------------------------------
+        self._pub_cmd = self.create_publisher(JointState, TOPIC_JOINT_COMMANDS.name, qos_profile(TOPIC_JOINT_COMMANDS))
+        self._pub_zmp = self.create_publisher(PointStamped, TOPIC_ZMP_MEASURED.name, qos_profile(TOPIC_ZMP_MEASURED))
+        self._pub_ref = self.create_publisher(PointStamped, TOPIC_ZMP_REFERENCE.name, qos_profile(TOPIC_ZMP_REFERENCE))
+        self._pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS.name, qos_profile(TOPIC_DIAGNOSTICS))
+        self.create_subscription(JointState, TOPIC_JOINT_STATES.name, self._on_joint_states, qos_profile(TOPIC_JOINT_STATES))
+        self.create_subscription(WrenchStamped, TOPIC_L_ANKLE_FT.name, self._on_wrench_l, qos_profile(TOPIC_L_ANKLE_FT))
+        self.create_subscription(WrenchStamped, TOPIC_R_ANKLE_FT.name, self._on_wrench_r, qos_profile(TOPIC_R_ANKLE_FT))
+        self.create_subscription(Imu, TOPIC_IMU.name, self._on_imu, qos_profile(TOPIC_IMU))
+        self.create_subscription(Odometry, TOPIC_ODOM.name, self._on_odom, qos_profile(TOPIC_ODOM))
+        self.create_subscription(JointTrajectory, TOPIC_PLAN_JOINT_TRAJECTORY.name,
+                                 lambda m: self._on_plan(TOPIC_PLAN_JOINT_TRAJECTORY.name, m),
+                                 qos_profile(TOPIC_PLAN_JOINT_TRAJECTORY))
+        self.create_subscription(Path, TOPIC_PLAN_ZMP.name, lambda m: self._on_plan(TOPIC_PLAN_ZMP.name, m),
+                                 qos_profile(TOPIC_PLAN_ZMP))
+        self.create_subscription(Path, TOPIC_PLAN_COM.name, lambda m: self._on_plan(TOPIC_PLAN_COM.name, m),
+                                 qos_profile(TOPIC_PLAN_COM))
+        self.create_service(Trigger, SERVICE_START, self._on_start)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._parameters_set)
+        self._timer = self.create_timer(self._config.dt, self._on_timer)
+        self._timer_period = self._config.dt
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"controller ready: {self._config.rate_hz:g} Hz, preview {self._config.preview_time:g} s "
+            f"({self._config.preview_steps} steps), gains in {self.ctrl.prepared.synthesis_ms:.2f} ms, "
+            f"use_sim_time={self.get_parameter('use_sim_time').value}"
+        )
+
+    def close(self) -> None:
+        self._worker.shutdown(wait=False, cancel_futures=True)
+
+    # ---- parameters ------------------------------------------------------------------------------
+    def _config_from(self, changes: dict[str, Any]) -> ControllerConfig:
+        values: dict[str, Any] = {}
+        for name in TUNABLE + ("trunk_state_source",):
+            v = changes[name] if name in changes else self.get_parameter(name).value
+            values[name] = v
+        for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
+                     "contact_force_threshold", "max_correction"):
+            if isinstance(values[name], int) and not isinstance(values[name], bool):
+                values[name] = float(values[name])
+        return ControllerConfig(**values)
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """On-set: build the would-be config; refuse with the reason (no side effects)."""
+        changes: dict[str, Any] = {}
+        for p in params:
+            if p.name in TUNABLE:
+                changes[p.name] = p.value
+            elif p.name == "autostart" and not isinstance(p.value, bool):
+                return SetParametersResult(successful=False, reason=f"autostart = {p.value!r} must be a bool")
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            self._config_from(changes)
+        except ControllerConfigError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        except (TypeError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=f"invalid controller parameter: {err}")
+        return SetParametersResult(successful=True)
+
+    def _parameters_set(self, params: list[Parameter]) -> None:
+        """Post-set: remember the new config; gains are prepared on the worker (see _sync)."""
+        names = {p.name for p in params}
+        if "autostart" in names:
+            self._autostart = bool(self.get_parameter("autostart").value)
+        if names & set(TUNABLE):
+            self._config = self._config_from({})
+            self.get_logger().info(f"parameters changed ({', '.join(sorted(names & set(TUNABLE)))}): new gains on the worker")
+            self._sync()
+
+    # ---- worker synchronisation --------------------------------------------------------------------
+    def _sync(self) -> None:
+        """Bring the controller to (target config, target plan) -- computed off the tick."""
+        ctrl = self.ctrl
+        want_ref = ctrl.reference
+        if self._target_ref is not None and self._target_ref is not ctrl.reference:
+            if ctrl.state == WALKING:
+                if not self._plan_refused_logged:
+                    self.get_logger().warning("a new plan arrived while WALKING: refused until the walk is done")
+                    self._plan_refused_logged = True
+            else:
+                want_ref = self._target_ref
+        key = (self._config, want_ref)
+        if ctrl.config == key[0] and ctrl.reference is key[1]:
+            return
+        job = self._job
+        if job is not None and self._job_key is not None and self._job_key[0] == key[0] and self._job_key[1] is key[1]:
+            if not job.done():
+                return
+            self._job = None
+            try:
+                prepared = job.result()
+            except Exception as err:  # noqa: BLE001 - a plan/config the controller cannot use
+                self.get_logger().error(f"preparing the controller failed: {err}")
+                self._plan_error = str(err)
+                if key[1] is self._target_ref and key[1] is not ctrl.reference:
+                    self._target_ref = ctrl.reference
+                return
+            try:
+                if prepared.reference is not ctrl.reference:
+                    ctrl.set_reference(prepared)
+                    self._plans_taken += 1
+                    self._plan_refused_logged = False
+                    self.get_logger().info(
+                        f"plan taken: {prepared.reference.t.size if prepared.reference else 0} samples, "
+                        f"{prepared.reference.duration if prepared.reference else 0:.2f} s"
+                    )
+                else:
+                    ctrl.apply(prepared)
+                self._apply_rate(prepared.config)
+            except ControllerError as err:
+                self.get_logger().warning(str(err))
+            return
+        if job is not None and not job.done():
+            return  # one job at a time; the next _sync submits for the newest target
+        self._job_key = key
+        self._job = self._worker.submit(ctrl.prepare, key[0], key[1])
+
+    def _apply_rate(self, config: ControllerConfig) -> None:
+        if abs(config.dt - self._timer_period) > 1e-12:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(config.dt, self._on_timer)
+            self._timer_period = config.dt
+
+    # ---- plan --------------------------------------------------------------------------------------
+    def _on_plan(self, topic: str, msg: Any) -> None:
+        self._plan_msgs[topic] = msg
+        self._plan_gen[topic] += 1
+        if len(self._plan_msgs) == len(PLAN_TOPICS) and all(
+            self._plan_gen[t] > self._plan_built_gen.get(t, 0) for t in self._plan_gen
+        ):
+            self._plan_built_gen = dict(self._plan_gen)
+            msgs = dict(self._plan_msgs)
+            fut = self._worker.submit(self._build_reference, msgs)
+            fut.add_done_callback(self._plan_built)
+
+    def _build_reference(self, msgs: dict[str, Any]) -> ReferenceTrajectory:
+        """Worker thread: messages -> ReferenceTrajectory (and its control grid)."""
+
+        def convert(topic: str, fn: Any, *args: Any) -> Any:
+            try:
+                return fn(msgs[topic], *args)
+            except MessageError as err:
+                self._dropped[topic] += 1
+                raise MessageError(f"{topic}: {err}") from err
+
+        t, q, dq = convert(TOPIC_PLAN_JOINT_TRAJECTORY.name, joint_trajectory_to_arrays, JOINT_NAMES)
+        tz, pz, _ = convert(TOPIC_PLAN_ZMP.name, path_to_arrays)
+        tc, pc, qc = convert(TOPIC_PLAN_COM.name, path_to_arrays)
+        ref = ReferenceTrajectory.from_topics(self._robot, t, q, dq, tz, pz, tc, pc, qc, self.ctrl.kinematics)
+        self.ctrl.prepare(self._config, ref)  # fills the reference's grid cache off the tick
+        return ref
+
+    def _plan_built(self, fut: Future[ReferenceTrajectory]) -> None:
+        """Worker thread: publish the new target plan (one reference assignment)."""
+        try:
+            self._target_ref = fut.result()
+            self._plan_error = ""
+        except MessageError as err:
+            self._plan_error = f"plan dropped: {err}"
+        except Exception as err:  # noqa: BLE001 - reported, the old plan stays
+            self._plan_error = f"plan refused: {err}"
+        if self._plan_error:
+            self.get_logger().error(self._plan_error)
+
+    # ---- sensors -------------------------------------------------------------------------------------
+    def _store(self, topic: str, stamp: Any, sample: Any) -> None:
+        ns = _ns(stamp)
+        entry = self._sets.setdefault(ns, {})
+        entry[topic] = sample
+        if topic == TOPIC_JOINT_STATES.name or ns not in self._stamp_msgs:
+            self._stamp_msgs[ns] = stamp
+        self._last_stamp[topic] = ns * 1e-9
+        if len(self._sets) > MAX_PENDING_STAMPS:
+            for old in sorted(self._sets)[: len(self._sets) - MAX_PENDING_STAMPS]:
+                self._sets.pop(old, None)
+                self._stamp_msgs.pop(old, None)
+        if self._is_new(ns):
+            if len(entry) == len(SENSOR_TOPICS):
+                self._tick(ns)
+            elif topic == TOPIC_JOINT_STATES.name and self.ctrl.state == "FAULT":
+                self._answer_held(ns)  # FAULT: hold, but answer the tick so a lockstep sim steps on
+
+    def _drop(self, topic: str, err: Exception) -> None:
+        self._dropped[topic] += 1
+        self.get_logger().warning(f"dropped a {topic} message: {err}", throttle_duration_sec=1.0)
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            s = joint_state_to_arrays(msg, JOINT_NAMES)
+        except MessageError as err:
+            return self._drop(TOPIC_JOINT_STATES.name, err)
+        self._store(TOPIC_JOINT_STATES.name, msg.header.stamp, s)
+
+    def _on_wrench(self, spec: Any, msg: WrenchStamped) -> None:
+        try:
+            w = wrench_to_arrays(msg, spec.frame_id)
+        except MessageError as err:
+            return self._drop(spec.name, err)
+        self._store(spec.name, msg.header.stamp, w)
+
+    def _on_wrench_l(self, msg: WrenchStamped) -> None:
+        self._on_wrench(TOPIC_L_ANKLE_FT, msg)
+
+    def _on_wrench_r(self, msg: WrenchStamped) -> None:
+        self._on_wrench(TOPIC_R_ANKLE_FT, msg)
+
+    def _on_imu(self, msg: Imu) -> None:
+        try:
+            s = imu_to_arrays(msg)
+        except MessageError as err:
+            return self._drop(TOPIC_IMU.name, err)
+        self._store(TOPIC_IMU.name, msg.header.stamp, s)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            s = odometry_to_arrays(msg)
+        except MessageError as err:
+            return self._drop(TOPIC_ODOM.name, err)
+        self._store(TOPIC_ODOM.name, msg.header.stamp, s)
+
+    def _is_new(self, ns: int) -> bool:
+        last = self._last_answered_ns
+        return last is None or ns - last >= 0.5 * self._timer_period * 1e9
+
+    # ---- ticks ---------------------------------------------------------------------------------------
+    def _on_timer(self) -> None:
+        """Tick due: answer the newest complete new set, else defer; check freshness."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        self._sync()
+        stale = self._stale_topics(now)
+        if stale:
+            reason = "stale sensors: " + ", ".join(f"{n} ({a * 1e3:.0f} ms old)" for n, a in stale)
+            reason += f" > sensor_timeout {self._config.sensor_timeout * 1e3:.0f} ms"
+            self._fault_reason = reason
+            self.ctrl.set_fault(reason, now)
+            self._check_state_change()
+            return
+        if self.ctrl.state == "FAULT":
+            self.ctrl.clear_fault(now)
+            self._fault_reason = ""
+            self._check_state_change()
+        complete = [ns for ns, e in self._sets.items() if len(e) == len(SENSOR_TOPICS) and self._is_new(ns)]
+        if complete:
+            self._tick(max(complete))
+        else:
+            if self._pending_tick:
+                self._missed += 1  # the previous tick's set never completed
+            self._pending_tick = True
+
+    def _stale_topics(self, now: float) -> list[tuple[str, float]]:
+        if not self._last_stamp:
+            return []  # nothing received yet: waiting, not a fault
+        timeout = self._config.sensor_timeout
+        out = []
+        for spec in SENSOR_TOPICS:
+            last = self._last_stamp.get(spec.name)
+            age = math.inf if last is None else now - last
+            if age > timeout:
+                out.append((spec.name, age))
+        return out
+
+    def _observation(self, entry: dict[str, Any], t: float) -> Observation:
+        js, wl, wr = entry[TOPIC_JOINT_STATES.name], entry[TOPIC_L_ANKLE_FT.name], entry[TOPIC_R_ANKLE_FT.name]
+        imu, odom = entry[TOPIC_IMU.name], entry[TOPIC_ODOM.name]
+        zeros = np.zeros(12)
+        return Observation(
+            t=t,
+            q=js.position,
+            dq=js.velocity if js.velocity is not None else zeros,
+            tau=js.effort if js.effort is not None else zeros,
+            wrench_l=Wrench(wl.force, wl.torque),
+            wrench_r=Wrench(wr.force, wr.torque),
+            imu_orientation=imu.orientation_xyzw,
+            imu_angular_velocity=imu.angular_velocity,
+            imu_linear_acceleration=imu.linear_acceleration,
+            base_position=odom.position,
+            base_orientation=odom.orientation_xyzw,
+            base_linear_velocity=odom.linear_velocity,
+            base_angular_velocity=odom.angular_velocity,
+        )
+
+    def _tick(self, ns: int) -> None:
+        self._sync()
+        entry = self._sets.pop(ns)
+        stamp = self._stamp_msgs.pop(ns)
+        for old in [k for k in self._sets if k < ns]:
+            self._sets.pop(old, None)
+            self._stamp_msgs.pop(old, None)
+        t = ns * 1e-9
+        if self._last_answered_ns is not None:
+            gap = (ns - self._last_answered_ns) * 1e-9 / self._timer_period
+            if gap > 1.5:
+                self._missed += int(round(gap)) - 1
+        self._last_answered_ns = ns
+        self._pending_tick = False
+        if self.ctrl.state == "FAULT":
+            self.ctrl.clear_fault(t)
+            self._fault_reason = ""
+        if (
+            self._autostart
+            and self.ctrl.state == "IDLE"
+            and self.ctrl.reference is not None
+            and self._target_ref is self.ctrl.reference
+        ):
+            self.ctrl.start(t)
+            self.get_logger().info(f"autostart at t = {t:.3f} s")
+        obs = self._observation(entry, t)
+        tic = time.perf_counter()
+        out = self.ctrl.update(obs, t)
+        self._tick_us.append((time.perf_counter() - tic) * 1e6)
+        self._ticks += 1
+        self._publish_command(stamp, out.command)
+        if out.zmp_measured is not None:
+            self._pub_zmp.publish(point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
+        self._pub_ref.publish(point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
+        self._last_error = out.zmp_error
+        self._check_state_change()
+
+    def _publish_command(self, stamp: Any, cmd: JointCommand) -> None:
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = list(JOINT_NAMES)
+        msg.position = cmd.position.tolist()
+        msg.velocity = cmd.velocity.tolist()
+        self._pub_cmd.publish(msg)
+
+    def _answer_held(self, ns: int) -> None:
+        """Answer the observation stamped ``ns`` with the held command (FAULT)."""
+        stamp = self._stamp_msgs.get(ns)
+        if stamp is None:
+            return
+        self._last_answered_ns = ns
+        self._pending_tick = False
+        self._publish_command(stamp, self.ctrl.held_command())
+
+    # ---- service ----------------------------------------------------------------------------------------
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._sync()
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self.ctrl.reference is None:
+            response.success, response.message = False, "no plan received yet (/heeltoe_planner/* topics)"
+        elif not self._last_stamp or self._stale_topics(now):
+            response.success, response.message = False, "sensors missing or stale: " + (self._fault_reason or "no data yet")
+        else:
+            try:
+                self.ctrl.start(now)
+                response.success, response.message = True, f"walking from t = {now:.3f} s"
+            except ControllerError as err:
+                response.success, response.message = False, str(err)
+        self._check_state_change()
+        return response
+
+    # ---- diagnostics ---------------------------------------------------------------------------------------
+    def _check_state_change(self) -> None:
+        if self.ctrl.state != self._last_state:
+            self.get_logger().info(f"state {self._last_state} -> {self.ctrl.state}")
+            self._last_state = self.ctrl.state
+            self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        self._sync()
+        st = self.ctrl.stats
+        state = self.ctrl.state
+        ticks = np.array(self._tick_us) if self._tick_us else np.zeros(1)
+        g = self.ctrl.gains
+        values: dict[str, object] = {
+            "state": state,
+            "reason": self._fault_reason or st.last_reason,
+            "ticks": self._ticks,
+            "missed_ticks": self._missed + st.missed_ticks,
+            "tick_us_p50": f"{np.percentile(ticks, 50):.1f}",
+            "tick_us_p99": f"{np.percentile(ticks, 99):.1f}",
+            "zmp_error_x": "undefined" if self._last_error is None else f"{self._last_error[0]:.5f}",
+            "zmp_error_y": "undefined" if self._last_error is None else f"{self._last_error[1]:.5f}",
+            "zmp_undefined": st.zmp_undefined,
+            "invalid_observations": st.invalid_observations,
+            "ik_saturations": st.ik_saturations,
+            "rate_hz": self.ctrl.config.rate_hz,
+            "preview_time": self.ctrl.config.preview_time,
+            "preview_steps": g.preview_steps,
+            "zmp_weight": g.zmp_weight,
+            "jerk_weight": g.jerk_weight,
+            "K_s": f"{g.K_s:.6g}",
+            "gain_synthesis_ms": f"{self.ctrl.prepared.synthesis_ms:.3f}",
+            "plan_samples": 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
+            "plans_taken": self._plans_taken,
+            "plan_pending": self._target_ref is not None and self._target_ref is not self.ctrl.reference,
+            "plan_status": self._plan_error or ("new plan refused while WALKING" if (
+                self._target_ref is not None and self._target_ref is not self.ctrl.reference and state == WALKING) else "ok"),
+        }
+        for name, n in self._dropped.items():
+            values[f"dropped {name}"] = n
+        level = DIAG_OK
+        msg = f"{state}"
+        if state in ("FAULT", "FALLEN"):
+            level = DIAG_ERROR
+            msg = f"{state}: {values['reason']}"
+        elif not self._last_stamp:
+            level, msg = DIAG_WARN, f"{state}: waiting for sensors"
+        elif self.ctrl.reference is None:
+            level, msg = DIAG_WARN, f"{state}: no plan"
+        self._pub_diag.publish(make_diagnostics(self, level, msg, values))
 
 
 def main() -> None:
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
     main_wrapper(ControllerNode)
 
 

@@ -60,7 +60,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.params import InfeasibleGaitError, WalkParams
+from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 
 LEFT = "l_"
 RIGHT = "r_"
@@ -184,8 +184,6 @@ class Gait:
         tol = 1e-12 * max(1.0, self.duration)
         if np.any(t_arr < -tol) or np.any(t_arr > self.duration + tol):
             bad = t_arr[(t_arr < -tol) | (t_arr > self.duration + tol)].ravel()[0]
-            from heeltoe_planner.params import PlanningError
-
             raise PlanningError(f"t = {bad} s is outside the plan [0, {self.duration}] s")
         idx = np.searchsorted(self.boundaries, t_arr, side="right") - 1
         idx = np.clip(idx, 0, len(self.phases) - 1)

@@ -59,9 +59,17 @@ from heeltoe_planner.params import PlanningError
 MODES = ("thesis", "hull")
 
 
+HULL_SNAP = 1e-12  # [m] coordinates are rounded to this grid before the hull (merges near-duplicates)
+
+
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (Andrew's monotone chain), CCW, collinear points dropped, shape (K, 2)."""
-    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)  # sorted by x, then y
+    """Convex hull (Andrew's monotone chain), CCW, collinear points dropped, shape (K, 2).
+
+    Points are first snapped to a 1e-12 m grid, so that corners differing only by rounding
+    (e.g. two feet at x and x + 1e-15) merge instead of making spurious sliver turns.
+    """
+    snapped = np.round(np.asarray(points, dtype=float).reshape(-1, 2) / HULL_SNAP) * HULL_SNAP
+    pts = np.unique(snapped, axis=0)  # sorted by x, then y
     if len(pts) <= 2:
         return pts
 
@@ -70,12 +78,12 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
     lower: list[np.ndarray] = []
     for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
             lower.pop()
         lower.append(p)
     upper: list[np.ndarray] = []
     for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
             upper.pop()
         upper.append(p)
     return np.array(lower[:-1] + upper[:-1])

@@ -43,7 +43,10 @@ reference is corrected by ``c_s β_s(t) + c_e β_e(t)`` with ``β_s = sin²(π t
 start phase and ``β_e`` likewise on the end phase (zero with zero slope at the phase ends, so
 the corrected ZMP stays C¹), and ``c_s, c_e`` (per axis) are chosen so that ``x_1 = x_0`` and
 ``x_{N-1} = x_{N-2}`` -- then (★) also holds at the end samples with a resting ghost sample
-outside the walk.  By linearity this is three banded solves (reference, β_s, β_e) and a 2×2
+outside the walk.  If the reference does not start or end exactly on the stand point (the end
+phase's exponential of eq. 3.22 only approaches it), the difference is blended in over the
+start / end phase with a quintic smoothstep first, so that the last sample's ZMP is the stand
+point too.  By linearity this is three banded solves (reference, β_s, β_e) and a 2×2
 system.  This is the anticipatory shift of the centre of pressure humans make before the first
 step (it moves toward the swing foot first); the corrected ZMP is the plan's reference.
 
@@ -78,7 +81,9 @@ class TrunkSolution:
     """Trunk (m2) trajectory of the BVP (★): pos/vel/acc (N, 3) in odom, z = h.
 
     zmp: (N, 2) the reference the trunk tracks (p_ref plus the rest correction) [m];
-    correction: (N, 2) that correction [m]; coefficients: (2, 2) [[c_s,x, c_e,x], [c_s,y, c_e,y]] [m].
+    correction: (N, 2) that correction [m]; coefficients: (2, 2) [[c_s,x, c_e,x], [c_s,y, c_e,y]] [m];
+    snap: (2, 2) rows start, end: the stand point minus p_ref at t[0] / t[-1] [m], blended in
+    with ``ρ`` (see :func:`rest_correction`); start_time, end_time, duration [s] (0 without rest).
     """
 
     t: np.ndarray
@@ -88,6 +93,16 @@ class TrunkSolution:
     zmp: np.ndarray
     correction: np.ndarray
     coefficients: np.ndarray
+    snap: np.ndarray
+    start_time: float = 0.0
+    end_time: float = 0.0
+    duration: float = 0.0
+
+    def correction_at(self, t: np.ndarray) -> np.ndarray:
+        """The rest correction (N, 2) [m] evaluated in closed form at any times t."""
+        if self.duration == 0.0:
+            return np.zeros((np.size(t), 2))
+        return rest_correction(t, self.start_time, self.end_time, self.duration, self.coefficients, self.snap)
 
 
 def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -145,6 +160,28 @@ def rest_bases(t: np.ndarray, start_time: float, end_time: float, duration: floa
     te0 = T - end_time
     be = np.where(t >= te0, np.sin(np.pi * np.clip((t - te0) / end_time, 0.0, 1.0)) ** 2, 0.0)
     return np.stack([bs, be], axis=1)
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+def snap_blends(t: np.ndarray, start_time: float, end_time: float, duration: float | None = None) -> np.ndarray:
+    """ρ_s, ρ_e (N, 2): 1 -> 0 over the start phase and 0 -> 1 over the end phase (quintic
+    smoothstep, C² with the rest of the reference)."""
+    t = np.asarray(t, dtype=float)
+    T = float(t[-1]) if duration is None else float(duration)
+    return np.stack([1.0 - _smoothstep(t / start_time), _smoothstep((t - (T - end_time)) / end_time)], axis=1)
+
+
+def rest_correction(
+    t: np.ndarray, start_time: float, end_time: float, duration: float, coefficients: np.ndarray, snap: np.ndarray
+) -> np.ndarray:
+    """``Σ_j c_j β_j(t) + Σ_j snap_j ρ_j(t)`` (N, 2) [m]: the reference correction of :func:`solve_trunk`."""
+    B = rest_bases(t, start_time, end_time, duration)
+    P = snap_blends(t, start_time, end_time, duration)
+    return B @ np.asarray(coefficients).T + P @ np.asarray(snap)
 
 
 def rest_bases_derivatives(
@@ -208,7 +245,13 @@ def solve_trunk(
             "(the feet accelerate down faster than gravity)"
         )
     rest = start_time is not None and end_time is not None
-    cols = [(D[:, None] * zmp_ref - G) / m2]
+    snap = np.zeros((2, 2))
+    ref = zmp_ref
+    if rest:
+        # the reference must start and end on the stand point for the trunk to rest there
+        snap = np.array([np.asarray(start_xy, float) - zmp_ref[0], np.asarray(end_xy, float) - zmp_ref[-1]])
+        ref = zmp_ref + snap_blends(t, float(start_time), float(end_time)) @ snap  # type: ignore[arg-type]
+    cols = [(D[:, None] * ref - G) / m2]
     if rest:
         B = rest_bases(t, float(start_time), float(end_time))  # type: ignore[arg-type]
         cols.append(D[:, None] * B / m2)
@@ -219,7 +262,7 @@ def solve_trunk(
     rhs[-1, 0:2] = end_xy
     sol = solve_banded((1, 1), _operator(t, h, g), rhs)
     base = sol[:, 0:2]
-    correction = np.zeros((n, 2))
+    correction = ref - zmp_ref
     coeffs = np.zeros((2, 2))
     if rest:
         Xs, Xe = sol[:, 2], sol[:, 3]
@@ -229,11 +272,12 @@ def solve_trunk(
             c = np.linalg.solve(A, b)
             coeffs[ax] = c
             base[:, ax] = base[:, ax] + c[0] * Xs + c[1] * Xe
-            correction[:, ax] = c[0] * B[:, 0] + c[1] * B[:, 1]
+            correction[:, ax] += c[0] * B[:, 0] + c[1] * B[:, 1]
     pos = np.column_stack([base, np.full(n, h)])
     acc = np.column_stack([second_difference(t, base), np.zeros(n)])
     vel = np.column_stack([first_difference(t, base), np.zeros(n)])
-    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs)
+    times = (float(start_time), float(end_time), float(t[-1])) if rest else (0.0, 0.0, 0.0)  # type: ignore[arg-type]
+    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, *times)
 
 
 def multi_mass_zmp(masses: Sequence[PointMass], g: float = GRAVITY) -> np.ndarray:

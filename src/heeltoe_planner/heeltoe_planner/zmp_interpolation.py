@@ -55,15 +55,22 @@ quadrant, which depends on the signs of both ẏ1 and y1 - O3; the two-argument 
 what both cases must mean.  With y3 - O3 = -(y1 - O3) the monotone root is ω3 t_ds = π - 2 φ3'
 (φ3' = atan(s / (ω3 d')) the angle for the foot on the + side), and then the exit slope equals
 the entry slope: |ẏ| = s at every SS/DS junction, so the whole lateral chain is fixed by one
-number.  3.19 is solved for that slope given the lateral frequency ω3:
+number, and 3.19 ties it to ω3:
 
-    s = ω3 d' cot(ω3 t_ds / 2) ,   ω3 = ``lateral_omega`` (default π / t_s) .
+    s = ω3 d' cot(ω3 t_ds / 2)      (decreasing from 2 d'/t_ds at ω3 -> 0 to 0 at ω3 -> π/t_ds).
 
-Default ω3 = π/t_s: the DS piece is part of the lateral sway sinusoid, whose period is 2 t_s
-(one left-right cycle per two steps).  For very short double supports that slope makes the
-parabola overshoot the foot by more than the correction can take with its maximum at the
-vertex (P0 > 2 P*, below); then ω3 is raised until P0 = 2 P* (s decreases with ω3).  0 < ω3 < π / t_ds is required (ω3 -> π/t_ds: s -> 0,
-the ZMP stops at the inner edges; ω3 -> 0: a straight line, s -> 2 d' / t_ds).
+The thesis does not say where s comes from (only that 3.19 is solved for ω3 given ẏ1).
+Default design (``lateral_omega=None``): s is chosen so that the uncorrected parabola's vertex
+lies on the support foot's centre line (P0 = s t_ss / 4 = u/2 - m: the ZMP reaches the middle
+of the foot at mid single support), and ω3 is 3.19's root for that s - but at least π / t_s,
+the lateral sway frequency (one left-right cycle per two steps); for narrow stances with long
+double supports the centre-line slope is not reachable by a monotone DS cosine, and ω3 = π/t_s
+gives a smaller s.  So the default never needs the correction (P0 ≤ u/2 - m < u - m).
+``lateral_omega=ω3`` given explicitly (e.g. π / t_s, the DS piece as part of the sway sinusoid)
+fixes s through the formula above; for table 7.1 that parabola overshoots the foot by 6.6 cm
+and every single support gets the correction - the situation of the thesis' figures 7.3/7.4.
+0 < ω3 < π / t_ds is required (ω3 -> π/t_ds: s -> 0, the ZMP stays on the inner edges;
+ω3 -> 0: a straight line).
 
 Correction (eq. 3.21, appendix A)
 ---------------------------------
@@ -87,9 +94,11 @@ x: half cosine (ω = π / t_start) from the mid point of the feet to the heel of
 (x0 of SS_1).  y: the ZMP rests on y_c, then moves onto the left foot along a cosine from its
 minimum, y = y_c + σ_L A (1 - cos ω (τ - τ_d)) for τ ≥ τ_d, arriving at y0 with the slope s of
 the lateral chain: value and slope at both ends continuous.  A (1 - cos θ) = d',
-A ω sin θ = s give θ = ω T' = 2 atan(d' ω / s).  With ω = ω3, T' = θ / ω3 and τ_d = t_start - T'
-(the transfer takes about as long as a double support); if T' > t_start, τ_d = 0 and ω solves
-d' ω cot(ω t_start / 2) = s (a root in (ω3, π / t_start) exists then).
+A ω sin θ = s give θ = ω T' = 2 atan(d' ω / s).  With the sway frequency ω = π / t_s,
+T' = θ / ω and τ_d = t_start - T' (table 7.1: 0.28 s of transfer after 0.42 s of rest; a cosine
+from rest over the whole 0.7 s could only reach 2 d' / t_start = 0.13 m/s of the 0.30 m/s
+needed); if T' > t_start, τ_d = 0 and ω solves d' ω cot(ω t_start / 2) = s (a root in
+(π / t_s, π / t_start) exists then).  The second derivative jumps at τ_d (C¹ like every joint).
 
 Closing step and end phase (eq. 3.22, A.2)
 ------------------------------------------
@@ -213,6 +222,7 @@ class ZmpTrajectory:
     corrected_segments: indices into ``segments`` of the y SS quadratics that got the
     appendix-A correction; lateral_slope: s [m/s]; lateral_omega: ω3 [rad/s];
     lateral_inset: m [m]; margin [m]; end_residual: |y(duration) - y_c| [m].
+    Evaluation is vectorised (one searchsorted + the unified formula per axis).
     """
 
     gait: Gait
@@ -318,9 +328,8 @@ def interpolate_zmp(
 
     robot: defaults to ``gait.robot`` (must be the same geometry).  margin [m]: lateral inset
     of the via points (at least) and the clearance the correction restores.  lateral_omega ω3
-    [rad/s]: default π / t_s, raised (towards π / t_ds) where needed so that the uncorrected
-    excursion P0 is at most 2 P* (then the corrected maximum sits at the parabola's vertex,
-    appendix A property 4); an explicit value is used as given.  correct=False skips the appendix-A correction (for figure 7.3a;
+    [rad/s]: None = the default design (parabola vertex on the foot centre line, ω3 ≥ π / t_s);
+    an explicit value is used as given (π / t_s reproduces the thesis' corrections).  correct=False skips the appendix-A correction (for figure 7.3a;
     such a trajectory may leave the polygon, so it is not validated).  validate: check every
     plan sample against the "thesis" support polygons.
     Raises :class:`InfeasibleGaitError` naming the quantity and its limit.

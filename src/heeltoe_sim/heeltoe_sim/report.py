@@ -33,6 +33,13 @@ _log = logging.getLogger(__name__)
 SIDE_COLOR = {"l_": "#d0502e", "r_": "#3a6fd8"}
 SIDE_NAME = {"l_": "left", "r_": "right"}
 
+# walk.py's variant names -> the parameter change they stand for
+VARIANT_LABELS = {
+    "heel_toe": "heel-toe, ZMP feedback (this walk)",
+    "no_zmp_feedback": "zmp_feedback:=false",
+    "flat_foot": "heel_toe:=false (flat foot)",
+}
+
 # comparison rows: (label, metrics key, unit, format)
 COMPARISON_ROWS: tuple[tuple[str, str, str, str], ...] = (
     ("completed without a fall", "completed", "", ""),
@@ -263,7 +270,7 @@ def fig_timing(a: WalkAnalysis) -> Any:
                 v = float(value)
             except ValueError:
                 continue
-            if any(x in key for x in ("p50", "p99", "tick", "period", "jitter", "overrun")):
+            if any(x in key for x in ("p50", "p90", "p95", "p99", "max", "jitter", "period")) and "tick" in key:
                 series.setdefault(key, []).append((entry["t"] - a.t0, v))
     for key, pts in sorted(series.items()):
         arr = np.array(pts)
@@ -396,7 +403,9 @@ def _acceptance_html(metrics: Mapping[str, Any]) -> str:
 
 
 def _comparison_html(metrics: Mapping[str, Any], comparisons: Mapping[str, Mapping[str, Any]]) -> str:
-    columns: list[tuple[str, Mapping[str, Any]]] = [("this walk", metrics)] + list(comparisons.items())
+    columns: list[tuple[str, Mapping[str, Any]]] = [("this walk", metrics)] + [
+        (VARIANT_LABELS.get(k, k), v) for k, v in comparisons.items()
+    ]
     header = ["quantity", "unit"] + [name for name, _ in columns]
     rows = []
     for label, key, unit, spec in COMPARISON_ROWS:
@@ -404,7 +413,7 @@ def _comparison_html(metrics: Mapping[str, Any], comparisons: Mapping[str, Mappi
         row = [label, unit]
         for i, (_name, m) in enumerate(columns):
             v = m.get(key)
-            text = _fmt(v, spec)
+            text = _fmt(v, spec) if "error" not in m or key in m else "analysis failed"
             if i > 0 and isinstance(v, (int, float)) and not isinstance(v, bool) and isinstance(base, (int, float)) \
                     and not isinstance(base, bool) and base not in (0, 0.0) and spec not in ("d", "pct"):
                 text += f" (×{v / base:.2f})"
@@ -418,14 +427,16 @@ def _comparison_html(metrics: Mapping[str, Any], comparisons: Mapping[str, Mappi
 
 
 def _summary_html(summary: Mapping[str, Any]) -> str:
+    """Scalars as table rows; nested values (parameters, per-walk results) as collapsed JSON."""
     rows = []
     for k, v in summary.items():
         if isinstance(v, (dict, list)):
-            text = json.dumps(v, default=str)
+            body = html.escape(json.dumps(v, indent=1, default=str))
+            text = f"<details><summary>{len(v)} entries</summary><pre>{body}</pre></details>"
         else:
-            text = _fmt(v)
-        rows.append([str(k), text])
-    return _table(rows, ["item", "value"])
+            text = html.escape(_fmt(v))
+        rows.append([html.escape(str(k)), text])
+    return _table(rows, ["item", "value"], raw=True)
 
 
 def _metrics_html(metrics: Mapping[str, Any]) -> str:
@@ -458,18 +469,28 @@ def write_report(
     given).  ``comparisons``: ``{label: metrics}`` of the variant runs (e.g.
     ``{"zmp_feedback:=false": m1, "heel_toe:=false": m2}``).  ``summary``: free-form run facts
     (command, parameters, durations, exit codes...).  ``gif_path``: an existing replay GIF to
-    embed; if None and ``render``, ``run_dir/walk.gif`` is rendered from the bag.
-    ``figures_dir``: also write each figure as PNG there.
+    embed; if None, ``run_dir/walk.gif`` when it exists, else (``render``) it is rendered from
+    the bag.  ``figures_dir``: also write each figure as PNG there.  A bag that cannot be
+    analysed still gives a report (tables, and the error in place of the figures).
     """
     out_dir = Path(run_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     bag_path = Path(bag_path)
+    analysis_error = None
     if analysis is None:
-        analysis = analyse_walk(bag_path, metrics.get("plan_params"))
-    pngs = render_figures(analysis, figures_dir)
+        try:
+            analysis = analyse_walk(bag_path, metrics.get("plan_params") or None)
+        except Exception as err:  # noqa: BLE001 - report what we have
+            _log.error("cannot analyse %s: %r", bag_path, err)
+            analysis_error = err
+    pngs = render_figures(analysis, figures_dir) if analysis is not None else {}
+    if not metrics and analysis is not None:
+        metrics = analysis.metrics
 
     gif_html = '<p class="na">no replay rendered</p>'
-    if gif_path is None and render:
+    if gif_path is None and (out_dir / "walk.gif").is_file():
+        gif_path = out_dir / "walk.gif"
+    if gif_path is None and render and analysis is not None:
         from heeltoe_sim.render import render_gif
 
         try:
@@ -484,7 +505,8 @@ def write_report(
                     f'(<code>{html.escape(Path(gif_path).name)}</code>, also saved next to this report).</p>')
 
     m = metrics
-    ok = all(e.get("pass") for e in m.get("acceptance", {}).values())
+    acc = m.get("acceptance", {})
+    ok = bool(acc) and all(e.get("pass") for e in acc.values())
     verdict = ('<span class="pass">&nbsp;ALL CRITERIA PASS&nbsp;</span>' if ok
                else '<span class="fail">&nbsp;NOT ALL CRITERIA PASS&nbsp;</span>')
     parts = [
@@ -501,11 +523,18 @@ def write_report(
         '<h2 id="metrics">Metrics</h2>',
         _metrics_html(m),
     ]
+    if m.get("error"):
+        parts.append(f'<p class="fail">metrics failed: {html.escape(str(m["error"]))}</p>')
     if comparisons:
         parts += ['<h2 id="comparison">Comparison: heel-toe with ZMP feedback vs without feedback vs flat foot</h2>',
                   _comparison_html(m, comparisons)]
     parts += ['<h2 id="replay">Replay</h2>', gif_html]
+    if analysis_error is not None:
+        parts.append(f'<h2 id="figures">Figures</h2><p class="fail">the bag could not be analysed: '
+                     f"{html.escape(repr(analysis_error))}</p>")
     for name, title, make in FIGURES:
+        if name not in pngs:
+            continue
         data = base64.b64encode(pngs[name]).decode()
         doc = html.escape((make.__doc__ or "").strip().splitlines()[0])
         parts += [f'<h2 id="fig-{name}">{html.escape(title)}</h2>', f'<p class="small">{doc}</p>',
