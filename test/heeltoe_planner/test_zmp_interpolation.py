@@ -300,3 +300,17 @@ def test_feet_sides() -> None:
     ss1 = gait.phases[1]
     assert ss1.support == LEFT and ss1.swing == RIGHT
     assert traj.evaluate(0.5 * (ss1.t0 + ss1.t1))[0, 1] > 0.0
+
+
+def test_chapter_3_figures_written(tmp_path) -> None:  # noqa: ANN001
+    """The figure functions for 7.1-7.4 write PNG files (header checked) for table 7.1."""
+    from heeltoe_planner import figures
+
+    gait, traj = build(WalkParams(), thesis_omega=True)
+    paths = [tmp_path / f"{k}.png" for k in range(4)]
+    figures.fig_gait(gait, paths[0])
+    figures.fig_bounds(gait, paths[1])
+    figures.fig_zmp_xy(gait, traj, paths[2], default=build(WalkParams())[1])
+    figures.fig_zmp_time(gait, traj, paths[3])
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -32,6 +32,9 @@ What it does per step (Δt):
 from __future__ import annotations
 
 import math
+import time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -239,3 +242,84 @@ class IdealThreeMassWorld:
         # no planned contact (should not happen): the nearer foot carries the robot
         d = np.linalg.norm(centres - zmp[None, :], axis=1)
         return np.array([1.0, 0.0]) if d[0] <= d[1] else np.array([0.0, 1.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# closed loop (tests, benchmarks)
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ClosedLoopLog:
+    """One closed-loop run; rows are control ticks while WALKING (plus ``settle`` ticks after).
+
+    ``zmp_true`` is the world's three-mass ZMP at ``t_zmp`` (one tick before the observation)
+    and ``zmp_ref`` the reference at that same time, so ``zmp_true - zmp_ref`` is the true
+    tracking error; ``zmp_meas_error`` is what the controller measured (NaN when undefined).
+    """
+
+    t: np.ndarray  # (K,) observation times [s]
+    t_zmp: np.ndarray  # (K,)
+    zmp_true: np.ndarray  # (K, 2)
+    zmp_ref: np.ndarray  # (K, 2)
+    zmp_meas_error: np.ndarray  # (K, 2)
+    correction: np.ndarray  # (K, 2) trunk correction δ [m]
+    tick_s: np.ndarray  # (K,) wall time of each controller update [s]
+    states: tuple[str, ...]
+
+    @property
+    def true_error(self) -> np.ndarray:
+        return self.zmp_true - self.zmp_ref
+
+    def rms(self) -> np.ndarray:
+        """RMS of the true tracking error per axis [m]."""
+        e = self.true_error
+        return np.sqrt(np.mean(e * e, axis=0))
+
+
+def run_closed_loop(
+    controller: Any,
+    world: IdealThreeMassWorld,
+    *,
+    start_time: float = 0.0,
+    settle: float = 0.0,
+    max_time: float = 600.0,
+) -> ClosedLoopLog:
+    """reset the world, start the walk at ``start_time``, step until DONE (+ ``settle`` [s])."""
+    obs = world.reset()
+    world.start_walk(start_time)
+    dt = world.dt
+    rows: list[tuple[Any, ...]] = []
+    started = False
+    t_done: float | None = None
+    clock = time.perf_counter
+    ref_zmp = world._grid.zmp  # noqa: SLF001 - the same grid the world anchors on
+    while obs.t <= max_time:
+        if not started and obs.t >= start_time - 1e-9:
+            controller.start(obs.t)
+            started = True
+        tic = clock()
+        out = controller.update(obs, obs.t)
+        toc = clock()
+        if started and out.state == "DONE" and t_done is None:
+            t_done = obs.t
+        if started and (t_done is None or obs.t <= t_done + settle):
+            k = int(round((world.true_zmp_time - start_time) / dt))
+            k = max(0, min(k, world._grid.n_plan - 1))  # noqa: SLF001
+            me = out.zmp_error if out.zmp_error is not None else np.full(2, np.nan)
+            rows.append((obs.t, world.true_zmp_time, world.true_zmp.copy(), ref_zmp[k].copy(), me,
+                         out.trunk_command.correction.copy(), toc - tic, out.state))
+        elif t_done is not None:
+            break
+        obs = world.step(out.command)
+    if not rows:
+        raise IdealModelError("the walk never started (start_time beyond max_time?)")
+    cols = list(zip(*rows))
+    return ClosedLoopLog(
+        t=np.array(cols[0]),
+        t_zmp=np.array(cols[1]),
+        zmp_true=np.array(cols[2]),
+        zmp_ref=np.array(cols[3]),
+        zmp_meas_error=np.array(cols[4]),
+        correction=np.array(cols[5]),
+        tick_s=np.array(cols[6]),
+        states=tuple(cols[7]),
+    )

@@ -42,6 +42,7 @@ from heeltoe_controller.preview_control import three_mass_zmp
 
 CONTACT_TOLERANCE = 2e-3  # [m] a sole edge this close to z = 0 touches the ground
 SYNTHETIC_STEP_LENGTH = 0.35  # [m] default step of :func:`synthetic_walk` (flat feet)
+GENERATOR_JERK_WEIGHT = 1e-9  # R of the synthetic pattern generator (tight ZMP tracking)
 
 
 class ReferenceTrajectoryError(ValueError):
@@ -520,7 +521,7 @@ def synthetic_walk(
     acc_feet = np.zeros_like(masses)
     acc_feet[1:-1] = (masses[2:] - 2.0 * masses[1:-1] + masses[:-2]) / (dt * dt)
     N = int(round(2.0 / dt))
-    gains = gain_synthesis(dt, N, d, 1.0, 1e-6)
+    gains = gain_synthesis(dt, N, d, 1.0, GENERATOR_JERK_WEIGHT)
     trunk = np.zeros((n, 2))
     trunk_acc = np.zeros((n, 2))
     for _ in range(3):

@@ -120,7 +120,9 @@ class Phase:
     feet: the footstep each foot stands on during the phase (for the swing foot in SS: the one
     it lifted off from).  SS: swing_from / swing_to = the swing foot's footsteps.  DS: rear /
     front = the rear foot (SS_k's support foot, rolling over its toe) and the front foot (just
-    landed on its heel).  index: position in ``Gait.phases``.
+    landed on its heel); in the closing DS_N (``last_step``) both are at the same x and the rear
+    foot stays flat (see :mod:`heeltoe_planner.support_polygon`).  index: position in
+    ``Gait.phases``.
     """
 
     kind: str
@@ -146,7 +148,6 @@ class Phase:
     def support_foot(self) -> Footstep | None:
         """SS: the support foot's footstep; otherwise None."""
         return self.feet[self.support] if self.kind == "ss" else None
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,7 +197,7 @@ class Gait:
     def foot_at(self, side: str, t: float) -> Footstep:
         """Heaviside model (eq. 3.1-3.2): the footstep ``side`` stands on or is heading to at t."""
         if side not in (LEFT, RIGHT):
-            raise ValueError(f"side = {side!r} must be 'l_' or 'r_'")
+            raise PlanningError(f"side = {side!r} must be 'l_' or 'r_'")
         return self._heading(self.phase_at(t), side)
 
     def foot_poses(self, side: str, t: np.ndarray) -> np.ndarray:

@@ -1,16 +1,250 @@
-"""ROS 2 node heeltoe_planner (placeholder life cycle; the logic lands with its issue)."""
+"""ROS 2 node ``heeltoe_planner``: publishes the walk plan of :func:`heeltoe_planner.plan.make_plan`.
+
+Topics (latched, contract QoS): ``/heeltoe_planner/joint_trajectory`` (12 joints, positions +
+velocities, time_from_start = plan time), ``/heeltoe_planner/zmp_reference`` and
+``/heeltoe_planner/com_reference`` (nav_msgs/Path in ``odom``, each pose stamped with its sample
+time; the COM path carries the trunk pose), ``/heeltoe_planner/footsteps`` (MarkerArray:
+footprints, support polygons, ZMP), all four from the same plan, at start and after every
+accepted parameter change; ``/diagnostics`` at 1 Hz (steady clock) and on every change.
+
+Parameters: the planner's of the contract (walking parameters of :class:`WalkParams` with their
+ranges, ``heel_toe``, ``ik_method``, ``robot_config`` read-only) plus ``max_foot_pitch`` [rad]
+(limit of the toe-off / heel-strike pitch, 0 = eq. 4.1 unlimited) and ``swing_height`` [m].
+A change is validated in the on-set callback -- new :class:`WalkParams`, then a complete
+analytic-IK plan without the whole-body check (~20 ms), so an infeasible geometry is refused
+with the planner's reason (naming the parameter and the limit) and the old plan stays
+published; the accepted change is planned again with the chosen ``ik_method`` on a worker
+thread, off the executor, and published atomically.
+"""
 
 from __future__ import annotations
 
-from rclpy.node import Node
+import threading
+from typing import Any
 
-from heeltoe_msgs_py.base_node import main_wrapper
-from heeltoe_msgs_py.contract import NODE_PLANNER
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from heeltoe_msgs_py.base_node import (
+    DIAG_ERROR,
+    DIAG_OK,
+    DIAG_WARN,
+    bool_descriptor,
+    float_descriptor,
+    int_descriptor,
+    main_wrapper,
+    make_diagnostics,
+    qos_profile,
+    string_descriptor,
+)
+from heeltoe_msgs_py.contract import (
+    JOINT_NAMES,
+    NODE_PLANNER,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_PLAN_COM,
+    TOPIC_PLAN_FOOTSTEPS,
+    TOPIC_PLAN_JOINT_TRAJECTORY,
+    TOPIC_PLAN_ZMP,
+)
+from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
+from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
+from heeltoe_planner.params import IK_METHODS, RANGES, PlanningError, WalkParams
+from heeltoe_planner.plan import MAX_FOOT_PITCH, Plan, make_plan
+from heeltoe_planner.swing import SWING_HEIGHT
+
+WALK_FIELDS = tuple(RANGES) + ("heel_toe", "ik_method")
+EXTRA_RANGES = {
+    "max_foot_pitch": (0.0, 1.5, "rad", "limit of the toe-off / heel-strike foot pitch (0: eq. 4.1 unlimited)"),
+    "swing_height": (0.0, 0.2, "m", "lift of the swing foot above the line between its end poses"),
+}
+
+
+def plan_messages(plan: Plan) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
+    """The four planner topics' messages of one plan."""
+    from heeltoe_planner.support_polygon import phase_polygons
+
+    traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES)
+    zmp = arrays_to_path(plan.t, plan.zmp)
+    com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat)
+    mode = "thesis" if plan.params.heel_toe else "hull"
+    markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp)
+    return traj, zmp, com, markers
 
 
 class PlannerNode(Node):
+    """See the module docstring."""
+
     def __init__(self) -> None:
         super().__init__(NODE_PLANNER)
+        if "use_sim_time" not in getattr(self, "_parameter_overrides", {}):  # contract: sim time by default
+            self.set_parameters([Parameter("use_sim_time", value=True)])
+        d = WalkParams()
+        for name, (lo, hi, unit, desc) in RANGES.items():
+            text = f"{desc} [{unit}]" if unit else desc
+            if name == "n_steps":
+                self.declare_parameter(name, int(d.n_steps), int_descriptor(text, int(lo), int(hi)))
+            else:
+                self.declare_parameter(name, float(getattr(d, name)), float_descriptor(text, lo, hi))
+        self.declare_parameter("heel_toe", d.heel_toe, bool_descriptor("true: heel-toe walking; false: flat-foot baseline"))
+        self.declare_parameter("ik_method", d.ik_method, string_descriptor("leg inverse kinematics (thesis 6.4)", choices=IK_METHODS))
+        for name, (lo, hi, unit, desc) in EXTRA_RANGES.items():
+            default = MAX_FOOT_PITCH if name == "max_foot_pitch" else SWING_HEIGHT
+            self.declare_parameter(name, float(default), float_descriptor(f"{desc} [{unit}]", lo, hi))
+        self.declare_parameter(
+            "robot_config", str(default_robot_config_path()), string_descriptor("robot description YAML (read-only)", read_only=True)
+        )
+        self.robot = load_robot(self.get_parameter("robot_config").value or None)
+        from heeltoe_planner.inverse_kinematics import make_ik
+        from heeltoe_planner.kinematics import RobotKinematics
+
+        self.kin = RobotKinematics(self.robot)
+        self.analytic_ik = make_ik("analytic", self.robot)
+
+        self.pub_traj = self.create_publisher(JointTrajectory, TOPIC_PLAN_JOINT_TRAJECTORY.name, qos_profile(TOPIC_PLAN_JOINT_TRAJECTORY))
+        self.pub_zmp = self.create_publisher(Path, TOPIC_PLAN_ZMP.name, qos_profile(TOPIC_PLAN_ZMP))
+        self.pub_com = self.create_publisher(Path, TOPIC_PLAN_COM.name, qos_profile(TOPIC_PLAN_COM))
+        self.pub_markers = self.create_publisher(MarkerArray, TOPIC_PLAN_FOOTSTEPS.name, qos_profile(TOPIC_PLAN_FOOTSTEPS))
+        self.pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS.name, qos_profile(TOPIC_DIAGNOSTICS))
+
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._pending: tuple[WalkParams, dict[str, float]] | None = None
+        self._stop = False
+        self._plan: Plan | None = None
+        self._plans_published = 0
+        self._refused = 0
+        self._last_refusal = ""
+        self._last_error = ""
+        self._planning = False
+
+        params, extra = self._current({})  # raises (node exits with the reason) if the start values are bad
+        self._pending = (params, extra)
+        self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
+        self._worker.start()
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._accepted)
+        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"planning {params} with robot {self.robot.source}")
+
+    # ---- parameters ---------------------------------------------------------------------------
+    def _current(self, changes: dict[str, Any]) -> tuple[WalkParams, dict[str, float]]:
+        """WalkParams and the extra planner options from the current values with ``changes`` applied."""
+        values = {n: changes.get(n, self.get_parameter(n).value) for n in WALK_FIELDS}
+        extra = {n: float(changes.get(n, self.get_parameter(n).value)) for n in EXTRA_RANGES}
+        return WalkParams(**values), extra
+
+    @staticmethod
+    def _options(extra: dict[str, float]) -> dict[str, Any]:
+        pitch = extra["max_foot_pitch"]
+        return {"max_foot_pitch": pitch if pitch > 0.0 else None, "swing_height": extra["swing_height"]}
+
+    def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in WALK_FIELDS or p.name in EXTRA_RANGES}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            params, extra = self._current(changes)
+            make_plan(params, self.robot, whole_body=False, kinematics=self.kin, ik=self.analytic_ik, **self._options(extra))
+        except PlanningError as err:
+            with self._lock:
+                self._refused += 1
+                self._last_refusal = str(err)
+            self.get_logger().warning(f"refused {changes}: {err}")
+            return SetParametersResult(successful=False, reason=str(err))
+        except Exception as err:  # noqa: BLE001 - never let a planner bug take the node down
+            return SetParametersResult(successful=False, reason=f"planner error: {err!r}")
+        return SetParametersResult(successful=True)
+
+    def _accepted(self, parameters: list[Parameter]) -> None:
+        if not any(p.name in WALK_FIELDS or p.name in EXTRA_RANGES for p in parameters):
+            return
+        params, extra = self._current({})
+        with self._wake:
+            self._pending = (params, extra)
+            self._wake.notify_all()
+
+    # ---- worker -------------------------------------------------------------------------------
+    def _run_worker(self) -> None:
+        while True:
+            with self._wake:
+                while self._pending is None and not self._stop:
+                    self._wake.wait()
+                if self._stop:
+                    return
+                assert self._pending is not None
+                params, extra = self._pending
+                self._pending = None
+                self._planning = True
+            try:
+                plan = make_plan(params, self.robot, kinematics=self.kin, **self._options(extra))
+                msgs = plan_messages(plan)
+            except Exception as err:  # noqa: BLE001 - report, keep the old plan
+                with self._lock:
+                    self._last_error = str(err)
+                    self._planning = False
+                self.get_logger().error(f"replanning failed, the old plan stays published: {err}")
+                self._publish_diagnostics()
+                continue
+            with self._lock:
+                if self._stop:
+                    return
+                for pub, msg in zip((self.pub_traj, self.pub_zmp, self.pub_com, self.pub_markers), msgs):
+                    pub.publish(msg)
+                self._plan = plan
+                self._plans_published += 1
+                self._last_error = ""
+                self._planning = False
+            self.get_logger().info(plan.summary_line())
+            self._publish_diagnostics()
+
+    # ---- diagnostics --------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        with self._lock:
+            plan, n, refused, refusal, error, busy = (
+                self._plan, self._plans_published, self._refused, self._last_refusal, self._last_error, self._planning,
+            )
+        values: dict[str, object] = {"plans_published": n, "refused_changes": refused, "planning": busy}
+        if refusal:
+            values["last_refusal"] = refusal
+        if plan is None:
+            level, message = (DIAG_ERROR, f"no plan: {error}") if error else (DIAG_WARN, "planning")
+        else:
+            s = plan.summary
+            values.update(
+                {
+                    "heel_toe": plan.params.heel_toe,
+                    "duration_s": f"{s['duration_s']:.3f}",
+                    "samples": s["samples"],
+                    "min_zmp_margin_mm": f"{1e3 * s['min_zmp_margin_m']:.2f}",
+                    "three_mass_zmp_error_max_mm": f"{1e3 * s['three_mass_zmp_error_max_m']:.3g}",
+                    "max_transition_residual_m": f"{s['max_transition_residual_m']:.2e}",
+                    "planning_time_ms": f"{s['planning_time_ms']:.1f}",
+                }
+            )
+            if "whole_body_zmp_error_rms_m" in s:
+                values["whole_body_zmp_error_rms_mm"] = f"{1e3 * s['whole_body_zmp_error_rms_m']:.1f}"
+                values["whole_body_zmp_error_max_mm"] = f"{1e3 * s['whole_body_zmp_error_max_m']:.1f}"
+            if plan.transition is not None:
+                values["theta_i_rad"] = f"{plan.transition.theta_i:.4f}"
+                values["theta_e_rad"] = f"{plan.transition.theta_e:.4f}"
+            level, message = (DIAG_WARN, f"replanning failed: {error}") if error else (DIAG_OK, "plan published")
+        try:
+            self.pub_diag.publish(make_diagnostics(self, level, message, values))
+        except Exception:  # noqa: BLE001 - shutting down
+            pass
+
+    def close(self) -> None:
+        """Stop the worker thread (called by heeltoe_msgs_py.base_node before destroy_node)."""
+        with self._wake:
+            self._stop = True
+            self._wake.notify_all()
+        self._worker.join(timeout=5.0)
 
 
 def main() -> None:

@@ -7,7 +7,9 @@ time, see :meth:`~heeltoe_planner.gait.Gait.sample_times`):
 1. gait (eq. 3.1-3.3): footsteps and phases -- :func:`heeltoe_planner.gait.plan_gait`;
 2. reference ZMP (eq. 3.14-3.22) -- :func:`heeltoe_planner.zmp_interpolation.interpolate_zmp`;
 3. transition model (eq. 4.1-4.2): toe-off / heel-strike pitch and height --
-   :func:`heeltoe_planner.transition.solve_transitions` (skipped for the flat-foot baseline);
+   :func:`heeltoe_planner.transition.solve_transitions` (skipped for the flat-foot baseline),
+   the pitch limited to ``max_foot_pitch`` (default :data:`MAX_FOOT_PITCH` = 0.6 rad: eq. 4.1
+   gives 61.9° at table 7.1, beyond what the ankle can follow; see :func:`make_plan`);
 4. feet (eq. 4.5, 4.8-4.9) -- :func:`heeltoe_planner.swing.foot_trajectories`;
 5. trunk (eq. 4.3-4.7, 2.3-2.4) as one boundary value problem, starting and ending at rest --
    :func:`heeltoe_planner.three_mass.solve_trunk`;

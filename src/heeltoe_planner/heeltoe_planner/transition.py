@@ -69,6 +69,16 @@ planned from the ZMP (:mod:`heeltoe_planner.three_mass`), so in the plan the leg
 transitions; with the thesis' ``h < l_t + l_s`` the straight-leg poses would even have the hip
 move backwards during DS.  The transition model supplies the feet's pitch and height only.
 
+**What (4.1) gives at table 7.1** (l_step = 0.6 m, h = 0.55 m): β = 38.2°, and the ONLY root
+with a bent rear knee is a kneeling one -- thigh 35° forward, knee 97° bent, shank and foot
+pitched θ_i = 61.9°, z_i = 98.8 mm (the other root hyper-extends the knee by 62°).  The thesis'
+sign claims "θ_1, θ_2 < 0" (thigh back AND knee bent) hold for no root at table 7.1: with the hip
+only 0.55 m above the ground a right-angled ankle forces the foot to the shank's large
+inclination.  Eq. (4.2) then lands the front foot at θ_e = -61.9°.  We report that solution as
+it is; the planner limits the pitch it uses (``max_pitch``, see :func:`solve_transitions` and
+:func:`heeltoe_planner.plan.make_plan`) because at 61.9° the swinging ankle passes its joint
+limit and the 0.1 s double support would need ~20 rad/s.
+
 The equations are solved with ``scipy.optimize.least_squares`` (analytic Jacobian, the knee
 bounded to the bent branch) to a residual far below the thesis' 1 mm IPOPT tolerance (6.3);
 the residuals are part of the result.  A parameter set with no solution raises
@@ -301,9 +311,7 @@ def _check_common(robot: RobotParams, step_length: float, trunk_height: float) -
 def solve_toe_off(robot: RobotParams, step_length: float, trunk_height: float) -> TransitionConfig:
     """Solve eq. (4.1): the toe-off configuration at the end of double support."""
     beta0 = _check_common(robot, step_length, trunk_height)
-    lt, ls, t, a, L, h = (
-        robot.thigh_length, robot.shank_length, robot.toe_offset, robot.ankle_height, robot.leg_length, trunk_height,
-    )
+    t, a, L, h = robot.toe_offset, robot.ankle_height, robot.leg_length, trunk_height
     # Rear toe edge relative to the hip with the front leg straight (the known target).
     toe_x = t - step_length + L * math.sin(beta0)
     toe_z = -h
@@ -363,10 +371,7 @@ def solve_toe_off(robot: RobotParams, step_length: float, trunk_height: float) -
 def solve_heel_strike(robot: RobotParams, step_length: float, trunk_height: float, z_i: float) -> TransitionConfig:
     """Solve eq. (4.2): the heel-strike configuration at the start of double support."""
     gamma0 = _check_common(robot, step_length, trunk_height)
-    lt, ls, e, a, L, h = (
-        robot.thigh_length, robot.shank_length, -robot.heel_offset, robot.ankle_height, robot.leg_length,
-        trunk_height,
-    )
+    e, a, L, h = -robot.heel_offset, robot.ankle_height, robot.leg_length, trunk_height
     where = f"step_length = {_fmt(step_length)} m, trunk_height = {_fmt(h)} m"
     if z_i > e:
         raise InfeasibleGaitError(

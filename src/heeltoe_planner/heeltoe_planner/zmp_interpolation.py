@@ -6,6 +6,17 @@ left foot, -1 for the right one; y_c = the mid line between the feet (0 when wal
 straight from the origin); d = w/2 - u/2 the distance of a foot's inner edge from y_c;
 d' = d + m the via-point distance, m the lateral inset (``lateral_inset``, ≥ ``margin``).
 
+API::
+
+    interpolate_zmp(gait, robot=None, *, margin=ZMP_MARGIN, lateral_omega=None, correct=True,
+                    validate=True) -> ZmpTrajectory
+    ZmpTrajectory.evaluate(t) / derivative(t) / second_derivative(t) -> (N, 2)   [m, m/s, m/s²]
+    ZmpTrajectory.evaluate_uncorrected(t) -> (N, 2)     without the appendix-A correction
+    ZmpTrajectory.segments (x pieces, then y pieces; ZmpSegment: t0, t1, kind, axis, form,
+        phase_index, params, correction, value(t), derivative(t, order)),
+        .corrected_segments (indices into segments), .corrected_phases, .lateral_slope,
+        .lateral_omega, .lateral_inset, .margin, .end_residual
+
 Via points (eq. 3.14), read off the gait
 -----------------------------------------
 For a step whose single support foot S is followed by the landing foot F (3.14's left column:

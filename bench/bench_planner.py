@@ -1,0 +1,126 @@
+"""Planner benchmark: planning time of the table 7.1 walk, the single-mass ZMP -> COM BVP, and
+(when pydrake is installed) Drake's ZmpPlanner on the same reference.
+
+``run() -> dict[str, float]``:
+
+* ``planner.plan_ms``: median time of :func:`make_plan` for table 7.1 at 200 Hz (2701 samples,
+  analytic IK for every sample, joint velocities; the kinematics model reused as the node
+  does; the Pinocchio whole-body ZMP check excluded) -- target <= 50 ms;
+  ``planner.plan_whole_body_ms`` the same with the whole-body check, ``planner.plan_cold_ms``
+  building the Pinocchio model too.
+* ``planner.zmp_to_com_ms``: median time of :func:`zmp_to_com` (single-mass BVP, rest
+  conditions) on the table 7.1 reference ZMP.
+* ``planner.zmp_error_mm``: max |cart-table ZMP of that COM - reference| [mm], the COM's
+  acceleration taken from the same BVP solved on a 5x finer grid (an independent derivative;
+  with the BVP's own discrete derivative the error is at rounding level, reported as
+  ``planner.zmp_error_discrete_mm``).  The reference is ch. 3's ZMP plus the start/end rest
+  correction (``planner.rest_correction_mm``).
+* plan figures: ``planner.whole_body_zmp_error_rms_mm`` / ``_max_mm`` (the three-mass model's
+  error on the URDF's real mass distribution), ``planner.transition_residual_m``,
+  ``planner.min_zmp_margin_mm``, ``planner.theta_i_deg`` (used) and ``planner.theta_i_thesis_deg``
+  (eq. 4.1 unlimited), ``planner.max_joint_speed_rad_s``.
+* Drake (``pydrake.systems.controllers.ZmpPlanner``, LQR on the cart-table model, the same
+  reference as a first-order-hold PiecewisePolynomial, COM sampled at the plan's times):
+  ``planner.drake_zmp_planner_ms``, ``planner.vs_drake_ratio`` (Drake time / ours) and
+  ``planner.drake_zmp_error_mm`` (its cart-table ZMP vs the reference); ``planner.drake_ran`` is
+  1.0 if pydrake was importable and the comparison ran, else 0.0 (and the three are absent).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from heeltoe_msgs_py.robot import GRAVITY, load_robot
+from heeltoe_planner.inverse_kinematics import make_ik
+from heeltoe_planner.kinematics import RobotKinematics
+from heeltoe_planner.params import WalkParams
+from heeltoe_planner.plan import make_plan
+from heeltoe_planner.three_mass import second_difference, zmp_to_com
+
+
+def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
+    fn()  # warm up
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(1e3 * (time.perf_counter() - t0))
+    return statistics.median(times)
+
+
+def _drake(t: np.ndarray, zmp: np.ndarray, h: float, x0: np.ndarray) -> tuple[float, float] | None:
+    """(time [ms], max cart-table ZMP error [m]) of Drake's ZmpPlanner, or None without pydrake."""
+    try:
+        from pydrake.systems.controllers import ZmpPlanner
+        from pydrake.trajectories import PiecewisePolynomial
+    except ImportError:
+        return None
+
+    def once() -> np.ndarray:
+        zmp_pp = PiecewisePolynomial.FirstOrderHold(t, zmp.T)
+        planner = ZmpPlanner()
+        planner.Plan(zmp_pp, x0, h, GRAVITY, np.eye(2), 0.1 * np.eye(2))
+        return np.array([np.asarray(planner.get_nominal_com(float(tk))).ravel()[:2] for tk in t])
+
+    ms = _median_ms(once, 3)
+    com = once()
+    cart = com - h / GRAVITY * second_difference(t, com)
+    return ms, float(np.max(np.abs(cart - zmp)[1:-1]))
+
+
+def run() -> dict[str, float]:
+    robot = load_robot()
+    params = WalkParams()
+    kin = RobotKinematics(robot)
+    ik = make_ik("analytic", robot)
+    out: dict[str, float] = {}
+
+    out["planner.plan_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik, whole_body=False), 10)
+    out["planner.plan_whole_body_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik), 3)
+    out["planner.plan_cold_ms"] = _median_ms(lambda: make_plan(params, robot, whole_body=False), 3)
+
+    plan = make_plan(params, robot, kinematics=kin, ik=ik)
+    s = plan.summary
+    out["planner.samples"] = float(s["samples"])
+    out["planner.whole_body_zmp_error_rms_mm"] = 1e3 * s["whole_body_zmp_error_rms_m"]
+    out["planner.whole_body_zmp_error_max_mm"] = 1e3 * s["whole_body_zmp_error_max_m"]
+    out["planner.transition_residual_m"] = s["max_transition_residual_m"]
+    out["planner.min_zmp_margin_mm"] = 1e3 * s["min_zmp_margin_m"]
+    out["planner.three_mass_zmp_error_max_mm"] = 1e3 * s["three_mass_zmp_error_max_m"]
+    out["planner.max_joint_speed_rad_s"] = s["max_joint_speed_rad_s"]
+    assert plan.transition is not None
+    out["planner.theta_i_deg"] = math.degrees(plan.transition.theta_i)
+    out["planner.theta_i_thesis_deg"] = math.degrees(s["theta_i_thesis_rad"])
+
+    # single-mass BVP on ch. 3's reference
+    t, ref, h = plan.t, plan.zmp_interpolated, params.trunk_height
+    start, end = (0.0, 0.0), (float(plan.trunk_pos[-1, 0]), 0.0)
+    kw = {"start_time": params.start_time, "end_time": params.end_time}
+    out["planner.zmp_to_com_ms"] = _median_ms(lambda: zmp_to_com(t, ref, h, start, end, **kw), 20)
+    com = zmp_to_com(t, ref, h, start, end, **kw)
+    cart = com.pos[:, :2] - h / GRAVITY * com.acc[:, :2]
+    out["planner.zmp_error_discrete_mm"] = 1e3 * float(np.max(np.abs(cart - com.zmp)))
+    tf = plan.gait.sample_times(params.sample_time / 5)
+    fine = zmp_to_com(tf, np.asarray(plan.zmp_traj.evaluate(tf)), h, start, end, **kw)
+    common = np.searchsorted(tf, t - 1e-12)
+    cart_fine = com.pos[:, :2] - h / GRAVITY * fine.acc[common, :2]
+    out["planner.zmp_error_mm"] = 1e3 * float(np.max(np.abs(cart_fine - com.zmp)[1:-1]))
+    out["planner.rest_correction_mm"] = 1e3 * float(np.max(np.abs(com.correction)))
+
+    drake = _drake(t, ref, h, np.zeros(4))
+    out["planner.drake_ran"] = 0.0 if drake is None else 1.0
+    if drake is not None:
+        out["planner.drake_zmp_planner_ms"] = drake[0]
+        out["planner.vs_drake_ratio"] = drake[0] / out["planner.zmp_to_com_ms"]
+        out["planner.drake_zmp_error_mm"] = 1e3 * drake[1]
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(), indent=1))

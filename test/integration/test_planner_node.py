@@ -1,0 +1,106 @@
+"""planner_node as a process: latched plan topics, remote parameter changes (as ``ros2 param set``)."""
+
+from __future__ import annotations
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from heeltoe_msgs_py.contract import (
+    JOINT_NAMES,
+    NODE_PLANNER,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_PLAN_COM,
+    TOPIC_PLAN_FOOTSTEPS,
+    TOPIC_PLAN_JOINT_TRAJECTORY,
+    TOPIC_PLAN_ZMP,
+)
+from heeltoe_msgs_py.conversions import joint_trajectory_to_arrays, path_to_arrays
+
+TOPICS = (
+    (TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory),
+    (TOPIC_PLAN_ZMP, Path),
+    (TOPIC_PLAN_COM, Path),
+    (TOPIC_PLAN_FOOTSTEPS, MarkerArray),
+)
+TIMEOUT = 30.0
+
+
+@pytest.fixture
+def planner(nodes, probe):  # type: ignore[no-untyped-def]
+    """planner_node running with use_sim_time false; stopped by the ``nodes`` fixture's finalizer."""
+    proc = nodes.start("planner_node", params={"use_sim_time": False, "n_steps": 4})
+    for spec, _ in TOPICS:
+        probe.wait_for_publishers(spec.name, timeout=TIMEOUT)
+    return proc
+
+
+def _collect(probe):  # type: ignore[no-untyped-def]
+    return {spec.name: probe.collect(spec, typ) for spec, typ in TOPICS}
+
+
+def _duration(msg: JointTrajectory) -> float:
+    t, _, _ = joint_trajectory_to_arrays(msg)
+    return float(t[-1])
+
+
+def test_latched_plan_topics(planner, probe):  # type: ignore[no-untyped-def]
+    """A late subscriber with the contract QoS receives all four plan topics, consistent with one plan."""
+    cols = _collect(probe)
+    msgs = {name: col.wait_for(1, TIMEOUT)[0] for name, col in cols.items()}
+    traj = msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name]
+    t, q, dq = joint_trajectory_to_arrays(traj)
+    assert list(traj.joint_names) == list(JOINT_NAMES) and dq is not None
+    assert abs(t[-1] - (0.7 + 4 * 1.0 + 0.8)) < 1e-6 and abs(t[1] - t[0] - 0.005) < 1e-9
+    tz, zmp, _ = path_to_arrays(msgs[TOPIC_PLAN_ZMP.name])
+    tc, com, quat = path_to_arrays(msgs[TOPIC_PLAN_COM.name])
+    assert msgs[TOPIC_PLAN_ZMP.name].header.frame_id == "odom"
+    assert len(tz) == len(tc) == len(t) and abs(tz[-1] - t[-1]) < 1e-6
+    assert abs(com[0, 2] - 0.55) < 1e-9 and abs(quat[0, 3] - 1.0) < 1e-12
+    ns = {m.ns for m in msgs[TOPIC_PLAN_FOOTSTEPS.name].markers}
+    assert {"footprints", "support_polygons", "zmp"} <= ns
+
+
+def test_good_parameter_replans_and_bad_one_is_refused(planner, probe):  # type: ignore[no-untyped-def]
+    """Setting n_steps remotely replans (all four topics again); an infeasible step_length is refused
+    with a reason naming it, and the old plan stays latched."""
+    cols = _collect(probe)
+    for col in cols.values():
+        col.wait_for(1, TIMEOUT)
+    res = probe.set_parameters(NODE_PLANNER, {"n_steps": 6})
+    assert res[0].successful, res[0].reason
+    for col in cols.values():
+        col.wait_for(2, TIMEOUT)
+    new = cols[TOPIC_PLAN_JOINT_TRAJECTORY.name].messages[-1]
+    assert abs(_duration(new) - (0.7 + 6 * 1.0 + 0.8)) < 1e-6
+
+    res = probe.set_parameters(NODE_PLANNER, {"step_length": 1.2})
+    assert not res[0].successful
+    assert "step_length = 1.2" in res[0].reason and "eq. (4.1)" in res[0].reason
+    assert probe.get_parameters(NODE_PLANNER, ["step_length"])["step_length"] == pytest.approx(0.6)
+    # the old plan is still the latched one: a fresh subscriber gets the 6-step plan
+    late = probe.collect(TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory)
+    assert abs(_duration(late.wait_for(1, TIMEOUT)[0]) - 6.5 - 1.0) < 1e-6
+    assert planner.alive()
+
+
+def test_out_of_range_parameter_is_refused(planner, probe):  # type: ignore[no-untyped-def]
+    """A value outside a descriptor's range (trunk_height 3 m) is refused and the node keeps running."""
+    res = probe.set_parameters(NODE_PLANNER, {"trunk_height": 3.0})
+    assert not res[0].successful
+    assert planner.alive()
+
+
+def test_diagnostics_report_the_plan(planner, probe):  # type: ignore[no-untyped-def]
+    """/diagnostics carries the planner's status with the plan summary."""
+    col = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
+
+    def ours(m: DiagnosticArray) -> bool:
+        return any("heeltoe_planner" in s.name and s.message == "plan published" for s in m.status)
+
+    msg = col.wait_for(1, TIMEOUT, predicate=ours)[0]
+    st = next(s for s in msg.status if "heeltoe_planner" in s.name)
+    keys = {kv.key for kv in st.values}
+    assert {"plans_published", "min_zmp_margin_mm", "whole_body_zmp_error_rms_mm", "theta_i_rad"} <= keys
