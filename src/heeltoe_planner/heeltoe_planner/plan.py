@@ -58,6 +58,8 @@ from heeltoe_planner.transition import TransitionSolution, solve_transitions
 _log = logging.getLogger(__name__)
 
 MAX_FOOT_PITCH = 0.6  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
+WHOLE_BODY_ITERATIONS = 3  # default passes of the whole-body ZMP correction (see whole_body_correction)
+WHOLE_BODY_SENSITIVITY = 0.8  # c: whole-body ZMP shift per trunk shift with the feet fixed [-]
 UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
 CONTACT_NAMES = {CONTACT_SWING: "swing", CONTACT_FLAT: "flat", CONTACT_HEEL: "heel", CONTACT_TOE: "toe"}
 
@@ -99,6 +101,10 @@ class Plan:
     feet: Mapping[str, FootTrajectory] = field(repr=False)
     trunk: TrunkSolution = field(repr=False)
     summary: Mapping[str, Any] = field(default_factory=dict)
+    trunk_pos_three_mass: np.ndarray | None = field(default=None, repr=False)
+    """base_link of the thesis' three-mass solution before the whole-body correction (N, 3)."""
+    whole_body_zmp: np.ndarray | None = field(default=None, repr=False)
+    """Multi-body ZMP (N, 2) of the final joint motion on the URDF (None if not computed)."""
 
     @property
     def duration(self) -> float:
@@ -263,6 +269,64 @@ def plan_motion(
     return Motion(params, robot, gait, zmp_traj, t, zmp_ref, transition, feet, masses, trunk, zmp3, stages)
 
 
+def _ik_all(ik_solver: Any, feet: Mapping[str, FootTrajectory], base_pos: np.ndarray) -> np.ndarray:
+    q = np.zeros((base_pos.shape[0], 12))
+    for j, side in enumerate(SIDES):
+        R, p_rel = _sole_targets(feet[side].pose, base_pos)
+        q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+    return q
+
+
+def whole_body_correction(
+    t: np.ndarray,
+    base_pos: np.ndarray,
+    feet: Mapping[str, FootTrajectory],
+    zmp_target: np.ndarray,
+    kin: Any,
+    ik_solver: Any,
+    iterations: int,
+    sensitivity: float = WHOLE_BODY_SENSITIVITY,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
+    """Correct the trunk so the **multi-body** ZMP of the joint motion tracks the reference.
+
+    Beyond the thesis: the three-mass model lumps each whole leg (16 kg) at its foot, so the
+    real robot's ZMP (Pinocchio, on the URDF's mass distribution) misses the reference by
+    ~8 cm RMS at table 7.1, most of it in the short double support.  Like the second stage of
+    Kajita et al.'s 2003 preview pattern generator, each pass measures the error
+    ``e = p_wb(base, q) - p_ref``, shifts the trunk by ``δ`` solving the cart-table equation
+
+        c (δ - (z_c / g) δ̈) = -e        δ(t_0) = -e(t_0) / c,  δ(t_N) = -e(t_N) / c
+
+    (``z_c`` the whole-body COM height, ``c`` the ZMP shift per trunk shift with the feet held),
+    with the same banded BVP solver as eq. (4.4)-(4.7), and re-runs the IK.  The end values are
+    the static solution: at rest the crouched legs put the real COM ~31 mm ahead of the ankles,
+    so the balanced stand pose has the trunk ~4 cm behind the feet's midpoint (the controller
+    moves the robot there while it is idle).  The fixed point is the plan whose whole-body ZMP
+    equals the reference; it converges geometrically (about x2.5 per pass at table 7.1).
+
+    Returns (base_pos (N,3), q (N,12), final whole-body ZMP (N,2), RMS error per pass [m]).
+    """
+    from heeltoe_planner.three_mass import solve_trunk
+
+    pos = np.array(base_pos, dtype=float)
+    quat = np.tile(UPRIGHT, (t.size, 1))
+    q = _ik_all(ik_solver, feet, pos)
+    z_c = float(kin.com(pos[0], quat[0], q[0])[2])
+    history: list[float] = []
+    wb = kin.whole_body_zmp(t, pos, quat, q)
+    for _ in range(max(0, int(iterations))):
+        e = wb - zmp_target
+        history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
+        rhs = -e / sensitivity
+        delta = solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
+        pos[:, :2] += delta
+        q = _ik_all(ik_solver, feet, pos)
+        wb = kin.whole_body_zmp(t, pos, quat, q)
+    e = wb - zmp_target
+    history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
+    return pos, q, wb, history
+
+
 def make_plan(
     params: WalkParams,
     robot: RobotParams,
@@ -270,6 +334,7 @@ def make_plan(
     swing_height: float = SWING_HEIGHT,
     max_foot_pitch: float | None = MAX_FOOT_PITCH,
     whole_body: bool = True,
+    whole_body_iterations: int = WHOLE_BODY_ITERATIONS,
     kinematics: Any = None,
     ik: Any = None,
 ) -> Plan:
@@ -284,6 +349,9 @@ def make_plan(
     the ankles at toe-off and heel strike and the leg runs out of reach by about 1 mm).
     ``whole_body``: also compute the multi-body ZMP of the joint motion with Pinocchio (the
     summary's ``whole_body_zmp_error_*``; a Python loop over the samples, ~30 ms).
+    ``whole_body_iterations``: passes of :func:`whole_body_correction` (0: the thesis'
+    three-mass trunk as it is; needs ``whole_body``).  The trunk then tracks the reference with
+    the real mass distribution; ``trunk_pos_three_mass`` keeps the thesis' solution.
     ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (they are built
     from ``robot`` otherwise).
 
@@ -312,21 +380,39 @@ def make_plan(
     transition, feet, trunk, zmp3 = motion.transition, motion.feet, motion.trunk, motion.zmp3
     n = t.size
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
+    # the three-mass model's trunk point is base_link (robot.yaml's trunk_com_offset is 0; a
+    # non-zero offset is left to the whole-body correction, which sees the real URDF)
+    base_three_mass = trunk.pos
+    base_pos, base_vel, base_acc = base_three_mass, trunk.vel, trunk.acc
+    kin = kinematics if kinematics is not None else RobotKinematics(robot)
+    wb_zmp = None
+    wb_history: list[float] = []
+    if whole_body and whole_body_iterations > 0:
+        from heeltoe_planner.inverse_kinematics import AnalyticLegIK
+        from heeltoe_planner.three_mass import first_difference, second_difference
+
+        # intermediate passes may graze the reach limit: saturate there, check at the end
+        sat = AnalyticLegIK(robot, saturate=True)
+        base_pos, _, wb_zmp, wb_history = whole_body_correction(
+            t, base_three_mass, feet, trunk.zmp, kin, sat, whole_body_iterations
+        )
+        base_vel = np.column_stack([first_difference(t, base_pos[:, :2]), np.zeros(n)])
+        base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
+        t0 = lap("whole_body_correction", t0)
     q = np.zeros((n, 12))
     for j, side in enumerate(SIDES):
-        R, p_rel = _sole_targets(feet[side].pose, trunk.pos)
+        R, p_rel = _sole_targets(feet[side].pose, base_pos)
         try:
             q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
         except IKError as err:
             raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
     t0 = lap("ik", t0)
 
-    kin = kinematics if kinematics is not None else RobotKinematics(robot)
     dq = np.zeros((n, 12))
     for j, side in enumerate(SIDES):
         f = feet[side]
         twist = np.zeros((n, 6))
-        twist[:, :3] = f.vel[:, :3] - trunk.vel
+        twist[:, :3] = f.vel[:, :3] - base_vel
         twist[:, 4] = f.vel[:, 3]
         dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist)
     t0 = lap("joint_velocities", t0)
@@ -349,16 +435,21 @@ def make_plan(
         "min_sole_height_m": low,
         "max_contact_edge_height_m": edge,
         "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
-        "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(trunk.acc, axis=1))),
+        "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),
     }
     if transition is not None:
         summary.update({k: v for k, v in transition.summary().items() if k != "max_residual_m"})
     trunk_quat = np.tile(UPRIGHT, (n, 1))
     if whole_body:
-        wb = kin.whole_body_zmp(t, trunk.pos, trunk_quat, q)
-        err = np.linalg.norm(wb - trunk.zmp, axis=1)
+        if wb_zmp is None:
+            wb_zmp = kin.whole_body_zmp(t, base_pos, trunk_quat, q)
+        err = np.linalg.norm(wb_zmp - trunk.zmp, axis=1)
         summary["whole_body_zmp_error_rms_m"] = float(np.sqrt(np.mean(err * err)))
         summary["whole_body_zmp_error_max_m"] = float(np.max(err))
+        if wb_history:
+            summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
+            summary["whole_body_correction_rms_m"] = wb_history
+            summary["whole_body_trunk_shift_max_m"] = float(np.max(np.abs(base_pos - base_three_mass)))
         t0 = lap("whole_body_zmp", t0)
     summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
     summary["timing_ms"] = dict(stages)
@@ -371,9 +462,9 @@ def make_plan(
         t=t,
         zmp=trunk.zmp,
         zmp_interpolated=zmp_ref,
-        trunk_pos=trunk.pos,
-        trunk_vel=trunk.vel,
-        trunk_acc=trunk.acc,
+        trunk_pos=base_pos,
+        trunk_vel=base_vel,
+        trunk_acc=base_acc,
         trunk_quat=trunk_quat,
         sole={s: f.pose for s, f in feet.items()},
         sole_vel={s: f.vel for s, f in feet.items()},
@@ -386,6 +477,8 @@ def make_plan(
         feet=feet,
         trunk=trunk,
         summary=summary,
+        trunk_pos_three_mass=base_three_mass,
+        whole_body_zmp=wb_zmp,
     )
     _log.info(plan.summary_line())
     return plan

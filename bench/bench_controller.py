@@ -1,0 +1,111 @@
+"""Controller benchmark: gain synthesis, tick cost, bare preview step, ideal-world tracking.
+
+Figures (all measured in this one run, so the ratios are meaningful):
+
+* ``controller.gain_synthesis_ms``: DARE + K + G[1..320] for one axis (median of 20);
+  ``controller.gain_synthesis_eigen_ms`` the thesis' eigenvector method, side by side.
+* ``controller.tick_us_p50`` / ``_p99``: the whole ``PreviewController.update`` (validation,
+  trunk estimate, leg FK, measured ZMP, preview step, analytic IK of both legs) on the table 7.1
+  reference with the ideal three-mass world in the loop; ``controller.tick_p99_over_target`` =
+  p99 / 500 µs.
+* ``controller.preview_update_us``: the bare preview step (both axes) -- anchor 21 µs (numpy);
+  ``controller.preview_update_over_anchor`` = measured / 21 µs.
+* ``controller.ideal_rms_x_mm`` / ``_y_mm``: true ZMP tracking RMS with the ideal world, 1.6 s;
+  ``controller.plan_mismatch_rms_x_mm`` / ``_y_mm`` the RMS of ε = p_ref - p_3m(plan) (what an
+  uncorrected plan would show), and ``controller.ideal_rms_*_mm_without_touchdown_ticks`` the RMS
+  without the 2 % largest-ε ticks (the single-tick spikes at swing-foot touch-down).
+* ``controller.rms_mm_preview_<T>``: the horizon sweep T = 0.4 ... 2.0 s, RMS of |e| (both axes).
+* ``controller.reference_is_synthetic``: 1 if the planner could not plan table 7.1 and the
+  synthetic walk was used instead.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+
+import numpy as np
+
+TARGET_TICK_US = 500.0
+ANCHOR_PREVIEW_US = 21.0
+
+
+def _reference(robot, kin):
+    from heeltoe_controller.reference import ReferenceTrajectory, synthetic_walk
+    from heeltoe_planner.params import PlanningError, WalkParams
+
+    try:
+        from heeltoe_planner.plan import make_plan
+
+        plan = make_plan(WalkParams(), robot, whole_body=False, kinematics=kin)
+        return ReferenceTrajectory.from_plan(plan, robot, kin), 0.0
+    except (ImportError, PlanningError):
+        return synthetic_walk(robot, kinematics=kin), 1.0
+
+
+def run() -> dict[str, float]:
+    from heeltoe_controller.controller import ControllerConfig, PreviewController
+    from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
+    from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, output_row
+    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_planner.kinematics import RobotKinematics
+
+    robot = load_robot()
+    kin = RobotKinematics(robot)
+    out: dict[str, float] = {}
+    d = output_row(robot, 0.55)
+    for method, key in (("dare", "controller.gain_synthesis_ms"), ("eigen", "controller.gain_synthesis_eigen_ms")):
+        gain_synthesis(0.005, 320, d, 1.0, 1e-6, method=method)
+        times = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            gain_synthesis(0.005, 320, d, 1.0, 1e-6, method=method)
+            times.append(time.perf_counter() - t0)
+        out[key] = round(1e3 * float(np.median(times)), 3)
+
+    # bare preview step
+    law = PreviewLaw(gain_synthesis(0.005, 320, d, 1.0, 1e-6))
+    window = np.random.default_rng(0).normal(size=(320, 2)) * 1e-4
+    e = np.array([1e-3, -1e-3])
+    n = 20000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        law.step(e, window)
+    out["controller.preview_update_us"] = round(1e6 * (time.perf_counter() - t0) / n, 2)
+    out["controller.preview_update_over_anchor"] = round(out["controller.preview_update_us"] / ANCHOR_PREVIEW_US, 3)
+
+    ref, synthetic = _reference(robot, kin)
+    out["controller.reference_is_synthetic"] = synthetic
+    cfg = ControllerConfig(zmp_delay_ticks=1)  # the ideal world reports the ZMP one tick late
+    ctrl = PreviewController(robot, ref, cfg, kin)
+    gc.collect()
+    log = run_closed_loop(ctrl, IdealThreeMassWorld(robot, ref, cfg.dt))
+    us = 1e6 * log.tick_s
+    out["controller.tick_us_p50"] = round(float(np.percentile(us, 50)), 1)
+    out["controller.tick_us_p99"] = round(float(np.percentile(us, 99)), 1)
+    out["controller.tick_p99_over_target"] = round(out["controller.tick_us_p99"] / TARGET_TICK_US, 3)
+    rms = 1e3 * log.rms()
+    out["controller.ideal_rms_x_mm"] = round(float(rms[0]), 3)
+    out["controller.ideal_rms_y_mm"] = round(float(rms[1]), 3)
+    eps = ctrl.prepared.eps[: ctrl.prepared.grid.n_plan]
+    eps_rms = 1e3 * np.sqrt(np.mean(eps * eps, axis=0))
+    out["controller.plan_mismatch_rms_x_mm"] = round(float(eps_rms[0]), 3)
+    out["controller.plan_mismatch_rms_y_mm"] = round(float(eps_rms[1]), 3)
+    k = np.clip(np.round((log.t_zmp) / cfg.dt).astype(int), 0, eps.shape[0] - 1)
+    spike = np.abs(eps[k]).max(axis=1)
+    keep = spike <= np.percentile(spike, 98)
+    err = log.true_error[keep]
+    rms_clean = 1e3 * np.sqrt(np.mean(err * err, axis=0))
+    out["controller.ideal_rms_x_mm_without_touchdown_ticks"] = round(float(rms_clean[0]), 3)
+    out["controller.ideal_rms_y_mm_without_touchdown_ticks"] = round(float(rms_clean[1]), 3)
+    for T in (0.4, 0.8, 1.2, 1.6, 2.0):
+        c = PreviewController(robot, ref, cfg.with_changes(preview_time=T), kin)
+        lg = run_closed_loop(c, IdealThreeMassWorld(robot, ref, cfg.dt))
+        e2 = np.sum(lg.true_error**2, axis=1)
+        out[f"controller.rms_mm_preview_{T:.1f}"] = round(float(1e3 * np.sqrt(np.mean(e2))), 3)
+    return out
+
+
+if __name__ == "__main__":
+    for k, v in run().items():
+        print(f"{k} = {v}")

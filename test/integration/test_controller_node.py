@@ -1,0 +1,253 @@
+"""controller_node as a process: answers every observation stamp, parameters, NaN, FAULT, start.
+
+One node process for the module (wall clock: ``use_sim_time:=false``, 50 Hz), driven by a test
+feeder that publishes the five observation messages of a standing robot stamped with the wall
+time (odom, imu, wrenches, and /joint_states last, as the sim does).  The process is stopped
+in the fixture's finalizer whatever happens.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry, Path  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from heeltoe_msgs_py import contract as C  # noqa: E402
+from heeltoe_msgs_py.conversions import (  # noqa: E402
+    arrays_to_imu,
+    arrays_to_joint_state,
+    arrays_to_joint_trajectory,
+    arrays_to_odometry,
+    arrays_to_path,
+    arrays_to_wrench,
+    sec_to_stamp,
+)
+from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
+
+NODE = C.NODE_CONTROLLER
+RATE = 50.0
+TIMEOUT = 0.5  # sensor_timeout [s] (wall)
+
+
+class Feeder:
+    """Publishes standing-robot observation sets; ``run()`` does it at RATE in a thread."""
+
+    def __init__(self, probe: Any, q: np.ndarray) -> None:
+        self.q = q
+        self.pub = {
+            "odom": probe.publisher(C.TOPIC_ODOM, Odometry),
+            "imu": probe.publisher(C.TOPIC_IMU, Imu),
+            "wl": probe.publisher(C.TOPIC_L_ANKLE_FT, WrenchStamped),
+            "wr": probe.publisher(C.TOPIC_R_ANKLE_FT, WrenchStamped),
+            "js": probe.publisher(C.TOPIC_JOINT_STATES, JointState),
+        }
+        self.clock = probe.node.get_clock()
+        self.stamps: list[int] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def publish(self) -> int:
+        return self.publish_at(self.clock.now().nanoseconds * 1e-9)
+
+    def publish_at(self, t: float) -> int:
+        stamp = sec_to_stamp(t)
+        fz = 392.4
+        self.pub["odom"].publish(arrays_to_odometry(t, [0, 0, 0.55], [0, 0, 0, 1], [0, 0, 0], [0, 0, 0]))
+        self.pub["imu"].publish(arrays_to_imu(t, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81]))
+        self.pub["wl"].publish(arrays_to_wrench(t, [0, 0, fz], [0, 0, 0], "l_ankle"))
+        self.pub["wr"].publish(arrays_to_wrench(t, [0, 0, fz], [0, 0, 0], "r_ankle"))
+        js = arrays_to_joint_state(t, self.q, np.zeros(12), np.zeros(12))
+        js.header.stamp = stamp
+        self.pub["js"].publish(js)
+        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        self.stamps.append(ns)
+        return ns
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            self.publish()
+            self._stop.wait(1.0 / RATE)
+
+    def run(self) -> None:
+        if self._thread is None:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._loop, daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(2.0)
+            self._thread = None
+
+
+@pytest.fixture(scope="module")
+def controller(request, probe, domain_id, tmp_path_factory, robot):
+    from heeltoe_msgs_py.harness_node import ProcessGroup
+
+    group = ProcessGroup(tmp_path_factory.mktemp("controller_node"), domain_id=domain_id)
+    proc = group.start(
+        "controller_node",
+        params={"use_sim_time": False, "rate_hz": RATE, "sensor_timeout": TIMEOUT, "preview_time": 1.6},
+    )
+    request.addfinalizer(lambda: group.stop_all(timeout=2.0))
+    probe.wait_for_subscribers(C.TOPIC_JOINT_STATES.name, timeout=30.0)
+    probe.wait_for_service(C.SERVICE_START, timeout=30.0)
+    feeder = Feeder(probe, stand_pose(robot, 0.55))
+    state = {
+        "proc": proc,
+        "feeder": feeder,
+        "commands": probe.collect(C.TOPIC_JOINT_COMMANDS, JointState),
+        "diag": probe.collect(C.TOPIC_DIAGNOSTICS, DiagnosticArray),
+    }
+    for spec in (C.TOPIC_JOINT_COMMANDS, C.TOPIC_DIAGNOSTICS):
+        probe.wait_for_publishers(spec.name, timeout=30.0)
+    yield state
+    feeder.stop()
+    if not proc.alive():
+        print(proc.tail(40))
+
+
+def _values(msg: DiagnosticArray) -> dict[str, str] | None:
+    for st in msg.status:
+        if st.name.lstrip("/") == NODE:
+            return {kv.key: kv.value for kv in st.values}
+    return None
+
+
+def _wait_diag(ctl: dict[str, Any], pred: Callable[[dict[str, str]], bool], timeout: float = 10.0) -> dict[str, str]:
+    col = ctl["diag"]
+    col.clear()
+    msgs = col.wait_for(1, timeout, lambda m: (v := _values(m)) is not None and pred(v))
+    v = _values(msgs[-1])
+    assert v is not None
+    return v
+
+
+def _stamp_ns(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
+    """With use_sim_time (the default) and /clock driven like the sim does (clock t_k, then the
+    five messages stamped t_k, then wait for the answer), 100 consecutive ticks are each
+    answered with their exact stamp, none is missed."""
+    from rosgraph_msgs.msg import Clock
+
+    proc = nodes.start("controller_node", params={"rate_hz": 200.0})
+    probe.wait_for_subscribers(C.TOPIC_JOINT_STATES.name, timeout=30.0)
+    probe.wait_for_subscribers(C.TOPIC_CLOCK.name, timeout=30.0)
+    clock_pub = probe.publisher(C.TOPIC_CLOCK, Clock)
+    feeder = Feeder(probe, stand_pose(robot, 0.55))
+    cmds = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
+    probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=30.0)
+    t0 = 10.0
+    for k in range(100):
+        t = t0 + k * 0.005
+        clock_pub.publish(Clock(clock=sec_to_stamp(t)))
+        ns = feeder.publish_at(t)
+        cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+    stamps = [_stamp_ns(m) for m in cmds.messages]
+    assert stamps == feeder.stamps  # exactly one answer per tick, in order
+    assert proc.alive()
+
+
+def test_joint_commands_answer_every_observation_stamp(controller, robot):
+    """Each complete observation set gets one /joint_commands stamped exactly with its stamp:
+    12 names, finite positions and velocities, the stand pose while IDLE without a plan."""
+    feeder, cmds = controller["feeder"], controller["commands"]
+    for _ in range(5):
+        ns = feeder.publish()
+        got = cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+        m = got[-1]
+        assert list(m.name) == list(C.JOINT_NAMES)
+        assert np.allclose(m.position, stand_pose(robot, 0.55), atol=1e-9)
+        assert len(m.velocity) == 12 and np.all(np.isfinite(m.velocity))
+        time.sleep(0.03)
+    feeder.run()
+    time.sleep(1.0)
+    feeder.stop()
+    time.sleep(0.2)
+    answered = {_stamp_ns(m) for m in cmds.messages}
+    assert set(feeder.stamps) <= answered
+
+
+def test_a_plan_from_the_topics_is_taken(controller, probe, robot):
+    """A 3 s standing plan on the three latched planner topics is converted and taken."""
+    n = 151
+    t = np.arange(n) * 0.02
+    q = np.tile(stand_pose(robot, 0.55), (n, 1))
+    probe.publisher(C.TOPIC_PLAN_ZMP, Path).publish(arrays_to_path(t, np.zeros((n, 2))))
+    probe.publisher(C.TOPIC_PLAN_COM, Path).publish(
+        arrays_to_path(t, np.tile([0.0, 0.0, 0.55], (n, 1)), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))
+    )
+    probe.publisher(C.TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory).publish(
+        arrays_to_joint_trajectory(t, q, np.zeros_like(q))
+    )
+    controller["feeder"].run()
+    v = _wait_diag(controller, lambda v: v["plan_samples"] == str(n), timeout=15.0)
+    assert v["state"] == "IDLE" and v["plans_taken"] == "1"
+
+
+def test_parameters_good_taken_bad_refused_with_reason_and_gains_unchanged(controller, probe):
+    """preview_time 1.0 s is accepted and the gains follow (50 steps); preview_time below one
+    tick and zmp_weight < 0 are refused with reasons naming them, the gains stay."""
+    controller["feeder"].run()
+    res = probe.set_parameters(NODE, {"preview_time": 1.0})
+    assert res[0].successful, res[0].reason
+    before = _wait_diag(controller, lambda v: v["preview_steps"] == "50")
+    bad = probe.set_parameters(NODE, {"preview_time": 0.001})
+    assert not bad[0].successful and "preview_time" in bad[0].reason and "tick" in bad[0].reason
+    neg = probe.set_parameters(NODE, {"zmp_weight": -1.0})
+    assert not neg[0].successful and "zmp_weight" in neg[0].reason
+    after = _wait_diag(controller, lambda v: True)
+    assert (after["preview_steps"], after["K_s"], after["zmp_weight"]) == (
+        before["preview_steps"], before["K_s"], before["zmp_weight"])
+    assert probe.get_parameters(NODE, ["preview_time"])["preview_time"] == pytest.approx(1.0)
+
+
+def test_a_nan_message_is_dropped_and_counted(controller, probe, robot):
+    """A /joint_states with NaN is dropped (counted in /diagnostics), and no command carries NaN."""
+    controller["feeder"].run()
+    js = arrays_to_joint_state(time.time(), stand_pose(robot, 0.55))
+    js.position[3] = float("nan")
+    probe.publisher(C.TOPIC_JOINT_STATES, JointState).publish(js)
+    v = _wait_diag(controller, lambda v: int(v["dropped /joint_states"]) >= 1)
+    assert int(v["dropped /joint_states"]) >= 1
+    assert all(np.all(np.isfinite(m.position)) for m in controller["commands"].messages)
+
+
+def test_stalled_sensors_fault_and_recover(controller):
+    """With no sensor data for longer than sensor_timeout the node reports FAULT naming the stale
+    topics; when data comes back it leaves FAULT."""
+    feeder = controller["feeder"]
+    feeder.run()
+    _wait_diag(controller, lambda v: v["state"] in ("IDLE", "DONE"))
+    feeder.stop()
+    v = _wait_diag(controller, lambda v: v["state"] == "FAULT", timeout=10.0)
+    assert "stale" in v["reason"] and "/joint_states" in v["reason"]
+    feeder.run()
+    v = _wait_diag(controller, lambda v: v["state"] != "FAULT", timeout=10.0)
+    assert v["state"] in ("IDLE", "DONE")
+
+
+def test_start_service_begins_the_walk(controller, probe):
+    """/heeltoe_controller/start with a plan and fresh sensors succeeds and the state is WALKING."""
+    controller["feeder"].run()
+    time.sleep(0.3)
+    res = probe.call_trigger(C.SERVICE_START)
+    assert res.success, res.message
+    v = _wait_diag(controller, lambda v: v["state"] in ("WALKING", "DONE"))
+    assert v["state"] in ("WALKING", "DONE")
+    assert controller["proc"].alive()
