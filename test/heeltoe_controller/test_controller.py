@@ -347,8 +347,8 @@ def test_a_reference_with_another_trunk_height_recomputes_the_gains(robot, kin):
 
 
 def test_changing_the_rate_mid_walk_is_bumpless(robot, kin, walk_ref):
-    """Switching 200 -> 400 Hz mid-walk keeps walking, and consecutive commanded joints differ
-    by no more than the plan's own motion over a tick."""
+    """Switching 200 -> 400 Hz mid-walk keeps walking at the same plan time (no tick counted as
+    missed), and consecutive commanded joints differ by no more than the plan's own motion."""
     c = PreviewController(robot, walk_ref, _cfg(), kin)
     world = IdealThreeMassWorld(robot, walk_ref, DT)
     obs = world.reset()
@@ -358,13 +358,14 @@ def test_changing_the_rate_mid_walk_is_bumpless(robot, kin, walk_ref):
         obs = world.step(out.command)
     c.reconfigure(c.config.with_changes(rate_hz=400.0))
     prev = out.command.position
-    t = obs.t
+    t = obs.t - DT  # the last update's time (tick 599 at 200 Hz = tick 1198 at 400 Hz)
     for j in range(40):
         t += 0.0025
         nxt = c.update(obs, t)
         assert nxt.state == "WALKING"
         assert np.max(np.abs(nxt.command.position - prev)) < 0.05
         prev = nxt.command.position
+    assert c.stats.missed_ticks == 0 and nxt.tick == 2 * 599 + 40
 
 
 # ---- closed loop with the ideal world -------------------------------------------------------------
@@ -420,3 +421,32 @@ def test_walking_with_a_model_error_and_noise_still_tracks(robot, kin, walk_ref)
     world = IdealThreeMassWorld(robot, walk_ref, DT, trunk_com_offset=(0.015, -0.01, 0.0), zmp_noise_std=0.002, seed=7)
     log = run_closed_loop(c, world)
     assert np.all(log.rms() <= 5e-3), log.rms()
+
+
+def test_the_trunk_correction_never_exceeds_max_correction(robot, kin, stand_ref):
+    """A 40 mm model error against a 10 mm limit: |δ| stays <= 10 mm per axis (clipped, the
+    integral held), the command stays finite and the saturation is counted."""
+    c = PreviewController(robot, stand_ref, _cfg(max_correction=0.01), kin)
+    log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=(0.04, -0.04, 0.0)))
+    assert np.max(np.abs(log.correction)) <= 0.01 + 1e-12
+    assert c.stats.saturated_corrections > 0
+    assert np.allclose(np.abs(log.correction[-1]), 0.01)
+
+
+def test_from_topics_resamples_paths_onto_the_joint_trajectory_times(robot, kin, walk_ref):
+    """Paths stamped at half the joint trajectory's rate are resampled onto its times (linear);
+    a Path that does not cover the trajectory is refused."""
+    t = walk_ref.t
+    half = slice(None, None, 2)
+    ref = ReferenceTrajectory.from_topics(
+        robot, t, walk_ref.q, walk_ref.dq, t[half], walk_ref.zmp[half], t[half], walk_ref.trunk_pos[half],
+        walk_ref.trunk_quat[half], kin,
+    )
+    assert ref.t.size == t.size
+    assert np.allclose(ref.zmp[::2], walk_ref.zmp[::2], atol=1e-12)
+    assert np.max(np.abs(ref.zmp - walk_ref.zmp)) < 2e-3
+    with pytest.raises(ReferenceTrajectoryError, match="covers"):
+        ReferenceTrajectory.from_topics(
+            robot, t, walk_ref.q, walk_ref.dq, t[:100], walk_ref.zmp[:100], t, walk_ref.trunk_pos,
+            walk_ref.trunk_quat, kin,
+        )

@@ -76,12 +76,32 @@ def test_plan_shapes_and_summary(plan: Plan):
     assert "heel-toe plan" in plan.summary_line()
 
 
-def test_first_and_last_samples_are_the_stand_pose(plan: Plan):
-    """The first and last samples are the stand pose at trunk_height, at rest."""
+def test_first_and_last_samples_are_the_stand_pose():
+    """Without the whole-body correction (the thesis' plan) the first and last samples are the stand pose at trunk_height, at rest."""
+    plan = make_plan(WalkParams(), ROBOT, kinematics=KIN, whole_body_iterations=0)
     stand = stand_pose(ROBOT, plan.params.trunk_height)
     assert np.abs(plan.q[0] - stand).max() < 1e-9 and np.abs(plan.q[-1] - stand).max() < 1e-9
     assert np.abs(plan.dq[[0, -1]]).max() < 1e-6
     assert abs(plan.trunk_pos[0, 2] - 0.55) < 1e-12 and abs(plan.trunk_pos[-1, 0] - 11 * 0.6) < 1e-9
+
+
+def test_whole_body_plan_starts_and_ends_balanced_at_rest(plan: Plan):
+    """With the whole-body correction the plan starts and ends at rest (< 0.01 rad/s) with the real (URDF) ZMP on the stand point."""
+    assert np.abs(plan.dq[[0, -1]]).max() < 1e-2
+    assert plan.whole_body_zmp is not None
+    np.testing.assert_allclose(plan.whole_body_zmp[0], plan.zmp[0], atol=2 * MM)
+    np.testing.assert_allclose(plan.whole_body_zmp[-1], plan.zmp[-1], atol=2 * MM)
+    # the feet are flat under the hips' stand footprints; the trunk sits behind them (legs' mass ahead)
+    for side in ("l_", "r_"):
+        assert abs(plan.sole[side][0, 3]) < 1e-12 and abs(plan.sole[side][-1, 3]) < 1e-12
+    assert -0.08 < plan.trunk_pos[0, 0] < 0.0
+
+
+def test_whole_body_correction_makes_the_real_zmp_track_the_reference(plan: Plan):
+    """The whole-body ZMP of the planned joint motion tracks the reference far better than the thesis' three-mass trunk."""
+    s = plan.summary
+    assert s["whole_body_zmp_error_rms_m"] < 0.2 * s["three_mass_whole_body_zmp_error_rms_m"]
+    assert s["whole_body_zmp_error_rms_m"] < 10 * MM
 
 
 def test_three_mass_zmp_equals_reference(plan: Plan):

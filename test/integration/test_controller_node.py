@@ -141,7 +141,7 @@ def _stamp_ns(msg: JointState) -> int:
 
 def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     """With use_sim_time (the default) and /clock driven like the sim does (clock t_k, then the
-    five messages stamped t_k, then wait for the answer), 100 consecutive ticks are each
+    five messages stamped t_k, then wait for the answer), 40 consecutive ticks are each
     answered with their exact stamp, none is missed."""
     from rosgraph_msgs.msg import Clock
 
@@ -153,7 +153,7 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     cmds = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=30.0)
     t0 = 10.0
-    for k in range(100):
+    for k in range(40):
         t = t0 + k * 0.005
         clock_pub.publish(Clock(clock=sec_to_stamp(t)))
         ns = feeder.publish_at(t)

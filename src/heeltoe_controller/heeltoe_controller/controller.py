@@ -23,9 +23,10 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
    is ``zmp_delay_ticks`` = d old is used for the model mismatch only:
    ``e[k] = e_model[k] + (p_meas - p_model[k-d])``, p_model = p_ref + e_model; for d = 0 this is
    exactly p_meas[k] - p_ref[k], and for d > 0 the fast, known part (the reference moving during
-   the delay) is not mistaken for an error;  The state fed
-   back through K_x is the controller's own cart state δ (the commanded correction; Kajita 2003),
-   the sensor enters through the integral of e;
+   the delay) is not mistaken for an error.  The state fed back through K_x is the controller's
+   own cart state δ (the commanded correction, as in Kajita 2003's cart-table model); the sensor
+   enters through the integral of e.  While |δ| is at ``max_correction`` the integral is held
+   (anti-windup) and δ is clipped;
 5. the command answering observation t_k is the desired state at t_{k+1} (what the world should
    reach by the next observation): corrected trunk = planned trunk[k+1] + (δx, δy, 0); legs by
    analytic IK of the planned sole poses relative to the corrected trunk,
@@ -290,6 +291,13 @@ class PreviewController:
         """Swap in a :meth:`prepare` result (call from the control thread, between ticks)."""
         if prepared.reference is not self._p.reference and self.state == WALKING:
             raise ControllerError("a new reference is refused while WALKING (take it when IDLE or DONE)")
+        old_dt = self._p.config.dt
+        new_dt = prepared.config.dt
+        if new_dt != old_dt and self._k_prev >= 0:
+            # the tick index counts periods: keep the same plan time on the new grid
+            self._k_prev = int(round(self._k_prev * old_dt / new_dt))
+            if self._last_output is not None:  # the model-ZMP history is indexed by tick too
+                self._zmp_model_hist[:] = self._last_output.zmp_model
         self._p = prepared
         self.law.set_gains(prepared.gains)
         self._install(prepared)
@@ -483,6 +491,7 @@ class PreviewController:
             out_vel = over & (X[1] * X[0] > 0.0)
             X[1, out_vel] = 0.0
             X[2, over] = 0.0
+            law.u[over] = 0.0
         k1 = min(k + 1, self._kmax)
         cmd, trunk = self._command(k1, X[0], X[1])
         if k1 >= self._last_k:

@@ -359,7 +359,6 @@ class ControllerNode(Node):
     # ---- sensors -------------------------------------------------------------------------------------
     def _store(self, topic: str, stamp: Any, sample: Any) -> None:
         ns = _ns(stamp)
-        print(f"DBG {time.monotonic():.4f} recv {topic} {ns}", flush=True)
         entry = self._sets.setdefault(ns, {})
         entry[topic] = sample
         if topic == TOPIC_JOINT_STATES.name or ns not in self._stamp_msgs:
@@ -420,7 +419,6 @@ class ControllerNode(Node):
     # ---- ticks ---------------------------------------------------------------------------------------
     def _on_timer(self) -> None:
         """Tick due: answer the newest complete new set, else defer; check freshness."""
-        print(f"DBG {time.monotonic():.4f} timer {self.get_clock().now().nanoseconds}", flush=True)
         now = self.get_clock().now().nanoseconds * 1e-9
         self._sync()
         stale = self._stale_topics(now)
@@ -506,7 +504,6 @@ class ControllerNode(Node):
         self._tick_us.append((time.perf_counter() - tic) * 1e6)
         self._ticks += 1
         self._publish_command(stamp, out.command)
-        print(f"DBG {time.monotonic():.4f} answered {ns}", flush=True)
         if out.zmp_measured is not None:
             self._pub_zmp.publish(point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
         self._pub_ref.publish(point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))

@@ -95,6 +95,14 @@ block column, ``P = V21 V11⁻¹`` (5.20).  Taking the stable eigenvalues of O (
 forward map O⁻¹) yields the anti-stabilising solution (negative definite, tested).  Typos: (5.19)
 names the matrix H then O, "W is composed of eigenvectors" means V, and D (the eigenvalue
 matrix) clashes with the output matrix D; (5.18) writes Φ_k for the constant Φ.
+
+Accuracy: the ZMP output of the cart has the non-minimum-phase zero z = e^{+ωΔt}, ω = √(g/h),
+so O carries the pair e^{±ωΔt} on both sides of the unit circle, only ~2ωΔt apart: the stable and
+unstable eigenvectors become nearly parallel as Δt shrinks and κ(V11) grows (~1e5 at 200 Hz,
+~1e7 at 1 kHz).  Measured against ``scipy.linalg.solve_discrete_are`` (ordered QZ, residual
+~1e-12): <= 5e-9 relative up to 200 Hz, ~5e-8 at 400 Hz, ~1e-6 at 1 kHz (tests pin the first
+and the last).  The controller therefore uses the DARE; the eigenvector method is the thesis'
+cross-check (``method="eigen"``).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
+from heeltoe_msgs_py.robot import RobotParams
 
 from heeltoe_controller.preview_control import three_mass_zmp
 
