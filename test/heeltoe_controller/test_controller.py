@@ -444,9 +444,24 @@ def test_from_topics_resamples_paths_onto_the_joint_trajectory_times(robot, kin,
     )
     assert ref.t.size == t.size
     assert np.allclose(ref.zmp[::2], walk_ref.zmp[::2], atol=1e-12)
-    assert np.max(np.abs(ref.zmp - walk_ref.zmp)) < 2e-3
+    assert np.max(np.abs(ref.zmp - walk_ref.zmp)) < 5e-3  # linear over 10 ms of a 0.1 s transfer
     with pytest.raises(ReferenceTrajectoryError, match="covers"):
         ReferenceTrajectory.from_topics(
             robot, t, walk_ref.q, walk_ref.dq, t[:100], walk_ref.zmp[:100], t, walk_ref.trunk_pos,
             walk_ref.trunk_quat, kin,
         )
+
+
+def test_the_measured_error_fed_to_the_integral_is_clipped(robot, kin):
+    """With zmp_error_limit = 2 mm a 20 mm sensor bias is integrated at most 2 mm per tick: the
+    correction builds up more slowly than unclipped, and the loop still settles (10 s stand)."""
+    bias = np.array([0.02, 0.0])
+    stand_ref = _stand_reference(robot, kin, duration=10.0)
+    logs = {}
+    for lim in (1.0, 0.002):
+        c = PreviewController(robot, stand_ref, _cfg(zmp_error_limit=lim), kin)
+        logs[lim] = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, zmp_bias=bias))
+    k = 20  # 0.1 s
+    assert abs(logs[0.002].correction[k, 0]) < 0.5 * abs(logs[1.0].correction[k, 0])
+    _, meas_e = _steady(logs[0.002])
+    assert abs(meas_e[0]) < 1e-3

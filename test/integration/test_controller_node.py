@@ -141,8 +141,8 @@ def _stamp_ns(msg: JointState) -> int:
 
 def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     """With use_sim_time (the default) and /clock driven like the sim does (clock t_k, then the
-    five messages stamped t_k, then wait for the answer), 40 consecutive ticks are each
-    answered with their exact stamp, none is missed."""
+    five messages stamped t_k, then wait for the answer), every tick is answered once with its
+    exact stamp, in order -- also after the stamps restart at 0 (a sim reset)."""
     from rosgraph_msgs.msg import Clock
 
     proc = nodes.start("controller_node", params={"rate_hz": 200.0})
@@ -152,14 +152,14 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     feeder = Feeder(probe, stand_pose(robot, 0.55))
     cmds = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=30.0)
-    t0 = 10.0
-    for k in range(40):
-        t = t0 + k * 0.005
-        clock_pub.publish(Clock(clock=sec_to_stamp(t)))
-        ns = feeder.publish_at(t)
-        cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+    for t0 in (10.0, 0.0):  # the second episode starts over at 0 (a sim reset)
+        for k in range(20):
+            t = t0 + k * 0.005
+            clock_pub.publish(Clock(clock=sec_to_stamp(t)))
+            ns = feeder.publish_at(t)
+            cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
     stamps = [_stamp_ns(m) for m in cmds.messages]
-    assert stamps == feeder.stamps  # exactly one answer per tick, in order
+    assert stamps == feeder.stamps  # exactly one answer per tick, in order, across the reset
     assert proc.alive()
 
 

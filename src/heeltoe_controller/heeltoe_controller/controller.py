@@ -26,7 +26,9 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
    the delay) is not mistaken for an error.  The state fed back through K_x is the controller's
    own cart state δ (the commanded correction, as in Kajita 2003's cart-table model); the sensor
    enters through the integral of e.  While |δ| is at ``max_correction`` the integral is held
-   (anti-windup) and δ is clipped;
+   (anti-windup) and δ is clipped; the measured e is clipped to ``zmp_error_limit`` per axis
+   (default 1 m: off, the thesis' loop) -- in PyBullet the load rocks between the feet at heel
+   strike and the measured ZMP jumps by decimetres for a few ticks;
 5. the command answering observation t_k is the desired state at t_{k+1} (what the world should
    reach by the next observation): corrected trunk = planned trunk[k+1] + (δx, δy, 0); legs by
    analytic IK of the planned sole poses relative to the corrected trunk,
@@ -88,6 +90,7 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "contact_force_threshold": (1.0, 2000.0, "N", "a foot counts for the measured ZMP above this F_z"),
     "sensor_timeout": (0.0, 10.0, "s", "sensor data older than this -> FAULT (at least one tick)"),
     "max_correction": (0.0, 0.5, "m", "limit of the trunk correction per axis"),
+    "zmp_error_limit": (1e-4, 1.0, "m", "the ZMP error fed to the integral is clipped to this per axis"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
 }
@@ -106,6 +109,7 @@ class ControllerConfig:
     sensor_timeout: float = 0.05  # [s]
     trunk_state_source: str = "odom"  # odom | kinematics
     max_correction: float = 0.1  # [m]
+    zmp_error_limit: float = 1.0  # [m] clip of e[k] per axis (robustness to contact chatter)
     zmp_delay_ticks: int = 0  # age of the measured ZMP [ticks] (the ideal world's is 1)
     fall_tilt: float = math.radians(15.0)  # [rad]
     fall_height: float = 0.4  # [m]
@@ -478,6 +482,9 @@ class PreviewController:
             kd = k - cfg.zmp_delay_ticks
             model_then = hist[kd % hist.shape[0]] if kd >= 0 else g.zmp_model[0]
             e = e_model + (zmp_meas - model_then)
+            lim_e = cfg.zmp_error_limit
+            if abs(e[0]) > lim_e or abs(e[1]) > lim_e:
+                e = np.clip(e, -lim_e, lim_e)
         else:
             e = e_model
         saturated = bool(np.any(np.abs(law.X[0]) >= self._p.config.max_correction))

@@ -7,7 +7,10 @@ Subscribes ``/joint_states``, ``/l_ankle_ft/wrench``, ``/r_ankle_ft/wrench``, ``
 observation it answers, copied bit for bit), ``/heeltoe_controller/zmp_measured`` (only while
 defined), ``/heeltoe_controller/zmp_reference`` (PointStamped, odom) and ``/diagnostics`` (1 Hz
 on the wall clock, so that it keeps coming while sim time stalls, and on every state change).
-Serves ``/heeltoe_controller/start`` (std_srvs/Trigger).
+Serves ``/heeltoe_controller/start`` (std_srvs/Trigger): with a plan, fresh sensors and the
+state IDLE or DONE it succeeds and the walk starts at the next tick (plan time 0 = that tick's
+stamp).  Observation stamps going back (a sim reset) start a new episode: the controller is
+reset to IDLE.
 
 Timing (the protocol agreed with the sim): at tick t_k the sim publishes ``/clock = t_k`` and the
 five observation messages stamped t_k, then (lockstep) waits for ``/joint_commands`` stamped
@@ -115,6 +118,7 @@ TUNABLE = (
     "sensor_timeout",
     "contact_force_threshold",
     "max_correction",
+    "zmp_error_limit",
     "zmp_delay_ticks",
 )
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
@@ -146,6 +150,7 @@ class ControllerNode(Node):
         fd("sensor_timeout", d.sensor_timeout)
         fd("contact_force_threshold", d.contact_force_threshold)
         fd("max_correction", d.max_correction)
+        fd("zmp_error_limit", d.zmp_error_limit)
         self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
             "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
         self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
@@ -188,6 +193,8 @@ class ControllerNode(Node):
         self._job_key: tuple[ControllerConfig, ReferenceTrajectory | None] | None = None
         self._plan_job: Future[ReferenceTrajectory] | None = None
         self._last_state = self.ctrl.state
+        self._start_requested = False
+        self._time_resets = 0
 
         # ---- graph -----------------------------------------------------------------------------
         self._pub_cmd = self.create_publisher(JointState, TOPIC_JOINT_COMMANDS.name, qos_profile(TOPIC_JOINT_COMMANDS))
@@ -228,7 +235,7 @@ class ControllerNode(Node):
             v = changes[name] if name in changes else self.get_parameter(name).value
             values[name] = v
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
-                     "contact_force_threshold", "max_correction"):
+                     "contact_force_threshold", "max_correction", "zmp_error_limit"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
@@ -359,6 +366,9 @@ class ControllerNode(Node):
     # ---- sensors -------------------------------------------------------------------------------------
     def _store(self, topic: str, stamp: Any, sample: Any) -> None:
         ns = _ns(stamp)
+        last = self._last_answered_ns
+        if last is not None and ns < last - 0.5 * self._timer_period * 1e9:
+            self._time_reset(ns)
         entry = self._sets.setdefault(ns, {})
         entry[topic] = sample
         if topic == TOPIC_JOINT_STATES.name or ns not in self._stamp_msgs:
@@ -373,6 +383,23 @@ class ControllerNode(Node):
                 self._tick(ns)
             elif topic == TOPIC_JOINT_STATES.name and self.ctrl.state == "FAULT":
                 self._answer_held(ns)  # FAULT: hold, but answer the tick so a lockstep sim steps on
+
+    def _time_reset(self, ns: int) -> None:
+        """Stamps went back (a sim reset): a new episode -- forget the old stamps, back to IDLE."""
+        self._time_resets += 1
+        self.get_logger().warning(
+            f"observation time went back to {ns * 1e-9:.3f} s (last answered "
+            f"{(self._last_answered_ns or 0) * 1e-9:.3f} s): new episode, controller reset to IDLE"
+        )
+        self._last_answered_ns = None
+        self._pending_tick = False
+        self._start_requested = False
+        for old in [k for k in self._sets if k > ns]:
+            self._sets.pop(old, None)
+            self._stamp_msgs.pop(old, None)
+        self._last_stamp.clear()
+        self.ctrl.reset()
+        self._check_state_change()
 
     def _drop(self, topic: str, err: Exception) -> None:
         self._dropped[topic] += 1
@@ -474,6 +501,8 @@ class ControllerNode(Node):
         )
 
     def _tick(self, ns: int) -> None:
+        if not self.context.ok():
+            return
         self._sync()
         entry = self._sets.pop(ns)
         stamp = self._stamp_msgs.pop(ns)
@@ -490,14 +519,19 @@ class ControllerNode(Node):
         if self.ctrl.state == "FAULT":
             self.ctrl.clear_fault(t)
             self._fault_reason = ""
-        if (
+        autostart = (
             self._autostart
             and self.ctrl.state == "IDLE"
             and self.ctrl.reference is not None
             and self._target_ref is self.ctrl.reference
-        ):
-            self.ctrl.start(t)
-            self.get_logger().info(f"autostart at t = {t:.3f} s")
+        )
+        if self._start_requested or autostart:
+            self._start_requested = False
+            try:
+                self.ctrl.start(t)  # plan time 0 = this tick
+                self.get_logger().info(f"{'autostart' if autostart else 'start'}: walking from t = {t:.3f} s")
+            except ControllerError as err:
+                self.get_logger().warning(f"start refused: {err}")
         obs = self._observation(entry, t)
         tic = time.perf_counter()
         out = self.ctrl.update(obs, t)
@@ -505,10 +539,18 @@ class ControllerNode(Node):
         self._ticks += 1
         self._publish_command(stamp, out.command)
         if out.zmp_measured is not None:
-            self._pub_zmp.publish(point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
-        self._pub_ref.publish(point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
+            self._publish(self._pub_zmp, point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
+        self._publish(self._pub_ref, point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
         self._last_error = out.zmp_error
         self._check_state_change()
+
+    def _publish(self, pub: Any, msg: Any) -> None:
+        """Publish unless the process is shutting down (SIGINT races the executor)."""
+        try:
+            pub.publish(msg)
+        except Exception:  # noqa: BLE001 - only tolerated once the context is gone
+            if self.context.ok():
+                raise
 
     def _publish_command(self, stamp: Any, cmd: JointCommand) -> None:
         msg = JointState()
@@ -516,7 +558,7 @@ class ControllerNode(Node):
         msg.name = list(JOINT_NAMES)
         msg.position = cmd.position.tolist()
         msg.velocity = cmd.velocity.tolist()
-        self._pub_cmd.publish(msg)
+        self._publish(self._pub_cmd, msg)
 
     def _answer_held(self, ns: int) -> None:
         """Answer the observation stamped ``ns`` with the held command (FAULT)."""
@@ -535,13 +577,11 @@ class ControllerNode(Node):
             response.success, response.message = False, "no plan received yet (/heeltoe_planner/* topics)"
         elif not self._last_stamp or self._stale_topics(now):
             response.success, response.message = False, "sensors missing or stale: " + (self._fault_reason or "no data yet")
+        elif self.ctrl.state not in ("IDLE", "DONE"):
+            response.success, response.message = False, f"cannot start in state {self.ctrl.state}"
         else:
-            try:
-                self.ctrl.start(now)
-                response.success, response.message = True, f"walking from t = {now:.3f} s"
-            except ControllerError as err:
-                response.success, response.message = False, str(err)
-        self._check_state_change()
+            self._start_requested = True  # taken by the next tick: plan time 0 = its stamp
+            response.success, response.message = True, f"walk starts at the next control tick (after t = {now:.3f} s)"
         return response
 
     # ---- diagnostics ---------------------------------------------------------------------------------------
@@ -579,6 +619,7 @@ class ControllerNode(Node):
             "gain_synthesis_ms": f"{self.ctrl.prepared.synthesis_ms:.3f}",
             "plan_samples": 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
             "plans_taken": self._plans_taken,
+            "time_resets": self._time_resets,
             "plan_pending": self._target_ref is not None and self._target_ref is not self.ctrl.reference,
             "plan_status": self._plan_error or ("new plan refused while WALKING" if (
                 self._target_ref is not None and self._target_ref is not self.ctrl.reference and state == WALKING) else "ok"),
@@ -594,7 +635,7 @@ class ControllerNode(Node):
             level, msg = DIAG_WARN, f"{state}: waiting for sensors"
         elif self.ctrl.reference is None:
             level, msg = DIAG_WARN, f"{state}: no plan"
-        self._pub_diag.publish(make_diagnostics(self, level, msg, values))
+        self._publish(self._pub_diag, make_diagnostics(self, level, msg, values))
 
 
 def main() -> None:

@@ -40,11 +40,13 @@ dependence into D: ``D_thesis = [(m_base + 2 m_leg)/M, 0, -E_z/g]``, E_z = (m_ba
 robot whose feet move *with* the trunk (pattern generation with feet fixed relative to the
 body), not of a stance foot on the ground; it over-predicts the ZMP response to a trunk
 correction by M / m_base = 1.67.  It is available as ``output_row(..., feet_follow_trunk=True)``
-and, like ours, exact on the reference.  Typos in (5.3)/(5.4): p_y's acceleration term reads
-``-E_z/g ẍ_sw`` (must be ``-E_z/g ÿ_base``, and the swing term ``ÿ_sw``), p_x's reads
-``ẍ_sup`` where (5.3) has ``ẍ_sw`` (the support foot does not accelerate; it is ẍ_sw), p_y
-drops E_y, (5.3) writes m_body and m_base for the same trunk mass, and E_z is a constant only if
-z_e is (the swing height is not; we keep the exact value in F).
+and, like ours, exact on the reference.  Typos in (5.1)-(5.4): (5.1) names the support mass
+p_1, (5.2) p_2; (5.4)'s p_y acceleration term reads ``-E_z/g ẍ_sw`` (must be
+``-E_z/g ÿ_base`` plus the swing term ``-(m_leg z_e/(M g)) ÿ_sw``), (5.4)'s p_x reads ``ẍ_sup``
+where (5.3) has ``ẍ_sw`` (the support foot does not accelerate: it is ẍ_sw), (5.3)'s p_y lacks
+the swing term altogether and (5.4)'s p_y drops E_y, (5.3) writes m_body and m_base for the same
+trunk mass, and E_z is a constant only if z_e is (the swing height is not; we keep the exact
+value in F).
 
 3. Error system (eq. 5.11-5.14)
 -------------------------------
