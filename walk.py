@@ -46,6 +46,9 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
            "controller": "controller", "heeltoe_controller": "controller"}
 
 
+SETTLE_S = 1.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+
+
 class WalkFailed(RuntimeError):
     """The walk did not succeed; the message is the one-line reason."""
 
@@ -244,16 +247,29 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 v = _diag_values(m, c.NODE_CONTROLLER)
                 if v:
                     ctrl_vals = v
-                    return v.get("plan", v.get("has_plan", "")).lower() in ("true", "received", "yes", "1") or _state_of(v) == "IDLE" and "plan" not in v
+                    try:
+                        samples = int(float(v.get("plan_samples", "0")))
+                    except ValueError:
+                        samples = 0
+                    return _state_of(v) == "IDLE" and samples > 0 and v.get("plan_pending", "False") == "False"
             return False
 
+        def sim_time() -> float:
+            m = clock.last
+            return 0.0 if m is None else m.clock.sec + 1e-9 * m.clock.nanosec
+
         wait_until(controller_ready, args.ready_timeout, "controller received the plan")
+        # The idle controller holds the plan's first sample (the whole-body balanced stand pose,
+        # trunk ~4 cm behind the feet): let the robot settle there for SETTLE_S of sim time.
+        t_ready = sim_time()
+        wait_until(lambda: sim_time() >= t_ready + SETTLE_S, args.ready_timeout, f"{SETTLE_S} s of sim time in the stand pose")
         res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
         if not res.success:
             raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")
         # walk
         deadline_wall = time.monotonic() + args.timeout
         started = time.monotonic()
+        t_walk0 = sim_time()
         while True:
             check_alive()
             if clock.last is not None:
@@ -278,16 +294,18 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             zmp_ref.messages[:-2] = []
             clock.messages[:-2] = []
             wall = time.monotonic() - started
-            progress.update(sim_t, sim_t / wall if wall > 0 else 0.0, err, state)
+            walk_t = max(0.0, sim_t - t_walk0)
+            progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, err, state)
             if state == "DONE":
                 ok, reason = True, f"walked {n_steps} steps in {sim_t:.2f} s sim time"
                 break
             if state == "FALLEN":
-                raise WalkFailed(f"fell at t = {sim_t:.2f} s ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})")
+                raise WalkFailed(f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})")
             if time.monotonic() > deadline_wall:
                 raise WalkFailed(f"timeout: walk not finished after {args.timeout:.0f} s wall (t = {sim_t:.2f} s, state {state})")
             time.sleep(0.05)
-        progress.update(sim_t, sim_t / max(1e-9, time.monotonic() - started), None, state, final=True)
+        walk_t = max(0.0, sim_t - t_walk0)
+        progress.update(walk_t, walk_t / max(1e-9, time.monotonic() - started), None, state, final=True)
     except WalkFailed as err:
         ok, reason = False, str(err)
         if not args.quiet:
