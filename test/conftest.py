@@ -56,6 +56,17 @@ def probe() -> Iterator["object"]:
         p.close()
 
 
+@pytest.fixture(autouse=True)
+def _release_probe_entities(request: pytest.FixtureRequest) -> Iterator[None]:
+    """After each test, the session probe drops the publishers/subscriptions the test made
+    (those of wider-scoped fixtures, made before the test started, stay)."""
+    probe = request.getfixturevalue("probe") if "probe" in request.fixturenames else None
+    mark = probe.mark() if probe is not None else 0
+    yield
+    if probe is not None:
+        probe.release(since=mark)
+
+
 @pytest.hookimpl(tryfirst=True, hookwrapper=True)
 def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) -> Iterator[None]:
     outcome = yield

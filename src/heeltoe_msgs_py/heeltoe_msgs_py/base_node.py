@@ -153,26 +153,33 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as err:  # noqa: BLE001 - report and exit non-zero, never a traceback loop
+        if not rclpy.ok():
+            # SIGINT/SIGTERM arrived while the node was still being built: rclpy invalidated the
+            # context under it.  That is a requested stop, not a failure.
+            return _finish(node, on_shutdown, 0)
         print(f"[{getattr(node, 'get_name', lambda: '?')()}] fatal: {err!r}", file=sys.stderr)
         import traceback
 
         traceback.print_exc()
         code = 1
-    finally:
-        for fn in on_shutdown:
-            try:
-                fn()
-            except Exception:  # noqa: BLE001
-                pass
-        if node is not None:
-            try:
-                close = getattr(node, "close", None)
-                if callable(close):
-                    close()
-                node.destroy_node()
-            except Exception:  # noqa: BLE001
-                pass
-        rclpy.try_shutdown()
+    return _finish(node, on_shutdown, code)
+
+
+def _finish(node: Node | None, on_shutdown: Iterable[Callable[[], None]], code: int) -> int:
+    for fn in on_shutdown:
+        try:
+            fn()
+        except Exception:  # noqa: BLE001
+            pass
+    if node is not None:
+        try:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        except Exception:  # noqa: BLE001
+            pass
+    rclpy.try_shutdown()
     return code
 
 

@@ -252,6 +252,7 @@ class GraphProbe:
         self.node = Node(name, parameter_overrides=[Parameter("use_sim_time", value=False)])
         from rclpy.executors import MultiThreadedExecutor
 
+        self._entities: list[Any] = []  # publishers / subscriptions made through this probe
         self._executor = MultiThreadedExecutor(num_threads=2)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
@@ -307,6 +308,7 @@ class GraphProbe:
         col = Collector()
         sub = self.node.create_subscription(msg_type, spec_name, col._cb, prof)
         col.subscription = sub  # type: ignore[attr-defined] - keep it alive
+        self._entities.append(sub)
         return col
 
     def publisher(self, topic: str | TopicSpec, msg_type: Any, qos: QosSpec | QoSProfile | None = None) -> Any:
@@ -317,7 +319,27 @@ class GraphProbe:
             prof = qos_profile(qos)
         else:
             prof = qos
-        return self.node.create_publisher(msg_type, name, prof)
+        pub = self.node.create_publisher(msg_type, name, prof)
+        self._entities.append(pub)
+        return pub
+
+    def mark(self) -> int:
+        """A marker for :meth:`release`: the number of entities made so far."""
+        return len(self._entities)
+
+    def release(self, since: int = 0) -> None:
+        """Destroy the publishers and subscriptions made through :meth:`publisher` / :meth:`collect`
+        after ``mark() == since`` (a latched publisher left alive would hand its message to later
+        subscribers)."""
+        for ent in self._entities[since:]:
+            try:
+                if hasattr(ent, "publish"):
+                    self.node.destroy_publisher(ent)
+                else:
+                    self.node.destroy_subscription(ent)
+            except Exception:  # noqa: BLE001 - already destroyed
+                pass
+        del self._entities[since:]
 
     # ---- services and parameters -----------------------------------------------------------
     def call_trigger(self, service: str, timeout: float = 10.0) -> Trigger.Response:
