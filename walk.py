@@ -46,7 +46,7 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
            "controller": "controller", "heeltoe_controller": "controller"}
 
 
-SETTLE_S = 1.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+SETTLE_S = 2.0  # [s] sim time the robot holds the plan's first pose before the walk starts
 
 
 class WalkFailed(RuntimeError):
@@ -183,6 +183,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     if "stand_height" not in params.get("sim", {}):
         eff["sim"]["stand_height"] = float(eff["planner"].get("trunk_height", 0.55))
         params.setdefault("sim", {})["stand_height"] = eff["sim"]["stand_height"]
+    if "start_delay" not in params.get("controller", {}):
+        params.setdefault("controller", {})["start_delay"] = SETTLE_S
+        eff["controller"]["start_delay"] = SETTLE_S
     if args.realtime:
         params.setdefault("sim", {})["lockstep"] = False
         eff["sim"]["lockstep"] = False
@@ -259,17 +262,24 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             return 0.0 if m is None else m.clock.sec + 1e-9 * m.clock.nanosec
 
         wait_until(controller_ready, args.ready_timeout, "controller received the plan")
-        # The idle controller holds the plan's first sample (the whole-body balanced stand pose,
-        # trunk ~4 cm behind the feet): let the robot settle there for SETTLE_S of sim time.
-        t_ready = sim_time()
-        wait_until(lambda: sim_time() >= t_ready + SETTLE_S, args.ready_timeout, f"{SETTLE_S} s of sim time in the stand pose")
+        # A deterministic episode: reset the world to t = 0 now that everyone listens (the
+        # controller sees time go back and starts a new episode in IDLE).  The idle controller
+        # holds the plan's first sample (the whole-body balanced stand pose, trunk ~4 cm behind
+        # the feet); its start_delay (= SETTLE_S, set below) makes the walk begin exactly SETTLE_S
+        # of sim time after the reset, whenever the start request arrives before that.
+        res = probe.call_trigger(c.SERVICE_RESET, timeout=10.0)
+        if not res.success:
+            raise WalkFailed(f"/heeltoe_sim/reset refused: {res.message}")
+        diag.clear()
+        wait_until(lambda: clock.last is not None and sim_time() < SETTLE_S and controller_ready(), args.ready_timeout,
+                   "controller idle with the plan after the reset")
         res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
         if not res.success:
             raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")
         # walk
         deadline_wall = time.monotonic() + args.timeout
         started = time.monotonic()
-        t_walk0 = sim_time()
+        t_walk0 = float(eff["controller"].get("start_delay", SETTLE_S))
         while True:
             check_alive()
             if clock.last is not None:

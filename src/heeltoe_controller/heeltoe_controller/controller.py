@@ -91,6 +91,7 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "sensor_timeout": (0.0, 10.0, "s", "sensor data older than this -> FAULT (at least one tick)"),
     "max_correction": (0.0, 0.5, "m", "limit of the trunk correction per axis"),
     "zmp_error_limit": (1e-4, 1.0, "m", "the ZMP error fed to the integral is clipped to this per axis"),
+    "zmp_filter_time": (0.0, 2.0, "s", "low-pass time constant of the measured-vs-model ZMP error (0: off)"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
 }
@@ -111,6 +112,7 @@ class ControllerConfig:
     max_correction: float = 0.1  # [m]
     zmp_error_limit: float = 1.0  # [m] clip of e[k] per axis (robustness to contact chatter)
     zmp_delay_ticks: int = 0  # age of the measured ZMP [ticks] (the ideal world's is 1)
+    zmp_filter_time: float = 0.0  # [s] low-pass time constant of the measured-vs-model ZMP error (0: off)
     fall_tilt: float = math.radians(15.0)  # [rad]
     fall_height: float = 0.4  # [m]
 
@@ -235,6 +237,7 @@ class PreviewController:
         self._stand = stand_pose(robot, DEFAULT_STAND_HEIGHT)
         self.stats = ControllerStats()
         self.state = IDLE
+        self._meas_filt = np.zeros(2)
         self._state_before_fault = IDLE
         self._fault_since: float | None = None
         self._t0: float | None = None
@@ -341,6 +344,7 @@ class PreviewController:
             if self.state == DONE:
                 self._set_state(IDLE, "new reference")
             self.law.reset()
+            self._meas_filt = np.zeros(2)
             self._t0 = None
             self._k_prev = -1
             self._last_safe = None
@@ -363,6 +367,7 @@ class PreviewController:
         self._t0 = float(t)
         self._k_prev = -1
         self.law.reset()
+        self._meas_filt = np.zeros(2)
         g = self._grid
         self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self._dq_corr_prev = np.zeros(12)
@@ -389,6 +394,7 @@ class PreviewController:
     def reset(self) -> None:
         """Back to IDLE (also from FALLEN), integral and correction cleared."""
         self.law.reset()
+        self._meas_filt = np.zeros(2)
         self._t0 = None
         self._k_prev = -1
         self._dq_corr_prev = np.zeros(12)
@@ -481,7 +487,16 @@ class PreviewController:
         if cfg.zmp_feedback and zmp_meas is not None:
             kd = k - cfg.zmp_delay_ticks
             model_then = hist[kd % hist.shape[0]] if kd >= 0 else g.zmp_model[0]
-            e = e_model + (zmp_meas - model_then)
+            # the measurement's disagreement with the model, low-passed (time constant
+            # zmp_filter_time): heel-strike impacts make the measured ZMP jump by decimetres for a
+            # few ms, which the integral must not wind up on
+            raw = zmp_meas - model_then
+            if cfg.zmp_filter_time > 0.0:
+                a = cfg.dt / (cfg.zmp_filter_time + cfg.dt)
+                self._meas_filt += a * (raw - self._meas_filt)
+            else:
+                self._meas_filt = raw
+            e = e_model + self._meas_filt
             lim_e = cfg.zmp_error_limit
             if abs(e[0]) > lim_e or abs(e[1]) > lim_e:
                 e = np.clip(e, -lim_e, lim_e)

@@ -119,6 +119,7 @@ TUNABLE = (
     "contact_force_threshold",
     "max_correction",
     "zmp_error_limit",
+    "zmp_filter_time",
     "zmp_delay_ticks",
 )
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
@@ -151,9 +152,13 @@ class ControllerNode(Node):
         fd("contact_force_threshold", d.contact_force_threshold)
         fd("max_correction", d.max_correction)
         fd("zmp_error_limit", d.zmp_error_limit)
+        fd("zmp_filter_time", d.zmp_filter_time)
         self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
             "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
         self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
+        self.declare_parameter("start_delay", 0.0, float_descriptor(
+            "a start (service or autostart) takes effect no earlier than this long after the episode's first "
+            "tick (sim time), so that a lockstep run starts at the same tick every time [s]", 0.0, 60.0))
         self.declare_parameter("zmp_delay_ticks", d.zmp_delay_ticks, int_descriptor(
             "age of the measured ZMP in control ticks (used for the model mismatch only)", 0, 20))
         self.declare_parameter("trunk_state_source", d.trunk_state_source, string_descriptor(
@@ -168,6 +173,8 @@ class ControllerNode(Node):
         self._robot = load_robot(path)
         self.ctrl = PreviewController(self._robot, None, self._config)
         self._autostart = bool(self.get_parameter("autostart").value)
+        self._start_delay = float(self.get_parameter("start_delay").value)
+        self._episode_t0: float | None = None  # stamp of this episode's first tick [s]
 
         # ---- state shared with callbacks ----------------------------------------------------
         self._sets: dict[int, dict[str, Any]] = {}  # stamp ns -> topic -> sample
@@ -235,7 +242,7 @@ class ControllerNode(Node):
             v = changes[name] if name in changes else self.get_parameter(name).value
             values[name] = v
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
-                     "contact_force_threshold", "max_correction", "zmp_error_limit"):
+                     "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
@@ -263,6 +270,8 @@ class ControllerNode(Node):
         names = {p.name for p in params}
         if "autostart" in names:
             self._autostart = bool(self.get_parameter("autostart").value)
+        if "start_delay" in names:
+            self._start_delay = float(self.get_parameter("start_delay").value)
         if names & set(TUNABLE):
             self._config = self._config_from({})
             self.get_logger().info(f"parameters changed ({', '.join(sorted(names & set(TUNABLE)))}): new gains on the worker")
@@ -394,6 +403,7 @@ class ControllerNode(Node):
         self._last_answered_ns = None
         self._pending_tick = False
         self._start_requested = False
+        self._episode_t0 = None
         for old in [k for k in self._sets if k > ns]:
             self._sets.pop(old, None)
             self._stamp_msgs.pop(old, None)
@@ -525,7 +535,10 @@ class ControllerNode(Node):
             and self.ctrl.reference is not None
             and self._target_ref is self.ctrl.reference
         )
-        if self._start_requested or autostart:
+        if self._episode_t0 is None:
+            self._episode_t0 = t
+        due = t + 1e-9 >= self._episode_t0 + self._start_delay
+        if (self._start_requested or autostart) and due:
             self._start_requested = False
             try:
                 self.ctrl.start(t)  # plan time 0 = this tick
@@ -581,7 +594,9 @@ class ControllerNode(Node):
             response.success, response.message = False, f"cannot start in state {self.ctrl.state}"
         else:
             self._start_requested = True  # taken by the next tick: plan time 0 = its stamp
-            response.success, response.message = True, f"walk starts at the next control tick (after t = {now:.3f} s)"
+            t_due = (self._episode_t0 or now) + self._start_delay
+            response.success, response.message = True, (
+                f"walk starts at the first control tick at or after t = {max(now, t_due):.3f} s")
         return response
 
     # ---- diagnostics ---------------------------------------------------------------------------------------

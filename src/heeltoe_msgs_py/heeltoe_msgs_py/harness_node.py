@@ -132,14 +132,18 @@ class NodeProcess:
         except subprocess.TimeoutExpired:
             return None
 
-    def stop(self, timeout: float = 2.0) -> int | None:
-        """SIGINT, wait ``timeout``; SIGTERM, wait; SIGKILL the whole process group."""
+    def stop(self, timeout: float = 2.0, interrupted: bool = False) -> int | None:
+        """SIGINT, wait ``timeout``; SIGTERM, wait; SIGKILL the whole process group.
+
+        ``interrupted``: SIGINT was already sent (by :meth:`ProcessGroup.stop_all`); a second one
+        could land after rclpy restored the default handler and kill the node with -2."""
         if self.popen is None:
             return None
         code = self.popen.poll()
         if code is None:
             for sig in (signal.SIGINT, signal.SIGTERM):
-                self.signal(sig)
+                if not (interrupted and sig == signal.SIGINT):
+                    self.signal(sig)
                 code = self.wait(timeout)
                 if code is not None:
                     break
@@ -195,7 +199,7 @@ class ProcessGroup:
         for p in self.procs:
             p.signal(signal.SIGINT)
         for p in self.procs:
-            codes[p.name] = p.stop(timeout)
+            codes[p.name] = p.stop(timeout, interrupted=True)
         return codes
 
     def __enter__(self) -> "ProcessGroup":

@@ -119,6 +119,8 @@ VELOCITY_GAIN = 1.0  # k_v [-]: Bullet velocityGain (full velocity feed-forward)
 CONTACT_STIFFNESS = 1.0e6  # [N/m] per foot contact point
 CONTACT_DAMPING = 2.0e4  # [N s/m] per foot contact point
 SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change under us
+CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Joint servo")
+WRENCH_AVERAGE = False  # F/T reading averaged over the control period
 SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
 SETTLE_HOLD = 0.2  # [s] then held, before t = 0
 FIXED_BASE_CLEARANCE = 0.3  # [m] feet above the ground when fixed_base
@@ -285,6 +287,7 @@ class PyBulletBackend:
                 physicsClientId=cid,
             )
         self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
+        self._ref_end = q0.copy()
         self._push_force = np.zeros(3)
         self._push_steps = 0
         self._apply_targets(self._hold.position, self._hold.velocity)
@@ -331,21 +334,34 @@ class PyBulletBackend:
         self._require_world()
         if command is not None:
             self._hold = self.validate_command(command)
-        q_ref0 = np.clip(self._hold.position, self._lower, self._upper)
-        dq_ref = self._hold.velocity
-        moving = bool(np.any(dq_ref != 0.0))
+        T = self.control_period
+        q_cmd, dq_ref = self._hold.position, self._hold.velocity
+        if CONTINUOUS_REFERENCE:
+            start = self._ref_end
+            end = q_cmd + dq_ref * T
+            slope = (end - start) / T
+        else:
+            start, end, slope = q_cmd, q_cmd + dq_ref * T, dq_ref
+        moving = bool(np.any(slope != 0.0))
         cid = self._cid
+        acc = np.zeros(12) if WRENCH_AVERAGE else None
         for i in range(self.substeps):
             if i == 0 or moving:
-                q_ref = q_ref0 if i == 0 else np.clip(q_ref0 + dq_ref * (i * self.physics_dt), self._lower, self._upper)
-                self._apply_targets(q_ref, dq_ref)
+                q_ref = np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
+                self._apply_targets(q_ref, slope)
             if self._push_steps > 0:
                 com = p.getBasePositionAndOrientation(self._body, physicsClientId=cid)[0]
                 p.applyExternalForce(self._body, -1, self._push_force.tolist(), com, p.WORLD_FRAME, physicsClientId=cid)
                 self._push_steps -= 1
             p.stepSimulation(physicsClientId=cid)
+            if acc is not None:
+                for j, side in enumerate(SIDES):
+                    w = self._foot_wrench(side)[0]
+                    acc[6 * j : 6 * j + 3] += w.force
+                    acc[6 * j + 3 : 6 * j + 6] += w.torque
+        self._ref_end = end
         self._tick += 1
-        self._last = self._observe()
+        self._last = self._observe(None if acc is None else acc / self.substeps)
         return self._last
 
     def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
@@ -516,7 +532,7 @@ class PyBulletBackend:
         sole_pose = np.array([sole[4][0], sole[4][1], sole[4][2], pitch_of(sole_R)])
         return Wrench(force=R.T @ force, torque=R.T @ moment), pts, sole_pose
 
-    def _observe(self) -> Observation:
+    def _observe(self, mean_wrench: np.ndarray | None = None) -> Observation:
         cid = self._cid
         states = p.getJointStates(self._body, self._joints, physicsClientId=cid)
         q = np.array([s[0] for s in states])
@@ -530,8 +546,10 @@ class PyBulletBackend:
         wrenches: dict[str, Wrench] = {}
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
-        for side in SIDES:
+        for j, side in enumerate(SIDES):
             wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
+            if mean_wrench is not None:
+                wrenches[side] = Wrench(force=mean_wrench[6 * j : 6 * j + 3], torque=mean_wrench[6 * j + 3 : 6 * j + 6])
         return Observation(
             t=self.t,
             q=q,
