@@ -195,6 +195,19 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     n_steps = int(pl.get("n_steps", 12))
     duration = float(pl.get("start_time", 0.7)) + n_steps * float(pl.get("step_time", 1.0)) + float(pl.get("end_time", 0.8))
 
+    # Refuse an infeasible parameter set up front, with the planner's own reason (the node would
+    # refuse it too and publish no plan).
+    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_planner.params import PlanningError, WalkParams
+    from heeltoe_planner.plan import make_plan
+
+    fields = set(WalkParams.__dataclass_fields__)
+    try:
+        make_plan(WalkParams(**{k: v for k, v in pl.items() if k in fields}), load_robot(), whole_body=False)
+    except PlanningError as err:
+        return WalkResult(label, False, f"planner refuses the parameters: {err}", run_dir, None, 0.0, 0.0,
+                          params, "not started", {}, {}, eff)
+
     group = ProcessGroup(run_dir / "logs", domain_id=domain_id)
     bag_path = run_dir / "walk.mcap" if record else None
     recorder = None
@@ -415,8 +428,12 @@ def main(argv: list[str] | None = None) -> int:
         main_res = run_walk(args, probe, domain_id, run_dir, "heel-toe", params, record)
         results["heel_toe"] = main_res
         if record and not args.no_compare:
+            eff_ctrl = load_yaml_params(NODES["controller"][2], NODES["controller"][1])
+            eff_ctrl.update(params.get("controller", {}))
+            feedback = bool(eff_ctrl.get("zmp_feedback", True))
+            # the side-by-side walks: the other ZMP-feedback setting and the flat-foot baseline
             variants = {
-                "no_zmp_feedback": {"controller": {"zmp_feedback": False}},
+                ("zmp_feedback_on" if not feedback else "no_zmp_feedback"): {"controller": {"zmp_feedback": not feedback}},
                 "flat_foot": {"planner": {"heel_toe": False}},
             }
             for name, extra in variants.items():

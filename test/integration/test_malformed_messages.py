@@ -41,7 +41,7 @@ pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -317,8 +317,17 @@ class TestSimJointCommands:
         offset_pose = sim.stand + OFFSET
         sim.joint_states.clear()
 
-        @settings(max_examples=60, **FUZZ)
+        @settings(max_examples=50, **FUZZ)
         @given(defect=joint_state_defects(), when=st.sampled_from(["now", "zero", "past"]))
+        @example(defect={"defect": "positions_short", "drop": 1}, when="now")
+        @example(defect={"defect": "velocities_length", "length": 11}, when="now")
+        @example(defect={"defect": "nonfinite", "field": "position", "index": 3, "value": math.nan}, when="now")
+        @example(defect={"defect": "nonfinite", "field": "velocity", "index": 0, "value": math.inf}, when="now")
+        @example(defect={"defect": "unknown_name", "index": 0, "name": "l_hip_yawn"}, when="now")
+        @example(defect={"defect": "missing_joint", "index": 11}, when="now")
+        @example(defect={"defect": "duplicated_joint", "index": 6, "copy_of": 0}, when="now")
+        @example(defect={"defect": "no_joints"}, when="zero")
+        @example(defect={"defect": "nonfinite", "field": "position", "index": 5, "value": -math.inf}, when="past")
         def run(defect: dict[str, Any], when: str) -> None:
             now = sim.sim_time()
             t = {"now": now, "zero": 0.0, "past": max(0.0, now - 1.0)}[when]
@@ -486,11 +495,15 @@ class ControllerRig:
         return self.answer(ns, timeout)
 
     def answered(self, ns: int, timeout: float) -> bool:
-        try:
-            self.answer(ns, timeout)
-            return True
-        except TimeoutError:
-            return False
+        """Whether tick ``ns`` is answered within ``timeout`` (False at once if the process died)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                self.answer(ns, min(0.05, max(0.0, deadline - time.monotonic())))
+                return True
+            except TimeoutError:
+                if not self.proc.alive() or time.monotonic() >= deadline:
+                    return False
 
     def jump(self, seconds: float) -> None:
         """Move the stand-in's clock forward."""
@@ -646,6 +659,18 @@ def plan_defects(draw: Any) -> dict[str, Any]:
     return d
 
 
+def plan_example(key: str, defect: str) -> dict[str, Any]:
+    """A fixed plan defect (explicit examples: every kind the contract names is tried)."""
+    return {"key": key, "defect": defect, "i": 40, "j": 12, "joint": 3, "name": "l_hip_yawn", "value": math.nan,
+            "field": "positions", "copy_of": 9, "part": "position", "axis": 0}
+
+
+PLAN_EXAMPLES = [
+    plan_example("traj", kind)
+    for kind in ("empty", "non_monotonic", "unknown_name", "missing_joint", "duplicated_joint", "nonfinite", "positions_length")
+] + [plan_example(key, kind) for key in ("zmp", "com") for kind in ("empty", "non_monotonic", "nonfinite")]
+
+
 def malformed_plan(d: dict[str, Any], q: np.ndarray) -> dict[str, Any]:
     msgs = standing_plan(q)
     m = msgs[d["key"]]
@@ -695,8 +720,15 @@ class TestControllerInputs:
         expected: Counter[str] = Counter()
         rig.commands.clear()
 
-        @settings(max_examples=80, **FUZZ)
+        @settings(max_examples=70, **FUZZ)
         @given(d=sensor_defects())
+        @example(d={"key": "js", "js": {"defect": "nonfinite", "field": "position", "index": 2, "value": math.nan}})
+        @example(d={"key": "wl", "defect": "nonfinite", "part": "force", "axis": 2, "value": math.nan})
+        @example(d={"key": "wr", "defect": "frame", "frame": "l_ankle"})
+        @example(d={"key": "wl", "defect": "unloaded", "fz": 0.0})
+        @example(d={"key": "wr", "defect": "unloaded", "fz": -120.0})
+        @example(d={"key": "imu", "part": "orientation", "index": 3, "value": math.nan})
+        @example(d={"key": "odom", "part": "position", "index": 2, "value": math.inf})
         def run(d: dict[str, Any]) -> None:
             _, ns = rig.tick(replace={d["key"]: lambda t: malformed_sensor(d, t, rig)})
             if counted(d):
@@ -723,7 +755,7 @@ class TestControllerInputs:
         expected: Counter[str] = Counter()
         rig.commands.clear()
 
-        @settings(max_examples=25, **FUZZ)
+        @settings(max_examples=15, **FUZZ)
         @given(d=plan_defects())
         def run(d: dict[str, Any]) -> None:
             rig.publish_plan(malformed_plan(d, rig.q))
@@ -731,6 +763,8 @@ class TestControllerInputs:
             for _ in range(3):  # answered ticks between triples: each triple is taken alone
                 rig.step()
 
+        for ex in PLAN_EXAMPLES:  # the named defects always, then 15 drawn ones
+            run = example(d=ex)(run)
         run()
         want = before + expected
         v = rig.step_until(lambda v: rig.dropped(v) == want, timeout=DIAG_TIMEOUT)
@@ -842,7 +876,7 @@ class TestControllerGaps:
             for g in range(12):
                 ahead = [("imu", rig.valid("imu", t_future + (5 * g + i) * DT)) for i in range(5)]
                 _, ns = rig.tick(before=ahead)
-                rig.answered(ns, 1.0)
+                rig.answered(ns, 0.5)
             for _ in range(2):
                 rig.tick()
             _, ns = rig.tick()

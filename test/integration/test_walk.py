@@ -108,12 +108,12 @@ def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> No
     missing = [t.name for t in ALL_TOPICS if t.name != "/heeltoe_sim/push" and not data.get(t.name)]
     assert not missing, f"bag lacks {missing}"
     html = (run_dir / "report.html").read_text()
-    assert "zmp_feedback:=false" in html and "flat foot" in html
+    assert "zmp_feedback:=true" in html and "flat foot" in html
 
 
 def test_comparison_walks_ran(summary) -> None:
-    """The zmp_feedback:=false and flat-foot walks ran and their metrics are in the summary."""
-    for name in ("no_zmp_feedback", "flat_foot"):
+    """The zmp_feedback:=true and flat-foot walks ran and their metrics (or why not) are in the summary."""
+    for name in ("zmp_feedback_on", "flat_foot"):
         w = summary["walks"][name]
         assert w["reason"], w
         # the flat-foot baseline may be refused by the planner (out of the legs' reach at 0.6 m

@@ -92,6 +92,7 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "max_correction": (0.0, 0.5, "m", "limit of the trunk correction per axis"),
     "zmp_error_limit": (1e-4, 1.0, "m", "the ZMP error fed to the integral is clipped to this per axis"),
     "zmp_filter_time": (0.0, 2.0, "s", "low-pass time constant of the measured-vs-model ZMP error (0: off)"),
+    "zmp_feedback_gain": (0.0, 1.0, "", "share of the measured-vs-model ZMP error fed to the integral"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
 }
@@ -113,6 +114,7 @@ class ControllerConfig:
     zmp_error_limit: float = 1.0  # [m] clip of e[k] per axis (robustness to contact chatter)
     zmp_delay_ticks: int = 0  # age of the measured ZMP [ticks] (the ideal world's is 1)
     zmp_filter_time: float = 0.0  # [s] low-pass time constant of the measured-vs-model ZMP error (0: off)
+    zmp_feedback_gain: float = 1.0  # [-] share of the measured-vs-model ZMP error fed to the integral
     fall_tilt: float = math.radians(15.0)  # [rad]
     fall_height: float = 0.4  # [m]
 
@@ -496,7 +498,7 @@ class PreviewController:
                 self._meas_filt += a * (raw - self._meas_filt)
             else:
                 self._meas_filt = raw
-            e = e_model + self._meas_filt
+            e = e_model + cfg.zmp_feedback_gain * self._meas_filt
             lim_e = cfg.zmp_error_limit
             if abs(e[0]) > lim_e or abs(e[1]) > lim_e:
                 e = np.clip(e, -lim_e, lim_e)

@@ -120,6 +120,7 @@ TUNABLE = (
     "max_correction",
     "zmp_error_limit",
     "zmp_filter_time",
+    "zmp_feedback_gain",
     "zmp_delay_ticks",
 )
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
@@ -153,6 +154,7 @@ class ControllerNode(Node):
         fd("max_correction", d.max_correction)
         fd("zmp_error_limit", d.zmp_error_limit)
         fd("zmp_filter_time", d.zmp_filter_time)
+        fd("zmp_feedback_gain", d.zmp_feedback_gain)
         self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
             "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
         self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
@@ -242,7 +244,7 @@ class ControllerNode(Node):
             v = changes[name] if name in changes else self.get_parameter(name).value
             values[name] = v
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
-                     "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time"):
+                     "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)

@@ -85,6 +85,7 @@ CONTACT_HEIGHT_M = 0.003  # sole corner height that counts as touching [m]
 POLYGON_TOLERANCE_M = 0.002  # ZMP distance to the support polygon still counted inside [m]
 DEPARTURE_M = 0.002  # ZMP departure that marks the walk start when aligning [m]
 CONTACT_GAP_S = 0.05  # contact gaps / intervals shorter than this are chatter [s]
+EVENT_WINDOW_S = 0.15  # an actual heel-strike / toe-off this close to the planned one matches it [s]
 
 # acceptance criteria (brief / README): name -> (description, threshold)
 ACCEPTANCE = {
@@ -202,6 +203,29 @@ def read_walk_bag(bag_path: str | os.PathLike[str]) -> dict[str, list[tuple[int,
         return bag.read_bag(bag_path, topics=NEEDED_TOPICS)
 
 
+def last_episode(decoded: Mapping[str, Sequence[tuple[int, Any]]]) -> dict[str, Sequence[tuple[int, Any]]]:
+    """Only what was logged after the last time the sim clock went back (a ``/heeltoe_sim/reset``:
+    walk.py resets the world once every node listens, so the walk is one clean episode).  Latched
+    plan topics are kept whenever they arrived."""
+    clock = decoded.get("/clock") or []
+    cut = None
+    prev = None
+    for log_ns, m in clock:
+        t = _sec(m.clock)
+        if prev is not None and t < prev - 1e-9:
+            cut = log_ns
+        prev = t
+    if cut is None:
+        return dict(decoded)
+    out: dict[str, Sequence[tuple[int, Any]]] = {}
+    for topic, msgs in decoded.items():
+        if topic.startswith("/heeltoe_planner/"):
+            out[topic] = msgs
+        else:
+            out[topic] = [(n, m) for n, m in msgs if n >= cut]
+    return out
+
+
 def _last(msgs: Sequence[tuple[int, Any]] | None) -> Any:
     return msgs[-1][1] if msgs else None
 
@@ -209,6 +233,7 @@ def _last(msgs: Sequence[tuple[int, Any]] | None) -> Any:
 def load_walk_data(source: str | os.PathLike[str] | Mapping[str, Sequence[tuple[int, Any]]]) -> WalkData:
     """:class:`WalkData` from a bag path or a ``{topic: [(log_time_ns, msg)]}`` mapping."""
     decoded = read_walk_bag(source) if isinstance(source, (str, os.PathLike)) else source
+    decoded = last_episode(decoded)
     d = WalkData(counts={k: len(v) for k, v in decoded.items()})
 
     odom = decoded.get(TOPIC_ODOM.name, [])
@@ -678,8 +703,12 @@ def analyse_walk(
         for s in SIDES:
             act = in_walk(events[s][kind])
             pln = [e for e in plan_events[s][kind] if e["t"] <= t_end + 1e-9]
-            for a, p in zip(act, pln):
-                errs.append(a["angle_deg"] - p["angle_deg"])
+            # match every planned event to the actual events within EVENT_WINDOW_S of it (contact
+            # chatter after an impact adds short spurious events; the real one has the largest
+            # angle); a planned event with no actual one counts its whole angle as the error
+            for p in pln:
+                near = [a["angle_deg"] for a in act if abs(a["t"] - p["t"]) <= EVENT_WINDOW_S]
+                errs.append((max(near) if near else 0.0) - p["angle_deg"])
         pitch_errors += errs
         pitch_summary[kind] = {
             "count": len(actual_all),

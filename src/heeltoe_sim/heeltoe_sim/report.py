@@ -35,8 +35,9 @@ SIDE_NAME = {"l_": "left", "r_": "right"}
 
 # walk.py's variant names -> the parameter change they stand for
 VARIANT_LABELS = {
-    "heel_toe": "heel-toe, ZMP feedback (this walk)",
+    "heel_toe": "heel-toe (this walk)",
     "no_zmp_feedback": "zmp_feedback:=false",
+    "zmp_feedback_on": "zmp_feedback:=true",
     "flat_foot": "heel_toe:=false (flat foot)",
 }
 
@@ -421,8 +422,8 @@ def _comparison_html(metrics: Mapping[str, Any], comparisons: Mapping[str, Mappi
         rows.append(row)
     return _table(rows, header) + (
         '<p class="small">Ratios in parentheses are relative to this walk. Variants: '
-        "<code>zmp_feedback:=false</code> (preview control without the measured-ZMP feedback), "
-        "<code>heel_toe:=false</code> (flat-foot baseline).</p>"
+        "<code>zmp_feedback:=false/true</code> (preview control without / with the measured-ZMP "
+        "feedback: whichever this walk did not use), <code>heel_toe:=false</code> (flat-foot baseline).</p>"
     )
 
 
