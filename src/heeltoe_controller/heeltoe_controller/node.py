@@ -124,6 +124,7 @@ TUNABLE = (
     "zmp_delay_ticks",
 )
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
+FUTURE_TOLERANCE_NS = 1_000_000_000  # sensor stamps further ahead of the clock are dropped [ns]
 MAX_PENDING_STAMPS = 50
 
 
@@ -377,8 +378,19 @@ class ControllerNode(Node):
     # ---- sensors -------------------------------------------------------------------------------------
     def _store(self, topic: str, stamp: Any, sample: Any) -> None:
         ns = _ns(stamp)
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns > 0 and ns > now_ns + FUTURE_TOLERANCE_NS:
+            # a stamp far ahead of the clock would sit in the pending table and push the real
+            # observation sets out of it
+            return self._drop(topic, MessageError(
+                f"stamp {ns * 1e-9:.3f} s is more than {FUTURE_TOLERANCE_NS * 1e-9:.1f} s ahead of the clock "
+                f"({now_ns * 1e-9:.3f} s)"))
         last = self._last_answered_ns
         if last is not None and ns < last - 0.5 * self._timer_period * 1e9:
+            if topic != TOPIC_JOINT_STATES.name:
+                # only the message that closes a tick (/joint_states, published last) starts a new
+                # episode; a single late sensor message is stale, not a sim reset
+                return self._drop(topic, MessageError(f"stamp {ns * 1e-9:.3f} s is older than the last tick"))
             self._time_reset(ns)
         entry = self._sets.setdefault(ns, {})
         entry[topic] = sample

@@ -160,6 +160,17 @@ class ReferenceTrajectory:
             k = int(np.flatnonzero(np.diff(t) <= 0.0)[0])
             raise ReferenceTrajectoryError(f"t is not strictly increasing at sample {k + 1}")
         self.q = _check("q", q, (n, 12))
+        lower, upper = robot.joint_position_bounds()
+        tol = 1e-6
+        outside = np.argwhere((self.q < lower - tol) | (self.q > upper + tol))
+        if outside.size:
+            k, j = (int(v) for v in outside[0])
+            from heeltoe_msgs_py.contract import JOINT_NAMES
+
+            raise ReferenceTrajectoryError(
+                f"q[{k}] {JOINT_NAMES[j]} = {self.q[k, j]:.4g} rad is outside its limits "
+                f"[{lower[j]}, {upper[j]}] rad ({len(outside)} samples out of limits)"
+            )
         self.dq = _check("dq", dq, (n, 12))
         zmp = np.asarray(zmp, dtype=float)
         if zmp.ndim == 2 and zmp.shape[1] == 3:

@@ -101,6 +101,15 @@ def _finite(name: str, values: np.ndarray) -> np.ndarray:
     return values
 
 
+def _unit_quat(name: str, q: np.ndarray) -> np.ndarray:
+    """A finite quaternion whose norm is 1 within 1e-3 (a rotation), else MessageError."""
+    _finite(name, q)
+    n = float(np.linalg.norm(q))
+    if not abs(n - 1.0) <= 1e-3:
+        raise MessageError(f"{name} {tuple(float(v) for v in q)} has norm {n:.6g}, not a unit quaternion")
+    return q
+
+
 def _vec3(v: Vector3 | Point) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
@@ -224,6 +233,12 @@ def joint_trajectory_to_arrays(
         k = int(np.flatnonzero(np.diff(t) <= 0.0)[0])
         raise MessageError(f"JointTrajectory time_from_start is not increasing at point {k + 1}")
     pos = np.empty((len(msg.points), n))
+    bad_vel = [i for i, p in enumerate(msg.points) if len(p.velocities) not in (0, n)]
+    if bad_vel:
+        k = bad_vel[0]
+        raise MessageError(
+            f"JointTrajectory point {k} has {len(msg.points[k].velocities)} velocities for {n} joints"
+        )
     has_vel = all(len(p.velocities) == n for p in msg.points)
     vel = np.empty((len(msg.points), n)) if has_vel else None
     for i, p in enumerate(msg.points):
@@ -346,7 +361,7 @@ def arrays_to_imu(
 
 
 def imu_to_arrays(msg: Imu) -> ImuSample:
-    q = _finite("Imu.orientation", quat_from_msg(msg.orientation))
+    q = _unit_quat("Imu.orientation", quat_from_msg(msg.orientation))
     return ImuSample(
         stamp_to_sec(msg.header.stamp),
         q,
@@ -395,7 +410,7 @@ def odometry_to_arrays(msg: Odometry) -> OdomSample:
     return OdomSample(
         stamp_to_sec(msg.header.stamp),
         _finite("Odometry.position", _vec3(msg.pose.pose.position)),
-        _finite("Odometry.orientation", quat_from_msg(msg.pose.pose.orientation)),
+        _unit_quat("Odometry.orientation", quat_from_msg(msg.pose.pose.orientation)),
         _finite("Odometry.linear", _vec3(msg.twist.twist.linear)),
         _finite("Odometry.angular", _vec3(msg.twist.twist.angular)),
     )

@@ -152,11 +152,14 @@ class PlannerNode(Node):
             params, extra = self._current(changes)
             make_plan(params, self.robot, whole_body=False, kinematics=self.kin, ik=self.analytic_ik, **self._options(extra))
         except PlanningError as err:
+            what = ", ".join(f"{k} = {v}" for k, v in changes.items())
+            text = str(err)
+            reason = text if all(k in text for k in changes) else f"{what}: {text}"
             with self._lock:
                 self._refused += 1
-                self._last_refusal = str(err)
+                self._last_refusal = reason
             self.get_logger().warning(f"refused {changes}: {err}")
-            return SetParametersResult(successful=False, reason=str(err))
+            return SetParametersResult(successful=False, reason=reason)
         except Exception as err:  # noqa: BLE001 - never let a planner bug take the node down
             return SetParametersResult(successful=False, reason=f"planner error: {err!r}")
         return SetParametersResult(successful=True)
