@@ -59,11 +59,12 @@ WRONG_TYPE_ISSUE = (
     "\"Wrong parameter type, expected 'Type.X' got 'Type.Y'\", which does not name the parameter"
 )
 PLANNER_FORCE_ISSUE = (
-    "planner: the eq. (2.3)
-PLANNER_FORCE_ISSUE = None  # fixed: the planner node prefixes the refusal with the changed parameter(s) refusal ('three-mass vertical force ... <= 0') names neither the "
+    "planner: the eq. (2.3) refusal ('three-mass vertical force ... <= 0') names neither the "
     "parameter that was changed nor its limit"
 )
 
+
+PLANNER_FORCE_ISSUE = None  # fixed: the planner node prefixes the refusal with the changed parameter(s)
 
 # ---- helpers ---------------------------------------------------------------------------------
 def expect_or_known(ok: bool, issue: str | None, detail: str) -> None:

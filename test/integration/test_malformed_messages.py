@@ -106,16 +106,17 @@ CTRL_FUTURE_FLOOD_ISSUE = (
 CTRL_IMU_QUAT_ISSUE = "controller: an /imu/data with a zero-norm orientation quaternion is not dropped nor counted"
 CTRL_ODOM_QUAT_ISSUE = (
     "controller: an /heeltoe_sim/odom with a zero-norm orientation quaternion is not dropped: "
-    "rotation_matrix_from_quat raises MessageError inside the tick and the process exits (code 1)
+    "rotation_matrix_from_quat raises MessageError inside the tick and the process exits (code 1)"
+)
+
+
 
 # Fixed (these tests now assert the behaviour outright): velocity-length check in
 # conversions.joint_trajectory_to_arrays, joint-limit check in ReferenceTrajectory, only a
 # /joint_states message starts a new episode, far-future stamps are dropped, unit-quaternion
 # check in conversions.imu_to_arrays / odometry_to_arrays.
 CTRL_VELOCITY_LENGTH_ISSUE = CTRL_JOINT_LIMIT_ISSUE = CTRL_STALE_STAMP_ISSUE = None  # type: ignore[assignment]
-CTRL_FUTURE_FLOOD_ISSUE = CTRL_IMU_QUAT_ISSUE = CTRL_ODOM_QUAT_ISSUE = None  # type: ignore[assignment]"
-)
-
+CTRL_FUTURE_FLOOD_ISSUE = CTRL_IMU_QUAT_ISSUE = CTRL_ODOM_QUAT_ISSUE = None  # type: ignore[assignment]
 
 # ---- helpers ---------------------------------------------------------------------------------
 def expect_or_known(ok: bool, issue: str | None, detail: str) -> None:
