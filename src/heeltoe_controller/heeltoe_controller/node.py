@@ -386,17 +386,20 @@ class ControllerNode(Node):
                 f"stamp {ns * 1e-9:.3f} s is more than {FUTURE_TOLERANCE_NS * 1e-9:.1f} s ahead of the clock "
                 f"({now_ns * 1e-9:.3f} s)"))
         last = self._last_answered_ns
-        if last is not None and ns < last - 0.5 * self._timer_period * 1e9:
-            if topic != TOPIC_JOINT_STATES.name:
-                # only the message that closes a tick (/joint_states, published last) starts a new
-                # episode; a single late sensor message is stale, not a sim reset
-                return self._drop(topic, MessageError(f"stamp {ns * 1e-9:.3f} s is older than the last tick"))
+        older = last is not None and ns < last - 0.5 * self._timer_period * 1e9
+        if older and topic == TOPIC_JOINT_STATES.name:
+            # Only the message that closes a tick (/joint_states, published last) starts a new
+            # episode (a sim reset).  An older message of another topic is kept aside -- it may
+            # be the start of the new episode's first set -- but it is not taken as fresh data,
+            # so one late message neither aborts a walk nor trips the freshness check.
             self._time_reset(ns)
+            older = False
         entry = self._sets.setdefault(ns, {})
         entry[topic] = sample
         if topic == TOPIC_JOINT_STATES.name or ns not in self._stamp_msgs:
             self._stamp_msgs[ns] = stamp
-        self._last_stamp[topic] = ns * 1e-9
+        if not older:
+            self._last_stamp[topic] = ns * 1e-9
         if len(self._sets) > MAX_PENDING_STAMPS:
             for old in sorted(self._sets)[: len(self._sets) - MAX_PENDING_STAMPS]:
                 self._sets.pop(old, None)

@@ -257,18 +257,25 @@ class GraphProbe:
         from rclpy.executors import MultiThreadedExecutor
 
         self._entities: list[Any] = []  # publishers / subscriptions made through this probe
+        self._closing = False
+        self.spin_errors: list[str] = []  # exceptions raised by callbacks (the spin goes on)
         self._executor = MultiThreadedExecutor(num_threads=2)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
-        try:
-            self._executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races end the thread quietly
-            pass
+        # One failing callback (or a race with an entity being destroyed) must not end the probe
+        # for the rest of the session: spin in slices and keep going until close().
+        while not self._closing and self.node.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception as err:  # noqa: BLE001
+                self.spin_errors.append(repr(err))
 
     def close(self) -> None:
+        self._closing = True
+        self._thread.join(timeout=2.0)
         try:
             self._executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001
