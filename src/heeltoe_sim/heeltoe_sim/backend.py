@@ -116,10 +116,10 @@ log = logging.getLogger(__name__)
 
 SERVO_TIME_CONSTANT = 0.01  # T_servo [s]: positionGain k_p = Δt / T_servo
 VELOCITY_GAIN = 1.0  # k_v [-]: Bullet velocityGain (full velocity feed-forward)
-CONTACT_STIFFNESS = 1.0e7  # [N/m] per foot contact point
-CONTACT_DAMPING = 5.0e4  # [N s/m] per foot contact point
-SOLVER_ITERATIONS = 200  # constraint-solver (PGS) iterations per physics step
-CONTINUOUS_REFERENCE = True  # servo reference continuous across ticks (see "Joint servo")
+CONTACT_STIFFNESS = 1.0e6  # [N/m] per foot contact point
+CONTACT_DAMPING = 2.0e4  # [N s/m] per foot contact point
+SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change under us
+CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Joint servo")
 WRENCH_AVERAGE = False  # F/T reading averaged over the control period
 SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
 SETTLE_HOLD = 0.2  # [s] then held, before t = 0
