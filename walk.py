@@ -46,7 +46,7 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
            "controller": "controller", "heeltoe_controller": "controller"}
 
 
-SETTLE_S = 2.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+SETTLE_S = 3.0  # [s] sim time the robot holds the plan's first pose before the walk starts
 
 
 class WalkFailed(RuntimeError):
@@ -167,6 +167,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PointStamped, WrenchStamped
     from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
 
     from heeltoe_msgs_py import contract as c
     from heeltoe_msgs_py.conversions import arrays_to_wrench
@@ -216,6 +217,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     zmp_meas = probe.collect(c.TOPIC_ZMP_MEASURED, PointStamped)
     zmp_ref = probe.collect(c.TOPIC_ZMP_REFERENCE, PointStamped)
     push_pub = probe.publisher(c.TOPIC_PUSH, WrenchStamped)
+    commands = probe.collect(c.TOPIC_JOINT_COMMANDS, JointState)
     pushes = sorted(args.push or [])
     t_wall0 = time.monotonic()
     state = "?"
@@ -283,12 +285,25 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         res = probe.call_trigger(c.SERVICE_RESET, timeout=10.0)
         if not res.success:
             raise WalkFailed(f"/heeltoe_sim/reset refused: {res.message}")
-        diag.clear()
-        wait_until(lambda: clock.last is not None and sim_time() < SETTLE_S and controller_ready(), args.ready_timeout,
-                   "controller idle with the plan after the reset")
-        res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
-        if not res.success:
-            raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")
+        # the controller has taken the new episode once it answers a tick stamped after the reset
+        commands.clear()
+
+        def answered_after_reset() -> bool:
+            m = commands.last
+            return m is not None and m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec < SETTLE_S
+        wait_until(answered_after_reset, args.ready_timeout, "controller answering the new episode")
+        # /start may still be refused for a moment ("no data yet" right after the reset): retry
+        deadline_start = time.monotonic() + 10.0
+        while True:
+            res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
+            if res.success:
+                break
+            if time.monotonic() > deadline_start:
+                raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")
+            check_alive()
+            time.sleep(0.02)
+        if sim_time() >= SETTLE_S and not args.quiet:
+            print(f"[{label}] note: the start request came after t = {SETTLE_S} s; this run is not tick-exact")
         # walk
         deadline_wall = time.monotonic() + args.timeout
         started = time.monotonic()
@@ -316,6 +331,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             zmp_meas.messages[:-2] = []
             zmp_ref.messages[:-2] = []
             clock.messages[:-2] = []
+            commands.messages[:-2] = []
             wall = time.monotonic() - started
             walk_t = max(0.0, sim_t - t_walk0)
             progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, err, state)
@@ -337,7 +353,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         if recorder is not None:
             recorder.stop()
         codes = group.stop_all(timeout=2.0)
-        for sub in (clock, diag, zmp_meas, zmp_ref):
+        for sub in (clock, diag, zmp_meas, zmp_ref, commands):
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)
     bad_exit = {k: v for k, v in codes.items() if v not in (0, None)}
