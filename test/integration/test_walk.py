@@ -173,3 +173,18 @@ def test_two_lockstep_walks_are_identical(summary, tmp_path: Path, domain_id: in
         diff = [t for t in common if a[t] != b[t]]
         assert not diff, f"{topic}: {len(diff)} of {len(common)} samples differ, first at t = {diff[0] * 1e-9:.3f} s"
         assert np.isfinite(np.array([a[t] for t in common])).all()
+
+
+@pytest.mark.parametrize(
+    "param",
+    ["planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2"],
+)
+def test_other_gaits_walk_too(param: str, tmp_path: Path, domain_id: int) -> None:
+    """Gaits besides table 7.1 walk heel-toe too: all steps, no fall, within 5 cm of the planned end point."""
+    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-gif", "--param", param)
+    s = json.loads(((tmp_path / "latest").resolve() / "summary.json").read_text())
+    assert proc.returncode == 0, s.get("reason")
+    m = s["metrics"]
+    assert m["completed"] and m["steps_completed"] == STEPS
+    assert m["final_position_error_m"] <= 0.05
+    assert m["toe_off_max_deg"] > 20.0
