@@ -26,8 +26,14 @@ test: $(STAMP)
 walk: $(STAMP)
 	$(PY) walk.py $(WALK_ARGS)
 
-bench: $(STAMP)
-	$(PY) bench/run.py
+BENCH_STAMP := $(VENV)/.heeltoe-bench-stamp
+
+$(BENCH_STAMP): $(STAMP) requirements-bench.txt
+	$(PY) -m pip install -q -r requirements-bench.txt -c constraints.txt
+	@touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
+	$(PY) bench/run.py $(BENCH_ARGS)
 
 figures: $(STAMP)
 	$(PY) -m heeltoe_planner.figures --out figures

@@ -124,7 +124,6 @@ TUNABLE = (
     "zmp_delay_ticks",
 )
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
-FUTURE_TOLERANCE_NS = 1_000_000_000  # sensor stamps further ahead of the clock are dropped [ns]
 MAX_PENDING_STAMPS = 50
 
 
@@ -378,13 +377,6 @@ class ControllerNode(Node):
     # ---- sensors -------------------------------------------------------------------------------------
     def _store(self, topic: str, stamp: Any, sample: Any) -> None:
         ns = _ns(stamp)
-        now_ns = self.get_clock().now().nanoseconds
-        if now_ns > 0 and ns > now_ns + FUTURE_TOLERANCE_NS:
-            # a stamp far ahead of the clock would sit in the pending table and push the real
-            # observation sets out of it
-            return self._drop(topic, MessageError(
-                f"stamp {ns * 1e-9:.3f} s is more than {FUTURE_TOLERANCE_NS * 1e-9:.1f} s ahead of the clock "
-                f"({now_ns * 1e-9:.3f} s)"))
         last = self._last_answered_ns
         older = last is not None and ns < last - 0.5 * self._timer_period * 1e9
         if older and topic == TOPIC_JOINT_STATES.name:
@@ -401,7 +393,10 @@ class ControllerNode(Node):
         if not older:
             self._last_stamp[topic] = ns * 1e-9
         if len(self._sets) > MAX_PENDING_STAMPS:
-            for old in sorted(self._sets)[: len(self._sets) - MAX_PENDING_STAMPS]:
+            # evict the sets farthest from the newest answered tick first: a burst of stamps far
+            # in the future (or past) must not push the real, current observation sets out
+            ref = self._last_answered_ns if self._last_answered_ns is not None else ns
+            for old in sorted(self._sets, key=lambda k: -abs(k - ref))[: len(self._sets) - MAX_PENDING_STAMPS]:
                 self._sets.pop(old, None)
                 self._stamp_msgs.pop(old, None)
         if self._is_new(ns):
