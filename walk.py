@@ -350,9 +350,20 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         if not args.quiet:
             print()
     finally:
-        if recorder is not None:
-            recorder.stop()
         codes = group.stop_all(timeout=2.0)
+        if recorder is not None:
+            # the nodes are gone: let the probe's executor deliver what is still queued (it lags
+            # behind on a loaded machine), then close the bag
+            quiet_since, last_total = time.monotonic(), -1
+            deadline_drain = time.monotonic() + 15.0
+            while time.monotonic() < deadline_drain:
+                total = sum(recorder.counts.values())
+                if total != last_total:
+                    last_total, quiet_since = total, time.monotonic()
+                elif time.monotonic() - quiet_since > 0.5:
+                    break
+                time.sleep(0.05)
+            recorder.stop()
         for sub in (clock, diag, zmp_meas, zmp_ref, commands):
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)

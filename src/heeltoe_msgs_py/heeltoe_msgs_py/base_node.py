@@ -179,7 +179,10 @@ def _finish(node: Node | None, on_shutdown: Iterable[Callable[[], None]], code: 
             node.destroy_node()
         except Exception:  # noqa: BLE001
             pass
-    rclpy.try_shutdown()
+    try:
+        rclpy.try_shutdown()
+    except Exception:  # noqa: BLE001 - the signal handler shut the context down at the same moment
+        pass
     return code
 
 
