@@ -54,6 +54,16 @@ class Feeder:
         }
         self.clock = probe.node.get_clock()
         self.stamps: list[int] = []
+        self.wait_matched()
+
+    def wait_matched(self, timeout: float = 30.0) -> None:
+        """Every observation publisher has matched the controller's subscription (a volatile
+        message sent before that is lost, and its set would never complete)."""
+        deadline = time.monotonic() + timeout
+        while any(p.get_subscription_count() < 1 for p in self.pub.values()):
+            if time.monotonic() > deadline:
+                raise TimeoutError("observation publishers not matched by the controller")
+            time.sleep(0.01)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
