@@ -79,6 +79,7 @@ def nodes(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator["object"]:
     from heeltoe_msgs_py.harness_node import ProcessGroup
 
     group = ProcessGroup(tmp_path / "logs", domain_id=DOMAIN_ID)
+    _wait_for_previous_nodes_to_leave(request)
     try:
         yield group
     finally:
@@ -87,6 +88,21 @@ def nodes(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator["object"]:
         if failed is not None and failed.failed:
             for p in group.procs:
                 print(f"----- {p.name} (exit {p.returncode()}) log tail -----\n{p.tail(40)}")
+
+
+def _wait_for_previous_nodes_to_leave(request: pytest.FixtureRequest, timeout: float = 15.0) -> None:
+    """Isolation: a node an earlier test stopped may still be in the graph for a moment (its
+    /clock and observations would reach this test's nodes); wait until no heeltoe node is left."""
+    import time
+
+    probe = request.getfixturevalue("probe")
+    names = ("heeltoe_sim", "heeltoe_planner", "heeltoe_controller")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        alive = [n for n in probe.node.get_node_names() if n in names]
+        if not alive and probe.node.count_publishers("/clock") == 0:
+            return
+        time.sleep(0.05)
 
 
 @pytest.fixture(scope="session")

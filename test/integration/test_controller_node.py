@@ -106,6 +106,9 @@ class Feeder:
 def controller(request, probe, domain_id, tmp_path_factory, robot):
     from heeltoe_msgs_py.harness_node import ProcessGroup
 
+    from conftest import _wait_for_previous_nodes_to_leave
+
+    _wait_for_previous_nodes_to_leave(request)
     group = ProcessGroup(tmp_path_factory.mktemp("controller_node"), domain_id=domain_id)
     proc = group.start(
         "controller_node",
