@@ -19,7 +19,7 @@
   error on the URDF's real mass distribution), ``planner.transition_residual_m``,
   ``planner.min_zmp_margin_mm``, ``planner.theta_i_deg`` (used) and ``planner.theta_i_thesis_deg``
   (eq. 4.1 unlimited), ``planner.max_joint_speed_rad_s``.
-* Drake (``pydrake.systems.controllers.ZmpPlanner``, LQR on the cart-table model, the same
+* Drake (``pydrake.planning.ZmpPlanner``, LQR on the cart-table model, the same
   reference as a first-order-hold PiecewisePolynomial, COM sampled at the plan's times):
   ``planner.drake_zmp_planner_ms``, ``planner.vs_drake_ratio`` (Drake time / ours) and
   ``planner.drake_zmp_error_mm`` (its cart-table ZMP vs the reference); ``planner.drake_ran`` is
@@ -54,24 +54,35 @@ def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
     return statistics.median(times)
 
 
-def _drake(t: np.ndarray, zmp: np.ndarray, h: float, x0: np.ndarray) -> tuple[float, float] | None:
-    """(time [ms], max cart-table ZMP error [m]) of Drake's ZmpPlanner, or None without pydrake."""
+def _drake(t: np.ndarray, zmp: np.ndarray, h: float, x0: np.ndarray, r_weight: float) -> tuple[float, float, float] | None:
+    """(time [ms], max and RMS cart-table ZMP error [m]) of Drake's ZmpPlanner, or None without
+    pydrake.  Drake solves the single-mass LIPM as an LQR on the cart-table model with the
+    cost  ∫ (y - y_d)ᵀ Q_y (y - y_d) + uᵀ R u  (y = ZMP, u = COM acceleration); Q_y = I and
+    R = ``r_weight`` I.  Its error is evaluated with its own nominal COM acceleration."""
     try:
-        from pydrake.systems.controllers import ZmpPlanner
+        from pydrake.planning import ZmpPlanner  # drake >= 1.20 (was pydrake.systems.controllers)
         from pydrake.trajectories import PiecewisePolynomial
-    except ImportError:
+    except ImportError as err:
+        print(f"  (Drake comparison skipped: {err})")
         return None
+    import logging
 
-    def once() -> np.ndarray:
+    logging.getLogger("drake").setLevel(logging.ERROR)  # "does not end in a stationary condition"
+
+    def once() -> ZmpPlanner:
         zmp_pp = PiecewisePolynomial.FirstOrderHold(t, zmp.T)
         planner = ZmpPlanner()
-        planner.Plan(zmp_pp, x0, h, GRAVITY, np.eye(2), 0.1 * np.eye(2))
-        return np.array([np.asarray(planner.get_nominal_com(float(tk))).ravel()[:2] for tk in t])
+        planner.Plan(zmp_pp, x0, h, GRAVITY, np.eye(2), r_weight * np.eye(2))
+        # sampling the result is part of the job (our BVP returns samples)
+        np.array([np.asarray(planner.get_nominal_com(float(tk))).ravel()[:2] for tk in t])
+        return planner
 
     ms = _median_ms(once, 3)
-    com = once()
-    cart = com - h / GRAVITY * second_difference(t, com)
-    return ms, float(np.max(np.abs(cart - zmp)[1:-1]))
+    planner = once()
+    com = np.array([np.asarray(planner.get_nominal_com(float(tk))).ravel()[:2] for tk in t])
+    acc = np.array([np.asarray(planner.get_nominal_comdd(float(tk))).ravel()[:2] for tk in t])
+    err = np.abs(com - h / GRAVITY * acc - zmp)
+    return ms, float(np.max(err)), float(np.sqrt(np.mean(err**2)))
 
 
 def run() -> dict[str, float]:
@@ -113,12 +124,20 @@ def run() -> dict[str, float]:
     out["planner.zmp_error_mm"] = 1e3 * float(np.max(np.abs(cart_fine - com.zmp)[1:-1]))
     out["planner.rest_correction_mm"] = 1e3 * float(np.max(np.abs(com.correction)))
 
-    drake = _drake(t, ref, h, np.zeros(4))
+    # Drake, same reference, trunk height and sample times, starting at rest on the first ZMP
+    # sample; R = 1e-6 (our jerk_weight's order) tracks best; R = 0.1 is Drake's default
+    x0 = np.array([ref[0, 0], ref[0, 1], 0.0, 0.0])
+    drake = _drake(t, ref, h, x0, 1e-6)
     out["planner.drake_ran"] = 0.0 if drake is None else 1.0
     if drake is not None:
         out["planner.drake_zmp_planner_ms"] = drake[0]
         out["planner.vs_drake_ratio"] = drake[0] / out["planner.zmp_to_com_ms"]
         out["planner.drake_zmp_error_mm"] = 1e3 * drake[1]
+        out["planner.drake_zmp_error_rms_mm"] = 1e3 * drake[2]
+        default = _drake(t, ref, h, x0, 0.1)
+        assert default is not None
+        out["planner.drake_default_weights_zmp_error_mm"] = 1e3 * default[1]
+    return out
     return out
 
 
