@@ -285,6 +285,121 @@ def test_fault_holds_and_the_walk_resumes_where_it_paused(robot, kin, walk_ref):
     assert nxt.state == "WALKING" and nxt.tick == 100
 
 
+def _walk_ticks(c, world, obs, n):
+    """``n`` closed-loop ticks from ``obs``; (last output, next observation)."""
+    out = None
+    for _ in range(n):
+        out = c.update(obs, obs.t)
+        obs = world.step(out.command)
+    return out, obs
+
+
+@pytest.mark.parametrize("detected_after, paused", [(0.05, 0.1), (0.3, 2.0)])
+def test_a_walk_paused_by_a_fault_resumes_at_the_tick_after_the_last_answered(robot, kin, walk_ref,
+                                                                              detected_after, paused):
+    """Whenever the FAULT is detected (``detected_after`` the last answered tick, as the node
+    does after ``sensor_timeout``) and however long it lasts, the first tick after clear_fault
+    answers plan tick k_prev + 1, and from there every command equals, bit for bit, that of an
+    undisturbed controller fed the same observations (no jump, nothing skipped)."""
+    ref_c = PreviewController(robot, walk_ref, _cfg(), kin)
+    c = PreviewController(robot, walk_ref, _cfg(), kin)
+    world = IdealThreeMassWorld(robot, walk_ref, DT)
+    obs = world.reset()
+    ref_c.start(0.0)
+    c.start(0.0)
+    for _ in range(80):
+        out = c.update(obs, obs.t)
+        assert np.array_equal(ref_c.update(obs, obs.t).command.position, out.command.position)
+        obs = world.step(out.command)
+    t_last = obs.t - DT  # the last answered tick (79)
+    c.set_fault("stale sensors", t_last + detected_after)
+    held = c.update(obs, t_last + detected_after + DT)
+    assert held.state == "FAULT" and np.array_equal(held.command.position, out.command.position)
+    t_resume = t_last + detected_after + paused
+    c.clear_fault(t_resume)
+    for j in range(20):  # the same observations, c's clock shifted by the pause
+        mine = c.update(obs, t_resume + j * DT)
+        theirs = ref_c.update(obs, obs.t)
+        assert mine.state == theirs.state == "WALKING" and mine.tick == theirs.tick == 80 + j
+        assert np.array_equal(mine.command.position, theirs.command.position)
+        assert np.array_equal(mine.command.velocity, theirs.command.velocity)
+        obs = world.step(theirs.command)
+    assert c.stats.missed_ticks == 0
+
+
+def test_a_new_reference_is_refused_while_a_walk_is_paused_by_a_fault(robot, kin, walk_ref):
+    """FAULT mid-walk: set_reference raises naming the paused walk; the plan, the held command
+    and, after clear_fault, the walk's next plan tick are unchanged; after DONE it is taken."""
+    c = PreviewController(robot, walk_ref, _cfg(), kin)
+    world = IdealThreeMassWorld(robot, walk_ref, DT)
+    obs = world.reset()
+    c.start(0.0)
+    out, obs = _walk_ticks(c, world, obs, 50)
+    c.set_fault("stale sensors", obs.t + 0.05)
+    assert c.reference_refusal() == "while FAULT (walk paused)"
+    other = _stand_reference(robot, kin, duration=1.0)
+    with pytest.raises(ControllerError, match="FAULT"):
+        c.set_reference(other)
+    with pytest.raises(ControllerError, match="FAULT"):
+        c.apply(c.prepare(c.config, other))
+    assert c.reference is walk_ref and c.state == "FAULT"
+    assert np.array_equal(c.held_command().position, out.command.position)
+    c.clear_fault(obs.t + 1.0)
+    assert c.update(obs, obs.t + 1.0).tick == 50
+    c.update(obs, 1e3)  # past the end
+    assert c.state == "DONE" and c.reference_refusal() is None
+    c.set_reference(other)
+    assert c.reference is other and c.state == "IDLE"
+
+
+@pytest.mark.parametrize("before", ["IDLE", "DONE"])
+def test_a_fault_outside_a_walk_defers_a_new_reference_too(robot, kin, stand_ref, before):
+    """FAULT from IDLE or DONE holds the last safe command: a new reference is refused (the held
+    command would become the new plan's first sample) until the fault clears."""
+    c = PreviewController(robot, stand_ref, _cfg(), kin)
+    obs = IdealThreeMassWorld(robot, stand_ref, DT).reset()
+    if before == "DONE":
+        c.start(0.0)
+    c.update(obs, 0.0)
+    c.update(obs, 1e3)
+    assert c.state == before
+    held = c.held_command().position.copy()
+    c.set_fault("stale sensors", 1e3)
+    assert c.reference_refusal() == "while FAULT"
+    other = _stand_reference(robot, kin, duration=1.0, height=0.5)
+    with pytest.raises(ControllerError, match="FAULT"):
+        c.set_reference(other)
+    assert c.reference is stand_ref and np.array_equal(c.held_command().position, held)
+    c.clear_fault(1e3 + 1.0)
+    assert c.state == before and c.reference_refusal() is None
+    c.set_reference(other)
+    assert c.reference is other and c.state == "IDLE"
+
+
+def test_a_new_reference_is_refused_while_fallen_and_taken_after_a_reset(robot, kin, walk_ref):
+    """FALLEN: set_reference raises naming FALLEN, the held command (the last safe one at rest)
+    does not change; after reset() (the new episode) the reference is taken."""
+    c = PreviewController(robot, walk_ref, _cfg(), kin)
+    world = IdealThreeMassWorld(robot, walk_ref, DT)
+    obs = world.reset()
+    c.start(0.0)
+    out, obs = _walk_ticks(c, world, obs, 30)
+    quat = np.array([0.0, math.sin(math.radians(10.0)), 0.0, math.cos(math.radians(10.0))])  # 20° pitch
+    held = c.update(replace(obs, base_orientation=quat, imu_orientation=quat), obs.t)
+    assert c.state == "FALLEN" and c.reference_refusal() == "while FALLEN"
+    other = _stand_reference(robot, kin, duration=1.0)
+    with pytest.raises(ControllerError, match="FALLEN"):
+        c.set_reference(other)
+    again = c.update(obs, obs.t + DT)
+    assert c.reference is walk_ref and again.state == "FALLEN"
+    assert np.array_equal(again.command.position, out.command.position)
+    assert np.array_equal(again.command.position, held.command.position) and not np.any(again.command.velocity)
+    c.reset()
+    assert c.state == "IDLE" and c.reference_refusal() is None
+    c.set_reference(other)
+    assert c.reference is other
+
+
 def test_missed_ticks_are_counted_and_caught_up(robot, kin, walk_ref):
     """An update 3 ticks after the previous one counts 2 missed ticks."""
     c = PreviewController(robot, walk_ref, _cfg(), kin)

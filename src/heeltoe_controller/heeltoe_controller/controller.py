@@ -39,8 +39,10 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
 
 States: IDLE (hold the plan's first sample; with no plan ``stand_pose(robot, 0.55)``), WALKING,
 DONE (hold the final sample with the last correction frozen, so that nothing jumps), FAULT (set
-by the node on stale sensors: hold the last safe command; the plan pauses and resumes where it
-stopped), FALLEN (latched: hold).
+by the node on stale sensors: hold the last safe command; the plan pauses and resumes with the
+tick after the last one answered, whatever the fault lasted), FALLEN (latched until
+:meth:`PreviewController.reset`: hold).  A new reference is refused while WALKING, FAULT or
+FALLEN (:meth:`PreviewController.reference_refusal`): the plan and the held command stay.
 """
 
 from __future__ import annotations
@@ -242,6 +244,7 @@ class PreviewController:
         self._meas_filt = np.zeros(2)
         self._state_before_fault = IDLE
         self._fault_since: float | None = None
+        self._resume_pending = False  # a walk paused by FAULT: re-anchor t0 at the next tick
         self._t0: float | None = None
         self._k_prev = -1
         self._dq_corr_prev = np.zeros(12)
@@ -296,10 +299,22 @@ class PreviewController:
             deps = np.diff(eps, axis=0, prepend=eps[:1])
         return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms)
 
+    def reference_refusal(self) -> str | None:
+        """Why a new reference cannot be taken now ("while WALKING", "while FAULT (walk paused)",
+        "while FALLEN"), or None when it can (IDLE, DONE).  A walk paused by FAULT is still a walk
+        (taking a plan would restart it mid-stride), a FAULT or FALLEN holds the last safe command
+        (a plan would replace it by the new plan's first sample); the node defers the plan."""
+        if self.state == FAULT:
+            return "while FAULT (walk paused)" if self._state_before_fault == WALKING else "while FAULT"
+        if self.state in (WALKING, FALLEN):
+            return f"while {self.state}"
+        return None
+
     def apply(self, prepared: Prepared) -> None:
         """Swap in a :meth:`prepare` result (call from the control thread, between ticks)."""
-        if prepared.reference is not self._p.reference and self.state == WALKING:
-            raise ControllerError("a new reference is refused while WALKING (take it when IDLE or DONE)")
+        why = self.reference_refusal()
+        if prepared.reference is not self._p.reference and why is not None:
+            raise ControllerError(f"a new reference is refused {why} (take it when IDLE or DONE)")
         old_dt = self._p.config.dt
         new_dt = prepared.config.dt
         if new_dt != old_dt and self._k_prev >= 0:
@@ -335,10 +350,12 @@ class PreviewController:
         return p
 
     def set_reference(self, reference: ReferenceTrajectory | None | Prepared) -> None:
-        """Take a new plan (refused while WALKING) -- a reference, or a :meth:`prepare` result
-        for it computed off the tick; the state returns to IDLE (DONE -> IDLE)."""
-        if self.state == WALKING:
-            raise ControllerError("a new reference is refused while WALKING (take it when IDLE or DONE)")
+        """Take a new plan (refused while WALKING, FAULT or FALLEN: :meth:`reference_refusal`)
+        -- a reference, or a :meth:`prepare` result for it computed off the tick; the state
+        returns to IDLE (DONE -> IDLE)."""
+        why = self.reference_refusal()
+        if why is not None:
+            raise ControllerError(f"a new reference is refused {why} (take it when IDLE or DONE)")
         prepared = reference if isinstance(reference, Prepared) else self.prepare(self.config, reference)
         changed = prepared.reference is not self._p.reference
         self.apply(prepared)
@@ -368,6 +385,7 @@ class PreviewController:
             raise ControllerError(f"cannot start in state {self.state} (only from IDLE or DONE)")
         self._t0 = float(t)
         self._k_prev = -1
+        self._resume_pending = False
         self.law.reset()
         self._meas_filt = np.zeros(2)
         g = self._grid
@@ -385,11 +403,14 @@ class PreviewController:
         self._set_state(FAULT, reason)
 
     def clear_fault(self, t: float | None = None) -> None:
-        """Leave FAULT to the state before it; a walk resumes where it paused."""
+        """Leave FAULT to the state before it; a walk resumes where it paused: the next
+        :meth:`update` answers plan tick k_prev + 1 (the one after the last answered), so
+        t0 is re-anchored there, t0 = t - (k_prev + 1) Δt.  Neither the time at which the
+        fault was detected (``sensor_timeout`` after the last data) nor ``t`` matter."""
         if self.state != FAULT:
             return
-        if self._state_before_fault == WALKING and self._t0 is not None and t is not None and self._fault_since is not None:
-            self._t0 += t - self._fault_since
+        if self._state_before_fault == WALKING:
+            self._resume_pending = True
         self._fault_since = None
         self._set_state(self._state_before_fault, "sensors fresh again")
 
@@ -400,6 +421,8 @@ class PreviewController:
         self._t0 = None
         self._k_prev = -1
         self._dq_corr_prev = np.zeros(12)
+        self._resume_pending = False
+        self._state_before_fault = IDLE
         self._set_state(IDLE, "reset")
 
     # ---- the tick ------------------------------------------------------------------------------
@@ -416,6 +439,9 @@ class PreviewController:
             return self._hold("FALLEN", t)
         g = self._grid
         # plan tick of this observation
+        if self.state == WALKING and self._resume_pending:
+            self._t0 = t - (self._k_prev + 1) * self._dt  # resume after a FAULT: the next plan tick
+            self._resume_pending = False
         if self.state == WALKING and self._t0 is not None:
             k = int(round((t - self._t0) / self._dt))
             k = max(0, min(k, self._last_k))

@@ -28,7 +28,10 @@ Parameters: every controller parameter of the contract with descriptor and range
 the on-set callback (no side effects; refusals name the parameter and the limit); accepted
 values are turned into gains on a worker thread and swapped in atomically between ticks.  A new
 plan is converted and prepared on the worker too; while WALKING it is refused (diagnostics and
-log say so) and taken when IDLE or DONE.  Malformed messages (NaN/inf, wrong names or lengths:
+log say so) and taken when IDLE or DONE.  A walk paused by FAULT and a FALLEN robot refuse it the
+same way (the old plan and the held command stay; ``plan_status``, ``plans_refused``): it is
+taken once the walk is done, resp. after the reset that ends FALLEN.  Malformed messages
+(NaN/inf, wrong names or lengths:
 :class:`heeltoe_msgs_py.conversions.MessageError`) are dropped and counted per topic.
 """
 
@@ -98,7 +101,6 @@ from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 from heeltoe_controller.controller import (
     RANGES,
     TRUNK_STATE_SOURCES,
-    WALKING,
     ControllerConfig,
     ControllerConfigError,
     ControllerError,
@@ -195,7 +197,8 @@ class ControllerNode(Node):
         self._plan_built_gen: dict[str, int] = {}
         self._target_ref: ReferenceTrajectory | None = None
         self._plan_error = ""
-        self._plan_refused_logged = False
+        self._refused_ref: ReferenceTrajectory | None = None  # the target plan last refused (logged once)
+        self._plans_refused = 0
         self._plans_taken = 0
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
         self._job: Future[Prepared] | None = None
@@ -284,13 +287,18 @@ class ControllerNode(Node):
         """Bring the controller to (target config, target plan) -- computed off the tick."""
         ctrl = self.ctrl
         want_ref = ctrl.reference
-        if self._target_ref is not None and self._target_ref is not ctrl.reference:
-            if ctrl.state == WALKING:
-                if not self._plan_refused_logged:
-                    self.get_logger().warning("a new plan arrived while WALKING: refused until the walk is done")
-                    self._plan_refused_logged = True
+        target = self._target_ref
+        if target is not None and target is not ctrl.reference:
+            why = ctrl.reference_refusal()  # WALKING, FAULT, FALLEN: deferred, the old plan stays
+            if why is not None:
+                if self._refused_ref is not target:  # once per plan (and counted)
+                    self._refused_ref = target
+                    self._plans_refused += 1
+                    until = ("a reset" if ctrl.state == "FALLEN" else
+                             "the sensors are fresh again" if why == "while FAULT" else "the walk is done")
+                    self.get_logger().warning(f"a new plan arrived {why}: refused until {until}")
             else:
-                want_ref = self._target_ref
+                want_ref = target
         key = (self._config, want_ref)
         if ctrl.config == key[0] and ctrl.reference is key[1]:
             return
@@ -311,7 +319,7 @@ class ControllerNode(Node):
                 if prepared.reference is not ctrl.reference:
                     ctrl.set_reference(prepared)
                     self._plans_taken += 1
-                    self._plan_refused_logged = False
+                    self._refused_ref = None
                     self.get_logger().info(
                         f"plan taken: {prepared.reference.t.size if prepared.reference else 0} samples, "
                         f"{prepared.reference.duration if prepared.reference else 0:.2f} s"
@@ -646,10 +654,12 @@ class ControllerNode(Node):
             "gain_synthesis_ms": f"{self.ctrl.prepared.synthesis_ms:.3f}",
             "plan_samples": 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
             "plans_taken": self._plans_taken,
+            "plans_refused": self._plans_refused,
             "time_resets": self._time_resets,
             "plan_pending": self._target_ref is not None and self._target_ref is not self.ctrl.reference,
-            "plan_status": self._plan_error or ("new plan refused while WALKING" if (
-                self._target_ref is not None and self._target_ref is not self.ctrl.reference and state == WALKING) else "ok"),
+            "plan_status": self._plan_error or (f"new plan refused {refusal}" if (
+                self._target_ref is not None and self._target_ref is not self.ctrl.reference
+                and (refusal := self.ctrl.reference_refusal()) is not None) else "ok"),
         }
         for name, n in self._dropped.items():
             values[f"dropped {name}"] = n

@@ -18,7 +18,10 @@ valid command (the stand pose before any).  Once a publisher exists (and our ``/
 writer has matched a reader, so that the tick reaches the controller) it waits; a command that
 does not come within ``lockstep_timeout`` (wall) is counted, the last valid command is held
 and the tick stepped anyway ("controller silent: holding last command"); a controller that
-disappears is reported as gone and its last valid command held.  The stream is then a pure
+disappears from the graph (its DDS participant's lease expired, for a killed process) is
+reported as gone and its last valid command held -- both in ``/diagnostics`` (``holding``,
+``controller``) and in the log (a warning when it goes silent, a reminder at most every 5 s
+while it stays silent, one when it is gone).  The stream is then a pure
 function of the commands: two identical runs give bit-identical ``/joint_states``.
 
 *real time* (``lockstep:=false``): physics paced to ``real_time_factor``; the latest valid
@@ -426,9 +429,13 @@ class SimNode(Node):
 
     def _note_controller(self, present: bool) -> None:
         if present:
+            if self._controller == "gone":
+                self.get_logger().info("a /joint_commands publisher is back: following the controller again")
             self._controller = "present"
         elif self._controller == "present":
             self._controller = "gone"
+            what = "the last command" if self._commanded else "the stand pose"
+            self.get_logger().warning(f"controller gone (no /joint_commands publisher left): holding {what}")
 
     def _choose_command(self, obs: Observation, wait: bool) -> JointCommand | None:
         """The command to step tick ``obs.t`` with (``None``: hold the last valid one)."""
@@ -438,7 +445,11 @@ class SimNode(Node):
             self._pacer.wait_until(obs.t, s.real_time_factor)
             with self._cond:
                 cmd, self._latest_cmd = self._latest_cmd, None
-                self._silent = time.monotonic() - self._last_cmd_wall > s.lockstep_timeout
+                silent = time.monotonic() - self._last_cmd_wall > s.lockstep_timeout
+            if silent and not self._silent and self._controller == "present":
+                self.get_logger().warning(
+                    f"no /joint_commands for {s.lockstep_timeout:g} s (wall): controller silent, holding the last command")
+            self._silent = silent
             return cmd
         if not wait:
             self._note_controller(False)
@@ -471,6 +482,10 @@ class SimNode(Node):
             self.get_logger().warning(
                 f"no /joint_commands for t = {obs.t:.3f} s within {s.lockstep_timeout:g} s: holding the last command"
             )
+        else:  # still silent: a reminder at most every 5 s (wall), one tick per lockstep_timeout
+            self.get_logger().warning(
+                f"controller still silent at t = {obs.t:.3f} s ({self._timeouts} lockstep timeouts): holding the last command",
+                throttle_duration_sec=5.0)
         self._silent = True
         return None
 
