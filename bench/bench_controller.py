@@ -76,7 +76,7 @@ def run() -> dict[str, float]:
 
     ref, synthetic = _reference(robot, kin)
     out["controller.reference_is_synthetic"] = synthetic
-    cfg = ControllerConfig(zmp_delay_ticks=1)  # the ideal world reports the ZMP one tick late
+    cfg = ControllerConfig(zmp_delay_ticks=1, plan_zmp_model="three_mass")  # the ideal world: three-mass ZMP, one tick late
     ctrl = PreviewController(robot, ref, cfg, kin)
     gc.collect()
     log = run_closed_loop(ctrl, IdealThreeMassWorld(robot, ref, cfg.dt))

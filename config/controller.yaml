@@ -6,14 +6,22 @@ heeltoe_controller:
     preview_time: 1.6         # [s]
     zmp_weight: 1.0
     jerk_weight: 1.0e-6
-    # The node's default is zmp_feedback: true (the contract).  In PyBullet the heel-strike
-    # impacts of the 0.1 s double support make the ankle-wrench ZMP jump by decimetres, and
-    # integrating that error destabilises the walk (measured: falls 0.7 s in); the preview
-    # controller on the three-mass model (feed-forward + model integral) walks all 12 steps.
-    # walk.py's comparison walk runs zmp_feedback:=true (see README "Status").
-    zmp_feedback: false
-    zmp_filter_time: 0.05     # [s] low-pass of the measured-vs-model ZMP error (when feedback is on)
-    zmp_feedback_gain: 0.3    # share of that error fed to the integral (0.3 walked in one process)
+    # Closed on the measured (ankle force-torque) ZMP, the contract's default.  In PyBullet the
+    # heel/toe edge contacts make that ZMP jump by decimetres for a few ticks, so its
+    # disagreement with the model is low-passed and only partly fed to the integral
+    # (walk measurements: README "Status").
+    zmp_feedback: true
+    zmp_filter_time: 0.05     # [s] low-pass of the measured-vs-model ZMP error
+    zmp_feedback_gain: 0.3    # share of that error fed to the integral
+    plan_zmp_model: whole_body  # the plan's own ZMP: multi-body (URDF), not the thesis' three masses
+    # beyond the thesis (README "Status"): foot force difference control in double support and
+    # against early touchdowns, swing foot placed through the measured trunk pose
+    force_control_gain: 5.0e-5  # [m/(N s)]
+    force_control_time: 1.0     # [s] leak of the relative foot height
+    force_control_limit: 0.01   # [m]
+    swing_foot_feedback: true
+    swing_fade_time: 0.1        # [s]
+    approach_time: 1.0          # [s] IDLE: smooth move from the measured pose to the plan's first sample
     autostart: false
     sensor_timeout: 0.05      # [s] sim time
     contact_force_threshold: 20.0  # [N]

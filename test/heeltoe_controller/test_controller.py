@@ -65,7 +65,10 @@ def table71_ref(robot, kin):
 
 
 def _cfg(**kw) -> ControllerConfig:
-    return ControllerConfig(zmp_delay_ticks=1, **kw)  # the ideal world's sensor delay
+    # the ideal world's sensor delay; its true ZMP is the three-mass one (eq. 2.3), so that is the
+    # model of the plan's own ZMP here (the default, whole_body, is for the URDF world)
+    kw.setdefault("plan_zmp_model", "three_mass")
+    return ControllerConfig(zmp_delay_ticks=1, **kw)
 
 
 # ---- config ----------------------------------------------------------------------------------------

@@ -204,15 +204,16 @@ def test_loaded_squat_step_tracks(robot):
 
 
 def test_feedforward_sine_tracking_error_is_small(robot):
-    """With the base fixed, a 1 Hz, 0.2 rad sine on the knees (positions + velocities) is
-    tracked within 5e-3 rad (max over the last half second)."""
+    """With the base fixed, a 1 Hz, 0.2 rad sine on the knees (positions + velocities), each
+    command being the reference at the END of its control period, is tracked within 5e-3 rad
+    (max over the last half second)."""
     with PyBulletBackend(robot, fixed_base=True) as sim:
         o = sim.reset()
         q0 = o.q.copy()
         errs = []
         w = 2.0 * math.pi
         for k in range(int(1.0 / sim.control_period)):
-            t = o.t
+            t = o.t + sim.control_period  # the command is the state at the end of the period
             q = q0.copy()
             dq = np.zeros(12)
             q[[3, 9]] += 0.2 * math.sin(w * t)

@@ -69,6 +69,7 @@ _log = logging.getLogger(__name__)
 IDLE, WALKING, DONE, FAULT, FALLEN = "IDLE", "WALKING", "DONE", "FAULT", "FALLEN"
 CONTROLLER_STATES = (IDLE, WALKING, DONE, FAULT, FALLEN)
 TRUNK_STATE_SOURCES = ("odom", "kinematics")
+PLAN_ZMP_MODELS = ("whole_body", "three_mass")
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
 MAX_ZMP_DELAY_TICKS = 20
@@ -95,6 +96,11 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "zmp_error_limit": (1e-4, 1.0, "m", "the ZMP error fed to the integral is clipped to this per axis"),
     "zmp_filter_time": (0.0, 2.0, "s", "low-pass time constant of the measured-vs-model ZMP error (0: off)"),
     "zmp_feedback_gain": (0.0, 1.0, "", "share of the measured-vs-model ZMP error fed to the integral"),
+    "force_control_gain": (0.0, 1e-3, "m/(N s)", "foot force difference control: rate of the relative foot height per N of split error"),
+    "force_control_time": (1e-3, 10.0, "s", "foot force difference control: leak time constant of the relative foot height"),
+    "force_control_limit": (0.0, 0.05, "m", "foot force difference control: limit of the relative foot height"),
+    "swing_fade_time": (1e-3, 2.0, "s", "swing foot feedback: time its correction fades out after touchdown"),
+    "approach_time": (0.0, 10.0, "s", "IDLE: time to move from the measured pose to the plan's first sample"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
 }
@@ -109,14 +115,21 @@ class ControllerConfig:
     zmp_weight: float = 1.0  # Q [-]
     jerk_weight: float = 1e-6  # R [-]
     zmp_feedback: bool = True
+    swing_foot_feedback: bool = False  # swing foot placed in odom from the measured trunk pose
+    swing_fade_time: float = 0.1  # [s] that correction fades out after touchdown
     contact_force_threshold: float = 20.0  # [N]
     sensor_timeout: float = 0.05  # [s]
     trunk_state_source: str = "odom"  # odom | kinematics
+    plan_zmp_model: str = "whole_body"  # whole_body | three_mass: the model of the plan's own ZMP p_plan (ε)
     max_correction: float = 0.1  # [m]
     zmp_error_limit: float = 1.0  # [m] clip of e[k] per axis (robustness to contact chatter)
     zmp_delay_ticks: int = 0  # age of the measured ZMP [ticks] (the ideal world's is 1)
     zmp_filter_time: float = 0.0  # [s] low-pass time constant of the measured-vs-model ZMP error (0: off)
     zmp_feedback_gain: float = 1.0  # [-] share of the measured-vs-model ZMP error fed to the integral
+    force_control_gain: float = 0.0  # [m/(N s)] K_f of the foot force difference control (0: off)
+    force_control_time: float = 0.05  # [s] T_f, its leak
+    force_control_limit: float = 0.01  # [m] |Δz| limit
+    approach_time: float = 0.0  # [s] IDLE: minimum-jerk move from the measured pose to the plan's first sample (node: 1.0)
     fall_tilt: float = math.radians(15.0)  # [rad]
     fall_height: float = 0.4  # [m]
 
@@ -142,8 +155,14 @@ class ControllerConfig:
             raise ControllerConfigError(
                 f"zmp_delay_ticks = {self.zmp_delay_ticks!r} must be an integer in [0, {MAX_ZMP_DELAY_TICKS}]"
             )
+        if not isinstance(self.swing_foot_feedback, bool):
+            raise ControllerConfigError(f"swing_foot_feedback = {self.swing_foot_feedback!r} must be a bool")
         if not isinstance(self.zmp_feedback, bool):
             raise ControllerConfigError(f"zmp_feedback = {self.zmp_feedback!r} must be a bool")
+        if self.plan_zmp_model not in PLAN_ZMP_MODELS:
+            raise ControllerConfigError(
+                f"plan_zmp_model = {self.plan_zmp_model!r} must be one of {PLAN_ZMP_MODELS}"
+            )
         if self.trunk_state_source not in TRUNK_STATE_SOURCES:
             raise ControllerConfigError(
                 f"trunk_state_source = {self.trunk_state_source!r} must be one of {TRUNK_STATE_SOURCES}"
@@ -252,6 +271,15 @@ class PreviewController:
         self._last_output: ControllerOutput | None = None
         self._last_safe: JointCommand | None = None
         self._prev_base: tuple[float, np.ndarray] | None = None
+        self._plan_zmp_cache: dict[tuple[int, str], tuple[ReferenceGrid, np.ndarray]] = {}
+        self._approach: tuple[float, np.ndarray, np.ndarray] | None = None  # (t_0, q_0, q_target)
+        self._dz = 0.0  # foot force difference control: relative foot height Δz [m]
+        self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # (R, p predicted at t_k+1)
+        self._swing_corr = [np.zeros(3), np.zeros(3)]  # per foot: sole target offset in base [m], rotation vector [rad]
+        self._swing_w = np.zeros(2)
+        self._swing_rot = [np.zeros(3), np.zeros(3)]
+        self._fz = np.zeros(2)  # vertical ground forces of the feet (l, r) this tick [N]
+        self._q_obs: np.ndarray | None = None
         self._p: Prepared = self.prepare(config or ControllerConfig(), reference)  # type: ignore[has-type]
         self.law = PreviewLaw(self._p.gains)
         self._install(self._p)
@@ -293,11 +321,36 @@ class PreviewController:
             X_pos = grid.trunk_pos[:, :2]
             X_acc = grid.trunk_acc[:, :2]
             DX = d[0] * X_pos + d[2] * X_acc  # D X_ref per axis
-            F = grid.zmp_model - DX - E
+            F = self._plan_zmp(ref, grid, config.plan_zmp_model) - DX - E
             r = grid.zmp - E - F
             eps = r - DX  # = p_ref - p_3m(plan)
             deps = np.diff(eps, axis=0, prepend=eps[:1])
         return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms)
+
+    def _plan_zmp(self, ref: ReferenceTrajectory, grid: ReferenceGrid, model: str) -> np.ndarray:
+        """p_plan (K, 2): the ZMP the planned motion itself produces, on the grid [m].
+
+        ``three_mass``: eq. (2.3)-(2.4) of the plan's three masses (the thesis' controller);
+        ``whole_body``: the multi-body ZMP of the planned joint motion on the URDF
+        (:meth:`heeltoe_planner.kinematics.RobotKinematics.whole_body_zmp`).  The planner's
+        whole-body correction already made the latter equal the reference (3.9 mm RMS at
+        table 7.1) while the three-mass ZMP of that corrected trunk differs from it by the
+        correction itself (~8 cm): with ``three_mass`` the controller would "correct" the plan
+        back by that much.  ε = p_ref - p_plan is then only what is left of the modelling error.
+        """
+        if model == "three_mass":
+            return grid.zmp_model
+        key = (id(grid), model)
+        cached = self._plan_zmp_cache.get(key)
+        if cached is not None and cached[0] is grid:
+            return cached[1]
+        kin = ref.kinematics
+        zmp = np.asarray(kin.whole_body_zmp(grid.t, grid.trunk_pos, grid.trunk_quat, grid.q), dtype=float)  # type: ignore[attr-defined]
+        n = grid.n_plan
+        if n < zmp.shape[0]:
+            zmp[n:] = zmp[n - 1]  # held after the end (the motion is at rest there)
+        self._plan_zmp_cache = {key: (grid, zmp)}
+        return zmp
 
     def reference_refusal(self) -> str | None:
         """Why a new reference cannot be taken now ("while WALKING", "while FAULT (walk paused)",
@@ -383,6 +436,12 @@ class PreviewController:
             raise ControllerError("cannot start: no reference (plan) has been set")
         if self.state not in (IDLE, DONE):
             raise ControllerError(f"cannot start in state {self.state} (only from IDLE or DONE)")
+        left = self.approach_remaining(t)
+        if self.state == IDLE and left > 0.0:
+            raise ControllerError(
+                f"still approaching the plan's first pose for {left:.3f} s (approach_time = {self.config.approach_time} s)"
+            )
+        self._approach = None
         self._t0 = float(t)
         self._k_prev = -1
         self._resume_pending = False
@@ -391,7 +450,22 @@ class PreviewController:
         g = self._grid
         self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self._dq_corr_prev = np.zeros(12)
+        self._dz = 0.0
+        self._swing_corr = [np.zeros(3), np.zeros(3)]
+        self._swing_w = np.zeros(2)
+        self._swing_rot = [np.zeros(3), np.zeros(3)]
         self._set_state(WALKING, f"start at t = {t:.3f} s")
+
+    def approach_remaining(self, t: float) -> float:
+        """Time [s] until the IDLE approach to the plan's first sample is complete (0: there).
+
+        Before the first IDLE tick (no approach begun yet) this is the whole ``approach_time``."""
+        if self.state != IDLE or self._p.reference is None or self.config.approach_time <= 0.0:
+            return 0.0
+        ap = self._approach
+        if ap is None or not np.array_equal(ap[2], self._q_first):
+            return self.config.approach_time
+        return max(0.0, ap[0] + self.config.approach_time - t)
 
     def set_fault(self, reason: str, t: float | None = None) -> None:
         """Enter FAULT (hold the last safe command) -- the node calls this on stale sensors."""
@@ -423,6 +497,12 @@ class PreviewController:
         self._dq_corr_prev = np.zeros(12)
         self._resume_pending = False
         self._state_before_fault = IDLE
+        self._approach = None  # a new episode: approach the plan again from the measured pose
+        self._last_safe = None
+        self._dz = 0.0
+        self._swing_corr = [np.zeros(3), np.zeros(3)]
+        self._swing_rot = [np.zeros(3), np.zeros(3)]
+        self._swing_w = np.zeros(2)
         self._set_state(IDLE, "reset")
 
     # ---- the tick ------------------------------------------------------------------------------
@@ -451,6 +531,8 @@ class PreviewController:
             k = -1
         # 2. trunk state estimate
         R_base, p_base = self._trunk_estimate(obs, max(k, 0))
+        v_base = np.asarray(obs.base_linear_velocity, dtype=float) if self._p.config.trunk_state_source == "odom" else np.zeros(3)
+        self._base_meas = (R_base, p_base + self._dt * v_base)
         tilt = math.acos(max(-1.0, min(1.0, R_base[2, 2])))
         cfg = self._p.config
         if tilt > cfg.fall_tilt or p_base[2] < cfg.fall_height:
@@ -473,6 +555,9 @@ class PreviewController:
             if ah:
                 pa = pa + ah * Ra[:, 2]
             poses[side] = (Ra, pa)
+        self._q_obs = q
+        self._fz[0] = float(poses["l_"][0][2] @ obs.wrench_l.force)
+        self._fz[1] = float(poses["r_"][0][2] @ obs.wrench_r.force)
         meas = measure_zmp({"l_": obs.wrench_l, "r_": obs.wrench_r}, poses, self._thr)
         zmp_meas = None if meas is None else meas.zmp
         if meas is None:
@@ -543,6 +628,8 @@ class PreviewController:
             X[2, over] = 0.0
             law.u[over] = 0.0
         k1 = min(k + 1, self._kmax)
+        if cfg.force_control_gain > 0.0:
+            self._force_control(k1)
         cmd, trunk = self._command(k1, X[0], X[1])
         if k1 >= self._last_k:
             self._set_state(DONE, "end of the plan")
@@ -558,6 +645,119 @@ class PreviewController:
             trunk_position_estimate=p_base,
         )
 
+    def _swing_target(self, k1: int, i: int, target: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Swing foot feedback (beyond the thesis): place the swing sole at its planned pose in
+        ``odom`` through the MEASURED trunk pose (R_b, p_b; p_b predicted to t_k+1 with the
+        measured velocity), not through the planned one:
+
+            p_sole^base = R_bᵀ (p_sole^odom - p_b),   R_sole^base = R_bᵀ R_sole^odom.
+
+        The stance foot's ground contact is compliant: under the rolling load the trunk tilts by
+        ~0.17 deg and sinks ~0.7 mm in single support, which put the swing heel 2.4 mm low, so
+        it struck 90 ms before the plan and carried load the plan did not expect.  Once the foot
+        is planned in contact the offset against the base-relative target is frozen and fades out
+        linearly over ``swing_fade_time``, so the command stays continuous."""
+        g = self._grid
+        corr_p, corr_r = self._swing_corr[i], None
+        if not bool(g.contact[k1, i]):
+            Rb, pb = self._base_meas  # type: ignore[misc]
+            p_w = g.sole_p[k1, i]
+            R_w = g.sole_R[k1, i]
+            t_new = Rb.T @ (p_w - pb)
+            R_new = Rb.T @ R_w
+            self._swing_corr[i] = corr_p = t_new - target
+            dR = R_new @ R.T
+            corr_r = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])  # small-angle vector
+            self._swing_rot[i] = corr_r
+            self._swing_w[i] = 1.0
+            return t_new, R_new
+        w = self._swing_w[i]
+        if w <= 0.0:
+            return target, R
+        w = max(0.0, w - self._dt / self._p.config.swing_fade_time)
+        self._swing_w[i] = w
+        rv = w * self._swing_rot[i]
+        th = float(np.linalg.norm(rv))
+        if th > 1e-12:
+            a = rv / th
+            K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+            dR = np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)
+            R = dR @ R
+        return target + w * corr_p, R
+
+    def _force_control(self, k: int) -> None:
+        """Foot force difference control (Kajita et al. 2010; beyond the thesis).
+
+        A position-controlled robot with both feet on the ground is statically indeterminate:
+        how the load splits between the feet -- and with it the ZMP in double support, where
+        the feet touch only along their heel / toe edges and cannot shift their own centre of
+        pressure -- is set by millimetre errors of the relative foot heights, not by the plan.
+        The desired split follows the reference ZMP p_ref: with the contact points c_l, c_r of
+        the planned feet (the edge they rest on, or the sole centre when flat),
+
+            α_r = clip((p_ref - c_l)·(c_r - c_l) / |c_r - c_l|², 0, 1)   (1 if only r touches,
+            ΔF_d = (2 α_r - 1) (F_l + F_r),   ΔF = F_r - F_l             0 if only l touches)
+
+        and the relative height Δz (right foot down by Δz/2, left foot up by Δz/2) follows
+
+            dΔz/dt = K_f (ΔF_d - ΔF) - Δz / T_f,   |Δz| <= force_control_limit.
+
+        In single support the same law lifts a swing foot that touches the ground early (its
+        desired force is 0), instead of letting it carry load ahead of the plan."""
+        g = self._grid
+        cfg = self._p.config
+        fz = np.maximum(self._fz, 0.0)
+        ftot = float(fz[0] + fz[1])
+        if ftot <= cfg.contact_force_threshold:
+            return
+        cl, cr = bool(g.contact[k, 0]), bool(g.contact[k, 1])
+        if cl and cr:
+            if bool(self._both_flat()[k]):
+                # both feet flat (start, end, flat-foot DS): each foot can shift its own centre
+                # of pressure, the split is not the only way to the ZMP -- and with 2 x 4
+                # stiff contact corners the loop gain is twice an edge's: leave it alone
+                self._dz -= self._dt * self._dz / cfg.force_control_time
+                return
+            pc = self._contact_points()[k]
+            d = pc[1] - pc[0]
+            n2 = float(d @ d)
+            a_r = 0.5 if n2 < 1e-12 else min(1.0, max(0.0, float((g.zmp[k] - pc[0]) @ d) / n2))
+        else:
+            a_r = 1.0 if cr else 0.0
+        err = (2.0 * a_r - 1.0) * ftot - float(fz[1] - fz[0])
+        dz = self._dz + self._dt * (cfg.force_control_gain * err - self._dz / cfg.force_control_time)
+        lim = cfg.force_control_limit
+        self._dz = min(lim, max(-lim, dz))
+
+    def _both_flat(self) -> np.ndarray:
+        """(K,) bool: both planned feet flat on the ground (cached with the contact points)."""
+        self._contact_points()
+        return self._cp_cache[2]
+
+    def _contact_points(self) -> np.ndarray:
+        """(K, 2, 2): per grid tick and foot (l, r) the xy of the planned contact: the heel or
+        toe edge's mid point when the foot is pitched, else the sole's centre (cached)."""
+        g = self._grid
+        cache = getattr(self, "_cp_cache", None)
+        if cache is not None and cache[0] is g:
+            return cache[1]
+        r = self.robot
+        out = np.empty((g.size, 2, 2))
+        flat = np.ones(g.size, dtype=bool)
+        for i in range(2):
+            R = g.sole_R[:, i]  # (K, 3, 3)
+            p = g.sole_p[:, i]
+            heel = p + R[:, :, 0] * r.heel_offset
+            toe = p + R[:, :, 0] * r.toe_offset
+            centre = 0.5 * (heel + toe)
+            pitch_z = R[:, 2, 0]  # z of the foot's x axis: < 0 toe down (heel up), > 0 toe up
+            pt = np.where((pitch_z < -0.01)[:, None], toe, np.where((pitch_z > 0.01)[:, None], heel, centre))
+            out[:, i] = pt[:, :2]
+            flat &= np.abs(pitch_z) <= 0.01
+        flat &= g.contact[:, 0] & g.contact[:, 1]
+        self._cp_cache = (g, out, flat)
+        return out
+
     def _command(self, k1: int, delta: np.ndarray, delta_vel: np.ndarray) -> tuple[JointCommand, TrunkCommand]:
         g = self._grid
         Rt = g.trunk_R[k1]
@@ -568,10 +768,15 @@ class PreviewController:
         sz = Rt[0, 2] * dx + Rt[1, 2] * dy
         q_plan = g.q[k1]
         q = np.empty(12)
+        dz = self._dz
+        swing_fb = self._p.config.swing_foot_feedback and self.state == WALKING and self._base_meas is not None
         for i, side in enumerate(SIDES):
             p = g.sole_p_in_base[k1, i]
-            target = (p[0] - sx, p[1] - sy, p[2] - sz)
+            zs = 0.5 * dz if i == 0 else -0.5 * dz  # world-z shift of this sole: R_tᵀ (0, 0, zs)
+            target = (p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2])
             R = g.sole_R_in_base[k1, i]
+            if swing_fb:
+                target, R = self._swing_target(k1, i, np.asarray(target), R)
             try:
                 q[6 * i : 6 * i + 6] = self._ik.solve(side, R, target)
             except Exception:  # IKError: out of reach / limits -> the nearest feasible pose
@@ -600,7 +805,7 @@ class PreviewController:
             zmodel = zref + self._d[0] * delta
             tick = k
         else:  # IDLE
-            cmd = JointCommand(position=self._q_first.copy(), velocity=np.zeros(12))
+            cmd = self._approach_command(t)
             if g is not None:
                 trunk = TrunkCommand(g.trunk_pos[0].copy(), np.zeros(3), np.zeros(2))
             else:
@@ -619,6 +824,38 @@ class PreviewController:
             tick=tick,
             trunk_position_estimate=p_base,
         )
+
+    def _approach_command(self, t: float) -> JointCommand:
+        """IDLE: a minimum-jerk move to the plan's first sample q_1 over ``approach_time`` T,
+
+            q(t) = q_0 + (q_1 - q_0) s(τ),   s = 10τ³ - 15τ⁴ + 6τ⁵,   τ = (t + Δt - t_0) / T
+
+        (evaluated at the end of the tick, like every command), starting from the measured pose
+        (after a reset) or the last command (a new plan while IDLE), so nothing jumps: a step to
+        the plan's first pose made the stance feet slide ~3 cm in PyBullet, which shifted the
+        whole walk against its reference.  Then q_1 is held."""
+        target = self._q_first
+        T = self.config.approach_time
+        ap = self._approach
+        if ap is None or not np.array_equal(ap[2], target):
+            if self._last_safe is not None:
+                q0 = self._last_safe.position
+            elif self._q_obs is not None:
+                q0 = self._q_obs
+            else:
+                q0 = target
+            ap = (float(t), np.array(q0, dtype=float), target.copy())
+            self._approach = ap
+            _log.info("approaching the plan's first pose from t = %.3f s (%.2f s, max joint change %.3f rad)",
+                      t, T, float(np.max(np.abs(target - ap[1]))))
+        t0, q0, q1 = ap
+        tau = 1.0 if T <= 0.0 else (t + self._dt - t0) / T
+        if tau >= 1.0:
+            return JointCommand(position=q1.copy(), velocity=np.zeros(12))
+        tau = max(tau, 0.0)
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / T
+        return JointCommand(position=q0 + (q1 - q0) * s, velocity=(q1 - q0) * ds)
 
     def held_command(self) -> JointCommand:
         """The command FAULT/FALLEN hold: the last safe one at rest (the first sample before any)."""

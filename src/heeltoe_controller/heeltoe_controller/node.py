@@ -100,6 +100,7 @@ from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
 from heeltoe_controller.controller import (
     RANGES,
+    PLAN_ZMP_MODELS,
     TRUNK_STATE_SOURCES,
     ControllerConfig,
     ControllerConfigError,
@@ -124,9 +125,18 @@ TUNABLE = (
     "zmp_filter_time",
     "zmp_feedback_gain",
     "zmp_delay_ticks",
+    "approach_time",
+    "plan_zmp_model",
+    "force_control_gain",
+    "force_control_time",
+    "force_control_limit",
+    "swing_foot_feedback",
+    "swing_fade_time",
 )
+NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
 MAX_PENDING_STAMPS = 50
+OLD_EPISODE_LEAD_TICKS = 10  # after a time reset, non-joint-state messages this far ahead of it are the old episode's
 
 
 def _ns(stamp: Any) -> int:
@@ -157,6 +167,16 @@ class ControllerNode(Node):
         fd("zmp_error_limit", d.zmp_error_limit)
         fd("zmp_filter_time", d.zmp_filter_time)
         fd("zmp_feedback_gain", d.zmp_feedback_gain)
+        fd("approach_time", NODE_APPROACH_TIME)
+        fd("force_control_gain", d.force_control_gain)
+        fd("force_control_time", d.force_control_time)
+        fd("force_control_limit", d.force_control_limit)
+        fd("swing_fade_time", d.swing_fade_time)
+        self.declare_parameter("swing_foot_feedback", d.swing_foot_feedback, bool_descriptor(
+            "place the swing foot in odom through the measured trunk pose (false: through the planned one)"))
+        self.declare_parameter("plan_zmp_model", d.plan_zmp_model, string_descriptor(
+            "model of the plan's own ZMP in the preview error (whole_body: multi-body ZMP of the planned "
+            "motion; three_mass: eq. 2.3, the thesis)", choices=PLAN_ZMP_MODELS))
         self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
             "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
         self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
@@ -179,6 +199,8 @@ class ControllerNode(Node):
         self._autostart = bool(self.get_parameter("autostart").value)
         self._start_delay = float(self.get_parameter("start_delay").value)
         self._episode_t0: float | None = None  # stamp of this episode's first tick [s]
+        self._last_js_ns: int | None = None  # newest /joint_states stamp
+        self._old_episode_end_ns: int | None = None  # after a time reset: the old episode's last stamp
 
         # ---- state shared with callbacks ----------------------------------------------------
         self._sets: dict[int, dict[str, Any]] = {}  # stamp ns -> topic -> sample
@@ -247,7 +269,9 @@ class ControllerNode(Node):
             v = changes[name] if name in changes else self.get_parameter(name).value
             values[name] = v
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
-                     "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain"):
+                     "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain",
+                     "approach_time", "force_control_gain", "force_control_time", "force_control_limit",
+                     "swing_fade_time"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
@@ -385,6 +409,16 @@ class ControllerNode(Node):
     # ---- sensors -------------------------------------------------------------------------------------
     def _store(self, topic: str, stamp: Any, sample: Any) -> None:
         ns = _ns(stamp)
+        if topic == TOPIC_JOINT_STATES.name:
+            if self._old_episode_end_ns is not None and ns > self._old_episode_end_ns:
+                self._old_episode_end_ns = None  # the new episode is past the old one's stamps
+        elif self._old_episode_end_ns is not None and self._last_js_ns is not None and (
+            self._last_js_ns + OLD_EPISODE_LEAD_TICKS * self._timer_period * 1e9 < ns <= self._old_episode_end_ns
+        ):
+            # in flight from before a sim reset (stamped ahead of the new episode, within the old
+            # one's): dropped -- kept, it would complete a future tick of the new episode with old
+            # data (when that tick's /joint_states is read before its other messages)
+            return
         last = self._last_answered_ns
         older = last is not None and ns < last - 0.5 * self._timer_period * 1e9
         if older and topic == TOPIC_JOINT_STATES.name:
@@ -394,6 +428,8 @@ class ControllerNode(Node):
             # so one late message neither aborts a walk nor trips the freshness check.
             self._time_reset(ns)
             older = False
+        if topic == TOPIC_JOINT_STATES.name:
+            self._last_js_ns = ns
         entry = self._sets.setdefault(ns, {})
         entry[topic] = sample
         if topic == TOPIC_JOINT_STATES.name or ns not in self._stamp_msgs:
@@ -416,6 +452,7 @@ class ControllerNode(Node):
     def _time_reset(self, ns: int) -> None:
         """Stamps went back (a sim reset): a new episode -- forget the old stamps, back to IDLE."""
         self._time_resets += 1
+        self._old_episode_end_ns = self._last_js_ns
         self.get_logger().warning(
             f"observation time went back to {ns * 1e-9:.3f} s (last answered "
             f"{(self._last_answered_ns or 0) * 1e-9:.3f} s): new episode, controller reset to IDLE"
@@ -428,6 +465,10 @@ class ControllerNode(Node):
             self._sets.pop(old, None)
             self._stamp_msgs.pop(old, None)
         self._last_stamp.clear()
+        # the new episode's messages kept aside before its /joint_states are its data: fresh,
+        # so the freshness check does not fault on them (a timer-phase-dependent FAULT tick)
+        for name in self._sets.get(ns, {}):
+            self._last_stamp[name] = ns * 1e-9
         self.ctrl.reset()
         self._check_state_change()
 
@@ -557,7 +598,7 @@ class ControllerNode(Node):
         )
         if self._episode_t0 is None:
             self._episode_t0 = t
-        due = t + 1e-9 >= self._episode_t0 + self._start_delay
+        due = t + 1e-9 >= self._episode_t0 + self._start_delay and self.ctrl.approach_remaining(t) <= 0.0
         if (self._start_requested or autostart) and due:
             self._start_requested = False
             try:

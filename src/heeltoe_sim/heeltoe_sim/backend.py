@@ -47,10 +47,14 @@ equivalent stiffness is ``I_eff k_p / Δt²`` (≈ 2e6 N m/rad for the stance an
 are position-stiff up to their effort limit -- the walk is position-controlled.  (Gains above
 k_p ≈ 0.3 at 1 kHz make the constraint solver chatter; 0.1 does not.)
 
-A command ``(q*, q̇*)`` for tick ``t_k`` is the reference at ``t_k``; over the control period the
-servo reference is extrapolated along the feed-forward velocity, ``q_ref(t) = q* + q̇* (t - t_k)``,
-evaluated at the start of each physics step (Bullet integrates ``q⁺ = q + Δt q̇⁺``, so a joint
-that tracks perfectly reaches ``q* + q̇* T`` at the end of the period).  Targets are clipped into
+A command ``(q*, q̇*)`` answering the observation at ``t_k`` is the state the joints should
+reach at the END of the control period, ``t_k+1 = t_k + T`` (the controller computes it from the
+plan's sample k+1).  Over the period the servo reference runs along the feed-forward velocity
+INTO that point, ``q_ref(t) = q* - q̇* (t_k+1 - t)``, evaluated at the start of each physics step
+(``COMMAND_AT_END``).  Reading the command as the reference at ``t_k`` instead (extrapolated
+to ``q* + q̇* T``) made every joint lead the plan by one tick: 5.9 mrad RMS / 55 mrad max joint
+error and feet rotations 3 deg ahead in double support, against 0.5 / 7 mrad now (table 7.1,
+4 steps, measured with ``tools/closed_loop.py``).  Targets are clipped into
 the URDF position limits; the URDF velocity limits are not enforced (Bullet's array motor
 interface has no velocity cap) -- the planner's joint velocities must respect them.  Applied
 torques (the motor's, without the damping torque) are reported as ``Observation.tau``.
@@ -77,8 +81,10 @@ sole (``ankle_height = 0``), the ZMP of one foot is ``p = a + R_a (-τ_y / F_z, 
 writes ``+τ_y / F_z``: its sensor reports the foot's wrench on the ground (the opposite sign)
 in its mirrored (y right) axes.
 
-The wrench is sampled at the last physics step of the control period (the state the
-Observation reports), not averaged.
+The reading is the MEAN of the wrench over the physics steps of the control period
+(``WRENCH_AVERAGE``): a real sensor's ADC filters before it samples, and a point sample of
+PyBullet's contact solution at a 1 kHz step aliases the heel/toe edge contact chatter into the
+200 Hz stream (measured, 12 steps of table 7.1 in closed loop: lateral ZMP error 27 -> 22 mm RMS).
 
 IMU (at base_link)
 ------------------
@@ -120,7 +126,8 @@ CONTACT_STIFFNESS = 1.0e6  # [N/m] per foot contact point
 CONTACT_DAMPING = 2.0e4  # [N s/m] per foot contact point
 SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change under us
 CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Joint servo")
-WRENCH_AVERAGE = False  # F/T reading averaged over the control period
+WRENCH_AVERAGE = True  # F/T reading averaged over the control period (see "Force-torque sensors")
+COMMAND_AT_END = True  # a command is the reference at the END of its control period (see "Joint servo")
 SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
 SETTLE_HOLD = 0.2  # [s] then held, before t = 0
 FIXED_BASE_CLEARANCE = 0.3  # [m] feet above the ground when fixed_base
@@ -340,6 +347,8 @@ class PyBulletBackend:
             start = self._ref_end
             end = q_cmd + dq_ref * T
             slope = (end - start) / T
+        elif COMMAND_AT_END:
+            start, end, slope = q_cmd - dq_ref * T, q_cmd, dq_ref
         else:
             start, end, slope = q_cmd, q_cmd + dq_ref * T, dq_ref
         moving = bool(np.any(slope != 0.0))
