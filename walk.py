@@ -4,7 +4,11 @@
 Starts ``sim_node``, ``planner_node`` and ``controller_node`` as separate processes (plain
 ``subprocess``, the ``config/*.yaml`` parameter files, DDS kept on localhost in a domain of its
 own), waits until they are ready (topics discovered, plan received, services up -- never a fixed
-sleep), calls ``/heeltoe_controller/start``, shows progress, and stops every node cleanly
+sleep), resets the sim to t = 0 once the sim steps in lockstep with the controller, lets the
+controller start itself at exactly ``start_delay`` (SETTLE_S) of sim time (``autostart``; with
+``--param controller.autostart:=false`` it calls ``/heeltoe_controller/start``), publishes the
+``--push`` pushes up front (stamped with their sim time: the sim starts each at exactly that
+tick), shows progress, and stops every node cleanly
 (SIGINT, wait, then escalate; no orphan process, also on Ctrl-C or when one node dies -- then it
 says which node died and why).  Each run leaves ``runs/<timestamp>/`` (and ``runs/latest``):
 ``summary.json``, ``report.html``, ``walk.gif`` and ``walk.mcap`` (every topic, ROS 2 CDR).
@@ -47,6 +51,7 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
 
 
 SETTLE_S = 3.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+RECORD_MARGIN_S = 0.2  # [s] sim time recorded past the plan's end before the nodes are stopped
 
 
 class WalkFailed(RuntimeError):
@@ -83,9 +88,11 @@ def parse_push(text: str) -> tuple[float, float, float]:
     try:
         t, f = text.split(":", 1)
         fx, fy = (float(v) for v in f.split(","))
+        if not (math.isfinite(float(t)) and float(t) >= 0.0 and math.isfinite(fx) and math.isfinite(fy)):
+            raise ValueError("not finite or TIME < 0")
         return float(t), fx, fy
     except ValueError as err:
-        raise SystemExit(f"--push expects TIME:FX,FY (e.g. 5.5:60,0), got '{text}'") from err
+        raise SystemExit(f"--push expects TIME:FX,FY (sim time >= 0 [s], force on base_link [N], e.g. 5.5:60,0), got '{text}'") from err
 
 
 def load_yaml_params(path: Path, node_name: str) -> dict[str, Any]:
@@ -166,6 +173,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
              params: dict[str, dict[str, Any]], record: bool) -> WalkResult:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PointStamped, WrenchStamped
+    from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
@@ -187,6 +195,13 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     if "start_delay" not in params.get("controller", {}):
         params.setdefault("controller", {})["start_delay"] = SETTLE_S
         eff["controller"]["start_delay"] = SETTLE_S
+    # The controller starts itself at the first tick start_delay after the episode's first one
+    # (sim time): no /start request whose wall-clock arrival could make the start tick vary.
+    # (--param controller.autostart:=false: walk.py calls /heeltoe_controller/start instead.)
+    if "autostart" not in params.get("controller", {}):
+        params.setdefault("controller", {})["autostart"] = True
+        eff["controller"]["autostart"] = True
+    autostart = bool(eff["controller"].get("autostart", False))
     if args.realtime:
         params.setdefault("sim", {})["lockstep"] = False
         eff["sim"]["lockstep"] = False
@@ -269,7 +284,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                         samples = int(float(v.get("plan_samples", "0")))
                     except ValueError:
                         samples = 0
-                    return _state_of(v) == "IDLE" and samples > 0 and v.get("plan_pending", "False") == "False"
+                    # autostart may already walk the episode before the reset: fine, the reset ends it
+                    return ((autostart or _state_of(v) == "IDLE") and samples > 0
+                            and v.get("plan_pending", "False") == "False")
             return False
 
         def sim_time() -> float:
@@ -277,11 +294,43 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             return 0.0 if m is None else m.clock.sec + 1e-9 * m.clock.nanosec
 
         wait_until(controller_ready, args.ready_timeout, "controller received the plan")
+
+        mark: list[int] = []  # len(diag.messages) when the controller's first command was seen
+
+        def sim_lockstepped() -> bool:
+            # The sim decides per tick, from ITS view of the graph, whether to wait for the
+            # controller; until it sees a /joint_commands publisher it free-runs on the wall
+            # clock, and once it waits, a command that does not reach it within lockstep_timeout
+            # is replaced by the held one.  A reset before the loop is closed (seen: the
+            # controller's readers not yet matched to the sim's writers although our probe saw
+            # every endpoint) makes the new episode's first ticks depend on the wall clock.  So:
+            # the controller answers (we see its commands), and then two sim diagnostics show
+            # it stepping on them (controller present, not holding, ticks advancing, no timeout).
+            if not mark:
+                if commands.last is None:
+                    return False
+                mark.append(len(diag.messages))
+            sims = [v for m in diag.messages[mark[0]:] if (v := _diag_values(m, c.NODE_SIM))][-2:]
+            if len(sims) < 2 or not all(v.get("controller") == "present" and v.get("holding") == "False" for v in sims):
+                return False
+            try:
+                return (int(sims[1]["ticks"]) > int(sims[0]["ticks"])
+                        and sims[1]["lockstep_timeouts"] == sims[0]["lockstep_timeouts"])
+            except (KeyError, ValueError):
+                return False
+        if not args.realtime:
+            wait_until(sim_lockstepped, args.ready_timeout, "sim stepping in lockstep with the controller")
         # A deterministic episode: reset the world to t = 0 now that everyone listens (the
         # controller sees time go back and starts a new episode in IDLE).  The idle controller
         # holds the plan's first sample (the whole-body balanced stand pose, trunk ~4 cm behind
-        # the feet); its start_delay (= SETTLE_S, set below) makes the walk begin exactly SETTLE_S
-        # of sim time after the reset, whenever the start request arrives before that.
+        # the feet); its start_delay (= SETTLE_S, set above) with autostart makes the walk begin
+        # exactly SETTLE_S of sim time after the reset.
+        def time_resets(v: dict[str, str]) -> int:
+            try:
+                return int(float(v.get("time_resets", "0")))
+            except ValueError:
+                return 0
+        resets_before = time_resets(ctrl_vals)  # the controller's diagnostics of the old episode say <= this
         res = probe.call_trigger(c.SERVICE_RESET, timeout=10.0)
         if not res.success:
             raise WalkFailed(f"/heeltoe_sim/reset refused: {res.message}")
@@ -292,9 +341,24 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             m = commands.last
             return m is not None and m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec < SETTLE_S
         wait_until(answered_after_reset, args.ready_timeout, "controller answering the new episode")
+
+        def new_episode_diag() -> bool:
+            return any((v := _diag_values(m, c.NODE_CONTROLLER)) and time_resets(v) > resets_before
+                       for m in diag.messages[-30:])
+        wait_until(new_episode_diag, args.ready_timeout, "controller diagnostics of the new episode")
+        # the pushes, up front: each stamped with its sim time, which the sim schedules it for
+        # (tick-exact, whatever the wall clock does); after the reset, which drops pending pushes
+        if pushes:
+            wait_until(lambda: push_pub.get_subscription_count() >= 1, args.ready_timeout, "sim subscribed to /heeltoe_sim/push")
+            for tp, fx, fy in pushes:
+                push_pub.publish(arrays_to_wrench(tp, [fx, fy, 0.0], [0.0, 0.0, 0.0], c.FRAME_BASE))
+                if not args.quiet:
+                    print(f"[{label}] push {fx:+.0f},{fy:+.0f} N (base_link) scheduled for t = {tp:.3f} s", flush=True)
+            if not push_pub.wait_for_all_acked(timeout=Duration(seconds=10)):
+                raise WalkFailed("the sim did not acknowledge the pushes within 10 s")
         # /start may still be refused for a moment ("no data yet" right after the reset): retry
         deadline_start = time.monotonic() + 10.0
-        while True:
+        while not autostart:
             res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
             if res.success:
                 break
@@ -302,7 +366,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")
             check_alive()
             time.sleep(0.02)
-        if sim_time() >= SETTLE_S and not args.quiet:
+        if not autostart and sim_time() >= SETTLE_S and not args.quiet:
             print(f"[{label}] note: the start request came after t = {SETTLE_S} s; this run is not tick-exact")
         # walk
         deadline_wall = time.monotonic() + args.timeout
@@ -312,14 +376,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             check_alive()
             if clock.last is not None:
                 sim_t = clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
-            while pushes and sim_t >= pushes[0][0]:
-                tp, fx, fy = pushes.pop(0)
-                push_pub.publish(arrays_to_wrench(sim_t, [fx, fy, 0.0], [0.0, 0.0, 0.0], c.FRAME_BASE))
-                if not args.quiet:
-                    print(f"\n[{label}] push {fx:+.0f},{fy:+.0f} N at t = {sim_t:.2f} s", flush=True)
             for m in reversed(diag.messages[-10:]):
                 v = _diag_values(m, c.NODE_CONTROLLER)
-                if v:
+                if v and time_resets(v) > resets_before:  # not a late one of the old episode (autostart may have walked it)
                     ctrl_vals = v
                     break
             diag.messages[:-10] = []
@@ -337,6 +396,14 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, err, state)
             if state == "DONE":
                 ok, reason = True, f"walked {n_steps} steps in {sim_t:.2f} s sim time"
+                # the recording must cover the whole walk: on a loaded machine our executor lags
+                # the sim by tens of ms, and what the sim sent but we had not received yet when
+                # its process stops is lost (seen: the last 70 ms, so the metrics' window varied)
+                t_need = t_walk0 + duration + RECORD_MARGIN_S
+                deadline_rec = time.monotonic() + 10.0
+                while record and sim_time() < t_need and time.monotonic() < deadline_rec:
+                    check_alive()
+                    time.sleep(0.02)
                 break
             if state == "FALLEN":
                 raise WalkFailed(f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})")
@@ -345,6 +412,14 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             time.sleep(0.05)
         walk_t = max(0.0, sim_t - t_walk0)
         progress.update(walk_t, walk_t / max(1e-9, time.monotonic() - started), None, state, final=True)
+        if pushes and not args.quiet:
+            for m in reversed(diag.messages):
+                v = _diag_values(m, c.NODE_SIM)
+                if v:
+                    if v.get("late_pushes", "0") != "0":
+                        print(f"[{label}] note: {v['late_pushes']} push(es) reached the sim after their time; "
+                              "this run is not tick-exact")
+                    break
     except WalkFailed as err:
         ok, reason = False, str(err)
         if not args.quiet:
@@ -409,7 +484,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gui", action="store_true", help="PyBullet GUI window (needs a display)")
     ap.add_argument("--no-record", action="store_true", help="no bag, no report (fastest)")
     ap.add_argument("--no-compare", action="store_true", help="skip the zmp_feedback:=false and flat-foot comparison walks")
-    ap.add_argument("--push", action="append", type=parse_push, metavar="TIME:FX,FY", help="push the trunk at sim time TIME (repeatable)")
+    ap.add_argument("--push", action="append", type=parse_push, metavar="TIME:FX,FY", help="push the trunk (base_link axes, FX, FY [N], for the sim's push_duration) from the first tick at or "
+                         "after sim time TIME [s] of the walk's episode (the walk starts at t = %g s); tick-exact (repeatable)" % SETTLE_S)
     ap.add_argument("--out", type=Path, default=ROOT / "runs", help="where runs/<timestamp>/ goes")
     ap.add_argument("--steps", type=int, default=None, help="number of steps (planner n_steps)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
@@ -419,6 +495,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     params = parse_params(args.param)
+    if args.push and len(args.push) > 10:
+        raise SystemExit("--push: at most 10 pushes (they are published up front on a depth-10 topic)")
     if args.steps is not None:
         params["planner"]["n_steps"] = args.steps
     stamp = time.strftime("%Y%m%d-%H%M%S")

@@ -80,7 +80,6 @@ SIM_STALE_ISSUE = (
     "sim (lockstep:=false): a well-formed /joint_commands is applied whatever its stamp, so a "
     "command stamped 0 or older than the last applied one overrides the newer command"
 )
-SIM_PUSH_COUNT_ISSUE = "sim: a refused /heeltoe_sim/push is only logged, no /diagnostics key counts it"
 CTRL_REFUSED_PLAN_COUNT_ISSUE = (
     "controller: a plan refused because its topics disagree ('plan refused: ...' in plan_status) "
     "is counted under no /diagnostics key (only MessageErrors count as 'dropped <topic>')"
@@ -387,7 +386,7 @@ class TestSimJointCommands:
         sim.assert_alive(probe)
         counters = {k: v for k, v in after.items() if "push" in k and k != "pushes"}
         counted = any(v.isdigit() and int(v) - int(before.get(k, "0")) == sent[0] for k, v in counters.items())
-        expect_or_known(counted, SIM_PUSH_COUNT_ISSUE, f"{sent[0]} refused pushes; push keys {counters or 'none'}")
+        expect_or_known(counted, None, f"{sent[0]} refused pushes; push keys {counters or 'none'}")  # refused_pushes
 
     @pytest.mark.parametrize("when", ["zero", "backward"])
     def test_a_stale_stamped_command_is_not_applied(self, sim: SimRig, probe: Any, when: str) -> None:

@@ -37,7 +37,7 @@ from heeltoe_msgs_py.contract import (
     TOPIC_R_ANKLE_FT,
     TopicSpec,
 )
-from heeltoe_msgs_py.conversions import arrays_to_joint_state, stamp_to_sec
+from heeltoe_msgs_py.conversions import arrays_to_joint_state, sec_to_stamp, stamp_to_sec
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup, find_executable, ros_args
 from heeltoe_msgs_py.robot import load_robot, stand_pose
 
@@ -177,6 +177,52 @@ def test_push_topic_moves_the_trunk(sim: NodeProcess, probe: Any) -> None:
     finally:
         probe.node.destroy_publisher(pub)
         probe.node.destroy_subscription(odom.subscription)
+
+
+def test_push_stamped_ahead_starts_exactly_at_its_tick(sim: NodeProcess, probe: Any) -> None:
+    """A push stamped 2 s of sim time ahead waits (``pushes_pending``) and starts at exactly the
+    tick of its stamp: the trunk is at rest in the odometry stamped up to it and 300 N forward
+    have accelerated it (dv = F T / M ~ 19 mm/s) in the one stamped a tick later.  A push stamped
+    in the past (not zero) is applied at once and counted in ``late_pushes``."""
+    odom = probe.collect(TOPIC_ODOM, Odometry)
+    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
+    pub = probe.publisher(TOPIC_PUSH, WrenchStamped)
+    try:
+        wait_until(lambda: pub.get_subscription_count() >= 1, 10.0, "sim subscribed to the push topic")
+        assert probe.call_trigger(SERVICE_RESET).success  # at rest again after the earlier pushes
+        odom.clear()
+        before = diag.wait_for(1, timeout=10.0, predicate=lambda m: diag_values(m) is not None)[-1]
+        late0 = int(diag_values(before)["late_pushes"])
+        now = stamp_to_sec(odom.wait_for(1, timeout=10.0)[-1].header.stamp)
+        t_push = round(now + 2.0, 3)  # on the 5 ms tick grid; 2 s: the 1 Hz diagnostics see it pending
+        push = WrenchStamped()
+        push.header.frame_id = FRAME_ODOM
+        push.header.stamp = sec_to_stamp(t_push)
+        push.wrench.force.x = 300.0
+        pub.publish(push)
+        ns_push = push.header.stamp.sec * 1_000_000_000 + push.header.stamp.nanosec
+        diag.wait_for(1, timeout=10.0, predicate=lambda m: (v := diag_values(m)) is not None and v["pushes_pending"] == "1")
+
+        def stamp(m: Odometry) -> int:
+            return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+        odom.wait_for(1, timeout=10.0, predicate=lambda m: stamp(m) >= ns_push + 5_000_000)
+        msgs = list(odom.messages)
+        at = [m.twist.twist.linear.x for m in msgs if stamp(m) <= ns_push][-1]
+        after = next(m.twist.twist.linear.x for m in msgs if stamp(m) >= ns_push + 5_000_000)
+        print(f"push for t = {t_push:.3f} s: v_x {at * 1e3:.3f} mm/s at its tick, {after * 1e3:.3f} mm/s one tick later")
+        assert abs(at) < 1e-4 and after > 0.010, (at, after)
+        # a stamp in the past (1 ns): applied now, counted late
+        push.header.stamp.sec, push.header.stamp.nanosec = 0, 1
+        push.wrench.force.x = 1.0
+        pub.publish(push)
+        diag.wait_for(1, timeout=10.0,
+                      predicate=lambda m: (v := diag_values(m)) is not None and int(v["late_pushes"]) == late0 + 1)
+        assert probe.call_trigger(SERVICE_RESET).success  # standing for the tests after this one
+    finally:
+        probe.node.destroy_publisher(pub)
+        probe.node.destroy_subscription(odom.subscription)
+        probe.node.destroy_subscription(diag.subscription)
 
 
 def test_inconsistent_rates_are_refused(sim: NodeProcess, probe: Any) -> None:

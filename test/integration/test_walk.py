@@ -134,42 +134,53 @@ def test_comparison_walks_ran(summary) -> None:
         assert "energy_j" in w["metrics"] or not w["ok"], w
 
 
-DETERMINISM_GAP = (
-    "known gap (issue 7): two lockstep walks start at the same tick (t = 3.0 s) and end within 1 mm of each "
-    "other, but not bit-identical; the first ticks after walk.py's /heeltoe_sim/reset are the suspect"
-)
+# summary.json metrics that measure the wall clock or the recording's length (walk.py stops the
+# nodes some wall time after the walk is done), not the physics; every other metric must be equal
+WALL_CLOCK_METRICS = ("timing", "real_time_factor", "message_counts")
+DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward at mid single support of step 2: the push is tick-exact too
 
 
-@pytest.mark.xfail(reason=DETERMINISM_GAP, strict=False)
-def test_two_lockstep_walks_are_identical(summary, tmp_path: Path, domain_id: int) -> None:
-    """Determinism: the same lockstep walk twice gives bit-identical /joint_states and odometry over the walk,
-    and the same outcome and final position in summary.json."""
+def test_two_lockstep_walks_are_identical(tmp_path: Path, domain_id: int) -> None:
+    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
+    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
+    ones, WALL_CLOCK_METRICS, may differ)."""
     from heeltoe_msgs_py.bag import read_bag_rclpy
     import numpy as np
 
     runs = []
     for name in ("a", "b"):
-        proc = _walk(tmp_path / name, domain_id, "--no-compare", "--no-gif")
+        proc = _walk(tmp_path / name, domain_id, "--no-compare", "--no-gif", "--push", DETERMINISM_PUSH)
         run_dir = (tmp_path / name / "latest").resolve()
         runs.append((proc, json.loads((run_dir / "summary.json").read_text()),
                      read_bag_rclpy(run_dir / "walk.mcap", topics=["/joint_states", "/heeltoe_sim/odom"])))
     (p1, s1, b1), (p2, s2, b2) = runs
-    assert p1.returncode == p2.returncode and s1["ok"] == s2["ok"]
-    assert s1["metrics"]["final_position"] == s2["metrics"]["final_position"]
+    assert p1.returncode == p2.returncode and s1["ok"] == s2["ok"], (s1["reason"], s2["reason"])
+    m1 = {k: v for k, v in s1["metrics"].items() if k not in WALL_CLOCK_METRICS}
+    m2 = {k: v for k, v in s2["metrics"].items() if k not in WALL_CLOCK_METRICS}
+    assert m1.keys() == m2.keys() and len(m1) > 20, sorted(set(m1) ^ set(m2))
+    same = lambda a, b: json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # noqa: E731 (NaN == NaN)
+    differ = {k: (m1[k], m2[k]) for k in m1 if not same(m1[k], m2[k])}
+    assert not differ, f"metrics differ: {differ}"
+    assert m1["walk_start_sim_s"] == 3.0
 
-    def by_stamp(msgs, field):  # the last episode (after walk.py's reset), from the walk start on
+    # the walk window (the recording runs on after it for as long as walk.py takes to stop)
+    t0_ns = round(m1["walk_start_sim_s"] * 1e9)
+    t1_ns = round((m1["walk_start_sim_s"] + m1["evaluated_until_s"]) * 1e9)
+    n_ticks = (t1_ns - t0_ns) // 5_000_000 + 1
+
+    def by_stamp(msgs, field):  # the last episode (after walk.py's reset), over the walk
         out = {}
         for _, m in msgs:
             t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
             out[t] = field(m)
-        return {t: v for t, v in out.items() if t >= 3_000_000_000}
+        return {t: v for t, v in out.items() if t0_ns <= t <= t1_ns}
 
     for topic, field in (("/joint_states", lambda m: tuple(m.position) + tuple(m.velocity)),
                          ("/heeltoe_sim/odom", lambda m: (m.pose.pose.position.x, m.pose.pose.position.y,
                                                           m.pose.pose.position.z, m.pose.pose.orientation.w))):
         a, b = by_stamp(b1[topic], field), by_stamp(b2[topic], field)
         common = sorted(set(a) & set(b))
-        assert len(common) >= 0.95 * max(len(a), len(b)) > 0, (topic, len(common), len(a), len(b))
+        assert len(common) == len(a) == len(b) == n_ticks, (topic, len(common), len(a), len(b), n_ticks)
         diff = [t for t in common if a[t] != b[t]]
         assert not diff, f"{topic}: {len(diff)} of {len(common)} samples differ, first at t = {diff[0] * 1e-9:.3f} s"
         assert np.isfinite(np.array([a[t] for t in common])).all()

@@ -738,7 +738,9 @@ def analyse_walk(
     def x_at(t: float) -> float:
         return float(np.interp(t, d.odom_t, d.base_pos[:, 0]))
 
-    final_pos = d.base_pos[-1]
+    # at the plan's end (the recording runs on for as long as walk.py takes to stop it: wall time)
+    i_fin = max(0, int(np.searchsorted(d.odom_t, min(t_plan_end, t_last) + 1e-9, side="right")) - 1)
+    final_pos = d.base_pos[i_fin]
     planned_final = d.plan_com_pos[-1] if have_plan else None
     final_error = float(np.linalg.norm(final_pos[:2] - planned_final[:2])) if planned_final is not None else None
     achieved_distance = float(final_pos[0] - x_at(t0))

@@ -5,8 +5,17 @@ Publishes, every control tick ``t_k`` and in this order, all stamped ``t_k`` (si
 and ``/joint_states`` LAST (it is what the controller answers).  ``/diagnostics`` at 1 Hz (wall)
 and on change.  Subscribes ``/joint_commands`` (JointState: positions + optional velocities)
 and ``/heeltoe_sim/push`` (WrenchStamped: a force on base_link's COM for ``push_duration``;
-its components in ``header.frame_id`` = ``odom`` (or empty) or ``base_link``; the torque is
-ignored).  Serves ``/heeltoe_sim/reset`` (std_srvs/Trigger: a fresh world at t = 0, stand pose).
+its components in ``header.frame_id`` = ``odom`` (or empty) or ``base_link``, the latter rotated
+by the trunk orientation at the tick it starts; the torque is ignored).  A push is applied from
+the first control tick ``t_k >= header.stamp`` on (from that tick's first physics step), so a
+push stamped in the future is scheduled for that sim time, tick-exact whenever it arrives before
+it (a stamp on the tick grid starts exactly there); stamp zero or in the past = the next tick (a
+scheduled push received after its tick is applied at once and counted as ``late_pushes``); a
+stamp more than ``MAX_PUSH_LEAD`` (1 h) ahead of sim time is taken as wall-clock stamped and
+applied at once.  Two pushes starting at the same tick: the later-received one replaces the
+other.  A reset drops the pushes still pending.  Serves ``/heeltoe_sim/reset``
+(std_srvs/Trigger: a fresh world at t = 0, stand pose; in lockstep with a controller answering,
+the new episode waits for the controller from its first tick).
 
 Timing protocol
 ---------------
@@ -111,6 +120,7 @@ DIAG_PERIOD = 1.0  # [s] wall
 GRAPH_POLL = 0.05  # [s] wall: how often the publisher count of /joint_commands is re-read
 WAIT_SLICE = 0.1  # [s] wall: the lockstep wait wakes this often to re-check the graph
 RESYNC_LAG = 0.25  # [s] wall: a pacer that falls behind by more re-anchors instead of bursting
+MAX_PUSH_LEAD = 3600.0  # [s] a push stamped further ahead of sim time is taken as wall-clock stamped: now
 
 
 @dataclass(frozen=True)
@@ -205,7 +215,7 @@ class SimNode(Node):
         self._cmd_for_tick: JointCommand | None = None
         self._latest_cmd: JointCommand | None = None  # real-time mode: newest valid command
         self._last_cmd_wall = -math.inf
-        self._pushes: list[tuple[np.ndarray, str]] = []
+        self._pushes: list[tuple[int, np.ndarray, str]] = []  # (due stamp [ns], force, frame), by arrival
         self._reset_requested = False
         self._reset_done = threading.Event()
         # counters (written under _cond or by the loop thread only)
@@ -215,6 +225,9 @@ class SimNode(Node):
         self._stale = 0
         self._timeouts = 0
         self._push_count = 0
+        self._late_pushes = 0  # scheduled (stamp > 0) but received after their tick had been stepped
+        self._refused_pushes = 0
+        self._prev_tick_ns = -1  # stamp of the last stepped tick of this episode
         self._resets = 0
         self._controller = "absent"  # absent | present | gone
         self._silent = False
@@ -337,10 +350,18 @@ class SimNode(Node):
             if frame not in ("", FRAME_ODOM, FRAME_BASE):
                 raise MessageError(f"push frame_id '{frame}' must be '{FRAME_ODOM}', '{FRAME_BASE}' or empty")
         except MessageError as err:
+            with self._cond:
+                self._refused_pushes += 1
             self.get_logger().warning(f"refused /heeltoe_sim/push: {err}")
             return
+        ns = stamp_ns(msg.header.stamp)
         with self._cond:
-            self._pushes.append((w.force, frame))
+            if ns > self._awaiting_ns + int(MAX_PUSH_LEAD * 1e9):
+                self.get_logger().warning(
+                    f"/heeltoe_sim/push stamped {ns * 1e-9:.3f} s, more than {MAX_PUSH_LEAD:g} s after sim time "
+                    f"{self._awaiting_ns * 1e-9:.3f} s (a wall-clock stamp?): applied now")
+                ns = 0
+            self._pushes.append((ns, w.force, frame))
             self._cond.notify_all()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -350,7 +371,12 @@ class SimNode(Node):
             self._cond.notify_all()
         ok = self._reset_done.wait(timeout=10.0)
         response.success = bool(ok)
-        response.message = "world reset: t = 0, stand pose" if ok else "reset did not complete within 10 s"
+        if not ok:
+            response.message = "reset did not complete within 10 s"
+        elif self._settings.lockstep and self._controller == "present" and not self._silent:
+            response.message = "world reset: t = 0, stand pose; lockstep with the controller from the first tick"
+        else:
+            response.message = f"world reset: t = 0, stand pose; controller {self._controller}: free-running until one answers"
         return response
 
     # ---- the stepping loop (own thread) ------------------------------------------------------------
@@ -390,12 +416,20 @@ class SimNode(Node):
         with self._cond:
             if self._reset_requested or self._stop.is_set():
                 return
-            pushes, self._pushes = self._pushes, []
-        for force, frame in pushes:
+            # due: stamped at or before this tick (zero or past = now); the rest waits for its tick
+            tick_ns = self._awaiting_ns
+            pushes = [ps for ps in self._pushes if ps[0] <= tick_ns]
+            self._pushes = [ps for ps in self._pushes if ps[0] > tick_ns]
+        for due_ns, force, frame in pushes:
+            if 0 < due_ns <= self._prev_tick_ns:
+                self._late_pushes += 1
+                self.get_logger().warning(
+                    f"/heeltoe_sim/push for t = {due_ns * 1e-9:.3f} s arrived late: applied at t = {obs.t:.3f} s")
             if frame == FRAME_BASE:
                 force = rotation_matrix_from_quat(obs.base_orientation) @ force
             self._backend.push(force, self._settings.push_duration)
             self._push_count += 1
+        self._prev_tick_ns = tick_ns
         self._obs = self._backend.step(cmd)
         self._commanded = self._commanded or cmd is not None
         self._ticks += 1
@@ -412,6 +446,7 @@ class SimNode(Node):
             self._backend.close()
             self._backend = self._make_backend(settings)
         self._obs = self._backend.reset()
+        self._prev_tick_ns = -1
         self._commanded = False
         self._resets += 1
         self._pacer.reset()
@@ -522,7 +557,7 @@ class SimNode(Node):
         level, message = self._status()
         with self._cond:
             refused, last_refusal, stale = self._refused, self._last_refusal, self._stale
-        key = (level, message, refused, self._timeouts, self._resets)
+        key = (level, message, refused, self._timeouts, self._resets, self._push_count, self._late_pushes)
         if key == self._diag_key and now - self._diag_wall < DIAG_PERIOD:
             return
         wall0, sim0 = self._rtf_window
@@ -543,6 +578,9 @@ class SimNode(Node):
             "stale_commands": stale,
             "lockstep_timeouts": self._timeouts,
             "pushes": self._push_count,
+            "pushes_pending": len(self._pushes),
+            "late_pushes": self._late_pushes,
+            "refused_pushes": self._refused_pushes,
             "resets": self._resets,
             "physics_rate_hz": self._backend.physics_rate_hz,
             "control_rate_hz": self._backend.control_rate_hz,
