@@ -54,13 +54,32 @@ def _pairs(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def yaml_controller_config() -> ControllerConfig:
+    """ControllerConfig with config/controller.yaml's values (as walk.py runs the node)."""
+    from pathlib import Path
+
+    import yaml
+
+    from heeltoe_controller.node import NODE_APPROACH_TIME
+
+    data = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "controller.yaml").read_text())
+    params = dict(data["heeltoe_controller"]["ros__parameters"])
+    fields = set(ControllerConfig.__dataclass_fields__)
+    kw: dict[str, Any] = {"approach_time": NODE_APPROACH_TIME}
+    kw.update({k: v for k, v in params.items() if k in fields})
+    for k, v in kw.items():
+        if isinstance(v, int) and not isinstance(v, bool) and isinstance(getattr(ControllerConfig, k, 0.0), float):
+            kw[k] = float(v)
+    return ControllerConfig(**kw)
+
+
 def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any] | None = None,
         pushes: list[tuple[float, float, float]] | None = None, backend_hook: Any = None) -> dict[str, Any]:
     robot = load_robot()
     params = replace(WalkParams(), **plan_kw)
     plan = make_plan(params, robot)
     ref = ReferenceTrajectory.from_plan(plan, robot)
-    cfg = replace(ControllerConfig(), **ctrl_kw)
+    cfg = replace(yaml_controller_config(), **ctrl_kw)
     ctrl = PreviewController(robot, ref, cfg)
     backend = PyBulletBackend(robot, 1000.0, cfg.rate_hz, stand_height=params.trunk_height, **(sim_kw or {}))
     if backend_hook is not None:
