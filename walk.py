@@ -51,6 +51,8 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
 
 
 SETTLE_S = 3.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+RECORD_WAIT_TOPICS = ("/joint_states", "/heeltoe_sim/odom", "/l_ankle_ft/wrench", "/r_ankle_ft/wrench",
+                      "/joint_commands", "/heeltoe_controller/zmp_measured", "/heeltoe_controller/zmp_reference")
 RECORD_MARGIN_S = 0.2  # [s] sim time recorded past the plan's end before the nodes are stopped
 
 
@@ -402,6 +404,14 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 t_need = t_walk0 + duration + RECORD_MARGIN_S
                 deadline_rec = time.monotonic() + 10.0
                 while record and sim_time() < t_need and time.monotonic() < deadline_rec:
+                    check_alive()
+                    time.sleep(0.02)
+                # and every state stream the metrics read has reached t_need in the recorder
+                # itself (its subscriptions are served after /clock's on a loaded machine)
+                need_ns = int(t_need * 1e9)
+                while recorder is not None and time.monotonic() < deadline_rec and any(
+                    (recorder.newest_stamp_ns(tp) or -1) < need_ns for tp in RECORD_WAIT_TOPICS
+                ):
                     check_alive()
                     time.sleep(0.02)
                 break

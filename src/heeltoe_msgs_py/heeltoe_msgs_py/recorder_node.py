@@ -31,6 +31,26 @@ _log = logging.getLogger(__name__)
 _STOP = object()
 
 
+# types whose serialisation starts with a builtin_interfaces/Time (a std_msgs/Header first, or
+# rosgraph_msgs/Clock): their stamp is readable from the raw CDR bytes without deserialising
+STAMP_FIRST_TYPES = frozenset({
+    "sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu", "geometry_msgs/msg/WrenchStamped",
+    "geometry_msgs/msg/PointStamped", "nav_msgs/msg/Odometry", "nav_msgs/msg/Path",
+    "diagnostic_msgs/msg/DiagnosticArray", "rosgraph_msgs/msg/Clock",
+})
+
+
+def _cdr_stamp_ns(data: bytes) -> int | None:
+    """Time (sec int32, nanosec uint32) right after the 4-byte CDR encapsulation header [ns]."""
+    kind = data[1]
+    order = "little" if kind in (1, 3) else "big"
+    sec = int.from_bytes(data[4:8], order, signed=True)
+    nsec = int.from_bytes(data[8:12], order, signed=False)
+    if nsec >= 1_000_000_000:
+        return None
+    return sec * 1_000_000_000 + nsec
+
+
 class Recorder:
     """Raw-subscribe to ``topics`` (default: every contract topic) on ``node`` and write ``bag_path``.
 
@@ -56,6 +76,8 @@ class Recorder:
         self._writer: BagWriter | None = None
         self._thread: threading.Thread | None = None
         self._received: dict[str, int] = {t.name: 0 for t in self.topics}
+        self._newest_ns: dict[str, int] = {}
+        self._stamped = {t.name for t in self.topics if t.msg_type in STAMP_FIRST_TYPES}
         self._errors = 0
 
     # ---- life cycle -------------------------------------------------------------------------
@@ -106,6 +128,12 @@ class Recorder:
         """Messages received per topic so far (all are written by the time ``stop()`` returns)."""
         return dict(self._received)
 
+    def newest_stamp_ns(self, topic: str) -> int | None:
+        """The ``header.stamp`` (``clock`` for /clock) of the latest message received on ``topic``
+        [ns] -- per topic messages arrive in order, so after a sim reset it is the new episode's --
+        or None (nothing yet, or a type whose first field is not a stamp)."""
+        return self._newest_ns.get(topic)
+
     @property
     def write_errors(self) -> int:
         return self._errors
@@ -118,6 +146,8 @@ class Recorder:
     def _callback_for(self, topic: str) -> Any:
         put = self._queue.put
         received = self._received
+        newest = self._newest_ns
+        stamped = topic in self._stamped
 
         # two required parameters: rclpy then passes the message info (receive/source stamps)
         def on_message(data: bytes, info: Any) -> None:
@@ -128,6 +158,10 @@ class Recorder:
                 log_ns = int(info.get("received_timestamp") or now)
                 pub_ns = int(info.get("source_timestamp") or log_ns)
             received[topic] += 1
+            if stamped and len(data) >= 12:
+                ns = _cdr_stamp_ns(data)
+                if ns is not None:
+                    newest[topic] = ns  # the latest received (a topic arrives in order; a sim reset goes back)
             put((topic, data, log_ns, pub_ns))
 
         return on_message
