@@ -47,13 +47,10 @@ def summary(walk_run) -> dict:
 
 
 ZMP_GAP = (
-    "known gap (issue 6): the measured ZMP (ankle wrenches) misses the reference by ~120 mm RMS in x: "
-    "heel-strike and toe-slap impacts of the 0.1 s double support make the contact wrenches spike; "
-    "the trunk motion itself is on plan (final position within 3 cm)"
-)
-PITCH_EVENT_GAP = (
-    "known gap (issue 6): the maximum toe-off / heel-strike pitch matches the plan within 0.4 deg, but "
-    "per event the first steps' toe-off reaches up to ~5 deg less than planned"
+    "known gap (issue 6): the measured ZMP (ankle wrenches) misses the reference by ~39/22 mm RMS (x/y, "
+    "table 7.1, 12 steps; ~33/21 mm over these 4): 42 % of the squared error is the swing heel touching "
+    "down ~65 ms early (the stance foot tips on its toe edge, where the thesis' ZMP reaches with zero "
+    "margin), 27 % the double support's load split, 16 % the foot-flat after it (README 'Status')"
 )
 
 
@@ -86,7 +83,6 @@ def test_feet_really_rotate_to_the_planned_angles(summary) -> None:
     assert abs(m["heel_strike_max_deg"] - m["heel_strike_planned_max_deg"]) <= 2.0
 
 
-@pytest.mark.xfail(reason=PITCH_EVENT_GAP, strict=False)
 def test_every_toe_off_and_heel_strike_within_2deg(summary) -> None:
     """Each toe-off and heel-strike event reaches its planned pitch within 2 deg."""
     assert summary["metrics"]["foot_pitch_max_error_deg"] <= 2.0
@@ -121,12 +117,13 @@ def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> No
     missing = [t.name for t in ALL_TOPICS if t.name != "/heeltoe_sim/push" and not data.get(t.name)]
     assert not missing, f"bag lacks {missing}"
     html = (run_dir / "report.html").read_text()
-    assert "zmp_feedback:=true" in html and "flat foot" in html
+    assert ("zmp_feedback:=false" in html or "zmp_feedback:=true" in html) and "flat foot" in html
 
 
 def test_comparison_walks_ran(summary) -> None:
-    """The zmp_feedback:=true and flat-foot walks ran and their metrics (or why not) are in the summary."""
-    for name in ("zmp_feedback_on", "flat_foot"):
+    """The flipped-zmp_feedback and flat-foot walks ran and their metrics (or why not) are in the summary."""
+    feedback_variant = "no_zmp_feedback" if "no_zmp_feedback" in summary["walks"] else "zmp_feedback_on"
+    for name in (feedback_variant, "flat_foot"):
         w = summary["walks"][name]
         assert w["reason"], w
         # the flat-foot baseline may be refused by the planner (out of the legs' reach at 0.6 m
