@@ -54,7 +54,7 @@ DIAG_TIMEOUT = 5.0  # [s] wall: /diagnostics comes at 1 Hz
 # rclpy checks a value's type against the parameter's descriptor before the node's own
 # on-set callback runs, and answers with this text, which names neither the parameter nor
 # what would be accepted.
-WRONG_TYPE_ISSUE = (
+WRONG_TYPE_ISSUE_WAS = (
     "rclpy's descriptor check refuses a wrong type before the node's on-set callback, with "
     "\"Wrong parameter type, expected 'Type.X' got 'Type.Y'\", which does not name the parameter"
 )
@@ -64,6 +64,7 @@ PLANNER_FORCE_ISSUE = (
 )
 
 
+WRONG_TYPE_ISSUE = None  # fixed: heeltoe_msgs_py.base_node.enforce_parameter_types names the parameter
 PLANNER_FORCE_ISSUE = None  # fixed: the planner node prefixes the refusal with the changed parameter(s)
 
 # ---- helpers ---------------------------------------------------------------------------------

@@ -116,6 +116,9 @@ CTRL_ODOM_QUAT_ISSUE = (
 # check in conversions.imu_to_arrays / odometry_to_arrays.
 CTRL_VELOCITY_LENGTH_ISSUE = CTRL_JOINT_LIMIT_ISSUE = CTRL_STALE_STAMP_ISSUE = None  # type: ignore[assignment]
 CTRL_FUTURE_FLOOD_ISSUE = CTRL_IMU_QUAT_ISSUE = CTRL_ODOM_QUAT_ISSUE = None  # type: ignore[assignment]
+# fixed: the sim drops (and counts as stale) a command older than the newest of the episode; the
+# controller counts unusable plans as plans_rejected
+SIM_STALE_ISSUE = CTRL_REFUSED_PLAN_COUNT_ISSUE = None  # type: ignore[assignment]
 
 # ---- helpers ---------------------------------------------------------------------------------
 def expect_or_known(ok: bool, issue: str | None, detail: str) -> None:

@@ -56,11 +56,23 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from heeltoe_controller.controller import (
+    PLAN_ZMP_MODELS,
+    RANGES,
+    TRUNK_STATE_SOURCES,
+    ControllerConfig,
+    ControllerConfigError,
+    ControllerError,
+    Prepared,
+    PreviewController,
+)
+from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
     DIAG_WARN,
     bool_descriptor,
+    enforce_parameter_types,
     float_descriptor,
     int_descriptor,
     main_wrapper,
@@ -97,18 +109,6 @@ from heeltoe_msgs_py.conversions import (
 )
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
-
-from heeltoe_controller.controller import (
-    RANGES,
-    PLAN_ZMP_MODELS,
-    TRUNK_STATE_SOURCES,
-    ControllerConfig,
-    ControllerConfigError,
-    ControllerError,
-    PreviewController,
-    Prepared,
-)
-from heeltoe_controller.reference import ReferenceTrajectory
 
 SENSOR_TOPICS = (TOPIC_JOINT_STATES, TOPIC_L_ANKLE_FT, TOPIC_R_ANKLE_FT, TOPIC_IMU, TOPIC_ODOM)
 PLAN_TOPICS = (TOPIC_PLAN_JOINT_TRAJECTORY, TOPIC_PLAN_ZMP, TOPIC_PLAN_COM)
@@ -221,6 +221,7 @@ class ControllerNode(Node):
         self._plan_error = ""
         self._refused_ref: ReferenceTrajectory | None = None  # the target plan last refused (logged once)
         self._plans_refused = 0
+        self._plans_rejected = 0  # plans that could not be used at all (see _plan_built)
         self._plans_taken = 0
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
         self._job: Future[Prepared] | None = None
@@ -250,6 +251,7 @@ class ControllerNode(Node):
         self.create_service(Trigger, SERVICE_START, self._on_start)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._parameters_set)
+        enforce_parameter_types(self)
         self._timer = self.create_timer(self._config.dt, self._on_timer)
         self._timer_period = self._config.dt
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -404,6 +406,7 @@ class ControllerNode(Node):
         except Exception as err:  # noqa: BLE001 - reported, the old plan stays
             self._plan_error = f"plan refused: {err}"
         if self._plan_error:
+            self._plans_rejected += 1  # an unusable plan (topics that disagree, malformed, ...)
             self.get_logger().error(self._plan_error)
 
     # ---- sensors -------------------------------------------------------------------------------------
@@ -696,6 +699,7 @@ class ControllerNode(Node):
             "plan_samples": 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
             "plans_taken": self._plans_taken,
             "plans_refused": self._plans_refused,
+            "plans_rejected": self._plans_rejected,
             "time_resets": self._time_resets,
             "plan_pending": self._target_ref is not None and self._target_ref is not self.ctrl.reference,
             "plan_status": self._plan_error or (f"new plan refused {refusal}" if (

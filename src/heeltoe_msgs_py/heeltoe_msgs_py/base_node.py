@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from typing import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -75,6 +75,61 @@ def string_descriptor(
         read_only=read_only,
         additional_constraints=extra.strip(),
     )
+
+
+_TYPE_NAMES = {
+    ParameterType.PARAMETER_BOOL: "bool",
+    ParameterType.PARAMETER_INTEGER: "integer",
+    ParameterType.PARAMETER_DOUBLE: "double",
+    ParameterType.PARAMETER_STRING: "string",
+    ParameterType.PARAMETER_BYTE_ARRAY: "byte array",
+    ParameterType.PARAMETER_BOOL_ARRAY: "bool array",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "integer array",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "double array",
+    ParameterType.PARAMETER_STRING_ARRAY: "string array",
+    ParameterType.PARAMETER_NOT_SET: "not set",
+}
+
+
+def enforce_parameter_types(node: Node) -> None:
+    """Refuse a wrong-typed parameter value with a reason that names the parameter.
+
+    rclpy's own check ("Wrong parameter type, expected 'Type.DOUBLE' got 'Type.STRING'") runs
+    before any on-set callback and names neither the parameter nor the value.  Call this after
+    every parameter is declared and after the node's own on-set callback is added: it records
+    each declared parameter's type, lets rclpy pass any type (``dynamic_typing``), and adds an
+    on-set callback -- run first -- that refuses a value of another type (an integer for a double
+    too, as ROS 2 does: write ``100.0``), restoring the descriptor's type that rclpy's dynamic
+    typing overwrote.  An undeclare (a NOT_SET value) is refused the same way."""
+    descriptors = node._descriptors  # noqa: SLF001 - rclpy keeps them here; no public setter
+    kinds: dict[str, int] = {}
+    for name, desc in descriptors.items():
+        if desc.dynamic_typing:
+            continue  # declared dynamic on purpose
+        kinds[name] = int(desc.type)
+        desc.dynamic_typing = True
+
+    def check(params: list) -> object:
+        from rcl_interfaces.msg import SetParametersResult
+
+        for prm in params:
+            want = kinds.get(prm.name)
+            if want is None:
+                continue
+            got = int(prm.type_.value)
+            if got != want:
+                descriptors[prm.name].type = want  # dynamic typing set it to the refused value's
+                return SetParametersResult(
+                    successful=False,
+                    reason=(
+                        f"{prm.name} = {prm.value!r} has the wrong type ({_TYPE_NAMES.get(got, got)}): "
+                        f"{prm.name} must be a {_TYPE_NAMES.get(want, want)}"
+                        + (f" (write {float(prm.value)!r})" if want == ParameterType.PARAMETER_DOUBLE and got == ParameterType.PARAMETER_INTEGER else "")
+                    ),
+                )
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(check)  # inserted first: runs before the node's own
 
 
 def check_range(name: str, value: float, lo: float, hi: float) -> str | None:

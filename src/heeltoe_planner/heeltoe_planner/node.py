@@ -36,6 +36,7 @@ from heeltoe_msgs_py.base_node import (
     DIAG_OK,
     DIAG_WARN,
     bool_descriptor,
+    enforce_parameter_types,
     float_descriptor,
     int_descriptor,
     main_wrapper,
@@ -92,12 +93,16 @@ class PlannerNode(Node):
             else:
                 self.declare_parameter(name, float(getattr(d, name)), float_descriptor(text, lo, hi))
         self.declare_parameter("heel_toe", d.heel_toe, bool_descriptor("true: heel-toe walking; false: flat-foot baseline"))
-        self.declare_parameter("ik_method", d.ik_method, string_descriptor("leg inverse kinematics (thesis 6.4)", choices=IK_METHODS))
+        self.declare_parameter(
+            "ik_method", d.ik_method, string_descriptor("leg inverse kinematics (thesis 6.4)", choices=IK_METHODS)
+        )
         for name, (lo, hi, unit, desc) in EXTRA_RANGES.items():
             default = MAX_FOOT_PITCH if name == "max_foot_pitch" else SWING_HEIGHT
             self.declare_parameter(name, float(default), float_descriptor(f"{desc} [{unit}]", lo, hi))
         self.declare_parameter(
-            "robot_config", str(default_robot_config_path()), string_descriptor("robot description YAML (read-only)", read_only=True)
+            "robot_config",
+            str(default_robot_config_path()),
+            string_descriptor("robot description YAML (read-only)", read_only=True),
         )
         self.robot = load_robot(self.get_parameter("robot_config").value or None)
         from heeltoe_planner.inverse_kinematics import make_ik
@@ -106,7 +111,9 @@ class PlannerNode(Node):
         self.kin = RobotKinematics(self.robot)
         self.analytic_ik = make_ik("analytic", self.robot)
 
-        self.pub_traj = self.create_publisher(JointTrajectory, TOPIC_PLAN_JOINT_TRAJECTORY.name, qos_profile(TOPIC_PLAN_JOINT_TRAJECTORY))
+        self.pub_traj = self.create_publisher(
+            JointTrajectory, TOPIC_PLAN_JOINT_TRAJECTORY.name, qos_profile(TOPIC_PLAN_JOINT_TRAJECTORY)
+        )
         self.pub_zmp = self.create_publisher(Path, TOPIC_PLAN_ZMP.name, qos_profile(TOPIC_PLAN_ZMP))
         self.pub_com = self.create_publisher(Path, TOPIC_PLAN_COM.name, qos_profile(TOPIC_PLAN_COM))
         self.pub_markers = self.create_publisher(MarkerArray, TOPIC_PLAN_FOOTSTEPS.name, qos_profile(TOPIC_PLAN_FOOTSTEPS))
@@ -129,6 +136,7 @@ class PlannerNode(Node):
         self._worker.start()
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accepted)
+        enforce_parameter_types(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"planning {params} with robot {self.robot.source}")
 

@@ -51,16 +51,17 @@ import math
 import threading
 import time
 from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from nav_msgs.msg import Odometry
 from std_srvs.srv import Trigger
 
 from heeltoe_msgs_py.base_node import (
@@ -68,6 +69,7 @@ from heeltoe_msgs_py.base_node import (
     DIAG_OK,
     DIAG_WARN,
     bool_descriptor,
+    enforce_parameter_types,
     check_range,
     float_descriptor,
     main_wrapper,
@@ -204,7 +206,8 @@ class SimNode(Node):
             "l_": self.create_publisher(WrenchStamped, TOPIC_L_ANKLE_FT.name, qos_profile(TOPIC_L_ANKLE_FT)),
             "r_": self.create_publisher(WrenchStamped, TOPIC_R_ANKLE_FT.name, qos_profile(TOPIC_R_ANKLE_FT)),
         }
-        self._ft_frames = {"l_": TOPIC_L_ANKLE_FT.frame_id, "r_": TOPIC_R_ANKLE_FT.frame_id}
+        # the contract gives both F/T topics a frame_id (TopicSpec.frame_id is optional in general)
+        self._ft_frames = {"l_": cast(str, TOPIC_L_ANKLE_FT.frame_id), "r_": cast(str, TOPIC_R_ANKLE_FT.frame_id)}
         self._pub_js = self.create_publisher(JointState, TOPIC_JOINT_STATES.name, qos_profile(TOPIC_JOINT_STATES))
         self._pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS.name, qos_profile(TOPIC_DIAGNOSTICS))
 
@@ -214,6 +217,7 @@ class SimNode(Node):
         self._awaiting_ns = -1  # stamp of the tick the loop waits a command for
         self._cmd_for_tick: JointCommand | None = None
         self._latest_cmd: JointCommand | None = None  # real-time mode: newest valid command
+        self._latest_cmd_ns = -1  # its stamp: an older-stamped command never replaces it (this episode)
         self._last_cmd_wall = -math.inf
         self._pushes: list[tuple[int, np.ndarray, str]] = []  # (due stamp [ns], force, frame), by arrival
         self._reset_requested = False
@@ -248,6 +252,7 @@ class SimNode(Node):
         self.create_service(Trigger, SERVICE_RESET, self._on_reset)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
+        enforce_parameter_types(self)
 
         self._thread = threading.Thread(target=self._loop, name="heeltoe-sim-loop", daemon=True)
         self._thread.start()
@@ -335,7 +340,14 @@ class SimNode(Node):
             return
         ns = stamp_ns(msg.header.stamp)
         with self._cond:
+            if ns != self._awaiting_ns and (ns < self._latest_cmd_ns or ns > self._awaiting_ns):
+                # older than the newest command of this episode (e.g. stamped 0, or late), or for a
+                # tick not observed yet (in flight from before a reset): it must not override
+                # the current command -- dropped and counted
+                self._stale += 1
+                return
             self._latest_cmd = cmd
+            self._latest_cmd_ns = ns
             self._last_cmd_wall = time.monotonic()
             if ns == self._awaiting_ns:
                 self._cmd_for_tick = cmd
@@ -441,6 +453,8 @@ class SimNode(Node):
             self._reset_requested = False
             self._cmd_for_tick = None
             self._latest_cmd = None
+            self._latest_cmd_ns = -1  # a new episode: its commands restart from t = 0
+            self._awaiting_ns = -1  # until its first tick: every command in flight is the old episode's
             self._pushes = []
         if rebuild:
             self._backend.close()
