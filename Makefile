@@ -38,5 +38,12 @@ bench: $(BENCH_STAMP)
 figures: $(STAMP)
 	$(PY) -m heeltoe_planner.figures --out figures
 
+# ruff + mypy (configured in pyproject.toml); not part of `make test`.
+LINT_PATHS := src walk.py tools bench
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check $(LINT_PATHS)
+	$(PY) -m mypy $(LINT_PATHS)
+
 clean:
 	rm -rf $(VENV) build install log runs/*/ .pytest_cache

@@ -29,10 +29,8 @@ import argparse
 import json
 import math
 import os
-import shutil
 import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,7 +92,9 @@ def parse_push(text: str) -> tuple[float, float, float]:
             raise ValueError("not finite or TIME < 0")
         return float(t), fx, fy
     except ValueError as err:
-        raise SystemExit(f"--push expects TIME:FX,FY (sim time >= 0 [s], force on base_link [N], e.g. 5.5:60,0), got '{text}'") from err
+        raise SystemExit(
+            f"--push expects TIME:FX,FY (sim time >= 0 [s], force on base_link [N], e.g. 5.5:60,0), got '{text}'"
+        ) from err
 
 
 def load_yaml_params(path: Path, node_name: str) -> dict[str, Any]:
@@ -245,12 +245,15 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         if record:
             from heeltoe_msgs_py.recorder_node import Recorder
 
+            assert bag_path is not None  # set whenever record is
             recorder = Recorder(probe.node, bag_path)
             recorder.start()
         for key in ("sim", "planner", "controller"):
             exe, node_name, yaml_path = NODES[key]
             group.start(exe, name=node_name, params=params.get(key, {}), params_files=[yaml_path])
-        progress = Progress(label, duration, n_steps, float(pl.get("start_time", 0.7)), float(pl.get("step_time", 1.0)), args.quiet)
+        progress = Progress(
+            label, duration, n_steps, float(pl.get("start_time", 0.7)), float(pl.get("step_time", 1.0)), args.quiet
+        )
 
         def check_alive() -> None:
             dead = group.dead()
@@ -271,10 +274,13 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         node = probe.node
         wait_until(lambda: node.count_publishers(c.TOPIC_PLAN_JOINT_TRAJECTORY.name) >= 1, args.ready_timeout, "planner topics")
         wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_STATES.name) >= 1, args.ready_timeout, "sim /joint_states")
-        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 2 if record else node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 1,
+        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 2 if record
+                   else node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 1,
                    args.ready_timeout, "controller subscribed to /joint_states")
-        wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout, "controller /joint_commands")
-        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout, "sim subscribed to /joint_commands")
+        wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout,
+                   "controller /joint_commands")
+        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout,
+                   "sim subscribed to /joint_commands")
 
         def controller_ready() -> bool:
             nonlocal ctrl_vals
@@ -385,17 +391,17 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     break
             diag.messages[:-10] = []
             state = _state_of(ctrl_vals)
-            err = None
+            zmp_err = None
             if zmp_meas.last is not None and zmp_ref.last is not None:
                 a, b = zmp_meas.last.point, zmp_ref.last.point
-                err = 1000.0 * math.hypot(a.x - b.x, a.y - b.y)
+                zmp_err = 1000.0 * math.hypot(a.x - b.x, a.y - b.y)
             zmp_meas.messages[:-2] = []
             zmp_ref.messages[:-2] = []
             clock.messages[:-2] = []
             commands.messages[:-2] = []
             wall = time.monotonic() - started
             walk_t = max(0.0, sim_t - t_walk0)
-            progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, err, state)
+            progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, zmp_err, state)
             if state == "DONE":
                 ok, reason = True, f"walked {n_steps} steps in {sim_t:.2f} s sim time"
                 # the recording must cover the whole walk: on a loaded machine our executor lags
@@ -416,7 +422,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     time.sleep(0.02)
                 break
             if state == "FALLEN":
-                raise WalkFailed(f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})")
+                raise WalkFailed(
+                    f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})"
+                )
             if time.monotonic() > deadline_wall:
                 raise WalkFailed(f"timeout: walk not finished after {args.timeout:.0f} s wall (t = {sim_t:.2f} s, state {state})")
             time.sleep(0.05)
@@ -471,7 +479,9 @@ def versions() -> dict[str, str]:
     try:
         import subprocess
 
-        out["git"] = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        out["git"] = subprocess.run(
+            ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+        ).stdout.strip()
     except OSError:
         pass
     return out
@@ -494,8 +504,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gui", action="store_true", help="PyBullet GUI window (needs a display)")
     ap.add_argument("--no-record", action="store_true", help="no bag, no report (fastest)")
     ap.add_argument("--no-compare", action="store_true", help="skip the zmp_feedback:=false and flat-foot comparison walks")
-    ap.add_argument("--push", action="append", type=parse_push, metavar="TIME:FX,FY", help="push the trunk (base_link axes, FX, FY [N], for the sim's push_duration) from the first tick at or "
-                         "after sim time TIME [s] of the walk's episode (the walk starts at t = %g s); tick-exact (repeatable)" % SETTLE_S)
+    ap.add_argument("--push", action="append", type=parse_push, metavar="TIME:FX,FY",
+                    help="push the trunk (base_link axes, FX, FY [N], for the sim's push_duration) from the first tick at or "
+                         f"after sim time TIME [s] of the walk's episode (the walk starts at t = {SETTLE_S:g} s); "
+                         "tick-exact (repeatable)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs", help="where runs/<timestamp>/ goes")
     ap.add_argument("--steps", type=int, default=None, help="number of steps (planner n_steps)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
@@ -567,7 +579,8 @@ def main(argv: list[str] | None = None) -> int:
     metrics: dict[str, dict[str, Any]] = {}
     for name, res in results.items():
         entry: dict[str, Any] = {"ok": res.ok, "reason": res.reason, "wall_s": round(res.wall_s, 3), "sim_s": round(res.sim_s, 4),
-                                 "parameters": res.effective, "overrides": res.params, "final_state": res.final_state, "controller_diagnostics": res.controller_diag,
+                                 "parameters": res.effective, "overrides": res.params, "final_state": res.final_state,
+                                 "controller_diagnostics": res.controller_diag,
                                  "exit_codes": res.exit_codes, "bag": str(res.bag) if res.bag else None}
         try:
             metrics[name] = analyse(res)
@@ -582,16 +595,16 @@ def main(argv: list[str] | None = None) -> int:
         summary["metrics"] = metrics.get(main_name, {})
         summary["real_time_factor"] = results[main_name].sim_s / results[main_name].wall_s if results[main_name].wall_s else None
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if record and main_name in results and results[main_name].bag and results[main_name].bag.exists():
+    if record and main_name in results and (main_bag := results[main_name].bag) and main_bag.exists():
         try:
             if not args.no_gif:
                 from heeltoe_sim.render import render_gif
 
-                render_gif(results[main_name].bag, run_dir / "walk.gif")
+                render_gif(main_bag, run_dir / "walk.gif")
             from heeltoe_sim.report import write_report
 
             comps = {k: v for k, v in metrics.items() if k != main_name} or None
-            report = write_report(run_dir, metrics.get(main_name, {}), comps, results[main_name].bag, summary,
+            report = write_report(run_dir, metrics.get(main_name, {}), comps, main_bag, summary,
                                   render=not args.no_gif)
             print(f"report: {report}")
         except Exception as err:  # noqa: BLE001

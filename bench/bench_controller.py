@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import gc
 import time
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ TARGET_TICK_US = 500.0
 ANCHOR_PREVIEW_US = 21.0
 
 
-def _reference(robot, kin):
+def _reference(robot: Any, kin: Any) -> tuple[Any, float]:
     from heeltoe_controller.reference import ReferenceTrajectory, synthetic_walk
     from heeltoe_planner.params import PlanningError, WalkParams
 
@@ -87,6 +88,7 @@ def run() -> dict[str, float]:
     rms = 1e3 * log.rms()
     out["controller.ideal_rms_x_mm"] = round(float(rms[0]), 3)
     out["controller.ideal_rms_y_mm"] = round(float(rms[1]), 3)
+    assert ctrl.prepared.eps is not None and ctrl.prepared.grid is not None  # a prepared walk has both
     eps = ctrl.prepared.eps[: ctrl.prepared.grid.n_plan]
     eps_rms = 1e3 * np.sqrt(np.mean(eps * eps, axis=0))
     out["controller.plan_mismatch_rms_x_mm"] = round(float(eps_rms[0]), 3)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 
@@ -25,7 +27,7 @@ from heeltoe_planner.kinematics import RobotKinematics, rotation_angle_between
 N_TARGETS = 200  # per leg
 
 
-def _per_call_us(fn, calls: list[tuple], repeat: int = 1) -> np.ndarray:
+def _per_call_us(fn: Callable[..., Any], calls: list[tuple], repeat: int = 1) -> np.ndarray:
     """Per-call wall times [µs] of fn(*args) for each args tuple (best of ``repeat`` passes)."""
     best = np.full(len(calls), np.inf)
     for _ in range(repeat):
@@ -78,13 +80,13 @@ def run() -> dict[str, float]:
     out["ik.sampling_many_3000_ms"] = (time.perf_counter() - t0) * 1e3
 
     # accuracy (max over both legs) and restarts
-    pos_err = {"analytic": [], "numerical": [], "sampling": []}
-    rot_err = {"analytic": [], "numerical": [], "sampling": []}
+    pos_err: dict[str, list[float]] = {"analytic": [], "numerical": [], "sampling": []}
+    rot_err: dict[str, list[float]] = {"analytic": [], "numerical": [], "sampling": []}
     attempts = []
     for side, (R, p) in targets.items():
         for name, ik in (("analytic", analytic), ("numerical", numerical), ("sampling", sampling)):
             if name == "numerical":
-                q = []
+                q: Any = []
                 for i in range(len(p)):
                     q.append(ik.solve(side, R[i], p[i]))
                     attempts.append(numerical.last_attempts)
@@ -93,7 +95,7 @@ def run() -> dict[str, float]:
                 q = ik.solve_many(side, R, p)
             Rf, pf = kin.leg_fk_many(side, q)
             pos_err[name].extend(np.linalg.norm(pf - p, axis=1))
-            rot_err[name].extend(rotation_angle_between(Rf, R))
+            rot_err[name].extend(cast(np.ndarray, rotation_angle_between(Rf, R)))  # (N, 3, 3) in: (N,) out
     for name in pos_err:
         out[f"ik.{name}_pos_err_max_m"] = float(np.max(pos_err[name]))
         out[f"ik.{name}_rot_err_max_rad"] = float(np.max(rot_err[name]))

@@ -32,7 +32,8 @@ import json
 import math
 import statistics
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +42,7 @@ from heeltoe_planner.inverse_kinematics import make_ik
 from heeltoe_planner.kinematics import RobotKinematics
 from heeltoe_planner.params import WalkParams
 from heeltoe_planner.plan import make_plan
-from heeltoe_planner.three_mass import second_difference, zmp_to_com
+from heeltoe_planner.three_mass import zmp_to_com
 
 
 def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
@@ -72,7 +73,7 @@ def _drake(t: np.ndarray, zmp: np.ndarray, h: float, x0: np.ndarray, r_weight: f
     def once() -> ZmpPlanner:
         zmp_pp = PiecewisePolynomial.FirstOrderHold(t, zmp.T)
         planner = ZmpPlanner()
-        planner.Plan(zmp_pp, x0, h, GRAVITY, np.eye(2), r_weight * np.eye(2))
+        planner.Plan(zmp_pp, x0, h, GRAVITY, np.eye(2), r_weight * np.eye(2))  # type: ignore[arg-type]  # drake stub: ndarray[float64[m, n]]
         # sampling the result is part of the job (our BVP returns samples)
         np.array([np.asarray(planner.get_nominal_com(float(tk))).ravel()[:2] for tk in t])
         return planner
@@ -81,8 +82,8 @@ def _drake(t: np.ndarray, zmp: np.ndarray, h: float, x0: np.ndarray, r_weight: f
     planner = once()
     com = np.array([np.asarray(planner.get_nominal_com(float(tk))).ravel()[:2] for tk in t])
     acc = np.array([np.asarray(planner.get_nominal_comdd(float(tk))).ravel()[:2] for tk in t])
-    err = np.abs(com - h / GRAVITY * acc - zmp)
-    return ms, float(np.max(err)), float(np.sqrt(np.mean(err**2)))
+    zmp_err = np.abs(com - h / GRAVITY * acc - zmp)
+    return ms, float(np.max(zmp_err)), float(np.sqrt(np.mean(zmp_err**2)))
 
 
 def run() -> dict[str, float]:

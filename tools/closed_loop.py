@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_controller.controller import ControllerConfig, PreviewController, WALKING, DONE, FALLEN, IDLE
+from heeltoe_controller.controller import DONE, FALLEN, IDLE, WALKING, ControllerConfig, PreviewController
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_planner.params import WalkParams

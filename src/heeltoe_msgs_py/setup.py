@@ -1,7 +1,7 @@
 """ament_python package heeltoe_msgs_py (builds with colcon, installs with pip)."""
 
-from glob import glob
 import os
+from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -26,7 +26,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+
         ],
     },
 )

@@ -1,7 +1,7 @@
 """ament_python package heeltoe_sim (builds with colcon, installs with pip)."""
 
-from glob import glob
 import os
+from glob import glob
 
 from setuptools import find_packages, setup
 

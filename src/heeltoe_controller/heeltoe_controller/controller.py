@@ -55,14 +55,13 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_controller.preview_control import PreviewGains, PreviewLaw, gain_synthesis, offset_e, output_row
+from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
+from heeltoe_controller.zmp_measurement import measure_zmp
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import RobotParams, stand_pose
 from heeltoe_msgs_py.types import JointCommand, Observation
-
-from heeltoe_controller.preview_control import PreviewGains, PreviewLaw, gain_synthesis, offset_e, output_row
-from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
-from heeltoe_controller.zmp_measurement import measure_zmp
 
 _log = logging.getLogger(__name__)
 
@@ -96,7 +95,9 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "zmp_error_limit": (1e-4, 1.0, "m", "the ZMP error fed to the integral is clipped to this per axis"),
     "zmp_filter_time": (0.0, 2.0, "s", "low-pass time constant of the measured-vs-model ZMP error (0: off)"),
     "zmp_feedback_gain": (0.0, 1.0, "", "share of the measured-vs-model ZMP error fed to the integral"),
-    "force_control_gain": (0.0, 1e-3, "m/(N s)", "foot force difference control: rate of the relative foot height per N of split error"),
+    "force_control_gain": (
+        0.0, 1e-3, "m/(N s)", "foot force difference control: rate of the relative foot height per N of split error"
+    ),
     "force_control_time": (1e-3, 10.0, "s", "foot force difference control: leak time constant of the relative foot height"),
     "force_control_limit": (0.0, 0.05, "m", "foot force difference control: limit of the relative foot height"),
     "swing_fade_time": (1e-3, 2.0, "s", "swing foot feedback: time its correction fades out after touchdown"),
@@ -178,7 +179,7 @@ class ControllerConfig:
         """N = round(preview_time / Δt) (>= 1)."""
         return max(1, int(round(self.preview_time * self.rate_hz)))
 
-    def with_changes(self, **changes: Any) -> "ControllerConfig":
+    def with_changes(self, **changes: Any) -> ControllerConfig:
         return replace(self, **changes)
 
     def as_dict(self) -> dict[str, Any]:
@@ -280,7 +281,7 @@ class PreviewController:
         self._swing_rot = [np.zeros(3), np.zeros(3)]
         self._fz = np.zeros(2)  # vertical ground forces of the feet (l, r) this tick [N]
         self._q_obs: np.ndarray | None = None
-        self._p: Prepared = self.prepare(config or ControllerConfig(), reference)  # type: ignore[has-type]
+        self._p: Prepared = self.prepare(config or ControllerConfig(), reference)
         self.law = PreviewLaw(self._p.gains)
         self._install(self._p)
 
@@ -344,8 +345,8 @@ class PreviewController:
         cached = self._plan_zmp_cache.get(key)
         if cached is not None and cached[0] is grid:
             return cached[1]
-        kin = ref.kinematics
-        zmp = np.asarray(kin.whole_body_zmp(grid.t, grid.trunk_pos, grid.trunk_quat, grid.q), dtype=float)  # type: ignore[attr-defined]
+        kin: Any = ref.kinematics
+        zmp = np.asarray(kin.whole_body_zmp(grid.t, grid.trunk_pos, grid.trunk_quat, grid.q), dtype=float)
         n = grid.n_plan
         if n < zmp.shape[0]:
             zmp[n:] = zmp[n - 1]  # held after the end (the motion is at rest there)
@@ -773,7 +774,9 @@ class PreviewController:
         for i, side in enumerate(SIDES):
             p = g.sole_p_in_base[k1, i]
             zs = 0.5 * dz if i == 0 else -0.5 * dz  # world-z shift of this sole: R_tᵀ (0, 0, zs)
-            target = (p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2])
+            target: tuple[float, float, float] | np.ndarray = (
+                p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2]
+            )
             R = g.sole_R_in_base[k1, i]
             if swing_fb:
                 target, R = self._swing_target(k1, i, np.asarray(target), R)

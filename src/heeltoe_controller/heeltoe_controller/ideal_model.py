@@ -38,12 +38,11 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_controller.preview_control import three_mass_zmp
+from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
-
-from heeltoe_controller.preview_control import three_mass_zmp
-from heeltoe_controller.reference import ReferenceTrajectory
 
 
 class IdealModelError(ValueError):

@@ -287,9 +287,9 @@ def gain_synthesis(
         raise PreviewControlError(f"method = {method!r} must be one of {RICCATI_METHODS}")
     if int(preview_steps) != preview_steps or preview_steps < 1:
         raise PreviewControlError(f"preview_steps = {preview_steps} must be an integer >= 1")
-    for name, v in (("zmp_weight", zmp_weight), ("jerk_weight", jerk_weight)):
-        if not (math.isfinite(v) and v > 0.0):
-            raise PreviewControlError(f"{name} = {v} must be a finite number > 0")
+    for name, value in (("zmp_weight", zmp_weight), ("jerk_weight", jerk_weight)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise PreviewControlError(f"{name} = {value} must be a finite number > 0")
     d = np.asarray(d, dtype=float)
     if d.shape != (3,) or not np.all(np.isfinite(d)) or d[0] == 0.0:
         raise PreviewControlError(f"output row d = {d} must be 3 finite numbers with d[0] != 0")

@@ -35,10 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
+from heeltoe_controller.preview_control import three_mass_zmp
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams
-
-from heeltoe_controller.preview_control import three_mass_zmp
 
 CONTACT_TOLERANCE = 2e-3  # [m] a sole edge this close to z = 0 touches the ground
 SYNTHETIC_STEP_LENGTH = 0.35  # [m] default step of :func:`synthetic_walk` (flat feet)
@@ -218,7 +217,7 @@ class ReferenceTrajectory:
         trunk_pos: np.ndarray,
         trunk_quat: np.ndarray,
         kinematics: object | None = None,
-    ) -> "ReferenceTrajectory":
+    ) -> ReferenceTrajectory:
         """Build from the three topics' arrays; the Paths are resampled (linearly) onto the
         joint trajectory's times if their stamps differ, missing velocities are finite
         differences of the positions."""
@@ -238,7 +237,8 @@ class ReferenceTrajectory:
                 return np.repeat(vals, joint_t.size, axis=0)
             if ts[0] > joint_t[0] + 1e-6 or ts[-1] < joint_t[-1] - 1e-6:
                 raise ReferenceTrajectoryError(
-                    f"{name} covers [{ts[0]:.3f}, {ts[-1]:.3f}] s but the joint trajectory [{joint_t[0]:.3f}, {joint_t[-1]:.3f}] s"
+                    f"{name} covers [{ts[0]:.3f}, {ts[-1]:.3f}] s"
+                    f" but the joint trajectory [{joint_t[0]:.3f}, {joint_t[-1]:.3f}] s"
                 )
             return np.stack([np.interp(joint_t, ts, vals[:, i]) for i in range(vals.shape[1])], axis=1)
 
@@ -254,7 +254,7 @@ class ReferenceTrajectory:
         )
 
     @classmethod
-    def from_plan(cls, plan: object, robot: RobotParams, kinematics: object | None = None) -> "ReferenceTrajectory":
+    def from_plan(cls, plan: object, robot: RobotParams, kinematics: object | None = None) -> ReferenceTrajectory:
         """From a planner result exposing ``t, q, dq, zmp, trunk_pos, trunk_quat`` (by those
         names, or ``zmp_ref``/``com``/``trunk_orientation`` alternatives)."""
 
@@ -470,10 +470,9 @@ def synthetic_walk(
     rest, 2 s preview), at height h, upright.  Joints: analytic IK, dq by central differences.
     This is NOT the thesis planner (ch. 3-4); it only gives the controller a realistic plan.
     """
+    from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, offset_e, output_row
     from heeltoe_planner.inverse_kinematics import make_ik
     from heeltoe_planner.params import WalkParams
-
-    from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, offset_e, output_row
 
     p = params if params is not None else WalkParams(step_length=SYNTHETIC_STEP_LENGTH)
     dt = float(p.sample_time)  # type: ignore[attr-defined]
@@ -552,10 +551,10 @@ def synthetic_walk(
     ik = make_ik("analytic", robot)
     q = np.zeros((n, 12))
     R_flat = np.repeat(np.eye(3)[None], n, axis=0)
-    for i, side in enumerate(SIDES):
+    for i, side_name in enumerate(SIDES):
         p_rel = feet[:, i, :] - trunk_pos
-        q[:, 6 * i : 6 * i + 6] = ik.solve_many(side, R_flat, p_rel)
-    dq = np.gradient(q, t, axis=0)
+        q[:, 6 * i : 6 * i + 6] = ik.solve_many(side_name, R_flat, p_rel)
+    dq: np.ndarray = np.gradient(q, t, axis=0)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
     dq[0] = 0.0
     dq[-1] = 0.0
     return ReferenceTrajectory(robot, t, q, dq, zmp, trunk_pos, quat, kinematics)

@@ -30,10 +30,11 @@ import os
 import re
 import sys
 import threading
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 from mcap.reader import make_reader
 from mcap.writer import CompressionType
@@ -99,7 +100,7 @@ def _share_candidates(pkg: str) -> Iterator[Path]:
         yield Path(spec.origin).resolve().parents[4] / "share" / pkg
 
 
-@lru_cache(maxsize=None)
+@cache
 def _interface_file(pkg: str, ns: str, name: str, ext: str) -> Path | None:
     for share in _share_candidates(pkg):
         candidate = share / ns / f"{name}{ext}"
@@ -108,7 +109,7 @@ def _interface_file(pkg: str, ns: str, name: str, ext: str) -> Path | None:
     return None
 
 
-@lru_cache(maxsize=None)
+@cache
 def _msg_text(pkg: str, name: str) -> str:
     path = _interface_file(pkg, "msg", name, ".msg")
     if path is None:
@@ -149,7 +150,7 @@ def _dependencies(text: str, package_context: str) -> list[tuple[str, tuple[str,
     return sorted(found.items())
 
 
-@lru_cache(maxsize=None)
+@cache
 def msg_definition(type_name: str) -> str:
     """Complete ``ros2msg`` definition of ``type_name`` (``pkg/msg/Type``), rosbag2's layout.
 
@@ -175,7 +176,7 @@ def msg_definition(type_name: str) -> str:
     return append(pkg, name)
 
 
-@lru_cache(maxsize=None)
+@cache
 def type_hash(type_name: str) -> str | None:
     """The type's RIHS01 hash from ``share/<pkg>/msg/<Type>.json`` (what Jazzy records), if any."""
     pkg, ns, name = _split_type(type_name)
@@ -241,7 +242,7 @@ class BagWriter:
         self._channels: dict[str, _Channel] = {}
         self._closed = False
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -347,21 +348,21 @@ def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None) 
     return out
 
 
-@lru_cache(maxsize=None)
+@cache
 def message_class(type_name: str) -> type:
     """The rclpy message class of ``pkg/msg/Type`` (``rosidl_runtime_py`` if present, else importlib)."""
     pkg, ns, name = _split_type(type_name)
     try:
-        from rosidl_runtime_py.utilities import get_message  # type: ignore[import-not-found]
+        from rosidl_runtime_py.utilities import get_message
 
-        return get_message(f"{pkg}/{ns}/{name}")  # type: ignore[no-any-return]
+        return get_message(f"{pkg}/{ns}/{name}")
     except ImportError:
         pass
     except (AttributeError, ValueError, ModuleNotFoundError) as err:
         raise BagError(f"message type '{type_name}' is not importable: {err}") from err
     try:
         module = importlib.import_module(f"{pkg}.{ns}")
-        return getattr(module, name)  # type: ignore[no-any-return]
+        return getattr(module, name)
     except (ImportError, AttributeError) as err:
         raise BagError(f"message type '{type_name}' is not importable: {err}") from err
 

@@ -124,7 +124,11 @@ def enforce_parameter_types(node: Node) -> None:
                     reason=(
                         f"{prm.name} = {prm.value!r} has the wrong type ({_TYPE_NAMES.get(got, got)}): "
                         f"{prm.name} must be a {_TYPE_NAMES.get(want, want)}"
-                        + (f" (write {float(prm.value)!r})" if want == ParameterType.PARAMETER_DOUBLE and got == ParameterType.PARAMETER_INTEGER else "")
+                        + (
+                            f" (write {float(prm.value)!r})"
+                            if want == ParameterType.PARAMETER_DOUBLE and got == ParameterType.PARAMETER_INTEGER
+                            else ""
+                        )
                     ),
                 )
         return SetParametersResult(successful=True)

@@ -13,8 +13,8 @@ constructor takes w first.  Arrays in heeltoe are always **(x, y, z, w)**; conve
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -55,17 +55,17 @@ def header(t: float, frame_id: str = "") -> Header:
 
 
 # ---- quaternions -----------------------------------------------------------------------------
-def quat_xyzw_to_wxyz(q: Sequence[float]) -> np.ndarray:
+def quat_xyzw_to_wxyz(q: Sequence[float] | np.ndarray) -> np.ndarray:
     x, y, z, w = q
     return np.array([w, x, y, z], dtype=float)
 
 
-def quat_wxyz_to_xyzw(q: Sequence[float]) -> np.ndarray:
+def quat_wxyz_to_xyzw(q: Sequence[float] | np.ndarray) -> np.ndarray:
     w, x, y, z = q
     return np.array([x, y, z, w], dtype=float)
 
 
-def quat_to_msg(q_xyzw: Sequence[float]) -> Quaternion:
+def quat_to_msg(q_xyzw: Sequence[float] | np.ndarray) -> Quaternion:
     x, y, z, w = (float(v) for v in q_xyzw)
     return Quaternion(x=x, y=y, z=z, w=w)
 
@@ -79,7 +79,7 @@ def quat_from_pitch(pitch: float) -> np.ndarray:
     return np.array([0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)])
 
 
-def rotation_matrix_from_quat(q_xyzw: Sequence[float]) -> np.ndarray:
+def rotation_matrix_from_quat(q_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
     x, y, z, w = (float(v) for v in q_xyzw)
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if n == 0.0 or not math.isfinite(n):
@@ -176,9 +176,9 @@ def joint_state_to_arrays(
 
 def arrays_to_joint_state(
     t: float,
-    position: Sequence[float],
-    velocity: Sequence[float] | None = None,
-    effort: Sequence[float] | None = None,
+    position: Sequence[float] | np.ndarray,
+    velocity: Sequence[float] | np.ndarray | None = None,
+    effort: Sequence[float] | np.ndarray | None = None,
     names: Sequence[str] = JOINT_NAMES,
 ) -> JointState:
     msg = JointState()
@@ -297,7 +297,7 @@ def path_to_arrays(msg: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 # ---- PointStamped ----------------------------------------------------------------------------
-def point_stamped(t: float, xyz: Sequence[float], frame_id: str = FRAME_ODOM) -> PointStamped:
+def point_stamped(t: float, xyz: Sequence[float] | np.ndarray, frame_id: str = FRAME_ODOM) -> PointStamped:
     x, y, *rest = (float(v) for v in xyz)
     return PointStamped(header=header(t, frame_id), point=Point(x=x, y=y, z=rest[0] if rest else 0.0))
 
@@ -315,7 +315,9 @@ class WrenchSample:
     torque: np.ndarray  # [N m]
 
 
-def arrays_to_wrench(t: float, force: Sequence[float], torque: Sequence[float], frame_id: str) -> WrenchStamped:
+def arrays_to_wrench(
+    t: float, force: Sequence[float] | np.ndarray, torque: Sequence[float] | np.ndarray, frame_id: str
+) -> WrenchStamped:
     msg = WrenchStamped()
     msg.header = header(t, frame_id)
     fx, fy, fz = (float(v) for v in force)
@@ -345,9 +347,9 @@ class ImuSample:
 
 def arrays_to_imu(
     t: float,
-    orientation_xyzw: Sequence[float],
-    angular_velocity: Sequence[float],
-    linear_acceleration: Sequence[float],
+    orientation_xyzw: Sequence[float] | np.ndarray,
+    angular_velocity: Sequence[float] | np.ndarray,
+    linear_acceleration: Sequence[float] | np.ndarray,
     frame_id: str = FRAME_BASE,
 ) -> Imu:
     msg = Imu()
@@ -382,10 +384,10 @@ class OdomSample:
 
 def arrays_to_odometry(
     t: float,
-    position: Sequence[float],
-    orientation_xyzw: Sequence[float],
-    linear_velocity: Sequence[float],
-    angular_velocity: Sequence[float],
+    position: Sequence[float] | np.ndarray,
+    orientation_xyzw: Sequence[float] | np.ndarray,
+    linear_velocity: Sequence[float] | np.ndarray,
+    angular_velocity: Sequence[float] | np.ndarray,
 ) -> Odometry:
     """Odometry ``odom -> base_link``.
 

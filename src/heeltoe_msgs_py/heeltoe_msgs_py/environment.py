@@ -11,7 +11,8 @@ from __future__ import annotations
 import fcntl
 import os
 import random
-from typing import IO, Mapping, MutableMapping
+from collections.abc import Mapping, MutableMapping
+from typing import IO
 
 DISCOVERY_RANGE_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 DOMAIN_VAR = "ROS_DOMAIN_ID"

@@ -19,9 +19,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -35,7 +36,7 @@ from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import localhost_env
 
-_LIVE: "set[NodeProcess]" = set()
+_LIVE: set[NodeProcess] = set()
 
 
 def _kill_all_at_exit() -> None:
@@ -92,7 +93,7 @@ class NodeProcess:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.log_path = self.log_dir / f"{self.name}.log"
 
-    def start(self) -> "NodeProcess":
+    def start(self) -> NodeProcess:
         log = open(self.log_path, "ab")  # noqa: SIM115 - owned by the child
         self.popen = subprocess.Popen(  # noqa: S603 - our own executables
             self.argv,
@@ -202,7 +203,7 @@ class ProcessGroup:
             codes[p.name] = p.stop(timeout, interrupted=True)
         return codes
 
-    def __enter__(self) -> "ProcessGroup":
+    def __enter__(self) -> ProcessGroup:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -318,7 +319,7 @@ class GraphProbe:
             prof = qos
         col = Collector()
         sub = self.node.create_subscription(msg_type, spec_name, col._cb, prof)
-        col.subscription = sub  # type: ignore[attr-defined] - keep it alive
+        col.subscription = sub  # type: ignore[attr-defined]  # keep it alive
         self._entities.append(sub)
         return col
 

@@ -5,9 +5,9 @@ Each topic is subscribed ``raw=True`` (the callback gets the CDR bytes; nothing 
 deserialised) with the topic's contract QoS: the latched plan topics are transient-local, so a
 plan published before recording started is still delivered and recorded; ``/clock`` is best
 effort, as its publisher offers.  The history depth is raised (``history_depth``, default 1000;
-depth does not affect compatibility) so a busy executor does not drop messages.  The callback only puts ``(topic, bytes, log time, publish
-time)`` on a queue; a writer thread appends to the bag.  The log time is the middleware's receive
-time (``received_timestamp`` of the message info, wall clock [ns], what rosbag2 records), the
+depth does not affect compatibility) so a busy executor does not drop messages.  The callback only puts
+``(topic, bytes, log time, publish time)`` on a queue; a writer thread appends to the bag.  The log time is the middleware's
+receive time (``received_timestamp`` of the message info, wall clock [ns], what rosbag2 records), the
 publish time its ``source_timestamp``; ``time.time_ns()`` when the middleware reports none.
 """
 
@@ -18,8 +18,9 @@ import os
 import queue
 import threading
 import time
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Literal
 
 from rclpy.node import Node
 
@@ -43,7 +44,7 @@ STAMP_FIRST_TYPES = frozenset({
 def _cdr_stamp_ns(data: bytes) -> int | None:
     """Time (sec int32, nanosec uint32) right after the 4-byte CDR encapsulation header [ns]."""
     kind = data[1]
-    order = "little" if kind in (1, 3) else "big"
+    order: Literal["little", "big"] = "little" if kind in (1, 3) else "big"
     sec = int.from_bytes(data[4:8], order, signed=True)
     nsec = int.from_bytes(data[8:12], order, signed=False)
     if nsec >= 1_000_000_000:
@@ -71,7 +72,7 @@ class Recorder:
         self.topics = tuple(topics)
         self.compression = compression
         self.history_depth = int(history_depth)
-        self._queue: "queue.SimpleQueue[Any]" = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._subs: list[Any] = []
         self._writer: BagWriter | None = None
         self._thread: threading.Thread | None = None
@@ -81,7 +82,7 @@ class Recorder:
         self._errors = 0
 
     # ---- life cycle -------------------------------------------------------------------------
-    def start(self) -> "Recorder":
+    def start(self) -> Recorder:
         if self._writer is not None:
             raise RuntimeError(f"recorder for {self.bag_path} already started")
         self._writer = BagWriter(self.bag_path, compression=self.compression)
@@ -116,7 +117,7 @@ class Recorder:
             self._writer.close()
         return self.counts
 
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:

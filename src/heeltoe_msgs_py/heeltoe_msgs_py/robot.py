@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -302,10 +303,11 @@ def generate_urdf(robot: RobotParams) -> str:
     for prefix in SIDES:
         hip = robot.hip_offsets[prefix]
 
+        # joint() is called only within this iteration, so the late-bound ``prefix`` is the current one
         def joint(name: str, parent: str, child: str, xyz: tuple[float, float, float], axis: str) -> None:
-            lim = robot.limit(prefix + name)
+            lim = robot.limit(prefix + name)  # noqa: B023
             parts.append(
-                f'  <joint name="{prefix}{name}" type="revolute">'
+                f'  <joint name="{prefix}{name}" type="revolute">'  # noqa: B023
                 f'<parent link="{parent}"/><child link="{child}"/>'
                 f'<origin xyz="{_xyz(xyz)}" rpy="0 0 0"/><axis xyz="{axis}"/>'
                 f'<limit lower="{_f(lim.lower)}" upper="{_f(lim.upper)}" '

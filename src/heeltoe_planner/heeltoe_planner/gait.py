@@ -54,8 +54,8 @@ Phases are half-open [t0, t1); the last one also contains its t1 (= ``Gait.durat
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 

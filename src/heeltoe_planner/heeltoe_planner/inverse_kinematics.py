@@ -29,9 +29,10 @@ import math
 import os
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -39,7 +40,6 @@ from scipy.spatial import cKDTree
 
 from heeltoe_msgs_py.contract import LEG_JOINTS, SIDES
 from heeltoe_msgs_py.robot import RobotParams, generate_urdf, stand_pose
-
 from heeltoe_planner.kinematics import (
     LegGeometry,
     RobotKinematics,
@@ -64,7 +64,7 @@ def _check_side(side: str) -> None:
         raise IKError(f"side {side!r} must be one of {SIDES}")
 
 
-def _fmt_target(side: str, p: Sequence[float]) -> str:
+def _fmt_target(side: str, p: Sequence[float] | np.ndarray) -> str:
     return f"{side}sole target p = ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m"
 
 
@@ -422,7 +422,7 @@ class AnalyticLegIK(LegIK):
     def solve_many(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
         _check_side(side)
         R, p = _as_targets(R, p)
-        lt, ls, ah = self._lt, self._ls, self._ah
+        ah = self._ah
         hip = self.geometry.hip_point(side)
         r = np.einsum("nji,nj->ni", R, hip - p)  # Rᵀ (h - p)
         r[:, 2] -= ah
@@ -559,7 +559,7 @@ class NumericalLegIK(LegIK):
         target = pin.SE3(R, p)
         lo, hi = self.lower[side], self.upper[side]
         rng: np.random.Generator | None = None
-        best = (math.inf, None)
+        best: tuple[float, np.ndarray | None] = (math.inf, None)
         q0 = self.default_seed[side] if q_seed is None else np.asarray(q_seed, dtype=float)
         total_it = 0
         for attempt in range(self.max_attempts):
@@ -643,7 +643,7 @@ class SamplingSettings:
     candidates: int = 8  # kD-tree neighbours re-ranked by the exact eq. 6.7 distance
 
 
-_DATABASES: dict[str, dict[tuple[int, int, int], "_Cell"]] = {}
+_DATABASES: dict[str, dict[tuple[int, int, int], _Cell]] = {}
 """Databases built in this process, by cache path (shared between SamplingLegIK instances)."""
 
 

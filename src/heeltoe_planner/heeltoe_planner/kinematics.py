@@ -36,8 +36,8 @@ needed there; rotation matrices of (x, y, z, w) quaternions come from
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -179,7 +179,7 @@ class LegGeometry:
     hip_y: dict[str, float]  # y of the hip point in base_link per side
 
     @classmethod
-    def from_robot(cls, robot: RobotParams) -> "LegGeometry":
+    def from_robot(cls, robot: RobotParams) -> LegGeometry:
         return cls(
             thigh_length=robot.thigh_length,
             shank_length=robot.shank_length,
@@ -529,7 +529,7 @@ class RobotKinematics:
             com[k] = data.com[0]
             ang[k] = data.hg.angular
         ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
-        dL = np.gradient(ang, t, axis=0, edge_order=2)
+        dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
         return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
 
 

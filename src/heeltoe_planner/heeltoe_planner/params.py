@@ -99,7 +99,7 @@ class WalkParams:
         """Average forward speed over the steps, l_step / t_s [m/s]."""
         return self.step_length / self.step_time
 
-    def with_changes(self, **changes: Any) -> "WalkParams":
+    def with_changes(self, **changes: Any) -> WalkParams:
         """A validated copy with ``changes`` applied (raises like the constructor)."""
         return replace(self, **changes)
 

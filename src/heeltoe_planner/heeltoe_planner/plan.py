@@ -32,8 +32,9 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -172,7 +173,9 @@ def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) ->
     return out
 
 
-def _ik_failure(err: Exception, side: str, plan_t: np.ndarray, gait: Gait, p_rel: np.ndarray, robot: RobotParams, params: WalkParams) -> InfeasibleGaitError:
+def _ik_failure(
+    err: Exception, side: str, plan_t: np.ndarray, gait: Gait, p_rel: np.ndarray, robot: RobotParams, params: WalkParams
+) -> InfeasibleGaitError:
     """An InfeasibleGaitError that says when and in which phase the leg fails."""
     import re
 
@@ -443,9 +446,9 @@ def make_plan(
     if whole_body:
         if wb_zmp is None:
             wb_zmp = kin.whole_body_zmp(t, base_pos, trunk_quat, q)
-        err = np.linalg.norm(wb_zmp - trunk.zmp, axis=1)
-        summary["whole_body_zmp_error_rms_m"] = float(np.sqrt(np.mean(err * err)))
-        summary["whole_body_zmp_error_max_m"] = float(np.max(err))
+        wb_err = np.linalg.norm(wb_zmp - trunk.zmp, axis=1)
+        summary["whole_body_zmp_error_rms_m"] = float(np.sqrt(np.mean(wb_err * wb_err)))
+        summary["whole_body_zmp_error_max_m"] = float(np.max(wb_err))
         if wb_history:
             summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
             summary["whole_body_correction_rms_m"] = wb_history

@@ -48,8 +48,8 @@ y_upper; for the start, end and closing phases the box of their polygon.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 

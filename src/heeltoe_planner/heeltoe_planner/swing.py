@@ -52,8 +52,8 @@ Every trajectory is evaluated in closed form with its first and second time deri
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 

@@ -57,8 +57,8 @@ step (it moves toward the swing foot first); the corrected ZMP is the plan's ref
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 from scipy.linalg import solve_banded
@@ -282,8 +282,8 @@ def solve_trunk(
 
 def multi_mass_zmp(masses: Sequence[PointMass], g: float = GRAVITY) -> np.ndarray:
     """ZMP (N, 2) [m] of point masses, eq. (2.1)-(2.2) / (2.3)-(2.4) with z accelerations."""
-    num = 0.0
-    den = 0.0
+    num: float | np.ndarray = 0.0
+    den: float | np.ndarray = 0.0
     for m in masses:
         fz = m.mass * (m.acc[:, 2] + g)
         num = num + np.stack(

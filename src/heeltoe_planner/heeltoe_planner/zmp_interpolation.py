@@ -140,8 +140,8 @@ Nothing is ever clipped.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import brentq
@@ -158,7 +158,7 @@ CONTAINMENT_TOL = 1e-9  # allowed negative signed distance of a sample (rounding
 _COEFFS = ("c0", "c1", "c2", "cq", "T", "A", "omega", "phi", "tau_d", "B", "alpha", "tau_o")
 
 
-def _evaluate(c: Mapping[str, np.ndarray], tau: np.ndarray, order: int, corrected: bool) -> np.ndarray:
+def _evaluate(c: Mapping[str, np.ndarray | np.float64], tau: np.ndarray, order: int, corrected: bool) -> np.ndarray:
     """The unified segment formula or its derivative ``order`` (0, 1, 2) at τ."""
     T = c["T"]
     cq = c["cq"] if corrected else 0.0
@@ -340,7 +340,8 @@ def interpolate_zmp(
     robot: defaults to ``gait.robot`` (must be the same geometry).  margin [m]: lateral inset
     of the via points (at least) and the clearance the correction restores.  lateral_omega ω3
     [rad/s]: None = the default design (parabola vertex on the foot centre line, ω3 ≥ π / t_s);
-    an explicit value is used as given (π / t_s reproduces the thesis' corrections).  correct=False skips the appendix-A correction (for figure 7.3a;
+    an explicit value is used as given (π / t_s reproduces the thesis' corrections).  correct=False skips the
+    appendix-A correction (for figure 7.3a;
     such a trajectory may leave the polygon, so it is not validated).  validate: check every
     plan sample against the "thesis" support polygons.
     Raises :class:`InfeasibleGaitError` naming the quantity and its limit.
@@ -418,7 +419,6 @@ def interpolate_zmp(
 
     xs: list[ZmpSegment] = []
     ys: list[ZmpSegment] = []
-    n = gait.n_steps
     for ph in gait.phases:
         T = ph.duration
         if ph.kind == "start":
@@ -432,8 +432,8 @@ def interpolate_zmp(
                 om, tau_d = omega_thesis, T - t_move
             else:
                 lo, hi = omega_thesis, math.pi / T
-                f = lambda o: d_via * o / math.tan(0.5 * o * T) - s  # noqa: E731
-                om, tau_d = brentq(f, lo, hi * (1.0 - 1e-12), xtol=1e-14, rtol=1e-14), 0.0
+                residual = lambda o: d_via * o / math.tan(0.5 * o * T) - s  # noqa: E731, B023 - used at once by brentq
+                om, tau_d = brentq(residual, lo, hi * (1.0 - 1e-12), xtol=1e-14, rtol=1e-14), 0.0
                 theta = om * T
             amp = d_via / (1.0 - math.cos(theta))
             sg = sigma[LEFT]

@@ -108,7 +108,7 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import pybullet as p
@@ -148,7 +148,7 @@ def _vec(name: str, value: Sequence[float] | np.ndarray, n: int) -> np.ndarray:
     return arr
 
 
-def _rot(q_xyzw: Sequence[float]) -> np.ndarray:
+def _rot(q_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.asarray(p.getMatrixFromQuaternion(q_xyzw), dtype=float).reshape(3, 3)
 
 
@@ -318,7 +318,7 @@ class PyBulletBackend:
             except p.error:  # already gone
                 pass
 
-    def __enter__(self) -> "PyBulletBackend":
+    def __enter__(self) -> PyBulletBackend:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -460,7 +460,12 @@ class PyBulletBackend:
         r = self.robot
         z0, z1 = -r.ankle_height, -r.ankle_height + r.foot_thickness
         return np.array(
-            [[x, y, z] for x in (r.heel_offset, r.toe_offset) for y in (-0.5 * r.foot_width, 0.5 * r.foot_width) for z in (z0, z1)]
+            [
+                [x, y, z]
+                for x in (r.heel_offset, r.toe_offset)
+                for y in (-0.5 * r.foot_width, 0.5 * r.foot_width)
+                for z in (z0, z1)
+            ]
         )
 
     def _color_links(self) -> None:

@@ -8,8 +8,8 @@ heel strike, roll-over and toe-off happen -- is seen face on.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 import pybullet as p

@@ -49,10 +49,11 @@ from __future__ import annotations
 import logging
 import math
 import os
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -762,7 +763,7 @@ def analyse_walk(
     knees = [JOINT_NAMES.index(f"{s}knee") for s in SIDES]
     kq = d.q[w][:, knees] if w.any() else np.zeros((0, 2))
     ktau = d.tau[w][:, knees] if w.any() else np.zeros((0, 2))
-    knee = {
+    knee: dict[str, Any] = {
         "peak_torque_nm": float(np.max(np.abs(ktau))) if ktau.size else None,
         "min_deg": float(np.degrees(kq.min())) if kq.size else None,
         "max_deg": float(np.degrees(kq.max())) if kq.size else None,
@@ -783,7 +784,9 @@ def analyse_walk(
     timing = {
         "real_time_factor": rtf,
         "controller_diagnostics": controller_diag,
-        "controller_tick_keys": {k: v for k, v in controller_diag.items() if any(x in k for x in ("p50", "p99", "tick", "period", "overrun", "jitter"))},
+        "controller_tick_keys": {
+            k: v for k, v in controller_diag.items() if any(x in k for x in ("p50", "p99", "tick", "period", "overrun", "jitter"))
+        },
         "command_wall_period_ms_p50": float(np.percentile(tick_wall, 50) * 1e3) if tick_wall.size else None,
         "command_wall_period_ms_p99": float(np.percentile(tick_wall, 99) * 1e3) if tick_wall.size else None,
     }
@@ -917,7 +920,7 @@ def summarise(metrics: Mapping[str, Any]) -> str:
         f"energy {f(metrics['energy_j'], '.1f')} J, peak knee torque {f(metrics['peak_knee_torque_nm'], '.1f')} N m, "
         f"RTF {f(metrics['real_time_factor'], '.2f')}"
     )
-    for name, e in acc.items():
+    for _name, e in acc.items():
         mark = {True: "PASS", False: "FAIL", None: "n/a "}[e["pass"]]
         lines.append(f"  [{mark}] {e['description']}")
     return "\n".join(lines)

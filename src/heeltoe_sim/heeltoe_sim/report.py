@@ -20,8 +20,9 @@ import json
 import logging
 import math
 import os
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -399,7 +400,9 @@ def _acceptance_html(metrics: Mapping[str, Any]) -> str:
             shown = f"{_fmt(value, '.2f')} deg"
         else:
             shown = _fmt(value)
-        rows.append([html.escape(e.get("description", name)), html.escape(shown), f'<span class="{cls}">&nbsp;{word}&nbsp;</span>'])
+        rows.append(
+            [html.escape(e.get("description", name)), html.escape(shown), f'<span class="{cls}">&nbsp;{word}&nbsp;</span>']
+        )
     return _table(rows, ["criterion", "value", "result"], raw=True)
 
 
