@@ -16,7 +16,7 @@ heeltoe_controller:
     plan_zmp_model: whole_body  # the plan's own ZMP: multi-body (URDF), not the thesis' three masses
     # beyond the thesis (README "Status"): foot force difference control in double support and
     # against early touchdowns, swing foot placed through the measured trunk pose
-    force_control_gain: 5.0e-5  # [m/(N s)]
+    force_control_gain: 4.0e-5  # [m/(N s)] (sweep 2e-5..5e-5 on 4 gaits: 4e-5 best, README "Status")
     force_control_time: 1.0     # [s] leak of the relative foot height
     force_control_limit: 0.01   # [m]
     swing_foot_feedback: true
