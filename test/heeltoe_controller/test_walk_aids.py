@@ -213,7 +213,8 @@ def test_swing_foot_feedback_puts_the_swing_sole_at_its_planned_pose_in_odom(rob
     assert errs[False][0] > 1e-3
     st = 1 - sw
     q_t, q_f = out_by[True][0].command.position, out_by[False][0].command.position
-    # the stance leg differs only through the (slightly different) history: < 1e-4 rad, while
+    # the stance leg differs only through the (slightly different) history of the two walks
+    # (the swing feedback acts until the heel is 0.3 mm from the ground): < 5e-4 rad, while
     # the swing leg moves by the tilt
-    assert np.max(np.abs(q_t[6 * st : 6 * st + 6] - q_f[6 * st : 6 * st + 6])) < 1e-4
+    assert np.max(np.abs(q_t[6 * st : 6 * st + 6] - q_f[6 * st : 6 * st + 6])) < 5e-4
     assert np.max(np.abs(q_t[6 * sw : 6 * sw + 6] - q_f[6 * sw : 6 * sw + 6])) > 2e-3

@@ -72,6 +72,7 @@ PLAN_ZMP_MODELS = ("whole_body", "three_mass")
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
 MAX_ZMP_DELAY_TICKS = 20
+SWING_TOLERANCE = 3e-4  # [m] swing foot feedback acts while the planned sole's lowest edge is higher than this
 _CURRENT = object()
 
 
@@ -275,7 +276,7 @@ class PreviewController:
         self._plan_zmp_cache: dict[tuple[int, str], tuple[ReferenceGrid, np.ndarray]] = {}
         self._approach: tuple[float, np.ndarray, np.ndarray] | None = None  # (t_0, q_0, q_target)
         self._dz = 0.0  # foot force difference control: relative foot height Δz [m]
-        self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # (R, p predicted at t_k+1)
+        self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # measured (R, p) of base_link at t_k
         self._swing_corr = [np.zeros(3), np.zeros(3)]  # per foot: sole target offset in base [m], rotation vector [rad]
         self._swing_w = np.zeros(2)
         self._swing_rot = [np.zeros(3), np.zeros(3)]
@@ -532,8 +533,7 @@ class PreviewController:
             k = -1
         # 2. trunk state estimate
         R_base, p_base = self._trunk_estimate(obs, max(k, 0))
-        v_base = np.asarray(obs.base_linear_velocity, dtype=float) if self._p.config.trunk_state_source == "odom" else np.zeros(3)
-        self._base_meas = (R_base, p_base + self._dt * v_base)
+        self._base_meas = (R_base, p_base)
         tilt = math.acos(max(-1.0, min(1.0, R_base[2, 2])))
         cfg = self._p.config
         if tilt > cfg.fall_tilt or p_base[2] < cfg.fall_height:
@@ -648,19 +648,27 @@ class PreviewController:
 
     def _swing_target(self, k1: int, i: int, target: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Swing foot feedback (beyond the thesis): place the swing sole at its planned pose in
-        ``odom`` through the MEASURED trunk pose (R_b, p_b; p_b predicted to t_k+1 with the
-        measured velocity), not through the planned one:
+        ``odom`` through the MEASURED trunk pose (R_b, p_b at t_k), not through the planned one:
 
             p_sole^base = R_bᵀ (p_sole^odom - p_b),   R_sole^base = R_bᵀ R_sole^odom.
 
         The stance foot's ground contact is compliant: under the rolling load the trunk tilts by
         ~0.17 deg and sinks ~0.7 mm in single support, which put the swing heel 2.4 mm low, so
-        it struck 90 ms before the plan and carried load the plan did not expect.  Once the foot
-        is planned in contact the offset against the base-relative target is frozen and fades out
-        linearly over ``swing_fade_time``, so the command stays continuous."""
+        it struck 90 ms before the plan and carried load the plan did not expect.  The feedback
+        acts while the planned sole's lowest edge is more than ``SWING_TOLERANCE`` (0.3 mm) above
+        the ground (:meth:`_in_swing`); then the offset against the base-relative target is frozen
+        and fades out linearly over ``swing_fade_time``, so the command stays continuous.
+
+        Measured (table 7.1, in process): with the grid's 2 mm contact tolerance the feedback let
+        go ~60 ms before touchdown -- the planned heel approaches tangentially -- just when the
+        stance foot tips on its toe edge, and the heel struck ~55 ms early; 0.3 mm took ZMP RMS
+        37.6 / 21.8 -> 34.2 / 17.0 mm (x / y) and helped the five other gaits tried (README).
+        Much tighter (<= 50 µs) freezes the offset at the impact itself and the walk falls.  p_b
+        is not predicted to t_k+1 with the measured velocity any more: that velocity spikes at
+        every touchdown (part of the gain above)."""
         g = self._grid
         corr_p, corr_r = self._swing_corr[i], None
-        if not bool(g.contact[k1, i]):
+        if bool(self._in_swing()[k1, i]):
             Rb, pb = self._base_meas  # type: ignore[misc]
             p_w = g.sole_p[k1, i]
             R_w = g.sole_R[k1, i]
@@ -729,6 +737,21 @@ class PreviewController:
         dz = self._dz + self._dt * (cfg.force_control_gain * err - self._dz / cfg.force_control_time)
         lim = cfg.force_control_limit
         self._dz = min(lim, max(-lim, dz))
+
+    def _in_swing(self) -> np.ndarray:
+        """(K, 2) bool: the planned foot (l, r) is in the air -- its lowest sole edge, heel or toe,
+        higher than ``SWING_TOLERANCE`` -- per grid tick (cached per grid).  Stricter than the
+        grid's ``contact`` (edge within 2 mm, for the support polygon)."""
+        g = self._grid
+        cache = getattr(self, "_swing_cache", None)
+        if cache is not None and cache[0] is g:
+            return cache[1]
+        r = self.robot
+        z_heel = g.sole_p[..., 2] + r.heel_offset * g.sole_R[..., 2, 0]
+        z_toe = g.sole_p[..., 2] + r.toe_offset * g.sole_R[..., 2, 0]
+        out = np.minimum(z_heel, z_toe) > SWING_TOLERANCE
+        self._swing_cache = (g, out)
+        return out
 
     def _both_flat(self) -> np.ndarray:
         """(K,) bool: both planned feet flat on the ground (cached with the contact points)."""
