@@ -21,6 +21,7 @@ heeltoe_controller:
     force_control_limit: 0.01   # [m]
     swing_foot_feedback: true
     swing_fade_time: 0.1        # [s]
+    zmp_edge_margin: 0.02       # [m] single support: aim the ZMP 2 cm inside the stance heel/toe edges
     approach_time: 1.0          # [s] IDLE: smooth move from the measured pose to the plan's first sample
     autostart: false
     sensor_timeout: 0.05      # [s] sim time

@@ -218,3 +218,40 @@ def test_swing_foot_feedback_puts_the_swing_sole_at_its_planned_pose_in_odom(rob
     # the swing leg moves by the tilt
     assert np.max(np.abs(q_t[6 * st : 6 * st + 6] - q_f[6 * st : 6 * st + 6])) < 5e-4
     assert np.max(np.abs(q_t[6 * sw : 6 * sw + 6] - q_f[6 * sw : 6 * sw + 6])) > 2e-3
+
+
+# ---- ZMP edge margin -----------------------------------------------------------------------------
+def test_edge_margin_keeps_the_control_zmp_inside_the_stance_heel_and_toe_edges(robot, ref):
+    """With zmp_edge_margin M the ZMP the preview law aims at is, in single support, at least M
+    inside the stance foot's heel and toe edges along the foot (and equal to the reference where
+    the reference already is); in double support, start and end it is the reference itself; the
+    reported reference stays the plan's."""
+    from heeltoe_controller.controller import SWING_TOLERANCE, edge_margin
+
+    M = 0.02
+    c = PreviewController(robot, ref, ControllerConfig(zmp_edge_margin=M))
+    g, zc = c._grid, c.prepared.zmp_ctrl
+    assert zc is not None
+    assert np.allclose(zc - g.zmp, edge_margin(robot, g, M))
+    lowest = [np.minimum(g.sole_p[:, i, 2] + robot.heel_offset * g.sole_R[:, i, 2, 0],
+                         g.sole_p[:, i, 2] + robot.toe_offset * g.sole_R[:, i, 2, 0]) for i in range(2)]
+    n_single = 0
+    for i in range(2):
+        flat = np.abs(g.sole_R[:, i, 2, 0]) <= 1e-3
+        single = flat & (lowest[i] < SWING_TOLERANCE) & (lowest[1 - i] > SWING_TOLERANCE)
+        n_single += int(single.sum())
+        xf = g.sole_R[:, i, :2, 0]
+        s_ctrl = np.einsum("kj,kj->k", zc - g.sole_p[:, i, :2], xf)
+        s_ref = np.einsum("kj,kj->k", g.zmp - g.sole_p[:, i, :2], xf)
+        assert np.all(s_ctrl[single] >= robot.heel_offset + M - 1e-9)
+        assert np.all(s_ctrl[single] <= robot.toe_offset - M + 1e-9)
+        inside = single & (s_ref >= robot.heel_offset + M) & (s_ref <= robot.toe_offset - M)
+        assert inside.sum() > 0 and np.allclose(zc[inside], g.zmp[inside])
+    assert n_single > 0.8 * 2 * 0.9 / DT  # 2 steps of 0.9 s single support, less the lift-off / touchdown ticks
+    both_down = (lowest[0] < SWING_TOLERANCE) & (lowest[1] < SWING_TOLERANCE)
+    assert both_down.sum() > 0 and np.array_equal(zc[both_down], g.zmp[both_down])
+    # the margin moved the reference somewhere (the thesis' ZMP reaches the edges) ...
+    assert np.max(np.abs(zc - g.zmp)) > 0.9 * M
+    # ... and off (the default) the law aims at the reference itself
+    c0 = PreviewController(robot, ref, ControllerConfig())
+    assert np.array_equal(c0.prepared.zmp_ctrl, c0._grid.zmp)

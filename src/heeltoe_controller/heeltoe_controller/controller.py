@@ -102,6 +102,9 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "force_control_time": (1e-3, 10.0, "s", "foot force difference control: leak time constant of the relative foot height"),
     "force_control_limit": (0.0, 0.05, "m", "foot force difference control: limit of the relative foot height"),
     "swing_fade_time": (1e-3, 2.0, "s", "swing foot feedback: time its correction fades out after touchdown"),
+    "zmp_edge_margin": (
+        0.0, 0.1, "m", "single support: aim the ZMP at least this far inside the stance heel and toe edges (0: off)"
+    ),
     "approach_time": (0.0, 10.0, "s", "IDLE: time to move from the measured pose to the plan's first sample"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
@@ -119,6 +122,7 @@ class ControllerConfig:
     zmp_feedback: bool = True
     swing_foot_feedback: bool = False  # swing foot placed in odom from the measured trunk pose
     swing_fade_time: float = 0.1  # [s] that correction fades out after touchdown
+    zmp_edge_margin: float = 0.0  # [m] single support: aim the ZMP this far inside the heel / toe edges (0: thesis)
     contact_force_threshold: float = 20.0  # [N]
     sensor_timeout: float = 0.05  # [s]
     trunk_state_source: str = "odom"  # odom | kinematics
@@ -237,6 +241,7 @@ class Prepared:
     E: np.ndarray  # (2,)
     trunk_height: float  # h used in D [m]
     synthesis_ms: float  # time the gain synthesis took [ms]
+    zmp_ctrl: np.ndarray | None = None  # (K, 2) the ZMP the preview law aims at: p_ref + edge margin [m]
 
 
 class PreviewController:
@@ -326,7 +331,13 @@ class PreviewController:
             F = self._plan_zmp(ref, grid, config.plan_zmp_model) - DX - E
             r = grid.zmp - E - F
             eps = r - DX  # = p_ref - p_3m(plan)
+            zmp_ctrl = grid.zmp
+            if config.zmp_edge_margin > 0.0:
+                m = edge_margin(self.robot, grid, config.zmp_edge_margin)
+                eps = eps + m
+                zmp_ctrl = grid.zmp + m
             deps = np.diff(eps, axis=0, prepend=eps[:1])
+            return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms, zmp_ctrl)
         return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms)
 
     def _plan_zmp(self, ref: ReferenceTrajectory, grid: ReferenceGrid, model: str) -> np.ndarray:
@@ -578,8 +589,8 @@ class PreviewController:
 
     def _walk_tick(self, k: int, zmp_meas: np.ndarray | None, t: float, p_base: np.ndarray) -> ControllerOutput:
         g, law, d = self._grid, self.law, self._d
-        eps, deps = self._p.eps, self._p.deps
-        assert eps is not None and deps is not None
+        eps, deps, zc = self._p.eps, self._p.deps, self._p.zmp_ctrl
+        assert eps is not None and deps is not None and zc is not None
         n = self._n
         if k <= self._k_prev and self._last_output is not None:
             return self._last_output  # same tick again: the same answer
@@ -590,11 +601,11 @@ class PreviewController:
             self.stats.missed_ticks += missed
             for j in range(max(start, k - MAX_CATCH_UP_STEPS), k):
                 e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[j]
-                self._zmp_model_hist[j % self._zmp_model_hist.shape[0]] = g.zmp[j] + e_model
+                self._zmp_model_hist[j % self._zmp_model_hist.shape[0]] = zc[j] + e_model
                 law.step(e_model, deps[j + 1 : j + 1 + n])
         self._k_prev = k
         e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[k]
-        zmp_model = g.zmp[k] + e_model
+        zmp_model = zc[k] + e_model
         hist = self._zmp_model_hist
         hist[k % hist.shape[0]] = zmp_model
         cfg = self._p.config
@@ -922,6 +933,40 @@ class PreviewController:
         side = SIDES[sup]
         _, p_fk = self._fk(side, obs.q[6 * sup : 6 * sup + 6])
         return R_imu, p_sole - R_imu @ p_fk
+
+
+def edge_margin(robot: RobotParams, g: ReferenceGrid, margin: float) -> np.ndarray:
+    """(K, 2): the shift m [m] of the ZMP the preview law aims at, p_ctrl = p_ref + m (beyond the thesis).
+
+    The thesis' single-support ZMP (eq. 3.14-3.16) runs from the stance foot's heel edge to its
+    toe edge with zero speed at both ends, so for ~150 ms after the double support and before the
+    next one the reference sits within a few millimetres of an edge.  The real robot's ZMP
+    (whole-body dynamics, tracking errors) can't follow it past the edge: the foot tips about
+    it -- measured (table 7.1): the whole robot rocking back ~0.4 deg on the new stance heel for
+    ~0.3 s after every double support, its ZMP on the heel edge 50 mm behind the reference.
+    With the stance foot flat and the other in the air (single support), the reference's
+    coordinate s along the stance foot's x axis x_f (s_heel = ``heel_offset``, s_toe =
+    ``toe_offset`` from the sole origin) is pushed inside by
+
+        m = ( max(0, s_heel + margin - s) - max(0, s - (s_toe - margin)) ) x_f,
+
+    and m = 0 elsewhere (double support, start, end: there the reference must reach the edges).
+    ``zmp_reference`` (and every error the controller reports) stays the plan's p_ref: the
+    margin is a bias of at most ``margin`` at the ends of each single support that the walk
+    pays to keep the stance foot from tipping (README "Status": 34.2 -> 28.2 mm x at 2 cm)."""
+    out = np.zeros((g.size, 2))
+    lowest = []
+    for i in range(2):
+        R, p = g.sole_R[:, i], g.sole_p[:, i]
+        lowest.append(np.minimum(p[:, 2] + robot.heel_offset * R[:, 2, 0], p[:, 2] + robot.toe_offset * R[:, 2, 0]))
+    for i in range(2):
+        R, p = g.sole_R[:, i], g.sole_p[:, i]
+        xf = R[:, :2, 0] / np.linalg.norm(R[:, :2, 0], axis=1)[:, None]
+        single = (np.abs(R[:, 2, 0]) <= 1e-3) & (lowest[i] < SWING_TOLERANCE) & (lowest[1 - i] > SWING_TOLERANCE)
+        s = np.einsum("kj,kj->k", g.zmp - p[:, :2], xf)
+        ms = np.maximum(0.0, robot.heel_offset + margin - s) - np.maximum(0.0, s - (robot.toe_offset - margin))
+        out += np.where(single[:, None], ms[:, None] * xf, 0.0)
+    return out
 
 
 def _invalid_field(obs: Observation) -> str | None:

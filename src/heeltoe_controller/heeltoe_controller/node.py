@@ -132,6 +132,7 @@ TUNABLE = (
     "force_control_limit",
     "swing_foot_feedback",
     "swing_fade_time",
+    "zmp_edge_margin",
 )
 NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
@@ -172,6 +173,7 @@ class ControllerNode(Node):
         fd("force_control_time", d.force_control_time)
         fd("force_control_limit", d.force_control_limit)
         fd("swing_fade_time", d.swing_fade_time)
+        fd("zmp_edge_margin", d.zmp_edge_margin)
         self.declare_parameter("swing_foot_feedback", d.swing_foot_feedback, bool_descriptor(
             "place the swing foot in odom through the measured trunk pose (false: through the planned one)"))
         self.declare_parameter("plan_zmp_model", d.plan_zmp_model, string_descriptor(
@@ -273,7 +275,7 @@ class ControllerNode(Node):
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
                      "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain",
                      "approach_time", "force_control_gain", "force_control_time", "force_control_limit",
-                     "swing_fade_time"):
+                     "swing_fade_time", "zmp_edge_margin"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
