@@ -540,8 +540,9 @@ class ControllerNode(Node):
         if complete:
             self._tick(max(complete))
         else:
-            if self._pending_tick:
-                self._missed += 1  # the previous tick's set never completed
+            # the set is not complete yet (in lockstep the /clock that fires this timer arrives
+            # before the sensor messages of its tick): the tick is answered when the set
+            # completes; a tick never answered shows up as a gap in the answered stamps (_tick)
             self._pending_tick = True
 
     def _stale_topics(self, now: float) -> list[tuple[str, float]]:
@@ -683,7 +684,7 @@ class ControllerNode(Node):
             "reason": (self._fault_reason or st.last_reason) if state in ("FAULT", "FALLEN") else "",
             "last_fault": st.last_reason,
             "ticks": self._ticks,
-            "missed_ticks": self._missed + st.missed_ticks,
+            "missed_ticks": self._missed,  # observation ticks skipped between answered ones
             "tick_us_p50": f"{np.percentile(ticks, 50):.1f}",
             "tick_us_p99": f"{np.percentile(ticks, 99):.1f}",
             "zmp_error_x": "undefined" if self._last_error is None else f"{self._last_error[0]:.5f}",
