@@ -126,6 +126,10 @@ def controller(request, probe, domain_id, tmp_path_factory, robot):
     }
     for spec in (C.TOPIC_JOINT_COMMANDS, C.TOPIC_DIAGNOSTICS):
         probe.wait_for_publishers(spec.name, timeout=30.0)
+    # the controller's publishers must have matched these new subscriptions (seen in the full
+    # suite on the loaded machine: the first /joint_commands was lost and never came again)
+    state["commands"].wait_matched(timeout=30.0)
+    state["diag"].wait_matched(timeout=30.0)
     yield state
     feeder.stop()
     if not proc.alive():

@@ -222,6 +222,19 @@ class Collector:
             self.messages.append(msg)
             self._cond.notify_all()
 
+    def wait_matched(self, n: int = 1, timeout: float = 15.0) -> None:
+        """Block until this subscription has matched ``n`` publishers: a publisher in the graph
+        (``wait_for_publishers``) may not have matched a new subscription yet, and a volatile
+        message it sends before that never arrives here."""
+        sub = getattr(self, "subscription", None)
+        if sub is None:
+            raise RuntimeError("Collector.wait_matched: not created by GraphProbe.collect")
+        deadline = time.monotonic() + timeout
+        while sub.get_publisher_count() < n:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"subscription on {sub.topic_name} matched {sub.get_publisher_count()} of {n} publishers")
+            time.sleep(0.01)
+
     def wait_for(self, n: int = 1, timeout: float = 10.0, predicate: Callable[[Any], bool] | None = None) -> list[Any]:
         """Block until ``n`` messages (matching ``predicate``) arrived; return them."""
         deadline = time.monotonic() + timeout
