@@ -37,6 +37,14 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
    ``(Δq[k+1] - Δq[k]) / Δt``, Δq = q_ik - q_plan (the correction's velocity through the leg's
    inverse Jacobian, to first order, without a Jacobian evaluation per tick).
 
+Beyond the thesis, on in ``config/controller.yaml`` and, except the first, off by default in
+the core (what took the PyBullet walk's ZMP error from 122/69 to 28/16 mm, README "Status"): the
+plan's own ZMP from the multi-body model (``plan_zmp_model``, :meth:`PreviewController._plan_zmp`), the IDLE
+approach (``approach_time``), foot force difference control (``force_control_*``,
+:meth:`PreviewController._force_control`), swing foot feedback (``swing_foot_feedback``,
+:meth:`PreviewController._swing_target`) and the single-support ZMP edge margin
+(``zmp_edge_margin``, :func:`edge_margin`).
+
 States: IDLE (hold the plan's first sample; with no plan ``stand_pose(robot, 0.55)``), WALKING,
 DONE (hold the final sample with the last correction frozen, so that nothing jumps), FAULT (set
 by the node on stale sensors: hold the last safe command; the plan pauses and resumes with the
