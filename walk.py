@@ -49,6 +49,7 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
 
 
 SETTLE_S = 3.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+FALL_LINGER_S = 1.0  # [s] wall: after a fall, the nodes keep running this long before walk.py stops them
 RECORD_WAIT_TOPICS = ("/joint_states", "/heeltoe_sim/odom", "/l_ankle_ft/wrench", "/r_ankle_ft/wrench",
                       "/joint_commands", "/heeltoe_controller/zmp_measured", "/heeltoe_controller/zmp_reference")
 RECORD_MARGIN_S = 0.2  # [s] sim time recorded past the plan's end before the nodes are stopped
@@ -422,6 +423,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     time.sleep(0.02)
                 break
             if state == "FALLEN":
+                # keep the graph up a moment: the controller's held commands after the fall reach
+                # the bag (and every subscriber) before the nodes are stopped
+                linger = time.monotonic() + FALL_LINGER_S
+                while time.monotonic() < linger:
+                    check_alive()
+                    time.sleep(0.02)
                 raise WalkFailed(
                     f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})"
                 )

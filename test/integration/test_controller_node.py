@@ -40,6 +40,21 @@ RATE = 50.0
 TIMEOUT = 0.5  # sensor_timeout [s] (wall)
 
 
+ATTEMPTS = 15  # re-sends of an unanswered observation set, 2 s apart
+
+
+def wait_publisher_matched(probe: Any, pubs: list[Any], timeout: float = 30.0) -> None:
+    """Each publisher in ``pubs`` has matched as many subscriptions as the graph counts on its topic."""
+    deadline = time.monotonic() + timeout
+    while True:
+        short = [(p.topic_name, p.get_subscription_count(), probe.node.count_subscribers(p.topic_name)) for p in pubs]
+        short = [x for x in short if x[2] < 1 or x[1] < x[2]]
+        if not short:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"publishers not matched by every subscriber (topic, matched, in graph): {short}")
+        time.sleep(0.01)
+
 class Feeder:
     """Publishes standing-robot observation sets; ``run()`` does it at RATE in a thread."""
 
@@ -54,16 +69,15 @@ class Feeder:
         }
         self.clock = probe.node.get_clock()
         self.stamps: list[int] = []
+        self.probe = probe
         self.wait_matched()
 
     def wait_matched(self, timeout: float = 30.0) -> None:
-        """Every observation publisher has matched the controller's subscription (a volatile
-        message sent before that is lost, and its set would never complete)."""
-        deadline = time.monotonic() + timeout
-        while any(p.get_subscription_count() < 1 for p in self.pub.values()):
-            if time.monotonic() > deadline:
-                raise TimeoutError("observation publishers not matched by the controller")
-            time.sleep(0.01)
+        """Every observation publisher has matched every subscription the graph shows on its
+        topic, the controller's among them (a volatile message sent before that is lost, and
+        its set never completes).  Not just one: the session probe itself may still subscribe
+        to these topics for an earlier module's fixture, and that match comes first."""
+        wait_publisher_matched(self.probe, list(self.pub.values()), timeout)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -166,13 +180,14 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     probe.wait_for_subscribers(C.TOPIC_JOINT_STATES.name, timeout=30.0)
     probe.wait_for_subscribers(C.TOPIC_CLOCK.name, timeout=30.0)
     clock_pub = probe.publisher(C.TOPIC_CLOCK, Clock)
+    wait_publisher_matched(probe, [clock_pub])
     feeder = Feeder(probe, stand_pose(robot, 0.55))
     cmds = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=30.0)
     for t0 in (10.0, 0.0):  # the second episode starts over at 0 (a sim reset)
         for k in range(20):
             t = t0 + k * 0.005
-            for attempt in range(5):
+            for attempt in range(ATTEMPTS):
                 # (the very first set of a fresh node was occasionally not answered in the full
                 # suite; re-sending the same stamp is answered at most once, which is asserted)
                 clock_pub.publish(Clock(clock=sec_to_stamp(t)))
@@ -181,7 +196,7 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
                     cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
                     break
                 except TimeoutError:
-                    if attempt == 4:
+                    if attempt == ATTEMPTS - 1:
                         raise
     stamps = [_stamp_ns(m) for m in cmds.messages]
     assert stamps == list(dict.fromkeys(feeder.stamps))  # one answer per tick, in order, across the reset
@@ -193,8 +208,17 @@ def test_joint_commands_answer_every_observation_stamp(controller, robot):
     12 names, finite positions and velocities, the stand pose while IDLE without a plan."""
     feeder, cmds = controller["feeder"], controller["commands"]
     for _ in range(5):
-        ns = feeder.publish()
-        got = cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+        t = feeder.clock.now().nanoseconds * 1e-9
+        for attempt in range(ATTEMPTS):
+            # the same stamp again if unanswered (see the lockstep test: the first sets of a fresh
+            # node were seen unanswered for seconds in the full suite on a slow machine)
+            ns = feeder.publish_at(t)
+            try:
+                got = cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+                break
+            except TimeoutError:
+                if attempt == ATTEMPTS - 1:
+                    raise
         m = got[-1]
         assert list(m.name) == list(C.JOINT_NAMES)
         assert np.allclose(m.position, stand_pose(robot, 0.55), atol=1e-9)

@@ -300,6 +300,7 @@ class WalkRig:
                    UP_TIMEOUT, "the controller answering the new episode", self.assert_alive)
         deadline = time.monotonic() + START_RETRY_S
         while True:
+            t_request = self.sim_time()
             res = self.probe.call_trigger(C.SERVICE_START, timeout=10.0)
             if res.success or time.monotonic() > deadline:
                 break
@@ -307,7 +308,10 @@ class WalkRig:
             self.assert_alive()
             time.sleep(0.02)
         assert res.success, f"start refused: {res.message}"
-        assert self.sim_time() < SETTLE_S, f"the start came too late (t = {self.sim_time():.3f} s)"
+        # requested in time: the controller's start_delay (= SETTLE_S) defers it to that tick.
+        # (Not the sim time after the response: on a slow machine the lockstep sim ran past
+        # SETTLE_S while the accepted response travelled back, t = 3.185 s seen.)
+        assert t_request < SETTLE_S, f"the start was requested too late (t = {t_request:.3f} s)"
 
     def wait_state(self, state: str, timeout: float = WALK_TIMEOUT, since: int = 0) -> dict[str, str]:
         return self.diag.wait(C.NODE_CONTROLLER, lambda v: v["state"] in (state, "FALLEN"), timeout, self.assert_alive, since)
