@@ -268,12 +268,23 @@ class GraphProbe:
         else:
             self._owns_context = False
         self.node = Node(name, parameter_overrides=[Parameter("use_sim_time", value=False)])
-        from rclpy.executors import MultiThreadedExecutor
 
         self._entities: list[Any] = []  # publishers / subscriptions made through this probe
         self._closing = False
         self.spin_errors: list[str] = []  # exceptions raised by callbacks (the spin goes on)
-        self._executor = MultiThreadedExecutor(num_threads=2)
+        # The events executor: ~3x less CPU per message than the multi-threaded one.  The probe
+        # shares 2 cores with the three nodes; with MultiThreadedExecutor it fell seconds behind
+        # the 200 Hz streams of a lockstep walk on a slow machine (stale /clock, commands lost
+        # when the nodes stopped).
+        executor_kind = os.environ.get("HEELTOE_PROBE_EXECUTOR", "events")
+        if executor_kind == "events":
+            from rclpy.experimental import EventsExecutor
+
+            self._executor = EventsExecutor()
+        else:
+            from rclpy.executors import MultiThreadedExecutor
+
+            self._executor = MultiThreadedExecutor(num_threads=2)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
         self._thread.start()
