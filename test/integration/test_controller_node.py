@@ -207,18 +207,21 @@ def test_joint_commands_answer_every_observation_stamp(controller, robot):
     """Each complete observation set gets one /joint_commands stamped exactly with its stamp:
     12 names, finite positions and velocities, the stand pose while IDLE without a plan."""
     feeder, cmds = controller["feeder"], controller["commands"]
+    # warm-up: the first sets of a fresh node can be lost (best-effort sensor topics: a sample
+    # sent before the node's reader has matched the writer is dropped on its side, however the
+    # writer counts its matches); fresh stamps until one is answered
+    for attempt in range(ATTEMPTS):
+        ns = feeder.publish()
+        try:
+            cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+            break
+        except TimeoutError:
+            if attempt == ATTEMPTS - 1:
+                raise
+    feeder.stamps.clear()
     for _ in range(5):
-        t = feeder.clock.now().nanoseconds * 1e-9
-        for attempt in range(ATTEMPTS):
-            # the same stamp again if unanswered (see the lockstep test: the first sets of a fresh
-            # node were seen unanswered for seconds in the full suite on a slow machine)
-            ns = feeder.publish_at(t)
-            try:
-                got = cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
-                break
-            except TimeoutError:
-                if attempt == ATTEMPTS - 1:
-                    raise
+        ns = feeder.publish()
+        got = cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
         m = got[-1]
         assert list(m.name) == list(C.JOINT_NAMES)
         assert np.allclose(m.position, stand_pose(robot, 0.55), atol=1e-9)

@@ -272,19 +272,19 @@ class GraphProbe:
         self._entities: list[Any] = []  # publishers / subscriptions made through this probe
         self._closing = False
         self.spin_errors: list[str] = []  # exceptions raised by callbacks (the spin goes on)
-        # The events executor: ~3x less CPU per message than the multi-threaded one.  The probe
-        # shares 2 cores with the three nodes; with MultiThreadedExecutor it fell seconds behind
-        # the 200 Hz streams of a lockstep walk on a slow machine (stale /clock, commands lost
-        # when the nodes stopped).
-        executor_kind = os.environ.get("HEELTOE_PROBE_EXECUTOR", "events")
-        if executor_kind == "events":
-            from rclpy.experimental import EventsExecutor
-
-            self._executor = EventsExecutor()
-        else:
+        # A single-threaded executor (spun in slices by this thread): cheaper per message than
+        # the 2-thread MultiThreadedExecutor this was -- the probe shares 2 cores with the three
+        # nodes and fell seconds behind the 200 Hz streams of a lockstep walk on a slow machine.
+        # (Not the EventsExecutor: subscriptions made after it started spinning got nothing --
+        # the walk's recorder missed whole topics.)  HEELTOE_PROBE_EXECUTOR=multi: the old one.
+        if os.environ.get("HEELTOE_PROBE_EXECUTOR", "single") == "multi":
             from rclpy.executors import MultiThreadedExecutor
 
             self._executor = MultiThreadedExecutor(num_threads=2)
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+
+            self._executor = SingleThreadedExecutor()
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
         self._thread.start()
