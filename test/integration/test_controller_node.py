@@ -184,6 +184,22 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     feeder = Feeder(probe, stand_pose(robot, 0.55))
     cmds = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=30.0)
+    # warm-up: the first sets of a fresh node can be lost (best-effort samples sent before its
+    # readers matched the writers are dropped on its side; re-sending the same stamp does not
+    # help: seen unanswered for 30 s in a fresh-clone run): fresh stamps until one is answered
+    for attempt in range(ATTEMPTS):
+        t = 5.0 + attempt * 0.005
+        clock_pub.publish(Clock(clock=sec_to_stamp(t)))
+        ns = feeder.publish_at(t)
+        try:
+            cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+            break
+        except TimeoutError:
+            if attempt == ATTEMPTS - 1:
+                raise
+    time.sleep(0.2)
+    feeder.stamps.clear()
+    cmds.clear()
     for t0 in (10.0, 0.0):  # the second episode starts over at 0 (a sim reset)
         for k in range(20):
             t = t0 + k * 0.005
