@@ -49,6 +49,7 @@ ALIASES = {"sim": "sim", "heeltoe_sim": "sim", "planner": "planner", "heeltoe_pl
 
 
 SETTLE_S = 3.0  # [s] sim time the robot holds the plan's first pose before the walk starts
+NODE_STOP_TIMEOUT_S = 5.0  # [s] wall: SIGINT, this long, SIGTERM, this long, SIGKILL (2 s: the sim was -9'd on a slow machine)
 FALL_LINGER_S = 1.0  # [s] wall: after a fall, the nodes keep running this long before walk.py stops them
 RECORD_WAIT_TOPICS = ("/joint_states", "/heeltoe_sim/odom", "/l_ankle_ft/wrench", "/r_ankle_ft/wrench",
                       "/joint_commands", "/heeltoe_controller/zmp_measured", "/heeltoe_controller/zmp_reference")
@@ -450,7 +451,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         if not args.quiet:
             print()
     finally:
-        codes = group.stop_all(timeout=2.0)
+        codes = group.stop_all(timeout=NODE_STOP_TIMEOUT_S)
         if recorder is not None:
             # the nodes are gone: let the probe's executor deliver what is still queued (it lags
             # behind on a loaded machine), then close the bag
