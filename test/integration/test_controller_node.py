@@ -55,6 +55,19 @@ def wait_publisher_matched(probe: Any, pubs: list[Any], timeout: float = 30.0) -
             raise TimeoutError(f"publishers not matched by every subscriber (topic, matched, in graph): {short}")
         time.sleep(0.01)
 
+
+def until_answered(cmds: Any, send: Callable[[int], int]) -> None:
+    """``send(attempt)`` publishes an observation set and returns its stamp [ns]; repeat every
+    2 s until a /joint_commands with that stamp arrives (at most ATTEMPTS times)."""
+    for attempt in range(ATTEMPTS):
+        ns = send(attempt)
+        try:
+            cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+            return
+        except TimeoutError:
+            if attempt == ATTEMPTS - 1:
+                raise
+
 class Feeder:
     """Publishes standing-robot observation sets; ``run()`` does it at RATE in a thread."""
 
@@ -187,33 +200,19 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     # warm-up: the first sets of a fresh node can be lost (best-effort samples sent before its
     # readers matched the writers are dropped on its side; re-sending the same stamp does not
     # help: seen unanswered for 30 s in a fresh-clone run): fresh stamps until one is answered
-    for attempt in range(ATTEMPTS):
-        t = 5.0 + attempt * 0.005
+    def send_at(t: float) -> int:
         clock_pub.publish(Clock(clock=sec_to_stamp(t)))
-        ns = feeder.publish_at(t)
-        try:
-            cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
-            break
-        except TimeoutError:
-            if attempt == ATTEMPTS - 1:
-                raise
+        return feeder.publish_at(t)
+
+    until_answered(cmds, lambda attempt: send_at(5.0 + attempt * 0.005))
     time.sleep(0.2)
     feeder.stamps.clear()
     cmds.clear()
     for t0 in (10.0, 0.0):  # the second episode starts over at 0 (a sim reset)
         for k in range(20):
             t = t0 + k * 0.005
-            for attempt in range(ATTEMPTS):
-                # (the very first set of a fresh node was occasionally not answered in the full
-                # suite; re-sending the same stamp is answered at most once, which is asserted)
-                clock_pub.publish(Clock(clock=sec_to_stamp(t)))
-                ns = feeder.publish_at(t)
-                try:
-                    cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
-                    break
-                except TimeoutError:
-                    if attempt == ATTEMPTS - 1:
-                        raise
+            # (re-sending the same stamp is answered at most once, which is asserted)
+            until_answered(cmds, lambda attempt, t=t: send_at(t))
     stamps = [_stamp_ns(m) for m in cmds.messages]
     assert stamps == list(dict.fromkeys(feeder.stamps))  # one answer per tick, in order, across the reset
     assert proc.alive()
@@ -226,14 +225,8 @@ def test_joint_commands_answer_every_observation_stamp(controller, robot):
     # warm-up: the first sets of a fresh node can be lost (best-effort sensor topics: a sample
     # sent before the node's reader has matched the writer is dropped on its side, however the
     # writer counts its matches); fresh stamps until one is answered
-    for attempt in range(ATTEMPTS):
-        ns = feeder.publish()
-        try:
-            cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
-            break
-        except TimeoutError:
-            if attempt == ATTEMPTS - 1:
-                raise
+    until_answered(cmds, lambda attempt: feeder.publish())
+    time.sleep(0.03)  # the next stamp at least one control period (RATE) later: a new tick
     feeder.stamps.clear()
     for _ in range(5):
         ns = feeder.publish()
