@@ -22,6 +22,9 @@ heeltoe_controller:
     swing_foot_feedback: true
     swing_fade_time: 0.1        # [s]
     zmp_edge_margin: 0.02       # [m] single support: aim the ZMP 2 cm inside the stance heel/toe edges
+    touchdown_adaptation: true  # a heel loaded before its planned touchdown lands the rest higher
+    ankle_damping: 1500.0       # [N m s/rad] ankle damping control of each loaded foot's pitch (0: off)
+    ankle_damping_time: 0.5     # [s] its leak
     approach_time: 1.0          # [s] IDLE: smooth move from the measured pose to the plan's first sample
     autostart: false
     sensor_timeout: 0.05      # [s] sim time

@@ -255,3 +255,134 @@ def test_edge_margin_keeps_the_control_zmp_inside_the_stance_heel_and_toe_edges(
     # ... and off (the default) the law aims at the reference itself
     c0 = PreviewController(robot, ref, ControllerConfig())
     assert np.array_equal(c0.prepared.zmp_ctrl, c0._grid.zmp)
+
+
+# ---- load split, touchdown adaptation, ankle damping ----------------------------------------------
+def test_the_desired_split_is_realisable_and_asks_nothing_of_a_foot_the_reference_is_not_on(robot, ref):
+    """In every double-support tick (feet not both flat) the desired right-foot share α_r of the
+    force control is in [0, 1] and realisable: some CoPs c_l, c_r on the segments where the
+    planned feet can put them (the edge of a pitched foot, heel..toe of a flat one) give
+    α_r c_r + (1 - α_r) c_l = p_ref along the line between the feet; where p_ref lies on a
+    flat foot's segment that foot carries everything (the heel touching down ahead of a flat
+    stance foot, the toe about to lift behind a flat new stance foot)."""
+    c = PreviewController(robot, ref, _cfg(force_control_gain=4e-5))
+    g = c._grid
+    c._grid = replace(g, zmp=g.zmp.copy())  # the reference is moved onto the flat feet below
+    c._contact_segments()
+    seg_all = c._contact_segments()
+    flat_both = c._both_flat()
+    n_ds = n_on_flat = 0
+    for k in range(g.n_plan):
+        if not (g.contact[k, 0] and g.contact[k, 1]) or flat_both[k]:
+            continue
+        n_ds += 1
+        a_r = c._desired_share_right(k)
+        assert 0.0 <= a_r <= 1.0
+        seg = seg_all[k]
+        mid = seg.mean(axis=1)
+        d = mid[1] - mid[0]
+        s_of = lambda p: float((p - mid[0]) @ d / (d @ d))  # noqa: E731
+        lo = [min(s_of(seg[i, 0]), s_of(seg[i, 1])) for i in range(2)]
+        hi = [max(s_of(seg[i, 0]), s_of(seg[i, 1])) for i in range(2)]
+        s_ref = s_of(g.zmp[k])
+        assert a_r == c._desired_share_right(k)
+        # the reachable range of α_r c_r + (1 - α_r) c_l for this α_r
+        reach_lo = a_r * lo[1] + (1 - a_r) * lo[0]
+        reach_hi = a_r * hi[1] + (1 - a_r) * hi[0]
+        assert reach_lo - 1e-9 <= s_ref <= reach_hi + 1e-9 or s_ref < lo[0] or s_ref > hi[1], (k, a_r)
+        for i in range(2):
+            if hi[i] - lo[i] > 0.05:  # foot i flat: a reference anywhere on its sole is all its own
+                n_on_flat += 1
+                for p in (seg[i, 0], 0.5 * (seg[i, 0] + seg[i, 1]), seg[i, 1]):
+                    c._grid.zmp[k] = p
+                    share = c._desired_share_right(k)
+                    assert (share if i == 1 else 1.0 - share) == pytest.approx(1.0), (k, i, share)
+                c._grid.zmp[k] = g.zmp[k]
+    assert n_ds > 20 and n_on_flat > 10
+
+
+def _touchdown_tick(c) -> tuple[int, int]:
+    """(a tick at which a foot that was in the air is planned 0.05..0.5 mm above the ground, that foot)."""
+    low = c._lowest_edge()
+    for i in range(2):
+        up = False
+        for k in range(c._grid.n_plan):
+            up = up or low[k, i] > 2e-3
+            if up and 5e-5 < low[k, i] < 5e-4:
+                return k, i
+    raise AssertionError("no touchdown")
+
+
+def test_touchdown_adaptation_lands_the_rest_higher_by_the_height_the_foot_met_the_ground_at(robot, kin, ref):
+    """A foot loaded (100 N) while still planned h_c above the ground is commanded h_c higher
+    (to 1 %), the other foot unchanged; unloaded, or with the adaptation off, nothing changes."""
+    c0 = PreviewController(robot, ref, _cfg(), kin)
+    k_td, sw = _touchdown_tick(c0)
+    h_c = float(c0._lowest_edge()[k_td, sw])
+    z = {}
+    for on, load in ((True, 0.0), (True, 100.0), (False, 100.0)):
+        c = PreviewController(robot, ref, _cfg(touchdown_adaptation=on), kin)
+        world, obs = _world_obs(robot, ref)
+        c.start(0.0)
+
+        def swing_load(o, f):  # the ideal world loads a foot within 2 mm of the ground: not before k_td
+            w = [o.wrench_l, o.wrench_r]
+            w[sw] = Wrench(force=np.array([0.0, 0.0, f]), torque=np.zeros(3))
+            return replace(o, wrench_l=w[0], wrench_r=w[1])
+
+        for _ in range(k_td):
+            obs = world.step(c.update(swing_load(obs, 0.0), obs.t).command)
+        out = c.update(swing_load(obs, load), obs.t)
+        assert out.tick == k_td
+        q = out.command.position
+        z[(on, load)] = (_sole_z_in_base(kin, sw, q), _sole_z_in_base(kin, 1 - sw, q))
+    up = z[(True, 100.0)][0] - z[(True, 0.0)][0]
+    assert up == pytest.approx(h_c, rel=0.01)
+    assert abs(z[(True, 100.0)][1] - z[(True, 0.0)][1]) < 1e-9
+    assert abs(z[(False, 100.0)][0] - z[(True, 0.0)][0]) < 1e-9
+
+
+def test_ankle_damping_turns_a_foot_toe_up_about_its_cop_target_when_its_cop_is_ahead(robot, kin, ref):
+    """With ankle_damping D a stance foot whose measured CoP is Δ = 3 cm ahead of its target
+    gets θ = -Δt F_z Δ / D (1 - Δt / T_a) more pitch (toe up) than one whose CoP is on the
+    target, and the commanded sole is turned by it about the CoP target point (which stays);
+    off (the default) nothing turns."""
+    D, T_a, delta = 1500.0, 0.5, 0.03
+    k_ss, sw = _swing_tick(ref)
+    st = 1 - sw
+    fz = robot.total_mass * 9.81
+    res = {}
+    for d_cop in (0.0, delta):
+        c = PreviewController(robot, ref, _cfg(ankle_damping=D, ankle_damping_time=T_a), kin)
+        world, obs = _world_obs(robot, ref)
+        c.start(0.0)
+        for _ in range(k_ss):
+            obs = world.step(c.update(obs, obs.t).command)
+        th_before = float(c._th[st])
+        s_d = c._cop_target(k_ss, st)
+        w = [obs.wrench_l, obs.wrench_r]
+        w[st] = Wrench(force=np.array([0.0, 0.0, fz]), torque=np.array([0.0, -fz * (s_d + d_cop), 0.0]))
+        w[sw] = Wrench(force=np.zeros(3), torque=np.zeros(3))
+        out = c.update(replace(obs, wrench_l=w[0], wrench_r=w[1]), obs.t)
+        res[d_cop] = (float(c._th[st]) - th_before * (1 - DT / T_a), out, c)
+    dth = res[delta][0] - res[0.0][0]
+    assert dth == pytest.approx(-DT * fz * delta / D * (1 - DT / T_a), rel=0.02)
+    assert dth < 0.0  # toe up
+    # the commanded stance sole is turned by θ about its CoP target
+    th, out, c = res[delta]
+    th_total = float(c._th[st])
+    k1 = out.tick + 1
+    g = c._grid
+    side = ("l_", "r_")[st]
+    Rs, ps = kin.geometry.fk(side, out.command.position[6 * st : 6 * st + 6])
+    R_plan = g.sole_R_in_base[k1, st]
+    dR = R_plan.T @ Rs
+    assert math.atan2(dR[0, 2], dR[0, 0]) == pytest.approx(th_total, abs=2e-5)
+    s_d1 = c._cop_target(k1, st)
+    p_cop_cmd = ps + Rs @ np.array([s_d1, 0.0, 0.0])
+    p_cop_plan = g.sole_p_in_base[k1, st] + R_plan @ np.array([s_d1, 0.0, 0.0])
+    # the preview correction shifts the sole against the trunk by δ (same in both runs)
+    shift = res[0.0][1].trunk_command.correction
+    assert np.linalg.norm((p_cop_cmd - p_cop_plan)[2]) < 1e-5
+    assert np.linalg.norm((p_cop_cmd - p_cop_plan)[:2] + g.trunk_R[k1][:2, :2].T @ shift) < 2e-4
+    assert ControllerConfig().ankle_damping == 0.0 and ControllerConfig().touchdown_adaptation is False

@@ -43,7 +43,9 @@ plan's own ZMP from the multi-body model (``plan_zmp_model``, :meth:`PreviewCont
 approach (``approach_time``), foot force difference control (``force_control_*``,
 :meth:`PreviewController._force_control`), swing foot feedback (``swing_foot_feedback``,
 :meth:`PreviewController._swing_target`) and the single-support ZMP edge margin
-(``zmp_edge_margin``, :func:`edge_margin`).
+(``zmp_edge_margin``, :func:`edge_margin`), the touchdown adaptation (``touchdown_adaptation``,
+:meth:`PreviewController._touchdown`) and the ankle damping control (``ankle_damping``,
+:meth:`PreviewController._ankle_damping`).
 
 States: IDLE (hold the plan's first sample; with no plan ``stand_pose(robot, 0.55)``), WALKING,
 DONE (hold the final sample with the last correction frozen, so that nothing jumps), FAULT (set
@@ -80,6 +82,8 @@ PLAN_ZMP_MODELS = ("whole_body", "three_mass")
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
 MAX_ZMP_DELAY_TICKS = 20
+ANKLE_LIMIT = 0.05  # [rad] |θ| of the ankle damping control
+TOUCHDOWN_LEAK = 1.0  # [s] time constant with which a touchdown height offset leaks away
 SWING_TOLERANCE = 3e-4  # [m] swing foot feedback acts while the planned sole's lowest edge is higher than this
 _CURRENT = object()
 
@@ -113,6 +117,8 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "zmp_edge_margin": (
         0.0, 0.1, "m", "single support: aim the ZMP at least this far inside the stance heel and toe edges (0: off)"
     ),
+    "ankle_damping": (0.0, 1e6, "N m s/rad", "ankle damping control: D, foot pitch rate per N m of foot moment error (0: off)"),
+    "ankle_damping_time": (1e-3, 10.0, "s", "ankle damping control: leak time constant of the foot pitch offset"),
     "approach_time": (0.0, 10.0, "s", "IDLE: time to move from the measured pose to the plan's first sample"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
@@ -143,6 +149,9 @@ class ControllerConfig:
     force_control_gain: float = 0.0  # [m/(N s)] K_f of the foot force difference control (0: off)
     force_control_time: float = 0.05  # [s] T_f, its leak
     force_control_limit: float = 0.01  # [m] |Δz| limit
+    ankle_damping: float = 0.0  # [N m s/rad] D of the ankle damping control (0: off)
+    ankle_damping_time: float = 0.5  # [s] T_a, its leak
+    touchdown_adaptation: bool = False  # a foot touching down before its plan keeps the remaining descent as a height offset
     approach_time: float = 0.0  # [s] IDLE: minimum-jerk move from the measured pose to the plan's first sample (node: 1.0)
     fall_tilt: float = math.radians(15.0)  # [rad]
     fall_height: float = 0.4  # [m]
@@ -169,6 +178,8 @@ class ControllerConfig:
             raise ControllerConfigError(
                 f"zmp_delay_ticks = {self.zmp_delay_ticks!r} must be an integer in [0, {MAX_ZMP_DELAY_TICKS}]"
             )
+        if not isinstance(self.touchdown_adaptation, bool):
+            raise ControllerConfigError(f"touchdown_adaptation = {self.touchdown_adaptation!r} must be a bool")
         if not isinstance(self.swing_foot_feedback, bool):
             raise ControllerConfigError(f"swing_foot_feedback = {self.swing_foot_feedback!r} must be a bool")
         if not isinstance(self.zmp_feedback, bool):
@@ -288,6 +299,10 @@ class PreviewController:
         self._prev_base: tuple[float, np.ndarray] | None = None
         self._plan_zmp_cache: dict[tuple[int, str], tuple[ReferenceGrid, np.ndarray]] = {}
         self._approach: tuple[float, np.ndarray, np.ndarray] | None = None  # (t_0, q_0, q_target)
+        self._td_off = np.zeros(2)
+        self._td_armed = [False, False]
+        self._cop_s = np.full(2, math.nan)
+        self._th = np.zeros(2)
         self._dz = 0.0  # foot force difference control: relative foot height Δz [m]
         self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # measured (R, p) of base_link at t_k
         self._swing_corr = [np.zeros(3), np.zeros(3)]  # per foot: sole target offset in base [m], rotation vector [rad]
@@ -472,6 +487,9 @@ class PreviewController:
         self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self._dq_corr_prev = np.zeros(12)
         self._dz = 0.0
+        self._th = np.zeros(2)
+        self._td_off = np.zeros(2)
+        self._td_armed = [False, False]
         self._swing_corr = [np.zeros(3), np.zeros(3)]
         self._swing_w = np.zeros(2)
         self._swing_rot = [np.zeros(3), np.zeros(3)]
@@ -521,6 +539,9 @@ class PreviewController:
         self._approach = None  # a new episode: approach the plan again from the measured pose
         self._last_safe = None
         self._dz = 0.0
+        self._th = np.zeros(2)
+        self._td_off = np.zeros(2)
+        self._td_armed = [False, False]
         self._swing_corr = [np.zeros(3), np.zeros(3)]
         self._swing_rot = [np.zeros(3), np.zeros(3)]
         self._swing_w = np.zeros(2)
@@ -580,6 +601,14 @@ class PreviewController:
         self._fz[1] = float(poses["r_"][0][2] @ obs.wrench_r.force)
         meas = measure_zmp({"l_": obs.wrench_l, "r_": obs.wrench_r}, poses, self._thr)
         zmp_meas = None if meas is None else meas.zmp
+        for i, side in enumerate(SIDES):
+            cop = None if meas is None else meas.cop.get(side)
+            if cop is None:
+                self._cop_s[i] = math.nan
+            else:
+                Ra, pa = poses[side]
+                xa = Ra[:2, 0] / max(1e-9, float(np.linalg.norm(Ra[:2, 0])))
+                self._cop_s[i] = float((cop - pa[:2]) @ xa)
         if meas is None:
             self.stats.zmp_undefined += 1
         # 4./5. by state
@@ -648,8 +677,12 @@ class PreviewController:
             X[2, over] = 0.0
             law.u[over] = 0.0
         k1 = min(k + 1, self._kmax)
+        if cfg.touchdown_adaptation:
+            self._touchdown(k)
         if cfg.force_control_gain > 0.0:
             self._force_control(k1)
+        if cfg.ankle_damping > 0.0:
+            self._ankle_damping(k)
         cmd, trunk = self._command(k1, X[0], X[1])
         if k1 >= self._last_k:
             self._set_state(DONE, "end of the plan")
@@ -704,14 +737,7 @@ class PreviewController:
             return target, R
         w = max(0.0, w - self._dt / self._p.config.swing_fade_time)
         self._swing_w[i] = w
-        rv = w * self._swing_rot[i]
-        th = float(np.linalg.norm(rv))
-        if th > 1e-12:
-            a = rv / th
-            K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-            dR = np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)
-            R = dR @ R
-        return target + w * corr_p, R
+        return target + w * corr_p, _rotate(w * self._swing_rot[i], R)
 
     def _force_control(self, k: int) -> None:
         """Foot force difference control (Kajita et al. 2010; beyond the thesis).
@@ -720,11 +746,10 @@ class PreviewController:
         how the load splits between the feet -- and with it the ZMP in double support, where
         the feet touch only along their heel / toe edges and cannot shift their own centre of
         pressure -- is set by millimetre errors of the relative foot heights, not by the plan.
-        The desired split follows the reference ZMP p_ref: with the contact points c_l, c_r of
-        the planned feet (the edge they rest on, or the sole centre when flat),
+        The desired split follows the reference ZMP p_ref: α_r of :meth:`_desired_share_right`
+        (1 if only r touches, 0 if only l touches),
 
-            α_r = clip((p_ref - c_l)·(c_r - c_l) / |c_r - c_l|², 0, 1)   (1 if only r touches,
-            ΔF_d = (2 α_r - 1) (F_l + F_r),   ΔF = F_r - F_l             0 if only l touches)
+            ΔF_d = (2 α_r - 1) (F_l + F_r),   ΔF = F_r - F_l
 
         and the relative height Δz (right foot down by Δz/2, left foot up by Δz/2) follows
 
@@ -746,16 +771,93 @@ class PreviewController:
                 # stiff contact corners the loop gain is twice an edge's: leave it alone
                 self._dz -= self._dt * self._dz / cfg.force_control_time
                 return
-            pc = self._contact_points()[k]
-            d = pc[1] - pc[0]
-            n2 = float(d @ d)
-            a_r = 0.5 if n2 < 1e-12 else min(1.0, max(0.0, float((g.zmp[k] - pc[0]) @ d) / n2))
+            a_r = self._desired_share_right(k)
         else:
             a_r = 1.0 if cr else 0.0
         err = (2.0 * a_r - 1.0) * ftot - float(fz[1] - fz[0])
         dz = self._dz + self._dt * (cfg.force_control_gain * err - self._dz / cfg.force_control_time)
         lim = cfg.force_control_limit
         self._dz = min(lim, max(-lim, dz))
+
+    def _cop_target(self, k: int, i: int) -> float:
+        """s_d [m]: where foot i should have its centre of pressure at grid tick k, along its x
+        axis from the sole origin: the ZMP the preview law aims at (p_ref + edge margin) clamped
+        into the foot's contact segment (:meth:`_contact_segments`: the edge it rests on when
+        pitched, heel..toe when flat)."""
+        g = self._grid
+        seg = self._contact_segments()[k, i]
+        xf = g.sole_R[k, i][:2, 0]
+        xf = xf / max(1e-9, float(np.linalg.norm(xf)))
+        o = g.sole_p[k, i, :2]
+        a, b = float((seg[0] - o) @ xf), float((seg[1] - o) @ xf)
+        zc = self._p.zmp_ctrl if self._p.zmp_ctrl is not None else g.zmp
+        sa = float((zc[k] - o) @ xf)
+        return min(max(a, b), max(min(a, b), sa))
+
+    def _ankle_damping(self, k: int) -> None:
+        """Ankle damping control (after Kajita et al. 2010; beyond the thesis), pitch only.
+
+        Each foot in planned contact and loaded turns its sole about its y axis through its CoP
+        target by θ_i (:meth:`_command`), with
+
+            dθ_i/dt = -F_z,i (s_i - s_d,i) / D - θ_i / T_a,   |θ_i| <= ``ANKLE_LIMIT``
+
+        s_i: the foot's measured CoP along its x axis from the ankle (ankle F/T sensor),
+        s_d,i: :meth:`_cop_target`, D = ``ankle_damping``, T_a = ``ankle_damping_time``.  A CoP
+        ahead of its target (a forefoot slapping down before the planned foot-flat, a front
+        foot loaded ahead of the reference) turns the toe up; one behind turns it down.  The
+        joints are position-stiff, so the foot's moment is set by millimetres of contact
+        deflection: this gives the ankle a compliance of 1/D per second instead.  Measured
+        (table 7.1, in process): D = 1500 N m s/rad, T_a = 0.5 s: x RMS 25.8 -> 23.9 mm; D = 300
+        oscillates (63 mm), 600 -> 26.7, 1000 -> 24.1, 3000 -> 24.5 mm."""
+        cfg = self._p.config
+        sw = self._in_swing()
+        for i in range(2):
+            th = self._th[i]
+            if not sw[k, i] and self._fz[i] > self._thr and math.isfinite(self._cop_s[i]):
+                err = self._fz[i] * (self._cop_s[i] - self._cop_target(k, i))
+                th += self._dt * (-err / cfg.ankle_damping)
+            th -= self._dt * th / cfg.ankle_damping_time
+            self._th[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, th))
+
+    def _lowest_edge(self) -> np.ndarray:
+        """(K, 2): height [m] of the planned sole's lowest edge (heel or toe) per grid tick (cached)."""
+        g = self._grid
+        cache = getattr(self, "_low_cache", None)
+        if cache is not None and cache[0] is g:
+            return cache[1]
+        r = self.robot
+        z_heel = g.sole_p[..., 2] + r.heel_offset * g.sole_R[..., 2, 0]
+        z_toe = g.sole_p[..., 2] + r.toe_offset * g.sole_R[..., 2, 0]
+        out = np.minimum(z_heel, z_toe)
+        self._low_cache = (g, out)
+        return out
+
+    def _touchdown(self, k: int) -> None:
+        """Touchdown adaptation (beyond the thesis): a landing foot that the ankle sensor finds
+        loaded (F_z > ``contact_force_threshold``) while its planned lowest sole edge is still a
+        height h_c > 0 above the ground has met the ground h_c early; the rest of its landing is
+        then commanded h_c higher (the offset leaks away with ``TOUCHDOWN_LEAK``), so that the
+        leg does not go on pushing the heel h_c into the ground.
+
+        The planned heel approaches the ground tangentially (its last 0.3 mm take ~40 ms) and the
+        robot stands a few tenths of a millimetre lower than planned on its compliant contacts,
+        so the heel met the ground at h_c ≈ 0.2 mm, ~10 ms early, and the position-controlled leg
+        pushed it on into a ~2e6 N/m contact: 100-250 N on the front heel, 0.38 m ahead of a
+        reference still on the rear toe, i.e. 50-150 mm of ZMP error (table 7.1, in process:
+        x RMS 27.2 -> 23.8 mm with the ankle damping control on).  Armed once the foot was more
+        than 1 mm up, fired once per landing."""
+        low = self._lowest_edge()
+        sw = self._in_swing()
+        for i in range(2):
+            if sw[k, i] and low[k, i] > 1e-3:
+                self._td_armed[i] = True
+            if self._td_armed[i] and self._fz[i] > self._thr and low[k, i] > 0.0:
+                self._td_off[i] = float(low[k, i])
+                self._td_armed[i] = False
+            elif not sw[k, i]:
+                self._td_armed[i] = False
+            self._td_off[i] -= self._dt * self._td_off[i] / TOUCHDOWN_LEAK
 
     def _in_swing(self) -> np.ndarray:
         """(K, 2) bool: the planned foot (l, r) is in the air -- its lowest sole edge, heel or toe,
@@ -765,37 +867,67 @@ class PreviewController:
         cache = getattr(self, "_swing_cache", None)
         if cache is not None and cache[0] is g:
             return cache[1]
-        r = self.robot
-        z_heel = g.sole_p[..., 2] + r.heel_offset * g.sole_R[..., 2, 0]
-        z_toe = g.sole_p[..., 2] + r.toe_offset * g.sole_R[..., 2, 0]
-        out = np.minimum(z_heel, z_toe) > SWING_TOLERANCE
+        out = self._lowest_edge() > SWING_TOLERANCE
         self._swing_cache = (g, out)
         return out
 
     def _both_flat(self) -> np.ndarray:
-        """(K,) bool: both planned feet flat on the ground (cached with the contact points)."""
-        self._contact_points()
+        """(K,) bool: both planned feet flat on the ground (cached with the contact segments)."""
+        self._contact_segments()
         return self._cp_cache[2]
 
-    def _contact_points(self) -> np.ndarray:
-        """(K, 2, 2): per grid tick and foot (l, r) the xy of the planned contact: the heel or
-        toe edge's mid point when the foot is pitched, else the sole's centre (cached)."""
+    def _desired_share_right(self, k: int) -> float:
+        """α_r: the share of the vertical load the right foot should carry at grid tick ``k``
+        in double support for the reference ZMP p_ref, from where each planned foot can put its
+        own centre of pressure (:meth:`_contact_segments`: a flat sole anywhere from its heel to
+        its toe edge, a pitched one only on the edge it rests on).  Along the line between the
+        segments' mid points m_l -> m_r (coordinate s(p) = (p - m_l)·(m_r - m_l) / |m_r - m_l|²),
+        with s_l the left segment's end nearest the right foot and s_r the right segment's end
+        nearest the left foot:
+
+            α_r = 0 if s(p_ref) <= s_l,   1 if s(p_ref) >= s_r,   (s(p_ref) - s_l) / (s_r - s_l) between
+
+        so a reference on a flat foot asks nothing of the other foot (the heel that has just
+        touched down ahead of a flat stance foot, the toe about to lift behind a flat new stance
+        foot), and the split is forced only where the reference lies between the two supports.
+        (Splitting between the segments' mid points instead asked ~20 % of the weight of the
+        rear toe just before it lifts and of the front heel before the reference reaches it --
+        the heel touched down early and the toe lifted with load.)  Overlapping segments (feet
+        side by side): the mid points."""
+        seg = self._contact_segments()[k]  # (foot, end, xy)
+        mid = seg.mean(axis=1)
+        d = mid[1] - mid[0]
+        n2 = float(d @ d)
+        if n2 < 1e-12:
+            return 0.5
+        s_ends = (seg - mid[0]) @ d / n2  # (foot, end)
+        s_ref = float((self._grid.zmp[k] - mid[0]) @ d) / n2
+        s_l, s_r = float(s_ends[0].max()), float(s_ends[1].min())
+        if s_r - s_l < 1e-9:
+            s_l, s_r = 0.0, 1.0
+        return min(1.0, max(0.0, (s_ref - s_l) / (s_r - s_l)))
+
+    def _contact_segments(self) -> np.ndarray:
+        """(K, 2, 2, 2): per grid tick and foot (l, r) the xy of the two ends (heel, toe) of the
+        segment on which the planned foot can put its centre of pressure along its x axis: the
+        heel and toe edges' mid points when it is flat, the edge it rests on twice when it is
+        pitched (cached)."""
         g = self._grid
         cache = getattr(self, "_cp_cache", None)
         if cache is not None and cache[0] is g:
             return cache[1]
         r = self.robot
-        out = np.empty((g.size, 2, 2))
+        out = np.empty((g.size, 2, 2, 2))
         flat = np.ones(g.size, dtype=bool)
         for i in range(2):
             R = g.sole_R[:, i]  # (K, 3, 3)
             p = g.sole_p[:, i]
-            heel = p + R[:, :, 0] * r.heel_offset
-            toe = p + R[:, :, 0] * r.toe_offset
-            centre = 0.5 * (heel + toe)
+            heel = (p + R[:, :, 0] * r.heel_offset)[:, :2]
+            toe = (p + R[:, :, 0] * r.toe_offset)[:, :2]
             pitch_z = R[:, 2, 0]  # z of the foot's x axis: < 0 toe down (heel up), > 0 toe up
-            pt = np.where((pitch_z < -0.01)[:, None], toe, np.where((pitch_z > 0.01)[:, None], heel, centre))
-            out[:, i] = pt[:, :2]
+            toe_down, heel_down = (pitch_z < -0.01)[:, None], (pitch_z > 0.01)[:, None]
+            out[:, i, 0] = np.where(toe_down, toe, heel)
+            out[:, i, 1] = np.where(heel_down, heel, toe)
             flat &= np.abs(pitch_z) <= 0.01
         flat &= g.contact[:, 0] & g.contact[:, 1]
         self._cp_cache = (g, out, flat)
@@ -815,11 +947,20 @@ class PreviewController:
         swing_fb = self._p.config.swing_foot_feedback and self.state == WALKING and self._base_meas is not None
         for i, side in enumerate(SIDES):
             p = g.sole_p_in_base[k1, i]
-            zs = 0.5 * dz if i == 0 else -0.5 * dz  # world-z shift of this sole: R_tᵀ (0, 0, zs)
+            zs = (0.5 * dz if i == 0 else -0.5 * dz) + float(self._td_off[i])  # world-z shift of this sole: R_tᵀ (0, 0, zs)
             target: tuple[float, float, float] | np.ndarray = (
                 p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2]
             )
             R = g.sole_R_in_base[k1, i]
+            th = float(self._th[i])
+            if th != 0.0:  # ankle damping: turn the sole about its y axis through the CoP target
+                c, sn = math.cos(th), math.sin(th)
+                Ry = np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])
+                sd = self._cop_target(min(k1, self._kmax), i)
+                pc = R @ np.array([sd, 0.0, 0.0])  # CoP target relative to the sole origin, in base axes
+                R_new = R @ Ry
+                target = np.asarray(target) + pc - R_new @ np.array([sd, 0.0, 0.0])
+                R = R_new
             if swing_fb:
                 target, R = self._swing_target(k1, i, np.asarray(target), R)
             try:
@@ -941,6 +1082,16 @@ class PreviewController:
         side = SIDES[sup]
         _, p_fk = self._fk(side, obs.q[6 * sup : 6 * sup + 6])
         return R_imu, p_sole - R_imu @ p_fk
+
+
+def _rotate(rv: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """exp([rv]×) R: ``R`` turned by the rotation vector ``rv`` [rad] (Rodrigues)."""
+    th = float(np.linalg.norm(rv))
+    if th <= 1e-12:
+        return R
+    a = rv / th
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return (np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)) @ R
 
 
 def edge_margin(robot: RobotParams, g: ReferenceGrid, margin: float) -> np.ndarray:

@@ -133,6 +133,9 @@ TUNABLE = (
     "swing_foot_feedback",
     "swing_fade_time",
     "zmp_edge_margin",
+    "ankle_damping",
+    "ankle_damping_time",
+    "touchdown_adaptation",
 )
 NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)
 TICK_WINDOW = 2000  # tick compute times kept for p50/p99
@@ -174,6 +177,10 @@ class ControllerNode(Node):
         fd("force_control_limit", d.force_control_limit)
         fd("swing_fade_time", d.swing_fade_time)
         fd("zmp_edge_margin", d.zmp_edge_margin)
+        fd("ankle_damping", d.ankle_damping)
+        fd("ankle_damping_time", d.ankle_damping_time)
+        self.declare_parameter("touchdown_adaptation", d.touchdown_adaptation, bool_descriptor(
+            "a foot loaded before its planned touchdown keeps the rest of its planned descent as a height offset"))
         self.declare_parameter("swing_foot_feedback", d.swing_foot_feedback, bool_descriptor(
             "place the swing foot in odom through the measured trunk pose (false: through the planned one)"))
         self.declare_parameter("plan_zmp_model", d.plan_zmp_model, string_descriptor(
@@ -275,7 +282,7 @@ class ControllerNode(Node):
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
                      "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain",
                      "approach_time", "force_control_gain", "force_control_time", "force_control_limit",
-                     "swing_fade_time", "zmp_edge_margin"):
+                     "swing_fade_time", "zmp_edge_margin", "ankle_damping", "ankle_damping_time"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
