@@ -20,11 +20,12 @@ heeltoe_controller:
     force_control_time: 1.0     # [s] leak of the relative foot height
     force_control_limit: 0.01   # [m]
     swing_foot_feedback: true
-    swing_fade_time: 0.1        # [s]
+    swing_fade_time: 0.4        # [s] (smoothstep fade after touchdown; 0.1 s: 27.4 mm x, 0.2-0.6 s: 21 mm)
     zmp_edge_margin: 0.02       # [m] single support: aim the ZMP 2 cm inside the stance heel/toe edges
     touchdown_adaptation: true  # a heel loaded before its planned touchdown lands the rest higher
-    ankle_damping: 1500.0       # [N m s/rad] ankle damping control of each loaded foot's pitch (0: off)
-    ankle_damping_time: 0.5     # [s] its leak
+    ankle_damping: 1000.0       # [N m s/rad] ankle damping control of each loaded foot's pitch (0: off)
+    ankle_roll_damping: 500.0   # [N m s/rad] ... and roll (300 is near its stability limit: 200 oscillates)
+    ankle_damping_time: 1.0     # [s] their leak
     approach_time: 1.0          # [s] IDLE: smooth move from the measured pose to the plan's first sample
     autostart: false
     sensor_timeout: 0.05      # [s] sim time

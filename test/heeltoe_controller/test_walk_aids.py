@@ -314,8 +314,13 @@ def _touchdown_tick(c) -> tuple[int, int]:
 
 
 def test_touchdown_adaptation_lands_the_rest_higher_by_the_height_the_foot_met_the_ground_at(robot, kin, ref):
-    """A foot loaded (100 N) while still planned h_c above the ground is commanded h_c higher
-    (to 1 %), the other foot unchanged; unloaded, or with the adaptation off, nothing changes."""
+    """A foot loaded (100 N) while still planned h_c above the ground is held at that height:
+    the next command is h_c - h_plan(k+1) higher than the plan (to 1 %; no step: the rise grows
+    as the plan descends, towards h_c), the other foot unchanged; unloaded, or with the
+    adaptation off, nothing changes."""
+    from heeltoe_controller.controller import TOUCHDOWN_LEAK
+
+    assert TOUCHDOWN_LEAK == 1.0
     c0 = PreviewController(robot, ref, _cfg(), kin)
     k_td, sw = _touchdown_tick(c0)
     h_c = float(c0._lowest_edge()[k_td, sw])
@@ -337,7 +342,9 @@ def test_touchdown_adaptation_lands_the_rest_higher_by_the_height_the_foot_met_t
         q = out.command.position
         z[(on, load)] = (_sole_z_in_base(kin, sw, q), _sole_z_in_base(kin, 1 - sw, q))
     up = z[(True, 100.0)][0] - z[(True, 0.0)][0]
-    assert up == pytest.approx(h_c, rel=0.01)
+    h_next = float(c0._lowest_edge()[k_td + 1, sw])
+    assert 0.0 < h_next < h_c
+    assert up == pytest.approx(h_c * (1.0 - DT / TOUCHDOWN_LEAK) - h_next, rel=0.01)
     assert abs(z[(True, 100.0)][1] - z[(True, 0.0)][1]) < 1e-9
     assert abs(z[(False, 100.0)][0] - z[(True, 0.0)][0]) < 1e-9
 
@@ -386,3 +393,43 @@ def test_ankle_damping_turns_a_foot_toe_up_about_its_cop_target_when_its_cop_is_
     assert np.linalg.norm((p_cop_cmd - p_cop_plan)[2]) < 1e-5
     assert np.linalg.norm((p_cop_cmd - p_cop_plan)[:2] + g.trunk_R[k1][:2, :2].T @ shift) < 2e-4
     assert ControllerConfig().ankle_damping == 0.0 and ControllerConfig().touchdown_adaptation is False
+
+
+def test_ankle_roll_damping_raises_the_edge_a_foot_carries_too_much_on(robot, kin, ref):
+    """With ankle_roll_damping D_r a flat stance foot whose measured CoP is 2 cm to the left of
+    its lateral target gets φ = Δt F_z 0.02 / D_r (1 - Δt / T_a) more roll than one on target
+    (its left edge rises), and the commanded sole is rolled by it; the pitch offset is
+    untouched when ankle_damping is 0."""
+    D_r, T_a, delta = 500.0, 1.0, 0.02
+    k_ss, sw = _swing_tick(ref)
+    st = 1 - sw
+    fz = robot.total_mass * 9.81
+    res = {}
+    for d_cop in (0.0, delta):
+        c = PreviewController(robot, ref, _cfg(ankle_roll_damping=D_r, ankle_damping_time=T_a), kin)
+        world, obs = _world_obs(robot, ref)
+        c.start(0.0)
+        for _ in range(k_ss):
+            obs = world.step(c.update(obs, obs.t).command)
+        g = c._grid
+        yf = g.sole_R[k_ss, st][:2, 1]
+        zc = c.prepared.zmp_ctrl
+        hw = 0.5 * robot.foot_width - 0.01
+        t_d = min(hw, max(-hw, float((zc[k_ss] - g.sole_p[k_ss, st, :2]) @ yf)))
+        ph_before = float(c._phi[st])
+        s_d = c._cop_target(k_ss, st)
+        # CoP (s_d, t_d + d_cop) in the ankle frame: τ_x = F_z t, τ_y = -F_z s
+        w = [obs.wrench_l, obs.wrench_r]
+        w[st] = Wrench(force=np.array([0.0, 0.0, fz]), torque=np.array([fz * (t_d + d_cop), -fz * s_d, 0.0]))
+        w[sw] = Wrench(force=np.zeros(3), torque=np.zeros(3))
+        out = c.update(replace(obs, wrench_l=w[0], wrench_r=w[1]), obs.t)
+        res[d_cop] = (float(c._phi[st]) - ph_before * (1 - DT / T_a), out, c)
+        assert float(c._th[st]) == 0.0
+    dph = res[delta][0] - res[0.0][0]
+    assert dph == pytest.approx(DT * fz * delta / D_r * (1 - DT / T_a), rel=0.05)
+    _, out, c = res[delta]
+    k1 = out.tick + 1
+    side = ("l_", "r_")[st]
+    Rs, _ = kin.geometry.fk(side, out.command.position[6 * st : 6 * st + 6])
+    dR = c._grid.sole_R_in_base[k1, st].T @ Rs
+    assert math.atan2(dR[2, 1], dR[1, 1]) == pytest.approx(float(c._phi[st]), abs=2e-5)

@@ -118,7 +118,10 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
         0.0, 0.1, "m", "single support: aim the ZMP at least this far inside the stance heel and toe edges (0: off)"
     ),
     "ankle_damping": (0.0, 1e6, "N m s/rad", "ankle damping control: D, foot pitch rate per N m of foot moment error (0: off)"),
-    "ankle_damping_time": (1e-3, 10.0, "s", "ankle damping control: leak time constant of the foot pitch offset"),
+    "ankle_damping_time": (1e-3, 10.0, "s", "ankle damping control: leak time constant of the foot pitch and roll offsets"),
+    "ankle_roll_damping": (
+        0.0, 1e6, "N m s/rad", "ankle damping control: D_r, foot roll rate per N m of foot roll moment error (0: off)"
+    ),
     "approach_time": (0.0, 10.0, "s", "IDLE: time to move from the measured pose to the plan's first sample"),
     "fall_tilt": (0.0, math.pi / 2, "rad", "trunk tilt beyond which the robot is FALLEN"),
     "fall_height": (0.0, 2.0, "m", "trunk height below which the robot is FALLEN"),
@@ -150,7 +153,8 @@ class ControllerConfig:
     force_control_time: float = 0.05  # [s] T_f, its leak
     force_control_limit: float = 0.01  # [m] |Δz| limit
     ankle_damping: float = 0.0  # [N m s/rad] D of the ankle damping control (0: off)
-    ankle_damping_time: float = 0.5  # [s] T_a, its leak
+    ankle_damping_time: float = 0.5  # [s] T_a, its leak (pitch and roll)
+    ankle_roll_damping: float = 0.0  # [N m s/rad] D_r of the ankle damping control about the foot's x axis (0: off)
     touchdown_adaptation: bool = False  # a foot touching down before its plan keeps the remaining descent as a height offset
     approach_time: float = 0.0  # [s] IDLE: minimum-jerk move from the measured pose to the plan's first sample (node: 1.0)
     fall_tilt: float = math.radians(15.0)  # [rad]
@@ -302,6 +306,8 @@ class PreviewController:
         self._td_off = np.zeros(2)
         self._td_armed = [False, False]
         self._cop_s = np.full(2, math.nan)
+        self._cop_t = np.full(2, math.nan)
+        self._phi = np.zeros(2)
         self._th = np.zeros(2)
         self._dz = 0.0  # foot force difference control: relative foot height Δz [m]
         self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # measured (R, p) of base_link at t_k
@@ -488,6 +494,7 @@ class PreviewController:
         self._dq_corr_prev = np.zeros(12)
         self._dz = 0.0
         self._th = np.zeros(2)
+        self._phi = np.zeros(2)
         self._td_off = np.zeros(2)
         self._td_armed = [False, False]
         self._swing_corr = [np.zeros(3), np.zeros(3)]
@@ -540,6 +547,7 @@ class PreviewController:
         self._last_safe = None
         self._dz = 0.0
         self._th = np.zeros(2)
+        self._phi = np.zeros(2)
         self._td_off = np.zeros(2)
         self._td_armed = [False, False]
         self._swing_corr = [np.zeros(3), np.zeros(3)]
@@ -605,10 +613,13 @@ class PreviewController:
             cop = None if meas is None else meas.cop.get(side)
             if cop is None:
                 self._cop_s[i] = math.nan
+                self._cop_t[i] = math.nan
             else:
                 Ra, pa = poses[side]
                 xa = Ra[:2, 0] / max(1e-9, float(np.linalg.norm(Ra[:2, 0])))
                 self._cop_s[i] = float((cop - pa[:2]) @ xa)
+                ya = Ra[:2, 1] / max(1e-9, float(np.linalg.norm(Ra[:2, 1])))
+                self._cop_t[i] = float((cop - pa[:2]) @ ya)
         if meas is None:
             self.stats.zmp_undefined += 1
         # 4./5. by state
@@ -681,7 +692,7 @@ class PreviewController:
             self._touchdown(k)
         if cfg.force_control_gain > 0.0:
             self._force_control(k1)
-        if cfg.ankle_damping > 0.0:
+        if cfg.ankle_damping > 0.0 or cfg.ankle_roll_damping > 0.0:
             self._ankle_damping(k)
         cmd, trunk = self._command(k1, X[0], X[1])
         if k1 >= self._last_k:
@@ -726,9 +737,9 @@ class PreviewController:
             R_w = g.sole_R[k1, i]
             t_new = Rb.T @ (p_w - pb)
             R_new = Rb.T @ R_w
-            self._swing_corr[i] = corr_p = t_new - target
             dR = R_new @ R.T
             corr_r = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])  # small-angle vector
+            self._swing_corr[i] = corr_p = t_new - target
             self._swing_rot[i] = corr_r
             self._swing_w[i] = 1.0
             return t_new, R_new
@@ -737,6 +748,7 @@ class PreviewController:
             return target, R
         w = max(0.0, w - self._dt / self._p.config.swing_fade_time)
         self._swing_w[i] = w
+        w = w * w * (3.0 - 2.0 * w)  # smoothstep: no velocity step at either end of the fade
         return target + w * corr_p, _rotate(w * self._swing_rot[i], R)
 
     def _force_control(self, k: int) -> None:
@@ -795,30 +807,55 @@ class PreviewController:
         return min(max(a, b), max(min(a, b), sa))
 
     def _ankle_damping(self, k: int) -> None:
-        """Ankle damping control (after Kajita et al. 2010; beyond the thesis), pitch only.
+        """Ankle damping control (after Kajita et al. 2010; beyond the thesis), pitch and roll.
 
         Each foot in planned contact and loaded turns its sole about its y axis through its CoP
-        target by θ_i (:meth:`_command`), with
+        target by θ_i and about its x axis through the sole origin by φ_i (:meth:`_command`):
 
-            dθ_i/dt = -F_z,i (s_i - s_d,i) / D - θ_i / T_a,   |θ_i| <= ``ANKLE_LIMIT``
+            dθ_i/dt = -F_z,i (s_i - s_d,i) / D   - θ_i / T_a,   |θ_i| <= ``ANKLE_LIMIT``
+            dφ_i/dt = +F_z,i (t_i - t_d,i) / D_r - φ_i / T_a,   |φ_i| <= ``ANKLE_LIMIT``
 
-        s_i: the foot's measured CoP along its x axis from the ankle (ankle F/T sensor),
-        s_d,i: :meth:`_cop_target`, D = ``ankle_damping``, T_a = ``ankle_damping_time``.  A CoP
-        ahead of its target (a forefoot slapping down before the planned foot-flat, a front
-        foot loaded ahead of the reference) turns the toe up; one behind turns it down.  The
-        joints are position-stiff, so the foot's moment is set by millimetres of contact
-        deflection: this gives the ankle a compliance of 1/D per second instead.  Measured
-        (table 7.1, in process): D = 1500 N m s/rad, T_a = 0.5 s: x RMS 25.8 -> 23.9 mm; D = 300
-        oscillates (63 mm), 600 -> 26.7, 1000 -> 24.1, 3000 -> 24.5 mm."""
+        s_i, t_i: the foot's measured CoP (ankle F/T sensor) along its x and y axes from the
+        ankle; s_d,i: :meth:`_cop_target`; t_d,i: 0 (the foot's centre line) for a foot on its
+        heel or toe edge, for a flat one the aim ZMP's lateral coordinate clamped 1 cm inside
+        the sole; D = ``ankle_damping``, D_r = ``ankle_roll_damping``, T_a = ``ankle_damping_time``.
+        A CoP ahead of its target (a forefoot slapping down before the planned foot-flat, a front
+        foot loaded ahead of the reference) turns the toe up, one to the left of it raises the
+        left edge.  The joints are position-stiff, so a foot's moment is set by tenths of a
+        millimetre of contact deflection; this gives the ankle a compliance of 1/D per second
+        instead.  It matters most on the heel and toe edges of double support, where the foot
+        rests on two corners and a roll error of 0.1 deg puts the load on one of them: the
+        PyBullet walk's front heel sat on one corner for ~40 ms of every double support and
+        switched to both in one tick (a 160 mm jump of the measured ZMP).  Measured (table 7.1,
+        12 steps, in process, with ``swing_fade_time`` 0.4 s): pitch only, D = 1000 N m s/rad,
+        T_a = 1 s: x / y RMS 20.4 / 15.4 mm; with roll D_r = 2000: 20.2 / 13.3, 1000: 19.6 /
+        12.5, 500: 17.9 / 10.9, 300: 16.9 / 9.8, 200: 20.9 / 40.5 (oscillates in roll), 100:
+        47.8 / 63.2 mm.  Pitch: D = 300 oscillates; 600-3000 are within 1 mm of each other."""
         cfg = self._p.config
         sw = self._in_swing()
+        g = self._grid
         for i in range(2):
-            th = self._th[i]
-            if not sw[k, i] and self._fz[i] > self._thr and math.isfinite(self._cop_s[i]):
-                err = self._fz[i] * (self._cop_s[i] - self._cop_target(k, i))
-                th += self._dt * (-err / cfg.ankle_damping)
-            th -= self._dt * th / cfg.ankle_damping_time
-            self._th[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, th))
+            loaded = not sw[k, i] and self._fz[i] > self._thr
+            if cfg.ankle_damping > 0.0:
+                th = self._th[i]
+                if loaded and math.isfinite(self._cop_s[i]):
+                    th -= self._dt * self._fz[i] * (self._cop_s[i] - self._cop_target(k, i)) / cfg.ankle_damping
+                th -= self._dt * th / cfg.ankle_damping_time
+                self._th[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, th))
+            if cfg.ankle_roll_damping > 0.0:
+                ph = self._phi[i]
+                if loaded and math.isfinite(self._cop_t[i]):
+                    if abs(float(g.sole_R[k, i, 2, 0])) > 0.01:  # on its heel or toe edge
+                        t_d = 0.0
+                    else:
+                        yf = g.sole_R[k, i][:2, 1]
+                        yf = yf / max(1e-9, float(np.linalg.norm(yf)))
+                        zc = self._p.zmp_ctrl if self._p.zmp_ctrl is not None else g.zmp
+                        hw = 0.5 * self.robot.foot_width - 0.01
+                        t_d = min(hw, max(-hw, float((zc[k] - g.sole_p[k, i, :2]) @ yf)))
+                    ph += self._dt * self._fz[i] * (self._cop_t[i] - t_d) / cfg.ankle_roll_damping
+                ph -= self._dt * ph / cfg.ankle_damping_time
+                self._phi[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, ph))
 
     def _lowest_edge(self) -> np.ndarray:
         """(K, 2): height [m] of the planned sole's lowest edge (heel or toe) per grid tick (cached)."""
@@ -947,7 +984,10 @@ class PreviewController:
         swing_fb = self._p.config.swing_foot_feedback and self.state == WALKING and self._base_meas is not None
         for i, side in enumerate(SIDES):
             p = g.sole_p_in_base[k1, i]
-            zs = (0.5 * dz if i == 0 else -0.5 * dz) + float(self._td_off[i])  # world-z shift of this sole: R_tᵀ (0, 0, zs)
+            td = float(self._td_off[i])
+            if td > 0.0:  # hold the height the foot met the ground at: rise continuously to h_c
+                td = max(0.0, td - float(self._lowest_edge()[k1, i]))
+            zs = (0.5 * dz if i == 0 else -0.5 * dz) + td  # world-z shift of this sole: R_tᵀ (0, 0, zs)
             target: tuple[float, float, float] | np.ndarray = (
                 p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2]
             )
@@ -961,6 +1001,10 @@ class PreviewController:
                 R_new = R @ Ry
                 target = np.asarray(target) + pc - R_new @ np.array([sd, 0.0, 0.0])
                 R = R_new
+            ph = float(self._phi[i])
+            if ph != 0.0:  # ankle roll damping: turn the sole about its x axis through its origin
+                c, sn = math.cos(ph), math.sin(ph)
+                R = R @ np.array([[1.0, 0.0, 0.0], [0.0, c, -sn], [0.0, sn, c]])
             if swing_fb:
                 target, R = self._swing_target(k1, i, np.asarray(target), R)
             try:

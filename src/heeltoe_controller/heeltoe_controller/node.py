@@ -135,6 +135,7 @@ TUNABLE = (
     "zmp_edge_margin",
     "ankle_damping",
     "ankle_damping_time",
+    "ankle_roll_damping",
     "touchdown_adaptation",
 )
 NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)
@@ -179,6 +180,7 @@ class ControllerNode(Node):
         fd("zmp_edge_margin", d.zmp_edge_margin)
         fd("ankle_damping", d.ankle_damping)
         fd("ankle_damping_time", d.ankle_damping_time)
+        fd("ankle_roll_damping", d.ankle_roll_damping)
         self.declare_parameter("touchdown_adaptation", d.touchdown_adaptation, bool_descriptor(
             "a foot loaded before its planned touchdown keeps the rest of its planned descent as a height offset"))
         self.declare_parameter("swing_foot_feedback", d.swing_foot_feedback, bool_descriptor(
@@ -282,7 +284,8 @@ class ControllerNode(Node):
         for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
                      "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain",
                      "approach_time", "force_control_gain", "force_control_time", "force_control_limit",
-                     "swing_fade_time", "zmp_edge_margin", "ankle_damping", "ankle_damping_time"):
+                     "swing_fade_time", "zmp_edge_margin", "ankle_damping", "ankle_damping_time",
+                     "ankle_roll_damping"):
             if isinstance(values[name], int) and not isinstance(values[name], bool):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
