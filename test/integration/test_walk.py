@@ -46,16 +46,6 @@ def summary(walk_run) -> dict:
     return json.loads(path.read_text())
 
 
-ZMP_GAP_X = (
-    "known gap (issue 6): the measured ZMP (ankle wrenches) misses the reference in x by ~28 mm RMS "
-    "(table 7.1, 12 steps; y meets 20 mm at ~16): 43 % of the squared error is the double support's load "
-    "split (the reference crosses 0.38 m in 0.1 s from the rear toe to the front heel edge), 31 % the "
-    "0.15 s after it (foot-flat), 24 % the 0.1 s before it (the swing heel touches down ~35 ms early); "
-    "without the top 10 % of ticks the RMS is 10 mm (README 'Status')"
-)
-
-
-@pytest.mark.xfail(reason=ZMP_GAP_X, strict=False)
 def test_zmp_tracking_rms_x_within_20mm(summary) -> None:
     """ZMP tracking RMS (measured vs reference) in x <= 20 mm."""
     m = summary["metrics"]
