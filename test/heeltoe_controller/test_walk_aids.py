@@ -295,9 +295,11 @@ def test_the_desired_split_is_realisable_and_asks_nothing_of_a_foot_the_referenc
                 n_on_flat += 1
                 for p in (seg[i, 0], 0.5 * (seg[i, 0] + seg[i, 1]), seg[i, 1]):
                     c._grid.zmp[k] = p
+                    c._share_cache = None  # the shares are cached per grid: the reference was edited in place
                     share = c._desired_share_right(k)
                     assert (share if i == 1 else 1.0 - share) == pytest.approx(1.0), (k, i, share)
                 c._grid.zmp[k] = g.zmp[k]
+                c._share_cache = None
     assert n_ds > 20 and n_on_flat > 10
 
 

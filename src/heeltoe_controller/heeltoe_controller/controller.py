@@ -616,10 +616,11 @@ class PreviewController:
                 self._cop_t[i] = math.nan
             else:
                 Ra, pa = poses[side]
-                xa = Ra[:2, 0] / max(1e-9, float(np.linalg.norm(Ra[:2, 0])))
-                self._cop_s[i] = float((cop - pa[:2]) @ xa)
-                ya = Ra[:2, 1] / max(1e-9, float(np.linalg.norm(Ra[:2, 1])))
-                self._cop_t[i] = float((cop - pa[:2]) @ ya)
+                dx, dy = float(cop[0] - pa[0]), float(cop[1] - pa[1])
+                nx = max(1e-9, math.hypot(Ra[0, 0], Ra[1, 0]))
+                ny = max(1e-9, math.hypot(Ra[0, 1], Ra[1, 1]))
+                self._cop_s[i] = (dx * Ra[0, 0] + dy * Ra[1, 0]) / nx
+                self._cop_t[i] = (dx * Ra[0, 1] + dy * Ra[1, 1]) / ny
         if meas is None:
             self.stats.zmp_undefined += 1
         # 4./5. by state
@@ -796,15 +797,35 @@ class PreviewController:
         axis from the sole origin: the ZMP the preview law aims at (p_ref + edge margin) clamped
         into the foot's contact segment (:meth:`_contact_segments`: the edge it rests on when
         pitched, heel..toe when flat)."""
+        return float(self._cop_targets()[0][k, i])
+
+    def _cop_targets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(s_d, t_d), each (K, 2): the CoP targets of both feet on the whole grid along their x
+        axis (:meth:`_cop_target`) and y axis (0 for a foot on its heel or toe edge, else the aim
+        clamped 1 cm inside the sole), computed once per grid and parameter set."""
         g = self._grid
-        seg = self._contact_segments()[k, i]
-        xf = g.sole_R[k, i][:2, 0]
-        xf = xf / max(1e-9, float(np.linalg.norm(xf)))
-        o = g.sole_p[k, i, :2]
-        a, b = float((seg[0] - o) @ xf), float((seg[1] - o) @ xf)
         zc = self._p.zmp_ctrl if self._p.zmp_ctrl is not None else g.zmp
-        sa = float((zc[k] - o) @ xf)
-        return min(max(a, b), max(min(a, b), sa))
+        cache = getattr(self, "_cop_cache", None)
+        if cache is not None and cache[0] is g and cache[1] is zc:
+            return cache[2]
+        seg = self._contact_segments()  # (K, foot, end, xy)
+        s_d = np.empty((g.size, 2))
+        t_d = np.empty((g.size, 2))
+        hw = 0.5 * self.robot.foot_width - 0.01
+        for i in range(2):
+            R = g.sole_R[:, i]
+            o = g.sole_p[:, i, :2]
+            xf = R[:, :2, 0] / np.maximum(1e-9, np.linalg.norm(R[:, :2, 0], axis=1))[:, None]
+            yf = R[:, :2, 1] / np.maximum(1e-9, np.linalg.norm(R[:, :2, 1], axis=1))[:, None]
+            a = np.einsum("kj,kj->k", seg[:, i, 0] - o, xf)
+            b = np.einsum("kj,kj->k", seg[:, i, 1] - o, xf)
+            sa = np.einsum("kj,kj->k", zc - o, xf)
+            s_d[:, i] = np.minimum(np.maximum(a, b), np.maximum(np.minimum(a, b), sa))
+            ta = np.clip(np.einsum("kj,kj->k", zc - o, yf), -hw, hw)
+            t_d[:, i] = np.where(np.abs(R[:, 2, 0]) > 0.01, 0.0, ta)
+        out = (s_d, t_d)
+        self._cop_cache = (g, zc, out)
+        return out
 
     def _ankle_damping(self, k: int) -> None:
         """Ankle damping control (after Kajita et al. 2010; beyond the thesis), pitch and roll.
@@ -833,7 +854,6 @@ class PreviewController:
         47.8 / 63.2 mm.  Pitch: D = 300 oscillates; 600-3000 are within 1 mm of each other."""
         cfg = self._p.config
         sw = self._in_swing()
-        g = self._grid
         for i in range(2):
             loaded = not sw[k, i] and self._fz[i] > self._thr
             if cfg.ankle_damping > 0.0:
@@ -845,14 +865,7 @@ class PreviewController:
             if cfg.ankle_roll_damping > 0.0:
                 ph = self._phi[i]
                 if loaded and math.isfinite(self._cop_t[i]):
-                    if abs(float(g.sole_R[k, i, 2, 0])) > 0.01:  # on its heel or toe edge
-                        t_d = 0.0
-                    else:
-                        yf = g.sole_R[k, i][:2, 1]
-                        yf = yf / max(1e-9, float(np.linalg.norm(yf)))
-                        zc = self._p.zmp_ctrl if self._p.zmp_ctrl is not None else g.zmp
-                        hw = 0.5 * self.robot.foot_width - 0.01
-                        t_d = min(hw, max(-hw, float((zc[k] - g.sole_p[k, i, :2]) @ yf)))
+                    t_d = float(self._cop_targets()[1][k, i])
                     ph += self._dt * self._fz[i] * (self._cop_t[i] - t_d) / cfg.ankle_roll_damping
                 ph -= self._dt * ph / cfg.ankle_damping_time
                 self._phi[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, ph))
@@ -931,18 +944,23 @@ class PreviewController:
         rear toe just before it lifts and of the front heel before the reference reaches it --
         the heel touched down early and the toe lifted with load.)  Overlapping segments (feet
         side by side): the mid points."""
-        seg = self._contact_segments()[k]  # (foot, end, xy)
-        mid = seg.mean(axis=1)
-        d = mid[1] - mid[0]
-        n2 = float(d @ d)
-        if n2 < 1e-12:
-            return 0.5
-        s_ends = (seg - mid[0]) @ d / n2  # (foot, end)
-        s_ref = float((self._grid.zmp[k] - mid[0]) @ d) / n2
-        s_l, s_r = float(s_ends[0].max()), float(s_ends[1].min())
-        if s_r - s_l < 1e-9:
-            s_l, s_r = 0.0, 1.0
-        return min(1.0, max(0.0, (s_ref - s_l) / (s_r - s_l)))
+        g = self._grid
+        cache = getattr(self, "_share_cache", None)
+        if cache is None or cache[0] is not g or cache[1] is not g.zmp:
+            seg = self._contact_segments()  # (K, foot, end, xy)
+            mid = seg.mean(axis=2)  # (K, foot, xy)
+            d = mid[:, 1] - mid[:, 0]
+            n2 = np.einsum("kj,kj->k", d, d)
+            ok = n2 >= 1e-12
+            n2 = np.where(ok, n2, 1.0)
+            s_ends = np.einsum("kfej,kj->kfe", seg - mid[:, 0, None, None, :], d) / n2[:, None, None]
+            s_ref = np.einsum("kj,kj->k", g.zmp - mid[:, 0], d) / n2
+            s_l, s_r = s_ends[:, 0].max(axis=1), s_ends[:, 1].min(axis=1)
+            overlap = s_r - s_l < 1e-9
+            s_l, s_r = np.where(overlap, 0.0, s_l), np.where(overlap, 1.0, s_r)
+            share = np.where(ok, np.clip((s_ref - s_l) / (s_r - s_l), 0.0, 1.0), 0.5)
+            cache = self._share_cache = (g, g.zmp, share)
+        return float(cache[2][k])
 
     def _contact_segments(self) -> np.ndarray:
         """(K, 2, 2, 2): per grid tick and foot (l, r) the xy of the two ends (heel, toe) of the
@@ -1186,6 +1204,8 @@ def _invalid_field(obs: Observation) -> str | None:
         ("base_orientation", obs.base_orientation),
         ("base_linear_velocity", obs.base_linear_velocity),
     )
+    if np.isfinite(np.concatenate([np.ravel(np.asarray(v, dtype=float)) for _, v in fields])).all():
+        return None  # the common case: one check instead of ten
     for name, v in fields:
         a = np.asarray(v, dtype=float)
         if not np.isfinite(a).all():
