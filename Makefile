@@ -38,11 +38,12 @@ bench: $(BENCH_STAMP)
 figures: $(STAMP)
 	$(PY) -m heeltoe_planner.figures --out figures
 
-# ruff + mypy (configured in pyproject.toml); not part of `make test`.
+# ruff (src, walk.py, tools, bench, test) + mypy (all but test), configured in pyproject.toml; not part of `make test`.
 LINT_PATHS := src walk.py tools bench
+RUFF_PATHS := $(LINT_PATHS) test
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check $(LINT_PATHS)
+	$(VENV)/bin/ruff check $(RUFF_PATHS)
 	$(PY) -m mypy $(LINT_PATHS)
 
 clean:

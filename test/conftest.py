@@ -14,14 +14,13 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from heeltoe_msgs_py.environment import apply_localhost_env, reserve_domain_id
-
-from hypothesis import HealthCheck, settings
 
 # All randomness is seeded: hypothesis draws the same examples on every run (and in CI).
 settings.register_profile(
@@ -46,7 +45,7 @@ def domain_id() -> int:
 
 
 @pytest.fixture(scope="session")
-def probe() -> Iterator["object"]:
+def probe() -> Iterator[object]:
     from heeltoe_msgs_py.harness_node import GraphProbe
 
     p = GraphProbe("heeltoe_test_probe")
@@ -75,7 +74,7 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
 
 
 @pytest.fixture
-def nodes(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator["object"]:
+def nodes(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[object]:
     from heeltoe_msgs_py.harness_node import ProcessGroup
 
     group = ProcessGroup(tmp_path / "logs", domain_id=DOMAIN_ID)

@@ -477,7 +477,7 @@ def test_changing_the_rate_mid_walk_is_bumpless(robot, kin, walk_ref):
     c.reconfigure(c.config.with_changes(rate_hz=400.0))
     prev = out.command.position
     t = obs.t - DT  # the last update's time (tick 599 at 200 Hz = tick 1198 at 400 Hz)
-    for j in range(40):
+    for _j in range(40):
         t += 0.0025
         nxt = c.update(obs, t)
         assert nxt.state == "WALKING"

@@ -166,8 +166,10 @@ def test_force_control_lifts_a_swing_foot_that_carries_load(robot, kin, ref):
         out = c.update(obs2, obs2.t)
         g = c._grid
         k1 = out.tick + 1
-        results[load] = (c._dz - dz0 * (1.0 - DT / 10.0), _sole_z_in_base(kin, sw, out.command.position) - g.sole_p_in_base[k1, sw][2],
-                         _sole_z_in_base(kin, st, out.command.position) - g.sole_p_in_base[k1, st][2])
+        q = out.command.position
+        results[load] = (c._dz - dz0 * (1.0 - DT / 10.0),
+                         _sole_z_in_base(kin, sw, q) - g.sole_p_in_base[k1, sw][2],
+                         _sole_z_in_base(kin, st, q) - g.sole_p_in_base[k1, st][2])
     assert abs(results[0.0][0]) < 1e-9
     dz, up_swing, up_stance = results[200.0]
     assert abs(abs(dz) - K * 2 * 200.0 * DT) < 0.02 * K * 2 * 200.0 * DT  # ΔF_d - ΔF = ∓2 F_swing
@@ -281,7 +283,9 @@ def test_the_desired_split_is_realisable_and_asks_nothing_of_a_foot_the_referenc
         seg = seg_all[k]
         mid = seg.mean(axis=1)
         d = mid[1] - mid[0]
-        s_of = lambda p: float((p - mid[0]) @ d / (d @ d))  # noqa: E731
+        def s_of(p, m0=mid[0], d=d):
+            return float((p - m0) @ d / (d @ d))
+
         lo = [min(s_of(seg[i, 0]), s_of(seg[i, 1])) for i in range(2)]
         hi = [max(s_of(seg[i, 0]), s_of(seg[i, 1])) for i in range(2)]
         s_ref = s_of(g.zmp[k])

@@ -22,9 +22,9 @@ def test_this_test_run_holds_its_domain(domain_id: int) -> None:
     assert os.environ["ROS_DOMAIN_ID"] == str(domain_id)
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] in ("LOCALHOST", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"))
     code = (
-        "import fcntl, sys; fh = open('/tmp/heeltoe-ros-domain-%d.lock', 'a+')\n"
+        f"import fcntl, sys; fh = open('/tmp/heeltoe-ros-domain-{domain_id}.lock', 'a+')\n"
         "try:\n    fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)\nexcept OSError:\n    sys.exit(0)\n"
-        "sys.exit(1)" % domain_id
+        "sys.exit(1)"
     )
     # another process cannot take the lock on this run's domain while the run lives
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -111,7 +111,7 @@ def test_colcon_build_gives_the_same_layout(tmp_path: Path) -> None:
         assert (prefix / "share" / pkg / "config" / "robot.yaml").is_file()
     # as `source install/setup.bash` would: every package prefix on AMENT_PREFIX_PATH
     found = _lookup(*(tmp_path / "install" / p for p in PACKAGES))
-    for pkg, (exe, _) in EXECUTABLES.items():
+    for pkg, (_exe, _) in EXECUTABLES.items():
         assert Path(found[pkg]["prefix"]) == tmp_path / "install" / pkg
         assert found[pkg]["exe_ok"], found[pkg]
     # colcon must not leave build products in the source tree
@@ -133,6 +133,7 @@ def test_package_xml_declares_real_dependencies() -> None:
         assert root.find("maintainer") is not None
         imported: set[str] = set()
         for f in (ROOT / "src" / pkg / pkg).glob("*.py"):
-            imported |= set(re.findall(r"^\s*(?:from|import) (\w+_msgs|std_srvs|rcl_interfaces|builtin_interfaces|rosgraph_msgs)\b", f.read_text(), re.M))
+            pattern = r"^\s*(?:from|import) (\w+_msgs|std_srvs|rcl_interfaces|builtin_interfaces|rosgraph_msgs)\b"
+            imported |= set(re.findall(pattern, f.read_text(), re.M))
         missing = imported - deps
         assert not missing, f"{pkg} imports {missing} without declaring them in package.xml"

@@ -125,7 +125,7 @@ def test_pybullet_foot_box_and_link_lengths(robot, bullet):
         assert len(shapes) == 1 and shapes[0][2] == pybullet.GEOM_BOX
         np.testing.assert_allclose(shapes[0][3], [robot.foot_length, robot.foot_width, robot.foot_thickness])
 
-        def z(name):
+        def z(name, side=side):
             return link_state(cid, body, links[side + name])[4]
 
         for j in range(pybullet.getNumJoints(body, physicsClientId=cid)):

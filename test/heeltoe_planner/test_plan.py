@@ -77,7 +77,8 @@ def test_plan_shapes_and_summary(plan: Plan):
 
 
 def test_first_and_last_samples_are_the_stand_pose():
-    """Without the whole-body correction (the thesis' plan) the first and last samples are the stand pose at trunk_height, at rest."""
+    """Without the whole-body correction (the thesis' plan) the first and last samples are the stand
+    pose at trunk_height, at rest."""
     plan = make_plan(WalkParams(), ROBOT, kinematics=KIN, whole_body_iterations=0)
     stand = stand_pose(ROBOT, plan.params.trunk_height)
     assert np.abs(plan.q[0] - stand).max() < 1e-9 and np.abs(plan.q[-1] - stand).max() < 1e-9
@@ -86,7 +87,8 @@ def test_first_and_last_samples_are_the_stand_pose():
 
 
 def test_whole_body_plan_starts_and_ends_balanced_at_rest(plan: Plan):
-    """With the whole-body correction the plan starts and ends at rest (< 0.01 rad/s) with the real (URDF) ZMP on the stand point."""
+    """With the whole-body correction the plan starts and ends at rest (< 0.01 rad/s) with the real
+    (URDF) ZMP on the stand point."""
     assert np.abs(plan.dq[[0, -1]]).max() < 1e-2
     assert plan.whole_body_zmp is not None
     np.testing.assert_allclose(plan.whole_body_zmp[0], plan.zmp[0], atol=2 * MM)
@@ -207,7 +209,8 @@ def test_infeasible_sets_raise_with_a_useful_message(changes: dict, words: list[
 
 
 def test_unlimited_thesis_pitch_is_refused_at_table_7_1():
-    """Eq. (4.1)'s unlimited 61.9° toe-off pitch drives the swinging ankle past its joint limit (the reason for max_foot_pitch)."""
+    """Eq. (4.1)'s unlimited 61.9° toe-off pitch drives the swinging ankle past its joint limit (the
+    reason for max_foot_pitch)."""
     with pytest.raises(InfeasibleGaitError, match="ankle_pitch"):
         make_plan(WalkParams(), ROBOT, kinematics=KIN, whole_body=False, max_foot_pitch=None)
 

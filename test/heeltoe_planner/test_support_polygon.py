@@ -143,7 +143,8 @@ def test_time_domain_bounds_eq_3_4_to_3_12() -> None:
         assert zmp_bounds(GAIT, t_off + 0.1) == pytest.approx((xl, xl + LF, 0.5 * (W - U), 0.5 * (W + U)))
         # 3.6-3.7: first double support
         b = zmp_bounds(GAIT, t_off + P.t_ss + 0.01)
-        assert b == pytest.approx((thesis_x(LEFT, 2 * i - 2) + heel + LF, thesis_x(RIGHT, 2 * i - 1) + heel, -0.5 * (W + U), 0.5 * (W + U)))
+        expected = (thesis_x(LEFT, 2 * i - 2) + heel + LF, thesis_x(RIGHT, 2 * i - 1) + heel, -0.5 * (W + U), 0.5 * (W + U))
+        assert b == pytest.approx(expected)
         # 3.9-3.10: single support of the right foot (x_lower = x_right((2i-1) t_s))
         xr = thesis_x(RIGHT, 2 * i - 1) + heel
         assert zmp_bounds(GAIT, t_off + P.step_time + 0.1) == pytest.approx((xr, xr + LF, -0.5 * (W + U), -0.5 * (W - U)))

@@ -167,7 +167,8 @@ def check_correction(gait: Gait, traj: ZmpTrajectory) -> None:
 
 
 def test_correction_table_7_1() -> None:
-    """Table 7.1: the correction is applied exactly where the uncorrected quadratic leaves the foot (ω3 = π/t_s: all 12 SS; default: none)."""
+    """Table 7.1: the correction is applied exactly where the uncorrected quadratic leaves the foot
+    (ω3 = π/t_s: all 12 SS; default: none)."""
     gait, traj = build(WalkParams(), thesis_omega=True)
     check_correction(gait, traj)
     assert traj.corrected_phases == [ph.index for ph in gait.phases if ph.kind == "ss"]

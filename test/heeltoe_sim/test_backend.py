@@ -212,7 +212,7 @@ def test_feedforward_sine_tracking_error_is_small(robot):
         q0 = o.q.copy()
         errs = []
         w = 2.0 * math.pi
-        for k in range(int(1.0 / sim.control_period)):
+        for _k in range(int(1.0 / sim.control_period)):
             t = o.t + sim.control_period  # the command is the state at the end of the period
             q = q0.copy()
             dq = np.zeros(12)

@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 import pytest
 from PIL import Image
+from test_metrics import synthetic_walk, write_synthetic_walk
 
 from heeltoe_msgs_py.bag import BagWriter
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_sim import metrics as mt
 from heeltoe_sim import render, report
-from test_metrics import synthetic_walk, write_synthetic_walk
 
 SECTIONS = ("summary", "acceptance", "metrics", "comparison", "replay", "fig-xy", "fig-zmp", "fig-trunk",
             "fig-joints", "fig-pitch", "fig-timing", "definitions")

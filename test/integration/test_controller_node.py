@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -131,9 +132,9 @@ class Feeder:
 
 @pytest.fixture(scope="module")
 def controller(request, probe, domain_id, tmp_path_factory, robot):
-    from heeltoe_msgs_py.harness_node import ProcessGroup
-
     from conftest import _wait_for_previous_nodes_to_leave
+
+    from heeltoe_msgs_py.harness_node import ProcessGroup
 
     _wait_for_previous_nodes_to_leave(request)
     group = ProcessGroup(tmp_path_factory.mktemp("controller_node"), domain_id=domain_id)

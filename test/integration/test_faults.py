@@ -37,9 +37,10 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -48,7 +49,9 @@ pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry, Path as PathMsg  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from nav_msgs.msg import Path as PathMsg
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
@@ -62,7 +65,6 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     sec_to_stamp,
 )
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -542,10 +544,10 @@ class WalkingController:
 
 @pytest.fixture
 def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pytest.FixtureRequest) -> WalkingController:
+    from heeltoe_msgs_py.robot import load_robot
     from heeltoe_planner.node import plan_messages
     from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
-    from heeltoe_msgs_py.robot import load_robot
 
     plan = make_plan(WalkParams(n_steps=2), load_robot(), whole_body=False)
     traj, zmp, com, _ = plan_messages(plan)

@@ -104,8 +104,9 @@ def test_two_lockstep_walks_are_identical(tmp_path: Path, domain_id: int) -> Non
     """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
     odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
     ones, WALL_CLOCK_METRICS, may differ)."""
-    from heeltoe_msgs_py.bag import read_bag_rclpy
     import numpy as np
+
+    from heeltoe_msgs_py.bag import read_bag_rclpy
 
     runs = []
     for name in ("a", "b"):
