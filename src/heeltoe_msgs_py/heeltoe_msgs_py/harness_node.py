@@ -277,14 +277,14 @@ class GraphProbe:
         # nodes and fell seconds behind the 200 Hz streams of a lockstep walk on a slow machine.
         # (Not the EventsExecutor: subscriptions made after it started spinning got nothing --
         # the walk's recorder missed whole topics.)  HEELTOE_PROBE_EXECUTOR=multi: the old one.
+        from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
+
+        executor: Executor
         if os.environ.get("HEELTOE_PROBE_EXECUTOR", "single") == "multi":
-            from rclpy.executors import MultiThreadedExecutor
-
-            self._executor = MultiThreadedExecutor(num_threads=2)
+            executor = MultiThreadedExecutor(num_threads=2)
         else:
-            from rclpy.executors import SingleThreadedExecutor
-
-            self._executor = SingleThreadedExecutor()
+            executor = SingleThreadedExecutor()
+        self._executor = executor
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
         self._thread.start()
