@@ -304,6 +304,40 @@ def test_stalled_sensors_fault_and_recover(controller):
     assert v["state"] in ("IDLE", "DONE")
 
 
+def test_a_tick_answered_in_fault_is_not_answered_again_when_its_set_completes(controller, probe, robot):
+    """In FAULT a lone /joint_states stamped t is answered at once with the held command (a
+    lockstep sim can step on); the rest of t's set, re-sent later with the same stamp, gets no
+    second answer (one answer per stamp); the next new stamp is answered and the FAULT clears."""
+    feeder, cmds = controller["feeder"], controller["commands"]
+    feeder.run()
+    _wait_diag(controller, lambda v: v["state"] in ("IDLE", "DONE"))
+    feeder.stop()
+    _wait_diag(controller, lambda v: v["state"] == "FAULT", timeout=10.0)
+    js_pub = feeder.pub["js"]
+    t = feeder.clock.now().nanoseconds * 1e-9
+    js = arrays_to_joint_state(t, feeder.q, np.zeros(12), np.zeros(12))
+    js.header.stamp = sec_to_stamp(t)
+    ns = _stamp_ns(js)
+    cmds.clear()
+    for _ in range(ATTEMPTS):  # a volatile sample may be lost before the reader matched: resend
+        js_pub.publish(js)
+        try:
+            cmds.wait_for(1, 2.0, lambda m: _stamp_ns(m) == ns)
+            break
+        except TimeoutError:
+            continue
+    held = [m for m in cmds.messages if _stamp_ns(m) == ns]
+    assert len(held) == 1 and np.allclose(held[0].velocity, 0.0)
+    assert feeder.publish_at(t) == ns  # the whole set, same stamp
+    time.sleep(0.5)
+    assert len([m for m in cmds.messages if _stamp_ns(m) == ns]) == 1
+    time.sleep(0.05)
+    until_answered(cmds, lambda attempt: feeder.publish())
+    feeder.run()
+    v = _wait_diag(controller, lambda v: v["state"] != "FAULT", timeout=10.0)
+    assert v["state"] in ("IDLE", "DONE")
+
+
 def test_start_service_begins_the_walk(controller, probe):
     """/heeltoe_controller/start with a plan and fresh sensors succeeds and the state is WALKING."""
     controller["feeder"].run()
