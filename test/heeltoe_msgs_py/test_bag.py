@@ -118,6 +118,35 @@ def test_every_contract_type_round_trips_through_rclpy(written) -> None:
         assert log_time >= 1_000
 
 
+def test_read_bag_any_takes_rclpy_where_it_is_importable_else_mcap_ros2(written, monkeypatch) -> None:
+    """read_bag_any gives rclpy's message classes when rclpy's deserialiser imports, and the
+    same values decoded by mcap_ros2 when it does not (the cores' one bag reader)."""
+    import sys
+
+    path, msgs = written
+    with_rclpy = bg.read_bag_any(path)
+    topic = TOPIC_CLOCK.name
+    assert type(with_rclpy[topic][0][1]) is Clock
+    monkeypatch.setitem(sys.modules, "rclpy.serialization", None)  # import now raises ImportError
+    without = bg.read_bag_any(path)
+    assert type(without[topic][0][1]) is not Clock
+    assert set(without) == set(with_rclpy) == set(msgs)
+    for t, m in msgs.items():
+        _same(m, without[t][0][1], t)
+
+
+def test_the_pure_cores_never_import_rclpy() -> None:
+    """Only the ROS adapters import rclpy (architecture: two layers): each package's node.py and,
+    in heeltoe_msgs_py, the node life cycle, the harness, the recorder and the bag's optional
+    faster reader."""
+    root = Path(__file__).resolve().parents[2] / "src"
+    allowed = {"node.py", "base_node.py", "harness_node.py", "recorder_node.py", "bag.py"}
+    pattern = re.compile(r"^\s*(import rclpy|from rclpy)", re.M)
+    offenders = [str(f.relative_to(root)) for f in sorted(root.glob("heeltoe_*/heeltoe_*/*.py"))
+                 if f.name not in allowed and pattern.search(f.read_text())]
+    assert not offenders, offenders
+
+
 def test_file_follows_the_ros2_mcap_profile(written) -> None:
     """Profile ros2, schemas 'pkg/msg/Type' in ros2msg, cdr channels with rosbag2 QoS metadata."""
     path, _ = written

@@ -49,6 +49,7 @@ __all__ = [
     "message_class",
     "offered_qos_yaml",
     "read_bag",
+    "read_bag_any",
     "read_bag_rclpy",
     "iter_raw",
     "bag_info",
@@ -376,6 +377,17 @@ def read_bag_rclpy(path: str | os.PathLike[str], topics: Iterable[str] | None = 
         cls = message_class(schema_name)
         out.setdefault(topic, []).append((log_time, deserialize_message(data, cls)))
     return out
+
+
+def read_bag_any(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
+    """{topic: [(log_time_ns, msg), ...]}: :func:`read_bag_rclpy` where rclpy's deserialiser is
+    importable (the faster reader, real message classes), else :func:`read_bag` (mcap_ros2).
+    The one place that decides, so that the pure cores (metrics, rendering) never touch rclpy."""
+    try:
+        import rclpy.serialization  # noqa: F401 - only probing the faster reader
+    except ImportError:
+        return read_bag(path, topics=topics)
+    return read_bag_rclpy(path, topics=topics)
 
 
 def bag_info(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """What a walk achieved, from its bag: the figures ``walk.py`` prints and the report tabulates.
 
-Core module (no rclpy import here; :func:`heeltoe_msgs_py.bag.read_bag_rclpy` imports rclpy's
-deserialiser lazily, and :func:`load_walk_data` also accepts ``mcap_ros2``-decoded messages).
+Core module (no rclpy here: :func:`heeltoe_msgs_py.bag.read_bag_any` picks the bag decoder, and
+:func:`load_walk_data` accepts rclpy or ``mcap_ros2``-decoded messages alike).
 Messages are read duck-typed, so any decoder's objects work.
 
 Ground truth comes from the simulator: ``/heeltoe_sim/odom`` (base pose) and ``/joint_states``
@@ -193,15 +193,10 @@ NEEDED_TOPICS = (
 
 
 def read_walk_bag(bag_path: str | os.PathLike[str]) -> dict[str, list[tuple[int, Any]]]:
-    """The topics the metrics need, deserialised (rclpy if importable, else mcap_ros2)."""
+    """The topics the metrics need, deserialised (:func:`heeltoe_msgs_py.bag.read_bag_any`)."""
     from heeltoe_msgs_py import bag
 
-    try:
-        import rclpy.serialization  # noqa: F401 - only probing the faster reader
-
-        return bag.read_bag_rclpy(bag_path, topics=NEEDED_TOPICS)
-    except ImportError:
-        return bag.read_bag(bag_path, topics=NEEDED_TOPICS)
+    return bag.read_bag_any(bag_path, topics=NEEDED_TOPICS)
 
 
 def last_episode(decoded: Mapping[str, Sequence[tuple[int, Any]]]) -> dict[str, Sequence[tuple[int, Any]]]:

@@ -45,11 +45,7 @@ def _load(source: Any) -> WalkData:
     if isinstance(source, (str, os.PathLike)):
         from heeltoe_msgs_py import bag
 
-        try:
-            decoded = bag.read_bag_rclpy(source, topics=RENDER_TOPICS)
-        except ImportError:
-            decoded = bag.read_bag(source, topics=RENDER_TOPICS)
-        return load_walk_data(decoded)
+        return load_walk_data(bag.read_bag_any(source, topics=RENDER_TOPICS))
     if isinstance(source, Mapping):
         return load_walk_data(source)
     raise RenderError(f"cannot render from {type(source).__name__}; give a bag path, a decoded bag or WalkData")
