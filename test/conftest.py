@@ -48,28 +48,11 @@ def domain_id() -> int:
 def probe() -> Iterator[object]:
     from heeltoe_msgs_py.harness_node import GraphProbe
 
-    global _PROBE
     p = GraphProbe("heeltoe_test_probe")
-    _PROBE = p
     try:
         yield p
     finally:
-        _PROBE = None
         p.close()
-
-
-_PROBE: object | None = None  # the session probe, once a test asked for it
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _release_module_probe_entities() -> Iterator[None]:
-    """At the end of each test module the session probe drops the publishers/subscriptions made
-    during it, module-scoped fixtures' included (a subscription left alive counts as a matched
-    reader on its topic in later modules, and a latched publisher hands its message on)."""
-    mark = _PROBE.mark() if _PROBE is not None else 0  # type: ignore[attr-defined]
-    yield
-    if _PROBE is not None:
-        _PROBE.release(since=mark)  # type: ignore[attr-defined]
 
 
 @pytest.fixture(autouse=True)
