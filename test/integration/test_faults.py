@@ -391,14 +391,22 @@ def test_planner_killed_mid_walk_changes_nothing_and_comes_back_with_the_same_pl
     rig = make_rig(8, short_lease=("planner",))
     rig.up()
     t_end = SETTLE_S + rig.duration  # [s] sim time of the plan's last sample
-    # episode 1: undisturbed
-    rig.start_episode()
-    m1 = rig.diag.mark()
-    rig.wait_state("WALKING", since=m1)
-    end1 = rig.wait_state("DONE", since=m1)
-    rig.wait_commands_until(t_end)
-    ref = by_stamp(episode_commands(list(rig.commands.messages)))
-    rig.commands.clear()
+    # episode 1: undisturbed, the reference -- redone once if it was not: seen once in a full
+    # run, the controller missed the new episode's t = 0 tick after the rig's first reset (the
+    # sim held it for its 1 s lockstep timeout, the controller went FAULT for a tick), so the
+    # whole episode ran one tick late and could not serve as the reference
+    for attempt in range(2):
+        m0 = rig.diag.mark()
+        rig.start_episode()
+        m1 = rig.diag.mark()
+        rig.wait_state("WALKING", since=m1)
+        end1 = rig.wait_state("DONE", since=m1)
+        rig.wait_commands_until(t_end)
+        ref = by_stamp(episode_commands(list(rig.commands.messages)))
+        rig.commands.clear()
+        if not any(v["state"] == "FAULT" for v in rig.diag.all(C.NODE_CONTROLLER, since=m0)):
+            break
+        assert attempt == 0, "the undisturbed reference episode went FAULT twice"
     assert len(rig.plans.messages) == 1
     plan1 = trajectory_key(rig.plans.messages[0])
     # episode 2: the planner is killed and restarted while the controller walks
