@@ -549,6 +549,9 @@ def main(argv: list[str] | None = None) -> int:
     domain_id = int(os.environ["HEELTOE_DOMAIN_ID"]) if os.environ.get("HEELTOE_DOMAIN_ID") else reserve_domain_id()
     apply_localhost_env(domain_id=domain_id)
     from heeltoe_msgs_py.harness_node import GraphProbe
+    from heeltoe_msgs_py.recorder_node import use_rclpy_decoder
+
+    use_rclpy_decoder()  # the metrics and the GIF read the bags with rclpy's (faster) deserialiser
 
     # Ctrl-C / SIGTERM: stop cleanly through the normal path (ProcessGroup.stop_all in finally)
     def _interrupt(signum: int, frame: Any) -> None:

@@ -355,6 +355,16 @@ def test_touchdown_adaptation_lands_the_rest_higher_by_the_height_the_foot_met_t
     assert abs(z[(False, 100.0)][0] - z[(True, 0.0)][0]) < 1e-9
 
 
+def _walk_to(robot, kin, ref, cfg: ControllerConfig, k: int):
+    """(controller, observation at plan tick k) after walking the ideal world from the start."""
+    c = PreviewController(robot, ref, cfg, kin)
+    world, obs = _world_obs(robot, ref)
+    c.start(0.0)
+    for _ in range(k):
+        obs = world.step(c.update(obs, obs.t).command)
+    return c, obs
+
+
 def test_ankle_damping_turns_a_foot_toe_up_about_its_cop_target_when_its_cop_is_ahead(robot, kin, ref):
     """With ankle_damping D a stance foot whose measured CoP is Δ = 3 cm ahead of its target
     gets θ = -Δt F_z Δ / D (1 - Δt / T_a) more pitch (toe up) than one whose CoP is on the
@@ -366,11 +376,7 @@ def test_ankle_damping_turns_a_foot_toe_up_about_its_cop_target_when_its_cop_is_
     fz = robot.total_mass * 9.81
     res = {}
     for d_cop in (0.0, delta):
-        c = PreviewController(robot, ref, _cfg(ankle_damping=D, ankle_damping_time=T_a), kin)
-        world, obs = _world_obs(robot, ref)
-        c.start(0.0)
-        for _ in range(k_ss):
-            obs = world.step(c.update(obs, obs.t).command)
+        c, obs = _walk_to(robot, kin, ref, _cfg(ankle_damping=D, ankle_damping_time=T_a), k_ss)
         th_before = float(c._th[st])
         s_d = c._cop_target(k_ss, st)
         w = [obs.wrench_l, obs.wrench_r]
@@ -412,11 +418,7 @@ def test_ankle_roll_damping_raises_the_edge_a_foot_carries_too_much_on(robot, ki
     fz = robot.total_mass * 9.81
     res = {}
     for d_cop in (0.0, delta):
-        c = PreviewController(robot, ref, _cfg(ankle_roll_damping=D_r, ankle_damping_time=T_a), kin)
-        world, obs = _world_obs(robot, ref)
-        c.start(0.0)
-        for _ in range(k_ss):
-            obs = world.step(c.update(obs, obs.t).command)
+        c, obs = _walk_to(robot, kin, ref, _cfg(ankle_roll_damping=D_r, ankle_damping_time=T_a), k_ss)
         g = c._grid
         yf = g.sole_R[k_ss, st][:2, 1]
         zc = c.prepared.zmp_ctrl

@@ -19,6 +19,7 @@ from rosgraph_msgs.msg import Clock
 from heeltoe_msgs_py import bag as bg
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.contract import ALL_TOPICS, JOINT_NAMES, TOPIC_CLOCK, TOPIC_PLAN_JOINT_TRAJECTORY
+from heeltoe_msgs_py.recorder_node import read_bag_rclpy
 
 
 def _sample_messages() -> dict[str, Any]:
@@ -110,7 +111,7 @@ def test_every_contract_type_decodes_from_the_schema_text_alone(written) -> None
 def test_every_contract_type_round_trips_through_rclpy(written) -> None:
     """read_bag_rclpy returns real ROS message objects equal to what was serialised (float32 at float32 precision)."""
     path, msgs = written
-    got = bg.read_bag_rclpy(path)
+    got = read_bag_rclpy(path)
     for topic, msg in msgs.items():
         (log_time, back), = got[topic]
         assert type(back) is type(msg)
@@ -118,18 +119,19 @@ def test_every_contract_type_round_trips_through_rclpy(written) -> None:
         assert log_time >= 1_000
 
 
-def test_read_bag_any_takes_rclpy_where_it_is_importable_else_mcap_ros2(written, monkeypatch) -> None:
-    """read_bag_any gives rclpy's message classes when rclpy's deserialiser imports, and the
-    same values decoded by mcap_ros2 when it does not (the cores' one bag reader)."""
-    import sys
+def test_read_bag_any_uses_the_registered_decoder_else_mcap_ros2(written, monkeypatch) -> None:
+    """read_bag_any decodes with mcap_ros2 by default and with rclpy's message classes once the
+    ROS side registered its decoder (use_rclpy_decoder, as walk.py does); same values either way."""
+    from heeltoe_msgs_py.recorder_node import use_rclpy_decoder
 
     path, msgs = written
-    with_rclpy = bg.read_bag_any(path)
     topic = TOPIC_CLOCK.name
-    assert type(with_rclpy[topic][0][1]) is Clock
-    monkeypatch.setitem(sys.modules, "rclpy.serialization", None)  # import now raises ImportError
+    monkeypatch.setattr(bg, "_decoder", None)
     without = bg.read_bag_any(path)
     assert type(without[topic][0][1]) is not Clock
+    use_rclpy_decoder()
+    with_rclpy = bg.read_bag_any(path)
+    assert type(with_rclpy[topic][0][1]) is Clock
     assert set(without) == set(with_rclpy) == set(msgs)
     for t, m in msgs.items():
         _same(m, without[t][0][1], t)
@@ -137,10 +139,10 @@ def test_read_bag_any_takes_rclpy_where_it_is_importable_else_mcap_ros2(written,
 
 def test_the_pure_cores_never_import_rclpy() -> None:
     """Only the ROS adapters import rclpy (architecture: two layers): each package's node.py and,
-    in heeltoe_msgs_py, the node life cycle, the harness, the recorder and the bag's optional
-    faster reader."""
+    in heeltoe_msgs_py, the node life cycle, the harness and the recorder (with the rclpy bag
+    decoder)."""
     root = Path(__file__).resolve().parents[2] / "src"
-    allowed = {"node.py", "base_node.py", "harness_node.py", "recorder_node.py", "bag.py"}
+    allowed = {"node.py", "base_node.py", "harness_node.py", "recorder_node.py"}
     pattern = re.compile(r"^\s*(import rclpy|from rclpy)", re.M)
     offenders = [str(f.relative_to(root)) for f in sorted(root.glob("heeltoe_*/heeltoe_*/*.py"))
                  if f.name not in allowed and pattern.search(f.read_text())]
@@ -253,7 +255,7 @@ def test_concurrent_writes_are_all_recorded(tmp_path: Path) -> None:
     info = bg.bag_info(path)
     assert info["topics"]["/joint_states"]["count"] == 400
     assert info["topics"]["/clock"]["count"] == 400
-    got = bg.read_bag_rclpy(path, topics=["/joint_states"])
+    got = read_bag_rclpy(path, topics=["/joint_states"])
     assert list(got["/joint_states"][0][1].name) == list(JOINT_NAMES)
 
 
@@ -301,7 +303,7 @@ def test_recorder_records_a_plan_latched_before_it_started(probe, tmp_path: Path
     probe.node.destroy_publisher(plan_pub)
     probe.node.destroy_publisher(js_pub)
     assert counts[TOPIC_PLAN_JOINT_TRAJECTORY.name] == 1 and counts[TOPIC_JOINT_STATES.name] == 50
-    got = bg.read_bag_rclpy(tmp_path / "rec.mcap")
+    got = read_bag_rclpy(tmp_path / "rec.mcap")
     assert got[TOPIC_PLAN_JOINT_TRAJECTORY.name][0][1] == plan
     positions = [m.position[0] for _, m in got[TOPIC_JOINT_STATES.name]]
     assert positions == [float(i) for i in range(50)]

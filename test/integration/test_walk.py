@@ -106,7 +106,7 @@ def test_two_lockstep_walks_are_identical(tmp_path: Path, domain_id: int) -> Non
     ones, WALL_CLOCK_METRICS, may differ)."""
     import numpy as np
 
-    from heeltoe_msgs_py.bag import read_bag_rclpy
+    from heeltoe_msgs_py.recorder_node import read_bag_rclpy
 
     runs = []
     for name in ("a", "b"):

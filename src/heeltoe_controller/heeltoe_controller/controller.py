@@ -876,10 +876,7 @@ class PreviewController:
         cache = getattr(self, "_low_cache", None)
         if cache is not None and cache[0] is g:
             return cache[1]
-        r = self.robot
-        z_heel = g.sole_p[..., 2] + r.heel_offset * g.sole_R[..., 2, 0]
-        z_toe = g.sole_p[..., 2] + r.toe_offset * g.sole_R[..., 2, 0]
-        out = np.minimum(z_heel, z_toe)
+        out = lowest_edge(self.robot, g)
         self._low_cache = (g, out)
         return out
 
@@ -1156,6 +1153,13 @@ def _rotate(rv: np.ndarray, R: np.ndarray) -> np.ndarray:
     return (np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)) @ R
 
 
+def lowest_edge(robot: RobotParams, g: ReferenceGrid) -> np.ndarray:
+    """(K, 2): height [m] of each planned sole's lowest edge, heel or toe, per grid tick (l, r)."""
+    z_heel = g.sole_p[..., 2] + robot.heel_offset * g.sole_R[..., 2, 0]
+    z_toe = g.sole_p[..., 2] + robot.toe_offset * g.sole_R[..., 2, 0]
+    return np.minimum(z_heel, z_toe)
+
+
 def edge_margin(robot: RobotParams, g: ReferenceGrid, margin: float) -> np.ndarray:
     """(K, 2): the shift m [m] of the ZMP the preview law aims at, p_ctrl = p_ref + m (beyond the thesis).
 
@@ -1176,10 +1180,8 @@ def edge_margin(robot: RobotParams, g: ReferenceGrid, margin: float) -> np.ndarr
     margin is a bias of at most ``margin`` at the ends of each single support that the walk
     pays to keep the stance foot from tipping (README "Status": 34.2 -> 28.2 mm x at 2 cm)."""
     out = np.zeros((g.size, 2))
-    lowest = []
-    for i in range(2):
-        R, p = g.sole_R[:, i], g.sole_p[:, i]
-        lowest.append(np.minimum(p[:, 2] + robot.heel_offset * R[:, 2, 0], p[:, 2] + robot.toe_offset * R[:, 2, 0]))
+    low = lowest_edge(robot, g)
+    lowest = [low[:, 0], low[:, 1]]
     for i in range(2):
         R, p = g.sole_R[:, i], g.sole_p[:, i]
         xf = R[:, :2, 0] / np.linalg.norm(R[:, :2, 0], axis=1)[:, None]

@@ -17,8 +17,9 @@ A walk run records every contract topic into one ``.mcap`` file that ``ros2 bag 
   ``topic_type_hash`` (the RIHS01 hash from the type's ``.json`` description) when available.
 
 Reading back: :func:`read_bag` decodes with ``mcap_ros2``'s dynamic decoder, i.e. from the schema
-text alone (what Foxglove does), :func:`read_bag_rclpy` deserialises into the real rclpy message
-classes (imports rclpy lazily).
+text alone (what Foxglove does); :func:`heeltoe_msgs_py.recorder_node.read_bag_rclpy` deserialises
+into the real rclpy message classes, and :func:`read_bag_any` uses whichever decoder the ROS side
+registered (:func:`set_decoder`).  No rclpy here.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import os
 import re
 import sys
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -50,7 +51,7 @@ __all__ = [
     "offered_qos_yaml",
     "read_bag",
     "read_bag_any",
-    "read_bag_rclpy",
+    "set_decoder",
     "iter_raw",
     "bag_info",
 ]
@@ -368,26 +369,25 @@ def message_class(type_name: str) -> type:
         raise BagError(f"message type '{type_name}' is not importable: {err}") from err
 
 
-def read_bag_rclpy(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
-    """{topic: [(log_time_ns, msg), ...]} as real ROS message objects (rclpy deserialisation)."""
-    from rclpy.serialization import deserialize_message
+Decoder = Callable[[str | os.PathLike[str], Iterable[str] | None], dict[str, list[tuple[int, Any]]]]
+_decoder: Decoder | None = None  # set by the ROS side (:func:`set_decoder`); None: mcap_ros2
 
-    out: dict[str, list[tuple[int, Any]]] = {}
-    for topic, schema_name, log_time, _pub, data in iter_raw(path, topics):
-        cls = message_class(schema_name)
-        out.setdefault(topic, []).append((log_time, deserialize_message(data, cls)))
-    return out
+
+def set_decoder(decoder: Decoder | None) -> None:
+    """Make :func:`read_bag_any` decode with ``decoder(path, topics)`` (None: back to
+    :func:`read_bag`).  The ROS side registers rclpy's deserialiser here
+    (:func:`heeltoe_msgs_py.recorder_node.use_rclpy_decoder`), so this module needs no rclpy."""
+    global _decoder
+    _decoder = decoder
 
 
 def read_bag_any(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
-    """{topic: [(log_time_ns, msg), ...]}: :func:`read_bag_rclpy` where rclpy's deserialiser is
-    importable (the faster reader, real message classes), else :func:`read_bag` (mcap_ros2).
-    The one place that decides, so that the pure cores (metrics, rendering) never touch rclpy."""
-    try:
-        import rclpy.serialization  # noqa: F401 - only probing the faster reader
-    except ImportError:
-        return read_bag(path, topics=topics)
-    return read_bag_rclpy(path, topics=topics)
+    """{topic: [(log_time_ns, msg), ...]} with the registered decoder (:func:`set_decoder`:
+    walk.py registers rclpy's, faster and with the real message classes), else :func:`read_bag`
+    (mcap_ros2).  The cores (metrics, rendering) read bags through this."""
+    if _decoder is not None:
+        return _decoder(path, topics)
+    return read_bag(path, topics=topics)
 
 
 def bag_info(path: str | os.PathLike[str]) -> dict[str, Any]:

@@ -24,7 +24,8 @@ from typing import Any, Literal
 
 from rclpy.node import Node
 
-from heeltoe_msgs_py.bag import BagWriter, message_class
+from heeltoe_msgs_py import bag as _bag
+from heeltoe_msgs_py.bag import BagWriter, iter_raw, message_class
 from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import ALL_TOPICS, TopicSpec
 
@@ -180,3 +181,21 @@ class Recorder:
                 self._errors += 1
                 if self._errors == 1:
                     _log.error("bag write failed on %s: %s", topic, err)
+
+
+def read_bag_rclpy(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
+    """{topic: [(log_time_ns, msg), ...]} of an MCAP bag as real ROS message objects (rclpy's
+    deserialiser; :func:`heeltoe_msgs_py.bag.read_bag` decodes from the schema text instead)."""
+    from rclpy.serialization import deserialize_message
+
+    out: dict[str, list[tuple[int, Any]]] = {}
+    for topic, schema_name, log_time, _pub, data in iter_raw(path, topics):
+        cls = message_class(schema_name)
+        out.setdefault(topic, []).append((log_time, deserialize_message(data, cls)))
+    return out
+
+
+def use_rclpy_decoder() -> None:
+    """Make :func:`heeltoe_msgs_py.bag.read_bag_any` (the metrics', the renderer's) decode with
+    :func:`read_bag_rclpy`."""
+    _bag.set_decoder(read_bag_rclpy)
