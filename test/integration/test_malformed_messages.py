@@ -555,6 +555,9 @@ class ControllerRig:
             assert err < 1e-9, f"a command left the hold pose by {err:.3g} rad (stamp {stamp_ns(m.header.stamp)})"
 
 
+WARMUP_TICKS = 15
+
+
 def _controller_rig(request: pytest.FixtureRequest, probe: Any, domain_id: int, tmp: Any, robot: Any) -> ControllerRig:
     # The latched plan topics are remapped to names of this class only: a plan latched by
     # another test module's publisher cannot reach this controller, nor ours another one.
@@ -577,6 +580,15 @@ def _controller_rig(request: pytest.FixtureRequest, probe: Any, domain_id: int, 
         probe.wait_for_subscribers(topic, timeout=UP_TIMEOUT)
     rig = ControllerRig(proc, probe, robot, plan_topics)
     request.addfinalizer(rig.close)
+    # warm-up: a tick sent before the node's readers have matched the rig's writers is lost
+    # (seen in a fresh-clone run: the fixture's first tick went unanswered for 5 s), so fresh
+    # ticks until one is answered
+    for _ in range(WARMUP_TICKS):
+        _, ns = rig.tick()
+        if rig.answered(ns, 2.0):
+            break
+    else:
+        raise TimeoutError(f"controller_node answered none of {WARMUP_TICKS} warm-up ticks")
     rig.publish_plan(standing_plan(rig.q))
     v = rig.step_until(lambda v: v.get("plans_taken") == "1")
     assert v["plan_samples"] == str(PLAN_N) and v["state"] == "IDLE", v
