@@ -295,7 +295,13 @@ class WalkRig:
     def start_episode(self) -> None:
         """As walk.py: ``/heeltoe_sim/reset``, the controller's first answer in the new episode,
         ``/heeltoe_controller/start`` (retried while refused)."""
-        res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)
+        try:
+            res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)
+        except TimeoutError:
+            # the response was lost once in a fresh-clone run (the sim logged "failed to send
+            # response (timeout)"); a reset is idempotent: ask again
+            self.assert_alive()
+            res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)
         assert res.success, res.message
         mark = len(self.commands.messages)
         wait_until(lambda: any(stamp_ns(m.header.stamp) * 1e-9 < SETTLE_S for m in self.commands.messages[mark:]),
