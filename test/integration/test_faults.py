@@ -582,6 +582,15 @@ def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pyte
     probe.wait_for_node(C.NODE_CONTROLLER, timeout=UP_TIMEOUT)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=UP_TIMEOUT)
     sim = FakeSim(probe, plan.q[0], plan_topics)
+    # warm-up: a tick sent before the node's readers matched the stand-in's writers is lost
+    # (seen in a fresh-clone run: the first tick unanswered for 5 s): fresh ticks until one is answered
+    for attempt in range(15):
+        try:
+            sim.answer(sim.tick(), timeout=2.0)
+            break
+        except TimeoutError:
+            if attempt == 14:
+                raise
     wc = WalkingController(proc, sim, plan, (traj, zmp, com), JointState())
     wc.publish_plan()
     sim.step_until(lambda v: v["plans_taken"] == "1" and v["plan_pending"] == "False" and v["state"] == "IDLE")
