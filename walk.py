@@ -13,7 +13,10 @@ tick), shows progress, and stops every node cleanly
 says which node died and why).  Each run leaves ``runs/<timestamp>/`` (and ``runs/latest``):
 ``summary.json``, ``report.html``, ``walk.gif`` and ``walk.mcap`` (every topic, ROS 2 CDR).
 
-Exit code 0 if and only if the walk succeeded; otherwise one line says why.
+Exit code 0 if and only if the walk succeeded; otherwise one line says why.  A ``--param`` (or
+a ``config/*.yaml`` key) that names a parameter the node does not declare is refused before
+anything starts: one line naming the closest declared names, exit code 2.  ``summary.json``
+records the parameters each node ran with, read back from the nodes once they are up.
 
 Examples::
 
@@ -86,6 +89,41 @@ def parse_params(items: list[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def declared_parameter_names() -> dict[str, tuple[str, ...]]:
+    """Every parameter name of each node (key of NODES), from the nodes' own declarations."""
+    from heeltoe_controller.node import parameter_names as controller_names
+    from heeltoe_planner.node import parameter_names as planner_names
+
+    # pybullet writes its build-time banner to stderr (fd 2) when the sim node's module loads it
+    sys.stderr.flush()
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        from heeltoe_sim.node import parameter_names as sim_names
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    return {"sim": sim_names(), "planner": planner_names(), "controller": controller_names()}
+
+
+def unknown_parameters(params: dict[str, dict[str, Any]], declared: dict[str, tuple[str, ...]] | None = None) -> str:
+    """One line naming every parameter of ``params`` ({node: {name: value}}) and of the nodes'
+    ``config/*.yaml`` that its node does not declare, with the closest declared names; "" if none."""
+    from heeltoe_msgs_py.parameter_names import unknown_parameter_reason
+
+    declared = declared_parameter_names() if declared is None else declared
+    reasons = []
+    for key, (_, node_name, yaml_path) in NODES.items():
+        for name in load_yaml_params(yaml_path, node_name):
+            if name not in declared[key]:
+                reasons.append(f"{yaml_path.name}: " + unknown_parameter_reason(key, name, declared[key]))
+        for name in params.get(key, {}):
+            if name not in declared[key]:
+                reasons.append(unknown_parameter_reason(key, name, declared[key]))
+    return "; ".join(reasons)
+
+
 def parse_push(text: str) -> tuple[float, float, float]:
     try:
         t, f = text.split(":", 1)
@@ -120,6 +158,8 @@ class WalkResult:
     controller_diag: dict[str, str] = field(default_factory=dict)
     exit_codes: dict[str, int | None] = field(default_factory=dict)
     effective: dict[str, dict[str, Any]] = field(default_factory=dict)  # yaml defaults + overrides
+    actual: dict[str, dict[str, Any]] = field(default_factory=dict)  # read back from the running nodes
+    actual_error: str = ""  # why a node's parameters could not be read back
 
 
 class Progress:
@@ -243,6 +283,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     sim_t = 0.0
     ok, reason = False, ""
     ctrl_vals: dict[str, str] = {}
+    actual: dict[str, dict[str, Any]] = {}
+    actual_error = ""
     try:
         if record:
             from heeltoe_msgs_py.recorder_node import Recorder
@@ -304,6 +346,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             return 0.0 if m is None else m.clock.sec + 1e-9 * m.clock.nanosec
 
         wait_until(controller_ready, args.ready_timeout, "controller received the plan")
+        # what each node runs with, from the node itself (its defaults, the yaml, the overrides)
+        for key, (_, node_name, _) in NODES.items():
+            try:
+                actual[key] = probe.all_parameters(node_name, timeout=args.ready_timeout)
+            except TimeoutError as err:
+                actual_error = f"{actual_error}; {err}" if actual_error else str(err)
 
         mark: list[int] = []  # len(diag.messages) when the controller's first command was seen
 
@@ -472,7 +520,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     if ok and bad_exit:
         ok, reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
     return WalkResult(label, ok, reason, run_dir, bag_path, time.monotonic() - t_wall0, sim_t, params, state,
-                      ctrl_vals, codes, eff)
+                      ctrl_vals, codes, eff, actual, actual_error)
 
 
 def versions() -> dict[str, str]:
@@ -529,6 +577,10 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit("--push: at most 10 pushes (they are published up front on a depth-10 topic)")
     if args.steps is not None:
         params["planner"]["n_steps"] = args.steps
+    unknown = unknown_parameters(params)
+    if unknown:  # refused before anything starts: one line, exit code 2
+        print(unknown, file=sys.stderr)
+        return 2
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.out / stamp).resolve()
     n = 1
@@ -590,13 +642,15 @@ def main(argv: list[str] | None = None) -> int:
     metrics: dict[str, dict[str, Any]] = {}
     for name, res in results.items():
         entry: dict[str, Any] = {"ok": res.ok, "reason": res.reason, "wall_s": round(res.wall_s, 3), "sim_s": round(res.sim_s, 4),
-                                 "parameters": res.effective, "overrides": res.params, "final_state": res.final_state,
+                                 "parameters": res.actual, "overrides": res.params, "final_state": res.final_state,
                                  "controller_diagnostics": res.controller_diag,
                                  "exit_codes": res.exit_codes, "bag": str(res.bag) if res.bag else None}
         try:
             metrics[name] = analyse(res)
         except Exception as err:  # noqa: BLE001 - a failed analysis must not hide the walk's outcome
             metrics[name] = {"error": repr(err)}
+        if res.actual_error or set(res.actual) != set(NODES):
+            entry["parameters_error"] = res.actual_error or "the walk ended before the nodes' parameters were read back"
         entry["metrics"] = metrics[name]
         summary["walks"][name] = entry
     main_name = "heel_toe"

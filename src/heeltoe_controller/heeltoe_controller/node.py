@@ -72,6 +72,7 @@ from heeltoe_msgs_py.base_node import (
     DIAG_OK,
     DIAG_WARN,
     bool_descriptor,
+    check_parameter_overrides,
     enforce_parameter_types,
     float_descriptor,
     int_descriptor,
@@ -107,6 +108,7 @@ from heeltoe_msgs_py.conversions import (
     point_stamped,
     wrench_to_arrays,
 )
+from heeltoe_msgs_py.parameter_names import declared_names
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
@@ -156,6 +158,12 @@ class ControllerNode(Node):
         overrides = getattr(self, "_parameter_overrides", {})
         if "use_sim_time" not in overrides:  # contract: sim time unless told otherwise
             self.set_parameters([Parameter("use_sim_time", value=True)])
+        self._declare_parameters()
+        check_parameter_overrides(self)  # an undeclared name: the node exits 2 before it computes gains
+        self._set_up()
+
+    def _declare_parameters(self) -> None:
+        """Declare every controller parameter (also run by :func:`parameter_names`, on a recorder)."""
         d = ControllerConfig()
 
         def fd(name: str, value: float) -> None:
@@ -200,6 +208,9 @@ class ControllerNode(Node):
             "trunk state estimate", read_only=True, choices=TRUNK_STATE_SOURCES))
         self.declare_parameter("robot_config", "", string_descriptor(
             "robot description YAML (empty: the default config/robot.yaml)", read_only=True))
+
+    def _set_up(self) -> None:
+        """The rest of the start-up: the config, the core controller, topics, timers."""
         try:
             self._config = self._config_from({})
         except ControllerConfigError as err:
@@ -731,6 +742,11 @@ class ControllerNode(Node):
         elif self.ctrl.reference is None:
             level, msg = DIAG_WARN, f"{state}: no plan"
         self._publish(self._pub_diag, make_diagnostics(self, level, msg, values))
+
+
+def parameter_names() -> tuple[str, ...]:
+    """Every parameter name the controller node has (its declarations, rclpy's and heeltoe's)."""
+    return declared_names(ControllerNode._declare_parameters)
 
 
 def main() -> None:

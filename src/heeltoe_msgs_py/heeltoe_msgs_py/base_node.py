@@ -3,7 +3,8 @@ parameter descriptors and diagnostics.
 
 The life cycle (:func:`run_node`) is written once: init rclpy with the process' arguments
 (``--ros-args`` included), build the node, spin it with the events executor until SIGINT or
-SIGTERM, destroy it and exit 0.
+SIGTERM, destroy it and exit 0.  A node given an override of a parameter it does not declare
+(:func:`check_parameter_overrides`) logs why and exits 2 before it does anything.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from rclpy.qos import (
 
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import apply_localhost_env
+from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, unknown_parameter_reason
 
 
 def qos_profile(spec: QosSpec | TopicSpec) -> QoSProfile:
@@ -136,6 +138,45 @@ def enforce_parameter_types(node: Node) -> None:
     node.add_on_set_parameters_callback(check)  # inserted first: runs before the node's own
 
 
+class ParameterOverrideError(ValueError):
+    """A parameter override the node refuses at start-up (an undeclared name); the message is
+    the one-line reason.  :func:`run_node` exits with code 2 on it, without a traceback."""
+
+
+def check_parameter_overrides(node: Node) -> None:
+    """Refuse the overrides (``-p name:=value``, ``--params-file`` keys for this node) of names
+    the node does not declare: log an error naming the closest declared names and raise
+    :class:`ParameterOverrideError`, or -- with ``strict_parameters`` false (for one parameter
+    file shared by several nodes) -- log a warning and go on.
+
+    Call it once every parameter is declared and before the node starts anything (threads,
+    plans, physics); :func:`run_node` calls it again after the node is built, for names declared
+    later.  Declares ``strict_parameters`` (bool, default true, read-only) if the node did not."""
+    if not node.has_parameter(STRICT_PARAMETERS):
+        override = node._parameter_overrides.get(STRICT_PARAMETERS)  # noqa: SLF001 - rclpy keeps them here
+        if override is not None and not isinstance(override.value, bool):
+            text = f"{STRICT_PARAMETERS} = {override.value!r} must be a bool (true or false)"
+            node.get_logger().error(text)
+            raise ParameterOverrideError(text)
+        node.declare_parameter(
+            STRICT_PARAMETERS, True, bool_descriptor(
+                "true: a parameter override (-p, --params-file) of a name this node does not declare is an "
+                "error at start-up (the node exits 2); false: a warning", read_only=True))
+    overrides = node._parameter_overrides  # noqa: SLF001 - the node's overrides: command line and files
+    declared = set(node._parameters)  # noqa: SLF001 - every declared name (rclpy's own included)
+    unknown = sorted(name for name in overrides if name not in declared)
+    warned: set[str] = node.__dict__.setdefault("_heeltoe_unknown_warned", set())
+    unknown = [name for name in unknown if name not in warned]
+    if not unknown:
+        return
+    text = "; ".join(unknown_parameter_reason(node.get_name(), name, declared) for name in unknown)
+    if node.get_parameter(STRICT_PARAMETERS).value:
+        node.get_logger().error(f"{text} (refused; {STRICT_PARAMETERS}:=false only warns)")
+        raise ParameterOverrideError(text)
+    warned.update(unknown)
+    node.get_logger().warning(f"{text} (ignored: {STRICT_PARAMETERS} is false)")
+
+
 def check_range(name: str, value: float, lo: float, hi: float) -> str | None:
     """``None`` if ``lo <= value <= hi`` and finite, else a reason naming the parameter and limit."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -187,6 +228,7 @@ def run_node(
     code = 0
     try:
         node = factory()
+        check_parameter_overrides(node)  # again: the names the node declared after its own check
         if executor == "events":
             from rclpy.experimental import EventsExecutor
 
@@ -211,6 +253,8 @@ def run_node(
             ex.shutdown(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ParameterOverrideError:
+        code = 2  # logged by check_parameter_overrides, one line
     except Exception as err:  # noqa: BLE001 - report and exit non-zero, never a traceback loop
         if not rclpy.ok():
             # SIGINT/SIGTERM arrived while the node was still being built: rclpy invalidated the

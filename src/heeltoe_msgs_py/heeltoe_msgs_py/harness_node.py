@@ -421,3 +421,25 @@ class GraphProbe:
         self._wait(fut.done, timeout, f"get_parameters on {node_name}")
         values = fut.result().values
         return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value for n, v in zip(names, values)}
+
+    def all_parameters(self, node_name: str, timeout: float = 10.0) -> dict[str, Any]:
+        """Every parameter of a remote node with its current value (``ros2 param dump``): the
+        node's ``list_parameters`` then ``get_parameters`` services; names sorted."""
+        from rclpy.parameter_client import AsyncParameterClient
+
+        client = AsyncParameterClient(self.node, node_name)
+        try:
+            if not client.wait_for_services(timeout_sec=timeout):
+                raise TimeoutError(f"parameter services of {node_name} not available within {timeout} s")
+            fut = client.list_parameters()
+            self._wait(fut.done, timeout, f"list_parameters on {node_name}")
+            names = sorted(fut.result().result.names)
+            fut = client.get_parameters(names)
+            self._wait(fut.done, timeout, f"get_parameters on {node_name}")
+            values = fut.result().values
+        finally:
+            from rclpy.client import Client
+
+            for service_client in [v for v in vars(client).values() if isinstance(v, Client)]:
+                self.node.destroy_client(service_client)
+        return {n: Parameter.from_parameter_msg(ParameterMsg(name=n, value=v)).value for n, v in zip(names, values)}

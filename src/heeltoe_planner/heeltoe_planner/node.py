@@ -36,6 +36,7 @@ from heeltoe_msgs_py.base_node import (
     DIAG_OK,
     DIAG_WARN,
     bool_descriptor,
+    check_parameter_overrides,
     enforce_parameter_types,
     float_descriptor,
     int_descriptor,
@@ -54,6 +55,7 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_ZMP,
 )
 from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
+from heeltoe_msgs_py.parameter_names import declared_names
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
 from heeltoe_planner.params import IK_METHODS, RANGES, PlanningError, WalkParams
 from heeltoe_planner.plan import MAX_FOOT_PITCH, Plan, make_plan
@@ -85,6 +87,13 @@ class PlannerNode(Node):
         super().__init__(NODE_PLANNER)
         if "use_sim_time" not in getattr(self, "_parameter_overrides", {}):  # contract: sim time by default
             self.set_parameters([Parameter("use_sim_time", value=True)])
+        self._declare_parameters()
+        check_parameter_overrides(self)  # an undeclared name: the node exits 2 before it plans
+        self.robot = load_robot(self.get_parameter("robot_config").value or None)
+        self._set_up()
+
+    def _declare_parameters(self) -> None:
+        """Declare every planner parameter (also run by :func:`parameter_names`, on a recorder)."""
         d = WalkParams()
         for name, (lo, hi, unit, desc) in RANGES.items():
             text = f"{desc} [{unit}]" if unit else desc
@@ -104,7 +113,9 @@ class PlannerNode(Node):
             str(default_robot_config_path()),
             string_descriptor("robot description YAML (read-only)", read_only=True),
         )
-        self.robot = load_robot(self.get_parameter("robot_config").value or None)
+
+    def _set_up(self) -> None:
+        """The rest of the start-up: kinematics, publishers, the first plan, the worker."""
         from heeltoe_planner.inverse_kinematics import make_ik
         from heeltoe_planner.kinematics import RobotKinematics
 
@@ -256,6 +267,11 @@ class PlannerNode(Node):
             self._stop = True
             self._wake.notify_all()
         self._worker.join(timeout=5.0)
+
+
+def parameter_names() -> tuple[str, ...]:
+    """Every parameter name the planner node has (its declarations, rclpy's and heeltoe's)."""
+    return declared_names(PlannerNode._declare_parameters)
 
 
 def main() -> None:

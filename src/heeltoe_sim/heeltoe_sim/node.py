@@ -69,6 +69,7 @@ from heeltoe_msgs_py.base_node import (
     DIAG_OK,
     DIAG_WARN,
     bool_descriptor,
+    check_parameter_overrides,
     check_range,
     enforce_parameter_types,
     float_descriptor,
@@ -104,6 +105,7 @@ from heeltoe_msgs_py.conversions import (
     sec_to_stamp,
     wrench_to_arrays,
 )
+from heeltoe_msgs_py.parameter_names import declared_names
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot, stand_pose
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim.backend import PyBulletBackend, SimError, check_rates
@@ -169,6 +171,12 @@ class SimNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_SIM)
+        self._declare_parameters()
+        check_parameter_overrides(self)  # an undeclared name: the node exits 2 before it builds the world
+        self._set_up()
+
+    def _declare_parameters(self) -> None:
+        """Declare every sim parameter (also run by :func:`parameter_names`, on a recorder)."""
         d = self.declare_parameter
         d("physics_rate_hz", 1000.0, float_descriptor(
             "physics rate [Hz]; physics_rate_hz / control_rate_hz must be an integer; applied at the next reset",
@@ -192,6 +200,8 @@ class SimNode(Node):
         d("robot_config", str(default_robot_config_path()), string_descriptor(
             "robot description YAML (config/robot.yaml)", read_only=True))
 
+    def _set_up(self) -> None:
+        """The rest of the start-up: the robot, the world, topics, the stepping thread."""
         self._robot = load_robot(self.get_parameter("robot_config").value)
         self._settings = self._read_settings()
         err = self._check_settings(self._settings)
@@ -616,6 +626,11 @@ class SimNode(Node):
         self._thread.join(timeout=1.0)
         if not self._thread.is_alive():
             self._backend.close()
+
+
+def parameter_names() -> tuple[str, ...]:
+    """Every parameter name the sim node has (its declarations, rclpy's and heeltoe's)."""
+    return declared_names(SimNode._declare_parameters)
 
 
 def main() -> None:
