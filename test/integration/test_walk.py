@@ -94,6 +94,33 @@ def test_comparison_walks_ran(summary) -> None:
         assert "energy_j" in w["metrics"] or not w["ok"], w
 
 
+def test_summary_parameters_are_read_back_from_the_nodes(summary) -> None:
+    """summary.json's parameters are what the nodes report: per node exactly the names it declares
+    (rclpy's own included, which neither a yaml nor walk.py sets), with the values the yaml,
+    --steps and walk.py's couplings asked for; a comparison walk that ran has its variant's value."""
+    from heeltoe_controller.node import parameter_names as controller_names
+    from heeltoe_msgs_py.robot import default_robot_config_path
+    from heeltoe_planner.node import parameter_names as planner_names
+    from heeltoe_sim.node import parameter_names as sim_names
+
+    names = {"sim": sim_names(), "planner": planner_names(), "controller": controller_names()}
+    main = summary["walks"]["heel_toe"]
+    assert "parameters_error" not in main, main["parameters_error"]
+    p = main["parameters"]
+    assert {k: sorted(v) for k, v in p.items()} == {k: sorted(v) for k, v in names.items()}
+    assert p["planner"]["n_steps"] == STEPS and p["planner"]["robot_config"] == str(default_robot_config_path())
+    assert p["controller"]["autostart"] is True and p["controller"]["start_delay"] == 3.0
+    assert p["controller"]["zmp_feedback_gain"] == 0.3  # config/controller.yaml
+    assert p["sim"]["stand_height"] == p["planner"]["trunk_height"]
+    assert p["sim"]["control_rate_hz"] == p["controller"]["rate_hz"]
+    assert p["sim"]["use_sim_time"] is False and p["controller"]["use_sim_time"] is True
+    assert all(p[k]["strict_parameters"] is True for k in names)
+    for name, w in summary["walks"].items():
+        if name != "heel_toe" and "parameters_error" not in w:
+            variant = w["parameters"]["planner"]["heel_toe"] is False or w["parameters"]["controller"]["zmp_feedback"] is False
+            assert variant, (name, w["overrides"])
+
+
 # summary.json metrics that measure the wall clock or the recording's length (walk.py stops the
 # nodes some wall time after the walk is done), not the physics; every other metric must be equal
 WALL_CLOCK_METRICS = ("timing", "real_time_factor", "message_counts")
