@@ -350,8 +350,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         for key, (_, node_name, _) in NODES.items():
             try:
                 actual[key] = probe.all_parameters(node_name, timeout=args.ready_timeout)
-            except TimeoutError as err:
-                actual_error = f"{actual_error}; {err}" if actual_error else str(err)
+            except Exception as err:  # noqa: BLE001 - recorded in the summary; the walk goes on
+                actual_error = f"{actual_error}; {node_name}: {err}" if actual_error else f"{node_name}: {err}"
 
         mark: list[int] = []  # len(diag.messages) when the controller's first command was seen
 
