@@ -31,12 +31,23 @@ from heeltoe_msgs_py.environment import apply_localhost_env
 from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, unknown_parameter_reason
 
 
+# Local history kept for the reliable, volatile ("state") topics, by writers and readers.  The
+# contract's depth 10 is what a peer may assume; the depth is not a requested/offered policy, so a
+# deeper local history changes no matching.  It matters for reliable KEEP_LAST writers: a writer
+# that publishes faster than a reader acknowledges (walk.py's recorder on a loaded machine, while
+# the lockstep runs as fast as the machine allows) drops its oldest unacknowledged samples once its
+# history is full, and the reader never sees them.  1000 samples are 5 s of 200 Hz ticks.
+STATE_HISTORY_DEPTH = 1000
+
+
 def qos_profile(spec: QosSpec | TopicSpec) -> QoSProfile:
-    """The rclpy profile of a contract QoS (or of a topic's QoS)."""
+    """The rclpy profile of a contract QoS (or of a topic's QoS); reliable volatile topics keep
+    :data:`STATE_HISTORY_DEPTH` samples locally (see there)."""
     q = spec.qos if isinstance(spec, TopicSpec) else spec
+    depth = max(q.depth, STATE_HISTORY_DEPTH) if q.reliable and not q.transient_local else q.depth
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=q.depth,
+        depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if q.reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if q.transient_local else DurabilityPolicy.VOLATILE,
     )
