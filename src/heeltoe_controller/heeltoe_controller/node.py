@@ -12,6 +12,13 @@ state IDLE or DONE it succeeds and the walk starts at the next tick (plan time 0
 stamp).  Observation stamps going back (a sim reset) start a new episode: the controller is
 reset to IDLE.
 
+Lockstep (:mod:`heeltoe_msgs_py.lockstep`): ``/joint_states`` carries the sim's episode tag in
+``header.frame_id`` and every command copies the tag of the observation it answers.  A
+``/joint_states`` of the tick answered last (a re-send of the sim, or a duplicate) is answered
+again with the cached command, bit for bit, without computing the tick again
+(``duplicate_observations``); an older one of the same episode is ignored
+(``stale_observations``); a new tag is a new episode, like stamps going back.
+
 Timing (the protocol agreed with the sim): at tick t_k the sim publishes ``/clock = t_k`` and the
 five observation messages stamped t_k, then (lockstep) waits for ``/joint_commands`` stamped
 t_k.  The node keeps the messages by stamp; a tick is computed for the complete set of a new
@@ -107,6 +114,7 @@ from heeltoe_msgs_py.conversions import (
     point_stamped,
     wrench_to_arrays,
 )
+from heeltoe_msgs_py.lockstep import ControllerLockstep, Verdict, parse_episode
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
@@ -217,6 +225,7 @@ class ControllerNode(Node):
         self._sets: dict[int, dict[str, Any]] = {}  # stamp ns -> topic -> sample
         self._stamp_msgs: dict[int, Any] = {}
         self._last_answered_ns: int | None = None
+        self._lockstep: ControllerLockstep[JointState] = ControllerLockstep(0.5 * self._config.dt * 1e9)
         self._pending_tick = False
         self._last_stamp: dict[str, float] = {}
         self._dropped = {t.name: 0 for t in SENSOR_TOPICS + PLAN_TOPICS}
@@ -422,9 +431,23 @@ class ControllerNode(Node):
             self.get_logger().error(self._plan_error)
 
     # ---- sensors -------------------------------------------------------------------------------------
-    def _store(self, topic: str, stamp: Any, sample: Any) -> None:
+    def _store(self, topic: str, stamp: Any, sample: Any, tag: str | None = None) -> None:
         ns = _ns(stamp)
+        new_episode = False
         if topic == TOPIC_JOINT_STATES.name:
+            self._lockstep.half_period_ns = 0.5 * self._timer_period * 1e9
+            verdict = self._lockstep.classify(ns, tag)
+            if verdict is Verdict.DUPLICATE:
+                cached = self._lockstep.cached(ns)
+                if cached is not None:  # a re-send of the tick answered last: the same answer again
+                    self._lockstep.note(verdict, tag)
+                    self._publish(self._pub_cmd, cached)
+                    return
+            elif verdict is Verdict.STALE:  # an older observation of this episode (a late duplicate)
+                self._lockstep.note(verdict, tag)
+                return
+            self._lockstep.note(verdict, tag)
+            new_episode = verdict is Verdict.NEW_EPISODE and tag is not None
             if self._old_episode_end_ns is not None and ns > self._old_episode_end_ns:
                 self._old_episode_end_ns = None  # the new episode is past the old one's stamps
         elif self._old_episode_end_ns is not None and self._last_js_ns is not None and (
@@ -436,7 +459,7 @@ class ControllerNode(Node):
             return
         last = self._last_answered_ns
         older = last is not None and ns < last - 0.5 * self._timer_period * 1e9
-        if older and topic == TOPIC_JOINT_STATES.name:
+        if new_episode or (older and topic == TOPIC_JOINT_STATES.name):
             # Only the message that closes a tick (/joint_states, published last) starts a new
             # episode (a sim reset).  An older message of another topic is kept aside -- it may
             # be the start of the new episode's first set -- but it is not taken as fresh data,
@@ -473,6 +496,7 @@ class ControllerNode(Node):
             f"{(self._last_answered_ns or 0) * 1e-9:.3f} s): new episode, controller reset to IDLE"
         )
         self._last_answered_ns = None
+        self._lockstep.forget()
         self._pending_tick = False
         self._start_requested = False
         self._episode_t0 = None
@@ -496,7 +520,7 @@ class ControllerNode(Node):
             s = joint_state_to_arrays(msg, JOINT_NAMES)
         except MessageError as err:
             return self._drop(TOPIC_JOINT_STATES.name, err)
-        self._store(TOPIC_JOINT_STATES.name, msg.header.stamp, s)
+        self._store(TOPIC_JOINT_STATES.name, msg.header.stamp, s, parse_episode(msg.header.frame_id))
 
     def _on_wrench(self, spec: Any, msg: WrenchStamped) -> None:
         try:
@@ -627,7 +651,7 @@ class ControllerNode(Node):
         out = self.ctrl.update(obs, t)
         self._tick_us.append((time.perf_counter() - tic) * 1e6)
         self._ticks += 1
-        self._publish_command(stamp, out.command)
+        self._publish_command(ns, stamp, out.command)
         if out.zmp_measured is not None:
             self._publish(self._pub_zmp, point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
         self._publish(self._pub_ref, point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
@@ -642,9 +666,11 @@ class ControllerNode(Node):
             if self.context.ok():
                 raise
 
-    def _publish_command(self, stamp: Any, cmd: JointCommand) -> None:
+    def _publish_command(self, ns: int, stamp: Any, cmd: JointCommand) -> None:
         msg = JointState()
         msg.header.stamp = stamp
+        msg.header.frame_id = self._lockstep.episode or ""  # the episode of the observation answered
+        self._lockstep.answered(ns, msg)
         msg.name = list(JOINT_NAMES)
         msg.position = cmd.position.tolist()
         msg.velocity = cmd.velocity.tolist()
@@ -657,7 +683,7 @@ class ControllerNode(Node):
             return
         self._last_answered_ns = ns
         self._pending_tick = False
-        self._publish_command(stamp, self.ctrl.held_command())
+        self._publish_command(ns, stamp, self.ctrl.held_command())
 
     # ---- service ----------------------------------------------------------------------------------------
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -714,6 +740,8 @@ class ControllerNode(Node):
             "plans_refused": self._plans_refused,
             "plans_rejected": self._plans_rejected,
             "time_resets": self._time_resets,
+            "duplicate_observations": self._lockstep.duplicates,
+            "stale_observations": self._lockstep.stale,
             "plan_pending": self._target_ref is not None and self._target_ref is not self.ctrl.reference,
             "plan_status": self._plan_error or (f"new plan refused {refusal}" if (
                 self._target_ref is not None and self._target_ref is not self.ctrl.reference

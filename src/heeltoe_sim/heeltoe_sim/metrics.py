@@ -222,6 +222,33 @@ def last_episode(decoded: Mapping[str, Sequence[tuple[int, Any]]]) -> dict[str, 
     return out
 
 
+def drop_resends(decoded: Mapping[str, Sequence[tuple[int, Any]]]) -> dict[str, Sequence[tuple[int, Any]]]:
+    """The first message per stamp of every per-tick topic: a lockstep re-send (the sim's
+    observation again, the controller's cached answer again; :mod:`heeltoe_msgs_py.lockstep`) is
+    the same message twice and must not count twice."""
+    out: dict[str, Sequence[tuple[int, Any]]] = {}
+    for topic, msgs in decoded.items():
+        if topic.startswith("/heeltoe_planner/") or topic == "/diagnostics":
+            out[topic] = msgs
+            continue
+        keys = []
+        for _, m in msgs:
+            st = m.clock if topic == "/clock" else getattr(getattr(m, "header", None), "stamp", None)
+            keys.append(-1 if st is None else int(st.sec) * 1_000_000_000 + int(st.nanosec))
+        if not any(k > 0 for k in keys):  # unstamped: nothing to tell apart
+            out[topic] = msgs
+            continue
+        seen: set[int] = set()
+        kept = []
+        for key, nm in zip(keys, msgs):
+            if key >= 0 and key in seen:
+                continue
+            seen.add(key)
+            kept.append(nm)
+        out[topic] = kept
+    return out
+
+
 def _last(msgs: Sequence[tuple[int, Any]] | None) -> Any:
     return msgs[-1][1] if msgs else None
 
@@ -231,6 +258,7 @@ def load_walk_data(source: str | os.PathLike[str] | Mapping[str, Sequence[tuple[
     decoded = read_walk_bag(source) if isinstance(source, (str, os.PathLike)) else source
     decoded = last_episode(decoded)
     d = WalkData(counts={k: len(v) for k, v in decoded.items()})
+    decoded = drop_resends(decoded)
 
     odom = decoded.get(TOPIC_ODOM.name, [])
     if odom:

@@ -20,18 +20,22 @@ the new episode waits for the controller from its first tick).
 Timing protocol
 ---------------
 *lockstep* (default): after publishing tick ``t_k`` the sim waits for a ``/joint_commands``
-message with ``header.stamp == t_k`` (older stamps are ignored and counted as stale), applies
-it and steps one control period.  While no node publishes ``/joint_commands`` it does not
-wait: it free-runs, paced to ``real_time_factor`` against the wall clock, holding the last
-valid command (the stand pose before any).  Once a publisher exists (and our ``/joint_states``
-writer has matched a reader, so that the tick reaches the controller) it waits; a command that
-does not come within ``lockstep_timeout`` (wall) is counted, the last valid command is held
-and the tick stepped anyway ("controller silent: holding last command"); a controller that
-disappears from the graph (its DDS participant's lease expired, for a killed process) is
-reported as gone and its last valid command held -- both in ``/diagnostics`` (``holding``,
-``controller``) and in the log (a warning when it goes silent, a reminder at most every 5 s
-while it stays silent, one when it is gone).  The stream is then a pure
-function of the commands: two identical runs give bit-identical ``/joint_states``.
+message with ``header.stamp == t_k`` of its episode (older stamps and other episodes' commands
+are ignored and counted as stale), applies it and steps one control period; while it waits it
+re-sends the identical observation of ``t_k`` every ``lockstep_resend_interval`` (wall), so a
+lost message of either side costs one interval, not ``lockstep_timeout``. ``/joint_states``
+carries the episode in ``header.frame_id`` (the protocol: :mod:`heeltoe_msgs_py.lockstep`).
+While no node publishes ``/joint_commands`` it does not wait: it free-runs, paced to
+``real_time_factor`` against the wall clock, holding the last valid command (the stand pose
+before any). Once a publisher exists (and our ``/joint_states`` writer has matched a reader, so
+that the tick reaches the controller) it waits; a command that does not come within
+``lockstep_timeout`` (wall) is counted, the last valid command is held and the tick stepped
+anyway ("controller silent: holding last command"); a controller that disappears from the graph
+(its DDS participant's lease expired, for a killed process) is reported as gone and its last
+valid command held -- both in ``/diagnostics`` (``holding``, ``controller``) and in the log (a
+warning when it goes silent, a reminder at most every 5 s while it stays silent, one when it is
+gone). The stream is then a pure function of the commands: two identical runs give bit-identical
+``/joint_states``.
 
 *real time* (``lockstep:=false``): physics paced to ``real_time_factor``; the latest valid
 command is applied at each tick; the achieved factor is in ``/diagnostics``.
@@ -48,6 +52,7 @@ reads its ROS clock: pacing and timeouts use ``time.monotonic``.
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -104,6 +109,7 @@ from heeltoe_msgs_py.conversions import (
     sec_to_stamp,
     wrench_to_arrays,
 )
+from heeltoe_msgs_py.lockstep import RESEND_INTERVAL, Action, SimLockstep, parse_episode
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot, stand_pose
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim.backend import PyBulletBackend, SimError, check_rates
@@ -116,6 +122,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "push_duration": (0.001, 10.0),
     "stand_height": (0.3, 0.7),
     "lockstep_timeout": (0.01, 60.0),
+    "lockstep_resend_interval": (0.005, 60.0),
 }
 REBUILD_PARAMS = ("physics_rate_hz", "control_rate_hz", "stand_height")
 DIAG_PERIOD = 1.0  # [s] wall
@@ -134,6 +141,7 @@ class SimSettings:
     push_duration: float
     stand_height: float
     lockstep_timeout: float
+    lockstep_resend_interval: float = RESEND_INTERVAL
 
 
 def stamp_ns(stamp: object) -> int:
@@ -189,6 +197,9 @@ class SimNode(Node):
         d("lockstep_timeout", 1.0, float_descriptor(
             "lockstep: wall time to wait for the tick's command before holding the last one [s]",
             *RANGES["lockstep_timeout"]))
+        d("lockstep_resend_interval", RESEND_INTERVAL, float_descriptor(
+            "lockstep: wall time after which an unanswered tick's observation is published again [s]",
+            *RANGES["lockstep_resend_interval"]))
         d("robot_config", str(default_robot_config_path()), string_descriptor(
             "robot description YAML (config/robot.yaml)", read_only=True))
 
@@ -243,6 +254,9 @@ class SimNode(Node):
         self._rtf_window = (time.monotonic(), 0.0)
         self._achieved_rtf = float("nan")
         self._pacer = _Pacer(self._stop)
+        # the lockstep protocol's sim side: episode tag, re-send schedule (heeltoe_msgs_py.lockstep)
+        self._lock = SimLockstep(nonce=int.from_bytes(os.urandom(4), "little"))
+        self._tick_msgs: list[tuple[object, object]] = []  # (publisher, message) of the current tick
 
         self._backend = self._make_backend(self._settings)
         self._obs: Observation = self._backend.reset()
@@ -273,6 +287,7 @@ class SimNode(Node):
             push_duration=float(g("push_duration")),
             stand_height=float(g("stand_height")),
             lockstep_timeout=float(g("lockstep_timeout")),
+            lockstep_resend_interval=float(g("lockstep_resend_interval")),
         )
 
     def _check_settings(self, s: SimSettings) -> str | None:
@@ -339,7 +354,11 @@ class SimNode(Node):
             self.get_logger().warning(f"refused /joint_commands: {err}", throttle_duration_sec=1.0)
             return
         ns = stamp_ns(msg.header.stamp)
+        tag = parse_episode(msg.header.frame_id)
         with self._cond:
+            if tag is not None and tag != self._lock.episode:
+                self._stale += 1  # answers an observation of another episode (before a reset)
+                return
             if ns != self._awaiting_ns and (ns < self._latest_cmd_ns or ns > self._awaiting_ns):
                 # older than the newest command of this episode (e.g. stamped 0, or late), or for a
                 # tick not observed yet (in flight from before a reset): it must not override
@@ -423,6 +442,7 @@ class SimNode(Node):
             self._awaiting_ns = stamp_ns(stamp)
             self._cmd_for_tick = None
         self._publish(obs, stamp)
+        self._lock.begin(stamp_ns(stamp), time.monotonic())
         self._maybe_diagnostics(obs)
         cmd = self._choose_command(obs, wait)
         with self._cond:
@@ -456,6 +476,7 @@ class SimNode(Node):
             self._latest_cmd_ns = -1  # a new episode: its commands restart from t = 0
             self._awaiting_ns = -1  # until its first tick: every command in flight is the old episode's
             self._pushes = []
+            self._lock.reset()  # a new episode tag: the old episode's commands are stale
         if rebuild:
             self._backend.close()
             self._backend = self._make_backend(settings)
@@ -507,7 +528,8 @@ class SimNode(Node):
             return None
         self._note_controller(True)
         self._pacer.reset()
-        deadline = time.monotonic() + s.lockstep_timeout
+        self._lock.timeout = s.lockstep_timeout
+        self._lock.resend_interval = s.lockstep_resend_interval
         while True:
             with self._cond:
                 if self._cmd_for_tick is not None:
@@ -516,12 +538,17 @@ class SimNode(Node):
                     return cmd
                 if self._reset_requested or self._stop.is_set():
                     return None
-                left = deadline - time.monotonic()
-                if left <= 0.0:
-                    break
-                self._cond.wait(min(left, WAIT_SLICE))
-                if self._cmd_for_tick is not None:
-                    continue
+                action, left = self._lock.poll(time.monotonic())
+                if action is Action.WAIT:
+                    self._cond.wait(min(left, WAIT_SLICE))
+                    if self._cmd_for_tick is not None:
+                        continue
+            if action is Action.TIMEOUT:
+                break
+            if action is Action.RESEND:
+                # no answer yet: the same observation again (a lost message of either side)
+                self._republish()
+                continue
             if self._command_publishers() == 0:  # the controller went away while we waited
                 self._note_controller(False)
                 return None
@@ -541,16 +568,26 @@ class SimNode(Node):
     # ---- publishing ---------------------------------------------------------------------------
     def _publish(self, obs: Observation, stamp: object) -> None:
         t = obs.t
-        self._pub_clock.publish(Clock(clock=stamp))
-        self._pub_odom.publish(
-            arrays_to_odometry(t, obs.base_position, obs.base_orientation, obs.base_linear_velocity, obs.base_angular_velocity)
-        )
-        self._pub_imu.publish(
-            arrays_to_imu(t, obs.imu_orientation, obs.imu_angular_velocity, obs.imu_linear_acceleration, FRAME_BASE)
-        )
+        js = arrays_to_joint_state(t, obs.q, obs.dq, obs.tau)
+        js.header.frame_id = self._lock.episode  # the episode this observation belongs to
+        msgs: list[tuple[object, object]] = [
+            (self._pub_clock, Clock(clock=stamp)),
+            (self._pub_odom, arrays_to_odometry(
+                t, obs.base_position, obs.base_orientation, obs.base_linear_velocity, obs.base_angular_velocity)),
+            (self._pub_imu, arrays_to_imu(
+                t, obs.imu_orientation, obs.imu_angular_velocity, obs.imu_linear_acceleration, FRAME_BASE)),
+        ]
         for side, w in (("l_", obs.wrench_l), ("r_", obs.wrench_r)):
-            self._pub_ft[side].publish(arrays_to_wrench(t, w.force, w.torque, self._ft_frames[side]))
-        self._pub_js.publish(arrays_to_joint_state(t, obs.q, obs.dq, obs.tau))
+            msgs.append((self._pub_ft[side], arrays_to_wrench(t, w.force, w.torque, self._ft_frames[side])))
+        msgs.append((self._pub_js, js))  # last: it closes the tick's set
+        self._tick_msgs = msgs
+        for pub, msg in msgs:
+            pub.publish(msg)  # type: ignore[attr-defined]
+
+    def _republish(self) -> None:
+        """The current tick's observation again, bit-identical (lockstep re-send)."""
+        for pub, msg in self._tick_msgs:
+            pub.publish(msg)  # type: ignore[attr-defined]
 
     def _status(self) -> tuple[int, str]:
         s = self._settings
@@ -591,6 +628,8 @@ class SimNode(Node):
             "last_refusal": last_refusal,
             "stale_commands": stale,
             "lockstep_timeouts": self._timeouts,
+            "lockstep_resends": self._lock.resends,
+            "episode": self._lock.episode,
             "pushes": self._push_count,
             "pushes_pending": len(self._pushes),
             "late_pushes": self._late_pushes,
