@@ -34,6 +34,7 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_wrench,
     sec_to_stamp,
 )
+from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 NODE = C.NODE_CONTROLLER
@@ -41,7 +42,7 @@ RATE = 50.0
 TIMEOUT = 0.5  # sensor_timeout [s] (wall)
 
 
-ATTEMPTS = 15  # re-sends of an unanswered observation set, 2 s apart
+ATTEMPTS = 300  # sends of an unanswered observation set, RESEND_INTERVAL apart (30 s)
 
 
 def wait_publisher_matched(probe: Any, pubs: list[Any], timeout: float = 30.0) -> None:
@@ -59,11 +60,12 @@ def wait_publisher_matched(probe: Any, pubs: list[Any], timeout: float = 30.0) -
 
 def until_answered(cmds: Any, send: Callable[[int], int]) -> None:
     """``send(attempt)`` publishes an observation set and returns its stamp [ns]; repeat every
-    2 s until a /joint_commands with that stamp arrives (at most ATTEMPTS times)."""
+    RESEND_INTERVAL until a /joint_commands with that stamp arrives (at most ATTEMPTS times):
+    the sim's side of the lockstep protocol (the same tick again until it is answered)."""
     for attempt in range(ATTEMPTS):
         ns = send(attempt)
         try:
-            cmds.wait_for(1, 2.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+            cmds.wait_for(1, RESEND_INTERVAL, lambda m, ns=ns: _stamp_ns(m) == ns)
             return
         except TimeoutError:
             if attempt == ATTEMPTS - 1:
@@ -186,8 +188,9 @@ def _stamp_ns(msg: JointState) -> int:
 
 def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     """With use_sim_time (the default) and /clock driven like the sim does (clock t_k, then the
-    five messages stamped t_k, then wait for the answer), every tick is answered once with its
-    exact stamp, in order -- also after the stamps restart at 0 (a sim reset)."""
+    five messages stamped t_k, then wait for the answer, re-sending the tick until it comes), every
+    tick is answered with its exact stamp, in order -- also after the stamps restart at 0 (a sim
+    reset) -- and a re-sent tick again with the identical command."""
     from rosgraph_msgs.msg import Clock
 
     proc = nodes.start("controller_node", params={"rate_hz": 200.0})
@@ -198,24 +201,21 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
     feeder = Feeder(probe, stand_pose(robot, 0.55))
     cmds = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=30.0)
-    # warm-up: the first sets of a fresh node can be lost (best-effort samples sent before its
-    # readers matched the writers are dropped on its side; re-sending the same stamp does not
-    # help: seen unanswered for 30 s in a fresh-clone run): fresh stamps until one is answered
     def send_at(t: float) -> int:
         clock_pub.publish(Clock(clock=sec_to_stamp(t)))
         return feeder.publish_at(t)
 
-    until_answered(cmds, lambda attempt: send_at(5.0 + attempt * 0.005))
-    time.sleep(0.2)
-    feeder.stamps.clear()
-    cmds.clear()
     for t0 in (10.0, 0.0):  # the second episode starts over at 0 (a sim reset)
         for k in range(20):
             t = t0 + k * 0.005
-            # (re-sending the same stamp is answered at most once, which is asserted)
             until_answered(cmds, lambda attempt, t=t: send_at(t))
     stamps = [_stamp_ns(m) for m in cmds.messages]
-    assert stamps == list(dict.fromkeys(feeder.stamps))  # one answer per tick, in order, across the reset
+    # every tick answered, in order, across the reset (a re-sent one possibly more than once)
+    assert list(dict.fromkeys(stamps)) == list(dict.fromkeys(feeder.stamps))
+    first: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+    for m in cmds.messages:  # ... and then always with the identical command (answered from the cache)
+        key = (tuple(m.position), tuple(m.velocity))
+        assert first.setdefault(_stamp_ns(m), key) == key, f"a re-sent tick answered differently: {_stamp_ns(m)}"
     assert proc.alive()
 
 
@@ -223,10 +223,8 @@ def test_joint_commands_answer_every_observation_stamp(controller, robot):
     """Each complete observation set gets one /joint_commands stamped exactly with its stamp:
     12 names, finite positions and velocities, the stand pose while IDLE without a plan."""
     feeder, cmds = controller["feeder"], controller["commands"]
-    # warm-up: the first sets of a fresh node can be lost (best-effort sensor topics: a sample
-    # sent before the node's reader has matched the writer is dropped on its side, however the
-    # writer counts its matches); fresh stamps until one is answered
-    until_answered(cmds, lambda attempt: feeder.publish())
+    t_first = feeder.clock.now().nanoseconds * 1e-9
+    until_answered(cmds, lambda attempt: feeder.publish_at(t_first))  # re-sent until answered, as the sim does
     time.sleep(0.03)  # the next stamp at least one control period (RATE) later: a new tick
     feeder.stamps.clear()
     for _ in range(5):
@@ -304,10 +302,11 @@ def test_stalled_sensors_fault_and_recover(controller):
     assert v["state"] in ("IDLE", "DONE")
 
 
-def test_a_tick_answered_in_fault_is_not_answered_again_when_its_set_completes(controller, probe, robot):
+def test_a_tick_answered_in_fault_is_not_computed_again_when_its_set_completes(controller, probe, robot):
     """In FAULT a lone /joint_states stamped t is answered at once with the held command (a
-    lockstep sim can step on); the rest of t's set, re-sent later with the same stamp, gets no
-    second answer (one answer per stamp); the next new stamp is answered and the FAULT clears."""
+    lockstep sim can step on); the rest of t's set, re-sent later with the same stamp, is not a
+    new tick: its /joint_states is answered from the cache with the identical held command (the
+    lockstep protocol); the next new stamp is answered and the FAULT clears."""
     feeder, cmds = controller["feeder"], controller["commands"]
     feeder.run()
     _wait_diag(controller, lambda v: v["state"] in ("IDLE", "DONE"))
@@ -319,18 +318,14 @@ def test_a_tick_answered_in_fault_is_not_answered_again_when_its_set_completes(c
     js.header.stamp = sec_to_stamp(t)
     ns = _stamp_ns(js)
     cmds.clear()
-    for _ in range(ATTEMPTS):  # a volatile sample may be lost before the reader matched: resend
-        js_pub.publish(js)
-        try:
-            cmds.wait_for(1, 2.0, lambda m: _stamp_ns(m) == ns)
-            break
-        except TimeoutError:
-            continue
+    until_answered(cmds, lambda attempt: (js_pub.publish(js), ns)[1])  # re-sent until answered
     held = [m for m in cmds.messages if _stamp_ns(m) == ns]
-    assert len(held) == 1 and np.allclose(held[0].velocity, 0.0)
+    assert np.allclose(held[0].velocity, 0.0)
+    n_held = len(held)
     assert feeder.publish_at(t) == ns  # the whole set, same stamp
-    time.sleep(0.5)
-    assert len([m for m in cmds.messages if _stamp_ns(m) == ns]) == 1
+    again = cmds.wait_for(n_held + 1, 10.0, lambda m: _stamp_ns(m) == ns)
+    key = lambda m: (tuple(m.position), tuple(m.velocity))  # noqa: E731
+    assert all(key(m) == key(held[0]) for m in again)  # the cached held command, not a new tick
     time.sleep(0.05)
     until_answered(cmds, lambda attempt: feeder.publish())
     feeder.run()

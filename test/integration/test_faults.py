@@ -65,6 +65,7 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     sec_to_stamp,
 )
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
+from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -295,13 +296,7 @@ class WalkRig:
     def start_episode(self) -> None:
         """As walk.py: ``/heeltoe_sim/reset``, the controller's first answer in the new episode,
         ``/heeltoe_controller/start`` (retried while refused)."""
-        try:
-            res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)
-        except TimeoutError:
-            # the response was lost once in a fresh-clone run (the sim logged "failed to send
-            # response (timeout)"); a reset is idempotent: ask again
-            self.assert_alive()
-            res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)
+        res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)  # retried if unanswered
         assert res.success, res.message
         mark = len(self.commands.messages)
         wait_until(lambda: any(stamp_ns(m.header.stamp) * 1e-9 < SETTLE_S for m in self.commands.messages[mark:]),
@@ -397,22 +392,14 @@ def test_planner_killed_mid_walk_changes_nothing_and_comes_back_with_the_same_pl
     rig = make_rig(8, short_lease=("planner",))
     rig.up()
     t_end = SETTLE_S + rig.duration  # [s] sim time of the plan's last sample
-    # episode 1: undisturbed, the reference -- redone once if it was not: seen once in a full
-    # run, the controller missed the new episode's t = 0 tick after the rig's first reset (the
-    # sim held it for its 1 s lockstep timeout, the controller went FAULT for a tick), so the
-    # whole episode ran one tick late and could not serve as the reference
-    for attempt in range(2):
-        m0 = rig.diag.mark()
-        rig.start_episode()
-        m1 = rig.diag.mark()
-        rig.wait_state("WALKING", since=m1)
-        end1 = rig.wait_state("DONE", since=m1)
-        rig.wait_commands_until(t_end)
-        ref = by_stamp(episode_commands(list(rig.commands.messages)))
-        rig.commands.clear()
-        if not any(v["state"] == "FAULT" for v in rig.diag.all(C.NODE_CONTROLLER, since=m0)):
-            break
-        assert attempt == 0, "the undisturbed reference episode went FAULT twice"
+    # episode 1: undisturbed
+    rig.start_episode()
+    m1 = rig.diag.mark()
+    rig.wait_state("WALKING", since=m1)
+    end1 = rig.wait_state("DONE", since=m1)
+    rig.wait_commands_until(t_end)
+    ref = by_stamp(episode_commands(list(rig.commands.messages)))
+    rig.commands.clear()
     assert len(rig.plans.messages) == 1
     plan1 = trajectory_key(rig.plans.messages[0])
     # episode 2: the planner is killed and restarted while the controller walks
@@ -508,14 +495,28 @@ class FakeSim:
         t = 10.0 + self.k * CTRL_DT
         self.k += 1
         stamp = sec_to_stamp(t)
-        self.clock.publish(Clock(clock=stamp))
-        for key in SENSOR_KEYS:
-            if key not in skip:
-                self.pub[key].publish(self.message(key, t))
+        msgs = [(self.clock, Clock(clock=stamp))]
+        msgs += [(self.pub[key], self.message(key, t)) for key in SENSOR_KEYS if key not in skip]
+        self.sent = (stamp_ns(stamp), msgs)
+        for pub, msg in msgs:
+            pub.publish(msg)
         return stamp_ns(stamp)
 
     def answer(self, ns: int, timeout: float = 5.0) -> JointState:
-        return self.commands.wait_for(1, timeout, lambda m: stamp_ns(m.header.stamp) == ns)[-1]
+        """The controller's answer to tick ``ns``; as the sim does (the lockstep protocol), the
+        tick's messages are published again every RESEND_INTERVAL until it comes."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                left = deadline - time.monotonic()
+                return self.commands.wait_for(1, max(0.0, min(RESEND_INTERVAL, left)),
+                                              lambda m: stamp_ns(m.header.stamp) == ns)[-1]
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise
+            if self.sent[0] == ns:
+                for pub, msg in self.sent[1]:
+                    pub.publish(msg)
 
     def step(self) -> JointState:
         """A complete tick and the controller's answer to it (lockstep)."""
@@ -582,15 +583,6 @@ def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pyte
     probe.wait_for_node(C.NODE_CONTROLLER, timeout=UP_TIMEOUT)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=UP_TIMEOUT)
     sim = FakeSim(probe, plan.q[0], plan_topics)
-    # warm-up: a tick sent before the node's readers matched the stand-in's writers is lost
-    # (seen in a fresh-clone run: the first tick unanswered for 5 s): fresh ticks until one is answered
-    for attempt in range(15):
-        try:
-            sim.answer(sim.tick(), timeout=2.0)
-            break
-        except TimeoutError:
-            if attempt == 14:
-                raise
     wc = WalkingController(proc, sim, plan, (traj, zmp, com), JointState())
     wc.publish_plan()
     sim.step_until(lambda v: v["plans_taken"] == "1" and v["plan_pending"] == "False" and v["state"] == "IDLE")

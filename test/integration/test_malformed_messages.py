@@ -60,6 +60,7 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     sec_to_stamp,
 )
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
+from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
@@ -501,9 +502,19 @@ class ControllerRig:
         return self.commands.wait_for(1, timeout, lambda m: stamp_ns(m.header.stamp) == ns)[-1]
 
     def step(self, timeout: float = 5.0) -> JointState:
-        """A valid tick, and its answer."""
-        _, ns = self.tick()
-        return self.answer(ns, timeout)
+        """A valid tick, and its answer; as the sim does (the lockstep protocol), the tick's
+        messages are published again every RESEND_INTERVAL until the answer comes."""
+        t, ns = self.tick()
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return self.answer(ns, max(0.0, min(RESEND_INTERVAL, deadline - time.monotonic())))
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise
+            self.clock.publish(Clock(clock=sec_to_stamp(t)))
+            for key in SENSOR_KEYS:
+                self.pub[key].publish(self.valid(key, t))
 
     def answered(self, ns: int, timeout: float) -> bool:
         """Whether tick ``ns`` is answered within ``timeout`` (False at once if the process died)."""
@@ -555,9 +566,6 @@ class ControllerRig:
             assert err < 1e-9, f"a command left the hold pose by {err:.3g} rad (stamp {stamp_ns(m.header.stamp)})"
 
 
-WARMUP_TICKS = 15
-
-
 def _controller_rig(request: pytest.FixtureRequest, probe: Any, domain_id: int, tmp: Any, robot: Any) -> ControllerRig:
     # The latched plan topics are remapped to names of this class only: a plan latched by
     # another test module's publisher cannot reach this controller, nor ours another one.
@@ -580,15 +588,6 @@ def _controller_rig(request: pytest.FixtureRequest, probe: Any, domain_id: int, 
         probe.wait_for_subscribers(topic, timeout=UP_TIMEOUT)
     rig = ControllerRig(proc, probe, robot, plan_topics)
     request.addfinalizer(rig.close)
-    # warm-up: a tick sent before the node's readers have matched the rig's writers is lost
-    # (seen in a fresh-clone run: the fixture's first tick went unanswered for 5 s), so fresh
-    # ticks until one is answered
-    for _ in range(WARMUP_TICKS):
-        _, ns = rig.tick()
-        if rig.answered(ns, 2.0):
-            break
-    else:
-        raise TimeoutError(f"controller_node answered none of {WARMUP_TICKS} warm-up ticks")
     rig.publish_plan(standing_plan(rig.q))
     v = rig.step_until(lambda v: v.get("plans_taken") == "1")
     assert v["plan_samples"] == str(PLAN_N) and v["state"] == "IDLE", v

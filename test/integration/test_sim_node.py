@@ -298,7 +298,8 @@ def test_sigterm_stops_sim_with_exit_code_0(sim: NodeProcess) -> None:
 class FakeController:
     """Answers every /joint_states tick with a deterministic command stamped like the tick:
     the stand pose of a squat h(t) = 0.55 - 0.015 (1 - cos 2πt) [m], velocities by central
-    differences.  Records the /joint_states stream from the first t = 0 after ``arm()``."""
+    differences.  Records the /joint_states stream from the first t = 0 after ``arm()`` (one sample
+per tick: a re-sent tick must be identical, and is answered again like the first)."""
 
     def __init__(self, probe: Any) -> None:
         self.robot = load_robot()
@@ -322,8 +323,12 @@ class FakeController:
         ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         if self.armed and not self.recording and ns == 0:
             self.recording = True
-        if self.recording and len(self.stream) < N_RECORD:
-            self.stream.append((ns, tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)))
+        sample = (ns, tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
+        if self.recording and self.stream and self.stream[-1][0] == ns:
+            # a lockstep re-send of the tick (our answer was late): the identical observation
+            assert self.stream[-1] == sample, f"a re-sent observation differs (t = {ns * 1e-9:.3f} s)"
+        elif self.recording and len(self.stream) < N_RECORD:
+            self.stream.append(sample)
         q, dq = self.command(stamp_to_sec(msg.header.stamp))
         out = arrays_to_joint_state(0.0, q, dq)
         out.header.stamp = msg.header.stamp

@@ -378,13 +378,30 @@ class GraphProbe:
         del self._entities[since:]
 
     # ---- services and parameters -----------------------------------------------------------
-    def call_trigger(self, service: str, timeout: float = 10.0) -> Trigger.Response:
-        client = self.wait_for_service(service, Trigger, timeout)
-        fut = client.call_async(Trigger.Request())
-        self._wait(fut.done, timeout, f"response of {service}")
-        res = fut.result()
-        self.node.destroy_client(client)
-        return res
+    def call_service(self, service: str, srv_type: Any = Trigger, request: Any = None,
+                     timeout: float = 10.0, attempts: int = 3) -> Any:
+        """Call ``service`` and return its response; a response that does not come within
+        ``timeout`` is asked for again with a fresh client, at most ``attempts`` calls in all
+        (then ``TimeoutError``).  For idempotent services only (``/heeltoe_sim/reset``: a second
+        reset is one more fresh episode; ``/heeltoe_controller/start``): a lost request or a lost
+        response (seen: "failed to send response (timeout)") costs one ``timeout``, not the run."""
+        last: TimeoutError | None = None
+        for _ in range(max(1, attempts)):
+            client = self.wait_for_service(service, srv_type, timeout)
+            try:
+                fut = client.call_async(request if request is not None else srv_type.Request())
+                self._wait(fut.done, timeout, f"response of {service}")
+                return fut.result()
+            except TimeoutError as err:
+                last = err
+            finally:
+                self.node.destroy_client(client)
+        assert last is not None
+        raise TimeoutError(f"{last} ({attempts} attempts)")
+
+    def call_trigger(self, service: str, timeout: float = 10.0, attempts: int = 3) -> Trigger.Response:
+        """A std_srvs/Trigger call through :meth:`call_service` (retried while unanswered)."""
+        return self.call_service(service, Trigger, None, timeout, attempts)
 
     def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout: float = 10.0) -> list[SetParametersResult]:
         """Set parameters of a remote node (``ros2 param set``); returns one result per value."""
