@@ -21,6 +21,8 @@ Examples::
     python walk.py --steps 4 --no-compare
     python walk.py --param planner.step_length:=0.4 --param controller.preview_time:=1.2
     python walk.py --push 5.5:60,0 --realtime
+    python walk.py --steps 4 --lockstep-relay drop:obs@3.5,dup:cmd@4.0,delay:obs@4.5:0.3
+    ip netns exec B python walk.py --node-prefix "sim=ip netns exec A"   # see the README, multi-host
 """
 
 from __future__ import annotations
@@ -97,6 +99,14 @@ def parse_push(text: str) -> tuple[float, float, float]:
         raise SystemExit(
             f"--push expects TIME:FX,FY (sim time >= 0 [s], force on base_link [N], e.g. 5.5:60,0), got '{text}'"
         ) from err
+
+
+def parse_prefix(text: str) -> tuple[str, str]:
+    """``NODE=CMD`` of ``--node-prefix``."""
+    node, sep, cmd = text.partition("=")
+    if not sep or ALIASES.get(node.strip()) is None or not cmd.strip():
+        raise argparse.ArgumentTypeError(f"--node-prefix '{text}': expected NODE=CMD with NODE one of sim, planner, controller")
+    return ALIASES[node.strip()], cmd.strip()
 
 
 def load_yaml_params(path: Path, node_name: str) -> dict[str, Any]:
@@ -250,9 +260,22 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             assert bag_path is not None  # set whenever record is
             recorder = Recorder(probe.node, bag_path)
             recorder.start()
+        relay_args: list[str] = []
+        if args.lockstep_relay:
+            # a misbehaving link between sim and controller (tools/lockstep_relay.py): the
+            # controller's lockstep topics are remapped onto the relay's
+            from heeltoe_msgs_py.harness_node import NodeProcess
+
+            relay_args = ["-r", f"{c.TOPIC_JOINT_STATES.name}:=/relay{c.TOPIC_JOINT_STATES.name}",
+                          "-r", f"{c.TOPIC_JOINT_COMMANDS.name}:=/relay{c.TOPIC_JOINT_COMMANDS.name}"]
+            relay = NodeProcess("lockstep_relay", [sys.executable, str(ROOT / "tools" / "lockstep_relay.py"),
+                                                   "--impair", args.lockstep_relay], dict(group.env), group.log_dir)
+            group.procs.append(relay.start())
+        prefixes = dict(args.node_prefix or [])
         for key in ("sim", "planner", "controller"):
             exe, node_name, yaml_path = NODES[key]
-            group.start(exe, name=node_name, params=params.get(key, {}), params_files=[yaml_path])
+            group.start(exe, name=node_name, params=params.get(key, {}), params_files=[yaml_path],
+                        extra_args=relay_args if key == "controller" else (), prefix=prefixes.get(key, "").split())
         progress = Progress(
             label, duration, n_steps, float(pl.get("start_time", 0.7)), float(pl.get("step_time", 1.0)), args.quiet
         )
@@ -522,6 +545,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--lockstep-relay", metavar="SPEC", default="",
+                    help="route /joint_states and /joint_commands through tools/lockstep_relay.py, which drops, "
+                         "duplicates or delays the messages SPEC names (ACTION:WHICH@T[:DELAY],...; a test tool)")
+    ap.add_argument("--node-prefix", action="append", type=parse_prefix, metavar="NODE=CMD",
+                    help="start NODE (sim, planner, controller) under CMD, e.g. \"sim=ip netns exec A\" (repeatable)")
     args = ap.parse_args(argv)
 
     params = parse_params(args.param)

@@ -98,20 +98,31 @@ def test_comparison_walks_ran(summary) -> None:
 # nodes some wall time after the walk is done), not the physics; every other metric must be equal
 WALL_CLOCK_METRICS = ("timing", "real_time_factor", "message_counts")
 DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward at mid single support of step 2: the push is tick-exact too
+# the second walk goes through a misbehaving link (tools/lockstep_relay.py): each lockstep message
+# kind dropped, duplicated and delayed past the sim's re-send interval once, in walking ticks
+RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs@5.5:0.3,delay:cmd@6.0:0.3"
 
 
 def test_two_lockstep_walks_are_identical(tmp_path: Path, domain_id: int) -> None:
     """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
     odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
-    ones, WALL_CLOCK_METRICS, may differ)."""
+    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
+    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
+    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache)."""
     import numpy as np
 
     from heeltoe_msgs_py.recorder_node import read_bag_rclpy
 
     runs = []
-    for name in ("a", "b"):
-        proc = _walk(tmp_path / name, domain_id, "--no-compare", "--no-gif", "--push", DETERMINISM_PUSH)
+    for name, extra in (("a", ()), ("b", ("--lockstep-relay", RELAY_IMPAIRMENTS))):
+        proc = _walk(tmp_path / name, domain_id, "--no-compare", "--no-gif", "--push", DETERMINISM_PUSH, *extra)
         run_dir = (tmp_path / name / "latest").resolve()
+        if extra:
+            relay_log = (run_dir / "logs" / "lockstep_relay.log").read_text()
+            for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
+                action, _, rest = item.partition(":")
+                which, _, t = rest.partition("@")
+                assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
         runs.append((proc, json.loads((run_dir / "summary.json").read_text()),
                      read_bag_rclpy(run_dir / "walk.mcap", topics=["/joint_states", "/heeltoe_sim/odom"])))
     (p1, s1, b1), (p2, s2, b2) = runs

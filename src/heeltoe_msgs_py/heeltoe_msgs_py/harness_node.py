@@ -185,8 +185,10 @@ class ProcessGroup:
         params: Mapping[str, Any] | None = None,
         params_files: Sequence[str | os.PathLike[str]] = (),
         extra_args: Sequence[str] = (),
+        prefix: Sequence[str] = (),
     ) -> NodeProcess:
-        argv = [find_executable(executable), *ros_args(params, params_files), *extra_args]
+        """Start ``executable`` (``prefix`` before it, e.g. ``ip netns exec NS``)."""
+        argv = [*prefix, find_executable(executable), *ros_args(params, params_files), *extra_args]
         proc = NodeProcess(name or executable, argv, dict(self.env), self.log_dir).start()
         self.procs.append(proc)
         return proc
