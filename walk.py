@@ -393,7 +393,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         deadline_start = time.monotonic() + 10.0
         while not autostart:
             res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
-            if res.success:
+            if res.success or "in state WALKING" in res.message:  # (a retried call whose first response was lost)
                 break
             if time.monotonic() > deadline_start:
                 raise WalkFailed(f"/heeltoe_controller/start refused: {res.message}")

@@ -12,6 +12,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -103,29 +104,35 @@ DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward at mid single support of step 2:
 RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs@5.5:0.3,delay:cmd@6.0:0.3"
 
 
-def test_two_lockstep_walks_are_identical(tmp_path: Path, domain_id: int) -> None:
-    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
-    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
-    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
-    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
-    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache)."""
-    import numpy as np
-
+def _lockstep_walk(out: Path, domain_id: int, *extra: str, prefix: tuple[str, ...] = (),
+                   env: dict[str, str] | None = None) -> tuple[subprocess.CompletedProcess[str], dict, dict, Path]:
+    """The determinism walk (4 steps, DETERMINISM_PUSH): its process, summary, bag and run dir."""
     from heeltoe_msgs_py.recorder_node import read_bag_rclpy
 
-    runs = []
-    for name, extra in (("a", ()), ("b", ("--lockstep-relay", RELAY_IMPAIRMENTS))):
-        proc = _walk(tmp_path / name, domain_id, "--no-compare", "--no-gif", "--push", DETERMINISM_PUSH, *extra)
-        run_dir = (tmp_path / name / "latest").resolve()
-        if extra:
-            relay_log = (run_dir / "logs" / "lockstep_relay.log").read_text()
-            for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
-                action, _, rest = item.partition(":")
-                which, _, t = rest.partition("@")
-                assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
-        runs.append((proc, json.loads((run_dir / "summary.json").read_text()),
-                     read_bag_rclpy(run_dir / "walk.mcap", topics=["/joint_states", "/heeltoe_sim/odom"])))
-    (p1, s1, b1), (p2, s2, b2) = runs
+    full_env = dict(os.environ, HEELTOE_DOMAIN_ID=str(domain_id), **(env or {}))
+    proc = subprocess.run(
+        [*prefix, sys.executable, str(ROOT / "walk.py"), "--steps", str(STEPS), "--out", str(out), "--quiet",
+         "--no-compare", "--no-gif", "--push", DETERMINISM_PUSH, *extra],
+        env=full_env, capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    run_dir = (out / "latest").resolve()
+    summary_path = run_dir / "summary.json"
+    assert summary_path.is_file(), proc.stdout[-3000:] + proc.stderr[-3000:]
+    return (proc, json.loads(summary_path.read_text()),
+            read_bag_rclpy(run_dir / "walk.mcap", topics=["/joint_states", "/heeltoe_sim/odom"]), run_dir)
+
+
+@pytest.fixture(scope="module")
+def reference_walk(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> tuple[Any, ...]:
+    """The undisturbed one-host lockstep walk the others are compared with."""
+    return _lockstep_walk(tmp_path_factory.mktemp("reference"), domain_id)
+
+
+def _assert_identical(run1: tuple[Any, ...], run2: tuple[Any, ...]) -> None:
+    """Same outcome, every physical metric equal, bit-identical /joint_states and odometry over the walk."""
+    import numpy as np
+
+    (p1, s1, b1, _), (p2, s2, b2, _) = run1, run2
     assert p1.returncode == p2.returncode and s1["ok"] == s2["ok"], (s1["reason"], s2["reason"])
     m1 = {k: v for k, v in s1["metrics"].items() if k not in WALL_CLOCK_METRICS}
     m2 = {k: v for k, v in s2["metrics"].items() if k not in WALL_CLOCK_METRICS}
@@ -156,6 +163,66 @@ def test_two_lockstep_walks_are_identical(tmp_path: Path, domain_id: int) -> Non
         diff = [t for t in common if a[t] != b[t]]
         assert not diff, f"{topic}: {len(diff)} of {len(common)} samples differ, first at t = {diff[0] * 1e-9:.3f} s"
         assert np.isfinite(np.array([a[t] for t in common])).all()
+
+
+def test_two_lockstep_walks_are_identical(reference_walk: tuple[Any, ...], tmp_path: Path, domain_id: int) -> None:
+    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
+    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
+    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
+    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
+    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache)."""
+    run = _lockstep_walk(tmp_path, domain_id, "--lockstep-relay", RELAY_IMPAIRMENTS)
+    relay_log = (run[3] / "logs" / "lockstep_relay.log").read_text()
+    for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
+        action, _, rest = item.partition(":")
+        which, _, t = rest.partition("@")
+        assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
+    _assert_identical(reference_walk, run)
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=30)
+
+
+def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
+    reference_walk: tuple[Any, ...], tmp_path: Path, domain_id: int
+) -> None:
+    """Across machines: the sim in one network namespace, walk.py with the planner and the
+    controller in another, joined only by a veth pair (10.213.0.1/30 -- 10.213.0.2/30), DDS
+    discovery over that link (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, UDP only: no shared memory):
+    the lockstep walk completes bit-identical to the one-host walk, and its traffic crossed the link."""
+    import shutil
+
+    tag = f"{os.getpid() % 100000}"
+    ns_sim, ns_rest, veth_sim, veth_rest = f"htsim{tag}", f"htctl{tag}", f"hts{tag}", f"htc{tag}"
+    if shutil.which("ip") is None:
+        pytest.skip("no 'ip' command (iproute2): cannot create network namespaces")
+    try:
+        _ip("netns", "add", ns_sim)
+    except (subprocess.CalledProcessError, OSError) as err:
+        pytest.skip(f"cannot create network namespaces here (needs root / CAP_SYS_ADMIN): {getattr(err, 'stderr', err)}")
+    try:
+        _ip("netns", "add", ns_rest)
+        _ip("link", "add", veth_sim, "type", "veth", "peer", "name", veth_rest)
+        for ns, dev, addr in ((ns_sim, veth_sim, "10.213.0.1/30"), (ns_rest, veth_rest, "10.213.0.2/30")):
+            _ip("link", "set", dev, "netns", ns)
+            _ip("-n", ns, "addr", "add", addr, "dev", dev)
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("-n", ns, "link", "set", dev, "up")
+            _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", dev)  # DDS discovery multicast over the link
+        run = _lockstep_walk(
+            tmp_path, domain_id, "--node-prefix", f"sim=ip netns exec {ns_sim}",
+            prefix=("ip", "netns", "exec", ns_rest),
+            env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"},
+        )
+        stats = subprocess.run(["ip", "-n", ns_sim, "-s", "-j", "link", "show", veth_sim],
+                               check=True, capture_output=True, text=True).stdout
+        link = json.loads(stats)[0]["stats64"]
+        assert link["rx"]["bytes"] > 1_000_000 and link["tx"]["bytes"] > 10_000_000, link  # commands in, observations out
+    finally:
+        for ns in (ns_sim, ns_rest):
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
+    _assert_identical(reference_walk, run)
 
 
 @pytest.mark.parametrize(
