@@ -445,7 +445,7 @@ class TestSim(_Table):
     WAIT_TOPICS = (C.TOPIC_CLOCK.name, C.TOPIC_JOINT_STATES.name, C.TOPIC_DIAGNOSTICS.name)
     PARAMETERS = (
         "physics_rate_hz", "control_rate_hz", "lockstep", "real_time_factor", "gui", "push_duration",
-        "stand_height", "lockstep_timeout", "robot_config",
+        "stand_height", "lockstep_timeout", "lockstep_resend_interval", "robot_config",
     )
     CASES = (
         wrong_type("physics_rate_hz", "fast", "string-for-double"),
@@ -461,6 +461,7 @@ class TestSim(_Table):
         Bad("control_rate_hz", 0.0, "zero-divides", (1.0, 2000.0)),
         Bad("real_time_factor", 0.0, "zero-divides", (0.01, 100.0)),
         Bad("lockstep_timeout", 0.0, "zero", (0.01, 60.0)),
+        Bad("lockstep_resend_interval", 0.0, "zero", (0.005, 60.0)),
         Bad("physics_rate_hz", 1100.0, "not-a-multiple-of-control-rate", (1100.0, 200.0), ("integer",)),
         Bad("control_rate_hz", 300.0, "physics-not-a-multiple", (1000.0, 300.0), ("integer",)),
         Bad("control_rate_hz", 2000.0, "faster-than-physics", (1000.0, 2000.0), ("integer",)),

@@ -21,7 +21,7 @@ Each test starts its own processes and stops every one of them in a finalizer, w
 
 A SIGKILLed node stays in the DDS graph until the participant lease it announced runs out
 (Fast DDS's default: 20 s; meanwhile the lockstep sim would step one tick per
-``lockstep_timeout``, 1 s wall, saying "controller silent").  The node a test kills is therefore
+``lockstep_timeout``, 5 s wall, saying "controller silent").  The node a test kills is therefore
 started with a Fast DDS profile announcing a short lease (:data:`LEASE_S`, :func:`short_lease_env`;
 walk.py's nodes in the walk.py kill test too): the sim sees the killed controller gone within a
 few seconds, and no dead participant lingers into the next test.  Properties a node is known to

@@ -42,6 +42,7 @@ from typing import Generic, TypeVar
 
 EPISODE_PREFIX = "episode:"
 RESEND_INTERVAL = 0.1  # [s] wall: default re-send interval of an unanswered observation
+LOCKSTEP_TIMEOUT = 5.0  # [s] wall: default wait before the sim steps a tick on the held command
 
 T = TypeVar("T")
 
@@ -80,7 +81,7 @@ class SimLockstep:
 
     nonce: int
     resend_interval: float = RESEND_INTERVAL
-    timeout: float = 1.0
+    timeout: float = LOCKSTEP_TIMEOUT
     resets: int = 0
     awaiting_ns: int = -1  # stamp of the tick waited for (-1: none)
     stepped_ns: int = -1  # stamp of the last tick stepped in this episode

@@ -109,7 +109,7 @@ from heeltoe_msgs_py.conversions import (
     sec_to_stamp,
     wrench_to_arrays,
 )
-from heeltoe_msgs_py.lockstep import RESEND_INTERVAL, Action, SimLockstep, parse_episode
+from heeltoe_msgs_py.lockstep import LOCKSTEP_TIMEOUT, RESEND_INTERVAL, Action, SimLockstep, parse_episode
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot, stand_pose
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim.backend import PyBulletBackend, SimError, check_rates
@@ -194,7 +194,7 @@ class SimNode(Node):
         d("push_duration", 0.1, float_descriptor("duration of a /heeltoe_sim/push [s]", *RANGES["push_duration"]))
         d("stand_height", 0.55, float_descriptor(
             "base_link height of the stand pose at reset [m]; applied at the next reset", *RANGES["stand_height"]))
-        d("lockstep_timeout", 1.0, float_descriptor(
+        d("lockstep_timeout", LOCKSTEP_TIMEOUT, float_descriptor(
             "lockstep: wall time to wait for the tick's command before holding the last one [s]",
             *RANGES["lockstep_timeout"]))
         d("lockstep_resend_interval", RESEND_INTERVAL, float_descriptor(
