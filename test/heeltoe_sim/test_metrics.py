@@ -451,3 +451,22 @@ def test_a_bag_without_odometry_is_refused(tmp_path: Path) -> None:
     with pytest.raises(mt.MetricsError, match="/heeltoe_sim/odom"):
         mt.compute_metrics(path)
     assert JOINT_NAMES  # the contract the bag used
+
+
+def test_drop_resends_keeps_one_message_per_stamp() -> None:
+    """A lockstep re-send (the same observation, the same cached command) counts once per stamp;
+    unstamped topics, /diagnostics and the plan topics are kept as they are."""
+    from types import SimpleNamespace as NS
+
+    from heeltoe_sim.metrics import drop_resends
+
+    def msg(ns: int) -> NS:
+        return NS(header=NS(stamp=NS(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+
+    js = [(1, msg(0)), (2, msg(0)), (3, msg(5_000_000)), (4, msg(5_000_000)), (5, msg(10_000_000))]
+    clock = [(1, NS(clock=NS(sec=0, nanosec=5_000_000))), (2, NS(clock=NS(sec=0, nanosec=5_000_000)))]
+    zero = [(1, msg(0)), (2, msg(0))]
+    out = drop_resends({"/joint_states": js, "/clock": clock, "/zeros": zero, "/diagnostics": zero})
+    assert [n for n, _ in out["/joint_states"]] == [1, 3, 5]
+    assert [n for n, _ in out["/clock"]] == [1]
+    assert out["/zeros"] == zero and out["/diagnostics"] == zero
