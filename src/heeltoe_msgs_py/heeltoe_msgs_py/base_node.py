@@ -30,7 +30,6 @@ from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import apply_localhost_env
 from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, unknown_parameter_reason
 
-
 # Local history kept for the reliable, volatile ("state") topics, by writers and readers.  The
 # contract's depth 10 is what a peer may assume; the depth is not a requested/offered policy, so a
 # deeper local history changes no matching.  It matters for reliable KEEP_LAST writers: a writer
