@@ -8,6 +8,9 @@
   does; the Pinocchio whole-body ZMP check excluded) -- target <= 50 ms;
   ``planner.plan_whole_body_ms`` the same with the whole-body check, ``planner.plan_cold_ms``
   building the Pinocchio model too.
+* ``planner.plan_ms_ik_<method>`` (analytic, numerical, sampling): the same as
+  ``plan_whole_body_ms`` with each ``ik_method`` (median of 1 after a warm-up), and
+  ``planner.ik_fk_error_max_mm_<method>``: the worst FK(q) miss of its sole targets.
 * ``planner.zmp_to_com_ms``: median time of :func:`zmp_to_com` (single-mass BVP, rest
   conditions) on the table 7.1 reference ZMP.
 * ``planner.zmp_error_mm``: max |cart-table ZMP of that COM - reference| [mm], the COM's
@@ -96,6 +99,15 @@ def run() -> dict[str, float]:
     out["planner.plan_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik, whole_body=False), 10)
     out["planner.plan_whole_body_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik), 3)
     out["planner.plan_cold_ms"] = _median_ms(lambda: make_plan(params, robot, whole_body=False), 3)
+    # each ik_method side by side: table 7.1 with the whole-body correction, as the node plans it
+    # (sampling: the database answer refined numerically; its database is built/loaded first)
+    for method in ("analytic", "numerical", "sampling"):
+        solver = make_ik(method, robot)
+        p_m = make_plan(params.with_changes(ik_method=method), robot, kinematics=kin, ik=solver)
+        out[f"planner.plan_ms_ik_{method}"] = _median_ms(
+            lambda: make_plan(params.with_changes(ik_method=method), robot, kinematics=kin, ik=solver), 1  # noqa: B023
+        )
+        out[f"planner.ik_fk_error_max_mm_{method}"] = 1e3 * p_m.summary["ik_fk_position_error_max_m"]
 
     plan = make_plan(params, robot, kinematics=kin, ik=ik)
     s = plan.summary

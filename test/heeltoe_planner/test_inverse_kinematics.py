@@ -291,6 +291,25 @@ def test_sampling_unreachable_target_fails_fast_with_empty_cell(robot, sampling)
         sampling.solve_many("l_", np.tile(np.eye(3), (2, 1, 1)), np.stack([p + [0, 0, 0.35], p]))
 
 
+def test_make_ik_sampling_refines_and_seeds_targets_outside_the_database(robot, kin, sampling, sampling_cache):
+    """make_ik('sampling') is the thesis' use of the database: its answer seeds a numerical solve
+    (refine=True); a reachable target the raw database refuses (feet 0.1 m sideways of the hip,
+    as table 7.1's trunk sway puts them; the database samples ±0.06 m) takes the database's
+    nearest sample as its seed and is solved exactly."""
+    ik = make_ik("sampling", robot, cache_dir=sampling_cache)
+    assert ik.refine
+    R = np.tile(np.eye(3), (3, 1, 1))
+    p = robot.hip_offsets["l_"] + np.array([[-0.30, 0.10, -0.47], [0.0, 0.10, -0.5], [0.2, -0.09, -0.5]])
+    with pytest.raises(IKError, match="not in the reachable database"):
+        sampling.solve_many("l_", R, p)
+    for side, sgn in (("l_", 1.0), ("r_", -1.0)):
+        pp = p * [1.0, sgn, 1.0]
+        q = ik.solve_many(side, R, pp)
+        dp, dr = fk_errors(kin, side, q, R, pp)
+        assert dp.max() < 1e-6 and dr.max() < 1e-6
+        np.testing.assert_array_equal(ik.solve(side, R[1], pp[1]), q[1])
+
+
 def test_sampling_cache_reload_gives_identical_answers(robot, sampling, sampling_cache, targets):
     """A second database with the same robot and settings loads from the disk cache and answers identically."""
     clear_memory_cache()

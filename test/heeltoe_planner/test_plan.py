@@ -111,6 +111,20 @@ def test_three_mass_zmp_equals_reference(plan: Plan):
     assert np.abs(plan.three_mass_zmp - plan.zmp).max() < 1 * MM
 
 
+def test_the_three_mass_zmp_of_the_published_trunk_is_reported(plan: Plan):
+    """The summary reports eq. (2.3) of the trunk the plan publishes (moved by the whole-body
+    correction, so centimetres off the reference) apart from that of the pre-correction trunk (on it);
+    without the correction the two are the same."""
+    s = plan.summary
+    assert plan.three_mass_zmp_published is not None
+    assert s["published_three_mass_zmp_error_max_m"] == pytest.approx(
+        float(np.max(np.abs(plan.three_mass_zmp_published - plan.zmp)))
+    )
+    assert s["published_three_mass_zmp_error_max_m"] > 20 * MM > 1 * MM > s["three_mass_zmp_error_max_m"]
+    p0 = make_plan(WalkParams(n_steps=2), ROBOT, kinematics=KIN, whole_body_iterations=0)
+    np.testing.assert_array_equal(p0.three_mass_zmp_published, p0.three_mass_zmp)
+
+
 def test_transition_residuals(plan: Plan):
     """The plan's transition solution meets eq. (4.1)-(4.2) to < 1e-6 m."""
     assert plan.transition is not None and plan.transition.max_residual < 1e-6
@@ -220,6 +234,39 @@ def test_numerical_ik_plan_matches_analytic():
     a = make_plan(WalkParams(n_steps=2, sample_time=0.02), ROBOT, kinematics=KIN, whole_body=False)
     b = make_plan(WalkParams(n_steps=2, sample_time=0.02, ik_method="numerical"), ROBOT, kinematics=KIN, whole_body=False)
     assert np.abs(a.q - b.q).max() < 1e-4
+
+
+@pytest.mark.parametrize("method", ["analytic", "numerical", "sampling"])
+def test_every_ik_method_yields_the_table_7_1_plan(plan: Plan, method: str):
+    """Each ik_method, as a user calls it (make_plan with WalkParams(ik_method=...)), plans table 7.1:
+    FK(q) matches every sole target within 1 mm / 0.01 rad (reported and checked by the planner)
+    and the joints are the analytic plan's (the sampling database seeds a numerical refinement)."""
+    p = plan if method == "analytic" else make_plan(WalkParams(ik_method=method), ROBOT, kinematics=KIN)
+    s = p.summary
+    assert s["ik_method"] == method
+    assert s["ik_fk_position_error_max_m"] < 1 * MM and s["ik_fk_orientation_error_max_rad"] < 0.01
+    for j, side in enumerate(("l_", "r_")):  # independently of the summary
+        R, pos = KIN.leg_fk_many(side, p.q[:, 6 * j : 6 * j + 6])
+        Rt, pt = _sole_targets(p.sole[side], p.trunk_pos)
+        assert np.linalg.norm(pos - pt, axis=1).max() < 1 * MM
+        assert np.abs(R - Rt).max() < 0.01
+    np.testing.assert_allclose(p.q, plan.q, atol=1e-6)
+
+
+def test_a_plan_whose_ik_misses_the_feet_is_refused():
+    """An IK whose FK(q) misses the targets by 2 mm (here: the analytic answer with the knee off)
+    is refused by the planner's FK check, naming the miss and the tolerance."""
+
+    class Off:
+        method = "analytic"
+
+        def solve_many(self, side, R, p, q_seed=None):  # noqa: ANN001, ANN202
+            q = IK.solve_many(side, R, p)
+            q[:, 3] += 0.004  # ~2 mm at the ankle
+            return q
+
+    with pytest.raises(InfeasibleGaitError, match=r"FK\(q\) misses the l_sole target by .* mm .*tolerance 1 mm / 0.01 rad"):
+        make_plan(WalkParams(n_steps=2), ROBOT, kinematics=KIN, whole_body=False, ik=Off())
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])

@@ -683,9 +683,14 @@ class SamplingLegIK(LegIK):
     database" -> :class:`IKError` at once (the thesis' reachability test); else the nearest
     sample of that cell.  The raw answer is within the cell of the target, so
     ``|FK(q) - p| <= resolution √3`` (``position_tolerance``); its orientation error is
-    whatever the sampling density gives (measured in the bench).  ``refine=True`` polishes
-    the raw answer with one local damped-least-squares run (:class:`NumericalLegIK`), which
-    makes it exact to 1e-10 where the joint limits allow.
+    whatever the sampling density gives (measured in the bench).  ``refine=True`` (what
+    :func:`make_ik`, hence the planner, uses) takes the raw answer as the initial guess of one
+    local damped-least-squares run (:class:`NumericalLegIK`), as the thesis does, which makes it
+    exact to 1e-10 where the joint limits allow; in a trajectory (:meth:`solve_many`) a run that
+    stalls is retried from the previous sample's solution, and a target in an empty cell takes
+    as its seed the database's nearest sample (a kD-tree over all cells; the raw database
+    refuses it: table 7.1's trunk sway puts the feet up to ~0.1 m sideways of the hips, beyond
+    the sampled ±0.06 m workspace).  The planner checks FK(q) against the targets after any method.
 
     One database serves both legs: the right leg is the mirror image of the left through the
     xz plane (:func:`_mirror_pose`), which requires the sampled yaw/roll ranges to be
@@ -725,6 +730,7 @@ class SamplingLegIK(LegIK):
         self.loaded_from_cache = False
         self._cells = self._load_or_build()
         self.n_cells = len(self._cells)
+        self._global: tuple[np.ndarray, cKDTree] | None = None  # refine mode: seeds outside the cells
 
     # ---- database ----------------------------------------------------------------------
     def cache_key(self) -> str:
@@ -875,16 +881,49 @@ class SamplingLegIK(LegIK):
         Rl, pl = self._to_left(side, R, p)
         key = tuple(int(v) for v in self._cell_index(pl))
         cell = self._cells.get(key)  # type: ignore[arg-type]
-        if cell is None:
-            raise self._empty_cell_error(side, p, key)  # type: ignore[arg-type]
         quat = _quat_from_matrix(Rl)[None]
-        i = int(self._best(cell, pl[None], quat)[0])
-        q = cell.q[i].copy()
+        if cell is None:
+            seed = self._seed_near(pl, quat[0], key) if self._refiner is not None else None  # type: ignore[arg-type]
+            if seed is None:
+                raise self._empty_cell_error(side, p, key)  # type: ignore[arg-type]
+            q = seed
+        else:
+            i = int(self._best(cell, pl[None], quat)[0])
+            q = cell.q[i].copy()
         if side == "r_":
             q = _mirror_joints(q)
         if self._refiner is not None:
-            q = self._refiner.refine(side, R, p, q)
+            q = self._refine_one(side, R, p, q, None)
         return q
+
+    def _refine_one(self, side: str, R: np.ndarray, p: np.ndarray, q0: np.ndarray, q_prev: np.ndarray | None) -> np.ndarray:
+        """The thesis' use of the database (6.4.3): its answer ``q0`` is the initial guess of a
+        local numerical solve.  If that run stalls, the previous sample's solution ``q_prev`` (a
+        trajectory's warm start) is tried; the best iterate is returned (the caller checks FK)."""
+        assert self._refiner is not None
+        q, err, _ = self._refiner._attempt(side, pin.SE3(R, p), q0)  # noqa: SLF001 - same module
+        if err >= self._refiner.tolerance and q_prev is not None:
+            q2, err2, _ = self._refiner._attempt(side, pin.SE3(R, p), q_prev)  # noqa: SLF001
+            if err2 < err:
+                q = q2
+        return q
+
+    def _seed_near(self, pl: np.ndarray, quat: np.ndarray, key: tuple[int, int, int]) -> np.ndarray | None:
+        """For a target in an empty cell (refine mode only): the left-leg joints of the database
+        sample whose key is nearest (one kD-tree over the whole database, built on first use),
+        i.e. the closest pose the database holds, usually on its workspace's boundary; None if
+        the database is empty.  ``key`` (the empty cell) is unused but kept for the message."""
+        del key
+        if self._global is None:
+            cells = list(self._cells.values())
+            if not cells:
+                return None
+            qs = np.concatenate([c.q for c in cells])
+            keys = np.concatenate([self._keys(c.p, c.quat) for c in cells])
+            self._global = (qs, cKDTree(keys))
+        qs, tree = self._global
+        _, i = tree.query(self._keys(pl[None], quat[None])[0])
+        return qs[int(i)].copy()
 
     def solve_many(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
         _check_side(side)
@@ -900,14 +939,21 @@ class SamplingLegIK(LegIK):
             sel = np.flatnonzero(inverse == u)
             cell = self._cells.get(key)
             if cell is None:
-                k = int(sel[0])
-                raise IKError(f"sample {k} of {len(p)}: {self._empty_cell_error(side, p[k], key)}")
+                seeds = [self._seed_near(pl[k], quat[k], key) for k in sel] if self._refiner is not None else [None]
+                missing = [int(k) for k, sd in zip(sel, seeds) if sd is None]
+                if missing:
+                    k = missing[0]
+                    raise IKError(f"sample {k} of {len(p)}: {self._empty_cell_error(side, p[k], key)}")
+                out[sel] = np.array(seeds)
+                continue
             out[sel] = cell.q[self._best(cell, pl[sel], quat[sel])]
         if side == "r_":
             out = _mirror_joints(out)
         if self._refiner is not None:
+            prev: np.ndarray | None = None
             for k in range(len(p)):
-                out[k] = self._refiner.refine(side, R[k], p[k], out[k])
+                out[k] = self._refine_one(side, R[k], p[k], out[k], prev)
+                prev = out[k]
         return out
 
 
@@ -916,13 +962,16 @@ def make_ik(method: str, robot: RobotParams, **options: Any) -> LegIK:
     """The leg IK solver named ``method`` (``analytic`` | ``numerical`` | ``sampling``).
 
     ``options`` go to the solver's constructor (e.g. ``saturate=True`` for analytic,
-    ``refine=True`` or ``settings=SamplingSettings(...)`` for sampling).
+    ``refine=False`` or ``settings=SamplingSettings(...)`` for sampling).  Sampling refines by
+    default (``refine=True``): the thesis (6.4.3) uses the database answer as the initial guess
+    of a numerical solve; the raw answer is up to a cell diagonal (35 mm) and ~0.3 rad off.
     """
     if method == "analytic":
         return AnalyticLegIK(robot, **options)
     if method == "numerical":
         return NumericalLegIK(robot, **options)
     if method == "sampling":
+        options.setdefault("refine", True)  # the thesis: the database answer is the initial guess
         return SamplingLegIK(robot, **options)
     raise IKError(f"ik method {method!r} must be one of {IK_METHODS}")
 

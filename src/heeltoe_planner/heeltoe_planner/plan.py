@@ -14,7 +14,9 @@ time, see :meth:`~heeltoe_planner.gait.Gait.sample_times`):
 5. trunk (eq. 4.3-4.7, 2.3-2.4) as one boundary value problem, starting and ending at rest --
    :func:`heeltoe_planner.three_mass.solve_trunk`;
 6. joints: the sole pose relative to the (upright) trunk, ``R = Ry(φ)``, ``p = p_sole - p_trunk``,
-   through the leg IK named by ``params.ik_method`` (6.4), vectorised over all samples;
+   through the leg IK named by ``params.ik_method`` (6.4), vectorised over all samples; FK(q)
+   is checked against every target and a plan that misses one by more than
+   :data:`IK_POSITION_TOLERANCE` (1 mm) / :data:`IK_ORIENTATION_TOLERANCE` (0.01 rad) is refused;
 7. joint velocities, eq. (6.12)-(6.13): ``q̇ = J(q)⁻¹ [v_sole - v_trunk; (0, φ̇, 0)]`` with the
    6x6 leg Jacobian relative to base_link (:mod:`heeltoe_planner.joint_velocities`), from the
    feet's analytic velocities and the trunk's discrete ones.
@@ -106,6 +108,9 @@ class Plan:
     """base_link of the thesis' three-mass solution before the whole-body correction (N, 3)."""
     whole_body_zmp: np.ndarray | None = field(default=None, repr=False)
     """Multi-body ZMP (N, 2) of the final joint motion on the URDF (None if not computed)."""
+    three_mass_zmp_published: np.ndarray | None = field(default=None, repr=False)
+    """Eq. (2.3) of the published trunk (after the whole-body correction) and the feet (N, 2);
+    ``three_mass_zmp`` is that of the pre-correction (thesis) trunk."""
 
     @property
     def duration(self) -> float:
@@ -171,6 +176,20 @@ def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) ->
     if np.any(near):
         out[near] = damped_inverse_solve(J[near], twist[near])
     return out
+
+
+IK_POSITION_TOLERANCE = 1e-3  # [m] a plan whose FK(q) misses a sole target by more is refused
+IK_ORIENTATION_TOLERANCE = 0.01  # [rad] the same for the sole orientation (geodesic angle)
+
+
+def _fk_errors(kin: Any, side: str, q6: np.ndarray, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """|FK(q)_p - p| [m] and the geodesic angle between FK(q)_R and R [rad], per sample (N,)."""
+    R_fk, p_fk = kin.geometry.fk_many(side, q6)
+    dp = np.linalg.norm(p_fk - p, axis=1)
+    M = np.einsum("nji,njk->nik", R_fk, R)  # R_fkᵀ R
+    c = 0.5 * (M[:, 0, 0] + M[:, 1, 1] + M[:, 2, 2] - 1.0)  # cos θ
+    s = 0.5 * np.linalg.norm(np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], 1), axis=1)
+    return dp, np.arctan2(s, c)  # θ, accurate near 0 too
 
 
 def _ik_failure(
@@ -360,9 +379,11 @@ def make_plan(
 
     Summary keys: duration_s, samples, sample_time_s, heel_toe, ik_method, min_zmp_margin_m
     (signed distance of the reference ZMP to the support polygon, > 0 inside), max_transition_
-    residual_m, three_mass_zmp_error_max_m, rest_correction_max_m, min_sole_height_m (lowest
+    residual_m, three_mass_zmp_error_max_m (eq. 2.3 of the pre-correction trunk vs the reference),
+    published_three_mass_zmp_error_max_m / _rms_m (of the published trunk), rest_correction_max_m, min_sole_height_m (lowest
     point of any sole), max_contact_edge_height_m (|height| of the edges in contact),
-    max_joint_speed_rad_s, whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
+    max_joint_speed_rad_s, ik_fk_position_error_max_m / ik_fk_orientation_error_max_rad (the
+    IK's worst miss, checked against the tolerances), whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
     in timing_ms).
     """
     from heeltoe_planner.inverse_kinematics import IKError, make_ik
@@ -403,12 +424,27 @@ def make_plan(
         base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
         t0 = lap("whole_body_correction", t0)
     q = np.zeros((n, 12))
+    ik_err = {"position": 0.0, "orientation": 0.0}
     for j, side in enumerate(SIDES):
         R, p_rel = _sole_targets(feet[side].pose, base_pos)
         try:
             q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
         except IKError as err:
             raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
+        dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel)
+        ik_err["position"] = max(ik_err["position"], float(np.max(dp)))
+        ik_err["orientation"] = max(ik_err["orientation"], float(np.max(dr)))
+        bad = np.flatnonzero((dp > IK_POSITION_TOLERANCE) | (dr > IK_ORIENTATION_TOLERANCE))
+        if bad.size:
+            k = int(bad[0])
+            raise _ik_failure(
+                IKError(
+                    f"sample {k} of {n}: FK(q) misses the {side}sole target by {1e3 * dp[k]:.3f} mm / "
+                    f"{dr[k]:.4f} rad (tolerance {1e3 * IK_POSITION_TOLERANCE:g} mm / {IK_ORIENTATION_TOLERANCE:g} "
+                    f"rad; {bad.size} samples miss)"
+                ),
+                side, t, gait, p_rel, robot, params,
+            )
     t0 = lap("ik", t0)
 
     dq = np.zeros((n, 12))
@@ -438,6 +474,8 @@ def make_plan(
         "min_sole_height_m": low,
         "max_contact_edge_height_m": edge,
         "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
+        "ik_fk_position_error_max_m": ik_err["position"],
+        "ik_fk_orientation_error_max_rad": ik_err["orientation"],
         "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),
     }
     if transition is not None:
@@ -454,6 +492,11 @@ def make_plan(
             summary["whole_body_correction_rms_m"] = wb_history
             summary["whole_body_trunk_shift_max_m"] = float(np.max(np.abs(base_pos - base_three_mass)))
         t0 = lap("whole_body_zmp", t0)
+    zmp3_pub = multi_mass_zmp(
+        [motion.masses["l_"], PointMass(robot.trunk_mass, base_pos, base_acc), motion.masses["r_"]]
+    )
+    summary["published_three_mass_zmp_error_max_m"] = float(np.max(np.abs(zmp3_pub - trunk.zmp)))
+    summary["published_three_mass_zmp_error_rms_m"] = float(np.sqrt(np.mean(np.sum((zmp3_pub - trunk.zmp) ** 2, axis=1))))
     summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
     summary["timing_ms"] = dict(stages)
 
@@ -482,6 +525,7 @@ def make_plan(
         summary=summary,
         trunk_pos_three_mass=base_three_mass,
         whole_body_zmp=wb_zmp,
+        three_mass_zmp_published=zmp3_pub,
     )
     _log.info(plan.summary_line())
     return plan
