@@ -68,7 +68,8 @@ def _cfg(**kw) -> ControllerConfig:
     # the ideal world's sensor delay; its true ZMP is the three-mass one (eq. 2.3), so that is the
     # model of the plan's own ZMP here (the default, whole_body, is for the URDF world)
     kw.setdefault("plan_zmp_model", "three_mass")
-    return ControllerConfig(zmp_delay_ticks=1, **kw)
+    kw.setdefault("zmp_delay_ticks", 1)
+    return ControllerConfig(**kw)
 
 
 # ---- config ----------------------------------------------------------------------------------------
@@ -549,6 +550,33 @@ def test_the_trunk_correction_never_exceeds_max_correction(robot, kin, stand_ref
     assert np.max(np.abs(log.correction)) <= 0.01 + 1e-12
     assert c.stats.saturated_corrections > 0
     assert np.allclose(np.abs(log.correction[-1]), 0.01)
+
+
+def test_anti_windup_holds_only_the_saturated_axis(robot, kin, stand_ref):
+    """A 40 mm model error in x against a 10 mm limit saturates x only: y's integral keeps working
+    and removes y's 8 mm model error (true y error < 1 mm; held with x it would stay at 0.6 · 8 mm)."""
+    c = PreviewController(robot, stand_ref, _cfg(max_correction=0.01), kin)
+    log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=(0.04, 0.008, 0.0)))
+    true_e, _ = _steady(log)
+    assert np.allclose(np.abs(log.correction[-1, 0]), 0.01)
+    assert abs(true_e[1]) < 1e-3, true_e
+    assert abs(log.correction[-1, 1]) < 0.01
+
+
+def test_the_model_zmp_history_starts_at_the_plans_own_zmp(robot, kin, table71_ref):
+    """With a delayed measurement (zmp_delay_ticks > 0) the model ZMP of the ticks before the walk is
+    the plan's own ZMP at rest -- the whole-body one with plan_zmp_model = whole_body -- not the
+    three-mass ZMP of the corrected trunk (~2 cm apart at table 7.1's start)."""
+    if isinstance(table71_ref, str):
+        pytest.skip(table71_ref[:160])
+    for model in ("whole_body", "three_mass"):
+        c = PreviewController(robot, table71_ref, _cfg(plan_zmp_model=model, zmp_delay_ticks=3), kin)
+        c.start(0.0)
+        g = c.prepared.grid
+        want = c._plan_zmp(table71_ref, g, model)[0]  # noqa: SLF001
+        np.testing.assert_allclose(c._zmp_model_hist, np.tile(want, (c._zmp_model_hist.shape[0], 1)), atol=1e-12)  # noqa: SLF001
+    wb = np.asarray(kin.whole_body_zmp(g.t[:3], g.trunk_pos[:3], g.trunk_quat[:3], g.q[:3]))[0]
+    assert np.linalg.norm(wb - g.zmp_model[0]) > 5e-3  # the two models disagree here: the test can tell
 
 
 def test_from_topics_resamples_paths_onto_the_joint_trajectory_times(robot, kin, walk_ref):

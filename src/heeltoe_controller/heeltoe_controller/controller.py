@@ -25,8 +25,8 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
    exactly p_meas[k] - p_ref[k], and for d > 0 the fast, known part (the reference moving during
    the delay) is not mistaken for an error.  The state fed back through K_x is the controller's
    own cart state δ (the commanded correction, as in Kajita 2003's cart-table model); the sensor
-   enters through the integral of e.  While |δ| is at ``max_correction`` the integral is held
-   (anti-windup) and δ is clipped; the measured e is clipped to ``zmp_error_limit`` per axis
+   enters through the integral of e.  While |δ| is at ``max_correction`` on an axis that axis'
+   integral is held (anti-windup, per axis) and δ is clipped; the measured e is clipped to ``zmp_error_limit`` per axis
    (default 1 m: off, the thesis' loop) -- in PyBullet the load rocks between the feet at heel
    strike and the measured ZMP jumps by decimetres for a few ticks;
 5. the command answering observation t_k is the desired state at t_{k+1} (what the world should
@@ -490,7 +490,13 @@ class PreviewController:
         self.law.reset()
         self._meas_filt = np.zeros(2)
         g = self._grid
-        self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
+        # the model ZMP at rest before the walk (δ = 0): the plan's own ZMP p_plan = zmp_ctrl - ε
+        # (the corrected plan's, e.g. whole-body, not the three-mass one of its trunk)
+        p = self._p
+        if p.zmp_ctrl is not None and p.eps is not None:
+            self._zmp_model_hist[:] = p.zmp_ctrl[0] - p.eps[0]
+        else:
+            self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self._dq_corr_prev = np.zeros(12)
         self._dz = 0.0
         self._th = np.zeros(2)
@@ -660,7 +666,7 @@ class PreviewController:
         cfg = self._p.config
         if cfg.zmp_feedback and zmp_meas is not None:
             kd = k - cfg.zmp_delay_ticks
-            model_then = hist[kd % hist.shape[0]] if kd >= 0 else g.zmp_model[0]
+            model_then = hist[kd % hist.shape[0]] if kd >= 0 else zc[0] - eps[0]
             # the measurement's disagreement with the model, low-passed (time constant
             # zmp_filter_time): heel-strike impacts make the measured ZMP jump by decimetres for a
             # few ms, which the integral must not wind up on
@@ -676,8 +682,8 @@ class PreviewController:
                 e = np.clip(e, -lim_e, lim_e)
         else:
             e = e_model
-        saturated = bool(np.any(np.abs(law.X[0]) >= self._p.config.max_correction))
-        law.step(e, deps[k + 1 : k + 1 + n], integrate=not saturated)
+        saturated = np.abs(law.X[0]) >= self._p.config.max_correction  # per axis (x, y)
+        law.step(e, deps[k + 1 : k + 1 + n], integrate=~saturated)
         lim = self._p.config.max_correction
         X = law.X
         over = np.abs(X[0]) > lim

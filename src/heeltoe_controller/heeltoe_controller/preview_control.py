@@ -370,14 +370,17 @@ class PreviewLaw:
         self.X_prev = self.X.copy()
         self.u = np.zeros(2)
 
-    def step(self, e: np.ndarray, dwindow: np.ndarray, integrate: bool = True) -> np.ndarray:
+    def step(self, e: np.ndarray, dwindow: np.ndarray, integrate: bool | np.ndarray = True) -> np.ndarray:
         """One tick: u[k] (2,) [m/s³]; X advances to X[k+1].
 
-        ``integrate=False`` drops the -K_s e[k] increment (anti-windup while saturated).
+        ``integrate=False`` drops the -K_s e[k] increment (anti-windup while saturated); a (2,)
+        bool array does so per axis (only the saturated axis holds its integral).
         """
         du = self._G @ dwindow - self._Kx @ (self.X - self.X_prev)
-        if integrate:
+        if integrate is True:
             du = du - self._Ks * e
+        elif integrate is not False:
+            du = du - self._Ks * np.where(np.asarray(integrate, dtype=bool), e, 0.0)
         self.u = self.u + du
         self.X_prev = self.X
         self.X = self._A @ self.X + np.outer(self._B, self.u)
