@@ -86,6 +86,14 @@ def parse_params(items: list[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def load_profile(name: str) -> dict[str, dict[str, Any]]:
+    """config/<name>.yaml as per-node overrides ({"planner": {...}, "controller": {...}, ...})."""
+    path = CONFIG / f"{name}.yaml"
+    if not path.is_file():
+        raise SystemExit(f"--profile {name}: no {path}")
+    return {key: load_yaml_params(path, node) for key, (_, node, _) in NODES.items()}
+
+
 def parse_push(text: str) -> tuple[float, float, float]:
     try:
         t, f = text.split(":", 1)
@@ -518,6 +526,8 @@ def main(argv: list[str] | None = None) -> int:
                          "tick-exact (repeatable)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs", help="where runs/<timestamp>/ goes")
     ap.add_argument("--steps", type=int, default=None, help="number of steps (planner n_steps)")
+    ap.add_argument("--profile", default=None, metavar="NAME",
+                    help="parameter profile config/NAME.yaml on top of the node yamls (thesis: the thesis' model)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
@@ -529,6 +539,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit("--push: at most 10 pushes (they are published up front on a depth-10 topic)")
     if args.steps is not None:
         params["planner"]["n_steps"] = args.steps
+    if args.profile:
+        for key, prof in load_profile(args.profile).items():  # explicit --param wins
+            params[key] = {**prof, **params.get(key, {})}
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = (args.out / stamp).resolve()
     n = 1
@@ -574,6 +587,8 @@ def main(argv: list[str] | None = None) -> int:
                 ("zmp_feedback_on" if not feedback else "no_zmp_feedback"): {"controller": {"zmp_feedback": not feedback}},
                 "flat_foot": {"planner": {"heel_toe": False}},
             }
+            if args.profile != "thesis":  # the thesis' own model (config/thesis.yaml), side by side
+                variants["thesis_pure"] = load_profile("thesis")
             for name, extra in variants.items():
                 p2 = {k: dict(v) for k, v in params.items()}
                 for k, v in extra.items():

@@ -488,21 +488,82 @@ def test_changing_the_rate_mid_walk_is_bumpless(robot, kin, walk_ref):
 
 
 # ---- closed loop with the ideal world -------------------------------------------------------------
+PLANT_ERROR = (0.02, -0.015, 0.0)  # [m] the ideal world's true trunk COM off base_link: a plant the controller does not know
+
+
+def _broken(c: PreviewController, how: str) -> PreviewController:
+    """The same controller with deliberately wrong gains (the tests below must tell it apart)."""
+    g = c.gains
+    if how == "zero":
+        wrong = replace(g, K_s=0.0, K_x=np.zeros(3), G=np.zeros_like(g.G))
+    else:  # "no_integral": preview and state feedback only, as without the error integral
+        wrong = replace(g, K_s=0.0)
+    c.law.set_gains(wrong)
+    c._p = replace(c._p, gains=wrong)  # noqa: SLF001 - keep it through start()
+    return c
+
+
+def _tracking(robot, kin, ref, world_kw, broken=None):  # noqa: ANN001, ANN202
+    c = PreviewController(robot, ref, _cfg(), kin)
+    if broken:
+        _broken(c, broken)
+    return run_closed_loop(c, IdealThreeMassWorld(robot, ref, DT, **world_kw))
+
+
 def test_zmp_tracking_on_the_synthetic_walk(robot, kin, walk_ref):
-    """Ideal world in the loop, 1.6 s preview: true ZMP tracking RMS <= 5 mm per axis."""
-    c = PreviewController(robot, walk_ref, _cfg(), kin)
-    log = run_closed_loop(c, IdealThreeMassWorld(robot, walk_ref, DT))
+    """Ideal world in the loop with a plant error the controller does not know (trunk COM 20/15 mm
+    off), 1.6 s preview: true ZMP tracking RMS <= 5 mm per axis -- and the same loop with zero gains
+    (no correction: 0.6 × the COM error) or without the integral fails that bound."""
+    log = _tracking(robot, kin, walk_ref, {"trunk_com_offset": PLANT_ERROR})
     assert np.all(log.rms() <= 5e-3), log.rms()
     assert not np.any(np.isnan(log.zmp_meas_error))
+    for how in ("zero", "no_integral"):
+        assert np.any(_tracking(robot, kin, walk_ref, {"trunk_com_offset": PLANT_ERROR}, how).rms() > 5e-3), how
 
 
 def test_zmp_tracking_on_the_table_7_1_plan(robot, kin, table71_ref):
-    """The planner's table 7.1 plan with the ideal world in the loop: RMS <= 5 mm per axis."""
+    """The planner's table 7.1 plan with the ideal world in the loop and the same plant error:
+    RMS <= 5 mm per axis; zero gains fail it."""
     if isinstance(table71_ref, str):
         pytest.skip(f"the planner cannot plan table 7.1 yet: {table71_ref[:160]}")
-    c = PreviewController(robot, table71_ref, _cfg(), kin)
-    log = run_closed_loop(c, IdealThreeMassWorld(robot, table71_ref, DT))
+    log = _tracking(robot, kin, table71_ref, {"trunk_com_offset": PLANT_ERROR})
     assert np.all(log.rms() <= 5e-3), log.rms()
+    assert np.any(_tracking(robot, kin, table71_ref, {"trunk_com_offset": PLANT_ERROR}, "zero").rms() > 5e-3)
+
+
+def test_preview_action_corrects_a_plan_whose_trunk_does_not_fit_the_plant(robot, kin):
+    """A 4-step table 7.1 plan whose trunk the whole-body correction moved by ~5 cm, in the ideal
+    three-mass world (so the plan's own trunk misses the reference by that much, ε ≠ 0) with the
+    plant error on top: the controller must preview and integrate.  Its RMS error is below 20 / 8 mm,
+    and 1.5 times worse at least on one axis with the preview gains zeroed or without the integral
+    (measured: 14 / 5 mm; zero G 77 / 31 mm; K_s = 0 20 / 11 mm)."""
+    from heeltoe_planner.params import WalkParams
+    from heeltoe_planner.plan import make_plan
+
+    plan = make_plan(WalkParams(n_steps=4), robot, kinematics=kin)
+    assert plan.summary["published_three_mass_zmp_error_max_m"] > 0.02  # the plan's trunk is off for this plant
+    ref = ReferenceTrajectory.from_plan(plan, robot, kin)
+    world = {"trunk_com_offset": PLANT_ERROR}
+
+    def run(wrong=None):  # noqa: ANN001, ANN202
+        c = PreviewController(robot, ref, _cfg(), kin)
+        if wrong is not None:
+            g = replace(c.gains, **wrong)
+            c.law.set_gains(g)
+            c._p = replace(c._p, gains=g)  # noqa: SLF001
+        return run_closed_loop(c, IdealThreeMassWorld(robot, ref, DT, **world)).rms()
+
+    ok = run()
+    assert np.all(ok <= np.array([20e-3, 8e-3])), ok
+    for wrong in ({"G": np.zeros_like(run_gains(robot).G)}, {"K_s": 0.0}):
+        bad = run(wrong)
+        assert np.any(bad > 1.5 * ok), (wrong, ok, bad)
+
+
+def run_gains(robot):  # noqa: ANN001, ANN201
+    """The default config's gains at the plan's trunk height (only the preview length matters here)."""
+    cfg = _cfg()
+    return gain_synthesis(cfg.dt, cfg.preview_steps, output_row(robot, 0.55), cfg.zmp_weight, cfg.jerk_weight)
 
 
 def _steady(log, seconds=0.5):

@@ -187,8 +187,22 @@ def test_correction_random_thesis_frequency(p: WalkParams) -> None:
 @settings(max_examples=200, deadline=None, derandomize=True, database=None)
 @given(walk_params())
 def test_correction_random_default(p: WalkParams) -> None:
-    """Random parameters, default design: corrected segments are exactly those whose quadratic leaves the foot."""
-    check_correction(*build(p))
+    """Random parameters, default design: corrected segments are exactly those whose quadratic leaves
+    the foot -- which for the default design means none: its parabola keeps at least the clearance
+    ``margin`` from the outer edge uncorrected (checked directly, so the test is not vacuous), and
+    the trajectory is then the uncorrected one."""
+    gait, traj = build(p)
+    check_correction(gait, traj)
+    assert traj.corrected_segments == []
+    for seg in traj.y_segments:
+        if seg.kind != "ss":
+            continue
+        foot = gait.phases[seg.phase_index].support_foot
+        sg = 1.0 if foot.y > 0 else -1.0
+        t = np.linspace(seg.t0, seg.t1, 401)
+        y = np.asarray(seg.value(t, corrected=False), dtype=float)
+        assert np.min(sg * (foot.y + sg * 0.5 * U - y)) >= traj.margin - 1e-9
+        np.testing.assert_array_equal(seg.value(t), seg.value(t, corrected=False))
 
 
 def test_uncorrected_thesis_design_leaves_foot() -> None:
@@ -205,9 +219,14 @@ def test_uncorrected_thesis_design_leaves_foot() -> None:
 
 
 def test_cosine_segments_satisfy_eq_3_16_3_17_3_19() -> None:
-    """Every cosine piece satisfies 3.16 (SS, T = t_ss), 3.17 (DS, T = t_ds) or 3.19 with its entry slope."""
+    """Every cosine piece is eq. 3.16 (SS, T = t_ss), 3.17 (DS, T = t_ds) or 3.19: over its whole
+    interval it equals O + (x_a - O) cos(ωτ) + (v_a / ω) sin(ωτ) with its parameters (sampled
+    densely through ``evaluate``, not its coefficients), and in x it runs between the gait's via
+    points (eq. 3.14: SS heel -> toe of the support foot, DS rear toe -> front heel; 3.16/3.17's
+    residual evaluated with them, not with the segment's own end value)."""
     p = WalkParams()
     gait, traj = build(p)
+    n_x = 0
     for seg in traj.segments:
         if seg.form != "cosine":
             continue
@@ -216,15 +235,26 @@ def test_cosine_segments_satisfy_eq_3_16_3_17_3_19() -> None:
         assert T == pytest.approx(want_T)
         offset = seg.params["O"] if seg.axis == "x" else seg.params["O3"]
         omega = seg.params["omega"] if seg.axis == "x" else seg.params["omega3"]
-        res = cosine_equation_residual(
-            float(seg.value(seg.t0)), float(seg.derivative(seg.t0)), float(seg.value(seg.t1)), offset, omega, T
-        )
-        assert abs(res) < 1e-12
+        x_a, v_a = float(seg.value(seg.t0)), float(seg.derivative(seg.t0))
+        tau = np.linspace(0.0, T, 201)
+        closed = offset + (x_a - offset) * np.cos(omega * tau) + (v_a / omega) * np.sin(omega * tau)
+        np.testing.assert_allclose(seg.value(seg.t0 + tau), closed, atol=1e-9)
         if seg.axis == "x":
+            ph = gait.phases[seg.phase_index]
+            if ph.kind == "ss" and not ph.last_step:
+                via = (ph.support_foot.heel_x(ROBOT), ph.support_foot.toe_x(ROBOT))
+            elif ph.kind == "ds" and not ph.last_step and ph.rear is not None:
+                via = (ph.rear.toe_x(ROBOT), ph.front.heel_x(ROBOT))
+            else:
+                continue
+            assert x_a == pytest.approx(via[0], abs=1e-12)
+            assert abs(cosine_equation_residual(via[0], 0.0, via[1], offset, omega, T)) < 1e-12
             assert omega < 2 * math.pi / T  # "this equation should yield ω1 < 2π/t_ss"
-            assert float(seg.derivative(seg.t0)) == 0.0 and abs(float(seg.derivative(seg.t1))) < 1e-12
+            assert v_a == 0.0 and abs(float(seg.derivative(seg.t1))) < 1e-12
+            n_x += 1
         else:
             assert offset == 0.0  # O3 on the mid line between the feet
+    assert n_x >= 2 * p.n_steps - 2
 
 
 def test_via_points_eq_3_14() -> None:
@@ -323,3 +353,49 @@ def test_chapter_3_figures_written(tmp_path) -> None:  # noqa: ANN001
     figures.fig_zmp_time(gait, traj, paths[3])
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_chapter_3_figures_plot_the_plans_data(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """What fig_zmp_xy / fig_zmp_time / fig_com draw is the plan's data: the ZMP curves' points
+    equal ``traj.evaluate`` (and the default design's), the trunk/ZMP curves of fig_com equal the
+    plan's arrays, and each PNG is not blank (more than one colour)."""
+    import matplotlib.figure
+    import matplotlib.image
+
+    from heeltoe_planner import figures
+    from heeltoe_planner.plan import make_plan
+
+    drawn: list[matplotlib.figure.Figure] = []
+    real_savefig = matplotlib.figure.Figure.savefig
+
+    def keep(fig, *a, **kw):  # noqa: ANN001, ANN002, ANN003, ANN202
+        drawn.append(fig)
+        return real_savefig(fig, *a, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", keep)
+
+    def lines(fig):  # noqa: ANN001, ANN202
+        return {ln.get_label(): np.column_stack([ln.get_xdata(), ln.get_ydata()]) for ax in fig.axes for ln in ax.lines}
+
+    gait, traj = build(WalkParams(), thesis_omega=True)
+    dflt = build(WalkParams())[1]
+    t = gait.sample_times()
+    z, zd = traj.evaluate(t), dflt.evaluate(t)
+    figures.fig_zmp_xy(gait, traj, tmp_path / "xy.png", default=dflt)
+    got = lines(drawn[-1])
+    np.testing.assert_allclose(got[f"ω3 = {traj.lateral_omega:.2f} rad/s"], z, atol=1e-12)
+    np.testing.assert_allclose(got[f"default design (ω3 = {dflt.lateral_omega:.2f})"], zd, atol=1e-12)
+    figures.fig_zmp_time(gait, traj, tmp_path / "t.png", default=dflt)
+    got = lines(drawn[-1])
+    for row, name in enumerate(("x", "y")):
+        label = f"{name}_zmp, ω3 = {traj.lateral_omega:.2f} rad/s"
+        np.testing.assert_allclose(got[label], np.column_stack([t, z[:, row]]), atol=1e-12)
+    plan = make_plan(WalkParams(n_steps=2), ROBOT, whole_body=False)
+    figures.fig_com(plan, tmp_path / "com.png")
+    got = lines(drawn[-1])
+    for row, name in enumerate(("x", "y")):
+        np.testing.assert_allclose(got[f"trunk {name}"], np.column_stack([plan.t, plan.trunk_pos[:, row]]), atol=1e-12)
+        np.testing.assert_allclose(got[f"ZMP {name}"], np.column_stack([plan.t, plan.zmp[:, row]]), atol=1e-12)
+    for name in ("xy.png", "t.png", "com.png"):
+        img = matplotlib.image.imread(tmp_path / name)
+        assert len(np.unique(img.reshape(-1, img.shape[-1]), axis=0)) > 10

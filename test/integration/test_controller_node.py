@@ -262,6 +262,40 @@ def test_a_plan_from_the_topics_is_taken(controller, probe, robot):
     assert v["state"] == "IDLE" and v["plans_taken"] == "1"
 
 
+def _publish_stand_plan(probe, robot, n: int, trunk_model: str) -> None:  # noqa: ANN001
+    t = np.arange(n) * 0.02
+    q = np.tile(stand_pose(robot, 0.55), (n, 1))
+    probe.publisher(C.TOPIC_PLAN_ZMP, Path).publish(arrays_to_path(t, np.zeros((n, 2))))
+    probe.publisher(C.TOPIC_PLAN_COM, Path).publish(
+        arrays_to_path(t, np.tile([0.0, 0.0, 0.55], (n, 1)), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))
+    )
+    traj = arrays_to_joint_trajectory(t, q, np.zeros_like(q))
+    traj.header.frame_id = trunk_model
+    probe.publisher(C.TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory).publish(traj)
+
+
+def test_a_plan_whose_trunk_model_contradicts_plan_zmp_model_is_refused(controller, probe, robot):
+    """A plan whose joint trajectory says its trunk is the thesis' three-mass one is refused (with the
+    reason) under plan_zmp_model = whole_body; switching plan_zmp_model to three_mass takes it, and
+    switching back is then refused as contradicting that plan (the node keeps what it did)."""
+    controller["feeder"].run()
+    taken = int(_wait_diag(controller, lambda v: True)["plans_taken"])
+    _publish_stand_plan(probe, robot, 161, "three_mass")
+    v = _wait_diag(controller, lambda v: "contradicts" in v["plan_status"], timeout=15.0)
+    assert "plan_zmp_model = 'whole_body'" in v["plan_status"] and v["plans_taken"] == str(taken)
+    res = probe.set_parameters(NODE, {"plan_zmp_model": "three_mass"})
+    assert res[0].successful, res[0].reason
+    v = _wait_diag(controller, lambda v: v["plan_samples"] == "161", timeout=15.0)
+    assert v["plans_taken"] == str(taken + 1) and v["plan_status"] == "ok"
+    back = probe.set_parameters(NODE, {"plan_zmp_model": "whole_body"})
+    assert not back[0].successful and "contradicts" in back[0].reason and "three_mass" in back[0].reason
+    assert probe.get_parameters(NODE, ["plan_zmp_model"])["plan_zmp_model"] == "three_mass"
+    # restore the module's controller: a plan that does not name its model, then the default model
+    _publish_stand_plan(probe, robot, 171, "")
+    _wait_diag(controller, lambda v: v["plan_samples"] == "171", timeout=15.0)
+    assert probe.set_parameters(NODE, {"plan_zmp_model": "whole_body"})[0].successful
+
+
 def test_parameters_good_taken_bad_refused_with_reason_and_gains_unchanged(controller, probe):
     """preview_time 1.0 s is accepted and the gains follow (50 steps); preview_time below one
     tick and zmp_weight < 0 are refused with reasons naming them, the gains stay."""

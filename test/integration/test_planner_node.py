@@ -53,6 +53,7 @@ def test_latched_plan_topics(planner, probe):  # type: ignore[no-untyped-def]
     traj = msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name]
     t, q, dq = joint_trajectory_to_arrays(traj)
     assert list(traj.joint_names) == list(JOINT_NAMES) and dq is not None
+    assert traj.header.frame_id == "whole_body"  # the trunk model of the plan (whole_body_iterations > 0)
     assert abs(t[-1] - (0.7 + 4 * 1.0 + 0.8)) < 1e-6 and abs(t[1] - t[0] - 0.005) < 1e-9
     tz, zmp, _ = path_to_arrays(msgs[TOPIC_PLAN_ZMP.name])
     tc, com, quat = path_to_arrays(msgs[TOPIC_PLAN_COM.name])
@@ -84,6 +85,30 @@ def test_good_parameter_replans_and_bad_one_is_refused(planner, probe):  # type:
     late = probe.collect(TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory)
     assert abs(_duration(late.wait_for(1, TIMEOUT)[0]) - 6.5 - 1.0) < 1e-6
     assert planner.alive()
+
+
+def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ignore[no-untyped-def]
+    """whole_body_iterations 0 + rest_correction false + lateral_omega π/t_s (config/thesis.yaml)
+    replan with the thesis' three-mass trunk and the joint trajectory names it; a lateral_omega
+    beyond π/t_ds is refused naming the limit; back to the defaults names whole_body again."""
+    import math
+
+    col = probe.collect(TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory)
+    col.wait_for(1, TIMEOUT)
+    n0 = len(col.messages)
+    res = probe.set_parameters(
+        NODE_PLANNER, {"whole_body_iterations": 0, "rest_correction": False, "lateral_omega": math.pi}
+    )
+    assert res[0].successful, res[0].reason
+    msg = col.wait_for(n0 + 1, TIMEOUT)[-1]
+    assert msg.header.frame_id == "three_mass"
+    bad = probe.set_parameters(NODE_PLANNER, {"lateral_omega": 40.0})
+    assert not bad[0].successful and "lateral_omega = 40.0" in bad[0].reason and "π / t_ds" in bad[0].reason
+    res = probe.set_parameters(
+        NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}
+    )
+    assert res[0].successful, res[0].reason
+    assert col.wait_for(len(col.messages) + 1, TIMEOUT)[-1].header.frame_id == "whole_body"
 
 
 def test_out_of_range_parameter_is_refused(planner, probe):  # type: ignore[no-untyped-def]

@@ -1,6 +1,6 @@
 """End to end: `walk.py` walks heel-toe in closed loop, headless, in lockstep, and leaves its report.
 
-One module-scoped run of `walk.py --steps 4` (with the two comparison walks) is shared by the
+One module-scoped run of `walk.py --steps 4` (with the three comparison walks) is shared by the
 assertions below; a second, shorter run checks determinism.  The acceptance criteria are the
 issue's (table 7.1 gait, 4 heel-toe steps to keep `make test` short).
 """
@@ -92,6 +92,43 @@ def test_comparison_walks_ran(summary) -> None:
         # the flat-foot baseline may be refused by the planner (out of the legs' reach at 0.6 m
         # steps): then it has no recording, and says so
         assert "energy_j" in w["metrics"] or not w["ok"], w
+
+
+def test_the_thesis_pure_walk_ran_through_the_nodes_and_the_report_shows_its_figures(walk_run, summary) -> None:
+    """walk.py's thesis-pure comparison (config/thesis.yaml, the same profile as --profile thesis) ran
+    through the three nodes with the thesis' model -- the planner published its three-mass trunk
+    (three_mass trunk model, no whole-body correction), the controller took that plan with the thesis'
+    D and eigenvector Riccati method -- and the report's thesis-pure column shows its summary figures
+    (or its fall time)."""
+    import html as html_mod
+    import re
+
+    w = summary["walks"]["thesis_pure"]
+    assert w["reason"], w
+    p = w["parameters"]
+    assert p["planner"]["whole_body_iterations"] == 0 and p["planner"]["rest_correction"] is False
+    assert p["controller"]["plan_zmp_model"] == "three_mass" and p["controller"]["output_row"] == "thesis"
+    assert p["controller"]["riccati"] == "eigen" and p["controller"]["ankle_damping"] == 0.0
+    diag = w["controller_diagnostics"]
+    assert int(float(diag["plans_taken"])) >= 1 and "contradicts" not in str(diag.get("plan_status", "")), diag
+    m = w["metrics"]
+    assert "zmp_rms_x_mm" in m, m
+    _, run_dir = walk_run
+    page = html_mod.unescape((run_dir / "report.html").read_text())
+    assert "thesis-pure (config/thesis.yaml)" in page
+    header = re.search(r"<tr>(?:(?!</tr>).)*thesis-pure \(config/thesis\.yaml\)(?:(?!</tr>).)*</tr>", page, re.S)
+    assert header is not None
+    col = [c for c in re.findall(r"<th>(.*?)</th>", header.group(0))].index("thesis-pure (config/thesis.yaml)")
+    rows = {}
+    for row in re.findall(r"<tr>(.*?)</tr>", page[header.end():], re.S):
+        cells = re.findall(r"<td[^>]*>(.*?)</td>", row, re.S)
+        if len(cells) > col:
+            rows.setdefault(cells[0], cells[col])
+    assert rows["ZMP RMS x"].startswith(f"{m['zmp_rms_x_mm']:.1f}"), rows["ZMP RMS x"]
+    assert rows["ZMP RMS y"].startswith(f"{m['zmp_rms_y_mm']:.1f}"), rows["ZMP RMS y"]
+    assert rows["completed without a fall"] == ("yes" if m["completed"] else "no")
+    if m.get("fall_time_s") is not None:
+        assert rows["fall time (into the walk)"].startswith(f"{m['fall_time_s']:.2f}")
 
 
 # summary.json metrics that measure the wall clock or the recording's length (walk.py stops the

@@ -65,7 +65,14 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_controller.preview_control import PreviewGains, PreviewLaw, gain_synthesis, offset_e, output_row
+from heeltoe_controller.preview_control import (
+    RICCATI_METHODS,
+    PreviewGains,
+    PreviewLaw,
+    gain_synthesis,
+    offset_e,
+    output_row,
+)
 from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
 from heeltoe_controller.zmp_measurement import measure_zmp
 from heeltoe_msgs_py.contract import SIDES
@@ -79,6 +86,7 @@ IDLE, WALKING, DONE, FAULT, FALLEN = "IDLE", "WALKING", "DONE", "FAULT", "FALLEN
 CONTROLLER_STATES = (IDLE, WALKING, DONE, FAULT, FALLEN)
 TRUNK_STATE_SOURCES = ("odom", "kinematics")
 PLAN_ZMP_MODELS = ("whole_body", "three_mass")
+OUTPUT_ROWS = ("three_mass", "thesis")  # D: feet held at their planned poses | eq. 5.10 literally
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
 MAX_ZMP_DELAY_TICKS = 20
@@ -144,6 +152,8 @@ class ControllerConfig:
     sensor_timeout: float = 0.05  # [s]
     trunk_state_source: str = "odom"  # odom | kinematics
     plan_zmp_model: str = "whole_body"  # whole_body | three_mass: the model of the plan's own ZMP p_plan (ε)
+    output_row: str = "three_mass"  # three_mass (feet held, D of eq. 5.10 as derived) | thesis (its literal D)
+    riccati: str = "dare"  # dare (scipy) | eigen (eq. 5.19-5.20, the thesis' eigenvector method)
     max_correction: float = 0.1  # [m]
     zmp_error_limit: float = 1.0  # [m] clip of e[k] per axis (robustness to contact chatter)
     zmp_delay_ticks: int = 0  # age of the measured ZMP [ticks] (the ideal world's is 1)
@@ -192,6 +202,10 @@ class ControllerConfig:
             raise ControllerConfigError(
                 f"plan_zmp_model = {self.plan_zmp_model!r} must be one of {PLAN_ZMP_MODELS}"
             )
+        if self.output_row not in OUTPUT_ROWS:
+            raise ControllerConfigError(f"output_row = {self.output_row!r} must be one of {OUTPUT_ROWS}")
+        if self.riccati not in RICCATI_METHODS:
+            raise ControllerConfigError(f"riccati = {self.riccati!r} must be one of {RICCATI_METHODS}")
         if self.trunk_state_source not in TRUNK_STATE_SOURCES:
             raise ControllerConfigError(
                 f"trunk_state_source = {self.trunk_state_source!r} must be one of {TRUNK_STATE_SOURCES}"
@@ -212,6 +226,21 @@ class ControllerConfig:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def plan_model_conflict(config: ControllerConfig, ref: Any) -> str:
+    """Why ``config.plan_zmp_model`` contradicts the trunk model that produced ``ref`` ("" if it
+    does not, or the plan does not say).  A whole-body-corrected trunk under ``three_mass`` is
+    "corrected" back by the controller (~5 cm at table 7.1); the thesis' three-mass trunk under
+    ``whole_body`` is fought for the whole three-mass modelling error (~8 cm RMS)."""
+    model = str(getattr(ref, "trunk_model", "") or "")
+    if not model or model == config.plan_zmp_model:
+        return ""
+    return (
+        f"plan_zmp_model = {config.plan_zmp_model!r} contradicts the plan, whose trunk comes from the "
+        f"{model!r} model (planner whole_body_iterations {'> 0' if model == 'whole_body' else '= 0'}): "
+        f"set plan_zmp_model to {model!r} or replan"
+    )
 
 
 @dataclass(frozen=True)
@@ -345,10 +374,15 @@ class PreviewController:
         ref = self._p.reference if reference is _CURRENT else reference
         if ref is not None and not isinstance(ref, ReferenceTrajectory):
             raise ControllerError(f"reference must be a ReferenceTrajectory or None, got {type(ref).__name__}")
+        why = plan_model_conflict(config, ref)
+        if why:
+            raise ControllerError(why)
         h = ref.trunk_height if ref is not None else DEFAULT_STAND_HEIGHT
-        d = output_row(self.robot, h)
+        d = output_row(self.robot, h, feet_follow_trunk=config.output_row == "thesis")
         t_start = time.perf_counter()
-        gains = gain_synthesis(config.dt, config.preview_steps, d, config.zmp_weight, config.jerk_weight)
+        gains = gain_synthesis(
+            config.dt, config.preview_steps, d, config.zmp_weight, config.jerk_weight, method=config.riccati
+        )
         ms = (time.perf_counter() - t_start) * 1e3
         E = offset_e(self.robot)
         grid = eps = deps = F = r = None

@@ -42,6 +42,7 @@ import math
 import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -57,14 +58,17 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from heeltoe_controller.controller import (
+    OUTPUT_ROWS,
     PLAN_ZMP_MODELS,
     RANGES,
+    RICCATI_METHODS,
     TRUNK_STATE_SOURCES,
     ControllerConfig,
     ControllerConfigError,
     ControllerError,
     Prepared,
     PreviewController,
+    plan_model_conflict,
 )
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.base_node import (
@@ -127,6 +131,8 @@ TUNABLE = (
     "zmp_delay_ticks",
     "approach_time",
     "plan_zmp_model",
+    "output_row",
+    "riccati",
     "force_control_gain",
     "force_control_time",
     "force_control_limit",
@@ -187,7 +193,13 @@ class ControllerNode(Node):
             "place the swing foot in odom through the measured trunk pose (false: through the planned one)"))
         self.declare_parameter("plan_zmp_model", d.plan_zmp_model, string_descriptor(
             "model of the plan's own ZMP in the preview error (whole_body: multi-body ZMP of the planned "
-            "motion; three_mass: eq. 2.3, the thesis)", choices=PLAN_ZMP_MODELS))
+            "motion; three_mass: eq. 2.3, the thesis); must be the plan's trunk model", choices=PLAN_ZMP_MODELS))
+        self.declare_parameter("output_row", d.output_row, string_descriptor(
+            "output row D of the preview model (three_mass: feet held at their planned poses; thesis: eq. 5.10 "
+            "literally, the feet moving with the trunk)", choices=OUTPUT_ROWS))
+        self.declare_parameter("riccati", d.riccati, string_descriptor(
+            "Riccati solver of the preview gains (dare: scipy; eigen: the thesis' eigenvector method, eq. 5.19-5.20)",
+            choices=RICCATI_METHODS))
         self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
             "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
         self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
@@ -230,6 +242,8 @@ class ControllerNode(Node):
         self._plan_built_gen: dict[str, int] = {}
         self._target_ref: ReferenceTrajectory | None = None
         self._plan_error = ""
+        self._latest_trunk_model = ""  # the trunk model of the newest plan received (joint trajectory frame_id)
+        self._conflicting_ref: ReferenceTrajectory | None = None  # newest plan refused for its trunk model
         self._refused_ref: ReferenceTrajectory | None = None  # the target plan last refused (logged once)
         self._plans_refused = 0
         self._plans_rejected = 0  # plans that could not be used at all (see _plan_built)
@@ -300,6 +314,10 @@ class ControllerNode(Node):
                 return SetParametersResult(successful=False, reason=f"autostart = {p.value!r} must be a bool")
         if not changes:
             return SetParametersResult(successful=True)
+        model = changes.get("plan_zmp_model")
+        if model is not None and self._latest_trunk_model and model != self._latest_trunk_model:
+            why = plan_model_conflict(replace(self._config, plan_zmp_model=model), self._latest_ref_stub())
+            return SetParametersResult(successful=False, reason=why)
         try:
             self._config_from(changes)
         except ControllerConfigError as err:
@@ -317,6 +335,11 @@ class ControllerNode(Node):
             self._start_delay = float(self.get_parameter("start_delay").value)
         if names & set(TUNABLE):
             self._config = self._config_from({})
+            pending = self._conflicting_ref
+            if pending is not None and not plan_model_conflict(self._config, pending):
+                self._target_ref = pending  # the newest plan, refused for its trunk model, fits now
+                self._conflicting_ref = None
+                self._plan_error = ""
             self.get_logger().info(f"parameters changed ({', '.join(sorted(names & set(TUNABLE)))}): new gains on the worker")
             self._sync()
 
@@ -380,7 +403,16 @@ class ControllerNode(Node):
             self._timer_period = config.dt
 
     # ---- plan --------------------------------------------------------------------------------------
+    def _latest_ref_stub(self) -> Any:
+        class _Stub:
+            trunk_model = self._latest_trunk_model
+
+        return _Stub()
+
     def _on_plan(self, topic: str, msg: Any) -> None:
+        if topic == TOPIC_PLAN_JOINT_TRAJECTORY.name:
+            frame = str(getattr(getattr(msg, "header", None), "frame_id", "") or "")
+            self._latest_trunk_model = frame if frame in PLAN_ZMP_MODELS else ""
         self._plan_msgs[topic] = msg
         self._plan_gen[topic] += 1
         if len(self._plan_msgs) == len(PLAN_TOPICS) and all(
@@ -405,6 +437,13 @@ class ControllerNode(Node):
         tz, pz, _ = convert(TOPIC_PLAN_ZMP.name, path_to_arrays)
         tc, pc, qc = convert(TOPIC_PLAN_COM.name, path_to_arrays)
         ref = ReferenceTrajectory.from_topics(self._robot, t, q, dq, tz, pz, tc, pc, qc, self.ctrl.kinematics)
+        frame = str(msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name].header.frame_id or "")
+        ref.trunk_model = frame if frame in PLAN_ZMP_MODELS else ""  # which trunk model planned it
+        why = plan_model_conflict(self._config, ref)
+        if why:
+            self._conflicting_ref = ref  # taken if plan_zmp_model is changed to fit it
+            raise ControllerError(why)
+        self._conflicting_ref = None
         self.ctrl.prepare(self._config, ref)  # fills the reference's grid cache off the tick
         return ref
 

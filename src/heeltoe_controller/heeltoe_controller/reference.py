@@ -128,6 +128,10 @@ def _check(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 class ReferenceTrajectory:
     """A plan from its topic arrays; see the module docstring.
 
+    ``trunk_model``: the trunk model that produced the plan (``whole_body`` | ``three_mass``; the
+    controller node sets it from the joint trajectory's ``header.frame_id``; "" = not said, as
+    for :meth:`from_plan`, whose callers pair plans and models on purpose, e.g. the ideal world).
+
     Args:
         robot: the robot model (masses, foot geometry).
         t: (N,) sample times [s], strictly increasing (plan time, 0 = start of the walk).
@@ -138,6 +142,8 @@ class ReferenceTrajectory:
         kinematics: an object with ``leg_fk_many(side, q6 (N,6)) -> (R, p)`` (default: a new
             :class:`heeltoe_planner.kinematics.RobotKinematics`).
     """
+
+    trunk_model: str = ""
 
     def __init__(
         self,

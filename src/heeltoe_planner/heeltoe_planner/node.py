@@ -9,7 +9,11 @@ accepted parameter change; ``/diagnostics`` at 1 Hz (steady clock) and on every 
 
 Parameters: the planner's of the contract (walking parameters of :class:`WalkParams` with their
 ranges, ``heel_toe``, ``ik_method``, ``robot_config`` read-only) plus ``max_foot_pitch`` [rad]
-(limit of the toe-off / heel-strike pitch, 0 = eq. 4.1 unlimited) and ``swing_height`` [m].
+(limit of the toe-off / heel-strike pitch, 0 = eq. 4.1 unlimited), ``swing_height`` [m], and the
+trunk model: ``whole_body_iterations`` (0 = the thesis' three-mass trunk), ``lateral_omega``
+[rad/s] (0 = the default lateral ZMP design, π/t_s = the thesis') and ``rest_correction``.  The
+joint trajectory's ``header.frame_id`` names the trunk model of the plan (``whole_body`` |
+``three_mass``).
 A change is validated in the on-set callback -- new :class:`WalkParams`, then a complete
 analytic-IK plan without the whole-body check (~20 ms), so an infeasible geometry is refused
 with the planner's reason (naming the parameter and the limit) and the old plan stays
@@ -56,14 +60,18 @@ from heeltoe_msgs_py.contract import (
 from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
 from heeltoe_planner.params import IK_METHODS, RANGES, PlanningError, WalkParams
-from heeltoe_planner.plan import MAX_FOOT_PITCH, Plan, make_plan
+from heeltoe_planner.plan import MAX_FOOT_PITCH, WHOLE_BODY_ITERATIONS, Plan, make_plan
 from heeltoe_planner.swing import SWING_HEIGHT
 
 WALK_FIELDS = tuple(RANGES) + ("heel_toe", "ik_method")
 EXTRA_RANGES = {
     "max_foot_pitch": (0.0, 1.5, "rad", "limit of the toe-off / heel-strike foot pitch (0: eq. 4.1 unlimited)"),
     "swing_height": (0.0, 0.2, "m", "lift of the swing foot above the line between its end poses"),
+    "lateral_omega": (0.0, 100.0, "rad/s", "ω3 of the lateral ZMP, eq. 3.19 (0: the default design; π/t_s: the "
+                      "thesis' design with the appendix-A correction); must lie below π/t_ds"),
 }
+MODEL_OPTIONS = ("whole_body_iterations", "rest_correction")  # the trunk model (0 / false: the thesis')
+PLAN_FIELDS = (*WALK_FIELDS, *EXTRA_RANGES, *MODEL_OPTIONS)
 
 
 def plan_messages(plan: Plan) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
@@ -71,6 +79,9 @@ def plan_messages(plan: Plan) -> tuple[JointTrajectory, Path, Path, MarkerArray]
     from heeltoe_planner.support_polygon import phase_polygons
 
     traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES)
+    # which trunk model produced the plan (whole_body | three_mass): the controller checks its
+    # plan_zmp_model against it (a joint trajectory's frame_id is otherwise unused)
+    traj.header.frame_id = str(plan.summary.get("trunk_model", ""))
     zmp = arrays_to_path(plan.t, plan.zmp)
     com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat)
     mode = "thesis" if plan.params.heel_toe else "hull"
@@ -97,8 +108,12 @@ class PlannerNode(Node):
             "ik_method", d.ik_method, string_descriptor("leg inverse kinematics (thesis 6.4)", choices=IK_METHODS)
         )
         for name, (lo, hi, unit, desc) in EXTRA_RANGES.items():
-            default = MAX_FOOT_PITCH if name == "max_foot_pitch" else SWING_HEIGHT
+            default = {"max_foot_pitch": MAX_FOOT_PITCH, "swing_height": SWING_HEIGHT}.get(name, 0.0)
             self.declare_parameter(name, float(default), float_descriptor(f"{desc} [{unit}]", lo, hi))
+        self.declare_parameter("whole_body_iterations", WHOLE_BODY_ITERATIONS, int_descriptor(
+            "passes of the whole-body ZMP correction of the trunk (0: the thesis' three-mass trunk)", 0, 10))
+        self.declare_parameter("rest_correction", True, bool_descriptor(
+            "start/end rest correction of the trunk BVP (false: the thesis' plain boundary values)"))
         self.declare_parameter(
             "robot_config",
             str(default_robot_config_path()),
@@ -144,21 +159,33 @@ class PlannerNode(Node):
     def _current(self, changes: dict[str, Any]) -> tuple[WalkParams, dict[str, float]]:
         """WalkParams and the extra planner options from the current values with ``changes`` applied."""
         values = {n: changes.get(n, self.get_parameter(n).value) for n in WALK_FIELDS}
-        extra = {n: float(changes.get(n, self.get_parameter(n).value)) for n in EXTRA_RANGES}
+        extra: dict[str, Any] = {n: float(changes.get(n, self.get_parameter(n).value)) for n in EXTRA_RANGES}
+        for n in MODEL_OPTIONS:
+            extra[n] = changes.get(n, self.get_parameter(n).value)
         return WalkParams(**values), extra
 
     @staticmethod
-    def _options(extra: dict[str, float]) -> dict[str, Any]:
+    def _options(extra: dict[str, Any], validating: bool = False) -> dict[str, Any]:
         pitch = extra["max_foot_pitch"]
-        return {"max_foot_pitch": pitch if pitch > 0.0 else None, "swing_height": extra["swing_height"]}
+        omega = extra["lateral_omega"]
+        out = {
+            "max_foot_pitch": pitch if pitch > 0.0 else None,
+            "swing_height": extra["swing_height"],
+            "lateral_omega": omega if omega > 0.0 else None,
+            "rest_correction": bool(extra["rest_correction"]),
+        }
+        if not validating:
+            out["whole_body_iterations"] = int(extra["whole_body_iterations"])
+        return out
 
     def _validate(self, parameters: list[Parameter]) -> SetParametersResult:
-        changes = {p.name: p.value for p in parameters if p.name in WALK_FIELDS or p.name in EXTRA_RANGES}
+        changes = {p.name: p.value for p in parameters if p.name in PLAN_FIELDS}
         if not changes:
             return SetParametersResult(successful=True)
         try:
             params, extra = self._current(changes)
-            make_plan(params, self.robot, whole_body=False, kinematics=self.kin, ik=self.analytic_ik, **self._options(extra))
+            make_plan(params, self.robot, whole_body=False, kinematics=self.kin, ik=self.analytic_ik,
+                      **self._options(extra, validating=True))
         except PlanningError as err:
             what = ", ".join(f"{k} = {v}" for k, v in changes.items())
             text = str(err)
@@ -173,7 +200,7 @@ class PlannerNode(Node):
         return SetParametersResult(successful=True)
 
     def _accepted(self, parameters: list[Parameter]) -> None:
-        if not any(p.name in WALK_FIELDS or p.name in EXTRA_RANGES for p in parameters):
+        if not any(p.name in PLAN_FIELDS for p in parameters):
             return
         params, extra = self._current({})
         with self._wake:
@@ -230,6 +257,7 @@ class PlannerNode(Node):
             values.update(
                 {
                     "heel_toe": plan.params.heel_toe,
+                    "trunk_model": s.get("trunk_model", ""),
                     "duration_s": f"{s['duration_s']:.3f}",
                     "samples": s["samples"],
                     "min_zmp_margin_mm": f"{1e3 * s['min_zmp_margin_m']:.2f}",

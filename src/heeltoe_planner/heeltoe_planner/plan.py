@@ -63,6 +63,7 @@ _log = logging.getLogger(__name__)
 MAX_FOOT_PITCH = 0.6  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
 WHOLE_BODY_ITERATIONS = 3  # default passes of the whole-body ZMP correction (see whole_body_correction)
 WHOLE_BODY_SENSITIVITY = 0.8  # c: whole-body ZMP shift per trunk shift with the feet fixed [-]
+TRUNK_WHOLE_BODY, TRUNK_THREE_MASS = "whole_body", "three_mass"  # the trunk model a plan publishes
 UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
 CONTACT_NAMES = {CONTACT_SWING: "swing", CONTACT_FLAT: "flat", CONTACT_HEEL: "heel", CONTACT_TOE: "toe"}
 
@@ -250,8 +251,16 @@ def plan_motion(
     swing_height: float = SWING_HEIGHT,
     max_foot_pitch: float | None = MAX_FOOT_PITCH,
     dt: float | None = None,
+    lateral_omega: float | None = None,
+    rest_correction: bool = True,
 ) -> Motion:
-    """Steps 1-5 of :func:`make_plan` (no IK) on the grid ``gait.sample_times(dt)``."""
+    """Steps 1-5 of :func:`make_plan` (no IK) on the grid ``gait.sample_times(dt)``.
+
+    ``lateral_omega`` [rad/s]: ω3 of the lateral ZMP (eq. 3.19; None: the default design, see
+    :func:`heeltoe_planner.zmp_interpolation.interpolate_zmp`; π / t_s is the thesis' design, with
+    the appendix-A correction where its parabola leaves the foot).  ``rest_correction=False``:
+    the trunk BVP (eq. 4.4-4.7) with plain Dirichlet ends, as in the thesis (the trunk then
+    starts and ends with a velocity)."""
     from heeltoe_planner.zmp_interpolation import interpolate_zmp
 
     if not isinstance(params, WalkParams):
@@ -268,7 +277,7 @@ def plan_motion(
     h = params.trunk_height
     gait = plan_gait(params, robot)
     t = gait.sample_times(dt)
-    zmp_traj = interpolate_zmp(gait, robot)
+    zmp_traj = interpolate_zmp(gait, robot, lateral_omega=lateral_omega)
     zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
     t0 = lap("gait_zmp", t0)
     transition = solve_transitions(robot, params.step_length, h, max_foot_pitch) if params.heel_toe else None
@@ -283,7 +292,8 @@ def plan_motion(
     end_xy = (0.5 * (last["l_"].x + last["r_"].x), 0.5 * (last["l_"].y + last["r_"].y))
     trunk = solve_trunk(
         t, zmp_ref, [masses["l_"], masses["r_"]], robot.trunk_mass, h, start_xy, end_xy,
-        start_time=params.start_time, end_time=params.end_time,
+        start_time=params.start_time if rest_correction else None,
+        end_time=params.end_time if rest_correction else None,
     )
     masses["trunk"] = PointMass(robot.trunk_mass, trunk.pos, trunk.acc)
     zmp3 = multi_mass_zmp([masses["l_"], masses["trunk"], masses["r_"]])
@@ -359,6 +369,8 @@ def make_plan(
     whole_body_iterations: int = WHOLE_BODY_ITERATIONS,
     kinematics: Any = None,
     ik: Any = None,
+    lateral_omega: float | None = None,
+    rest_correction: bool = True,
 ) -> Plan:
     """Plan a walk (module docstring).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError`.
 
@@ -374,6 +386,10 @@ def make_plan(
     ``whole_body_iterations``: passes of :func:`whole_body_correction` (0: the thesis'
     three-mass trunk as it is; needs ``whole_body``).  The trunk then tracks the reference with
     the real mass distribution; ``trunk_pos_three_mass`` keeps the thesis' solution.
+    ``lateral_omega`` / ``rest_correction``: see :func:`plan_motion` (None / True: the default
+    design and the start/end rest correction; π / t_s and False: the thesis' model).
+    ``summary["trunk_model"]`` names the trunk the plan publishes: ``whole_body`` (corrected)
+    or ``three_mass`` (the thesis' trunk, ``whole_body_iterations`` = 0 or ``whole_body=False``).
     ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (they are built
     from ``robot`` otherwise).
 
@@ -391,7 +407,10 @@ def make_plan(
     from heeltoe_planner.support_polygon import signed_distances
 
     tic = time.perf_counter()
-    motion = plan_motion(params, robot, swing_height=swing_height, max_foot_pitch=max_foot_pitch)
+    motion = plan_motion(
+        params, robot, swing_height=swing_height, max_foot_pitch=max_foot_pitch,
+        lateral_omega=lateral_omega, rest_correction=rest_correction,
+    )
     stages: dict[str, float] = dict(motion.stages)
 
     def lap(name: str, t0: float) -> float:
@@ -466,6 +485,9 @@ def make_plan(
         "sample_time_s": params.sample_time,
         "heel_toe": params.heel_toe,
         "ik_method": params.ik_method,
+        "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
+        "lateral_omega_rad_s": float(getattr(zmp_traj, "lateral_omega", float("nan"))),
+        "rest_correction": bool(rest_correction),
         "min_zmp_margin_m": float(np.min(margin)),
         "min_zmp_margin_t_s": float(t[int(np.argmin(margin))]),
         "max_transition_residual_m": transition.max_residual if transition is not None else 0.0,

@@ -40,12 +40,14 @@ VARIANT_LABELS = {
     "no_zmp_feedback": "zmp_feedback:=false",
     "zmp_feedback_on": "zmp_feedback:=true",
     "flat_foot": "heel_toe:=false (flat foot)",
+    "thesis_pure": "thesis-pure (config/thesis.yaml)",
 }
 
 # comparison rows: (label, metrics key, unit, format)
 COMPARISON_ROWS: tuple[tuple[str, str, str, str], ...] = (
     ("completed without a fall", "completed", "", ""),
     ("steps completed", "steps_completed", "", "d"),
+    ("fall time (into the walk)", "fall_time_s", "s", ".2f"),
     ("ZMP RMS x", "zmp_rms_x_mm", "mm", ".1f"),
     ("ZMP RMS y", "zmp_rms_y_mm", "mm", ".1f"),
     ("ZMP inside support polygon", "zmp_inside_fraction", "%", "pct"),
@@ -426,7 +428,9 @@ def _comparison_html(metrics: Mapping[str, Any], comparisons: Mapping[str, Mappi
     return _table(rows, header) + (
         '<p class="small">Ratios in parentheses are relative to this walk. Variants: '
         "<code>zmp_feedback:=false/true</code> (preview control without / with the measured-ZMP "
-        "feedback: whichever this walk did not use), <code>heel_toe:=false</code> (flat-foot baseline).</p>"
+        "feedback: whichever this walk did not use), <code>heel_toe:=false</code> (flat-foot baseline), "
+        "thesis-pure (<code>walk.py --profile thesis</code>: the thesis' model end to end, every aid beyond "
+        "it off; README \"Status\" says where and why it falls, if it does).</p>"
     )
 
 
