@@ -17,10 +17,11 @@ Exit code 0 if and only if the walk succeeded; otherwise one line says why.
 
 Examples::
 
-    python walk.py                                   # table 7.1 walk + the two comparison walks
+    python walk.py                                   # table 7.1 walk + the three comparison walks
     python walk.py --steps 4 --no-compare
     python walk.py --param planner.step_length:=0.4 --param controller.preview_time:=1.2
     python walk.py --push 5.5:60,0 --realtime
+    python walk.py --profile thesis --steps 4         # the thesis' own model (config/thesis.yaml)
 """
 
 from __future__ import annotations
