@@ -20,12 +20,13 @@ records the parameters each node ran with, read back from the nodes once they ar
 
 Examples::
 
-    python walk.py                                   # table 7.1 walk + the two comparison walks
+    python walk.py                                   # table 7.1 walk + the three comparison walks
     python walk.py --steps 4 --no-compare
     python walk.py --param planner.step_length:=0.4 --param controller.preview_time:=1.2
     python walk.py --push 5.5:60,0 --realtime
     python walk.py --steps 4 --lockstep-relay drop:obs@3.5,dup:cmd@4.0,delay:obs@4.5:0.3
     ip netns exec B python walk.py --node-prefix "sim=ip netns exec A"   # see the README, multi-host
+    python walk.py --profile thesis --steps 4         # the thesis' own model (config/thesis.yaml)
 """
 
 from __future__ import annotations
@@ -124,6 +125,14 @@ def unknown_parameters(params: dict[str, dict[str, Any]], declared: dict[str, tu
             if name not in declared[key]:
                 reasons.append(unknown_parameter_reason(key, name, declared[key]))
     return "; ".join(reasons)
+
+
+def load_profile(name: str) -> dict[str, dict[str, Any]]:
+    """config/<name>.yaml as per-node overrides ({"planner": {...}, "controller": {...}, ...})."""
+    path = CONFIG / f"{name}.yaml"
+    if not path.is_file():
+        raise SystemExit(f"--profile {name}: no {path}")
+    return {key: load_yaml_params(path, node) for key, (_, node, _) in NODES.items()}
 
 
 def parse_push(text: str) -> tuple[float, float, float]:
@@ -589,6 +598,8 @@ def main(argv: list[str] | None = None) -> int:
                          "tick-exact (repeatable)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs", help="where runs/<timestamp>/ goes")
     ap.add_argument("--steps", type=int, default=None, help="number of steps (planner n_steps)")
+    ap.add_argument("--profile", default=None, metavar="NAME",
+                    help="parameter profile config/NAME.yaml on top of the node yamls (thesis: the thesis' model)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
@@ -605,6 +616,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit("--push: at most 10 pushes (they are published up front on a depth-10 topic)")
     if args.steps is not None:
         params["planner"]["n_steps"] = args.steps
+    if args.profile:
+        for key, prof in load_profile(args.profile).items():  # explicit --param wins
+            params[key] = {**prof, **params.get(key, {})}
     unknown = unknown_parameters(params)
     if unknown:  # refused before anything starts: one line, exit code 2
         print(unknown, file=sys.stderr)
@@ -654,6 +668,8 @@ def main(argv: list[str] | None = None) -> int:
                 ("zmp_feedback_on" if not feedback else "no_zmp_feedback"): {"controller": {"zmp_feedback": not feedback}},
                 "flat_foot": {"planner": {"heel_toe": False}},
             }
+            if args.profile != "thesis":  # the thesis' own model (config/thesis.yaml), side by side
+                variants["thesis_pure"] = load_profile("thesis")
             for name, extra in variants.items():
                 p2 = {k: dict(v) for k, v in params.items()}
                 for k, v in extra.items():

@@ -14,7 +14,9 @@ time, see :meth:`~heeltoe_planner.gait.Gait.sample_times`):
 5. trunk (eq. 4.3-4.7, 2.3-2.4) as one boundary value problem, starting and ending at rest --
    :func:`heeltoe_planner.three_mass.solve_trunk`;
 6. joints: the sole pose relative to the (upright) trunk, ``R = Ry(φ)``, ``p = p_sole - p_trunk``,
-   through the leg IK named by ``params.ik_method`` (6.4), vectorised over all samples;
+   through the leg IK named by ``params.ik_method`` (6.4), vectorised over all samples; FK(q)
+   is checked against every target and a plan that misses one by more than
+   :data:`IK_POSITION_TOLERANCE` (1 mm) / :data:`IK_ORIENTATION_TOLERANCE` (0.01 rad) is refused;
 7. joint velocities, eq. (6.12)-(6.13): ``q̇ = J(q)⁻¹ [v_sole - v_trunk; (0, φ̇, 0)]`` with the
    6x6 leg Jacobian relative to base_link (:mod:`heeltoe_planner.joint_velocities`), from the
    feet's analytic velocities and the trunk's discrete ones.
@@ -61,6 +63,7 @@ _log = logging.getLogger(__name__)
 MAX_FOOT_PITCH = 0.6  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
 WHOLE_BODY_ITERATIONS = 3  # default passes of the whole-body ZMP correction (see whole_body_correction)
 WHOLE_BODY_SENSITIVITY = 0.8  # c: whole-body ZMP shift per trunk shift with the feet fixed [-]
+TRUNK_WHOLE_BODY, TRUNK_THREE_MASS = "whole_body", "three_mass"  # the trunk model a plan publishes
 UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
 CONTACT_NAMES = {CONTACT_SWING: "swing", CONTACT_FLAT: "flat", CONTACT_HEEL: "heel", CONTACT_TOE: "toe"}
 
@@ -106,6 +109,9 @@ class Plan:
     """base_link of the thesis' three-mass solution before the whole-body correction (N, 3)."""
     whole_body_zmp: np.ndarray | None = field(default=None, repr=False)
     """Multi-body ZMP (N, 2) of the final joint motion on the URDF (None if not computed)."""
+    three_mass_zmp_published: np.ndarray | None = field(default=None, repr=False)
+    """Eq. (2.3) of the published trunk (after the whole-body correction) and the feet (N, 2);
+    ``three_mass_zmp`` is that of the pre-correction (thesis) trunk."""
 
     @property
     def duration(self) -> float:
@@ -173,6 +179,20 @@ def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) ->
     return out
 
 
+IK_POSITION_TOLERANCE = 1e-3  # [m] a plan whose FK(q) misses a sole target by more is refused
+IK_ORIENTATION_TOLERANCE = 0.01  # [rad] the same for the sole orientation (geodesic angle)
+
+
+def _fk_errors(kin: Any, side: str, q6: np.ndarray, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """|FK(q)_p - p| [m] and the geodesic angle between FK(q)_R and R [rad], per sample (N,)."""
+    R_fk, p_fk = kin.geometry.fk_many(side, q6)
+    dp = np.linalg.norm(p_fk - p, axis=1)
+    M = np.einsum("nji,njk->nik", R_fk, R)  # R_fkᵀ R
+    c = 0.5 * (M[:, 0, 0] + M[:, 1, 1] + M[:, 2, 2] - 1.0)  # cos θ
+    s = 0.5 * np.linalg.norm(np.stack([M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], 1), axis=1)
+    return dp, np.arctan2(s, c)  # θ, accurate near 0 too
+
+
 def _ik_failure(
     err: Exception, side: str, plan_t: np.ndarray, gait: Gait, p_rel: np.ndarray, robot: RobotParams, params: WalkParams
 ) -> InfeasibleGaitError:
@@ -231,8 +251,16 @@ def plan_motion(
     swing_height: float = SWING_HEIGHT,
     max_foot_pitch: float | None = MAX_FOOT_PITCH,
     dt: float | None = None,
+    lateral_omega: float | None = None,
+    rest_correction: bool = True,
 ) -> Motion:
-    """Steps 1-5 of :func:`make_plan` (no IK) on the grid ``gait.sample_times(dt)``."""
+    """Steps 1-5 of :func:`make_plan` (no IK) on the grid ``gait.sample_times(dt)``.
+
+    ``lateral_omega`` [rad/s]: ω3 of the lateral ZMP (eq. 3.19; None: the default design, see
+    :func:`heeltoe_planner.zmp_interpolation.interpolate_zmp`; π / t_s is the thesis' design, with
+    the appendix-A correction where its parabola leaves the foot).  ``rest_correction=False``:
+    the trunk BVP (eq. 4.4-4.7) with plain Dirichlet ends, as in the thesis (the trunk then
+    starts and ends with a velocity)."""
     from heeltoe_planner.zmp_interpolation import interpolate_zmp
 
     if not isinstance(params, WalkParams):
@@ -249,7 +277,7 @@ def plan_motion(
     h = params.trunk_height
     gait = plan_gait(params, robot)
     t = gait.sample_times(dt)
-    zmp_traj = interpolate_zmp(gait, robot)
+    zmp_traj = interpolate_zmp(gait, robot, lateral_omega=lateral_omega)
     zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
     t0 = lap("gait_zmp", t0)
     transition = solve_transitions(robot, params.step_length, h, max_foot_pitch) if params.heel_toe else None
@@ -264,7 +292,8 @@ def plan_motion(
     end_xy = (0.5 * (last["l_"].x + last["r_"].x), 0.5 * (last["l_"].y + last["r_"].y))
     trunk = solve_trunk(
         t, zmp_ref, [masses["l_"], masses["r_"]], robot.trunk_mass, h, start_xy, end_xy,
-        start_time=params.start_time, end_time=params.end_time,
+        start_time=params.start_time if rest_correction else None,
+        end_time=params.end_time if rest_correction else None,
     )
     masses["trunk"] = PointMass(robot.trunk_mass, trunk.pos, trunk.acc)
     zmp3 = multi_mass_zmp([masses["l_"], masses["trunk"], masses["r_"]])
@@ -340,6 +369,8 @@ def make_plan(
     whole_body_iterations: int = WHOLE_BODY_ITERATIONS,
     kinematics: Any = None,
     ik: Any = None,
+    lateral_omega: float | None = None,
+    rest_correction: bool = True,
 ) -> Plan:
     """Plan a walk (module docstring).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError`.
 
@@ -355,14 +386,20 @@ def make_plan(
     ``whole_body_iterations``: passes of :func:`whole_body_correction` (0: the thesis'
     three-mass trunk as it is; needs ``whole_body``).  The trunk then tracks the reference with
     the real mass distribution; ``trunk_pos_three_mass`` keeps the thesis' solution.
+    ``lateral_omega`` / ``rest_correction``: see :func:`plan_motion` (None / True: the default
+    design and the start/end rest correction; π / t_s and False: the thesis' model).
+    ``summary["trunk_model"]`` names the trunk the plan publishes: ``whole_body`` (corrected)
+    or ``three_mass`` (the thesis' trunk, ``whole_body_iterations`` = 0 or ``whole_body=False``).
     ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (they are built
     from ``robot`` otherwise).
 
     Summary keys: duration_s, samples, sample_time_s, heel_toe, ik_method, min_zmp_margin_m
     (signed distance of the reference ZMP to the support polygon, > 0 inside), max_transition_
-    residual_m, three_mass_zmp_error_max_m, rest_correction_max_m, min_sole_height_m (lowest
+    residual_m, three_mass_zmp_error_max_m (eq. 2.3 of the pre-correction trunk vs the reference),
+    published_three_mass_zmp_error_max_m / _rms_m (of the published trunk), rest_correction_max_m, min_sole_height_m (lowest
     point of any sole), max_contact_edge_height_m (|height| of the edges in contact),
-    max_joint_speed_rad_s, whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
+    max_joint_speed_rad_s, ik_fk_position_error_max_m / ik_fk_orientation_error_max_rad (the
+    IK's worst miss, checked against the tolerances), whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
     in timing_ms).
     """
     from heeltoe_planner.inverse_kinematics import IKError, make_ik
@@ -370,7 +407,10 @@ def make_plan(
     from heeltoe_planner.support_polygon import signed_distances
 
     tic = time.perf_counter()
-    motion = plan_motion(params, robot, swing_height=swing_height, max_foot_pitch=max_foot_pitch)
+    motion = plan_motion(
+        params, robot, swing_height=swing_height, max_foot_pitch=max_foot_pitch,
+        lateral_omega=lateral_omega, rest_correction=rest_correction,
+    )
     stages: dict[str, float] = dict(motion.stages)
 
     def lap(name: str, t0: float) -> float:
@@ -403,12 +443,27 @@ def make_plan(
         base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
         t0 = lap("whole_body_correction", t0)
     q = np.zeros((n, 12))
+    ik_err = {"position": 0.0, "orientation": 0.0}
     for j, side in enumerate(SIDES):
         R, p_rel = _sole_targets(feet[side].pose, base_pos)
         try:
             q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
         except IKError as err:
             raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
+        dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel)
+        ik_err["position"] = max(ik_err["position"], float(np.max(dp)))
+        ik_err["orientation"] = max(ik_err["orientation"], float(np.max(dr)))
+        bad = np.flatnonzero((dp > IK_POSITION_TOLERANCE) | (dr > IK_ORIENTATION_TOLERANCE))
+        if bad.size:
+            k = int(bad[0])
+            raise _ik_failure(
+                IKError(
+                    f"sample {k} of {n}: FK(q) misses the {side}sole target by {1e3 * dp[k]:.3f} mm / "
+                    f"{dr[k]:.4f} rad (tolerance {1e3 * IK_POSITION_TOLERANCE:g} mm / {IK_ORIENTATION_TOLERANCE:g} "
+                    f"rad; {bad.size} samples miss)"
+                ),
+                side, t, gait, p_rel, robot, params,
+            )
     t0 = lap("ik", t0)
 
     dq = np.zeros((n, 12))
@@ -430,6 +485,9 @@ def make_plan(
         "sample_time_s": params.sample_time,
         "heel_toe": params.heel_toe,
         "ik_method": params.ik_method,
+        "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
+        "lateral_omega_rad_s": float(getattr(zmp_traj, "lateral_omega", float("nan"))),
+        "rest_correction": bool(rest_correction),
         "min_zmp_margin_m": float(np.min(margin)),
         "min_zmp_margin_t_s": float(t[int(np.argmin(margin))]),
         "max_transition_residual_m": transition.max_residual if transition is not None else 0.0,
@@ -438,6 +496,8 @@ def make_plan(
         "min_sole_height_m": low,
         "max_contact_edge_height_m": edge,
         "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
+        "ik_fk_position_error_max_m": ik_err["position"],
+        "ik_fk_orientation_error_max_rad": ik_err["orientation"],
         "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),
     }
     if transition is not None:
@@ -454,6 +514,11 @@ def make_plan(
             summary["whole_body_correction_rms_m"] = wb_history
             summary["whole_body_trunk_shift_max_m"] = float(np.max(np.abs(base_pos - base_three_mass)))
         t0 = lap("whole_body_zmp", t0)
+    zmp3_pub = multi_mass_zmp(
+        [motion.masses["l_"], PointMass(robot.trunk_mass, base_pos, base_acc), motion.masses["r_"]]
+    )
+    summary["published_three_mass_zmp_error_max_m"] = float(np.max(np.abs(zmp3_pub - trunk.zmp)))
+    summary["published_three_mass_zmp_error_rms_m"] = float(np.sqrt(np.mean(np.sum((zmp3_pub - trunk.zmp) ** 2, axis=1))))
     summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
     summary["timing_ms"] = dict(stages)
 
@@ -482,6 +547,7 @@ def make_plan(
         summary=summary,
         trunk_pos_three_mass=base_three_mass,
         whole_body_zmp=wb_zmp,
+        three_mass_zmp_published=zmp3_pub,
     )
     _log.info(plan.summary_line())
     return plan
