@@ -128,6 +128,7 @@ SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change unde
 CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Joint servo")
 WRENCH_AVERAGE = True  # F/T reading averaged over the control period (see "Force-torque sensors")
 COMMAND_AT_END = True  # a command is the reference at the END of its control period (see "Joint servo")
+FAST_STEP = True  # step(): the per-physics-step F/T sums by _feet_fast (bit-identical to _foot_wrench, faster)
 SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
 SETTLE_HOLD = 0.2  # [s] then held, before t = 0
 FIXED_BASE_CLEARANCE = 0.3  # [m] feet above the ground when fixed_base
@@ -354,9 +355,16 @@ class PyBulletBackend:
         moving = bool(np.any(slope != 0.0))
         cid = self._cid
         acc = np.zeros(12) if WRENCH_AVERAGE else None
-        for i in range(self.substeps):
+        fast = FAST_STEP and acc is not None
+        acc_f = [0.0] * 12
+        last_feet = None
+        n = self.substeps
+        if fast:  # every physics step's servo reference at once (the same products and sums)
+            offsets = np.arange(n if moving else 1) * self.physics_dt
+            refs = np.clip(start + slope * offsets[:, None], self._lower, self._upper)
+        for i in range(n):
             if i == 0 or moving:
-                q_ref = np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
+                q_ref = refs[i] if fast else np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
                 self._apply_targets(q_ref, slope)
             if self._push_steps > 0:
                 com = p.getBasePositionAndOrientation(self._body, physicsClientId=cid)[0]
@@ -364,13 +372,18 @@ class PyBulletBackend:
                 self._push_steps -= 1
             p.stepSimulation(physicsClientId=cid)
             if acc is not None:
-                for j, side in enumerate(SIDES):
-                    w = self._foot_wrench(side)[0]
-                    acc[6 * j : 6 * j + 3] += w.force
-                    acc[6 * j + 3 : 6 * j + 6] += w.torque
+                if fast:  # the last step's contacts and sole poses are the observation's (same state)
+                    last_feet = self._feet_fast(acc_f, full=i == n - 1)
+                else:
+                    for j, side in enumerate(SIDES):
+                        w = self._foot_wrench(side)[0]
+                        acc[6 * j : 6 * j + 3] += w.force
+                        acc[6 * j + 3 : 6 * j + 6] += w.torque
+        if fast:
+            acc = np.array(acc_f)
         self._ref_end = end
         self._tick += 1
-        self._last = self._observe(None if acc is None else acc / self.substeps)
+        self._last = self._observe(None if acc is None else acc / self.substeps, last_feet)
         return self._last
 
     def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
@@ -454,6 +467,8 @@ class PyBulletBackend:
         # base_link frame relative to the base inertial frame (what PyBullet reports as the base pose)
         self._base_from_com = p.invertTransform(info[3], info[4])
         self._foot_corners = self._foot_corner_points()
+        self._fast_links = [self._ankle_link[s] for s in SIDES]
+        self._fast_links_full = [link for s in SIDES for link in (self._ankle_link[s], self._sole_link[s])]
 
     def _foot_corner_points(self) -> np.ndarray:
         """The 8 corners of a foot box in its ankle frame [m]."""
@@ -546,7 +561,66 @@ class PyBulletBackend:
         sole_pose = np.array([sole[4][0], sole[4][1], sole[4][2], pitch_of(sole_R)])
         return Wrench(force=R.T @ force, torque=R.T @ moment), pts, sole_pose
 
-    def _observe(self, mean_wrench: np.ndarray | None = None) -> Observation:
+    def _feet_fast(self, acc: list[float], full: bool) -> list[tuple[np.ndarray, np.ndarray]] | None:
+        """Add both feet's sensor wrenches (l: force, torque, r: force, torque) to ``acc`` [12],
+        exactly as :meth:`_foot_wrench` computes them (the same floating-point operations in
+        the same order, tested bit for bit), with one ``getLinkStates`` and one
+        ``getContactPoints`` call for both feet and plain-float arithmetic instead of small
+        numpy arrays (``FAST_STEP``).  With ``full``, also returns per foot what
+        :meth:`_observe` needs: (contact points (K, 3), sole pose) -- the observation's
+        own, taken in the same state."""
+        cid, body = self._cid, self._body
+        links = self._fast_links_full if full else self._fast_links
+        states = p.getLinkStates(body, links, computeForwardKinematics=1, physicsClientId=cid)
+        contacts = p.getContactPoints(body, self._ground, physicsClientId=cid)
+        stride = 2 if full else 1
+        extra = [] if full else None
+        for j, side in enumerate(SIDES):
+            ankle = states[stride * j]
+            link = self._ankle_link[side]
+            ax, ay, az = ankle[4]
+            mine = [c for c in contacts if c[3] == link and c[4] == -1]
+            sx = sy = sz = tx = ty = tz = 0.0
+            for n_c, c in enumerate(mine):
+                px, py, pz = c[6]
+                nx, ny, nz = c[7]
+                fn, f1, f2 = c[9], c[10], c[12]
+                d1x, d1y, d1z = c[11]
+                d2x, d2y, d2z = c[13]
+                fx = fn * nx - f1 * d1x - f2 * d2x  # ground on foot (see _foot_wrench)
+                fy = fn * ny - f1 * d1y - f2 * d2y
+                fz = fn * nz - f1 * d1z - f2 * d2z
+                rx, ry, rz = px - ax, py - ay, pz - az
+                mx, my, mz = ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx  # np.cross's order
+                if n_c == 0:  # numpy's sum over axis 0 starts from the first row
+                    sx, sy, sz, tx, ty, tz = fx, fy, fz, mx, my, mz
+                else:
+                    sx += fx
+                    sy += fy
+                    sz += fz
+                    tx += mx
+                    ty += my
+                    tz += mz
+            m = p.getMatrixFromQuaternion(ankle[5])  # R row-major; R.T @ v, numpy's order
+            o = 6 * j
+            acc[o] += m[0] * sx + m[3] * sy + m[6] * sz
+            acc[o + 1] += m[1] * sx + m[4] * sy + m[7] * sz
+            acc[o + 2] += m[2] * sx + m[5] * sy + m[8] * sz
+            acc[o + 3] += m[0] * tx + m[3] * ty + m[6] * tz
+            acc[o + 4] += m[1] * tx + m[4] * ty + m[7] * tz
+            acc[o + 5] += m[2] * tx + m[5] * ty + m[8] * tz
+            if extra is not None:
+                pts = np.array([c[6] for c in mine], dtype=float) if mine else np.zeros((0, 3))
+                sole = states[stride * j + 1]
+                sole_pose = np.array([sole[4][0], sole[4][1], sole[4][2], pitch_of(_rot(sole[5]))])
+                extra.append((pts, sole_pose))
+        return extra
+
+    def _observe(
+        self,
+        mean_wrench: np.ndarray | None = None,
+        feet: list[tuple[np.ndarray, np.ndarray]] | None = None,
+    ) -> Observation:
         cid = self._cid
         states = p.getJointStates(self._body, self._joints, physicsClientId=cid)
         q = np.array([s[0] for s in states])
@@ -561,7 +635,10 @@ class PyBulletBackend:
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
         for j, side in enumerate(SIDES):
-            wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
+            if feet is not None and mean_wrench is not None:  # from step()'s last physics step, this same state
+                contacts[side], soles[side] = feet[j][0], feet[j][1]
+            else:
+                wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
             if mean_wrench is not None:
                 wrenches[side] = Wrench(force=mean_wrench[6 * j : 6 * j + 3], torque=mean_wrench[6 * j + 3 : 6 * j + 6])
         return Observation(
