@@ -574,7 +574,7 @@ class PyBulletBackend:
         states = p.getLinkStates(body, links, computeForwardKinematics=1, physicsClientId=cid)
         contacts = p.getContactPoints(body, self._ground, physicsClientId=cid)
         stride = 2 if full else 1
-        extra = [] if full else None
+        extra: list[tuple[np.ndarray, np.ndarray]] | None = [] if full else None
         for j, side in enumerate(SIDES):
             ankle = states[stride * j]
             link = self._ankle_link[side]
