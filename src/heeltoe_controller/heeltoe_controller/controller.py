@@ -629,7 +629,7 @@ class PreviewController:
         else:
             out = self._static_output(zmp_meas, t, p_base)
         cmd = out.command
-        if not (np.all(np.isfinite(cmd.position)) and np.all(np.isfinite(cmd.velocity))):
+        if not (np.isfinite(cmd.position).all() and np.isfinite(cmd.velocity).all()):
             self.stats.invalid_observations += 1
             return self._hold("command not finite", t)
         self._last_safe = cmd
@@ -676,12 +676,12 @@ class PreviewController:
                 e = np.clip(e, -lim_e, lim_e)
         else:
             e = e_model
-        saturated = bool(np.any(np.abs(law.X[0]) >= self._p.config.max_correction))
+        saturated = bool((np.abs(law.X[0]) >= self._p.config.max_correction).any())
         law.step(e, deps[k + 1 : k + 1 + n], integrate=not saturated)
         lim = self._p.config.max_correction
         X = law.X
         over = np.abs(X[0]) > lim
-        if np.any(over):
+        if over.any():
             self.stats.saturated_corrections += 1
             X[0] = np.clip(X[0], -lim, lim)
             out_vel = over & (X[1] * X[0] > 0.0)
@@ -1206,8 +1206,11 @@ def _invalid_field(obs: Observation) -> str | None:
         ("base_orientation", obs.base_orientation),
         ("base_linear_velocity", obs.base_linear_velocity),
     )
-    if np.isfinite(np.concatenate([np.ravel(np.asarray(v, dtype=float)) for _, v in fields])).all():
-        return None  # the common case: one check instead of ten
+    try:  # the common case: one check instead of ten (1-D float arrays, as the sim and the node give)
+        if np.isfinite(np.concatenate([v for _, v in fields])).all():
+            return None
+    except (TypeError, ValueError):  # other shapes or types: the field-by-field check below
+        pass
     for name, v in fields:
         a = np.asarray(v, dtype=float)
         if not np.isfinite(a).all():

@@ -110,7 +110,7 @@ def measure_zmp(
         R, p = ankle_poses[side]
         cop, fz = foot_cop(w.force, w.torque, R, p)
         fzs[side] = fz
-        if fz > contact_force_threshold and np.all(np.isfinite(cop)):
+        if fz > contact_force_threshold and math.isfinite(cop[0]) and math.isfinite(cop[1]):
             cops[side] = cop
             num += fz * cop
             den += fz

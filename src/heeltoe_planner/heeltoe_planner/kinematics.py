@@ -195,7 +195,7 @@ class LegGeometry:
     def fk(self, side: str, q6: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Pose (R (3x3), p (3,) [m]) of ``<side>sole`` in base_link for the leg joints ``q6``."""
         hy = self.hip_y[side]
-        q1, q2, q3, q4, q5, q6_ = (float(v) for v in q6)
+        q1, q2, q3, q4, q5, q6_ = q6.tolist() if isinstance(q6, np.ndarray) else (float(v) for v in q6)
         lt, ls, ah = self.thigh_length, self.shank_length, self.ankle_height
         c1, s1 = math.cos(q1), math.sin(q1)
         c2, s2 = math.cos(q2), math.sin(q2)
