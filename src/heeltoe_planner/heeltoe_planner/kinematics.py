@@ -515,22 +515,48 @@ class RobotKinematics:
         com = np.empty((n, 3))
         ang = np.empty((n, 3))
         model, data = self.model, self.data
-        qfull = np.empty(model.nq)
-        vfull = np.empty(model.nv)
+        # every sample's configuration and velocity at once (the same arithmetic as one
+        # rotation_matrix_from_quat(q).T @ v per sample, element for element), then one
+        # Pinocchio call per sample
+        qfull = np.empty((n, model.nq))
+        vfull = np.empty((n, model.nv))
+        qfull[:, :3] = pos
+        qfull[:, 3:7] = quat
+        qfull[:, self._q_index] = qj
+        R = _rotation_matrices_from_quat(quat)
+        for col, vec in ((0, dpos), (3, omega_odom)):
+            for i in range(3):  # (Rᵀ v)_i = R_0i v_0 + R_1i v_1 + R_2i v_2
+                vfull[:, col + i] = R[:, 0, i] * vec[:, 0] + R[:, 1, i] * vec[:, 1] + R[:, 2, i] * vec[:, 2]
+        vfull[:, self._v_index] = dqj
+        centroidal, com0 = pin.computeCentroidalMomentum, data.com  # data.com: a live view of Pinocchio's vector
         for k in range(n):
-            qfull[:3] = pos[k]
-            qfull[3:7] = quat[k]
-            qfull[self._q_index] = qj[k]
-            Rt = rotation_matrix_from_quat(quat[k]).T
-            vfull[:3] = Rt @ dpos[k]
-            vfull[3:6] = Rt @ omega_odom[k]
-            vfull[self._v_index] = dqj[k]
-            pin.computeCentroidalMomentum(model, data, qfull, vfull)
-            com[k] = data.com[0]
-            ang[k] = data.hg.angular
+            ang[k] = centroidal(model, data, qfull[k], vfull[k]).angular
+            com[k] = com0[0]
         ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
         dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
         return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+
+
+def _rotation_matrices_from_quat(quat: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w): :func:`rotation_matrix_from_quat`
+    vectorised, the same floating-point operations element for element (bit-identical)."""
+    x, y, z, w = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    nrm = np.sqrt(x * x + y * y + z * z + w * w)
+    if np.any(nrm == 0.0) or not np.all(np.isfinite(nrm)):
+        k = int(np.flatnonzero((nrm == 0.0) | ~np.isfinite(nrm))[0])
+        rotation_matrix_from_quat(quat[k])  # raises with its message
+    x, y, z, w = x / nrm, y / nrm, z / nrm, w / nrm
+    R = np.empty((quat.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - z * w)
+    R[:, 0, 2] = 2 * (x * z + y * w)
+    R[:, 1, 0] = 2 * (x * y + z * w)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - x * w)
+    R[:, 2, 0] = 2 * (x * z - y * w)
+    R[:, 2, 1] = 2 * (y * z + x * w)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
 
 
 def zmp_from_momentum_rate(
