@@ -7,7 +7,9 @@ Figures (all measured in this one run, so the ratios are meaningful):
 * ``controller.tick_us_p50`` / ``_p99``: the whole ``PreviewController.update`` (validation,
   trunk estimate, leg FK, measured ZMP, preview step, analytic IK of both legs) on the table 7.1
   reference with the ideal three-mass world in the loop; ``controller.tick_p99_over_target`` =
-  p99 / 500 µs.
+  p99 / 500 µs; ``controller.tick_cpu_us_p50`` / ``_p99`` the same ticks' CPU time
+  (``time.thread_time``: what the code costs, without the preemption of a shared machine, whose
+  wall-clock p99 it otherwise measures).
 * ``controller.preview_update_us``: the bare preview step (both axes) -- anchor 21 µs (numpy);
   ``controller.preview_update_over_anchor`` = measured / 21 µs.
 * ``controller.ideal_rms_x_mm`` / ``_y_mm``: true ZMP tracking RMS with the ideal world, 1.6 s;
@@ -79,11 +81,24 @@ def run() -> dict[str, float]:
     out["controller.reference_is_synthetic"] = synthetic
     cfg = ControllerConfig(zmp_delay_ticks=1, plan_zmp_model="three_mass")  # the ideal world: three-mass ZMP, one tick late
     ctrl = PreviewController(robot, ref, cfg, kin)
+    cpu_s: list[float] = []
+    update = ctrl.update
+
+    def timed_update(obs: Any, t: float) -> Any:  # the tick's CPU time (thread_time: no preemption)
+        c0 = time.thread_time()
+        res = update(obs, t)
+        cpu_s.append(time.thread_time() - c0)
+        return res
+
+    ctrl.update = timed_update  # type: ignore[method-assign]
     gc.collect()
     log = run_closed_loop(ctrl, IdealThreeMassWorld(robot, ref, cfg.dt))
     us = 1e6 * log.tick_s
     out["controller.tick_us_p50"] = round(float(np.percentile(us, 50)), 1)
     out["controller.tick_us_p99"] = round(float(np.percentile(us, 99)), 1)
+    cpu_us = 1e6 * np.asarray(cpu_s)
+    out["controller.tick_cpu_us_p50"] = round(float(np.percentile(cpu_us, 50)), 1)
+    out["controller.tick_cpu_us_p99"] = round(float(np.percentile(cpu_us, 99)), 1)
     out["controller.tick_p99_over_target"] = round(out["controller.tick_us_p99"] / TARGET_TICK_US, 3)
     rms = 1e3 * log.rms()
     out["controller.ideal_rms_x_mm"] = round(float(rms[0]), 3)

@@ -15,6 +15,10 @@
   with the BVP's own discrete derivative the error is at rounding level, reported as
   ``planner.zmp_error_discrete_mm``).  The reference is ch. 3's ZMP plus the start/end rest
   correction (``planner.rest_correction_mm``).
+* ``planner.whole_body_zmp_ms``: :meth:`RobotKinematics.whole_body_zmp` of the table 7.1 plan
+  (2701 samples, one Pinocchio centroidal-momentum call each), median of 5;
+  ``planner.whole_body_zmp_ms_reference_path`` the per-sample Python loop it replaced (kept
+  here), side by side; ``planner.whole_body_zmp_identical`` 1.0 if both agree bit for bit.
 * plan figures: ``planner.whole_body_zmp_error_rms_mm`` / ``_max_mm`` (the three-mass model's
   error on the URDF's real mass distribution), ``planner.transition_residual_m``,
   ``planner.min_zmp_margin_mm``, ``planner.theta_i_deg`` (used) and ``planner.theta_i_thesis_deg``
@@ -86,12 +90,61 @@ def _drake(t: np.ndarray, zmp: np.ndarray, h: float, x0: np.ndarray, r_weight: f
     return ms, float(np.max(zmp_err)), float(np.sqrt(np.mean(zmp_err**2)))
 
 
+def _whole_body_zmp_per_sample(kin: Any, t: np.ndarray, pos: np.ndarray, quat: np.ndarray, qj: np.ndarray) -> np.ndarray:
+    """The whole-body ZMP as :meth:`RobotKinematics.whole_body_zmp` computed it before it was
+    vectorised (one quaternion -> matrix and two mat-vecs per sample in Python): the reference
+    of ``planner.whole_body_zmp_ms_reference_path`` (bench only; the same result bit for bit)."""
+    import pinocchio as pin
+
+    from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+    from heeltoe_planner.kinematics import zmp_from_momentum_rate
+
+    n = t.size
+    quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    flip = np.cumprod(np.where(np.einsum("ij,ij->i", quat[1:], quat[:-1]) < 0.0, -1.0, 1.0))
+    quat[1:] *= flip[:, None]
+    dpos = np.gradient(pos, t, axis=0, edge_order=2)
+    dquat = np.gradient(quat, t, axis=0, edge_order=2)
+    dqj = np.gradient(qj, t, axis=0, edge_order=2)
+    qv, qw = quat[:, :3], quat[:, 3:]
+    dv, dw = dquat[:, :3], dquat[:, 3:]
+    omega_odom = 2.0 * (qw * dv - dw * qv - np.cross(dv, qv))
+    com = np.empty((n, 3))
+    ang = np.empty((n, 3))
+    model, data = kin.model, kin.data
+    qfull = np.empty(model.nq)
+    vfull = np.empty(model.nv)
+    for k in range(n):
+        qfull[:3] = pos[k]
+        qfull[3:7] = quat[k]
+        qfull[kin._q_index] = qj[k]
+        Rt = rotation_matrix_from_quat(quat[k]).T
+        vfull[:3] = Rt @ dpos[k]
+        vfull[3:6] = Rt @ omega_odom[k]
+        vfull[kin._v_index] = dqj[k]
+        pin.computeCentroidalMomentum(model, data, qfull, vfull)
+        com[k] = data.com[0]
+        ang[k] = data.hg.angular
+    ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
+    dL = np.gradient(ang, t, axis=0, edge_order=2)
+    return zmp_from_momentum_rate(kin.total_mass, com, ddc, dL)  # type: ignore[arg-type]
+
+
 def run() -> dict[str, float]:
     robot = load_robot()
     params = WalkParams()
     kin = RobotKinematics(robot)
     ik = make_ik("analytic", robot)
     out: dict[str, float] = {}
+
+    # the whole-body ZMP of the table 7.1 plan (2701 samples), vectorised vs per sample, side by side
+    wb_plan = make_plan(params, robot, kinematics=kin, ik=ik, whole_body=False)
+    wb_args = (wb_plan.t, wb_plan.trunk_pos, np.tile([0.0, 0.0, 0.0, 1.0], (wb_plan.t.size, 1)), wb_plan.q)
+    out["planner.whole_body_zmp_ms"] = _median_ms(lambda: kin.whole_body_zmp(*wb_args), 5)
+    out["planner.whole_body_zmp_ms_reference_path"] = _median_ms(lambda: _whole_body_zmp_per_sample(kin, *wb_args), 5)
+    out["planner.whole_body_zmp_identical"] = float(
+        np.array_equal(kin.whole_body_zmp(*wb_args), _whole_body_zmp_per_sample(kin, *wb_args))
+    )
 
     out["planner.plan_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik, whole_body=False), 10)
     out["planner.plan_whole_body_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik), 3)

@@ -3,7 +3,11 @@ lockstep through DDS (sim_node process <-> a hold-pose controller process).
 
 ``run()`` returns:
 
-* ``sim.physics_steps_per_s``: backend alone (stand pose held), physics steps per wall second;
+* ``sim.physics_steps_per_s``: backend alone (stand pose held), physics steps per wall second
+  (``step(None)``: physics + the per-step F/T sums), best of 3 interleaved runs;
+  ``sim.physics_steps_per_s_reference_path`` the same with ``FAST_STEP = False`` (the code path
+  it replaced, bit-identical results) and ``sim.stepsimulation_per_s`` PyBullet's bare
+  ``stepSimulation`` (physics alone: the ceiling), side by side;
 * ``sim.lockstep_ticks_per_s_inprocess``: backend + a hold-pose controller in one process, no
   DDS (control ticks per wall second);
 * ``sim.lockstep_ticks_per_s_ros``: ``sim_node`` in lockstep <-> a hold-pose controller node in
@@ -26,6 +30,41 @@ import numpy as np
 
 HERE = Path(__file__).resolve()
 ROS_WINDOW_S = 3.0  # [s] wall, lockstep ticks counted over this window
+
+
+def _physics_rates(n_ticks: int = 400, repeats: int = 3) -> dict[str, float]:
+    """Physics steps per wall second, standing (stand pose held), side by side and interleaved
+    (best of ``repeats``; the machine is shared): ``step(None)`` with the fast path
+    (``FAST_STEP``, the product), with the reference path it replaced, and PyBullet's bare
+    ``stepSimulation`` (the ceiling: physics alone, no sensors)."""
+    import pybullet as p
+
+    import heeltoe_sim.backend as backend
+    from heeltoe_msgs_py.robot import load_robot
+
+    best = {"fast": 0.0, "reference": 0.0, "bare": 0.0}
+    saved = backend.FAST_STEP
+    try:
+        with backend.PyBulletBackend(load_robot()) as sim:
+            for _ in range(repeats):
+                for mode in best:
+                    sim.reset()
+                    backend.FAST_STEP = mode == "fast"
+                    t0 = time.perf_counter()
+                    if mode == "bare":
+                        for _ in range(n_ticks * sim.substeps):
+                            p.stepSimulation(physicsClientId=sim.client_id)
+                    else:
+                        for _ in range(n_ticks):
+                            sim.step(None)
+                    best[mode] = max(best[mode], n_ticks * sim.substeps / (time.perf_counter() - t0))
+    finally:
+        backend.FAST_STEP = saved
+    return {
+        "sim.physics_steps_per_s": best["fast"],
+        "sim.physics_steps_per_s_reference_path": best["reference"],
+        "sim.stepsimulation_per_s": best["bare"],
+    }
 
 
 def _backend_rates(n_ticks: int = 600) -> tuple[float, float]:
@@ -128,14 +167,15 @@ def _hold_controller(window: float) -> int:
 
 
 def run() -> dict[str, float]:
-    steps, inproc = _backend_rates()
+    out = _physics_rates()
+    _, inproc = _backend_rates()
     ros = _ros_rate()
-    return {
-        "sim.physics_steps_per_s": steps,
+    out.update({
         "sim.lockstep_ticks_per_s_inprocess": inproc,
         "sim.lockstep_ticks_per_s_ros": ros,
         "sim.ros_overhead_ratio": inproc / ros if ros > 0 else float("inf"),
-    }
+    })
+    return out
 
 
 def main() -> int:

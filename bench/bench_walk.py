@@ -3,12 +3,14 @@
 Figures: walk.real_time_factor (walk sim time / wall time while walking), walk.wall_s (the whole
 walk.py run: start-up, walk, shut-down, analysis), walk.sim_s, walk.completed (1/0),
 walk.final_position_error_m, walk.zmp_rms_x_mm / _y_mm, and the controller's tick timing during
-the walk (walk.controller_tick_us_p50 / _p99, from its /diagnostics).
+the walk (walk.controller_tick_us_p50 / _p99, from its /diagnostics); :func:`derive` the per-tick
+time budget (``budget.*``) from these and the sim benchmark's figures.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -47,6 +49,41 @@ def run() -> dict[str, float]:
     if proc.returncode != 0:
         print(f"walk.py: {proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr[-300:]}")
     return out
+
+
+def derive(res: dict[str, object]) -> dict[str, float]:
+    """The walk's per-tick time budget [ms] (``budget.*``), from figures measured in separate
+    runs (this one's, else the stored ``bench/results.json``), so approximate:
+
+    * ``budget.tick_ms``: wall time of one 5 ms control tick of the walk, T / ``walk.real_time_factor``;
+    * ``budget.physics_ms``: its 5 physics steps, PyBullet alone (``sim.stepsimulation_per_s``);
+    * ``budget.sim_sensors_ms``: the backend's F/T sums, IMU, odometry (``sim.physics_steps_per_s``
+      minus physics);
+    * ``budget.publish_dds_ms``: the sim node's messages out, DDS both ways and a trivial answer
+      (``sim.lockstep_ticks_per_s_ros`` vs ``_inprocess``);
+    * ``budget.controller_tick_ms``: the controller's tick inside the node (``walk.controller_tick_us_p50``);
+    * ``budget.other_ms``: the rest -- the controller node's message handling, the recorder, the
+      walk's moving servo references, two cores shared by four processes.
+    """
+    def f(key: str) -> float:
+        v = res[key]
+        assert isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0, (key, v)
+        return float(v)
+
+    period_ms = 5.0
+    tick = period_ms / f("walk.real_time_factor")
+    physics = 5e3 / f("sim.stepsimulation_per_s")
+    sensors = max(0.0, 5e3 / f("sim.physics_steps_per_s") - physics)
+    dds = max(0.0, 1e3 / f("sim.lockstep_ticks_per_s_ros") - 1e3 / f("sim.lockstep_ticks_per_s_inprocess"))
+    ctrl = f("walk.controller_tick_us_p50") / 1e3
+    return {
+        "budget.tick_ms": round(tick, 3),
+        "budget.physics_ms": round(physics, 3),
+        "budget.sim_sensors_ms": round(sensors, 3),
+        "budget.publish_dds_ms": round(dds, 3),
+        "budget.controller_tick_ms": round(ctrl, 3),
+        "budget.other_ms": round(tick - physics - sensors - dds - ctrl, 3),
+    }
 
 
 if __name__ == "__main__":

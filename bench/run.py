@@ -15,14 +15,24 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
+
+
+def _load(path: Path) -> Any:
+    spec = importlib.util.spec_from_file_location(f"heeltoe_bench_{path.stem[len('bench_'):]}", path)
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def main(argv: list[str]) -> int:
     only = set(argv[1:])
     results: dict[str, object] = {}
     failures = 0
+    modules: dict[str, Any] = {}
     for path in sorted(HERE.glob("bench_*.py")):
         name = path.stem[len("bench_"):]
         if only and name not in only:
@@ -30,11 +40,9 @@ def main(argv: list[str]) -> int:
         print(f"[bench] {name} ...", flush=True)
         t0 = time.perf_counter()
         try:
-            spec = importlib.util.spec_from_file_location(f"heeltoe_bench_{name}", path)
-            assert spec and spec.loader
-            mod = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(mod)
+            mod = _load(path)
             figures = mod.run()
+            modules[name] = mod
             for k, v in figures.items():
                 results[k] = v
                 print(f"  {k} = {v}")
@@ -43,10 +51,24 @@ def main(argv: list[str]) -> int:
             results[f"{name}.error"] = traceback.format_exc(limit=3).strip().splitlines()[-1]
             traceback.print_exc()
         results[f"{name}.bench_wall_s"] = round(time.perf_counter() - t0, 3)
+    # derived figures (e.g. the walk's per-tick time budget) from this run's and the stored ones
+    out = HERE / "results.json"
+    stored: dict[str, object] = json.loads(out.read_text()) if out.exists() else {}
+    for path in sorted(HERE.glob("bench_*.py")):
+        mod = modules.get(path.stem[len("bench_"):]) or _load(path)
+        derive = getattr(mod, "derive", None)
+        if derive is not None:
+            try:
+                derived = derive({**stored, **results})
+            except Exception:  # noqa: BLE001 - a missing figure must not lose the measured ones
+                traceback.print_exc()
+                continue
+            for k, v in derived.items():
+                results[k] = v
+                print(f"  {k} = {v}")
     results["meta.python"] = platform.python_version()
     results["meta.machine"] = f"{platform.machine()} {platform.processor() or ''}".strip()
     results["meta.timestamp"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    out = HERE / "results.json"
     existing: dict[str, object] = {}
     if only and out.exists():
         existing = json.loads(out.read_text())
