@@ -8,7 +8,7 @@ SETUPS := $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/pack
 PYTEST_ARGS ?=
 WALK_ARGS ?=
 
-.PHONY: venv test walk bench figures lint clean
+.PHONY: venv test test-fast walk bench figures lint clean
 
 venv: $(STAMP)
 
@@ -22,6 +22,13 @@ $(STAMP): requirements.txt requirements-dev.txt constraints.txt $(SETUPS) tools/
 
 test: $(STAMP)
 	$(PY) -m pytest test $(PYTEST_ARGS)
+
+# the edit loop: the unit tests of every package's ROS-free core (no node processes, no DDS;
+# test_layout starts nodes and runs colcon, so it stays in `make test`; property-based tests with a
+# quarter of their examples, see test/conftest.py)
+FAST_TESTS := test/heeltoe_msgs_py test/heeltoe_planner test/heeltoe_controller test/heeltoe_sim
+test-fast: $(STAMP)
+	HEELTOE_TEST_FAST=1 $(PY) -m pytest $(FAST_TESTS) --ignore=test/heeltoe_msgs_py/test_layout.py -q $(PYTEST_ARGS)
 
 walk: $(STAMP)
 	$(PY) walk.py $(WALK_ARGS)

@@ -109,3 +109,22 @@ def robot():
     from heeltoe_msgs_py.robot import load_robot
 
     return load_robot(ROOT / "config" / "robot.yaml")
+
+
+# `make test-fast` (HEELTOE_TEST_FAST=1): the edit loop runs every property-based test with a
+# quarter of its examples (at least 10; still derandomized, so the same ones every run).
+# `make test` runs them all.
+FAST_EXAMPLES_SHARE = 0.25
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if os.environ.get("HEELTOE_TEST_FAST") != "1":
+        return
+    for item in items:
+        test = getattr(item, "obj", None)
+        own = getattr(test, "_hypothesis_internal_use_settings", None)  # a @given test's settings
+        if own is None or getattr(test, "hypothesis", None) is None:
+            continue
+        n = max(10, int(own.max_examples * FAST_EXAMPLES_SHARE))
+        if n < own.max_examples:
+            test._hypothesis_internal_use_settings = settings(own, max_examples=n)  # type: ignore[union-attr]
