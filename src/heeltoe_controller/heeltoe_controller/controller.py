@@ -433,6 +433,13 @@ class PreviewController:
             self._kmax = g.size - 1
             self._q_first = g.q[0].copy()
             self._zmp_first = g.zmp[0].copy()
+            # the per-plan tables the walk's ticks look up, built now instead of lazily on the
+            # first tick that needs each (the walk's first tick, its first double support: ~1 ms each)
+            self._lowest_edge()
+            self._in_swing()
+            self._contact_segments()
+            self._cop_targets()
+            self._desired_share_right(0)
         else:
             self._grid = None  # type: ignore[assignment]
             self._q_first = self._stand.copy()
