@@ -532,7 +532,10 @@ class PyBulletBackend:
         pos, orn = p.multiplyTransforms(com_pos, com_orn, self._base_from_com[0], self._base_from_com[1])
         v_com, w = p.getBaseVelocity(body, physicsClientId=cid)
         pos_a, w_a = np.asarray(pos), np.asarray(w)
-        v = np.asarray(v_com) + np.cross(w_a, pos_a - np.asarray(com_pos))
+        # v = v_com + ω × r in plain floats: np.cross's own operations (a1 b2 - a2 b1, ...), ~40 µs less
+        rx, ry, rz = pos[0] - com_pos[0], pos[1] - com_pos[1], pos[2] - com_pos[2]
+        wx, wy, wz = w
+        v = np.asarray(v_com) + np.array([wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx])
         return pos_a, np.asarray(orn), v, w_a
 
     def _foot_wrench(self, side: str) -> tuple[Wrench, np.ndarray, np.ndarray]:
