@@ -48,6 +48,18 @@ def run() -> dict[str, float]:
             pass
     if proc.returncode != 0:
         print(f"walk.py: {proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else proc.stderr[-300:]}")
+    # the recorder's share: the same walk once more without it; both rates over walk.py's whole
+    # run_walk (start-up included, which the difference cancels but for the recorder's own)
+    if summary.get("real_time_factor"):
+        out["walk.overall_real_time_factor"] = round(float(summary["real_time_factor"]), 4)
+        with tempfile.TemporaryDirectory() as tmp:
+            subprocess.run(
+                [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", tmp],
+                capture_output=True, text=True, timeout=900, cwd=ROOT, env=dict(os.environ),
+            )
+            bare = json.loads(((Path(tmp) / "latest").resolve() / "summary.json").read_text())
+        if bare.get("ok") and bare.get("real_time_factor"):
+            out["walk.overall_real_time_factor_no_record"] = round(float(bare["real_time_factor"]), 4)
     return out
 
 
@@ -62,6 +74,8 @@ def derive(res: dict[str, object]) -> dict[str, float]:
     * ``budget.publish_dds_ms``: the sim node's messages out, DDS both ways and a trivial answer
       (``sim.lockstep_ticks_per_s_ros`` vs ``_inprocess``);
     * ``budget.controller_tick_ms``: the controller's tick inside the node (``walk.controller_tick_us_p50``);
+    * ``budget.recorder_ms``: what the recorder adds to a tick (the walk with and without it,
+      ``walk.overall_real_time_factor`` / ``_no_record``: both over walk.py's whole run);
     * ``budget.other_ms``: the rest -- the controller node's message handling, the recorder, the
       walk's moving servo references, two cores shared by four processes.
     """
@@ -76,7 +90,11 @@ def derive(res: dict[str, object]) -> dict[str, float]:
     sensors = max(0.0, 5e3 / f("sim.physics_steps_per_s") - physics)
     dds = max(0.0, 1e3 / f("sim.lockstep_ticks_per_s_ros") - 1e3 / f("sim.lockstep_ticks_per_s_inprocess"))
     ctrl = f("walk.controller_tick_us_p50") / 1e3
-    return {
+    rec = {}
+    if "walk.overall_real_time_factor_no_record" in res:
+        recorder = period_ms / f("walk.overall_real_time_factor") - period_ms / f("walk.overall_real_time_factor_no_record")
+        rec = {"budget.recorder_ms": round(recorder, 3)}
+    return rec | {
         "budget.tick_ms": round(tick, 3),
         "budget.physics_ms": round(physics, 3),
         "budget.sim_sensors_ms": round(sensors, 3),
