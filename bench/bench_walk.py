@@ -75,7 +75,8 @@ def derive(res: dict[str, object]) -> dict[str, float]:
       (``sim.lockstep_ticks_per_s_ros`` vs ``_inprocess``);
     * ``budget.controller_tick_ms``: the controller's tick inside the node (``walk.controller_tick_us_p50``);
     * ``budget.recorder_ms``: what the recorder adds to a tick (the walk with and without it,
-      ``walk.overall_real_time_factor`` / ``_no_record``: both over walk.py's whole run);
+      ``walk.overall_real_time_factor`` / ``_no_record``, both over walk.py's whole run: an upper
+      bound, the recorder's start and drain included);
     * ``budget.other_ms``: the rest -- the controller node's message handling, the recorder, the
       walk's moving servo references, two cores shared by four processes.
     """
