@@ -467,6 +467,13 @@ class PreviewController:
             self._kmax = g.size - 1
             self._q_first = g.q[0].copy()
             self._zmp_first = g.zmp[0].copy()
+            # the per-plan tables the walk's ticks look up, built now instead of lazily on the
+            # first tick that needs each (the walk's first tick, its first double support: ~1 ms each)
+            self._lowest_edge()
+            self._in_swing()
+            self._contact_segments()
+            self._cop_targets()
+            self._desired_share_right(0)
         else:
             self._grid = None  # type: ignore[assignment]
             self._q_first = self._stand.copy()
@@ -669,7 +676,7 @@ class PreviewController:
         else:
             out = self._static_output(zmp_meas, t, p_base)
         cmd = out.command
-        if not (np.all(np.isfinite(cmd.position)) and np.all(np.isfinite(cmd.velocity))):
+        if not (np.isfinite(cmd.position).all() and np.isfinite(cmd.velocity).all()):
             self.stats.invalid_observations += 1
             return self._hold("command not finite", t)
         self._last_safe = cmd
@@ -717,11 +724,11 @@ class PreviewController:
         else:
             e = e_model
         saturated = np.abs(law.X[0]) >= self._p.config.max_correction  # per axis (x, y)
-        law.step(e, deps[k + 1 : k + 1 + n], integrate=~saturated)
+        law.step(e, deps[k + 1 : k + 1 + n], integrate=~saturated if saturated.any() else True)
         lim = self._p.config.max_correction
         X = law.X
         over = np.abs(X[0]) > lim
-        if np.any(over):
+        if over.any():
             self.stats.saturated_corrections += 1
             X[0] = np.clip(X[0], -lim, lim)
             out_vel = over & (X[1] * X[0] > 0.0)
@@ -1246,8 +1253,11 @@ def _invalid_field(obs: Observation) -> str | None:
         ("base_orientation", obs.base_orientation),
         ("base_linear_velocity", obs.base_linear_velocity),
     )
-    if np.isfinite(np.concatenate([np.ravel(np.asarray(v, dtype=float)) for _, v in fields])).all():
-        return None  # the common case: one check instead of ten
+    try:  # the common case: one check instead of ten (1-D float arrays, as the sim and the node give)
+        if np.isfinite(np.concatenate([v for _, v in fields])).all():
+            return None
+    except (TypeError, ValueError):  # other shapes or types: the field-by-field check below
+        pass
     for name, v in fields:
         a = np.asarray(v, dtype=float)
         if not np.isfinite(a).all():
