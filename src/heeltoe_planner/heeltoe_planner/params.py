@@ -37,6 +37,8 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "trunk_height": (0.2, 1.5, "m", "h: height of the trunk (base_link, hip centre) above the ground"),
     "step_width": (0.05, 0.6, "m", "w: distance between the two foot centres in y"),
     "sample_time": (0.001, 0.05, "s", "planner sample period"),
+    "max_lateral_step": (0.0, 0.4, "m", "footstep plans: largest widening of the stance beyond step_width (side steps)"),
+    "max_step_yaw": (0.0, 1.2, "rad", "footstep plans: largest yaw between the two feet (hip yaw: half of it per leg)"),
 }
 
 
@@ -55,6 +57,8 @@ class WalkParams:
     sample_time: float = 0.005  # [s]
     heel_toe: bool = True  # False: flat-foot baseline (feet lift and land flat)
     ik_method: str = "analytic"  # analytic | numerical | sampling
+    max_lateral_step: float = 0.2  # [m] footstep plans (turning.py): widening of the stance per step
+    max_step_yaw: float = 0.4  # [rad] footstep plans (turning.py): yaw between the feet
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit, _) in RANGES.items():

@@ -1,0 +1,231 @@
+r"""Commands -> footsteps (issue #14): velocity commands and goal poses, pure functions (no ROS).
+
+Both generators move a **body reference** ``B = (x, y, ψ)`` (in ``odom``; at rest the midpoint
+of the feet and their mean yaw) by one displacement ``d = (d_x, d_y, d_ψ)`` per step, expressed
+in B's own frame, and land the swing foot at
+
+    B ⊕ (0, σ (w + |d_y|) / 2)   with yaw   ψ_B + σ |d_ψ| / 2          (σ = +1 left, -1 right)
+
+so that, in steady stepping, the foot on the side of the motion leads: the stance widens to
+``w + 2 |d_y|`` after its step and closes back to ``w`` after the other foot's, and the feet open
+to ``2 |d_ψ|`` and close to parallel -- never crossing, the hip yaw joints taking half each
+(hrpsys' ``goVelocity`` / ``goPos`` work alike).  Each step is ``d_x`` ahead of the stance foot,
+so a constant d walks at ``d / t_s``.  The displacement is clipped to the gait's limits:
+``|d_x| ≤ step_length`` (backward ``step_length / 2``), ``|d_y| ≤ max_lateral_step / 2``,
+``|d_ψ| ≤ max_step_yaw / 2``.  A zero displacement brings the feet side by side around B (at most
+two steps) and then stops (the thesis' end phase follows).
+
+* :func:`velocity_footsteps` -- ``(v_x, v_y, ω_z)`` in base_link [m/s, m/s, rad/s] held for the
+  next steps: ``d = clip(v t_s)``.
+* :func:`goal_footsteps` -- a goal pose ``(x, y, ψ)`` in odom: turn towards it, walk to it
+  (correcting the heading on the way), then the last ``NEAR_GOAL`` metres and the goal heading
+  holonomically (forward, sideways and turning at once), then stop with the feet side by side
+  around the goal.  The body reaches the goal exactly: the last displacement is the remainder.
+
+The output is a list of :class:`~heeltoe_planner.gait.Footstep` for
+:func:`heeltoe_planner.turning.plan_footsteps` (which checks them again).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_planner.gait import LEFT, RIGHT, Footstep
+from heeltoe_planner.params import PlanningError, WalkParams
+
+TURN_THRESHOLD = 0.1  # [rad] heading error above which the walk to a goal starts by turning in place
+NEAR_GOAL = 0.3  # [m] final approach to a goal: holonomic (forward, sideways and turning together)
+REST_TOL = 1e-9  # [m, rad] a foot this close to its rest pose needs no step
+MAX_GOAL_STEPS = 400
+
+
+def wrap(a: float) -> float:
+    """Angle wrapped to (-π, π] [rad]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def body_pose(feet: Mapping[str, Footstep]) -> tuple[float, float, float]:
+    """The body reference of two footsteps: their midpoint and mean yaw (x, y, ψ) [m, m, rad]."""
+    lf, rf = feet[LEFT], feet[RIGHT]
+    return 0.5 * (lf.x + rf.x), 0.5 * (lf.y + rf.y), lf.yaw + 0.5 * wrap(rf.yaw - lf.yaw)
+
+
+def compose(b: tuple[float, float, float], d: tuple[float, float, float]) -> tuple[float, float, float]:
+    """b ⊕ d: the displacement d, given in b's frame, applied to b (planar poses)."""
+    c, s = math.cos(b[2]), math.sin(b[2])
+    return b[0] + c * d[0] - s * d[1], b[1] + s * d[0] + c * d[1], b[2] + d[2]
+
+
+def clip_displacement(d: Sequence[float], params: WalkParams) -> tuple[float, float, float]:
+    """The per-step body displacement clipped to the gait's limits (module docstring)."""
+    if len(d) != 3 or not all(math.isfinite(float(v)) for v in d):
+        raise PlanningError(f"displacement {tuple(d)} must be three finite numbers (x, y, yaw)")
+    dx = min(max(float(d[0]), -0.5 * params.step_length), params.step_length)
+    lim_y, lim_psi = 0.5 * params.max_lateral_step, 0.5 * params.max_step_yaw
+    return dx, min(max(float(d[1]), -lim_y), lim_y), min(max(float(d[2]), -lim_psi), lim_psi)
+
+
+def _target(body: tuple[float, float, float], side: str, d: tuple[float, float, float], params: WalkParams) -> Footstep:
+    sg = 1.0 if side == LEFT else -1.0
+    x, y, _ = compose(body, (0.0, sg * 0.5 * (params.step_width + abs(d[1])), 0.0))
+    return Footstep(x, y, body[2] + sg * 0.5 * abs(d[2]), side)
+
+
+def _limited(
+    cur: Mapping[str, Footstep], target: Footstep, params: WalkParams, robot: RobotParams | None
+) -> Footstep:
+    """``target`` brought within the limits relative to the stance foot (what
+    :func:`heeltoe_planner.turning.check_footsteps` asks): forward ±step_length, width in
+    [step_width, step_width + max_lateral_step], yaw ±max_step_yaw; with ``robot``, a step that
+    would still collide with the stance foot (or pass through it) turns less (yaw halved, then
+    zero), then steps wider, then shorter."""
+    from heeltoe_planner.turning import check_footsteps, relative_pose
+
+    side = target.side
+    stance = cur[_other(side)]
+    sg = 1.0 if side == LEFT else -1.0
+    fwd, lat, dyaw = relative_pose(stance, target)
+    fwd = min(max(fwd, -params.step_length), params.step_length)
+    lat = sg * min(max(sg * lat, params.step_width), params.step_width + params.max_lateral_step)
+    dyaw = min(max(dyaw, -params.max_step_yaw), params.max_step_yaw)
+    out = target
+    wide = sg * (params.step_width + params.max_lateral_step)
+    for f_scale, y_scale, lat_c in ((1.0, 1.0, lat), (1.0, 0.5, lat), (1.0, 0.0, lat), (1.0, 0.5, 0.5 * (lat + wide)),
+                                    (1.0, 0.0, wide), (0.5, 0.0, wide), (0.0, 0.0, wide)):
+        x, y, _ = compose((stance.x, stance.y, stance.yaw), (f_scale * fwd, lat_c, 0.0))
+        out = Footstep(x, y, stance.yaw + y_scale * dyaw, side)
+        if robot is None:
+            return out
+        try:
+            check_footsteps([out], cur, params, robot)
+            return out
+        except PlanningError:
+            continue
+    return out
+
+
+def _close(a: Footstep, b: Footstep) -> bool:
+    return abs(a.x - b.x) <= REST_TOL and abs(a.y - b.y) <= REST_TOL and abs(a.yaw - b.yaw) <= REST_TOL
+
+
+def _other(side: str) -> str:
+    return RIGHT if side == LEFT else LEFT
+
+
+def _check_feet(feet: Mapping[str, Footstep], next_swing: str) -> None:
+    if next_swing not in (LEFT, RIGHT):
+        raise PlanningError(f"next_swing = {next_swing!r} must be 'l_' or 'r_'")
+    for side in (LEFT, RIGHT):
+        if side not in feet or feet[side].side != side:
+            raise PlanningError(f"feet must give the {side} footstep")
+
+
+def rest_footsteps(
+    feet: Mapping[str, Footstep],
+    next_swing: str,
+    params: WalkParams,
+    body: tuple[float, float, float] | None = None,
+    alternate: bool = False,
+) -> list[Footstep]:
+    """The (at most two) steps that bring the feet side by side around ``body`` (default: their
+    own body reference): ``next_swing`` first, each foot only if it is not there yet; [] if both
+    are.  ``alternate``: the list must start with ``next_swing`` (it continues a list whose last
+    step was the other foot), so that foot steps in place if only the other one must move."""
+    _check_feet(feet, next_swing)
+    b = body_pose(feet) if body is None else body
+    zero = (0.0, 0.0, 0.0)
+    first, second = _target(b, next_swing, zero, params), _target(b, _other(next_swing), zero, params)
+    need1 = not _close(feet[next_swing], first)
+    need2 = not _close(feet[_other(next_swing)], second)
+    out: list[Footstep] = []
+    if need1 or (need2 and alternate):
+        out.append(first)
+    if need2:
+        out.append(second)
+    return out
+
+
+def velocity_footsteps(
+    feet: Mapping[str, Footstep],
+    next_swing: str,
+    cmd: Sequence[float],
+    params: WalkParams,
+    n_steps: int = 4,
+    *,
+    then_rest: bool = False,
+    robot: RobotParams | None = None,
+) -> list[Footstep]:
+    """The next ``n_steps`` footsteps for the velocity command ``cmd = (v_x, v_y, ω_z)`` held
+    constant (base_link axes, [m/s, m/s, rad/s]), starting with ``next_swing``.  A zero command
+    gives the steps to rest (feet side by side, at most two) and then nothing.  ``then_rest``:
+    append the steps to rest around the last body reference (the command then stops).
+    ``robot``: also keep clear of the stance foot (see :func:`_limited`)."""
+    _check_feet(feet, next_swing)
+    if len(cmd) != 3 or not all(math.isfinite(float(v)) for v in cmd):
+        raise PlanningError(f"velocity command {tuple(cmd)} must be three finite numbers (v_x, v_y, ω_z)")
+    d = clip_displacement([float(v) * params.step_time for v in cmd], params)
+    if d == (0.0, 0.0, 0.0):
+        return rest_footsteps(feet, next_swing, params)
+    body = body_pose(feet)
+    side = next_swing
+    cur = dict(feet)
+    out: list[Footstep] = []
+    for _ in range(int(n_steps)):
+        body = compose(body, d)
+        f = _limited(cur, _target(body, side, d, params), params, robot)
+        out.append(f)
+        cur[side] = f
+        side = _other(side)
+    if then_rest:
+        out.extend(rest_footsteps(cur, side, params, body=body, alternate=bool(out)))
+    return out
+
+
+def goal_footsteps(
+    feet: Mapping[str, Footstep],
+    next_swing: str,
+    goal: Sequence[float],
+    params: WalkParams,
+    *,
+    robot: RobotParams | None = None,
+) -> list[Footstep]:
+    """All footsteps from ``feet`` to rest at the goal pose ``(x, y, ψ)`` in odom: turn towards
+    it, walk, turn to its heading, stop (module docstring).  Raises :class:`PlanningError` for a
+    malformed goal or one that takes more than ``MAX_GOAL_STEPS`` steps."""
+    _check_feet(feet, next_swing)
+    if len(goal) != 3 or not all(math.isfinite(float(v)) for v in goal):
+        raise PlanningError(f"goal {tuple(goal)} must be three finite numbers (x, y, yaw)")
+    gx, gy = float(goal[0]), float(goal[1])
+    body = body_pose(feet)
+    g_psi = body[2] + wrap(float(goal[2]) - body[2])  # the goal yaw nearest to the current yaw (no extra turns)
+    side = next_swing
+    out: list[Footstep] = []
+    cur = dict(feet)
+    for _ in range(MAX_GOAL_STEPS):
+        ex, ey = gx - body[0], gy - body[1]
+        dist = math.hypot(ex, ey)
+        c, s = math.cos(body[2]), math.sin(body[2])
+        if dist > NEAR_GOAL:
+            herr = wrap(math.atan2(ey, ex) - body[2])
+            if abs(herr) > TURN_THRESHOLD:
+                d = clip_displacement((0.0, 0.0, herr), params)
+            else:
+                d = clip_displacement((min(dist - 0.5 * NEAR_GOAL, params.step_length), 0.0, herr), params)
+        else:
+            d = clip_displacement((c * ex + s * ey, -s * ex + c * ey, g_psi - body[2]), params)
+        if max(abs(d[0]), abs(d[1]), abs(d[2])) <= REST_TOL:
+            break
+        body = compose(body, d)
+        f = _limited(cur, _target(body, side, d, params), params, robot)
+        out.append(f)
+        cur[side] = f
+        side = _other(side)
+    else:
+        raise PlanningError(f"goal ({gx}, {gy}, {goal[2]}) needs more than {MAX_GOAL_STEPS} steps")
+    out.extend(rest_footsteps(cur, side, params, body=(gx, gy, g_psi) if out else None, alternate=bool(out)))
+    return out
+
+
+__all__ = ["body_pose", "clip_displacement", "compose", "goal_footsteps", "rest_footsteps", "velocity_footsteps", "wrap"]
