@@ -74,10 +74,13 @@ def yaml_controller_config() -> ControllerConfig:
 
 
 def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any] | None = None,
-        pushes: list[tuple[float, float, float]] | None = None, backend_hook: Any = None) -> dict[str, Any]:
+        pushes: list[tuple[float, float, float]] | None = None, backend_hook: Any = None,
+        plan: Any = None) -> dict[str, Any]:
+    """``plan``: walk this plan (e.g. a footstep plan of heeltoe_planner.turning) instead of
+    make_plan(WalkParams(**plan_kw)); plan_kw then only sets the stand height."""
     robot = load_robot()
-    params = replace(WalkParams(), **plan_kw)
-    plan = make_plan(params, robot)
+    params = replace(WalkParams(), **plan_kw) if plan is None else plan.params
+    plan = make_plan(params, robot) if plan is None else plan
     ref = ReferenceTrajectory.from_plan(plan, robot)
     cfg = replace(yaml_controller_config(), **ctrl_kw)
     ctrl = PreviewController(robot, ref, cfg)

@@ -494,6 +494,50 @@ def relative_twist(
     return out
 
 
+def _ik_yawed(ik_solver: Any, feet: Mapping[str, YawedFootTrajectory], base_pos: np.ndarray, base_yaw: np.ndarray) -> np.ndarray:
+    q = np.zeros((base_pos.shape[0], 12))
+    for j, side in enumerate(SIDES):
+        R, p_rel = sole_targets(feet[side], base_pos, base_yaw)
+        q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+    return q
+
+
+def whole_body_correction_yawed(
+    t: np.ndarray,
+    base_pos: np.ndarray,
+    base_yaw: np.ndarray,
+    feet: Mapping[str, YawedFootTrajectory],
+    zmp_target: np.ndarray,
+    kin: Any,
+    iterations: int,
+) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """:func:`heeltoe_planner.plan.whole_body_correction` with the yawed trunk and feet: shift
+    the trunk so the multi-body ZMP of the joint motion (Pinocchio, the URDF's masses) tracks the
+    reference (the same cart-table BVP per pass).  Returns (base_pos, whole-body ZMP, RMS error
+    per pass)."""
+    from heeltoe_planner.inverse_kinematics import AnalyticLegIK
+    from heeltoe_planner.plan import WHOLE_BODY_SENSITIVITY
+    from heeltoe_planner.three_mass import solve_trunk
+
+    sat = AnalyticLegIK(kin.robot, saturate=True)
+    pos = np.array(base_pos, dtype=float)
+    quat = yaw_quaternions(base_yaw)
+    q = _ik_yawed(sat, feet, pos, base_yaw)
+    z_c = float(kin.com(pos[0], quat[0], q[0])[2])
+    wb = kin.whole_body_zmp(t, pos, quat, q)
+    history: list[float] = []
+    for _ in range(max(0, int(iterations))):
+        e = wb - zmp_target
+        history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
+        rhs = -e / WHOLE_BODY_SENSITIVITY
+        pos[:, :2] += solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
+        q = _ik_yawed(sat, feet, pos, base_yaw)
+        wb = kin.whole_body_zmp(t, pos, quat, q)
+    e = wb - zmp_target
+    history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
+    return pos, wb, history
+
+
 def plan_footsteps(
     steps: Sequence[Footstep],
     params: WalkParams,
@@ -504,14 +548,15 @@ def plan_footsteps(
     max_foot_pitch: float | None = MAX_FOOT_PITCH,
     kinematics: Any = None,
     ik: Any = None,
+    whole_body_iterations: int = 0,
 ) -> Any:
     """Plan the walk over an explicit footstep list (module docstring); returns a
     :class:`heeltoe_planner.plan.Plan` (``feet`` are :class:`YawedFootTrajectory`, ``trunk_quat``
     yaws, ``zmp_traj`` a :class:`FootstepZmp`).  ``start``: the feet at t = 0 (default the stand
     pose); ``steps``: the footsteps in the order they are taken (the feet alternate); the
     timing (start, step, DSR, end), trunk height, heel-toe, IK method and the limits come from
-    ``params``.  No whole-body correction (the controller's ``plan_zmp_model`` can add it).
-    Raises :class:`PlanningError` / :class:`InfeasibleGaitError` with the reason."""
+    ``params``.  ``whole_body_iterations``: passes of :func:`whole_body_correction_yawed`
+    (0: the three-mass trunk as it is).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError` with the reason."""
     from heeltoe_planner.inverse_kinematics import IKError, make_ik
     from heeltoe_planner.kinematics import RobotKinematics
     from heeltoe_planner.plan import Plan, _check_height, _joint_velocities
@@ -550,6 +595,15 @@ def plan_footsteps(
     n = t.size
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
+    wb_zmp, wb_history = None, []
+    if whole_body_iterations > 0:
+        from heeltoe_planner.three_mass import first_difference, second_difference
+
+        base_pos, wb_zmp, wb_history = whole_body_correction_yawed(
+            t, trunk.pos, base_yaw, feet, trunk.zmp, kin, whole_body_iterations
+        )
+        base_vel = np.column_stack([first_difference(t, base_pos[:, :2]), np.zeros(n)])
+        base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
     q = np.zeros((n, 12))
     dq = np.zeros((n, 12))
     for j, side in enumerate(SIDES):
@@ -582,6 +636,9 @@ def plan_footsteps(
         "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),
         "max_transition_residual_m": max((s.max_residual for s in rolling.values()), default=0.0),
     }
+    if wb_history:
+        summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
+        summary["whole_body_correction_rms_m"] = wb_history
     summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
     summary["timing_ms"] = {}
     return Plan(
@@ -589,7 +646,8 @@ def plan_footsteps(
         trunk_pos=base_pos, trunk_vel=base_vel, trunk_acc=base_acc, trunk_quat=yaw_quaternions(base_yaw),
         sole={s: f.pose for s, f in feet.items()}, sole_vel={s: f.vel for s, f in feet.items()},
         contact={s: f.contact for s, f in feet.items()}, q=q, dq=dq, transition=sol0, corrected_segments=(),
-        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=base_pos,
+        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=trunk.pos,
+        whole_body_zmp=wb_zmp,
     )
 
 
