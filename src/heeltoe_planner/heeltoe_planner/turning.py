@@ -595,7 +595,8 @@ def plan_footsteps(
     n = t.size
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
-    wb_zmp, wb_history = None, []
+    wb_zmp: np.ndarray | None = None
+    wb_history: list[float] = []
     if whole_body_iterations > 0:
         from heeltoe_planner.three_mass import first_difference, second_difference
 
