@@ -79,7 +79,10 @@ def test_zmp_inside_rotated_support_polygons(case_plan: tuple[str, Plan]) -> Non
 
 def test_fk_reproduces_planned_foot_poses(case_plan: tuple[str, Plan]) -> None:
     """FK(q) of the planned joints puts each sole at the planned position (1 mm) and yaw / pitch (0.01 rad)."""
-    _, plan = case_plan
+    _check_fk(case_plan[1])
+
+
+def _check_fk(plan: Plan) -> None:
     psi_b = _base_yaw(plan)
     cb, sb = np.cos(psi_b), np.sin(psi_b)
     for j, side in enumerate((LEFT, RIGHT)):
@@ -173,3 +176,13 @@ def test_new_limits_are_validated() -> None:
         WalkParams(max_lateral_step=-0.1)
     with pytest.raises(PlanningError, match="max_step_yaw"):
         WalkParams(max_step_yaw=math.nan)
+
+
+def test_whole_body_correction_of_a_curved_plan() -> None:
+    """The yawed whole-body correction converges and keeps the feet where they were planned."""
+    steps = velocity_footsteps(stand_feet(P), RIGHT, (0.4, 0.0, 0.2), P, 2, then_rest=True, robot=ROBOT)
+    plan = plan_footsteps(steps, P, ROBOT, kinematics=KIN, ik=IK, whole_body_iterations=2)
+    hist = plan.summary["whole_body_correction_rms_m"]
+    assert hist[-1] < 0.1 * hist[0] and hist[-1] < 0.005
+    _check_fk(plan)
+    assert plan.whole_body_zmp is not None
