@@ -186,3 +186,21 @@ def test_whole_body_correction_of_a_curved_plan() -> None:
     assert hist[-1] < 0.1 * hist[0] and hist[-1] < 0.005
     _check_fk(plan)
     assert plan.whole_body_zmp is not None
+
+
+@pytest.mark.parametrize("cmd", [(1.0, 0.0, 1.0), (0.0, 1.0, -1.0), (-1.0, 0.0, 0.0), (1.0, -1.0, 1.0)])
+def test_clipped_commands_give_plannable_footsteps(cmd: tuple[float, float, float]) -> None:
+    """The generators' extreme (clipped) commands stay within the legs' reach and joint limits."""
+    steps = velocity_footsteps(stand_feet(P), LEFT, cmd, P, 3, then_rest=True, robot=ROBOT)
+    plan = plan_footsteps(steps, P, ROBOT, kinematics=KIN, ik=IK)
+    for j, side in enumerate((LEFT, RIGHT)):
+        lo, hi = KIN.leg_joint_limits(side)
+        assert np.all(plan.q[:, 6 * j : 6 * j + 6] >= lo - 1e-9) and np.all(plan.q[:, 6 * j : 6 * j + 6] <= hi + 1e-9)
+    assert plan.summary["min_zmp_margin_m"] > -1e-9
+
+
+def test_steps_out_of_the_legs_reach_are_refused_by_the_ik() -> None:
+    """A step the limits allow but the legs can't reach at this trunk height: refused, with the reason."""
+    long = WalkParams(step_length=1.2)
+    with pytest.raises(InfeasibleGaitError, match="inverse kinematics|eq. \\(4.1\\)"):
+        plan_footsteps([Footstep(1.2, -0.5 * long.step_width, 0.0, RIGHT)], long, ROBOT, kinematics=KIN, ik=IK)
