@@ -304,7 +304,7 @@ class TestPlanner(_Table):
     PARAMETERS = (
         "n_steps", "step_length", "step_time", "double_support_ratio", "start_time", "end_time",
         "trunk_height", "step_width", "sample_time", "heel_toe", "ik_method", "max_foot_pitch",
-        "swing_height", "robot_config",
+        "swing_height", "robot_config", "max_lateral_step", "max_step_yaw",
     )
     CASES = (
         wrong_type("step_length", "long", "string-for-double"),
@@ -324,6 +324,8 @@ class TestPlanner(_Table):
         Bad("double_support_ratio", 1.5, "dsr-above-1", (0.01, 0.9)),
         Bad("swing_height", 0.5, "out-of-range", (0.0, 0.2)),
         Bad("max_foot_pitch", -0.1, "negative", (0.0, 1.5)),
+        Bad("max_step_yaw", 2.0, "beyond-twice-the-hip-yaw-range", (0.0, 1.2)),
+        Bad("max_lateral_step", math.nan, "nan", (0.0, 0.4)),
         Bad("step_length", 1.2, "beyond-leg-reach-at-h-0.55", (0.7,), ("reach",)),
         Bad("trunk_height", 0.70, "equal-to-leg-length", (0.7,)),
         Bad("trunk_height", 0.8, "above-leg-length", (0.7,)),

@@ -114,7 +114,9 @@ def check_footsteps(
     yaw between the feet beyond ``max_step_yaw``, a step forward or backward longer than
     ``step_length``, a stance wider than ``step_width + max_lateral_step``, feet that cross
     (the left foot right of the right one) or come closer than ``FOOT_CLEARANCE`` at landing or
-    at any of ``SWING_CHECK_SAMPLES`` poses of the swing (the soles' rectangles in odom)."""
+    at any of ``SWING_CHECK_SAMPLES`` poses of the swing (the soles' rectangles in odom).
+    Yaws are taken as given, not wrapped: a list must keep them continuous (a foot turning from
+    3.1 to -3.1 rad would swing through 6.2 rad and is refused)."""
     cur = dict(start)
     for side in (LEFT, RIGHT):
         if side not in cur or cur[side].side != side:
@@ -138,7 +140,7 @@ def check_footsteps(
         if abs(dyaw) > params.max_step_yaw + 1e-12:
             raise InfeasibleGaitError(
                 f"step {k}: yaw between the feet {dyaw:.4f} rad exceeds max_step_yaw = {params.max_step_yaw} rad "
-                f"(hip yaw range: each leg takes half)"
+                f"(hip yaw range: each leg takes half; yaws must be continuous, not wrapped)"
             )
         if abs(fwd) > params.step_length + 1e-9:
             raise InfeasibleGaitError(
