@@ -105,3 +105,18 @@ def test_goal_turns_towards_it_first_then_walks() -> None:
     assert max(yaws[:first_forward]) > 1.2  # turned (close to 90°) before walking away
     assert abs(yaws[-1]) < 1e-9 and abs(yaws[-2]) < 1e-9  # and turned back to the goal heading
     assert goal_footsteps(feet, LEFT, (0.0, 0.0, 0.0), P) == []  # already there
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x=st.floats(-3.0, 3.0), y=st.floats(-3.0, 3.0), yaw=st.floats(-math.pi, math.pi), first=st.sampled_from([LEFT, RIGHT])
+)
+def test_any_goal_gives_walkable_footsteps_ending_at_it(x: float, y: float, yaw: float, first: str) -> None:
+    feet = stand_feet(P)
+    steps = goal_footsteps(feet, first, (x, y, yaw), P, robot=ROBOT)
+    check_footsteps(steps, feet, P, ROBOT)
+    end = _walk(feet, steps)
+    bx, by, bpsi = body_pose(end)
+    assert math.hypot(bx - x, by - y) < 1e-6
+    assert abs(math.remainder(bpsi - yaw, 2 * math.pi)) < 1e-6
+    assert _side_by_side(end)
