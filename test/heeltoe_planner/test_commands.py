@@ -120,3 +120,33 @@ def test_any_goal_gives_walkable_footsteps_ending_at_it(x: float, y: float, yaw:
     assert math.hypot(bx - x, by - y) < 1e-6
     assert abs(math.remainder(bpsi - yaw, 2 * math.pi)) < 1e-6
     assert _side_by_side(end)
+
+
+def test_goal_pose_validation() -> None:
+    from heeltoe_planner.commands import goal_from_pose
+
+    s, c = math.sin(0.25 * math.pi), math.cos(0.25 * math.pi)
+    assert goal_from_pose("odom", (1.0, 2.0, 0.0), (0.0, 0.0, s, c)) == pytest.approx((1.0, 2.0, 0.5 * math.pi))
+    assert goal_from_pose("", (1.0, 2.0, 0.3), (0.0, 0.0, 0.0, 1.0)) == pytest.approx((1.0, 2.0, 0.0))
+    for frame, pos, quat, match in (
+        ("map", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), "frame_id"),
+        ("odom", (math.nan, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), "finite"),
+        ("odom", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0, math.inf), "finite"),
+        ("odom", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), "unit quaternion"),
+        ("odom", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 2.0), "unit quaternion"),
+        ("odom", (1.0, 0.0, 0.0), (math.sin(0.2), 0.0, 0.0, math.cos(0.2)), "tilted"),
+    ):
+        with pytest.raises(PlanningError, match=match):
+            goal_from_pose(frame, pos, quat)
+
+
+def test_velocity_command_validation() -> None:
+    from heeltoe_planner.commands import command_velocity
+
+    assert command_velocity((0.3, -0.1, 0.2)) == (0.3, -0.1, 0.2)
+    assert command_velocity((0.3, -0.1, 0.2), age=0.2) == (0.3, -0.1, 0.2)
+    assert command_velocity((0.3, -0.1, 0.2), age=0.6) == (0.0, 0.0, 0.0)  # stale: counts as zero
+    assert command_velocity((0.3, -0.1, 0.2), age=math.nan) == (0.0, 0.0, 0.0)
+    for bad in ((math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (1e9, 0.0, 0.0), (0.0, 0.0)):
+        with pytest.raises(PlanningError):
+            command_velocity(bad)

@@ -22,6 +22,9 @@ two steps) and then stops (the thesis' end phase follows).
   holonomically (forward, sideways and turning at once), then stop with the feet side by side
   around the goal.  The body reaches the goal exactly: the last displacement is the remainder.
 
+:func:`goal_from_pose` and :func:`command_velocity` validate what ``/goal_pose`` and ``/cmd_vel``
+would bring (frame, NaN, non-unit quaternion, stale or huge commands) before it gets here.
+
 The output is a list of :class:`~heeltoe_planner.gait.Footstep` for
 :func:`heeltoe_planner.turning.plan_footsteps` (which checks them again).
 """
@@ -228,4 +231,59 @@ def goal_footsteps(
     return out
 
 
-__all__ = ["body_pose", "clip_displacement", "compose", "goal_footsteps", "rest_footsteps", "velocity_footsteps", "wrap"]
+GOAL_FRAME = "odom"
+QUAT_NORM_TOL = 1e-3  # |‖q‖ - 1| above this: not a unit quaternion
+PLANAR_TOL = 0.02  # [rad] a goal orientation tilted more than this out of the ground plane is refused
+CMD_VEL_TIMEOUT = 0.5  # [s] default age after which a velocity command counts as zero
+MAX_SPEED = 10.0  # [m/s, rad/s] a command component beyond this is malformed, not just large
+
+
+def goal_from_pose(frame_id: str, position: Sequence[float], quaternion_xyzw: Sequence[float]) -> tuple[float, float, float]:
+    """A ``/goal_pose`` (PoseStamped) as the planar goal ``(x, y, ψ)`` in odom, or
+    :class:`PlanningError` naming what is wrong: a frame other than ``odom`` (empty counts as
+    odom), non-finite numbers, a quaternion that is not unit (``|‖q‖ - 1| > QUAT_NORM_TOL``), an
+    orientation tilted out of the ground plane (roll / pitch beyond ``PLANAR_TOL``).  z is ignored."""
+    if frame_id not in ("", GOAL_FRAME):
+        raise PlanningError(f"goal frame_id = {frame_id!r} must be {GOAL_FRAME!r}")
+    vals = [float(v) for v in position] + [float(v) for v in quaternion_xyzw]
+    if len(vals) != 7 or not all(math.isfinite(v) for v in vals):
+        raise PlanningError(f"goal pose {tuple(vals)} must be a finite position (3) and quaternion (4)")
+    qx, qy, qz, qw = vals[3:]
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if abs(norm - 1.0) > QUAT_NORM_TOL:
+        raise PlanningError(f"goal orientation has norm {norm:.6f}: not a unit quaternion (tolerance {QUAT_NORM_TOL})")
+    qx, qy, qz, qw = qx / norm, qy / norm, qz / norm, qw / norm
+    tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))  # angle of its z axis from vertical
+    if tilt > PLANAR_TOL:
+        raise PlanningError(f"goal orientation is tilted {tilt:.4f} rad out of the ground plane (limit {PLANAR_TOL} rad)")
+    return vals[0], vals[1], math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+def command_velocity(
+    cmd: Sequence[float], age: float | None = None, timeout: float = CMD_VEL_TIMEOUT
+) -> tuple[float, float, float]:
+    """A ``/cmd_vel`` twist ``(v_x, v_y, ω_z)`` as the command to step with: zero if it is older
+    than ``timeout`` [s] (``age`` None: no stamp, taken as fresh), :class:`PlanningError` if a
+    component is non-finite or beyond ``MAX_SPEED`` (malformed; the gait's limits then clip what
+    is left, :func:`clip_displacement`)."""
+    vals = tuple(float(v) for v in cmd)
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise PlanningError(f"velocity command {vals} must be three finite numbers (v_x, v_y, ω_z)")
+    if max(abs(v) for v in vals) > MAX_SPEED:
+        raise PlanningError(f"velocity command {vals} has a component beyond {MAX_SPEED} (m/s or rad/s)")
+    if age is not None and (not math.isfinite(age) or age > timeout):
+        return 0.0, 0.0, 0.0
+    return vals[0], vals[1], vals[2]
+
+
+__all__ = [
+    "body_pose",
+    "clip_displacement",
+    "command_velocity",
+    "compose",
+    "goal_from_pose",
+    "goal_footsteps",
+    "rest_footsteps",
+    "velocity_footsteps",
+    "wrap",
+]
