@@ -104,3 +104,46 @@ def test_diagnostics_report_the_plan(planner, probe):  # type: ignore[no-untyped
     st = next(s for s in msg.status if "heeltoe_planner" in s.name)
     keys = {kv.key for kv in st.values}
     assert {"plans_published", "min_zmp_margin_mm", "whole_body_zmp_error_rms_mm", "theta_i_rad"} <= keys
+
+
+def test_goal_pose_is_planned_and_bad_goals_are_refused(planner, probe):  # type: ignore[no-untyped-def]
+    """A /goal_pose in odom is planned as a footstep walk from the stand pose ending there (trunk
+    path heading and end); malformed goals are refused, counted in /diagnostics, the plan stays."""
+    import math
+
+    from geometry_msgs.msg import PoseStamped
+
+    from heeltoe_msgs_py.contract import TOPIC_GOAL_POSE
+
+    com = probe.collect(TOPIC_PLAN_COM, Path)
+    com.wait_for(1, TIMEOUT)
+    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
+    pub = probe.publisher(TOPIC_GOAL_POSE, PoseStamped)
+    probe.wait_for_subscribers(TOPIC_GOAL_POSE.name, timeout=TIMEOUT)
+
+    def goal(x: float, y: float, yaw: float, frame: str = "odom", qz: float | None = None, qw: float | None = None) -> None:
+        msg = PoseStamped()
+        msg.header.frame_id = frame
+        msg.pose.position.x, msg.pose.position.y = x, y
+        msg.pose.orientation.z = math.sin(0.5 * yaw) if qz is None else qz
+        msg.pose.orientation.w = math.cos(0.5 * yaw) if qw is None else qw
+        pub.publish(msg)
+
+    def values(m: DiagnosticArray) -> dict[str, str]:
+        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
+        return {kv.key: kv.value for kv in st.values} if st is not None else {}
+
+    goal(0.6, 0.3, 0.5)
+    msg = com.wait_for(2, 60.0)[-1]
+    _, pos, quat = path_to_arrays(msg)
+    assert abs(pos[-1, 0] - 0.6) < 0.1 and abs(pos[-1, 1] - 0.3) < 0.1  # the balanced stance: trunk ~3 cm behind
+    assert abs(2.0 * math.atan2(quat[-1, 2], quat[-1, 3]) - 0.5) < 1e-6
+    n_plans = len(com.messages)
+    goal(math.nan, 0.0, 0.0)
+    goal(1.0, 0.0, 0.0, frame="map")
+    goal(1.0, 0.0, 0.0, qz=0.0, qw=0.0)  # not a unit quaternion
+    m = diag.wait_for(1, TIMEOUT, predicate=lambda d: values(d).get("goals_refused") == "3")[0]
+    v = values(m)
+    assert v["goals_received"] == "4" and "unit quaternion" in v["last_goal_refusal"]
+    assert v["goal"].startswith("0.6000, 0.3000")
+    assert len(com.messages) == n_plans and planner.alive()

@@ -83,6 +83,8 @@ TOPIC_ZMP_REFERENCE: Final = TopicSpec(
     "/heeltoe_controller/zmp_reference", "geometry_msgs/msg/PointStamped", QOS_STATE, FRAME_ODOM
 )
 TOPIC_DIAGNOSTICS: Final = TopicSpec("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE)
+# anyone -> planner (issue #14; not in ALL_TOPICS: nothing records or must publish it)
+TOPIC_GOAL_POSE: Final = TopicSpec("/goal_pose", "geometry_msgs/msg/PoseStamped", QOS_STATE, FRAME_ODOM)
 
 ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     TOPIC_PLAN_JOINT_TRAJECTORY,

@@ -7,6 +7,14 @@ time; the COM path carries the trunk pose), ``/heeltoe_planner/footsteps`` (Mark
 footprints, support polygons, ZMP), all four from the same plan, at start and after every
 accepted parameter change; ``/diagnostics`` at 1 Hz (steady clock) and on every change.
 
+``/goal_pose`` (geometry_msgs/PoseStamped in ``odom``, issue #14 foundation): a valid goal is
+planned as a footstep walk from the stand pose at the odom origin (turn towards it, walk, turn
+to its heading, stop; :mod:`heeltoe_planner.commands`, :mod:`heeltoe_planner.turning`) and
+published like any plan (the controller takes it while idle: before the walk starts or after
+a reset); later parameter changes replan that goal.  A malformed goal (NaN, non-unit or tilted
+quaternion, another frame) or one the planner can't walk is refused with the reason in the log
+and counted in ``/diagnostics`` (``goals_refused``, ``last_goal_refusal``); the plan stays.
+
 Parameters: the planner's of the contract (walking parameters of :class:`WalkParams` with their
 ranges, ``heel_toe``, ``ik_method``, ``robot_config`` read-only) plus ``max_foot_pitch`` [rad]
 (limit of the toe-off / heel-strike pitch, 0 = eq. 4.1 unlimited) and ``swing_height`` [m].
@@ -23,6 +31,7 @@ import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -48,6 +57,7 @@ from heeltoe_msgs_py.contract import (
     JOINT_NAMES,
     NODE_PLANNER,
     TOPIC_DIAGNOSTICS,
+    TOPIC_GOAL_POSE,
     TOPIC_PLAN_COM,
     TOPIC_PLAN_FOOTSTEPS,
     TOPIC_PLAN_JOINT_TRAJECTORY,
@@ -129,11 +139,16 @@ class PlannerNode(Node):
         self._last_refusal = ""
         self._last_error = ""
         self._planning = False
+        self._goal: tuple[float, float, float] | None = None  # active /goal_pose (x, y, yaw) in odom
+        self._goals_received = 0
+        self._goals_refused = 0
+        self._last_goal_refusal = ""
 
         params, extra = self._current({})  # raises (node exits with the reason) if the start values are bad
         self._pending = (params, extra)
         self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
         self._worker.start()
+        self.create_subscription(PoseStamped, TOPIC_GOAL_POSE.name, self._on_goal, qos_profile(TOPIC_GOAL_POSE))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accepted)
         enforce_parameter_types(self)
@@ -180,6 +195,43 @@ class PlannerNode(Node):
             self._pending = (params, extra)
             self._wake.notify_all()
 
+    # ---- goal pose ----------------------------------------------------------------------------
+    def _goal_steps(self, goal: tuple[float, float, float], params: WalkParams) -> list[Any]:
+        """The footsteps from the stand pose to ``goal`` (raises PlanningError if there are none)."""
+        from heeltoe_planner.commands import goal_footsteps
+        from heeltoe_planner.gait import RIGHT
+        from heeltoe_planner.turning import check_footsteps, stand_feet
+
+        steps = goal_footsteps(stand_feet(params), RIGHT, goal, params, robot=self.robot)
+        if not steps:
+            raise PlanningError(f"goal {goal} is the stand pose: no step to take")
+        check_footsteps(steps, stand_feet(params), params, self.robot)
+        return steps
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        from heeltoe_planner.commands import goal_from_pose
+
+        try:
+            p, q = msg.pose.position, msg.pose.orientation
+            goal = goal_from_pose(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+            params, extra = self._current({})
+            self._goal_steps(goal, params)
+        except Exception as err:  # noqa: BLE001 - PlanningError, or a planner bug: never take the node down
+            reason = str(err) if isinstance(err, PlanningError) else f"planner error: {err!r}"
+            with self._lock:
+                self._goals_received += 1
+                self._goals_refused += 1
+                self._last_goal_refusal = reason
+            self.get_logger().warning(f"goal refused: {reason}")
+            self._publish_diagnostics()
+            return
+        with self._wake:
+            self._goals_received += 1
+            self._goal = goal
+            self._pending = (params, extra)
+            self._wake.notify_all()
+        self.get_logger().info(f"goal ({goal[0]:.3f}, {goal[1]:.3f}, {goal[2]:.3f}) accepted: planning the walk to it")
+
     # ---- worker -------------------------------------------------------------------------------
     def _run_worker(self) -> None:
         while True:
@@ -192,8 +244,18 @@ class PlannerNode(Node):
                 params, extra = self._pending
                 self._pending = None
                 self._planning = True
+                goal = self._goal
             try:
-                plan = make_plan(params, self.robot, kinematics=self.kin, **self._options(extra))
+                if goal is None:
+                    plan = make_plan(params, self.robot, kinematics=self.kin, **self._options(extra))
+                else:
+                    from heeltoe_planner.plan import WHOLE_BODY_ITERATIONS
+                    from heeltoe_planner.turning import plan_footsteps
+
+                    plan = plan_footsteps(
+                        self._goal_steps(goal, params), params, self.robot, kinematics=self.kin,
+                        whole_body_iterations=WHOLE_BODY_ITERATIONS, **self._options(extra),
+                    )
                 msgs = plan_messages(plan)
             except Exception as err:  # noqa: BLE001 - report, keep the old plan
                 with self._lock:
@@ -220,9 +282,17 @@ class PlannerNode(Node):
             plan, n, refused, refusal, error, busy = (
                 self._plan, self._plans_published, self._refused, self._last_refusal, self._last_error, self._planning,
             )
+            goal, goals, goals_refused, goal_refusal = (
+                self._goal, self._goals_received, self._goals_refused, self._last_goal_refusal,
+            )
         values: dict[str, object] = {"plans_published": n, "refused_changes": refused, "planning": busy}
         if refusal:
             values["last_refusal"] = refusal
+        values.update({"goals_received": goals, "goals_refused": goals_refused})
+        if goal_refusal:
+            values["last_goal_refusal"] = goal_refusal
+        if goal is not None:
+            values["goal"] = f"{goal[0]:.4f}, {goal[1]:.4f}, {goal[2]:.4f}"
         if plan is None:
             level, message = (DIAG_ERROR, f"no plan: {error}") if error else (DIAG_WARN, "planning")
         else:
