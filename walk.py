@@ -213,6 +213,22 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         params.setdefault("sim", {})["gui"] = True
     pl = eff["planner"]
     n_steps = int(pl.get("n_steps", 12))
+    goal = getattr(args, "goal", None)
+    if goal is not None:  # --goal: the planner plans the footsteps to it (issue #14); count them here
+        from heeltoe_msgs_py.robot import load_robot as _load_robot
+        from heeltoe_planner.commands import goal_footsteps
+        from heeltoe_planner.gait import RIGHT
+        from heeltoe_planner.params import PlanningError as _PlanningError
+        from heeltoe_planner.params import WalkParams as _WalkParams
+        from heeltoe_planner.turning import stand_feet
+
+        wp = _WalkParams(**{k: v for k, v in pl.items() if k in _WalkParams.__dataclass_fields__})
+        try:
+            n_steps = len(goal_footsteps(stand_feet(wp), RIGHT, goal, wp, robot=_load_robot()))
+        except _PlanningError as err:
+            return WalkResult(label, False, f"planner refuses the goal: {err}", run_dir, None, 0.0, 0.0,
+                              params, "not started", {}, {}, eff)
+        eff["planner"]["n_steps"] = n_steps  # the metrics count the goal's steps (the nodes keep their n_steps)
     duration = float(pl.get("start_time", 0.7)) + n_steps * float(pl.get("step_time", 1.0)) + float(pl.get("end_time", 0.8))
 
     # Refuse an infeasible parameter set up front, with the planner's own reason (the node would
@@ -275,6 +291,28 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
 
         node = probe.node
         wait_until(lambda: node.count_publishers(c.TOPIC_PLAN_JOINT_TRAJECTORY.name) >= 1, args.ready_timeout, "planner topics")
+        if goal is not None:
+            from geometry_msgs.msg import PoseStamped
+
+            goal_pub = probe.publisher(c.TOPIC_GOAL_POSE, PoseStamped)
+            wait_until(lambda: goal_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /goal_pose")
+            gmsg = PoseStamped()
+            gmsg.header.frame_id = c.FRAME_ODOM
+            gmsg.pose.position.x, gmsg.pose.position.y = goal[0], goal[1]
+            gmsg.pose.orientation.z, gmsg.pose.orientation.w = math.sin(0.5 * goal[2]), math.cos(0.5 * goal[2])
+            goal_pub.publish(gmsg)
+
+            def goal_planned() -> bool:
+                for m in reversed(diag.messages[-20:]):
+                    v = _diag_values(m, c.NODE_PLANNER)
+                    if v and ("goal" in v or v.get("goals_refused", "0") != "0"):
+                        if v.get("goals_refused", "0") != "0":
+                            raise WalkFailed(f"the planner refused the goal: {v.get('last_goal_refusal')}")
+                        return v.get("planning") == "False" and v.get("message") == "plan published" and \
+                            abs(float(v.get("duration_s", "0")) - duration) < 1e-6
+                return False
+
+            wait_until(goal_planned, args.ready_timeout, "planner published the plan to the goal")
         wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_STATES.name) >= 1, args.ready_timeout, "sim /joint_states")
         wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 2 if record
                    else node.count_subscribers(c.TOPIC_JOINT_STATES.name) >= 1,
@@ -283,6 +321,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                    "controller /joint_commands")
         wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout,
                    "sim subscribed to /joint_commands")
+
+        expected_samples = int(round(duration / float(pl.get("sample_time", 0.005)))) + 1
 
         def controller_ready() -> bool:
             nonlocal ctrl_vals
@@ -295,6 +335,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     except ValueError:
                         samples = 0
                     # autostart may already walk the episode before the reset: fine, the reset ends it
+                    if goal is not None and abs(samples - expected_samples) > 1:
+                        return False
                     return ((autostart or _state_of(v) == "IDLE") and samples > 0
                             and v.get("plan_pending", "False") == "False")
             return False
@@ -504,6 +546,17 @@ def analyse(result: WalkResult) -> dict[str, Any]:
     return compute_metrics(result.bag, result.effective.get("planner"))
 
 
+def parse_goal(text: str) -> tuple[float, float, float]:
+    """``X,Y,YAW`` -> (x, y, yaw) [m, m, rad], finite."""
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--goal {text!r}: expected X,Y,YAW numbers") from None
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"--goal {text!r}: expected three finite numbers X,Y,YAW")
+    return vals[0], vals[1], vals[2]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--param", action="append", default=[], metavar="NODE.NAME:=VALUE",
@@ -518,6 +571,9 @@ def main(argv: list[str] | None = None) -> int:
                          "tick-exact (repeatable)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs", help="where runs/<timestamp>/ goes")
     ap.add_argument("--steps", type=int, default=None, help="number of steps (planner n_steps)")
+    ap.add_argument("--goal", type=parse_goal, default=None, metavar="X,Y,YAW",
+                    help="walk to this pose in odom [m, m, rad] (published on /goal_pose: turn towards it, walk, "
+                         "turn to its heading, stop); no comparison walks")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
@@ -565,7 +621,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         main_res = run_walk(args, probe, domain_id, run_dir, "heel-toe", params, record)
         results["heel_toe"] = main_res
-        if record and not args.no_compare:
+        if record and not args.no_compare and args.goal is None:
             eff_ctrl = load_yaml_params(NODES["controller"][2], NODES["controller"][1])
             eff_ctrl.update(params.get("controller", {}))
             feedback = bool(eff_ctrl.get("zmp_feedback", True))
