@@ -41,6 +41,17 @@ def _collect(probe):  # type: ignore[no-untyped-def]
     return {spec.name: probe.collect(spec, typ) for spec, typ in TOPICS}
 
 
+def _wait_matched(pub, timeout: float = TIMEOUT) -> None:  # type: ignore[no-untyped-def]
+    """Until ``pub`` has matched the planner's subscription (the graph may list it earlier)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while pub.get_subscription_count() < 1:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{pub.topic_name}: no subscription matched within {timeout} s")
+        time.sleep(0.01)
+
+
 def _duration(msg: JointTrajectory) -> float:
     t, _, _ = joint_trajectory_to_arrays(msg)
     return float(t[-1])
@@ -120,6 +131,7 @@ def test_goal_pose_is_planned_and_bad_goals_are_refused(planner, probe):  # type
     diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
     pub = probe.publisher(TOPIC_GOAL_POSE, PoseStamped)
     probe.wait_for_subscribers(TOPIC_GOAL_POSE.name, timeout=TIMEOUT)
+    _wait_matched(pub)
 
     def goal(x: float, y: float, yaw: float, frame: str = "odom", qz: float | None = None, qw: float | None = None) -> None:
         msg = PoseStamped()
@@ -147,3 +159,48 @@ def test_goal_pose_is_planned_and_bad_goals_are_refused(planner, probe):  # type
     assert v["goals_received"] == "4" and "unit quaternion" in v["last_goal_refusal"]
     assert v["goal"].startswith("0.6000, 0.3000")
     assert len(com.messages) == n_plans and planner.alive()
+
+
+def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignore[no-untyped-def]
+    """NaN / inf / huge positions, zero, non-unit and tilted quaternions, other frames: each goal
+    refused and counted, no plan published, the node alive."""
+    import math
+
+    from geometry_msgs.msg import PoseStamped
+
+    from heeltoe_msgs_py.contract import TOPIC_GOAL_POSE
+
+    com = probe.collect(TOPIC_PLAN_COM, Path)
+    com.wait_for(1, TIMEOUT)
+    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
+    pub = probe.publisher(TOPIC_GOAL_POSE, PoseStamped)
+    probe.wait_for_subscribers(TOPIC_GOAL_POSE.name, timeout=TIMEOUT)
+    _wait_matched(pub)
+    nan, inf = math.nan, math.inf
+    bad = [
+        ("odom", (nan, 0.0), (0.0, 0.0, 0.0, 1.0)),
+        ("odom", (0.0, inf), (0.0, 0.0, 0.0, 1.0)),
+        ("odom", (-inf, 0.0), (0.0, 0.0, 0.0, 1.0)),
+        ("odom", (1e300, 0.0), (0.0, 0.0, 0.0, 1.0)),  # out of reach: more steps than the planner takes
+        ("odom", (1e6, -1e6), (0.0, 0.0, 0.0, 1.0)),
+        ("odom", (1.0, 0.0), (0.0, 0.0, 0.0, 0.0)),
+        ("odom", (1.0, 0.0), (0.0, 0.0, 0.7, 0.9)),
+        ("odom", (1.0, 0.0), (nan, 0.0, 0.0, 1.0)),
+        ("odom", (1.0, 0.0), (0.0, 1.0, 0.0, 0.0)),  # upside down
+        ("base_link", (1.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+        ("map", (1.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+        ("odom", (0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),  # the stand pose: nothing to walk
+    ]
+    def counts(m: DiagnosticArray) -> tuple[str, str]:
+        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
+        v = {kv.key: kv.value for kv in st.values} if st is not None else {}
+        return v.get("goals_received", ""), v.get("goals_refused", "")
+
+    for i, (frame, (x, y), (qx, qy, qz, qw)) in enumerate(bad, start=1):  # one at a time: none lost in the queue
+        msg = PoseStamped()
+        msg.header.frame_id = frame
+        msg.pose.position.x, msg.pose.position.y = x, y
+        msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = qx, qy, qz, qw
+        pub.publish(msg)
+        diag.wait_for(1, 30.0, predicate=lambda m, i=i: counts(m) == (str(i), str(i)))
+    assert len(com.messages) == 1 and planner.alive()
