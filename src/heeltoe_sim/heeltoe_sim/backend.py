@@ -177,6 +177,8 @@ class PyBulletBackend:
         seed: int = 0,
         *,
         fixed_base: bool = False,
+        contact_stiffness: float = CONTACT_STIFFNESS,
+        contact_damping: float = CONTACT_DAMPING,
     ) -> None:
         self.robot = robot
         self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
@@ -190,6 +192,8 @@ class PyBulletBackend:
         self.push_duration = check_push_duration(push_duration)
         self.seed = int(seed)
         self.fixed_base = bool(fixed_base)
+        self.contact_stiffness = float(contact_stiffness)  # [N/m] per foot contact point
+        self.contact_damping = float(contact_damping)  # [N s/m]
         self.total_mass = float(robot.total_mass)
         self._gui = bool(gui)
         self._cid = p.connect(p.GUI if gui else p.DIRECT)
@@ -278,8 +282,8 @@ class PyBulletBackend:
                 rollingFriction=self.robot.foot_rolling_friction,
                 spinningFriction=self.robot.foot_spinning_friction,
                 restitution=0.0,
-                contactStiffness=CONTACT_STIFFNESS,
-                contactDamping=CONTACT_DAMPING,
+                contactStiffness=self.contact_stiffness,
+                contactDamping=self.contact_damping,
                 frictionAnchor=1,
                 physicsClientId=cid,
             )

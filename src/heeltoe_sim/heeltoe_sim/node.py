@@ -106,7 +106,10 @@ from heeltoe_msgs_py.conversions import (
 )
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot, stand_pose
 from heeltoe_msgs_py.types import JointCommand, Observation
+from heeltoe_sim import realism_params
 from heeltoe_sim.backend import PyBulletBackend, SimError, check_rates
+from heeltoe_sim.engines import make_backend
+from heeltoe_sim.realism import RealismError, SensorPipeline, true_robot
 
 # parameter ranges
 RANGES: dict[str, tuple[float, float]] = {
@@ -193,6 +196,11 @@ class SimNode(Node):
             "robot description YAML (config/robot.yaml)", read_only=True))
 
         self._robot = load_robot(self.get_parameter("robot_config").value)
+        realism_params.declare(self, self._robot)
+        try:
+            self._realism = realism_params.read(self, self._robot)
+        except RealismError as bad:
+            raise SimError(str(bad)) from bad
         self._settings = self._read_settings()
         err = self._check_settings(self._settings)
         if err:
@@ -245,7 +253,8 @@ class SimNode(Node):
         self._pacer = _Pacer(self._stop)
 
         self._backend = self._make_backend(self._settings)
-        self._obs: Observation = self._backend.reset()
+        self._sensors = SensorPipeline(self._realism.sensors, self._backend.control_period)
+        self._obs: Observation = self._sensors.reset(self._backend.reset())
 
         self.create_subscription(JointState, TOPIC_JOINT_COMMANDS.name, self._on_command, qos_profile(TOPIC_JOINT_COMMANDS))
         self.create_subscription(WrenchStamped, TOPIC_PUSH.name, self._on_push, qos_profile(TOPIC_PUSH))
@@ -303,6 +312,7 @@ class SimNode(Node):
                     return SetParametersResult(successful=False, reason=f"lockstep = {prm.value!r} must be a bool")
                 values[prm.name] = bool(prm.value)
         reason = self._check_settings(replace(self._settings, **values))  # type: ignore[arg-type]
+        reason = reason or realism_params.check(self, self._robot, params)
         return SetParametersResult(successful=reason is None, reason=reason or "")
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
@@ -314,10 +324,16 @@ class SimNode(Node):
             self._cond.notify_all()
         if rebuild:
             self.get_logger().info("physics/control rate or stand height changed: applied at the next reset")
+        if any(p.name in realism_params.NAMES for p in params):
+            self.get_logger().info("engine, sensor or model-mismatch parameters changed: applied at the next reset")
 
     def _make_backend(self, s: SimSettings) -> PyBulletBackend:
-        return PyBulletBackend(
-            self._robot,
+        r = self._realism
+        return make_backend(
+            r.engine,
+            true_robot(self._robot, r.mismatch),
+            contact_stiffness=r.mismatch.contact_stiffness,
+            contact_damping=r.mismatch.contact_damping,
             physics_rate_hz=s.physics_rate_hz,
             control_rate_hz=s.control_rate_hz,
             gui=bool(self.get_parameter("gui").value),
@@ -442,7 +458,7 @@ class SimNode(Node):
             self._backend.push(force, self._settings.push_duration)
             self._push_count += 1
         self._prev_tick_ns = tick_ns
-        self._obs = self._backend.step(cmd)
+        self._obs = self._sensors.apply(self._backend.step(cmd))
         self._commanded = self._commanded or cmd is not None
         self._ticks += 1
 
@@ -456,10 +472,15 @@ class SimNode(Node):
             self._latest_cmd_ns = -1  # a new episode: its commands restart from t = 0
             self._awaiting_ns = -1  # until its first tick: every command in flight is the old episode's
             self._pushes = []
+        realism = realism_params.read(self, self._robot)  # validated when set
+        if realism.engine != self._realism.engine or realism.mismatch != self._realism.mismatch:
+            rebuild = True
+        self._realism = realism
         if rebuild:
             self._backend.close()
             self._backend = self._make_backend(settings)
-        self._obs = self._backend.reset()
+        self._sensors = SensorPipeline(realism.sensors, self._backend.control_period)
+        self._obs = self._sensors.reset(self._backend.reset())
         self._prev_tick_ns = -1
         self._commanded = False
         self._resets += 1
@@ -599,6 +620,8 @@ class SimNode(Node):
             "physics_rate_hz": self._backend.physics_rate_hz,
             "control_rate_hz": self._backend.control_rate_hz,
             "pending_rebuild": self._pending_rebuild,
+            "physics_engine": self._realism.engine,
+            "sensors": "ideal" if self._realism.sensors.ideal else "modelled",
         }
         arr = make_diagnostics(self, level, message, values)
         arr.header.stamp = sec_to_stamp(obs.t)
