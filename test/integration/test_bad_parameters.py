@@ -446,6 +446,7 @@ class TestSim(_Table):
     PARAMETERS = (
         "physics_rate_hz", "control_rate_hz", "lockstep", "real_time_factor", "gui", "push_duration",
         "stand_height", "lockstep_timeout", "robot_config",
+        "physics_engine", "ft_force_noise", "trunk_mass_scale", "sensor_delay_ticks",
     )
     CASES = (
         wrong_type("physics_rate_hz", "fast", "string-for-double"),
@@ -467,6 +468,12 @@ class TestSim(_Table):
         Bad("stand_height", 0.8, "above-leg-length", (0.3, 0.7)),
         Bad("gui", True, "read-only", (), ("read-only",)),
         Bad("robot_config", "/tmp/other.yaml", "read-only", (), ("read-only",)),
+        Bad("physics_engine", "ode", "unknown-engine", (), ("pybullet", "mujoco")),
+        Bad("ft_force_noise", -1.0, "negative-noise", (0.0,)),
+        Bad("imu_gyro_noise_density", -1e-3, "negative-noise", (0.0,)),
+        Bad("trunk_mass_scale", 0.0, "mass-scale-zero"),
+        Bad("link_mass_scale", -1.0, "mass-scale-negative"),
+        Bad("sensor_delay_ticks", -1, "negative-delay", (0.0,)),
     )
     GOOD = ("push_duration", 0.2)
 

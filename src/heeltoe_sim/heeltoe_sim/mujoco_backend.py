@@ -1,0 +1,420 @@
+"""The MuJoCo world of heeltoe: the same robot, sensors, servo and interface as
+:class:`heeltoe_sim.backend.PyBulletBackend`, on the ``mujoco`` engine (PyPI, 4.0.0).
+
+Same seam: ``reset() / step(command) -> Observation / push / close`` and the ground-truth
+helpers, the same generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
+conventions (read the PyBullet module's docstring for the frames, the sensor conventions and the
+servo timing; only what differs is written here).  No rclpy here.
+
+Model
+-----
+* The URDF is loaded into an ``MjSpec`` (MuJoCo's URDF importer: the massless sole/toe/heel
+  frames are fused into the foot, ``<dynamics damping>`` becomes the joint damping), then
+  ``base_link`` gets a free joint, a ground plane (z = 0) is added, and each of the 12 joints a
+  velocity actuator (below).  Integrator ``implicitfast`` (the actuator damping implicit),
+  ``timestep = 1 / physics_rate_hz``.
+* Contact (what differs most from Bullet): MuJoCo's soft constraints are set by ``solref =
+  (timeconst, dampratio)``, not by a stiffness in N/m.  ``contact_stiffness`` k and
+  ``contact_damping`` b per contact point are mapped onto them with the mass each point carries
+  standing, ``m_c = M / 8`` (4 corner points per foot, two feet): ``timeconst = sqrt(m_c / k)``
+  (clamped to >= 2 timesteps, MuJoCo's stability limit), ``dampratio = b / (2 sqrt(k m_c))``
+  (1e6 N/m, 2e4 N s/m: 3.2 ms, 3.2 -- over-damped, as in Bullet).  ``solimp = (0.95, 0.99,
+  1 mm)``.  Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo
+  takes the max of the pair, Bullet the product with the ground's 1.0), torsional =
+  ``foot_spinning_friction`` (``condim = 4``), rolling 0; MuJoCo's friction is soft (a slow
+  creep under a steady tangential load) where Bullet's friction anchors stick.
+* Servo: NOT Bullet's.  Bullet's motor is a velocity-level constraint solved together with
+  the contacts (position-stiff, ~2e6 N m/rad at the stance ankle).  In MuJoCo actuation is a
+  force outside the constraint solve, and the same law as an actuator (a velocity servo
+  ``τ = k_v (q̇_ref + (q_ref - q) / T_servo - q̇)``, k_v implicit) makes the standing robot
+  chatter on its contacts at every k_v tried (2e3-2e5; the feet leave the ground, F_z std
+  400-600 N), also at a 0.25 ms step.  So the MuJoCo servo is a PD position actuator
+  ``τ = k_p (q_ref - q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, with ``k_p = KP`` = 3e4 N m/rad
+  and ``k_v = k_p T_servo`` (implicit), stepped at ``MJ_SUBSTEPS`` = 4 MuJoCo steps per physics
+  step (standing: F_z std 0.1 N, joint error 2 mrad; 1e5 N m/rad chatters again) -- about 70x
+  softer than Bullet's servo, so the joints lag the plan more under load.  ``q_ref`` runs
+  along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
+* F/T sensors: from ``data.contact`` of each foot geom with the ground, ``mj_contactForce``
+  (in the contact frame, the force of geom 1 on geom 2), rotated to world axes, signed as ground
+  on foot, summed about the ankle point and expressed in the ankle frame; the MEAN over the
+  physics steps of the control period, as in Bullet.
+* IMU and odometry: the free joint's state (``qvel[0:3]`` world-frame linear velocity of the
+  base_link origin, ``qvel[3:6]`` angular velocity in base_link), the specific force by the same
+  backward difference over the control period.
+
+Determinism: MuJoCo is deterministic on one machine for the same inputs; ``reset()`` rebuilds
+``MjData`` from the compiled model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
+from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
+from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
+from heeltoe_sim.backend import (
+    CONTACT_DAMPING,
+    CONTACT_STIFFNESS,
+    FIXED_BASE_CLEARANCE,
+    SERVO_TIME_CONSTANT,
+    SETTLE_HOLD,
+    SETTLE_RAMP,
+    SimError,
+    _vec,
+    check_push_duration,
+    check_rates,
+    pitch_of,
+)
+
+KP = 3.0e4  # [N m/rad] position-servo stiffness
+KV = KP * SERVO_TIME_CONSTANT  # [N m s/rad] its damping (implicit): k_v / k_p = T_servo
+MJ_SUBSTEPS = 4  # MuJoCo steps per physics step (0.25 ms at 1 kHz): a 1 ms step chatters
+SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
+
+
+def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def _rot_from_wxyz(q: np.ndarray) -> np.ndarray:
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(q, dtype=float))
+    return R.reshape(3, 3)
+
+
+class MuJoCoBackend:
+    """MuJoCo simulation of the heeltoe biped (see the module docstring); the constructor
+    arguments are :class:`heeltoe_sim.backend.PyBulletBackend`'s (``gui`` is not supported)."""
+
+    def __init__(
+        self,
+        robot: RobotParams,
+        physics_rate_hz: float = 1000.0,
+        control_rate_hz: float = 200.0,
+        gui: bool = False,
+        stand_height: float = 0.55,
+        push_duration: float = 0.1,
+        seed: int = 0,
+        *,
+        fixed_base: bool = False,
+        contact_stiffness: float = CONTACT_STIFFNESS,
+        contact_damping: float = CONTACT_DAMPING,
+    ) -> None:
+        if gui:
+            raise SimError("gui = true: the MuJoCo backend runs headless only")
+        if fixed_base:
+            raise SimError("fixed_base: not supported by the MuJoCo backend")
+        self.robot = robot
+        self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
+        self.physics_dt = 1.0 / self.physics_rate_hz
+        self.control_period = self.substeps * self.physics_dt
+        try:
+            self.stand_q = stand_pose(robot, stand_height)
+        except RobotModelError as err:
+            raise SimError(f"stand_height = {stand_height}: {err}") from err
+        self.stand_height = float(stand_height)
+        self.push_duration = check_push_duration(push_duration)
+        self.seed = int(seed)
+        self.fixed_base = bool(fixed_base)
+        self.contact_stiffness = float(contact_stiffness)
+        self.contact_damping = float(contact_damping)
+        self.total_mass = float(robot.total_mass)
+        self._lower, self._upper = robot.joint_position_bounds()
+        self._effort = np.array([robot.limit(n).effort for n in JOINT_NAMES])
+        self._urdf = str(urdf_path_for(robot))
+        self._model = self._build_model()
+        self._data: mujoco.MjData | None = None
+        self._closed = False
+        self._tick = 0
+        self._hold = self.stand_command()
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        self._last: Observation | None = None
+
+    # ---- model --------------------------------------------------------------------------------
+    def _build_model(self) -> mujoco.MjModel:
+        spec = mujoco.MjSpec.from_file(self._urdf)
+        spec.option.timestep = self.physics_dt / MJ_SUBSTEPS
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        spec.option.gravity = [0.0, 0.0, -GRAVITY]
+        r = self.robot
+        base = spec.body("base_link")
+        if base is None:
+            raise SimError(f"URDF {self._urdf} has no base_link")
+        if not self.fixed_base:
+            base.add_freejoint(name="base_free")
+        m_c = r.total_mass / CONTACT_POINTS_STANDING
+        timeconst = max(math.sqrt(m_c / self.contact_stiffness), 2.0 * self.physics_dt / MJ_SUBSTEPS)
+        dampratio = self.contact_damping / (2.0 * math.sqrt(self.contact_stiffness * m_c))
+        self.solref = (timeconst, dampratio)
+        friction = [r.foot_lateral_friction, r.foot_spinning_friction, r.foot_rolling_friction]
+        spec.worldbody.add_geom(
+            name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=friction,
+            solref=list(self.solref), solimp=list(SOLIMP), condim=4,
+        )
+        for side in SIDES:
+            foot = spec.body(f"{side}ankle")
+            if foot is None:
+                raise SimError(f"URDF {self._urdf} has no {side}ankle link")
+            for g in foot.geoms:
+                g.friction = friction
+                g.solref = list(self.solref)
+                g.solimp = list(SOLIMP)
+                g.condim = 4
+        for name in JOINT_NAMES:
+            if spec.joint(name) is None:
+                raise SimError(f"URDF {self._urdf} lacks joint {name}")
+            act = spec.add_actuator(name=f"{name}_servo", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            act.set_to_position(kp=KP, kv=KV)
+            lim = r.limit(name).effort
+            act.forcelimited = True
+            act.forcerange = [-lim, lim]
+            act.ctrllimited = False
+        model = spec.compile()
+        self._base_id = model.body("base_link").id
+        self._ankle_id = {s: model.body(f"{s}ankle").id for s in SIDES}
+        self._ground_geom = model.geom("ground").id
+        self._foot_geoms = {s: {g for g in range(model.ngeom) if model.geom_bodyid[g] == self._ankle_id[s]} for s in SIDES}
+        self._qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES])
+        self._dadr = np.array([model.jnt_dofadr[model.joint(n).id] for n in JOINT_NAMES])
+        self._act = np.array([model.actuator(f"{n}_servo").id for n in JOINT_NAMES])
+        self._free = not self.fixed_base
+        return model
+
+    # ---- life cycle ---------------------------------------------------------------------------
+    def stand_command(self) -> JointCommand:
+        return JointCommand(self.stand_q.copy(), np.zeros(len(JOINT_NAMES)))
+
+    @property
+    def t(self) -> float:
+        return self._tick * self.control_period
+
+    @property
+    def tick(self) -> int:
+        return self._tick
+
+    @property
+    def held_command(self) -> JointCommand:
+        return self._hold
+
+    def reset(self, q: Sequence[float] | np.ndarray | None = None) -> Observation:
+        """A fresh ``MjData`` with the robot in ``q`` (default: the stand pose), placed with its
+        lowest foot corner on z = 0 and the soles' midpoint at the origin, gravity ramped up
+        over ``SETTLE_RAMP`` and held ``SETTLE_HOLD``, then t = 0 (as PyBullet's reset)."""
+        self._require_open()
+        q0 = self.stand_q.copy() if q is None else _vec("reset q", q, len(JOINT_NAMES))
+        q0 = np.clip(q0, self._lower, self._upper)
+        m = self._model
+        d = mujoco.MjData(m)
+        self._data = d
+        d.qpos[self._qadr] = q0
+        if self._free:
+            d.qpos[0:3] = [0.0, 0.0, self.robot.stand_trunk_height()]
+            d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+        mujoco.mj_kinematics(m, d)
+        self._place_on_ground(FIXED_BASE_CLEARANCE if self.fixed_base else 0.0)
+        self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
+        n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
+        for i in range(1, n_ramp + n_hold + 1):
+            m.opt.gravity[:] = [0.0, 0.0, -GRAVITY * min(1.0, i / n_ramp)]
+            self._servo(q0, np.zeros(len(JOINT_NAMES)))
+            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+        self._tick = 0
+        self._v_prev = self._base_state()[2]
+        self._last = self._observe()
+        return self._last
+
+    def close(self) -> None:
+        self._closed = True
+        self._data = None
+
+    def __enter__(self) -> MuJoCoBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---- stepping -----------------------------------------------------------------------------
+    def validate_command(self, command: JointCommand) -> JointCommand:
+        n = len(JOINT_NAMES)
+        return JointCommand(_vec("command.position", command.position, n), _vec("command.velocity", command.velocity, n))
+
+    def step(self, command: JointCommand | None = None) -> Observation:
+        """Apply ``command`` (``None``: hold the last valid one) and advance one control period."""
+        d = self._require_world()
+        m = self._model
+        if command is not None:
+            self._hold = self.validate_command(command)
+        T = self.control_period
+        q_cmd, slope = self._hold.position, self._hold.velocity
+        start = q_cmd - slope * T
+        acc = np.zeros(12)
+        for i in range(self.substeps):
+            q_ref = np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
+            self._servo(q_ref, slope)
+            if self._push_steps > 0:
+                d.xfrc_applied[self._base_id, 0:3] = self._push_force
+                self._push_steps -= 1
+            else:
+                d.xfrc_applied[self._base_id, 0:3] = 0.0
+            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            for j, side in enumerate(SIDES):
+                w = self._foot_wrench(side)[0]
+                acc[6 * j : 6 * j + 3] += w.force
+                acc[6 * j + 3 : 6 * j + 6] += w.torque
+        d.xfrc_applied[self._base_id, 0:3] = 0.0
+        self._tick += 1
+        self._last = self._observe(acc / self.substeps)
+        return self._last
+
+    def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
+        """Push ``base_link`` at its centre of mass with ``force_xyz`` [N] (world axes)."""
+        force = _vec("push force", force_xyz, 3)
+        dur = self.push_duration if duration is None else check_push_duration(duration)
+        self._push_force = force
+        self._push_steps = max(1, int(round(dur * self.physics_rate_hz)))
+
+    @property
+    def pushing(self) -> bool:
+        return self._push_steps > 0
+
+    @property
+    def last_observation(self) -> Observation | None:
+        return self._last
+
+    def center_of_mass(self) -> np.ndarray:
+        d = self._require_world()
+        mujoco.mj_kinematics(self._model, d)
+        mujoco.mj_comPos(self._model, d)
+        return np.array(d.subtree_com[self._base_id])
+
+    def render(self, width: int = 320, height: int = 240, distance: float = 2.6) -> np.ndarray:
+        raise SimError("render: the MuJoCo backend has no headless renderer here (the report renders with PyBullet)")
+
+    # ---- internals ----------------------------------------------------------------------------
+    def _require_open(self) -> None:
+        if self._closed:
+            raise SimError("the backend is closed")
+
+    def _require_world(self) -> mujoco.MjData:
+        self._require_open()
+        if self._data is None or self._last is None:
+            raise SimError("call reset() before step()")
+        return self._data
+
+    def _servo(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> None:
+        d = self._data
+        assert d is not None
+        d.ctrl[self._act] = q_ref + SERVO_TIME_CONSTANT * dq_ref  # k_p (ctrl - q) - k_v q̇ = k_p (q_ref - q) + k_v (q̇_ref - q̇)
+
+    def _foot_corners(self) -> np.ndarray:
+        r = self.robot
+        z0, z1 = -r.ankle_height, -r.ankle_height + r.foot_thickness
+        return np.array([[x, y, z] for x in (r.heel_offset, r.toe_offset)
+                         for y in (-0.5 * r.foot_width, 0.5 * r.foot_width) for z in (z0, z1)])
+
+    def _place_on_ground(self, clearance: float) -> None:
+        d = self._data
+        assert d is not None
+        lowest = math.inf
+        mids = []
+        corners = self._foot_corners()
+        for side in SIDES:
+            a, R = self._ankle_pose(side)
+            pts = a + corners @ R.T
+            lowest = min(lowest, float(pts[:, 2].min()))
+            mids.append(a + R @ np.array([0.0, 0.0, -self.robot.ankle_height]))
+        mid = 0.5 * (mids[0] + mids[1])
+        shift = np.array([-mid[0], -mid[1], clearance - lowest])
+        if self._free:
+            d.qpos[0:3] += shift
+        else:
+            self._model.body_pos[self._base_id] += shift
+        mujoco.mj_kinematics(self._model, d)
+
+    def _ankle_pose(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        d = self._data
+        assert d is not None
+        b = self._ankle_id[side]
+        return np.array(d.xpos[b]), np.array(d.xmat[b]).reshape(3, 3)
+
+    def _base_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """base_link origin position, orientation (xyzw), linear and angular velocity, in odom."""
+        d = self._data
+        assert d is not None
+        b = self._base_id
+        pos = np.array(d.xpos[b])
+        quat = np.array(d.xquat[b])
+        if self._free:
+            R = _rot_from_wxyz(quat)
+            v = np.array(d.qvel[0:3])
+            w = R @ np.array(d.qvel[3:6])
+        else:
+            v, w = np.zeros(3), np.zeros(3)
+        return pos, _quat_wxyz_to_xyzw(quat), v, w
+
+    def _foot_wrench(self, side: str) -> tuple[Wrench, np.ndarray, np.ndarray]:
+        """(sensor wrench, contact points (K, 3) in odom, sole pose (x, y, z, pitch))."""
+        m, d = self._model, self._data
+        assert d is not None
+        a, R = self._ankle_pose(side)
+        geoms = self._foot_geoms[side]
+        force = np.zeros(3)
+        moment = np.zeros(3)
+        pts = []
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 in geoms and g2 == self._ground_geom:
+                sign = -1.0  # the force of geom 1 (the foot) on geom 2: ground on foot is its opposite
+            elif g2 in geoms and g1 == self._ground_geom:
+                sign = 1.0
+            else:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            frame = np.asarray(c.frame).reshape(3, 3)  # rows: normal, tangent 1, tangent 2
+            f = sign * (frame.T @ f6[0:3])
+            p = np.array(c.pos)
+            force += f
+            moment += np.cross(p - a, f)
+            pts.append(p)
+        sole = a + R @ np.array([0.0, 0.0, -self.robot.ankle_height])
+        sole_pose = np.array([sole[0], sole[1], sole[2], pitch_of(R)])
+        contacts = np.array(pts) if pts else np.zeros((0, 3))
+        return Wrench(force=R.T @ force, torque=R.T @ moment), contacts, sole_pose
+
+    def _observe(self, mean_wrench: np.ndarray | None = None) -> Observation:
+        d = self._data
+        assert d is not None
+        q = np.array(d.qpos[self._qadr])
+        dq = np.array(d.qvel[self._dadr])
+        tau = np.array(d.actuator_force[self._act])
+        pos, orn, v, w = self._base_state()
+        R = _rot_from_wxyz(np.array([orn[3], orn[0], orn[1], orn[2]]))
+        accel = (v - self._v_prev) / self.control_period
+        self._v_prev = v
+        specific_force = R.T @ (accel - np.array([0.0, 0.0, -GRAVITY]))
+        wrenches: dict[str, Wrench] = {}
+        contacts: dict[str, np.ndarray] = {}
+        soles: dict[str, np.ndarray] = {}
+        for j, side in enumerate(SIDES):
+            wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
+            if mean_wrench is not None:
+                wrenches[side] = Wrench(force=mean_wrench[6 * j : 6 * j + 3], torque=mean_wrench[6 * j + 3 : 6 * j + 6])
+        return Observation(
+            t=self.t, q=q, dq=dq, tau=tau,
+            wrench_l=wrenches["l_"], wrench_r=wrenches["r_"],
+            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=specific_force,
+            base_position=pos, base_orientation=orn, base_linear_velocity=v, base_angular_velocity=w,
+            contact_points=contacts, sole_pose=soles,
+        )
