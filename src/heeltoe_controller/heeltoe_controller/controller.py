@@ -5,7 +5,10 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
 1. validate the observation (any NaN/inf: keep the last safe command);
 2. trunk state estimate: the ground-truth base pose/twist (``trunk_state_source='odom'``) or
    leg kinematics + IMU (``'kinematics'``: orientation from the IMU, position such that the
-   planned support foot sits at its planned pose: p_base = p_sole,plan - R_imu leg_fk(q)_p);
+   planned support foot sits at its planned pose: p_base = p_sole,plan - R_imu leg_fk(q)_p) or
+   the trunk state estimator (``'estimator'``: IMU + contact-aided leg odometry, no ground truth
+   and no plan, :mod:`heeltoe_controller.estimator`; it runs every tick whatever the source, so
+   that its estimate can be published and compared);
    a tilt > ``fall_tilt`` or a height < ``fall_height`` latches FALLEN;
 3. measured ZMP from the ankle wrenches (:mod:`heeltoe_controller.zmp_measurement`) with the
    ankle poses from leg FK of the measured joints and the estimated base pose;
@@ -65,6 +68,7 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_controller.estimator import TrunkEstimator
 from heeltoe_controller.preview_control import PreviewGains, PreviewLaw, gain_synthesis, offset_e, output_row
 from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
 from heeltoe_controller.zmp_measurement import measure_zmp
@@ -77,7 +81,7 @@ _log = logging.getLogger(__name__)
 
 IDLE, WALKING, DONE, FAULT, FALLEN = "IDLE", "WALKING", "DONE", "FAULT", "FALLEN"
 CONTROLLER_STATES = (IDLE, WALKING, DONE, FAULT, FALLEN)
-TRUNK_STATE_SOURCES = ("odom", "kinematics")
+TRUNK_STATE_SOURCES = ("odom", "kinematics", "estimator")
 PLAN_ZMP_MODELS = ("whole_body", "three_mass")
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
@@ -142,7 +146,7 @@ class ControllerConfig:
     zmp_edge_margin: float = 0.0  # [m] single support: aim the ZMP this far inside the heel / toe edges (0: thesis)
     contact_force_threshold: float = 20.0  # [N]
     sensor_timeout: float = 0.05  # [s]
-    trunk_state_source: str = "odom"  # odom | kinematics
+    trunk_state_source: str = "odom"  # odom | kinematics | estimator (heeltoe_controller.estimator)
     plan_zmp_model: str = "whole_body"  # whole_body | three_mass: the model of the plan's own ZMP p_plan (ε)
     max_correction: float = 0.1  # [m]
     zmp_error_limit: float = 1.0  # [m] clip of e[k] per axis (robustness to contact chatter)
@@ -285,6 +289,8 @@ class PreviewController:
             reference.kinematics if reference is not None else RobotKinematics(robot)
         )
         self._fk = self.kinematics.geometry.fk  # type: ignore[attr-defined]
+        self.estimator: TrunkEstimator | None = None
+        self.estimate: tuple[np.ndarray, np.ndarray] | None = None  # the estimator's last (R, p)
         self._ik = make_ik("analytic", robot)
         self._ik_saturating = make_ik("analytic", robot, saturate=True)
         self._stand = stand_pose(robot, DEFAULT_STAND_HEIGHT)
@@ -426,6 +432,10 @@ class PreviewController:
         self._n = p.config.preview_steps
         self._d = p.gains.d
         self._thr = p.config.contact_force_threshold
+        if self.estimator is None:
+            self.estimator = TrunkEstimator(self.robot, self._fk, p.config.dt, contact_force=self._thr)
+        else:
+            self.estimator.configure(p.config.dt, self._thr)
         if p.grid is not None:
             g = p.grid
             self._grid = g
@@ -553,6 +563,9 @@ class PreviewController:
         self._swing_corr = [np.zeros(3), np.zeros(3)]
         self._swing_rot = [np.zeros(3), np.zeros(3)]
         self._swing_w = np.zeros(2)
+        if self.estimator is not None:
+            self.estimator.reset()
+        self.estimate = None
         self._set_state(IDLE, "reset")
 
     # ---- the tick ------------------------------------------------------------------------------
@@ -1128,6 +1141,10 @@ class PreviewController:
         )
 
     def _trunk_estimate(self, obs: Observation, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.estimator is not None:
+            self.estimate = self.estimator.update(obs)
+            if self._p.config.trunk_state_source == "estimator":
+                return self.estimate
         if self._p.config.trunk_state_source == "odom":
             return rotation_matrix_from_quat(obs.base_orientation), np.asarray(obs.base_position, dtype=float)
         R_imu = rotation_matrix_from_quat(obs.imu_orientation)
