@@ -55,6 +55,7 @@ def _sample_messages() -> dict[str, Any]:
         "/r_ankle_ft/wrench": cv.arrays_to_wrench(t, [0, 0, 380.0], [0, -1.0, 0], "r_ankle"),
         "/imu/data": imu,
         "/heeltoe_sim/odom": odom,
+        "/heeltoe_controller/odom": odom,
         "/clock": clock,
         "/heeltoe_sim/push": cv.arrays_to_wrench(t, [50.0, 0, 0], [0, 0, 0], "base_link"),
         "/joint_commands": cv.arrays_to_joint_state(t, q, dq),

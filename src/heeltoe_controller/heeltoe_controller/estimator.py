@@ -7,15 +7,16 @@ back with the gain ``α = T / τ``: ``R = R⁻ exp(α log(R⁻ᵀ R_imu))`` -- t
 low-passed absolute orientation (Mahony et al., "Nonlinear complementary filters on the special
 orthogonal group", IEEE TAC 2008, in its passive form).
 
-Position: contact-aided leg odometry.  A foot whose ankle sensor reads ``F_z`` above the
-contact threshold is in contact, and its PIVOT does not move in ``odom``: the lower of its heel
-and toe edge centres (``heel_offset`` / ``toe_offset`` along the sole x axis at the sole plane)
--- the edge it rolls over at heel strike and toe-off, and for a flat foot either (both are
-still).  When a foot's contact starts, or its pivot switches edge (after the tick's update
-with the old one), the pivot is anchored at where the current estimate puts it, ``a = p + R p_pivot^base(q)`` (leg FK of the measured
-joints, thesis eq. (2.5)-(2.7) generalised by :mod:`heeltoe_planner.kinematics`), so the estimate
-stays continuous; each tick ``p = Σ w_i (a_i - R p_pivot,i^base) / Σ w_i`` over the anchored feet
-in contact, weights ``w_i = F_z,i``.  With no foot in contact the position is held.
+Position: contact-aided leg odometry. A foot whose ankle sensor reads ``F_z`` above the contact
+threshold is in contact, and its PIVOT does not move in ``odom``: the lower of its heel and toe
+edge centres (``heel_offset`` / ``toe_offset`` along the sole x axis at the sole plane) -- the
+edge it rolls over at heel strike and toe-off, and for a flat foot either (both are still). When
+a foot's contact starts, or its pivot switches edge (after the tick's update with the old one),
+the pivot is anchored at where the current estimate puts it, ``a = p + R p_pivot^base(q)`` (leg
+FK of the measured joints, thesis eq. (2.5)-(2.7) generalised by
+:mod:`heeltoe_planner.kinematics`), so the estimate stays continuous; each tick ``p = Σ w_i (a_i
+- R p_pivot,i^base) / Σ w_i`` over the anchored feet in contact, weights ``w_i = F_z,i``. With
+no foot in contact the position is held.
 
 Initialisation (first tick of an episode): yaw 0 apart from the IMU's, and the base placed so
 that the midpoint of the two soles is the ``odom`` origin on z = 0 -- the sim's definition of
@@ -57,6 +58,24 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     if th < 1e-9:
         return 0.5 * w
     return w * (th / (2.0 * math.sin(th)))
+
+
+def quat_from_rotation(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of the rotation matrix ``R`` (Shepperd's method)."""
+    tr = float(np.trace(R))
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1e-12, 1.0 + R[i, i] - R[j, j] - R[k, k]))
+        q = np.zeros(4)
+        q[i] = 0.25 * s
+        q[j] = (R[j, i] + R[i, j]) / s
+        q[k] = (R[k, i] + R[i, k]) / s
+        q[3] = (R[k, j] - R[j, k]) / s
+    return q / np.linalg.norm(q)
 
 
 def yaw_free(R: np.ndarray) -> np.ndarray:

@@ -66,6 +66,7 @@ from heeltoe_controller.controller import (
     Prepared,
     PreviewController,
 )
+from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
@@ -84,6 +85,7 @@ from heeltoe_msgs_py.contract import (
     JOINT_NAMES,
     NODE_CONTROLLER,
     SERVICE_START,
+    TOPIC_CONTROLLER_ODOM,
     TOPIC_DIAGNOSTICS,
     TOPIC_IMU,
     TOPIC_JOINT_COMMANDS,
@@ -99,6 +101,7 @@ from heeltoe_msgs_py.contract import (
 )
 from heeltoe_msgs_py.conversions import (
     MessageError,
+    arrays_to_odometry,
     imu_to_arrays,
     joint_state_to_arrays,
     joint_trajectory_to_arrays,
@@ -220,6 +223,7 @@ class ControllerNode(Node):
         self._pending_tick = False
         self._last_stamp: dict[str, float] = {}
         self._dropped = {t.name: 0 for t in SENSOR_TOPICS + PLAN_TOPICS}
+        self._est_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
         self._tick_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
         self._missed = 0
         self._ticks = 0
@@ -245,6 +249,7 @@ class ControllerNode(Node):
         # ---- graph -----------------------------------------------------------------------------
         self._pub_cmd = self.create_publisher(JointState, TOPIC_JOINT_COMMANDS.name, qos_profile(TOPIC_JOINT_COMMANDS))
         self._pub_zmp = self.create_publisher(PointStamped, TOPIC_ZMP_MEASURED.name, qos_profile(TOPIC_ZMP_MEASURED))
+        self._pub_est = self.create_publisher(Odometry, TOPIC_CONTROLLER_ODOM.name, qos_profile(TOPIC_CONTROLLER_ODOM))
         self._pub_ref = self.create_publisher(PointStamped, TOPIC_ZMP_REFERENCE.name, qos_profile(TOPIC_ZMP_REFERENCE))
         self._pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS.name, qos_profile(TOPIC_DIAGNOSTICS))
         self.create_subscription(JointState, TOPIC_JOINT_STATES.name, self._on_joint_states, qos_profile(TOPIC_JOINT_STATES))
@@ -631,8 +636,17 @@ class ControllerNode(Node):
         if out.zmp_measured is not None:
             self._publish(self._pub_zmp, point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
         self._publish(self._pub_ref, point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
+        self._publish_estimate(t)
         self._last_error = out.zmp_error
         self._check_state_change()
+
+    def _publish_estimate(self, t: float) -> None:
+        """The trunk state estimator's pose (and finite-difference twist) as ``/heeltoe_controller/odom``."""
+        est = self.ctrl.estimator
+        if est is None or est.R is None:
+            return
+        self._est_us.append(est.last_us)
+        self._publish(self._pub_est, arrays_to_odometry(t, est.p, quat_from_rotation(est.R), est.v, est.w))
 
     def _publish(self, pub: Any, msg: Any) -> None:
         """Publish unless the process is shutting down (SIGINT races the executor)."""
@@ -697,6 +711,7 @@ class ControllerNode(Node):
             "missed_ticks": self._missed,  # observation ticks skipped between answered ones
             "tick_us_p50": f"{np.percentile(ticks, 50):.1f}",
             "tick_us_p99": f"{np.percentile(ticks, 99):.1f}",
+            "estimator_us_p50": f"{np.percentile(np.array(self._est_us), 50):.1f}" if self._est_us else "n/a",
             "zmp_error_x": "undefined" if self._last_error is None else f"{self._last_error[0]:.5f}",
             "zmp_error_y": "undefined" if self._last_error is None else f"{self._last_error[1]:.5f}",
             "zmp_undefined": st.zmp_undefined,

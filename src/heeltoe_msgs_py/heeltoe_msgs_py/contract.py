@@ -83,6 +83,8 @@ TOPIC_ZMP_REFERENCE: Final = TopicSpec(
     "/heeltoe_controller/zmp_reference", "geometry_msgs/msg/PointStamped", QOS_STATE, FRAME_ODOM
 )
 TOPIC_DIAGNOSTICS: Final = TopicSpec("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE)
+# the controller's trunk state estimate (heeltoe_controller.estimator), odom -> base_link
+TOPIC_CONTROLLER_ODOM: Final = TopicSpec("/heeltoe_controller/odom", "nav_msgs/msg/Odometry", QOS_STATE, FRAME_ODOM)
 
 ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     TOPIC_PLAN_JOINT_TRAJECTORY,
@@ -100,6 +102,7 @@ ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     TOPIC_ZMP_MEASURED,
     TOPIC_ZMP_REFERENCE,
     TOPIC_DIAGNOSTICS,
+    TOPIC_CONTROLLER_ODOM,
 )
 
 # ---- services (std_srvs/srv/Trigger) -------------------------------------------------

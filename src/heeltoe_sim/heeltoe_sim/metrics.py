@@ -62,6 +62,7 @@ from heeltoe_msgs_py.contract import (
     NODE_CONTROLLER,
     SIDES,
     TOPIC_CLOCK,
+    TOPIC_CONTROLLER_ODOM,
     TOPIC_DIAGNOSTICS,
     TOPIC_JOINT_COMMANDS,
     TOPIC_JOINT_STATES,
@@ -155,6 +156,9 @@ class WalkData:
     odom_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     base_pos: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     base_quat: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # xyzw
+    est_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the controller's estimate
+    est_pos: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    est_quat: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     js_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 12)))
     dq: np.ndarray = field(default_factory=lambda: np.zeros((0, 12)))
@@ -188,7 +192,7 @@ NEEDED_TOPICS = (
     TOPIC_ODOM.name, TOPIC_JOINT_STATES.name, TOPIC_JOINT_COMMANDS.name, TOPIC_L_ANKLE_FT.name,
     TOPIC_R_ANKLE_FT.name, TOPIC_ZMP_MEASURED.name, TOPIC_ZMP_REFERENCE.name, TOPIC_PLAN_COM.name,
     TOPIC_PLAN_JOINT_TRAJECTORY.name, TOPIC_PLAN_ZMP.name, TOPIC_PLAN_FOOTSTEPS.name,
-    TOPIC_CLOCK.name, TOPIC_DIAGNOSTICS.name,
+    TOPIC_CLOCK.name, TOPIC_DIAGNOSTICS.name, TOPIC_CONTROLLER_ODOM.name,
 )
 
 
@@ -238,6 +242,12 @@ def load_walk_data(source: str | os.PathLike[str] | Mapping[str, Sequence[tuple[
         d.odom_t = _stamps(np.array([_sec(m.header.stamp) for _, m in odom]), log)
         d.base_pos = np.array([_vec(m.pose.pose.position) for _, m in odom])
         d.base_quat = np.array([_quat(m.pose.pose.orientation) for _, m in odom])
+    est = decoded.get(TOPIC_CONTROLLER_ODOM.name, [])
+    if est:
+        log = np.array([n for n, _ in est], dtype=np.int64)
+        d.est_t = _stamps(np.array([_sec(m.header.stamp) for _, m in est]), log)
+        d.est_pos = np.array([_vec(m.pose.pose.position) for _, m in est])
+        d.est_quat = np.array([_quat(m.pose.pose.orientation) for _, m in est])
 
     def joint_arrays(msgs: Sequence[tuple[int, Any]]) -> tuple[np.ndarray, ...]:
         ts, qs, vs, es, logs = [], [], [], [], []
@@ -605,6 +615,29 @@ def _walk_start(d: WalkData, plan: Mapping[str, Any]) -> tuple[float, str]:
     raise MetricsError(f"no {TOPIC_ODOM.name} and no {TOPIC_ZMP_REFERENCE.name} messages in the bag")
 
 
+def estimation_error(d: WalkData, t0: float, t_end: float) -> dict[str, Any] | None:
+    """The controller's trunk estimate (``/heeltoe_controller/odom``) against the ground truth
+    over the walk [t0, t_end]: position drift (|Δp| at the end, its max), orientation RMS [deg]."""
+    if d.est_t.size == 0 or d.odom_t.size == 0:
+        return None
+    m = (d.est_t >= t0 - 1e-9) & (d.est_t <= t_end + 1e-9)
+    if not m.any():
+        return None
+    io = _nearest(d.odom_t, d.est_t[m])
+    dp = d.est_pos[m] - d.base_pos[io]
+    qa, qb = d.est_quat[m], d.base_quat[io]
+    dot = np.clip(np.abs(np.sum(qa * qb, axis=1)), 0.0, 1.0)
+    ang = 2.0 * np.arccos(dot)
+    norm = np.linalg.norm(dp, axis=1)
+    return {
+        "drift_final_m": float(norm[-1]),
+        "drift_final_xyz_m": dp[-1].tolist(),
+        "drift_max_m": float(norm.max()),
+        "orientation_rms_deg": float(np.degrees(np.sqrt(np.mean(ang**2)))),
+        "samples": int(m.sum()),
+    }
+
+
 def analyse_walk(
     source: str | os.PathLike[str] | Mapping[str, Sequence[tuple[int, Any]]] | WalkData,
     plan_params: Mapping[str, Any] | None = None,
@@ -814,6 +847,7 @@ def analyse_walk(
         "walking_speed_mps": speed,
         "planned_walking_speed_mps": planned_speed,
         "max_trunk_tilt_deg": float(np.degrees(tilt.max())),
+        "estimation": estimation_error(d, t0, t_end),
         "min_trunk_height_m": float(d.base_pos[:, 2].min()),
         "zmp_rms_x_mm": float(rms[0]),
         "zmp_rms_y_mm": float(rms[1]),

@@ -1,6 +1,7 @@
 """The sim node's realism parameters (issue #16): engine, sensor models, model mismatch.
 
-Declared, read and validated here so that :mod:`heeltoe_sim.node` only calls three functions.
+Declared, read and validated here so that :mod:`heeltoe_sim.node` only calls three functions
+(``node`` is that rclpy node; this module itself imports no rclpy).
 Every one of them takes effect at the next ``/heeltoe_sim/reset`` (never mid-episode); a
 refused value leaves the node as it was.  The models themselves are ROS-free
 (:mod:`heeltoe_sim.realism`, :mod:`heeltoe_sim.engines`).
@@ -9,9 +10,7 @@ refused value leaves the node as it was.  The models themselves are ROS-free
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-from rclpy.node import Node
-from rclpy.parameter import Parameter
+from typing import Any
 
 from heeltoe_msgs_py.base_node import float_descriptor, int_descriptor, string_descriptor
 from heeltoe_msgs_py.robot import RobotParams
@@ -56,7 +55,7 @@ class Realism:
     mismatch: ModelMismatch
 
 
-def declare(node: Node, robot: RobotParams) -> None:
+def declare(node: Any, robot: RobotParams) -> None:
     d = node.declare_parameter
     d("physics_engine", "pybullet", string_descriptor(
         "physics engine; applied at the next reset", choices=ENGINES))
@@ -111,15 +110,15 @@ def build(values: dict[str, object], robot: RobotParams) -> Realism:
     return Realism(engine, sensors, mismatch)
 
 
-def current_values(node: Node) -> dict[str, object]:
+def current_values(node: Any) -> dict[str, object]:
     return {n: node.get_parameter(n).value for n in NAMES}
 
 
-def read(node: Node, robot: RobotParams) -> Realism:
+def read(node: Any, robot: RobotParams) -> Realism:
     return build(current_values(node), robot)
 
 
-def check(node: Node, robot: RobotParams, params: list[Parameter]) -> str | None:
+def check(node: Any, robot: RobotParams, params: list[Any]) -> str | None:
     """``None`` if the candidate ``params`` give valid realism settings, else the reason."""
     values = current_values(node)
     touched = False
