@@ -17,6 +17,7 @@ import traceback
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+OPT_IN = {"realism"}  # long matrices: only when named (`make bench BENCH_ARGS=realism`)
 
 
 def main(argv: list[str]) -> int:
@@ -25,7 +26,7 @@ def main(argv: list[str]) -> int:
     failures = 0
     for path in sorted(HERE.glob("bench_*.py")):
         name = path.stem[len("bench_"):]
-        if only and name not in only:
+        if (only and name not in only) or (not only and name in OPT_IN):
             continue
         print(f"[bench] {name} ...", flush=True)
         t0 = time.perf_counter()
