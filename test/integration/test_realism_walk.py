@@ -6,7 +6,7 @@ the second engine.  One walk per fixture, shared by its assertions.
   ground truth over the walk within the bounds below (measured: 2.8 mm at the end, 3.0 mm max,
   orientation RMS 0.06 deg);
 * MuJoCo (``physics_engine:=mujoco``): with the same controller configuration it falls in the
-  third step (README, "Sensor models, model mismatch, engines"); with the one documented
+  fourth step (README, "Sensor models, model mismatch, engines"); with the one documented
   difference, ``swing_foot_feedback:=false``, it walks the 4 steps, but its ZMP error (74 / 30 mm
   RMS) is far outside the 20 mm criterion -- so this test asserts the walk, not the criterion.
 """
