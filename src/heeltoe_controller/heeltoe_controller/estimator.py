@@ -10,13 +10,16 @@ orthogonal group", IEEE TAC 2008, in its passive form).
 Position: contact-aided leg odometry. A foot whose ankle sensor reads ``F_z`` above the contact
 threshold is in contact, and its PIVOT does not move in ``odom``: the lower of its heel and toe
 edge centres (``heel_offset`` / ``toe_offset`` along the sole x axis at the sole plane) -- the
-edge it rolls over at heel strike and toe-off, and for a flat foot either (both are still). When
-a foot's contact starts, or its pivot switches edge (after the tick's update with the old one),
-the pivot is anchored at where the current estimate puts it, ``a = p + R p_pivot^base(q)`` (leg
-FK of the measured joints, thesis eq. (2.5)-(2.7) generalised by
-:mod:`heeltoe_planner.kinematics`), so the estimate stays continuous; each tick ``p = Σ w_i (a_i
-- R p_pivot,i^base) / Σ w_i`` over the anchored feet in contact, weights ``w_i = F_z,i``. With
-no foot in contact the position is held.
+edge it rolls over at heel strike and toe-off, and for a flat foot either (both are still). Each
+tick the base moves by what each loaded foot's pivot says, ``Δp_i = R⁻ p_piv,i^base(q⁻) - R
+p_piv,i^base(q)`` (the pivot seen from the base at the previous and this tick, leg FK of the
+measured joints, thesis eq. (2.5)-(2.7) generalised by :mod:`heeltoe_planner.kinematics`),
+averaged with the weights ``F_z,i`` over the feet loaded at both ticks; a pivot that switches
+edge is used once more for the tick of the switch (it was still one tick ago). With no foot
+loaded the position is held. (``INCREMENTAL = False``: absolute anchors, the pivots' positions
+in odom fixed at touchdown and averaged; the load transfer between slightly inconsistent anchors
+then drags the estimate: table 7.1, 12 steps, ideal sensors, in process: drift 10.8 mm and ZMP
+RMS 32 / 21 mm, against 4.9 mm and 17.5 / 10.6 mm incrementally.)
 
 Initialisation (first tick of an episode): yaw 0 apart from the IMU's, and the base placed so
 that the midpoint of the two soles is the ``odom`` origin on z = 0 -- the sim's definition of
@@ -37,6 +40,7 @@ from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_msgs_py.types import Observation
 
+INCREMENTAL = True  # position from the per-tick motion of each loaded pivot (else: absolute anchors)
 FkFn = Callable[[str, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
@@ -143,6 +147,7 @@ class TrunkEstimator:
             self.p = -mid
             self.t = obs.t
             self._reanchor(legs, fz, set_all=True)
+            self._prev = (self.R, legs)
             return self.R.copy(), self.p.copy()
         R_meas = self._yaw0 @ R_imu
         R_pred = self.R @ so3_exp(gyro * self.dt)
@@ -150,17 +155,24 @@ class TrunkEstimator:
         self.R = R
         num = np.zeros(3)
         den = 0.0
+        R_prev, legs_prev = self._prev
         for i in range(2):
             a = self._anchor[i]
             if a is None or fz[i] <= self.contact_force:
                 continue
             # the pivot anchored so far (if the other edge has just become the lower one, this
             # tick still uses the old: it was still one tick ago; re-anchored below)
-            num += fz[i] * (a - R @ self._pivot_point(legs[i], self._pivot[i]))
+            piv = self._pivot[i]
+            if INCREMENTAL:
+                # the base moves by the opposite of the (still) pivot's motion seen from the base
+                num += fz[i] * (self.p + R_prev @ self._pivot_point(legs_prev[i], piv) - R @ self._pivot_point(legs[i], piv))
+            else:
+                num += fz[i] * (a - R @ self._pivot_point(legs[i], piv))
             den += fz[i]
         p_old = self.p
         if den > 0.0:
             self.p = num / den
+        self._prev = (R, legs)
         t_prev = self.t
         self.t = obs.t
         if t_prev is not None and obs.t > t_prev:
