@@ -30,9 +30,8 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -43,8 +42,7 @@ MUJOCO_PROFILE = {"swing_foot_feedback": False}
 STEPS = 12
 
 
-@dataclass(frozen=True)
-class Cell:
+class Cell(NamedTuple):  # (not a dataclass: bench/run.py loads this file without registering it)
     engine: str = "pybullet"
     noise: float = 1.0  # x nominal (0 = ideal)
     mass: float = 0.0  # trunk mass change [-]
@@ -180,7 +178,7 @@ def mujoco_node_walk() -> dict[str, float]:
 
 def table(rows: list[tuple[Cell, dict[str, Any]]]) -> str:
     lines = [
-        "| cell | walked 12 steps | ZMP RMS x / y [mm] | final position error [cm] | estimation drift [mm] |",
+        f"| cell | walked {STEPS} steps | ZMP RMS x / y [mm] | final position error [cm] | estimation drift [mm] |",
         "|---|---|---|---|---|",
     ]
     for c, r in rows:
