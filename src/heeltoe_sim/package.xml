@@ -19,7 +19,7 @@
   <depend>rcl_interfaces</depend>
   <depend>rosgraph_msgs</depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- pybullet and pin (Pinocchio) come from PyPI; see requirements.txt -->
+  <!-- pybullet, mujoco and pin (Pinocchio) come from PyPI; see requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer="heeltoe developers",
     maintainer_email="heeltoe@example.com",
-    description="heeltoe PyBullet simulation: robot, ankle force-torque sensors, IMU, clock",
+    description="heeltoe simulation (PyBullet, MuJoCo): robot, ankle force-torque sensors, IMU, clock",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
