@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
+OPT_IN = {"realism"}  # long matrices: only when named (`make bench BENCH_ARGS=realism`)
 
 
 def _load(path: Path) -> Any:
@@ -35,7 +36,7 @@ def main(argv: list[str]) -> int:
     modules: dict[str, Any] = {}
     for path in sorted(HERE.glob("bench_*.py")):
         name = path.stem[len("bench_"):]
-        if only and name not in only:
+        if (only and name not in only) or (not only and name in OPT_IN):
             continue
         print(f"[bench] {name} ...", flush=True)
         t0 = time.perf_counter()

@@ -78,7 +78,10 @@ def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> No
     assert (run_dir / "report.html").stat().st_size > 10_000
     assert (run_dir / "walk.gif").stat().st_size > 10_000
     data = read_bag(run_dir / "walk.mcap")
-    missing = [t.name for t in ALL_TOPICS if t.name != "/heeltoe_sim/push" and not data.get(t.name)]
+    # nothing pushes this walk; the trunk estimate is published only when the estimator is the
+    # controller's trunk state source (test_realism_walk checks it there)
+    unsent = ("/heeltoe_sim/push", "/heeltoe_controller/odom")
+    missing = [t.name for t in ALL_TOPICS if t.name not in unsent and not data.get(t.name)]
     assert not missing, f"bag lacks {missing}"
     html = (run_dir / "report.html").read_text()
     assert ("zmp_feedback:=false" in html or "zmp_feedback:=true" in html) and "flat foot" in html

@@ -85,6 +85,8 @@ TOPIC_ZMP_REFERENCE: Final = TopicSpec(
 TOPIC_DIAGNOSTICS: Final = TopicSpec("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE)
 # anyone -> planner (issue #14; not in ALL_TOPICS: nothing records or must publish it)
 TOPIC_GOAL_POSE: Final = TopicSpec("/goal_pose", "geometry_msgs/msg/PoseStamped", QOS_STATE, FRAME_ODOM)
+# the controller's trunk state estimate (heeltoe_controller.estimator), odom -> base_link
+TOPIC_CONTROLLER_ODOM: Final = TopicSpec("/heeltoe_controller/odom", "nav_msgs/msg/Odometry", QOS_STATE, FRAME_ODOM)
 
 ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     TOPIC_PLAN_JOINT_TRAJECTORY,
@@ -102,6 +104,7 @@ ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     TOPIC_ZMP_MEASURED,
     TOPIC_ZMP_REFERENCE,
     TOPIC_DIAGNOSTICS,
+    TOPIC_CONTROLLER_ODOM,
 )
 
 # ---- services (std_srvs/srv/Trigger) -------------------------------------------------
