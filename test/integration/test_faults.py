@@ -579,7 +579,10 @@ def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pyte
             print(proc.tail(30))
 
     request.addfinalizer(fin)
-    proc = group.start("controller_node", params={}, params_files=[NODES["controller"][2]], extra_args=remaps)
+    # the plan's trunk is the three-mass one (no whole-body pass, to keep the fixture fast): the
+    # controller must be told, or it refuses the plan as contradicting its plan_zmp_model
+    proc = group.start("controller_node", params={"plan_zmp_model": "three_mass"},
+                       params_files=[NODES["controller"][2]], extra_args=remaps)
     probe.wait_for_node(C.NODE_CONTROLLER, timeout=UP_TIMEOUT)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=UP_TIMEOUT)
     sim = FakeSim(probe, plan.q[0], plan_topics)
