@@ -4,9 +4,9 @@ the second engine.  One walk per fixture, shared by its assertions.
 * the trunk state estimator as the controller's trunk state source with the nominal sensor
   noise on: every walk criterion of the acceptance table, and the estimator's drift against the
   ground truth over the walk within the bounds below (measured with absolute anchors: 2.8 mm at
-  the end, 3.0 mm max, orientation RMS 0.06 deg; 12 steps with the incremental odometry: README);
+  the end, 3.0 mm max, orientation RMS 0.06 deg; 12 steps with the incremental odometry: docs/results.md, "Realism");
 * MuJoCo (``physics_engine:=mujoco``): with the same controller configuration it falls in the
-  fourth step (README, "Sensor models, model mismatch, engines"); with the one documented
+  fourth step (docs/results.md, "Realism"); with the one documented
   difference, ``swing_foot_feedback:=false``, it walks the 4 steps, but its ZMP error (74 / 30 mm
   RMS) is far outside the 20 mm criterion -- so this test asserts the walk, not the criterion.
 """

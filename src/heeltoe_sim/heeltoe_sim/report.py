@@ -430,7 +430,7 @@ def _comparison_html(metrics: Mapping[str, Any], comparisons: Mapping[str, Mappi
         "<code>zmp_feedback:=false/true</code> (preview control without / with the measured-ZMP "
         "feedback: whichever this walk did not use), <code>heel_toe:=false</code> (flat-foot baseline), "
         "thesis-pure (<code>walk.py --profile thesis</code>: the thesis' model end to end, every aid beyond "
-        "it off; README \"Status\" says where and why it falls, if it does).</p>"
+        "it off; docs/results.md says where and why it falls, if it does).</p>"
     )
 
 
