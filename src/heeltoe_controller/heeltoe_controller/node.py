@@ -167,6 +167,17 @@ def _ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+
+def _mixes_plans(msgs: Any) -> bool:
+    """Whether a set of plan messages mixes two plans: heeltoe's planner stamps the trajectory and
+    both paths of one plan with one header stamp (its wall time when it planned,
+    :func:`heeltoe_planner.node.plan_messages`).  A reader that matches while the planner publishes
+    can get one plan's trajectory with the previous plan's paths; the set then waits for the rest
+    of the new plan.  Messages without a stamp (zero, e.g. from other tools) are not compared."""
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs}
+    return (0, 0) not in stamps and len(stamps) > 1
+
+
 class ControllerNode(Node):
     """See the module docstring."""
 
@@ -442,7 +453,7 @@ class ControllerNode(Node):
         self._plan_gen[topic] += 1
         if len(self._plan_msgs) == len(PLAN_TOPICS) and all(
             self._plan_gen[t] > self._plan_built_gen.get(t, 0) for t in self._plan_gen
-        ):
+        ) and not _mixes_plans(self._plan_msgs.values()):
             self._plan_built_gen = dict(self._plan_gen)
             msgs = dict(self._plan_msgs)
             fut = self._worker.submit(self._build_reference, msgs)

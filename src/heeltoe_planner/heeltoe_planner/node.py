@@ -32,6 +32,7 @@ thread, off the executor, and published atomically.
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -86,8 +87,10 @@ MODEL_OPTIONS = ("whole_body_iterations", "rest_correction")  # the trunk model 
 PLAN_FIELDS = (*WALK_FIELDS, *EXTRA_RANGES, *MODEL_OPTIONS)
 
 
-def plan_messages(plan: Plan) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
-    """The four planner topics' messages of one plan."""
+def plan_messages(plan: Plan, stamp_ns: int = 0) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
+    """The four planner topics' messages of one plan.  The joint trajectory and the two paths carry
+    one header stamp, ``stamp_ns`` (the node: the wall time it planned at), so that a reader can tell
+    a complete plan from a set that mixes two (the controller builds only a set of one stamp)."""
     from heeltoe_planner.support_polygon import phase_polygons
 
     traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES)
@@ -96,6 +99,8 @@ def plan_messages(plan: Plan) -> tuple[JointTrajectory, Path, Path, MarkerArray]
     traj.header.frame_id = str(plan.summary.get("trunk_model", ""))
     zmp = arrays_to_path(plan.t, plan.zmp)
     com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat)
+    for msg in (traj, zmp, com):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     mode = "thesis" if plan.params.heel_toe else "hull"
     markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp)
     return traj, zmp, com, markers
@@ -290,11 +295,13 @@ class PlannerNode(Node):
                     from heeltoe_planner.plan import WHOLE_BODY_ITERATIONS
                     from heeltoe_planner.turning import plan_footsteps
 
+                    opts = self._options(extra)  # the footstep planner has its own ZMP design
                     plan = plan_footsteps(
                         self._goal_steps(goal, params), params, self.robot, kinematics=self.kin,
-                        whole_body_iterations=WHOLE_BODY_ITERATIONS, **self._options(extra),
+                        max_foot_pitch=opts["max_foot_pitch"], swing_height=opts["swing_height"],
+                        whole_body_iterations=opts.get("whole_body_iterations", WHOLE_BODY_ITERATIONS),
                     )
-                msgs = plan_messages(plan)
+                msgs = plan_messages(plan, time.time_ns())
             except Exception as err:  # noqa: BLE001 - report, keep the old plan
                 with self._lock:
                     self._last_error = str(err)

@@ -52,7 +52,7 @@ from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.gait import BOTH, LEFT, RIGHT, Footstep, Gait, Phase
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
-from heeltoe_planner.plan import MAX_FOOT_PITCH
+from heeltoe_planner.plan import MAX_FOOT_PITCH, TRUNK_THREE_MASS, TRUNK_WHOLE_BODY
 from heeltoe_planner.swing import (
     CONTACT_FLAT,
     CONTACT_HEEL,
@@ -639,6 +639,7 @@ def plan_footsteps(
         "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),
         "max_transition_residual_m": max((s.max_residual for s in rolling.values()), default=0.0),
     }
+    summary["trunk_model"] = TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS  # as make_plan's
     if wb_history:
         summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
         summary["whole_body_correction_rms_m"] = wb_history

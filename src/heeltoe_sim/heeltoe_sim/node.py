@@ -213,11 +213,12 @@ class SimNode(Node):
             *RANGES["lockstep_resend_interval"]))
         d("robot_config", str(default_robot_config_path()), string_descriptor(
             "robot description YAML (config/robot.yaml)", read_only=True))
+        # sensor models, model mismatch, engine (their defaults depend on the robot: its friction)
+        realism_params.declare(self, load_robot(self.get_parameter("robot_config").value))
 
     def _set_up(self) -> None:
         """The rest of the start-up: the robot, the world, topics, the stepping thread."""
         self._robot = load_robot(self.get_parameter("robot_config").value)
-        realism_params.declare(self, self._robot)
         try:
             self._realism = realism_params.read(self, self._robot)
         except RealismError as bad:
