@@ -100,7 +100,7 @@ def test_walk_refuses_an_undeclared_name_and_accepts_declared_ones(walk: ModuleT
     config/*.yaml files pass."""
     params = walk.parse_params(["sim.physics_engin:=mujoco", "controller.zmp_feedbak_gain:=0.5", "planner.n_steps:=4"])
     assert walk.unknown_parameters(params, declared) == (
-        "sim has no parameter 'physics_engin'; did you mean 'physics_rate_hz'?; "
+        "sim has no parameter 'physics_engin'; did you mean 'physics_engine'?; "
         "controller has no parameter 'zmp_feedbak_gain'; did you mean 'zmp_feedback_gain'?"
     )
     ok = walk.parse_params(["planner.step_length:=0.5", "controller.use_sim_time:=true", "sim.strict_parameters:=false"])
