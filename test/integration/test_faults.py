@@ -94,7 +94,6 @@ N_STEPS = 2
 UP_TIMEOUT = 60.0  # [s] wall: start-up, discovery, plan
 WALK_TIMEOUT = 120.0  # [s] wall: one short lockstep walk
 STOP_TIMEOUT = 2.0  # [s] wall: a node must exit this soon after SIGINT / SIGTERM
-START_RETRY_S = 10.0  # [s] wall: walk.py retries a refused start this long (refused right after a reset)
 LEASE_S = 3  # [s] wall: the participant lease announced by the nodes a test kills (announced every 0.5 s)
 # the probe's readers of the 200 Hz streams keep every sample: with the contract's depth 10 a
 # slow moment of the (Python) probe, e.g. deserialising a 701-point plan, would lose commands
@@ -234,7 +233,6 @@ class WalkRig:
         self.diag = Diag(probe)
         self.commands = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState, DEEP)
         self.plans = probe.collect(C.TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory)
-        self.start_refusals: list[str] = []
 
     # ---- processes ---------------------------------------------------------------------------------
     def start_node(self, key: str) -> NodeProcess:
@@ -294,27 +292,20 @@ class WalkRig:
         wait_until(self.controller_idle_with_plan, UP_TIMEOUT, "controller IDLE with the plan", a)
 
     def start_episode(self) -> None:
-        """As walk.py: ``/heeltoe_sim/reset``, the controller's first answer in the new episode,
-        ``/heeltoe_controller/start`` (retried while refused)."""
+        """As walk.py: the controller's ``autostart`` (with ``start_delay`` = SETTLE_S every episode
+        starts walking at exactly that tick, whenever the wall clock lets the messages arrive),
+        ``/heeltoe_sim/reset``, then the controller's first answer in the new episode.  (A
+        ``/heeltoe_controller/start`` call takes effect when it arrives: the lockstep sim, running as
+        fast as the machine allows, was seen at t = 3.3 s by then, and the episode walked 0.3 s late.)"""
+        if not self.params["controller"].get("autostart"):
+            res = self.probe.set_parameters(C.NODE_CONTROLLER, {"autostart": True})
+            assert all(r.successful for r in res), [r.reason for r in res]
+            self.params["controller"]["autostart"] = True  # a restarted controller autostarts too
         res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)  # retried if unanswered
         assert res.success, res.message
         mark = len(self.commands.messages)
         wait_until(lambda: any(stamp_ns(m.header.stamp) * 1e-9 < SETTLE_S for m in self.commands.messages[mark:]),
                    UP_TIMEOUT, "the controller answering the new episode", self.assert_alive)
-        deadline = time.monotonic() + START_RETRY_S
-        while True:
-            t_request = self.sim_time()
-            res = self.probe.call_trigger(C.SERVICE_START, timeout=10.0)
-            if res.success or time.monotonic() > deadline:
-                break
-            self.start_refusals.append(res.message)
-            self.assert_alive()
-            time.sleep(0.02)
-        assert res.success, f"start refused: {res.message}"
-        # requested in time: the controller's start_delay (= SETTLE_S) defers it to that tick.
-        # (Not the sim time after the response: on a slow machine the lockstep sim ran past
-        # SETTLE_S while the accepted response travelled back, t = 3.185 s seen.)
-        assert t_request < SETTLE_S, f"the start was requested too late (t = {t_request:.3f} s)"
 
     def wait_state(self, state: str, timeout: float = WALK_TIMEOUT, since: int = 0) -> dict[str, str]:
         return self.diag.wait(C.NODE_CONTROLLER, lambda v: v["state"] in (state, "FALLEN"), timeout, self.assert_alive, since)
