@@ -115,11 +115,12 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
     assert msg.header.frame_id == "three_mass"
     bad = probe.set_parameters(NODE_PLANNER, {"lateral_omega": 40.0})
     assert not bad[0].successful and "lateral_omega = 40.0" in bad[0].reason and "π / t_ds" in bad[0].reason
+    n1 = len(col.messages)  # counted before the change: its replan may be published before the call returns
     res = probe.set_parameters(
         NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}
     )
     assert res[0].successful, res[0].reason
-    assert col.wait_for(len(col.messages) + 1, TIMEOUT)[-1].header.frame_id == "whole_body"
+    assert col.wait_for(n1 + 1, TIMEOUT)[-1].header.frame_id == "whole_body"
 
 
 def test_out_of_range_parameter_is_refused(planner, probe):  # type: ignore[no-untyped-def]
