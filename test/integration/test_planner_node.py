@@ -108,7 +108,7 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
     col.wait_for(1, TIMEOUT)
     n0 = len(col.messages)
     res = probe.set_parameters(
-        NODE_PLANNER, {"whole_body_iterations": 0, "rest_correction": False, "lateral_omega": math.pi}
+        NODE_PLANNER, {"whole_body_iterations": 0, "rest_correction": False, "lateral_omega": math.pi}, atomic=True
     )
     assert res[0].successful, res[0].reason
     msg = col.wait_for(n0 + 1, TIMEOUT)[-1]
@@ -116,8 +116,9 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
     bad = probe.set_parameters(NODE_PLANNER, {"lateral_omega": 40.0})
     assert not bad[0].successful and "lateral_omega = 40.0" in bad[0].reason and "π / t_ds" in bad[0].reason
     n1 = len(col.messages)  # counted before the change: its replan may be published before the call returns
+    # atomically: set one by one, the planner replans after each value (a three_mass plan first)
     res = probe.set_parameters(
-        NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}
+        NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}, atomic=True
     )
     assert res[0].successful, res[0].reason
     assert col.wait_for(n1 + 1, TIMEOUT)[-1].header.frame_id == "whole_body"

@@ -405,14 +405,25 @@ class GraphProbe:
         """A std_srvs/Trigger call through :meth:`call_service` (retried while unanswered)."""
         return self.call_service(service, Trigger, None, timeout, attempts)
 
-    def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout: float = 10.0) -> list[SetParametersResult]:
-        """Set parameters of a remote node (``ros2 param set``); returns one result per value."""
+    def set_parameters(
+        self, node_name: str, values: Mapping[str, Any], timeout: float = 10.0, atomic: bool = False
+    ) -> list[SetParametersResult]:
+        """Set parameters of a remote node (``ros2 param set``); returns one result per value.
+
+        ``set_parameters`` sets the values one after another (the node sees, and may act on, each
+        intermediate state: the planner replans after each); ``atomic=True`` uses
+        ``set_parameters_atomically``: one change, one replan, all or nothing (then the single
+        result is returned once per value)."""
         from rclpy.parameter_client import AsyncParameterClient
 
         client = AsyncParameterClient(self.node, node_name)
         if not client.wait_for_services(timeout_sec=timeout):
             raise TimeoutError(f"parameter services of {node_name} not available within {timeout} s")
         params = [Parameter(k, value=v) for k, v in values.items()]
+        if atomic:
+            fut = client.set_parameters_atomically(params)
+            self._wait(fut.done, timeout, f"set_parameters_atomically on {node_name}")
+            return [fut.result().result] * len(params)
         fut = client.set_parameters(params)
         self._wait(fut.done, timeout, f"set_parameters on {node_name}")
         return list(fut.result().results)
