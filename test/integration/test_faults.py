@@ -301,8 +301,18 @@ class WalkRig:
             res = self.probe.set_parameters(C.NODE_CONTROLLER, {"autostart": True})
             assert all(r.successful for r in res), [r.reason for r in res]
             self.params["controller"]["autostart"] = True  # a restarted controller autostarts too
-        res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)  # retried if unanswered
-        assert res.success, res.message
+        # Reset until the sim says it waits for the controller from the new episode's first tick:
+        # a reset while the sim still free-runs (its graph view not yet showing the controller's
+        # endpoints) made the first ticks wall-clock dependent -- the episode then walked 45 ms late.
+        deadline = time.monotonic() + UP_TIMEOUT
+        while True:
+            res = self.probe.call_trigger(C.SERVICE_RESET, timeout=10.0)  # retried if unanswered
+            assert res.success, res.message
+            if "lockstep with the controller from the first tick" in res.message:
+                break
+            assert time.monotonic() < deadline, f"the sim never stepped in lockstep after a reset: {res.message}"
+            self.assert_alive()
+            time.sleep(0.2)
         mark = len(self.commands.messages)
         wait_until(lambda: any(stamp_ns(m.header.stamp) * 1e-9 < SETTLE_S for m in self.commands.messages[mark:]),
                    UP_TIMEOUT, "the controller answering the new episode", self.assert_alive)
@@ -373,12 +383,9 @@ def trajectory_key(msg: JointTrajectory) -> tuple[Any, ...]:
 
 
 # ---- a. the planner dies mid-walk ------------------------------------------------------------------
-# Known defect (issue #13, open): the episode's walk start is not yet wall-clock independent in this
-# rig -- seen at t = 3.045 s and 3.3 s instead of 3.0 s in fresh-clone runs (a /start call, or the
-# autostart right after a reset from WALKING), and an episode that starts late differs from the
-# reference by ~1e-4 rad.  Until the controller's start is tick-exact here, a mismatch is reported
-# as XFAIL instead of failing the suite; a run where both episodes start on time still checks it all.
-@pytest.mark.xfail(strict=False, reason="episode walk start not yet wall-clock independent (issue #13)")
+# (Once an xfail: the reference episode walked 45 ms late when the rig's reset came while the sim
+# still free-ran; start_episode now resets until the sim waits for the controller from tick 0, and
+# the controller counts start_delay from the episode's first observation.)
 def test_planner_killed_mid_walk_changes_nothing_and_comes_back_with_the_same_plan(make_rig: Callable[..., WalkRig]) -> None:
     """SIGKILL to the planner mid-walk and a restart: the walk completes (DONE) with commands
     bit-identical to an undisturbed episode of the same rig, the restarted planner publishes the

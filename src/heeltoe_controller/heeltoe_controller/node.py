@@ -565,7 +565,10 @@ class ControllerNode(Node):
         self._lockstep.forget()
         self._pending_tick = False
         self._start_requested = False
-        self._episode_t0 = None
+        # the episode began with this observation (the sim's first tick after its reset): the
+        # start delay counts from it, not from the first tick this node answers (held FAULT
+        # answers or a late set could make that a few ticks later: the walk started 45 ms late)
+        self._episode_t0 = ns * 1e-9
         for old in [k for k in self._sets if k > ns]:
             self._sets.pop(old, None)
             self._stamp_msgs.pop(old, None)

@@ -431,7 +431,7 @@ class SimNode(Node):
         response.success = bool(ok)
         if not ok:
             response.message = "reset did not complete within 10 s"
-        elif self._settings.lockstep and self._controller == "present" and not self._silent:
+        elif self._settings.lockstep and self._controller == "present" and not self._silent and self._controller_reachable():
             response.message = "world reset: t = 0, stand pose; lockstep with the controller from the first tick"
         else:
             response.message = f"world reset: t = 0, stand pose; controller {self._controller}: free-running until one answers"
@@ -517,6 +517,7 @@ class SimNode(Node):
         self._commanded = False
         self._resets += 1
         self._pacer.reset()
+        self._graph_checked = -math.inf  # re-count the controller for the new episode's first tick
         self._reset_done.set()
 
     def _command_publishers(self) -> int:
