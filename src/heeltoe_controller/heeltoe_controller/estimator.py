@@ -36,7 +36,6 @@ from collections.abc import Callable
 import numpy as np
 
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_msgs_py.types import Observation
 
@@ -89,6 +88,73 @@ def yaw_free(R: np.ndarray) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
 
 
+# ---- scalar 3x3 algebra for the per-tick update (row-major 9-tuples; numpy's per-call overhead
+# on 3-vectors was ~80 % of the update: 130-180 µs per tick, against ~30 µs for this form) ------
+M9 = tuple[float, float, float, float, float, float, float, float, float]
+V3 = tuple[float, float, float]
+
+
+def _m9(R: np.ndarray) -> M9:
+    return tuple(R.ravel().tolist())  # type: ignore[return-value]
+
+
+def _mul(A: M9, B: M9) -> M9:
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8)
+
+
+def _mul_t(A: M9, B: M9) -> M9:
+    """Aᵀ B."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    return _mul((a0, a3, a6, a1, a4, a7, a2, a5, a8), B)
+
+
+def _mv(A: M9, v: V3) -> V3:
+    x, y, z = v
+    return (A[0] * x + A[1] * y + A[2] * z, A[3] * x + A[4] * y + A[5] * z, A[6] * x + A[7] * y + A[8] * z)
+
+
+def _exp9(x: float, y: float, z: float) -> M9:
+    """exp([v]×) (Rodrigues), as :func:`so3_exp`."""
+    th = math.sqrt(x * x + y * y + z * z)
+    if th < 1e-9:
+        return (1.0, -z, y, z, 1.0, -x, -y, x, 1.0)
+    a = math.sin(th) / th
+    b = (1.0 - math.cos(th)) / (th * th)
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    return (1.0 - b * (yy + zz), -a * z + b * xy, a * y + b * xz,
+            a * z + b * xy, 1.0 - b * (xx + zz), -a * x + b * yz,
+            -a * y + b * xz, a * x + b * yz, 1.0 - b * (xx + yy))
+
+
+def _log9(R: M9) -> V3:
+    """The rotation vector of ``R`` (|angle| < π), as :func:`so3_log`."""
+    c = max(-1.0, min(1.0, 0.5 * (R[0] + R[4] + R[8] - 1.0)))
+    th = math.acos(c)
+    wx, wy, wz = R[7] - R[5], R[2] - R[6], R[3] - R[1]
+    k = 0.5 if th < 1e-9 else th / (2.0 * math.sin(th))
+    return (k * wx, k * wy, k * wz)
+
+
+def _quat9(q_xyzw: np.ndarray) -> M9:
+    """The rotation matrix of a quaternion (x, y, z, w), normalised (as
+    :func:`heeltoe_msgs_py.conversions.rotation_matrix_from_quat`)."""
+    x, y, z, w = (float(v) for v in q_xyzw)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0.0 or not math.isfinite(n):
+        raise ValueError(f"quaternion {tuple(q_xyzw)} has no rotation (norm {n})")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+
+
+Leg = tuple[M9, V3]  # a sole pose in base_link: R (row-major), p
+
+
 class TrunkEstimator:
     """See the module docstring.  ``fk(side, q6) -> (R, p)``: the sole pose in base_link."""
 
@@ -103,7 +169,7 @@ class TrunkEstimator:
         self.orientation_time = float(orientation_time)
         self.configure(dt, contact_force)
         self.last_us = 0.0  # [µs] the cost of the last update (wall clock)
-        self._edges = (np.array([robot.heel_offset, 0.0, 0.0]), np.array([robot.toe_offset, 0.0, 0.0]))
+        self._offsets = (float(robot.heel_offset), float(robot.toe_offset))  # heel / toe edge along the sole x
         self.reset()
 
     def configure(self, dt: float, contact_force: float) -> None:
@@ -115,11 +181,14 @@ class TrunkEstimator:
     def reset(self) -> None:
         """Forget the state: the next :meth:`update` initialises (a new episode)."""
         self.R: np.ndarray | None = None
+        self._R9: M9 | None = None
+        self._p3: V3 = (0.0, 0.0, 0.0)
+        self._yaw9: M9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
         self.p = np.zeros(3)
         self.v = np.zeros(3)
         self.w = np.zeros(3)
         self._yaw0 = np.eye(3)
-        self._anchor: list[np.ndarray | None] = [None, None]
+        self._anchor: list[V3 | None] = [None, None]
         self._pivot = [-1, -1]
         self.t: float | None = None
 
@@ -132,30 +201,38 @@ class TrunkEstimator:
             self.last_us = (time.perf_counter() - tic) * 1e6
 
     def _update(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-        q = np.asarray(obs.q, dtype=float)
-        R_imu = rotation_matrix_from_quat(obs.imu_orientation)
-        gyro = np.asarray(obs.imu_angular_velocity, dtype=float)
-        legs = [self._fk(side, q[6 * i : 6 * i + 6]) for i, side in enumerate(SIDES)]
-        fz = np.array([float(obs.wrench_l.force[2]), float(obs.wrench_r.force[2])])
-        if self.R is None:
+        q = obs.q.tolist() if isinstance(obs.q, np.ndarray) else [float(v) for v in obs.q]
+        R_imu = _quat9(obs.imu_orientation)
+        gx, gy, gz = (float(v) for v in obs.imu_angular_velocity)
+        legs: list[Leg] = []
+        for i, side in enumerate(SIDES):
+            Rs, ps = self._fk(side, np.asarray(q[6 * i : 6 * i + 6]))
+            legs.append((_m9(Rs), tuple(ps.tolist())))  # type: ignore[arg-type]
+        fz = (float(obs.wrench_l.force[2]), float(obs.wrench_r.force[2]))
+        if self._R9 is None:
             # odom as the sim defines it: the IMU's yaw at the start removed, soles' midpoint at 0
-            yaw = math.atan2(R_imu[1, 0], R_imu[0, 0])
+            yaw = math.atan2(R_imu[3], R_imu[0])
             c, s = math.cos(yaw), math.sin(yaw)
-            self._yaw0 = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-            self.R = self._yaw0 @ R_imu
-            mid = 0.5 * (self.R @ legs[0][1] + self.R @ legs[1][1])
-            self.p = -mid
+            self._yaw9 = (c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
+            self._yaw0 = np.array(self._yaw9).reshape(3, 3)
+            R = _mul(self._yaw9, R_imu)
+            a, b = _mv(R, legs[0][1]), _mv(R, legs[1][1])
+            self._p3 = (-0.5 * (a[0] + b[0]), -0.5 * (a[1] + b[1]), -0.5 * (a[2] + b[2]))
+            self._set(R)
             self.t = obs.t
             self._reanchor(legs, fz, set_all=True)
-            self._prev = (self.R, legs)
-            return self.R.copy(), self.p.copy()
-        R_meas = self._yaw0 @ R_imu
-        R_pred = self.R @ so3_exp(gyro * self.dt)
-        R = R_pred @ so3_exp(self.alpha * so3_log(R_pred.T @ R_meas))
-        self.R = R
-        num = np.zeros(3)
+            self._prev = (R, legs)
+            return self.R.copy(), self.p.copy()  # type: ignore[union-attr]
+        R_meas = _mul(self._yaw9, R_imu)
+        dt = self.dt
+        R_pred = _mul(self._R9, _exp9(gx * dt, gy * dt, gz * dt))
+        lx, ly, lz = _log9(_mul_t(R_pred, R_meas))
+        al = self.alpha
+        R = _mul(R_pred, _exp9(al * lx, al * ly, al * lz))
+        nx = ny = nz = 0.0
         den = 0.0
         R_prev, legs_prev = self._prev
+        px, py, pz = self._p3
         for i in range(2):
             a = self._anchor[i]
             if a is None or fz[i] <= self.contact_force:
@@ -163,42 +240,63 @@ class TrunkEstimator:
             # the pivot anchored so far (if the other edge has just become the lower one, this
             # tick still uses the old: it was still one tick ago; re-anchored below)
             piv = self._pivot[i]
+            now = _mv(R, self._pivot_point(legs[i], piv))
+            f = fz[i]
             if INCREMENTAL:
                 # the base moves by the opposite of the (still) pivot's motion seen from the base
-                num += fz[i] * (self.p + R_prev @ self._pivot_point(legs_prev[i], piv) - R @ self._pivot_point(legs[i], piv))
+                was = _mv(R_prev, self._pivot_point(legs_prev[i], piv))
+                nx += f * (px + was[0] - now[0])
+                ny += f * (py + was[1] - now[1])
+                nz += f * (pz + was[2] - now[2])
             else:
-                num += fz[i] * (a - R @ self._pivot_point(legs[i], piv))
-            den += fz[i]
-        p_old = self.p
+                nx += f * (a[0] - now[0])
+                ny += f * (a[1] - now[1])
+                nz += f * (a[2] - now[2])
+            den += f
+        p_old = self._p3
         if den > 0.0:
-            self.p = num / den
+            self._p3 = (nx / den, ny / den, nz / den)
         self._prev = (R, legs)
+        self._set(R)
         t_prev = self.t
         self.t = obs.t
         if t_prev is not None and obs.t > t_prev:
-            self.v = (self.p - p_old) / (obs.t - t_prev)
-        self.w = R @ gyro
+            h = 1.0 / (obs.t - t_prev)
+            self.v = np.array([(self._p3[0] - p_old[0]) * h, (self._p3[1] - p_old[1]) * h, (self._p3[2] - p_old[2]) * h])
+        self.w = np.array(_mv(R, (gx, gy, gz)))
         self._reanchor(legs, fz)
-        return self.R.copy(), self.p.copy()
+        return self.R.copy(), self.p.copy()  # type: ignore[union-attr]
 
     # ---- internals ----------------------------------------------------------------------------
-    def _pivot_index(self, R: np.ndarray, leg: tuple[np.ndarray, np.ndarray]) -> int:
+    def _set(self, R: M9) -> None:
+        """The state as the public numpy attributes ``R`` and ``p``."""
+        self._R9 = R
+        self.R = np.array(R).reshape(3, 3)
+        self.p = np.array(self._p3)
+
+    @staticmethod
+    def _pivot_index(R: M9, leg: Leg) -> int:
         """0 = heel edge, 1 = toe edge: the lower of the two in odom."""
-        Rs = R @ leg[0]
-        return 1 if Rs[2, 0] < 0.0 else 0  # sole x axis pointing down: the toe is lower
+        Rs = leg[0]
+        # (R Rs)[2, 0]: the sole x axis' z in odom; pointing down: the toe is lower
+        return 1 if R[6] * Rs[0] + R[7] * Rs[3] + R[8] * Rs[6] < 0.0 else 0
 
-    def _pivot_point(self, leg: tuple[np.ndarray, np.ndarray], piv: int) -> np.ndarray:
+    def _pivot_point(self, leg: Leg, piv: int) -> V3:
+        """The heel (0) or toe (1) edge centre in base_link: ``p_s + R_s (offset, 0, 0)``."""
         Rs, ps = leg
-        return ps + Rs @ self._edges[piv]
+        off = self._offsets[piv]
+        return (ps[0] + Rs[0] * off, ps[1] + Rs[3] * off, ps[2] + Rs[6] * off)
 
-    def _reanchor(self, legs: list[tuple[np.ndarray, np.ndarray]], fz: np.ndarray, set_all: bool = False) -> None:
-        assert self.R is not None
+    def _reanchor(self, legs: list[Leg], fz: tuple[float, float], set_all: bool = False) -> None:
+        R = self._R9
+        assert R is not None
         for i in range(2):
             if fz[i] <= self.contact_force and not set_all:
                 self._anchor[i] = None
                 self._pivot[i] = -1
                 continue
-            piv = self._pivot_index(self.R, legs[i])
+            piv = self._pivot_index(R, legs[i])
             if set_all or self._anchor[i] is None or piv != self._pivot[i]:
-                self._anchor[i] = self.p + self.R @ self._pivot_point(legs[i], piv)
+                w = _mv(R, self._pivot_point(legs[i], piv))
+                self._anchor[i] = (self._p3[0] + w[0], self._p3[1] + w[1], self._p3[2] + w[2])
                 self._pivot[i] = piv
