@@ -498,8 +498,7 @@ def _broken(c: PreviewController, how: str) -> PreviewController:
         wrong = replace(g, K_s=0.0, K_x=np.zeros(3), G=np.zeros_like(g.G))
     else:  # "no_integral": preview and state feedback only, as without the error integral
         wrong = replace(g, K_s=0.0)
-    c.law.set_gains(wrong)
-    c._p = replace(c._p, gains=wrong)  # noqa: SLF001 - keep it through start()
+    c.apply(replace(c.prepared, gains=wrong))  # the law's gains, kept through start()
     return c
 
 
@@ -548,9 +547,7 @@ def test_preview_action_corrects_a_plan_whose_trunk_does_not_fit_the_plant(robot
     def run(wrong=None):  # noqa: ANN001, ANN202
         c = PreviewController(robot, ref, _cfg(), kin)
         if wrong is not None:
-            g = replace(c.gains, **wrong)
-            c.law.set_gains(g)
-            c._p = replace(c._p, gains=g)  # noqa: SLF001
+            c.apply(replace(c.prepared, gains=replace(c.gains, **wrong)))
         return run_closed_loop(c, IdealThreeMassWorld(robot, ref, DT, **world)).rms()
 
     ok = run()
@@ -634,8 +631,9 @@ def test_the_model_zmp_history_starts_at_the_plans_own_zmp(robot, kin, table71_r
         c = PreviewController(robot, table71_ref, _cfg(plan_zmp_model=model, zmp_delay_ticks=3), kin)
         c.start(0.0)
         g = c.prepared.grid
-        want = c._plan_zmp(table71_ref, g, model)[0]  # noqa: SLF001
-        np.testing.assert_allclose(c._zmp_model_hist, np.tile(want, (c._zmp_model_hist.shape[0], 1)), atol=1e-12)  # noqa: SLF001
+        want = c.plan_zmp(table71_ref, g, model)[0]
+        hist = c.zmp_model_history
+        np.testing.assert_allclose(hist, np.tile(want, (hist.shape[0], 1)), atol=1e-12)
     wb = np.asarray(kin.whole_body_zmp(g.t[:3], g.trunk_pos[:3], g.trunk_quat[:3], g.q[:3]))[0]
     assert np.linalg.norm(wb - g.zmp_model[0]) > 5e-3  # the two models disagree here: the test can tell
 

@@ -116,8 +116,8 @@ def test_the_whole_body_plan_model_leaves_only_the_planners_residual(robot, kin,
     rms = {}
     for model in ("whole_body", "three_mass"):
         c = PreviewController(robot, ref, ControllerConfig(plan_zmp_model=model), kin)
-        n = c._grid.n_plan
-        rms[model] = np.sqrt(np.mean(c._p.eps[:n] ** 2, axis=0))
+        n = c.prepared.grid.n_plan
+        rms[model] = np.sqrt(np.mean(c.prepared.eps[:n] ** 2, axis=0))
     wb_plan = np.sqrt(np.mean((plan.whole_body_zmp - plan.zmp) ** 2, axis=0))
     assert np.all(rms["whole_body"] < wb_plan + 1e-3)
     assert np.all(rms["whole_body"] < 0.01)
@@ -162,12 +162,12 @@ def test_force_control_lifts_a_swing_foot_that_carries_load(robot, kin, ref):
         w[sw] = Wrench(force=np.array([0.0, 0.0, load]), torque=np.zeros(3))
         w[st] = Wrench(force=np.array([0.0, 0.0, robot.total_mass * 9.81 - load]), torque=np.zeros(3))
         obs2 = replace(obs, wrench_l=w[0], wrench_r=w[1])
-        dz0 = c._dz
+        dz0 = c.force_difference.dz
         out = c.update(obs2, obs2.t)
-        g = c._grid
+        g = c.prepared.grid
         k1 = out.tick + 1
         q = out.command.position
-        results[load] = (c._dz - dz0 * (1.0 - DT / 10.0),
+        results[load] = (c.force_difference.dz - dz0 * (1.0 - DT / 10.0),
                          _sole_z_in_base(kin, sw, q) - g.sole_p_in_base[k1, sw][2],
                          _sole_z_in_base(kin, st, q) - g.sole_p_in_base[k1, st][2])
     assert abs(results[0.0][0]) < 1e-9
@@ -205,7 +205,7 @@ def test_swing_foot_feedback_puts_the_swing_sole_at_its_planned_pose_in_odom(rob
                        base_linear_velocity=np.zeros(3))
         out = c.update(obs2, obs2.t)
         out_by[fb] = (out, rotation_matrix_from_quat(q_tilt), pos, out.tick + 1)
-    g = PreviewController(robot, ref, _cfg(), kin)._grid
+    g = PreviewController(robot, ref, _cfg(), kin).prepared.grid
     side = ("l_", "r_")[sw]
     errs = {}
     for fb, (out, Rb, pb, k1) in out_by.items():
@@ -228,11 +228,11 @@ def test_edge_margin_keeps_the_control_zmp_inside_the_stance_heel_and_toe_edges(
     inside the stance foot's heel and toe edges along the foot (and equal to the reference where
     the reference already is); in double support, start and end it is the reference itself; the
     reported reference stays the plan's."""
-    from heeltoe_controller.controller import SWING_TOLERANCE, edge_margin
+    from heeltoe_controller.stabilizer import SWING_TOLERANCE, edge_margin
 
     M = 0.02
     c = PreviewController(robot, ref, ControllerConfig(zmp_edge_margin=M))
-    g, zc = c._grid, c.prepared.zmp_ctrl
+    g, zc = c.prepared.grid, c.prepared.zmp_ctrl
     assert zc is not None
     assert np.allclose(zc - g.zmp, edge_margin(robot, g, M))
     lowest = [np.minimum(g.sole_p[:, i, 2] + robot.heel_offset * g.sole_R[:, i, 2, 0],
@@ -256,7 +256,7 @@ def test_edge_margin_keeps_the_control_zmp_inside_the_stance_heel_and_toe_edges(
     assert np.max(np.abs(zc - g.zmp)) > 0.9 * M
     # ... and off (the default) the law aims at the reference itself
     c0 = PreviewController(robot, ref, ControllerConfig())
-    assert np.array_equal(c0.prepared.zmp_ctrl, c0._grid.zmp)
+    assert np.array_equal(c0.prepared.zmp_ctrl, c0.prepared.grid.zmp)
 
 
 # ---- load split, touchdown adaptation, ankle damping ----------------------------------------------
@@ -267,18 +267,19 @@ def test_the_desired_split_is_realisable_and_asks_nothing_of_a_foot_the_referenc
     α_r c_r + (1 - α_r) c_l = p_ref along the line between the feet; where p_ref lies on a
     flat foot's segment that foot carries everything (the heel touching down ahead of a flat
     stance foot, the toe about to lift behind a flat new stance foot)."""
+    from heeltoe_controller.stabilizer.contact_geometry import load_share_right
+
     c = PreviewController(robot, ref, _cfg(force_control_gain=4e-5))
-    g = c._grid
-    c._grid = replace(g, zmp=g.zmp.copy())  # the reference is moved onto the flat feet below
-    c._contact_segments()
-    seg_all = c._contact_segments()
-    flat_both = c._both_flat()
+    geo = c.prepared.contact
+    assert geo is not None
+    g = geo.grid
+    seg_all, flat_both, shares = geo.segments, geo.both_flat, geo.share_right
     n_ds = n_on_flat = 0
     for k in range(g.n_plan):
         if not (g.contact[k, 0] and g.contact[k, 1]) or flat_both[k]:
             continue
         n_ds += 1
-        a_r = c._desired_share_right(k)
+        a_r = float(shares[k])
         assert 0.0 <= a_r <= 1.0
         seg = seg_all[k]
         mid = seg.mean(axis=1)
@@ -289,7 +290,6 @@ def test_the_desired_split_is_realisable_and_asks_nothing_of_a_foot_the_referenc
         lo = [min(s_of(seg[i, 0]), s_of(seg[i, 1])) for i in range(2)]
         hi = [max(s_of(seg[i, 0]), s_of(seg[i, 1])) for i in range(2)]
         s_ref = s_of(g.zmp[k])
-        assert a_r == c._desired_share_right(k)
         # the reachable range of α_r c_r + (1 - α_r) c_l for this α_r
         reach_lo = a_r * lo[1] + (1 - a_r) * lo[0]
         reach_hi = a_r * hi[1] + (1 - a_r) * hi[0]
@@ -297,22 +297,18 @@ def test_the_desired_split_is_realisable_and_asks_nothing_of_a_foot_the_referenc
         for i in range(2):
             if hi[i] - lo[i] > 0.05:  # foot i flat: a reference anywhere on its sole is all its own
                 n_on_flat += 1
-                for p in (seg[i, 0], 0.5 * (seg[i, 0] + seg[i, 1]), seg[i, 1]):
-                    c._grid.zmp[k] = p
-                    c._share_cache = None  # the shares are cached per grid: the reference was edited in place
-                    share = c._desired_share_right(k)
+                for p in (seg[i, 0], 0.5 * (seg[i, 0] + seg[i, 1]), seg[i, 1]):  # the reference moved onto foot i
+                    share = float(load_share_right(seg_all[k : k + 1], p[None, :])[0])
                     assert (share if i == 1 else 1.0 - share) == pytest.approx(1.0), (k, i, share)
-                c._grid.zmp[k] = g.zmp[k]
-                c._share_cache = None
     assert n_ds > 20 and n_on_flat > 10
 
 
 def _touchdown_tick(c) -> tuple[int, int]:
     """(a tick at which a foot that was in the air is planned 0.05..0.5 mm above the ground, that foot)."""
-    low = c._lowest_edge()
+    low = c.prepared.contact.lowest_edge
     for i in range(2):
         up = False
-        for k in range(c._grid.n_plan):
+        for k in range(c.prepared.grid.n_plan):
             up = up or low[k, i] > 2e-3
             if up and 5e-5 < low[k, i] < 5e-4:
                 return k, i
@@ -324,12 +320,12 @@ def test_touchdown_adaptation_lands_the_rest_higher_by_the_height_the_foot_met_t
     the next command is h_c - h_plan(k+1) higher than the plan (to 1 %; no step: the rise grows
     as the plan descends, towards h_c), the other foot unchanged; unloaded, or with the
     adaptation off, nothing changes."""
-    from heeltoe_controller.controller import TOUCHDOWN_LEAK
+    from heeltoe_controller.stabilizer import TOUCHDOWN_LEAK
 
     assert TOUCHDOWN_LEAK == 1.0
     c0 = PreviewController(robot, ref, _cfg(), kin)
     k_td, sw = _touchdown_tick(c0)
-    h_c = float(c0._lowest_edge()[k_td, sw])
+    h_c = float(c0.prepared.contact.lowest_edge[k_td, sw])
     z = {}
     for on, load in ((True, 0.0), (True, 100.0), (False, 100.0)):
         c = PreviewController(robot, ref, _cfg(touchdown_adaptation=on), kin)
@@ -348,7 +344,7 @@ def test_touchdown_adaptation_lands_the_rest_higher_by_the_height_the_foot_met_t
         q = out.command.position
         z[(on, load)] = (_sole_z_in_base(kin, sw, q), _sole_z_in_base(kin, 1 - sw, q))
     up = z[(True, 100.0)][0] - z[(True, 0.0)][0]
-    h_next = float(c0._lowest_edge()[k_td + 1, sw])
+    h_next = float(c0.prepared.contact.lowest_edge[k_td + 1, sw])
     assert 0.0 < h_next < h_c
     assert up == pytest.approx(h_c * (1.0 - DT / TOUCHDOWN_LEAK) - h_next, rel=0.01)
     assert abs(z[(True, 100.0)][1] - z[(True, 0.0)][1]) < 1e-9
@@ -377,27 +373,27 @@ def test_ankle_damping_turns_a_foot_toe_up_about_its_cop_target_when_its_cop_is_
     res = {}
     for d_cop in (0.0, delta):
         c, obs = _walk_to(robot, kin, ref, _cfg(ankle_damping=D, ankle_damping_time=T_a), k_ss)
-        th_before = float(c._th[st])
-        s_d = c._cop_target(k_ss, st)
+        th_before = float(c.ankle_damping.pitch[st])
+        s_d = float(c.prepared.contact.cop_s[k_ss, st])
         w = [obs.wrench_l, obs.wrench_r]
         w[st] = Wrench(force=np.array([0.0, 0.0, fz]), torque=np.array([0.0, -fz * (s_d + d_cop), 0.0]))
         w[sw] = Wrench(force=np.zeros(3), torque=np.zeros(3))
         out = c.update(replace(obs, wrench_l=w[0], wrench_r=w[1]), obs.t)
-        res[d_cop] = (float(c._th[st]) - th_before * (1 - DT / T_a), out, c)
+        res[d_cop] = (float(c.ankle_damping.pitch[st]) - th_before * (1 - DT / T_a), out, c)
     dth = res[delta][0] - res[0.0][0]
     assert dth == pytest.approx(-DT * fz * delta / D * (1 - DT / T_a), rel=0.02)
     assert dth < 0.0  # toe up
     # the commanded stance sole is turned by θ about its CoP target
     th, out, c = res[delta]
-    th_total = float(c._th[st])
+    th_total = float(c.ankle_damping.pitch[st])
     k1 = out.tick + 1
-    g = c._grid
+    g = c.prepared.grid
     side = ("l_", "r_")[st]
     Rs, ps = kin.geometry.fk(side, out.command.position[6 * st : 6 * st + 6])
     R_plan = g.sole_R_in_base[k1, st]
     dR = R_plan.T @ Rs
     assert math.atan2(dR[0, 2], dR[0, 0]) == pytest.approx(th_total, abs=2e-5)
-    s_d1 = c._cop_target(k1, st)
+    s_d1 = float(c.prepared.contact.cop_s[k1, st])
     p_cop_cmd = ps + Rs @ np.array([s_d1, 0.0, 0.0])
     p_cop_plan = g.sole_p_in_base[k1, st] + R_plan @ np.array([s_d1, 0.0, 0.0])
     # the preview correction shifts the sole against the trunk by δ (same in both runs)
@@ -419,25 +415,25 @@ def test_ankle_roll_damping_raises_the_edge_a_foot_carries_too_much_on(robot, ki
     res = {}
     for d_cop in (0.0, delta):
         c, obs = _walk_to(robot, kin, ref, _cfg(ankle_roll_damping=D_r, ankle_damping_time=T_a), k_ss)
-        g = c._grid
+        g = c.prepared.grid
         yf = g.sole_R[k_ss, st][:2, 1]
         zc = c.prepared.zmp_ctrl
         hw = 0.5 * robot.foot_width - 0.01
         t_d = min(hw, max(-hw, float((zc[k_ss] - g.sole_p[k_ss, st, :2]) @ yf)))
-        ph_before = float(c._phi[st])
-        s_d = c._cop_target(k_ss, st)
+        ph_before = float(c.ankle_damping.roll[st])
+        s_d = float(c.prepared.contact.cop_s[k_ss, st])
         # CoP (s_d, t_d + d_cop) in the ankle frame: τ_x = F_z t, τ_y = -F_z s
         w = [obs.wrench_l, obs.wrench_r]
         w[st] = Wrench(force=np.array([0.0, 0.0, fz]), torque=np.array([fz * (t_d + d_cop), -fz * s_d, 0.0]))
         w[sw] = Wrench(force=np.zeros(3), torque=np.zeros(3))
         out = c.update(replace(obs, wrench_l=w[0], wrench_r=w[1]), obs.t)
-        res[d_cop] = (float(c._phi[st]) - ph_before * (1 - DT / T_a), out, c)
-        assert float(c._th[st]) == 0.0
+        res[d_cop] = (float(c.ankle_damping.roll[st]) - ph_before * (1 - DT / T_a), out, c)
+        assert float(c.ankle_damping.pitch[st]) == 0.0
     dph = res[delta][0] - res[0.0][0]
     assert dph == pytest.approx(DT * fz * delta / D_r * (1 - DT / T_a), rel=0.05)
     _, out, c = res[delta]
     k1 = out.tick + 1
     side = ("l_", "r_")[st]
     Rs, _ = kin.geometry.fk(side, out.command.position[6 * st : 6 * st + 6])
-    dR = c._grid.sole_R_in_base[k1, st].T @ Rs
-    assert math.atan2(dR[2, 1], dR[1, 1]) == pytest.approx(float(c._phi[st]), abs=2e-5)
+    dR = c.prepared.grid.sole_R_in_base[k1, st].T @ Rs
+    assert math.atan2(dR[2, 1], dR[1, 1]) == pytest.approx(float(c.ankle_damping.roll[st]), abs=2e-5)

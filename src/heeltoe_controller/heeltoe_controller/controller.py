@@ -41,14 +41,17 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
    inverse Jacobian, to first order, without a Jacobian evaluation per tick).
 
 Beyond the thesis, on in ``config/controller.yaml`` and, except the first, off by default in
-the core (what took the PyBullet walk's ZMP error from 122/69 to 28/16 mm, README "Status"): the
-plan's own ZMP from the multi-body model (``plan_zmp_model``, :meth:`PreviewController._plan_zmp`), the IDLE
-approach (``approach_time``), foot force difference control (``force_control_*``,
-:meth:`PreviewController._force_control`), swing foot feedback (``swing_foot_feedback``,
-:meth:`PreviewController._swing_target`) and the single-support ZMP edge margin
-(``zmp_edge_margin``, :func:`edge_margin`), the touchdown adaptation (``touchdown_adaptation``,
-:meth:`PreviewController._touchdown`) and the ankle damping control (``ankle_damping``,
-:meth:`PreviewController._ankle_damping`).
+the core (README "Status" has what each did to the PyBullet walk's ZMP error): the plan's own ZMP
+from the multi-body model (``plan_zmp_model``, :meth:`PreviewController.plan_zmp`), the IDLE
+approach (``approach_time``) and the walk aids of :mod:`heeltoe_controller.stabilizer`, each a
+class the controller composes: the single-support ZMP edge margin (``zmp_edge_margin``, a
+per-plan shift of the law's aim), foot force difference control (``force_control_*``), touchdown
+adaptation (``touchdown_adaptation``), ankle damping control (``ankle_damping``,
+``ankle_roll_damping``) and swing foot feedback (``swing_foot_feedback``).  What a plan
+determines for them (contact segments, lowest sole edges, in-swing, load share, CoP targets) is
+computed once per plan in :meth:`PreviewController.prepare` into a
+:class:`~heeltoe_controller.stabilizer.ContactGeometry`; each tick updates the aids' state after
+the preview law, and the command's sole poses take their offsets.
 
 States: IDLE (hold the plan's first sample; with no plan ``stand_pose(robot, 0.55)``), WALKING,
 DONE (hold the final sample with the last correction frozen, so that nothing jumps), FAULT (set
@@ -63,6 +66,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -78,6 +82,18 @@ from heeltoe_controller.preview_control import (
     output_row,
 )
 from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
+from heeltoe_controller.stabilizer import (
+    AnkleDamping,
+    AnkleDampingConfig,
+    ContactGeometry,
+    ForceDifferenceConfig,
+    ForceDifferenceControl,
+    SwingFeedbackConfig,
+    SwingFootFeedback,
+    TouchdownAdaptation,
+    TouchdownConfig,
+    edge_margin,
+)
 from heeltoe_controller.zmp_measurement import measure_zmp
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
@@ -94,9 +110,6 @@ OUTPUT_ROWS = ("three_mass", "thesis")  # D: feet held at their planned poses | 
 DEFAULT_STAND_HEIGHT = 0.55  # [m] stand pose without a plan
 MAX_CATCH_UP_STEPS = 20  # missed ticks propagated by the model at most
 MAX_ZMP_DELAY_TICKS = 20
-ANKLE_LIMIT = 0.05  # [rad] |θ| of the ankle damping control
-TOUCHDOWN_LEAK = 1.0  # [s] time constant with which a touchdown height offset leaks away
-SWING_TOLERANCE = 3e-4  # [m] swing foot feedback acts while the planned sole's lowest edge is higher than this
 _CURRENT = object()
 
 
@@ -298,6 +311,7 @@ class Prepared:
     trunk_height: float  # h used in D [m]
     synthesis_ms: float  # time the gain synthesis took [ms]
     zmp_ctrl: np.ndarray | None = None  # (K, 2) the ZMP the preview law aims at: p_ref + edge margin [m]
+    contact: ContactGeometry | None = None  # the walk aids' per-plan tables on the grid
 
 
 class PreviewController:
@@ -338,17 +352,12 @@ class PreviewController:
         self._prev_base: tuple[float, np.ndarray] | None = None
         self._plan_zmp_cache: dict[tuple[int, str], tuple[ReferenceGrid, np.ndarray]] = {}
         self._approach: tuple[float, np.ndarray, np.ndarray] | None = None  # (t_0, q_0, q_target)
-        self._td_off = np.zeros(2)
-        self._td_armed = [False, False]
-        self._cop_s = np.full(2, math.nan)
-        self._cop_t = np.full(2, math.nan)
-        self._phi = np.zeros(2)
-        self._th = np.zeros(2)
-        self._dz = 0.0  # foot force difference control: relative foot height Δz [m]
+        # the walk aids (heeltoe_controller.stabilizer), configured and given the plan by _install
+        self.force_difference = ForceDifferenceControl()
+        self.touchdown = TouchdownAdaptation()
+        self.ankle_damping = AnkleDamping()
+        self.swing_feedback = SwingFootFeedback()
         self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # measured (R, p) of base_link at t_k
-        self._swing_corr = [np.zeros(3), np.zeros(3)]  # per foot: sole target offset in base [m], rotation vector [rad]
-        self._swing_w = np.zeros(2)
-        self._swing_rot = [np.zeros(3), np.zeros(3)]
         self._fz = np.zeros(2)  # vertical ground forces of the feet (l, r) this tick [N]
         self._q_obs: np.ndarray | None = None
         self._p: Prepared = self.prepare(config or ControllerConfig(), reference)
@@ -371,6 +380,12 @@ class PreviewController:
     @property
     def prepared(self) -> Prepared:
         return self._p
+
+    @property
+    def zmp_model_history(self) -> np.ndarray:
+        """(MAX_ZMP_DELAY_TICKS + 1, 2) [m]: the model ZMP of the last ticks, a ring buffer by
+        plan tick (row k mod its length), which a delayed measurement is compared with (a copy)."""
+        return self._zmp_model_hist.copy()
 
     def prepare(self, config: ControllerConfig, reference: ReferenceTrajectory | None | object = _CURRENT) -> Prepared:
         """Gains (and the reference on the control grid) for ``config``; pure, thread-safe.
@@ -397,7 +412,7 @@ class PreviewController:
             X_pos = grid.trunk_pos[:, :2]
             X_acc = grid.trunk_acc[:, :2]
             DX = d[0] * X_pos + d[2] * X_acc  # D X_ref per axis
-            F = self._plan_zmp(ref, grid, config.plan_zmp_model) - DX - E
+            F = self.plan_zmp(ref, grid, config.plan_zmp_model) - DX - E
             r = grid.zmp - E - F
             eps = r - DX  # = p_ref - p_3m(plan)
             zmp_ctrl = grid.zmp
@@ -406,10 +421,11 @@ class PreviewController:
                 eps = eps + m
                 zmp_ctrl = grid.zmp + m
             deps = np.diff(eps, axis=0, prepend=eps[:1])
-            return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms, zmp_ctrl)
+            contact = ContactGeometry.from_grid(self.robot, grid, zmp_ctrl)
+            return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms, zmp_ctrl, contact)
         return Prepared(config, ref, gains, grid, eps, deps, F, r, E, h, ms)
 
-    def _plan_zmp(self, ref: ReferenceTrajectory, grid: ReferenceGrid, model: str) -> np.ndarray:
+    def plan_zmp(self, ref: ReferenceTrajectory, grid: ReferenceGrid, model: str) -> np.ndarray:
         """p_plan (K, 2): the ZMP the planned motion itself produces, on the grid [m].
 
         ``three_mass``: eq. (2.3)-(2.4) of the plan's three masses (the thesis' controller);
@@ -472,6 +488,7 @@ class PreviewController:
             self.estimator = TrunkEstimator(self.robot, self._fk, p.config.dt, contact_force=self._thr)
         else:
             self.estimator.configure(p.config.dt, self._thr)
+        self._prepare_aids(p.config, p.contact)
         if p.grid is not None:
             g = p.grid
             self._grid = g
@@ -479,17 +496,27 @@ class PreviewController:
             self._kmax = g.size - 1
             self._q_first = g.q[0].copy()
             self._zmp_first = g.zmp[0].copy()
-            # the per-plan tables the walk's ticks look up, built now instead of lazily on the
-            # first tick that needs each (the walk's first tick, its first double support: ~1 ms each)
-            self._lowest_edge()
-            self._in_swing()
-            self._contact_segments()
-            self._cop_targets()
-            self._desired_share_right(0)
         else:
             self._grid = None  # type: ignore[assignment]
             self._q_first = self._stand.copy()
             self._zmp_first = np.zeros(2)
+
+    def _prepare_aids(self, cfg: ControllerConfig, contact: ContactGeometry | None) -> None:
+        """Each walk aid's config from ``cfg`` and the plan's contact tables (their state carries over)."""
+        dt, thr = cfg.dt, cfg.contact_force_threshold
+        self.force_difference.prepare(
+            ForceDifferenceConfig(cfg.force_control_gain, cfg.force_control_time, cfg.force_control_limit, thr, dt),
+            contact,
+        )
+        self.touchdown.prepare(TouchdownConfig(cfg.touchdown_adaptation, thr, dt), contact)
+        self.ankle_damping.prepare(
+            AnkleDampingConfig(cfg.ankle_damping, cfg.ankle_roll_damping, cfg.ankle_damping_time, thr, dt), contact
+        )
+        self.swing_feedback.prepare(SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt), contact)
+
+    def _reset_aids(self) -> None:
+        for aid in (self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback):
+            aid.reset()
 
     def reconfigure(self, config: ControllerConfig) -> Prepared:
         """Recompute gains for ``config`` now and swap them in."""
@@ -551,14 +578,7 @@ class PreviewController:
         else:
             self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self._dq_corr_prev = np.zeros(12)
-        self._dz = 0.0
-        self._th = np.zeros(2)
-        self._phi = np.zeros(2)
-        self._td_off = np.zeros(2)
-        self._td_armed = [False, False]
-        self._swing_corr = [np.zeros(3), np.zeros(3)]
-        self._swing_w = np.zeros(2)
-        self._swing_rot = [np.zeros(3), np.zeros(3)]
+        self._reset_aids()
         self._set_state(WALKING, f"start at t = {t:.3f} s")
 
     def approach_remaining(self, t: float) -> float:
@@ -604,14 +624,7 @@ class PreviewController:
         self._state_before_fault = IDLE
         self._approach = None  # a new episode: approach the plan again from the measured pose
         self._last_safe = None
-        self._dz = 0.0
-        self._th = np.zeros(2)
-        self._phi = np.zeros(2)
-        self._td_off = np.zeros(2)
-        self._td_armed = [False, False]
-        self._swing_corr = [np.zeros(3), np.zeros(3)]
-        self._swing_rot = [np.zeros(3), np.zeros(3)]
-        self._swing_w = np.zeros(2)
+        self._reset_aids()
         if self.estimator is not None:
             self.estimator.reset()
         self.estimate = None
@@ -671,23 +684,11 @@ class PreviewController:
         self._fz[1] = float(poses["r_"][0][2] @ obs.wrench_r.force)
         meas = measure_zmp({"l_": obs.wrench_l, "r_": obs.wrench_r}, poses, self._thr)
         zmp_meas = None if meas is None else meas.zmp
-        for i, side in enumerate(SIDES):
-            cop = None if meas is None else meas.cop.get(side)
-            if cop is None:
-                self._cop_s[i] = math.nan
-                self._cop_t[i] = math.nan
-            else:
-                Ra, pa = poses[side]
-                dx, dy = float(cop[0] - pa[0]), float(cop[1] - pa[1])
-                nx = max(1e-9, math.hypot(Ra[0, 0], Ra[1, 0]))
-                ny = max(1e-9, math.hypot(Ra[0, 1], Ra[1, 1]))
-                self._cop_s[i] = (dx * Ra[0, 0] + dy * Ra[1, 0]) / nx
-                self._cop_t[i] = (dx * Ra[0, 1] + dy * Ra[1, 1]) / ny
         if meas is None:
             self.stats.zmp_undefined += 1
         # 4./5. by state
         if self.state == WALKING and g is not None:
-            out = self._walk_tick(k, zmp_meas, t, p_base)
+            out = self._walk_tick(k, zmp_meas, p_base, {} if meas is None else meas.cop, poses)
         else:
             out = self._static_output(zmp_meas, t, p_base)
         cmd = out.command
@@ -698,7 +699,14 @@ class PreviewController:
         self._last_output = out
         return out
 
-    def _walk_tick(self, k: int, zmp_meas: np.ndarray | None, t: float, p_base: np.ndarray) -> ControllerOutput:
+    def _walk_tick(
+        self,
+        k: int,
+        zmp_meas: np.ndarray | None,
+        p_base: np.ndarray,
+        cop: Mapping[str, np.ndarray],
+        ankle_poses: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    ) -> ControllerOutput:
         g, law, d = self._grid, self.law, self._d
         eps, deps, zc = self._p.eps, self._p.deps, self._p.zmp_ctrl
         assert eps is not None and deps is not None and zc is not None
@@ -751,12 +759,10 @@ class PreviewController:
             X[2, over] = 0.0
             law.u[over] = 0.0
         k1 = min(k + 1, self._kmax)
-        if cfg.touchdown_adaptation:
-            self._touchdown(k)
-        if cfg.force_control_gain > 0.0:
-            self._force_control(k1)
-        if cfg.ankle_damping > 0.0 or cfg.ankle_roll_damping > 0.0:
-            self._ankle_damping(k)
+        # the walk aids (each does nothing when off)
+        self.touchdown.update(k, self._fz)
+        self.force_difference.update(k1, self._fz)
+        self.ankle_damping.update(k, self._fz, cop, ankle_poses)
         cmd, trunk = self._command(k1, X[0], X[1])
         if k1 >= self._last_k:
             self._set_state(DONE, "end of the plan")
@@ -772,281 +778,6 @@ class PreviewController:
             trunk_position_estimate=p_base,
         )
 
-    def _swing_target(self, k1: int, i: int, target: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Swing foot feedback (beyond the thesis): place the swing sole at its planned pose in
-        ``odom`` through the MEASURED trunk pose (R_b, p_b at t_k), not through the planned one:
-
-            p_sole^base = R_bᵀ (p_sole^odom - p_b),   R_sole^base = R_bᵀ R_sole^odom.
-
-        The stance foot's ground contact is compliant: under the rolling load the trunk tilts by
-        ~0.17 deg and sinks ~0.7 mm in single support, which put the swing heel 2.4 mm low, so
-        it struck 90 ms before the plan and carried load the plan did not expect.  The feedback
-        acts while the planned sole's lowest edge is more than ``SWING_TOLERANCE`` (0.3 mm) above
-        the ground (:meth:`_in_swing`); then the offset against the base-relative target is frozen
-        and fades out linearly over ``swing_fade_time``, so the command stays continuous.
-
-        Measured (table 7.1, in process): with the grid's 2 mm contact tolerance the feedback let
-        go ~60 ms before touchdown -- the planned heel approaches tangentially -- just when the
-        stance foot tips on its toe edge, and the heel struck ~55 ms early; 0.3 mm took ZMP RMS
-        37.6 / 21.8 -> 34.2 / 17.0 mm (x / y) and helped the five other gaits tried (README).
-        Much tighter (<= 50 µs) freezes the offset at the impact itself and the walk falls.  p_b
-        is not predicted to t_k+1 with the measured velocity any more: that velocity spikes at
-        every touchdown (part of the gain above)."""
-        g = self._grid
-        corr_p, corr_r = self._swing_corr[i], None
-        if bool(self._in_swing()[k1, i]):
-            Rb, pb = self._base_meas  # type: ignore[misc]
-            p_w = g.sole_p[k1, i]
-            R_w = g.sole_R[k1, i]
-            t_new = Rb.T @ (p_w - pb)
-            R_new = Rb.T @ R_w
-            dR = R_new @ R.T
-            corr_r = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])  # small-angle vector
-            self._swing_corr[i] = corr_p = t_new - target
-            self._swing_rot[i] = corr_r
-            self._swing_w[i] = 1.0
-            return t_new, R_new
-        w = self._swing_w[i]
-        if w <= 0.0:
-            return target, R
-        w = max(0.0, w - self._dt / self._p.config.swing_fade_time)
-        self._swing_w[i] = w
-        w = w * w * (3.0 - 2.0 * w)  # smoothstep: no velocity step at either end of the fade
-        return target + w * corr_p, _rotate(w * self._swing_rot[i], R)
-
-    def _force_control(self, k: int) -> None:
-        """Foot force difference control (Kajita et al. 2010; beyond the thesis).
-
-        A position-controlled robot with both feet on the ground is statically indeterminate:
-        how the load splits between the feet -- and with it the ZMP in double support, where
-        the feet touch only along their heel / toe edges and cannot shift their own centre of
-        pressure -- is set by millimetre errors of the relative foot heights, not by the plan.
-        The desired split follows the reference ZMP p_ref: α_r of :meth:`_desired_share_right`
-        (1 if only r touches, 0 if only l touches),
-
-            ΔF_d = (2 α_r - 1) (F_l + F_r),   ΔF = F_r - F_l
-
-        and the relative height Δz (right foot down by Δz/2, left foot up by Δz/2) follows
-
-            dΔz/dt = K_f (ΔF_d - ΔF) - Δz / T_f,   |Δz| <= force_control_limit.
-
-        In single support the same law lifts a swing foot that touches the ground early (its
-        desired force is 0), instead of letting it carry load ahead of the plan."""
-        g = self._grid
-        cfg = self._p.config
-        fz = np.maximum(self._fz, 0.0)
-        ftot = float(fz[0] + fz[1])
-        if ftot <= cfg.contact_force_threshold:
-            return
-        cl, cr = bool(g.contact[k, 0]), bool(g.contact[k, 1])
-        if cl and cr:
-            if bool(self._both_flat()[k]):
-                # both feet flat (start, end, flat-foot DS): each foot can shift its own centre
-                # of pressure, the split is not the only way to the ZMP -- and with 2 x 4
-                # stiff contact corners the loop gain is twice an edge's: leave it alone
-                self._dz -= self._dt * self._dz / cfg.force_control_time
-                return
-            a_r = self._desired_share_right(k)
-        else:
-            a_r = 1.0 if cr else 0.0
-        err = (2.0 * a_r - 1.0) * ftot - float(fz[1] - fz[0])
-        dz = self._dz + self._dt * (cfg.force_control_gain * err - self._dz / cfg.force_control_time)
-        lim = cfg.force_control_limit
-        self._dz = min(lim, max(-lim, dz))
-
-    def _cop_target(self, k: int, i: int) -> float:
-        """s_d [m]: where foot i should have its centre of pressure at grid tick k, along its x
-        axis from the sole origin: the ZMP the preview law aims at (p_ref + edge margin) clamped
-        into the foot's contact segment (:meth:`_contact_segments`: the edge it rests on when
-        pitched, heel..toe when flat)."""
-        return float(self._cop_targets()[0][k, i])
-
-    def _cop_targets(self) -> tuple[np.ndarray, np.ndarray]:
-        """(s_d, t_d), each (K, 2): the CoP targets of both feet on the whole grid along their x
-        axis (:meth:`_cop_target`) and y axis (0 for a foot on its heel or toe edge, else the aim
-        clamped 1 cm inside the sole), computed once per grid and parameter set."""
-        g = self._grid
-        zc = self._p.zmp_ctrl if self._p.zmp_ctrl is not None else g.zmp
-        cache = getattr(self, "_cop_cache", None)
-        if cache is not None and cache[0] is g and cache[1] is zc:
-            return cache[2]
-        seg = self._contact_segments()  # (K, foot, end, xy)
-        s_d = np.empty((g.size, 2))
-        t_d = np.empty((g.size, 2))
-        hw = 0.5 * self.robot.foot_width - 0.01
-        for i in range(2):
-            R = g.sole_R[:, i]
-            o = g.sole_p[:, i, :2]
-            xf = R[:, :2, 0] / np.maximum(1e-9, np.linalg.norm(R[:, :2, 0], axis=1))[:, None]
-            yf = R[:, :2, 1] / np.maximum(1e-9, np.linalg.norm(R[:, :2, 1], axis=1))[:, None]
-            a = np.einsum("kj,kj->k", seg[:, i, 0] - o, xf)
-            b = np.einsum("kj,kj->k", seg[:, i, 1] - o, xf)
-            sa = np.einsum("kj,kj->k", zc - o, xf)
-            s_d[:, i] = np.minimum(np.maximum(a, b), np.maximum(np.minimum(a, b), sa))
-            ta = np.clip(np.einsum("kj,kj->k", zc - o, yf), -hw, hw)
-            t_d[:, i] = np.where(np.abs(R[:, 2, 0]) > 0.01, 0.0, ta)
-        out = (s_d, t_d)
-        self._cop_cache = (g, zc, out)
-        return out
-
-    def _ankle_damping(self, k: int) -> None:
-        """Ankle damping control (after Kajita et al. 2010; beyond the thesis), pitch and roll.
-
-        Each foot in planned contact and loaded turns its sole about its y axis through its CoP
-        target by θ_i and about its x axis through the sole origin by φ_i (:meth:`_command`):
-
-            dθ_i/dt = -F_z,i (s_i - s_d,i) / D   - θ_i / T_a,   |θ_i| <= ``ANKLE_LIMIT``
-            dφ_i/dt = +F_z,i (t_i - t_d,i) / D_r - φ_i / T_a,   |φ_i| <= ``ANKLE_LIMIT``
-
-        s_i, t_i: the foot's measured CoP (ankle F/T sensor) along its x and y axes from the
-        ankle; s_d,i: :meth:`_cop_target`; t_d,i: 0 (the foot's centre line) for a foot on its
-        heel or toe edge, for a flat one the aim ZMP's lateral coordinate clamped 1 cm inside
-        the sole; D = ``ankle_damping``, D_r = ``ankle_roll_damping``, T_a = ``ankle_damping_time``.
-        A CoP ahead of its target (a forefoot slapping down before the planned foot-flat, a front
-        foot loaded ahead of the reference) turns the toe up, one to the left of it raises the
-        left edge.  The joints are position-stiff, so a foot's moment is set by tenths of a
-        millimetre of contact deflection; this gives the ankle a compliance of 1/D per second
-        instead.  It matters most on the heel and toe edges of double support, where the foot
-        rests on two corners and a roll error of 0.1 deg puts the load on one of them: the
-        PyBullet walk's front heel sat on one corner for ~40 ms of every double support and
-        switched to both in one tick (a 160 mm jump of the measured ZMP).  Measured (table 7.1,
-        12 steps, in process, with ``swing_fade_time`` 0.4 s): pitch only, D = 1000 N m s/rad,
-        T_a = 1 s: x / y RMS 20.4 / 15.4 mm; with roll D_r = 2000: 20.2 / 13.3, 1000: 19.6 /
-        12.5, 500: 17.9 / 10.9, 300: 16.9 / 9.8, 200: 20.9 / 40.5 (oscillates in roll), 100:
-        47.8 / 63.2 mm.  Pitch: D = 300 oscillates; 600-3000 are within 1 mm of each other."""
-        cfg = self._p.config
-        sw = self._in_swing()
-        for i in range(2):
-            loaded = not sw[k, i] and self._fz[i] > self._thr
-            if cfg.ankle_damping > 0.0:
-                th = self._th[i]
-                if loaded and math.isfinite(self._cop_s[i]):
-                    th -= self._dt * self._fz[i] * (self._cop_s[i] - self._cop_target(k, i)) / cfg.ankle_damping
-                th -= self._dt * th / cfg.ankle_damping_time
-                self._th[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, th))
-            if cfg.ankle_roll_damping > 0.0:
-                ph = self._phi[i]
-                if loaded and math.isfinite(self._cop_t[i]):
-                    t_d = float(self._cop_targets()[1][k, i])
-                    ph += self._dt * self._fz[i] * (self._cop_t[i] - t_d) / cfg.ankle_roll_damping
-                ph -= self._dt * ph / cfg.ankle_damping_time
-                self._phi[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, ph))
-
-    def _lowest_edge(self) -> np.ndarray:
-        """(K, 2): height [m] of the planned sole's lowest edge (heel or toe) per grid tick (cached)."""
-        g = self._grid
-        cache = getattr(self, "_low_cache", None)
-        if cache is not None and cache[0] is g:
-            return cache[1]
-        out = lowest_edge(self.robot, g)
-        self._low_cache = (g, out)
-        return out
-
-    def _touchdown(self, k: int) -> None:
-        """Touchdown adaptation (beyond the thesis): a landing foot that the ankle sensor finds
-        loaded (F_z > ``contact_force_threshold``) while its planned lowest sole edge is still a
-        height h_c > 0 above the ground has met the ground h_c early; the rest of its landing is
-        then commanded h_c higher (the offset leaks away with ``TOUCHDOWN_LEAK``), so that the
-        leg does not go on pushing the heel h_c into the ground.
-
-        The planned heel approaches the ground tangentially (its last 0.3 mm take ~40 ms) and the
-        robot stands a few tenths of a millimetre lower than planned on its compliant contacts,
-        so the heel met the ground at h_c ≈ 0.2 mm, ~10 ms early, and the position-controlled leg
-        pushed it on into a ~2e6 N/m contact: 100-250 N on the front heel, 0.38 m ahead of a
-        reference still on the rear toe, i.e. 50-150 mm of ZMP error (table 7.1, in process:
-        x RMS 27.2 -> 23.8 mm with the ankle damping control on).  Armed once the foot was more
-        than 1 mm up, fired once per landing."""
-        low = self._lowest_edge()
-        sw = self._in_swing()
-        for i in range(2):
-            if sw[k, i] and low[k, i] > 1e-3:
-                self._td_armed[i] = True
-            if self._td_armed[i] and self._fz[i] > self._thr and low[k, i] > 0.0:
-                self._td_off[i] = float(low[k, i])
-                self._td_armed[i] = False
-            elif not sw[k, i]:
-                self._td_armed[i] = False
-            self._td_off[i] -= self._dt * self._td_off[i] / TOUCHDOWN_LEAK
-
-    def _in_swing(self) -> np.ndarray:
-        """(K, 2) bool: the planned foot (l, r) is in the air -- its lowest sole edge, heel or toe,
-        higher than ``SWING_TOLERANCE`` -- per grid tick (cached per grid).  Stricter than the
-        grid's ``contact`` (edge within 2 mm, for the support polygon)."""
-        g = self._grid
-        cache = getattr(self, "_swing_cache", None)
-        if cache is not None and cache[0] is g:
-            return cache[1]
-        out = self._lowest_edge() > SWING_TOLERANCE
-        self._swing_cache = (g, out)
-        return out
-
-    def _both_flat(self) -> np.ndarray:
-        """(K,) bool: both planned feet flat on the ground (cached with the contact segments)."""
-        self._contact_segments()
-        return self._cp_cache[2]
-
-    def _desired_share_right(self, k: int) -> float:
-        """α_r: the share of the vertical load the right foot should carry at grid tick ``k``
-        in double support for the reference ZMP p_ref, from where each planned foot can put its
-        own centre of pressure (:meth:`_contact_segments`: a flat sole anywhere from its heel to
-        its toe edge, a pitched one only on the edge it rests on).  Along the line between the
-        segments' mid points m_l -> m_r (coordinate s(p) = (p - m_l)·(m_r - m_l) / |m_r - m_l|²),
-        with s_l the left segment's end nearest the right foot and s_r the right segment's end
-        nearest the left foot:
-
-            α_r = 0 if s(p_ref) <= s_l,   1 if s(p_ref) >= s_r,   (s(p_ref) - s_l) / (s_r - s_l) between
-
-        so a reference on a flat foot asks nothing of the other foot (the heel that has just
-        touched down ahead of a flat stance foot, the toe about to lift behind a flat new stance
-        foot), and the split is forced only where the reference lies between the two supports.
-        (Splitting between the segments' mid points instead asked ~20 % of the weight of the
-        rear toe just before it lifts and of the front heel before the reference reaches it --
-        the heel touched down early and the toe lifted with load.)  Overlapping segments (feet
-        side by side): the mid points."""
-        g = self._grid
-        cache = getattr(self, "_share_cache", None)
-        if cache is None or cache[0] is not g or cache[1] is not g.zmp:
-            seg = self._contact_segments()  # (K, foot, end, xy)
-            mid = seg.mean(axis=2)  # (K, foot, xy)
-            d = mid[:, 1] - mid[:, 0]
-            n2 = np.einsum("kj,kj->k", d, d)
-            ok = n2 >= 1e-12
-            n2 = np.where(ok, n2, 1.0)
-            s_ends = np.einsum("kfej,kj->kfe", seg - mid[:, 0, None, None, :], d) / n2[:, None, None]
-            s_ref = np.einsum("kj,kj->k", g.zmp - mid[:, 0], d) / n2
-            s_l, s_r = s_ends[:, 0].max(axis=1), s_ends[:, 1].min(axis=1)
-            overlap = s_r - s_l < 1e-9
-            s_l, s_r = np.where(overlap, 0.0, s_l), np.where(overlap, 1.0, s_r)
-            share = np.where(ok, np.clip((s_ref - s_l) / (s_r - s_l), 0.0, 1.0), 0.5)
-            cache = self._share_cache = (g, g.zmp, share)
-        return float(cache[2][k])
-
-    def _contact_segments(self) -> np.ndarray:
-        """(K, 2, 2, 2): per grid tick and foot (l, r) the xy of the two ends (heel, toe) of the
-        segment on which the planned foot can put its centre of pressure along its x axis: the
-        heel and toe edges' mid points when it is flat, the edge it rests on twice when it is
-        pitched (cached)."""
-        g = self._grid
-        cache = getattr(self, "_cp_cache", None)
-        if cache is not None and cache[0] is g:
-            return cache[1]
-        r = self.robot
-        out = np.empty((g.size, 2, 2, 2))
-        flat = np.ones(g.size, dtype=bool)
-        for i in range(2):
-            R = g.sole_R[:, i]  # (K, 3, 3)
-            p = g.sole_p[:, i]
-            heel = (p + R[:, :, 0] * r.heel_offset)[:, :2]
-            toe = (p + R[:, :, 0] * r.toe_offset)[:, :2]
-            pitch_z = R[:, 2, 0]  # z of the foot's x axis: < 0 toe down (heel up), > 0 toe up
-            toe_down, heel_down = (pitch_z < -0.01)[:, None], (pitch_z > 0.01)[:, None]
-            out[:, i, 0] = np.where(toe_down, toe, heel)
-            out[:, i, 1] = np.where(heel_down, heel, toe)
-            flat &= np.abs(pitch_z) <= 0.01
-        flat &= g.contact[:, 0] & g.contact[:, 1]
-        self._cp_cache = (g, out, flat)
-        return out
-
     def _command(self, k1: int, delta: np.ndarray, delta_vel: np.ndarray) -> tuple[JointCommand, TrunkCommand]:
         g = self._grid
         Rt = g.trunk_R[k1]
@@ -1057,33 +788,17 @@ class PreviewController:
         sz = Rt[0, 2] * dx + Rt[1, 2] * dy
         q_plan = g.q[k1]
         q = np.empty(12)
-        dz = self._dz
-        swing_fb = self._p.config.swing_foot_feedback and self.state == WALKING and self._base_meas is not None
+        base_meas = self._base_meas if self.state == WALKING else None
         for i, side in enumerate(SIDES):
             p = g.sole_p_in_base[k1, i]
-            td = float(self._td_off[i])
-            if td > 0.0:  # hold the height the foot met the ground at: rise continuously to h_c
-                td = max(0.0, td - float(self._lowest_edge()[k1, i]))
-            zs = (0.5 * dz if i == 0 else -0.5 * dz) + td  # world-z shift of this sole: R_tᵀ (0, 0, zs)
+            # world-z shift of this sole, R_tᵀ (0, 0, zs): force difference control and touchdown adaptation
+            zs = self.force_difference.sole_z_shift(i) + self.touchdown.sole_z_shift(i, k1)
             target: tuple[float, float, float] | np.ndarray = (
                 p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2]
             )
-            R = g.sole_R_in_base[k1, i]
-            th = float(self._th[i])
-            if th != 0.0:  # ankle damping: turn the sole about its y axis through the CoP target
-                c, sn = math.cos(th), math.sin(th)
-                Ry = np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])
-                sd = self._cop_target(min(k1, self._kmax), i)
-                pc = R @ np.array([sd, 0.0, 0.0])  # CoP target relative to the sole origin, in base axes
-                R_new = R @ Ry
-                target = np.asarray(target) + pc - R_new @ np.array([sd, 0.0, 0.0])
-                R = R_new
-            ph = float(self._phi[i])
-            if ph != 0.0:  # ankle roll damping: turn the sole about its x axis through its origin
-                c, sn = math.cos(ph), math.sin(ph)
-                R = R @ np.array([[1.0, 0.0, 0.0], [0.0, c, -sn], [0.0, sn, c]])
-            if swing_fb:
-                target, R = self._swing_target(k1, i, np.asarray(target), R)
+            target, R = self.ankle_damping.turn_sole(i, k1, target, g.sole_R_in_base[k1, i])
+            if base_meas is not None:
+                target, R = self.swing_feedback.sole_target(i, k1, target, R, base_meas)
             try:
                 q[6 * i : 6 * i + 6] = self._ik.solve(side, R, target)
             except Exception:  # IKError: out of reach / limits -> the nearest feasible pose
@@ -1207,55 +922,6 @@ class PreviewController:
         side = SIDES[sup]
         _, p_fk = self._fk(side, obs.q[6 * sup : 6 * sup + 6])
         return R_imu, p_sole - R_imu @ p_fk
-
-
-def _rotate(rv: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """exp([rv]×) R: ``R`` turned by the rotation vector ``rv`` [rad] (Rodrigues)."""
-    th = float(np.linalg.norm(rv))
-    if th <= 1e-12:
-        return R
-    a = rv / th
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return (np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)) @ R
-
-
-def lowest_edge(robot: RobotParams, g: ReferenceGrid) -> np.ndarray:
-    """(K, 2): height [m] of each planned sole's lowest edge, heel or toe, per grid tick (l, r)."""
-    z_heel = g.sole_p[..., 2] + robot.heel_offset * g.sole_R[..., 2, 0]
-    z_toe = g.sole_p[..., 2] + robot.toe_offset * g.sole_R[..., 2, 0]
-    return np.minimum(z_heel, z_toe)
-
-
-def edge_margin(robot: RobotParams, g: ReferenceGrid, margin: float) -> np.ndarray:
-    """(K, 2): the shift m [m] of the ZMP the preview law aims at, p_ctrl = p_ref + m (beyond the thesis).
-
-    The thesis' single-support ZMP (eq. 3.14-3.16) runs from the stance foot's heel edge to its
-    toe edge with zero speed at both ends, so for ~150 ms after the double support and before the
-    next one the reference sits within a few millimetres of an edge.  The real robot's ZMP
-    (whole-body dynamics, tracking errors) can't follow it past the edge: the foot tips about
-    it -- measured (table 7.1): the whole robot rocking back ~0.4 deg on the new stance heel for
-    ~0.3 s after every double support, its ZMP on the heel edge 50 mm behind the reference.
-    With the stance foot flat and the other in the air (single support), the reference's
-    coordinate s along the stance foot's x axis x_f (s_heel = ``heel_offset``, s_toe =
-    ``toe_offset`` from the sole origin) is pushed inside by
-
-        m = ( max(0, s_heel + margin - s) - max(0, s - (s_toe - margin)) ) x_f,
-
-    and m = 0 elsewhere (double support, start, end: there the reference must reach the edges).
-    ``zmp_reference`` (and every error the controller reports) stays the plan's p_ref: the
-    margin is a bias of at most ``margin`` at the ends of each single support that the walk
-    pays to keep the stance foot from tipping (README "Status": 34.2 -> 28.2 mm x at 2 cm)."""
-    out = np.zeros((g.size, 2))
-    low = lowest_edge(robot, g)
-    lowest = [low[:, 0], low[:, 1]]
-    for i in range(2):
-        R, p = g.sole_R[:, i], g.sole_p[:, i]
-        xf = R[:, :2, 0] / np.linalg.norm(R[:, :2, 0], axis=1)[:, None]
-        single = (np.abs(R[:, 2, 0]) <= 1e-3) & (lowest[i] < SWING_TOLERANCE) & (lowest[1 - i] > SWING_TOLERANCE)
-        s = np.einsum("kj,kj->k", g.zmp - p[:, :2], xf)
-        ms = np.maximum(0.0, robot.heel_offset + margin - s) - np.maximum(0.0, s - (robot.toe_offset - margin))
-        out += np.where(single[:, None], ms[:, None] * xf, 0.0)
-    return out
 
 
 def _invalid_field(obs: Observation) -> str | None:

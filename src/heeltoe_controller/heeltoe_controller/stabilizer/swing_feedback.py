@@ -1,0 +1,102 @@
+"""Swing foot feedback (beyond the thesis): the swing sole is placed at its planned pose in
+``odom`` through the MEASURED trunk pose (R_b, p_b at t_k), not through the planned one:
+
+    p_sole^base = R_bᵀ (p_sole^odom - p_b),   R_sole^base = R_bᵀ R_sole^odom.
+
+The stance foot's ground contact is compliant: under the rolling load the trunk tilts by a few
+tenths of a degree and sinks by tenths of a millimetre in single support, which puts the swing
+heel millimetres low, so that it strikes early and carries load the plan does not expect.
+
+The feedback acts while foot i is in swing (its planned lowest edge higher than
+``SWING_TOLERANCE``, :mod:`heeltoe_controller.stabilizer.contact_geometry`).  Then its offset
+against the base-relative target, Δp_i (position) and the small-angle rotation vector r_i of
+ΔR = R_new R_targetᵀ, is frozen and fades out over T = ``fade_time`` along a smoothstep,
+
+    w ← max(0, w - Δt / T),   s(w) = w² (3 - 2 w),
+    p = p_target + s(w) Δp_i,   R = exp([s(w) r_i]×) R_target,
+
+so the command stays continuous and has no velocity step at either end of the fade.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from heeltoe_controller.stabilizer.contact_geometry import ContactGeometry
+from heeltoe_controller.stabilizer.limits import check_range
+
+
+@dataclass(frozen=True)
+class SwingFeedbackConfig:
+    enabled: bool = False
+    fade_time: float = 0.1  # T [s]
+    dt: float = 0.005  # Δt [s], the control period
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"swing foot feedback: enabled = {self.enabled!r} must be a bool")
+        check_range("swing foot feedback", "fade_time", self.fade_time, 0.0, positive=True)
+        check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
+
+
+def rotate(rv: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """exp([rv]×) R: ``R`` turned by the rotation vector ``rv`` [rad] (Rodrigues)."""
+    th = float(np.linalg.norm(rv))
+    if th <= 1e-12:
+        return R
+    a = rv / th
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return (np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)) @ R
+
+
+class SwingFootFeedback:
+    """State per foot (l, r): the frozen offsets Δp_i [m] and r_i [rad] and the fade weight w_i."""
+
+    def __init__(self, config: SwingFeedbackConfig | None = None) -> None:
+        self.config = config or SwingFeedbackConfig()
+        self.geometry: ContactGeometry | None = None
+        self.reset()
+
+    def prepare(self, config: SwingFeedbackConfig, geometry: ContactGeometry | None) -> None:
+        """Take a new config and plan (between ticks); the offsets carry over."""
+        self.config = config
+        self.geometry = geometry
+
+    def reset(self) -> None:
+        self.offset = [np.zeros(3), np.zeros(3)]  # Δp_i in base_link [m]
+        self.rotation = [np.zeros(3), np.zeros(3)]  # r_i [rad]
+        self.weight = np.zeros(2)  # w_i [-]
+
+    def sole_target(
+        self,
+        i: int,
+        k1: int,
+        target: tuple[float, float, float] | np.ndarray,
+        R: np.ndarray,
+        base_pose: tuple[np.ndarray, np.ndarray],
+    ) -> tuple[tuple[float, float, float] | np.ndarray, np.ndarray]:
+        """Foot i's commanded sole at grid tick ``k1`` (``target``, ``R`` in base_link) with the
+        feedback, from the measured base pose ``base_pose`` = (R_b, p_b) in odom."""
+        geo = self.geometry
+        if not self.config.enabled or geo is None:
+            return target, R
+        g = geo.grid
+        if bool(geo.in_swing[k1, i]):
+            Rb, pb = base_pose
+            t_new = Rb.T @ (g.sole_p[k1, i] - pb)
+            R_new = Rb.T @ g.sole_R[k1, i]
+            dR = R_new @ R.T
+            self.offset[i] = t_new - np.asarray(target)
+            self.rotation[i] = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+            self.weight[i] = 1.0
+            return t_new, R_new
+        w = self.weight[i]
+        if w <= 0.0:
+            return target, R
+        w = max(0.0, w - self.config.dt / self.config.fade_time)
+        self.weight[i] = w
+        s = w * w * (3.0 - 2.0 * w)  # smoothstep: no velocity step at either end of the fade
+        return np.asarray(target) + s * self.offset[i], rotate(s * self.rotation[i], R)
