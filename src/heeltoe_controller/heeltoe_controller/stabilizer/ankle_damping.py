@@ -17,7 +17,8 @@ The joints are position-stiff, so a foot's moment is set by tenths of a millimet
 deflection; this gives the ankle a compliance of 1/D per second instead.  It matters most on the
 heel and toe edges of double support, where a foot rests on two corners and a roll error of
 0.1 deg puts the load on one of them.  Too little damping oscillates (in PyBullet at table 7.1:
-roll D_r = 200, pitch D = 300; ``config/controller.yaml`` has the tuned values).
+roll D_r = 200, pitch D = 300; ``config/controller.yaml`` has the tuned values, the sweep is in
+docs/experiments.md).
 """
 
 from __future__ import annotations

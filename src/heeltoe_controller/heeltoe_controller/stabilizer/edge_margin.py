@@ -8,7 +8,7 @@ dynamics, tracking errors) cannot follow it past the edge: the foot tips about i
 the whole robot rocked back on the new stance heel after every double support, its ZMP on the
 heel edge behind the reference).  The margin is a bias of at most ``margin`` at the ends of each
 single support that the walk pays to keep the stance foot from tipping; ``zmp_reference`` (and
-every error the controller reports) stays the plan's p_ref.
+every error the controller reports) stays the plan's p_ref.  Margins tried: docs/experiments.md.
 """
 
 from __future__ import annotations

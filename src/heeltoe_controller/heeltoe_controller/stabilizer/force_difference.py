@@ -19,7 +19,8 @@ touches the ground early (its desired force is 0), instead of letting it carry l
 plan.  With both feet flat (start, end, flat-foot double support) each foot can shift its own
 centre of pressure, so the split is not the only way to the ZMP -- and with 2 x 4 stiff contact
 corners the loop gain is twice an edge's: there Δz only leaks.  Nothing acts while the feet carry
-together no more than ``contact_force`` (the robot in the air, sensors unloaded).
+together no more than ``contact_force`` (the robot in the air, sensors unloaded).  What it did to
+the PyBullet walk, and the gains tried: docs/experiments.md.
 """
 
 from __future__ import annotations

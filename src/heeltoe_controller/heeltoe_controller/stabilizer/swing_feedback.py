@@ -15,7 +15,8 @@ against the base-relative target, Δp_i (position) and the small-angle rotation 
     w ← max(0, w - Δt / T),   s(w) = w² (3 - 2 w),
     p = p_target + s(w) Δp_i,   R = exp([s(w) r_i]×) R_target,
 
-so the command stays continuous and has no velocity step at either end of the fade.
+so the command stays continuous and has no velocity step at either end of the fade.  (Why the
+tolerance is 0.3 mm and not the grid's 2 mm, and what it did to the walk: docs/experiments.md.)
 """
 
 from __future__ import annotations

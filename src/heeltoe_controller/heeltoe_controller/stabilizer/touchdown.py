@@ -16,7 +16,7 @@ not in swing any more is disarmed.  Why: the planned heel approaches the ground 
 (its last 0.3 mm take ~40 ms) and the robot stands a few tenths of a millimetre lower than
 planned on its compliant contacts, so the heel met the ground ~10 ms early and the
 position-controlled leg pushed it on into a stiff contact (100-250 N on the front heel, ahead of
-a reference still on the rear toe).
+a reference still on the rear toe; measured effect: docs/experiments.md).
 """
 
 from __future__ import annotations
