@@ -3,12 +3,15 @@
 
 Each module returns a flat dict of named figures ("planner.plan_ms": 12.3, ...).  Figures are
 measured side by side in this one run, so ratios between them are meaningful; a module that
-fails is reported (``<module>.error``) and the others still run.
+fails is reported (``<module>.error``) and the others still run.  Arguments name the modules to
+run (``push_map``); ``--name`` options go to each named module's ``run(name=True)``
+(``make bench BENCH_ARGS="push_map --quick"``).
 """
 
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import json
 import platform
 import sys
@@ -18,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
-OPT_IN = {"realism"}  # long matrices: only when named (`make bench BENCH_ARGS=realism`)
+OPT_IN = {"realism", "push_map"}  # long matrices: only when named (`make bench BENCH_ARGS=realism`)
 
 
 def _load(path: Path) -> Any:
@@ -30,7 +33,9 @@ def _load(path: Path) -> Any:
 
 
 def main(argv: list[str]) -> int:
-    only = set(argv[1:])
+    only = {a for a in argv[1:] if not a.startswith("--")}
+    # options for the named modules: `--quick` -> run(quick=True) for each module whose run() takes it
+    flags = {a[2:].replace("-", "_"): True for a in argv[1:] if a.startswith("--")}
     results: dict[str, object] = {}
     failures = 0
     modules: dict[str, Any] = {}
@@ -42,7 +47,11 @@ def main(argv: list[str]) -> int:
         t0 = time.perf_counter()
         try:
             mod = _load(path)
-            figures = mod.run()
+            accepted = inspect.signature(mod.run).parameters
+            unknown = sorted(f for f in flags if f not in accepted)
+            if unknown:
+                raise SystemExit(f"bench {name}: run() takes no option --{', --'.join(unknown)}")
+            figures = mod.run(**flags)
             modules[name] = mod
             for k, v in figures.items():
                 results[k] = v
