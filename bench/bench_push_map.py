@@ -14,6 +14,9 @@ The cells, push times, bisection, outcome of a run, keys and aggregation are
   its cells are not measured (0);
 * 0.1 s pushes (the sim's push_duration) on base_link, survived impulse to 1.25 N s (brackets
   40 N s walking, 80 N s standing; doubled when survived, up to 4x);
+* each search starts from the cell's stored result (bench/results.json; --quick and the full map
+  share cells) when there is one -- 2 walks when it has not moved -- else bisects [0, bracket]
+  (``--fresh``: always the latter);
 * ``JOBS`` (2) trials in parallel, each worker with a ROS domain id of its own; a walk.py run that
   says nothing about its push (late start or push, a node died, timeout, fall before the push) is
   repeated at most ``RETRIES`` times, then counted as a fall.
@@ -166,7 +169,30 @@ class Runner:
             self.domains.put(domain)
 
 
-def run(quick: bool | None = None) -> dict[str, float]:
+def stored_guesses(quick: bool) -> dict[str, float]:
+    """Earlier results (bench/results.json) as {key: J}: the starting guesses of the searches."""
+    import json
+
+    path = ROOT / "bench" / "results.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    return {k: float(v) for k, v in data.items() if k.startswith("push.") and k.endswith("_Ns")
+            and isinstance(v, (int, float))}
+
+
+def guess_for(stored: dict[str, float], prefix: str, cell: Any, quick: bool) -> float | None:
+    """The stored result of ``cell`` under ``prefix``; for --quick also the full map's (and back)."""
+    from heeltoe_sim import push_map as pm
+
+    keys = [pm.cell_key(prefix, cell)]
+    alt = prefix.replace("push.quick", "push", 1) if quick else prefix.replace("push", "push.quick", 1)
+    keys.append(pm.cell_key(alt, cell))
+    for k in keys:
+        if k in stored:
+            return stored[k]
+    return None
+
+
+def run(quick: bool | None = None, fresh: bool = False) -> dict[str, float]:
     import yaml
 
     from heeltoe_msgs_py.robot import load_robot
@@ -197,6 +223,8 @@ def run(quick: bool | None = None) -> dict[str, float]:
         pl["n_steps"] = pm.WALK_STEPS
         return WalkParams(**{k: v for k, v in pl.items() if k in WalkParams.__dataclass_fields__})
 
+    stored = {} if fresh else stored_guesses(quick)
+    prefixes = {name: pm.config_prefix(name, primary=(i == 0), quick=quick) for i, (name, _) in enumerate(configs)}
     results: dict[str, dict[pm.Cell, float]] = {}
     unbounded: dict[str, dict[pm.Cell, bool]] = {}
     with tempfile.TemporaryDirectory(prefix="bench_push_map_") as tmp:
@@ -225,7 +253,10 @@ def run(quick: bool | None = None) -> dict[str, float]:
             else:
                 sd, t_push = pm.stand_start_delay(), pm.STAND_PUSH_TIME
                 steps, ov_c, watch, bracket = pm.STAND_STEPS, _stand_overrides(ov, pm), sd, pm.STAND_BRACKET
-            bis = pm.Bisection(hi=bracket)
+            guess = guess_for(stored, prefixes[name], cell, quick)
+            bis = pm.Bisection(hi=bracket, guess=guess)
+            if guess is not None:
+                log(f"{name} {cell.name}: starts from the stored {guess:.2f} N s")
             while (J := bis.next()) is not None:
                 if runner.over_budget():
                     runner.stats["exhausted"] += 1
@@ -248,8 +279,8 @@ def run(quick: bool | None = None) -> dict[str, float]:
         stats = runner.stats
 
     out: dict[str, float] = {}
-    for i, (name, _) in enumerate(configs):
-        prefix = pm.config_prefix(name, primary=(i == 0), quick=quick)
+    for name, _ in configs:
+        prefix = prefixes[name]
         out.update(pm.aggregate(prefix, results[name], mass))
         out[f"{prefix}.unbounded_cells"] = float(sum(unbounded[name].values()))
         out[f"{prefix}.baseline_ok"] = 1.0 if all(v for (n, _), v in base_ok.items() if n == name) else 0.0
@@ -312,5 +343,5 @@ def _write_docs(stem: str, table: str, results: dict[str, Any], mass: float, wal
 
 
 if __name__ == "__main__":
-    for key, value in run(quick="--quick" in sys.argv[1:]).items():
+    for key, value in run(quick="--quick" in sys.argv[1:], fresh="--fresh" in sys.argv[1:]).items():
         print(f"{key} = {value}")

@@ -120,6 +120,25 @@ def test_bisection_with_a_fall_everywhere_ends_at_lo():
     assert b.lo == 0.0 and b.fell == 1.25 and n == 5
 
 
+@pytest.mark.parametrize("guess", [20.0, 20.4, 1.0, 35.0, 60.0])
+@pytest.mark.parametrize("threshold", [-1.0, 0.3, 19.9, 20.0, 21.3, 33.0, 70.0])
+def test_search_from_a_guess_finds_the_same_limit(guess, threshold):
+    """From any guess the search brackets the limit to 1.25 N s like the plain bisection does."""
+    b, n = _bisect(threshold, hi=40.0, guess=guess)
+    plain, _ = _bisect(threshold, hi=40.0)
+    assert b.fell is not None and b.fell - b.lo <= 1.25 + 1e-9 and b.lo <= max(threshold, 0.0) < b.fell
+    assert b.lo == pytest.approx(plain.lo) and b.fell == pytest.approx(plain.fell)
+    assert n <= 2 + 2 * math.ceil(math.log2(2 + abs(threshold - guess) / 1.25)) + 1
+
+
+def test_a_right_guess_costs_two_walks():
+    """The guess survived and guess + 1.25 N s fell: done after those two."""
+    b, n = _bisect(25.6, hi=40.0, guess=25.0)
+    assert n == 2 and (b.lo, b.fell) == (25.0, 26.25)
+    b, n = _bisect(24.9, hi=40.0, guess=25.0)
+    assert n == 2 and (b.lo, b.fell) == (23.75, 25.0)
+
+
 def test_bisection_refuses_a_result_for_another_impulse_and_bad_brackets():
     """record() must answer the pending trial; brackets must be finite and ordered."""
     b = pm.Bisection(hi=40.0)

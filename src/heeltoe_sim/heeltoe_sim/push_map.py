@@ -39,6 +39,13 @@ survived, the bracket doubles (up to ``cap``).  With hi = 40 N s the map costs 5
 when the cell's limit is below 40 N s (40 / 2^5 = 1.25).  A run that still says nothing about the
 push after its retries counts as not survived (as a fall).
 
+With a ``guess`` (the cell's result of an earlier run, bench/results.json) the search starts at it
+instead: the guess and guess + 1.25 N s first, then galloping away from the guess (steps of 1, 2,
+4, ... resolutions) until the limit is bracketed, then bisecting on the 1.25 N s grid: 2 walks when
+the limit has not moved, ~2 + 2 log2(k) when it moved by k resolutions.  Both searches give the
+limit to the resolution if survival is monotonic in J; where it is not (a chaotic fall), they may
+stop at different sides of a non-monotonic stretch.
+
 Keys
 ----
 ``<prefix>.walk_min_Ns`` (worst walking cell), ``<prefix>.walk_median_Ns``, ``<prefix>.stand_min_Ns``,
@@ -194,7 +201,8 @@ class Bisection:
     """Largest survived impulse to ``resolution`` (module docstring): ask :meth:`next` for the
     impulse to try, :meth:`record` its result, until :meth:`next` returns None."""
 
-    def __init__(self, hi: float, resolution: float = RESOLUTION, lo: float = 0.0, cap: float | None = None):
+    def __init__(self, hi: float, resolution: float = RESOLUTION, lo: float = 0.0, cap: float | None = None,
+                 guess: float | None = None):
         if not (math.isfinite(resolution) and resolution > 0.0):
             raise PushMapError(f"resolution = {resolution} N s must be finite and > 0")
         if not (math.isfinite(lo) and lo >= 0.0):
@@ -211,6 +219,14 @@ class Bisection:
         self.fell: float | None = None  # smallest impulse that fell
         self.trials: list[tuple[float, bool]] = []
         self._pending: float | None = None
+        self._guess: float | None = None
+        if guess is not None:
+            if not math.isfinite(guess):
+                raise PushMapError(f"guess = {guess} N s must be finite")
+            # on the resolution grid above lo, at most cap
+            g = self.lo + self.resolution * max(1, round((guess - self.lo) / self.resolution))
+            self._guess = min(g, self.cap)
+        self._step = 1  # galloping step from the guess [resolutions], doubled after each gallop trial
 
     @property
     def top(self) -> float:
@@ -235,6 +251,8 @@ class Bisection:
 
     def _candidate(self) -> float | None:
         eps = 1e-9
+        if self._guess is not None:
+            return self._candidate_from_guess()
         if self.fell is not None:
             if self.fell - self.lo <= self.resolution + eps:
                 return None
@@ -245,12 +263,34 @@ class Bisection:
             return self.hi  # resolved below hi without a fall: test hi itself
         return 0.5 * (self.lo + self.hi)
 
+    def _candidate_from_guess(self) -> float | None:
+        eps, res = 1e-9, self.resolution
+        assert self._guess is not None
+        if not self.trials:
+            return self._guess
+        if self.fell is None:  # every trial survived: gallop up
+            if self.lo >= self.cap - eps:
+                return None
+            return min(self.lo + self._step * res, self.cap)
+        if self.fell - self.lo <= res + eps:
+            return None
+        if not any(ok for _, ok in self.trials):  # every trial fell: gallop down towards lo
+            j = self.fell - self._step * res
+            if j > self.lo + eps:
+                return j
+        n = int(round((self.fell - self.lo) / res))  # bisect [lo, fell] on the grid
+        return self.lo + res * max(1, n // 2)
+
     def record(self, impulse: float, survived: bool) -> None:
         """The result of trying ``impulse`` (must be the one :meth:`next` gave)."""
         if self._pending is None or abs(impulse - self._pending) > 1e-9:
             raise PushMapError(f"impulse = {impulse} N s is not the pending trial {self._pending}")
         self._pending = None
+        galloping = self._guess is not None and bool(self.trials) and (
+            (survived and self.fell is None) or (not survived and not any(ok for _, ok in self.trials)))
         self.trials.append((impulse, bool(survived)))
+        if galloping:
+            self._step *= 2
         if survived:
             self.lo = max(self.lo, impulse)
             if self.fell is None and impulse >= self.hi - 1e-9:  # survived the bracket's top: double it
