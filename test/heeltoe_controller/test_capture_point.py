@@ -235,6 +235,57 @@ def test_a_right_swing_foot_mirrors_the_left(robot, limits):
         assert b.swing_time == pytest.approx(a.swing_time) and b.captured == a.captured
 
 
+@pytest.fixture(scope="module")
+def plan(robot, params):
+    from heeltoe_planner.plan import make_plan
+
+    return make_plan(params, robot, whole_body=False)
+
+
+def _plan_xi(plan, t, w):
+    k = int(round(t / plan.params.sample_time))
+    return cp.capture_point(plan.trunk_pos[k, :2], plan.trunk_vel[k, :2], w)
+
+
+def test_the_unpushed_plan_needs_no_adjustment_with_the_plan_equivalent_cop(plan, robot, limits):
+    """Table 7.1, 4 steps: at 25/50/75 % of every single support, the plan's own ξ with the
+    plan-equivalent CoP is absorbed (no adjustment) and predicts the plan's touchdown ξ; a
+    deviation Δξ arrives at touchdown as Δξ e^{ωτ} (LIPM linearity)."""
+    w = cp.lipm_omega(plan.params.trunk_height)
+    for ph in plan.gait.phases_of_kind("ss"):
+        stance, planned = ph.feet[ph.support], ph.swing_to
+        xi_td = _plan_xi(plan, ph.t1, w)
+        assert cp.is_captured(xi_td, cp.support_region(stance, planned, robot), 0.05)
+        for f in (0.25, 0.5, 0.75):
+            t = ph.t0 + f * (ph.t1 - ph.t0)
+            tau = ph.t1 - t
+            xi_now = _plan_xi(plan, t, w)
+            p_eq = cp.cop_for_capture_point(xi_now, xi_td, w, tau)
+            r = cp.adjust_step(xi_now, p_eq, w, stance, planned, t - ph.t0, limits, robot, 0.02)
+            assert not r.adjusted and r.footstep == planned, (ph.step_index, f)
+            np.testing.assert_allclose(r.xi_touchdown, xi_td, atol=1e-9)
+            dxi = np.array([0.01, -0.005])
+            np.testing.assert_allclose(cp.capture_point_at(xi_now + dxi, p_eq, w, tau), xi_td + dxi * math.exp(w * tau),
+                                       atol=1e-9)
+
+
+def test_a_push_on_the_plan_is_answered_by_a_step_that_captures_it(plan, robot, limits):
+    """Step 2 at mid single support, the trunk pushed forward by 0.25 m/s (20 N s on 80 kg): not
+    absorbed; the adjusted step (or earlier touchdown) captures ξ, within the planner's limits."""
+    w = cp.lipm_omega(plan.params.trunk_height)
+    ph = next(p for p in plan.gait.phases_of_kind("ss") if p.step_index == 2)
+    t = 0.5 * (ph.t0 + ph.t1)
+    xi_now, xi_td = _plan_xi(plan, t, w), _plan_xi(plan, ph.t1, w)
+    p_eq = cp.cop_for_capture_point(xi_now, xi_td, w, ph.t1 - t)
+    xi_pushed = xi_now + np.array([0.25 / w, 0.0])  # Δc' = 0.25 m/s: Δξ = Δc' / ω
+    stance, planned = ph.feet[ph.support], ph.swing_to
+    assert not cp.plan_absorbs(xi_pushed, p_eq, w, ph.t1 - t, stance, planned, robot, 0.02)
+    r = cp.adjust_step(xi_pushed, p_eq, w, stance, planned, t - ph.t0, limits, robot, 0.02)
+    assert r.adjusted and r.captured
+    assert r.swing_time < limits.nominal_swing_time  # at full reach already: the swing ends earlier
+    check_footsteps([r.footstep], {ph.support: stance, ph.swing: ph.swing_from}, plan.params, robot)
+
+
 def test_bad_inputs_are_refused_naming_the_value(robot, limits):
     """Non-finite states, z_c <= 0, a swing time beyond the nominal, the same foot twice, bad limits."""
     w = cp.lipm_omega(Z_C)

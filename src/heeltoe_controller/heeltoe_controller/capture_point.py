@@ -39,6 +39,20 @@ API
 
 Frames: every point is (x, y) in odom [m]; footsteps are :class:`heeltoe_planner.gait.Footstep`
 (sole frame at the ankle point on the ground, yaw about +z).  Times in [s].
+
+Which CoP to predict with (measured on the table 7.1 plan)
+-----------------------------------------------------------
+The plan is not a LIPM: its trunk follows the three-mass / whole-body model (the swing leg's
+momentum moves the ZMP) and its ZMP rolls heel to toe.  Predicting the plan's own state with its
+current ZMP held constant puts ξ at touchdown metres away at 25 % and 50 % of a single support
+(the unpushed plan would be "not absorbed").  Predict with the **plan-equivalent CoP** instead,
+
+    p_eq = cop_for_capture_point(ξ_plan(now), ξ_plan(touchdown), ω, τ_nom)
+
+(ξ_plan from the plan's trunk position and velocity, eq. CP): the unperturbed state then predicts
+exactly the plan's touchdown ξ, and a deviation Δξ = ξ - ξ_plan(now) grows as Δξ e^{ωτ} (the LIPM
+is linear), so :func:`plan_absorbs` is true all along the unpushed plan and a push shows as its
+Δξ.  On the table 7.1 plan ξ_plan(touchdown) lies 9.4 cm inside the double support region.
 """
 
 from __future__ import annotations
