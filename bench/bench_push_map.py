@@ -31,7 +31,8 @@ Keys: :mod:`heeltoe_sim.push_map` (``push.walk_min_Ns``, ``push.walk_median_Ns``
 ``push.invalid_runs``, ``push.unbounded_cells``, ``push.stand_walk_falls``,
 ``push.budget_exhausted``, ``push.wall_s`` (``push.quick.*`` for --quick).  The table goes to
 ``docs/push_map.md`` and the polar plot to ``docs/push_map.svg`` (``push_map_quick.*``).
-``HEELTOE_PUSH_MAP=quick`` is the same as ``--quick``.
+``HEELTOE_PUSH_MAP=quick`` is the same as ``--quick``.  ``--stand``: the 8 standing cells alone
+(their keys as in the map; the run's bookkeeping under ``push.stand_only.*``; docs/push_map_stand.*).
 """
 
 from __future__ import annotations
@@ -192,7 +193,9 @@ def guess_for(stored: dict[str, float], prefix: str, cell: Any, quick: bool) -> 
     return None
 
 
-def run(quick: bool | None = None, fresh: bool = False) -> dict[str, float]:
+def run(quick: bool | None = None, fresh: bool = False, stand: bool = False) -> dict[str, float]:
+    """The map (``quick``: 4 directions x mid SS; ``stand``: the 8 standing cells alone;
+    ``fresh``: no stored guesses)."""
     import yaml
 
     from heeltoe_msgs_py.robot import load_robot
@@ -209,7 +212,7 @@ def run(quick: bool | None = None, fresh: bool = False) -> dict[str, float]:
     sim_yaml = yaml.safe_load((ROOT / "config" / "sim.yaml").read_text())
     T = float(sim_yaml["heeltoe_sim"]["ros__parameters"].get("push_duration", 0.1))
     configs = configurations()
-    the_cells = pm.cells(quick=quick)
+    the_cells = pm.cells(quick=quick, only=pm.STAND if stand else None)
     log(f"{len(the_cells)} cells x {len(configs)} configurations ({', '.join(n for n, _ in configs)}), "
         f"{JOBS} walks in parallel, push {T:g} s, total mass {mass:g} kg")
 
@@ -279,21 +282,22 @@ def run(quick: bool | None = None, fresh: bool = False) -> dict[str, float]:
         stats = runner.stats
 
     out: dict[str, float] = {}
+    tag = ".stand_only" if stand else ""  # a partial run's bookkeeping keys do not overwrite the map's
     for name, _ in configs:
         prefix = prefixes[name]
         out.update(pm.aggregate(prefix, results[name], mass))
-        out[f"{prefix}.unbounded_cells"] = float(sum(unbounded[name].values()))
-        out[f"{prefix}.baseline_ok"] = 1.0 if all(v for (n, _), v in base_ok.items() if n == name) else 0.0
-    head = pm.config_prefix("default", True, quick)
+        out[f"{prefix}{tag}.unbounded_cells"] = float(sum(unbounded[name].values()))
+        out[f"{prefix}{tag}.baseline_ok"] = 1.0 if all(v for (n, _), v in base_ok.items() if n == name) else 0.0
+    head = pm.config_prefix("default", True, quick) + tag
     out[f"{head}.walk_runs"] = float(stats["runs"])
     out[f"{head}.invalid_runs"] = float(stats["invalid"])
     out[f"{head}.stand_walk_falls"] = float(stats["stand_walk_falls"])
     out[f"{head}.budget_exhausted"] = 1.0 if stats["exhausted"] else 0.0
     out[f"{head}.wall_s"] = round(time.monotonic() - t_start, 1)
-    stem = "push_map_quick" if quick else "push_map"
+    stem = "push_map_quick" if quick else ("push_map_stand" if stand else "push_map")
     table = pm.table_markdown(results, mass, unbounded)
     print(table, flush=True)
-    _write_docs(stem, table, results, mass, out[f"{head}.wall_s"], stats, quick)
+    _write_docs(stem, table, results, mass, out[f"{head}.wall_s"], stats, "--quick" if quick else ("--stand" if stand else ""))
     return out
 
 
@@ -304,15 +308,15 @@ def _stand_overrides(ov: dict[str, dict[str, Any]], pm: Any) -> dict[str, dict[s
 
 
 def _write_docs(stem: str, table: str, results: dict[str, Any], mass: float, wall_s: float, stats: dict[str, int],
-                quick: bool) -> None:
+                option: str) -> None:
     from heeltoe_sim import push_map as pm
 
     md = DOCS / f"{stem}.md"
     svg = DOCS / f"{stem}.svg"
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     md.write_text(
-        f"# Push map{' (--quick)' if quick else ''}\n\n"
-        f"Written by `make bench BENCH_ARGS=\"push_map{' --quick' if quick else ''}\"` ({stamp}; "
+        f"# Push map{f' ({option})' if option else ''}\n\n"
+        f"Written by `make bench BENCH_ARGS=\"push_map{f' {option}' if option else ''}\"` ({stamp}; "
         f"{stats['runs']} walk.py runs, {stats['invalid']} invalid and repeated, {wall_s / 60:.1f} min wall). "
         "Largest survived impulse of a 0.1 s push on base_link, bisection to 1.25 N s; in brackets the "
         f"trunk velocity change J / M (M = {mass:g} kg). Walking: the table 7.1 gait, 4 steps, pushed in step 2 "
@@ -343,5 +347,6 @@ def _write_docs(stem: str, table: str, results: dict[str, Any], mass: float, wal
 
 
 if __name__ == "__main__":
-    for key, value in run(quick="--quick" in sys.argv[1:], fresh="--fresh" in sys.argv[1:]).items():
+    argv = sys.argv[1:]
+    for key, value in run(quick="--quick" in argv, fresh="--fresh" in argv, stand="--stand" in argv).items():
         print(f"{key} = {value}")

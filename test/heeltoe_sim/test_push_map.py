@@ -27,6 +27,10 @@ def test_cells_are_8_directions_by_4_instants_plus_8_standing():
     assert sum(c.mode == pm.STAND for c in full) == 8
     quick = pm.cells(quick=True)
     assert [(c.instant, c.direction_deg) for c in quick] == [("ss50", 0), ("ss50", 90), ("ss50", 180), ("ss50", 270)]
+    assert pm.cells(only=pm.STAND) == [c for c in full if c.mode == pm.STAND]
+    assert pm.cells(only=pm.WALK) == [c for c in full if c.mode == pm.WALK]
+    with pytest.raises(pm.PushMapError, match="only"):
+        pm.cells(only="run")
 
 
 def test_push_times_of_table_7_1_step_2(gait):

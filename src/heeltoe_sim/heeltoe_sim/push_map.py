@@ -113,13 +113,15 @@ class Cell:
         return f"{self.mode}{mid}.dir{self.direction_deg:03d}"
 
 
-def cells(quick: bool = False, stand: bool = True) -> list[Cell]:
+def cells(quick: bool = False, only: str | None = None) -> list[Cell]:
     """The map's cells: 8 directions x 4 instants walking, plus 8 standing (``quick``: 4
-    directions x mid single support, no standing cells)."""
+    directions x mid single support, no standing cells); ``only`` 'walk' or 'stand': those alone."""
+    if only not in (None, WALK, STAND):
+        raise PushMapError(f"only = {only!r} must be None, {WALK!r} or {STAND!r}")
     dirs = QUICK_DIRECTIONS_DEG if quick else DIRECTIONS_DEG
     instants = QUICK_INSTANTS if quick else INSTANTS
-    out = [Cell(WALK, d, i) for i in instants for d in dirs]
-    if stand and not quick:
+    out = [] if only == STAND else [Cell(WALK, d, i) for i in instants for d in dirs]
+    if only != WALK and not quick:
         out += [Cell(STAND, d) for d in dirs]
     return out
 
