@@ -53,6 +53,14 @@ current ZMP held constant puts ξ at touchdown metres away at 25 % and 50 % of a
 exactly the plan's touchdown ξ, and a deviation Δξ = ξ - ξ_plan(now) grows as Δξ e^{ωτ} (the LIPM
 is linear), so :func:`plan_absorbs` is true all along the unpushed plan and a push shows as its
 Δξ.  On the table 7.1 plan ξ_plan(touchdown) lies 9.4 cm inside the double support region.
+
+What the limits leave (table 7.1, max_adjustment 0.3 m, min_swing_time 0.3 s; a sweep of
+0.1-0.4 m/s trunk velocity changes at 25/50/75 % of every single support): the 0.6 m step is
+already the longest (``step_length``), so a forward push is answered by an earlier touchdown, not
+a longer step; a backward push early in the swing needs the swing foot behind the stance foot,
+which max_adjustment 0.3 m (fwd >= 0.3 m) does not allow (``captured`` False: raise it for
+backward recovery steps); a push towards the stance foot's side needs a crossing step, which the
+collision limit forbids -- only the stance foot's CoP (ankle) and the next steps can absorb it.
 """
 
 from __future__ import annotations
