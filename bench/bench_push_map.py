@@ -236,8 +236,9 @@ def run(quick: bool | None = None, fresh: bool = False, stand: bool = False) -> 
         # the unpushed trials of every configuration first
         base_jobs = {}
         for name, ov in configs:
-            base_jobs[(name, pm.WALK)] = pool.submit(runner.trial, pm.WALK_STEPS, ov, None, walk_start_delay(ov), None,
-                                                     f"{name} unpushed walk")
+            if any(c.mode == pm.WALK for c in the_cells):
+                base_jobs[(name, pm.WALK)] = pool.submit(runner.trial, pm.WALK_STEPS, ov, None, walk_start_delay(ov),
+                                                         None, f"{name} unpushed walk")
             if any(c.mode == pm.STAND for c in the_cells):
                 ov_s = _stand_overrides(ov, pm)
                 base_jobs[(name, pm.STAND)] = pool.submit(runner.trial, pm.STAND_STEPS, ov_s, None, pm.stand_start_delay(),
@@ -338,7 +339,7 @@ def _write_docs(stem: str, table: str, results: dict[str, Any], mass: float, wal
         for label, (ang, val) in pm.polar_series(res, [*pm.INSTANTS, None]).items():
             ax.plot(ang, val, marker="o", label=label, linestyle="--" if label == "stand" else "-")
         ax.set_theta_zero_location("N")  # forward up, left to the left
-        ax.set_title(f"{name} [N s]")
+        ax.set_title(f"{name}: survived impulse [N s]\n(0° forward, 90° left)", fontsize="medium")
         ax.legend(loc="lower left", bbox_to_anchor=(-0.15, -0.15), fontsize="small")
     fig.tight_layout()
     fig.savefig(svg, metadata={"Date": None})
