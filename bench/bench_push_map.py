@@ -17,7 +17,8 @@ The cells, push times, bisection, outcome of a run, keys and aggregation are
 * each search starts from the cell's stored result (bench/results.json; --quick and the full map
   share cells) when there is one -- 2 walks when it has not moved -- else bisects [0, bracket]
   (``--fresh``: always the latter);
-* ``JOBS`` (2) trials in parallel, each worker with a ROS domain id of its own; a walk.py run that
+* a wall budget (``HEELTOE_PUSH_MAP_BUDGET_MIN``, 150 min): no trial starts after it;
+* ``JOBS`` (2, ``HEELTOE_PUSH_MAP_JOBS``) trials in parallel, each worker with a ROS domain id of its own; a walk.py run that
   says nothing about its push (late start or push, a node died, timeout, fall before the push) is
   repeated at most ``RETRIES`` times, then counted as a fall.
 
@@ -53,7 +54,9 @@ DOCS = ROOT / "docs"
 JOBS = int(os.environ.get("HEELTOE_PUSH_MAP_JOBS", "2"))
 WALK_TIMEOUT = 240.0  # [s] wall per walk.py run
 RETRIES = 2
-WALL_BUDGET = 45 * 60.0  # [s] wall: no new trial is started after this (the figures say so)
+# [s] wall: no new trial is started after this (push.budget_exhausted says so); a fresh two-configuration
+# map takes ~1 h on an idle 2-core machine, ~2 h on a shared one (docs/results.md)
+WALL_BUDGET = 60.0 * float(os.environ.get("HEELTOE_PUSH_MAP_BUDGET_MIN", "150"))
 EXTRA_CONFIGURATIONS: list[tuple[str, dict[str, dict[str, Any]]]] = []
 
 _print_lock = threading.Lock()
