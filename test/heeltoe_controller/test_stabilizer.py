@@ -27,7 +27,7 @@ from heeltoe_controller.stabilizer import (
 )
 from heeltoe_controller.stabilizer.ankle_damping import cop_in_foot_axes
 from heeltoe_controller.stabilizer.contact_geometry import load_share_right
-from heeltoe_controller.stabilizer.swing_feedback import rotate
+from heeltoe_msgs_py.rotations import rotate
 
 DT = 0.005
 K = 6

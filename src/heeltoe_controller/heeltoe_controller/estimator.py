@@ -36,8 +36,8 @@ from collections.abc import Callable
 import numpy as np
 
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_msgs_py.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.types import Observation
 
 INCREMENTAL = True  # position from the per-tick motion of each loaded pivot (else: absolute anchors)

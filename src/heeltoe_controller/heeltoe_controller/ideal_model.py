@@ -42,30 +42,12 @@ from heeltoe_controller.preview_control import three_mass_zmp
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams
+from heeltoe_msgs_py.rotations import quat_from_matrix
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
 
 class IdealModelError(ValueError):
     """Bad input to the ideal world (the message names the value and the limit)."""
-
-
-def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) of a rotation matrix (w >= 0)."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
-    else:
-        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(max(1.0 + R[i, i] - R[j, j] - R[k, k], 1e-300))
-        q = np.empty(4)
-        q[i] = 0.25 * s
-        q[j] = (R[j, i] + R[i, j]) / s
-        q[k] = (R[k, i] + R[i, k]) / s
-        q[3] = (R[k, j] - R[j, k]) / s
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0.0 else q
 
 
 class IdealThreeMassWorld:
@@ -198,7 +180,7 @@ class IdealThreeMassWorld:
                 tau_i = np.zeros(3)
             Ra = sole_R[i]
             wrenches.append(Wrench(force=Ra.T @ f_i, torque=Ra.T @ tau_i))
-        quat = _quat_from_matrix(R_base)
+        quat = quat_from_matrix(R_base)
         imu_acc = R_base.T @ (acc[9:12] + gvec)  # (one tick old, like the ZMP)
         sole_pose = {
             SIDES[i]: np.array([sole_p[i][0], sole_p[i][1], sole_p[i][2], math.atan2(-sole_R[i][2, 0], sole_R[i][2, 2])])

@@ -26,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from heeltoe_msgs_py.contract import FRAME_BASE, FRAME_ODOM, JOINT_NAMES
+from heeltoe_msgs_py.rotations import rotation_matrix_from_quat  # noqa: F401 - re-exported for the nodes
 
 
 class MessageError(ValueError):
@@ -77,21 +78,6 @@ def quat_from_msg(q: Quaternion) -> np.ndarray:
 def quat_from_pitch(pitch: float) -> np.ndarray:
     """(x, y, z, w) of a rotation by ``pitch`` [rad] about +y."""
     return np.array([0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)])
-
-
-def rotation_matrix_from_quat(q_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
-    x, y, z, w = (float(v) for v in q_xyzw)
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if n == 0.0 or not math.isfinite(n):
-        raise MessageError(f"quaternion {tuple(q_xyzw)} has no rotation (norm {n})")
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def _finite(name: str, values: np.ndarray) -> np.ndarray:

@@ -40,12 +40,8 @@ from scipy.spatial import cKDTree
 
 from heeltoe_msgs_py.contract import LEG_JOINTS, SIDES
 from heeltoe_msgs_py.robot import RobotParams, generate_urdf, stand_pose
-from heeltoe_planner.kinematics import (
-    LegGeometry,
-    RobotKinematics,
-    quat_from_matrix_many,
-    rot_y_many,
-)
+from heeltoe_msgs_py.rotations import quat_from_matrix, quat_from_matrix_many
+from heeltoe_planner.kinematics import LegGeometry, RobotKinematics, rot_y_many
 
 _log = logging.getLogger(__name__)
 
@@ -76,27 +72,6 @@ def _as_targets(R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
         raise IKError("targets contain non-finite values")
     return R, p
-
-
-def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Scalar fast path of :func:`quat_from_matrix_many` (x, y, z, w), w >= 0."""
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
-    tr = m00 + m11 + m22
-    if tr >= m00 and tr >= m11 and tr >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + tr, 1e-300))
-        q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s]
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m00 - m11 - m22, 1e-300))
-        q = [0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s]
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(1.0 + m11 - m00 - m22, 1e-300))
-        q = [(m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s]
-    else:
-        s = 2.0 * math.sqrt(max(1.0 + m22 - m00 - m11, 1e-300))
-        q = [(m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s]
-    out = np.array(q)
-    out /= math.sqrt(float(out @ out))
-    return -out if out[3] < 0.0 else out
 
 
 def _mirror_pose(R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -881,7 +856,7 @@ class SamplingLegIK(LegIK):
         Rl, pl = self._to_left(side, R, p)
         key = tuple(int(v) for v in self._cell_index(pl))
         cell = self._cells.get(key)  # type: ignore[arg-type]
-        quat = _quat_from_matrix(Rl)[None]
+        quat = quat_from_matrix(Rl)[None]
         if cell is None:
             seed = self._seed_near(pl, quat[0], key) if self._refiner is not None else None  # type: ignore[arg-type]
             if seed is None:

@@ -28,7 +28,7 @@ Two layers, one robot:
 Quaternions are (x, y, z, w) everywhere (heeltoe's convention).  Pinocchio's free-flyer
 configuration is ``[x, y, z, qx, qy, qz, qw, joints...]`` -- the same order -- so no conversion is
 needed there; rotation matrices of (x, y, z, w) quaternions come from
-:func:`heeltoe_msgs_py.conversions.rotation_matrix_from_quat`, and anything that needs
+:func:`heeltoe_msgs_py.rotations.rotation_matrix_from_quat`, and anything that needs
 ``pin.Quaternion(w, x, y, z)`` (w first) must go through
 :func:`heeltoe_msgs_py.conversions.quat_xyzw_to_wxyz`.
 """
@@ -43,8 +43,8 @@ import numpy as np
 import pinocchio as pin
 
 from heeltoe_msgs_py.contract import JOINT_NAMES, LEG_FRAMES, SIDES
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams, urdf_path_for
+from heeltoe_msgs_py.rotations import quat_from_matrix_many, rotation_matrices_from_quat
 
 ArrayLike = Sequence[float] | np.ndarray
 
@@ -109,49 +109,6 @@ def rot_y_many(a: np.ndarray) -> np.ndarray:
     out[..., 2, 0] = -s
     out[..., 2, 2] = c
     return out
-
-
-def quat_from_matrix_many(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (N, 4) in (x, y, z, w) order of rotation matrices ``R`` (N, 3, 3).
-
-    Shepperd's method (pick the largest of 4w², 4x², 4y², 4z² to divide by), sign chosen so
-    that w >= 0 (the hemisphere the modified Rodrigues parameters of eq. 6.10 are regular on).
-    """
-    R = np.asarray(R, dtype=float)
-    n = R.shape[0]
-    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
-    tr = m00 + m11 + m22
-    cand = np.stack([tr, m00, m11, m22], axis=1)
-    k = np.argmax(cand, axis=1)
-    q = np.empty((n, 4))
-    # case w largest
-    i = k == 0
-    s = np.sqrt(np.maximum(1.0 + tr[i], 1e-300)) * 2.0  # 4w
-    q[i, 3] = 0.25 * s
-    q[i, 0] = (R[i, 2, 1] - R[i, 1, 2]) / s
-    q[i, 1] = (R[i, 0, 2] - R[i, 2, 0]) / s
-    q[i, 2] = (R[i, 1, 0] - R[i, 0, 1]) / s
-    i = k == 1
-    s = np.sqrt(np.maximum(1.0 + m00[i] - m11[i] - m22[i], 1e-300)) * 2.0  # 4x
-    q[i, 3] = (R[i, 2, 1] - R[i, 1, 2]) / s
-    q[i, 0] = 0.25 * s
-    q[i, 1] = (R[i, 0, 1] + R[i, 1, 0]) / s
-    q[i, 2] = (R[i, 0, 2] + R[i, 2, 0]) / s
-    i = k == 2
-    s = np.sqrt(np.maximum(1.0 + m11[i] - m00[i] - m22[i], 1e-300)) * 2.0  # 4y
-    q[i, 3] = (R[i, 0, 2] - R[i, 2, 0]) / s
-    q[i, 0] = (R[i, 0, 1] + R[i, 1, 0]) / s
-    q[i, 1] = 0.25 * s
-    q[i, 2] = (R[i, 1, 2] + R[i, 2, 1]) / s
-    i = k == 3
-    s = np.sqrt(np.maximum(1.0 + m22[i] - m00[i] - m11[i], 1e-300)) * 2.0  # 4z
-    q[i, 3] = (R[i, 1, 0] - R[i, 0, 1]) / s
-    q[i, 0] = (R[i, 0, 2] + R[i, 2, 0]) / s
-    q[i, 1] = (R[i, 1, 2] + R[i, 2, 1]) / s
-    q[i, 2] = 0.25 * s
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[q[:, 3] < 0.0] *= -1.0
-    return q
 
 
 def rotation_angle_between(R0: np.ndarray, R1: np.ndarray) -> np.ndarray | float:
@@ -523,7 +480,7 @@ class RobotKinematics:
         qfull[:, :3] = pos
         qfull[:, 3:7] = quat
         qfull[:, self._q_index] = qj
-        R = _rotation_matrices_from_quat(quat)
+        R = rotation_matrices_from_quat(quat)
         for col, vec in ((0, dpos), (3, omega_odom)):
             for i in range(3):  # (Rᵀ v)_i = R_0i v_0 + R_1i v_1 + R_2i v_2
                 vfull[:, col + i] = R[:, 0, i] * vec[:, 0] + R[:, 1, i] * vec[:, 1] + R[:, 2, i] * vec[:, 2]
@@ -535,28 +492,6 @@ class RobotKinematics:
         ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
         dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
         return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
-
-
-def _rotation_matrices_from_quat(quat: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotation matrices of (N, 4) quaternions (x, y, z, w): :func:`rotation_matrix_from_quat`
-    vectorised, the same floating-point operations element for element (bit-identical)."""
-    x, y, z, w = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    nrm = np.sqrt(x * x + y * y + z * z + w * w)
-    if np.any(nrm == 0.0) or not np.all(np.isfinite(nrm)):
-        k = int(np.flatnonzero((nrm == 0.0) | ~np.isfinite(nrm))[0])
-        rotation_matrix_from_quat(quat[k])  # raises with its message
-    x, y, z, w = x / nrm, y / nrm, z / nrm, w / nrm
-    R = np.empty((quat.shape[0], 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - z * w)
-    R[:, 0, 2] = 2 * (x * z + y * w)
-    R[:, 1, 0] = 2 * (x * y + z * w)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - x * w)
-    R[:, 2, 0] = 2 * (x * z - y * w)
-    R[:, 2, 1] = 2 * (y * z + x * w)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
 
 
 def zmp_from_momentum_rate(

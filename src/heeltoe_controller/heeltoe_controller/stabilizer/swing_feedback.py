@@ -21,13 +21,13 @@ tolerance is 0.3 mm and not the grid's 2 mm, and what it did to the walk: docs/e
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from heeltoe_controller.stabilizer.contact_geometry import ContactGeometry
 from heeltoe_controller.stabilizer.limits import check_range
+from heeltoe_msgs_py.rotations import rotate
 
 
 @dataclass(frozen=True)
@@ -41,16 +41,6 @@ class SwingFeedbackConfig:
             raise ValueError(f"swing foot feedback: enabled = {self.enabled!r} must be a bool")
         check_range("swing foot feedback", "fade_time", self.fade_time, 0.0, positive=True)
         check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
-
-
-def rotate(rv: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """exp([rv]×) R: ``R`` turned by the rotation vector ``rv`` [rad] (Rodrigues)."""
-    th = float(np.linalg.norm(rv))
-    if th <= 1e-12:
-        return R
-    a = rv / th
-    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return (np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)) @ R
 
 
 class SwingFootFeedback:
