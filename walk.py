@@ -213,25 +213,6 @@ class Progress:
             self._last_print = now
 
 
-def _diag_values(msg: Any, node_name: str) -> dict[str, str] | None:
-    for st in msg.status:
-        if node_name in st.name:
-            vals = {kv.key: kv.value for kv in st.values}
-            vals.setdefault("message", st.message)
-            vals.setdefault("level", str(st.level[0] if isinstance(st.level, (bytes, bytearray)) else st.level))
-            return vals
-    return None
-
-
-def _state_of(vals: dict[str, str] | None) -> str:
-    if not vals:
-        return "?"
-    if "state" in vals:
-        return vals["state"]
-    words = vals.get("message", "").split()
-    return words[0] if words else "?"
-
-
 def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path, label: str,
              params: dict[str, dict[str, Any]], record: bool) -> WalkResult:
     from diagnostic_msgs.msg import DiagnosticArray
@@ -241,6 +222,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     from sensor_msgs.msg import JointState
 
     from heeltoe_msgs_py import contract as c
+    from heeltoe_msgs_py import diagnostics as dg
     from heeltoe_msgs_py.conversions import arrays_to_wrench
     from heeltoe_msgs_py.harness_node import ProcessGroup
 
@@ -378,12 +360,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
 
             def goal_planned() -> bool:
                 for m in reversed(diag.messages[-20:]):
-                    v = _diag_values(m, c.NODE_PLANNER)
-                    if v and ("goal" in v or v.get("goals_refused", "0") != "0"):
-                        if v.get("goals_refused", "0") != "0":
-                            raise WalkFailed(f"the planner refused the goal: {v.get('last_goal_refusal')}")
-                        return v.get("planning") == "False" and v.get("message") == "plan published" and \
-                            abs(float(v.get("duration_s", "0")) - duration) < 1e-6
+                    v = dg.diag_values(m, c.NODE_PLANNER)
+                    if v and (dg.GOAL in v or v.get(dg.GOALS_REFUSED, "0") != "0"):
+                        if v.get(dg.GOALS_REFUSED, "0") != "0":
+                            raise WalkFailed(f"the planner refused the goal: {v.get(dg.LAST_GOAL_REFUSAL)}")
+                        return v.get(dg.PLANNING) == "False" and v.get(dg.MESSAGE) == "plan published" and \
+                            abs(float(v.get(dg.DURATION_S, "0")) - duration) < 1e-6
                 return False
 
             wait_until(goal_planned, args.ready_timeout, "planner published the plan to the goal")
@@ -401,18 +383,18 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         def controller_ready() -> bool:
             nonlocal ctrl_vals
             for m in reversed(diag.messages[-20:]):
-                v = _diag_values(m, c.NODE_CONTROLLER)
+                v = dg.diag_values(m, c.NODE_CONTROLLER)
                 if v:
                     ctrl_vals = v
                     try:
-                        samples = int(float(v.get("plan_samples", "0")))
+                        samples = int(float(v.get(dg.PLAN_SAMPLES, "0")))
                     except ValueError:
                         samples = 0
                     # autostart may already walk the episode before the reset: fine, the reset ends it
                     if goal is not None and abs(samples - expected_samples) > 1:
                         return False
-                    return ((autostart or _state_of(v) == "IDLE") and samples > 0
-                            and v.get("plan_pending", "False") == "False")
+                    return ((autostart or dg.state_of(v) == "IDLE") and samples > 0
+                            and v.get(dg.PLAN_PENDING, "False") == "False")
             return False
 
         def sim_time() -> float:
@@ -442,12 +424,14 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 if commands.last is None:
                     return False
                 mark.append(len(diag.messages))
-            sims = [v for m in diag.messages[mark[0]:] if (v := _diag_values(m, c.NODE_SIM))][-2:]
-            if len(sims) < 2 or not all(v.get("controller") == "present" and v.get("holding") == "False" for v in sims):
+            sims = [v for m in diag.messages[mark[0]:] if (v := dg.diag_values(m, c.NODE_SIM))][-2:]
+            if len(sims) < 2 or not all(
+                v.get(dg.CONTROLLER) == dg.CONTROLLER_PRESENT and v.get(dg.HOLDING) == "False" for v in sims
+            ):
                 return False
             try:
-                return (int(sims[1]["ticks"]) > int(sims[0]["ticks"])
-                        and sims[1]["lockstep_timeouts"] == sims[0]["lockstep_timeouts"])
+                return (int(sims[1][dg.TICKS]) > int(sims[0][dg.TICKS])
+                        and sims[1][dg.LOCKSTEP_TIMEOUTS] == sims[0][dg.LOCKSTEP_TIMEOUTS])
             except (KeyError, ValueError):
                 return False
         if not args.realtime:
@@ -459,7 +443,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         # exactly SETTLE_S of sim time after the reset.
         def time_resets(v: dict[str, str]) -> int:
             try:
-                return int(float(v.get("time_resets", "0")))
+                return int(float(v.get(dg.TIME_RESETS, "0")))
             except ValueError:
                 return 0
         resets_before = time_resets(ctrl_vals)  # the controller's diagnostics of the old episode say <= this
@@ -475,7 +459,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         wait_until(answered_after_reset, args.ready_timeout, "controller answering the new episode")
 
         def new_episode_diag() -> bool:
-            return any((v := _diag_values(m, c.NODE_CONTROLLER)) and time_resets(v) > resets_before
+            return any((v := dg.diag_values(m, c.NODE_CONTROLLER)) and time_resets(v) > resets_before
                        for m in diag.messages[-30:])
         wait_until(new_episode_diag, args.ready_timeout, "controller diagnostics of the new episode")
         # the pushes, up front: each stamped with its sim time, which the sim schedules it for
@@ -509,12 +493,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if clock.last is not None:
                 sim_t = clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
             for m in reversed(diag.messages[-10:]):
-                v = _diag_values(m, c.NODE_CONTROLLER)
+                v = dg.diag_values(m, c.NODE_CONTROLLER)
                 if v and time_resets(v) > resets_before:  # not a late one of the old episode (autostart may have walked it)
                     ctrl_vals = v
                     break
             diag.messages[:-10] = []
-            state = _state_of(ctrl_vals)
+            state = dg.state_of(ctrl_vals)
             zmp_err = None
             if zmp_meas.last is not None and zmp_ref.last is not None:
                 a, b = zmp_meas.last.point, zmp_ref.last.point
@@ -552,9 +536,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 while time.monotonic() < linger:
                     check_alive()
                     time.sleep(0.02)
-                raise WalkFailed(
-                    f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({ctrl_vals.get('reason', ctrl_vals.get('message', ''))})"
-                )
+                why = ctrl_vals.get(dg.REASON, ctrl_vals.get(dg.MESSAGE, ""))
+                raise WalkFailed(f"fell at t = {sim_t - t_walk0:.2f} s into the walk ({why})")
             if time.monotonic() > deadline_wall:
                 raise WalkFailed(f"timeout: walk not finished after {args.timeout:.0f} s wall (t = {sim_t:.2f} s, state {state})")
             time.sleep(0.05)
@@ -562,10 +545,10 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         progress.update(walk_t, walk_t / max(1e-9, time.monotonic() - started), None, state, final=True)
         if pushes and not args.quiet:
             for m in reversed(diag.messages):
-                v = _diag_values(m, c.NODE_SIM)
+                v = dg.diag_values(m, c.NODE_SIM)
                 if v:
-                    if v.get("late_pushes", "0") != "0":
-                        print(f"[{label}] note: {v['late_pushes']} push(es) reached the sim after their time; "
+                    if v.get(dg.LATE_PUSHES, "0") != "0":
+                        print(f"[{label}] note: {v[dg.LATE_PUSHES]} push(es) reached the sim after their time; "
                               "this run is not tick-exact")
                     break
     except WalkFailed as err:

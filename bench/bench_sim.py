@@ -123,6 +123,7 @@ def _hold_controller(window: float) -> int:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from heeltoe_msgs_py import diagnostics as dg
     from heeltoe_msgs_py.base_node import qos_profile
     from heeltoe_msgs_py.contract import TOPIC_DIAGNOSTICS, TOPIC_JOINT_COMMANDS, TOPIC_JOINT_STATES
     from heeltoe_msgs_py.conversions import arrays_to_joint_state
@@ -149,7 +150,7 @@ def _hold_controller(window: float) -> int:
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if any(kv.key == "controller" and kv.value == "present" for kv in st.values):
+            if any(kv.key == dg.CONTROLLER and kv.value == dg.CONTROLLER_PRESENT for kv in st.values):
                 state["lockstep"] = True
 
     node.create_subscription(JointState, TOPIC_JOINT_STATES.name, on_state, qos_profile(TOPIC_JOINT_STATES))

@@ -11,22 +11,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from heeltoe_controller.stabilizer import (
-    ANKLE_LIMIT,
-    SWING_TOLERANCE,
-    TOUCHDOWN_LEAK,
-    AnkleDamping,
-    AnkleDampingConfig,
-    ContactGeometry,
-    ForceDifferenceConfig,
-    ForceDifferenceControl,
-    SwingFeedbackConfig,
-    SwingFootFeedback,
-    TouchdownAdaptation,
-    TouchdownConfig,
-)
-from heeltoe_controller.stabilizer.ankle_damping import cop_in_foot_axes
-from heeltoe_controller.stabilizer.contact_geometry import load_share_right
+from heeltoe_controller.stabilizer.ankle_damping import ANKLE_LIMIT, AnkleDamping, AnkleDampingConfig, cop_in_foot_axes
+from heeltoe_controller.stabilizer.contact_geometry import SWING_TOLERANCE, ContactGeometry, load_share_right
+from heeltoe_controller.stabilizer.force_difference import ForceDifferenceConfig, ForceDifferenceControl
+from heeltoe_controller.stabilizer.swing_feedback import SwingFeedbackConfig, SwingFootFeedback
+from heeltoe_controller.stabilizer.touchdown import TOUCHDOWN_LEAK, TouchdownAdaptation, TouchdownConfig
 from heeltoe_msgs_py.rotations import rotate
 
 DT = 0.005

@@ -41,7 +41,7 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
    inverse Jacobian, to first order, without a Jacobian evaluation per tick).
 
 Beyond the thesis, on in ``config/controller.yaml`` and, except the first, off by default in
-the core (README "Status" has what each did to the PyBullet walk's ZMP error): the plan's own ZMP
+the core (docs/experiments.md has what each did to the PyBullet walk's ZMP error): the plan's own ZMP
 from the multi-body model (``plan_zmp_model``, :meth:`PreviewController.plan_zmp`), the IDLE
 approach (``approach_time``) and the walk aids of :mod:`heeltoe_controller.stabilizer`, each a
 class the controller composes: the single-support ZMP edge margin (``zmp_edge_margin``, a
@@ -96,8 +96,8 @@ from heeltoe_controller.stabilizer import (
 )
 from heeltoe_controller.zmp_measurement import measure_zmp
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 from heeltoe_msgs_py.robot import RobotParams, stand_pose
+from heeltoe_msgs_py.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.types import JointCommand, Observation
 
 _log = logging.getLogger(__name__)

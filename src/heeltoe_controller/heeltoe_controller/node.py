@@ -79,6 +79,7 @@ from heeltoe_controller.controller import (
 )
 from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.reference import ReferenceTrajectory
+from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
@@ -791,8 +792,8 @@ class ControllerNode(Node):
         ticks = np.array(self._tick_us) if self._tick_us else np.zeros(1)
         g = self.ctrl.gains
         values: dict[str, object] = {
-            "state": state,
-            "reason": (self._fault_reason or st.last_reason) if state in ("FAULT", "FALLEN") else "",
+            dg.STATE: state,
+            dg.REASON: (self._fault_reason or st.last_reason) if state in ("FAULT", "FALLEN") else "",
             "last_fault": st.last_reason,
             "ticks": self._ticks,
             "missed_ticks": self._missed,  # observation ticks skipped between answered ones
@@ -811,14 +812,14 @@ class ControllerNode(Node):
             "jerk_weight": g.jerk_weight,
             "K_s": f"{g.K_s:.6g}",
             "gain_synthesis_ms": f"{self.ctrl.prepared.synthesis_ms:.3f}",
-            "plan_samples": 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
+            dg.PLAN_SAMPLES: 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
             "plans_taken": self._plans_taken,
             "plans_refused": self._plans_refused,
             "plans_rejected": self._plans_rejected,
-            "time_resets": self._time_resets,
+            dg.TIME_RESETS: self._time_resets,
             "duplicate_observations": self._lockstep.duplicates,
             "stale_observations": self._lockstep.stale,
-            "plan_pending": self._target_ref is not None and self._target_ref is not self.ctrl.reference,
+            dg.PLAN_PENDING: self._target_ref is not None and self._target_ref is not self.ctrl.reference,
             "plan_status": self._plan_error or (f"new plan refused {refusal}" if (
                 self._target_ref is not None and self._target_ref is not self.ctrl.reference
                 and (refusal := self.ctrl.reference_refusal()) is not None) else "ok"),
@@ -829,7 +830,7 @@ class ControllerNode(Node):
         msg = f"{state}"
         if state in ("FAULT", "FALLEN"):
             level = DIAG_ERROR
-            msg = f"{state}: {values['reason']}"
+            msg = f"{state}: {values[dg.REASON]}"
         elif not self._last_stamp:
             level, msg = DIAG_WARN, f"{state}: waiting for sensors"
         elif self.ctrl.reference is None:

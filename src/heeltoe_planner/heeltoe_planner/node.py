@@ -45,6 +45,7 @@ from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
@@ -330,14 +331,14 @@ class PlannerNode(Node):
             goal, goals, goals_refused, goal_refusal = (
                 self._goal, self._goals_received, self._goals_refused, self._last_goal_refusal,
             )
-        values: dict[str, object] = {"plans_published": n, "refused_changes": refused, "planning": busy}
+        values: dict[str, object] = {"plans_published": n, "refused_changes": refused, dg.PLANNING: busy}
         if refusal:
             values["last_refusal"] = refusal
-        values.update({"goals_received": goals, "goals_refused": goals_refused})
+        values.update({"goals_received": goals, dg.GOALS_REFUSED: goals_refused})
         if goal_refusal:
-            values["last_goal_refusal"] = goal_refusal
+            values[dg.LAST_GOAL_REFUSAL] = goal_refusal
         if goal is not None:
-            values["goal"] = f"{goal[0]:.4f}, {goal[1]:.4f}, {goal[2]:.4f}"
+            values[dg.GOAL] = f"{goal[0]:.4f}, {goal[1]:.4f}, {goal[2]:.4f}"
         if plan is None:
             level, message = (DIAG_ERROR, f"no plan: {error}") if error else (DIAG_WARN, "planning")
         else:
@@ -346,7 +347,7 @@ class PlannerNode(Node):
                 {
                     "heel_toe": plan.params.heel_toe,
                     "trunk_model": s.get("trunk_model", ""),
-                    "duration_s": f"{s['duration_s']:.3f}",
+                    dg.DURATION_S: f"{s['duration_s']:.3f}",
                     "samples": s["samples"],
                     "min_zmp_margin_mm": f"{1e3 * s['min_zmp_margin_m']:.2f}",
                     "three_mass_zmp_error_max_mm": f"{1e3 * s['three_mass_zmp_error_max_m']:.3g}",

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_msgs_py.contract import (
     JOINT_NAMES,
     NODE_CONTROLLER,
@@ -628,7 +629,7 @@ def _walk_start(d: WalkData, plan: Mapping[str, Any]) -> tuple[float, str]:
         return float(plan["walk_start_time"]), "plan_params"
     for entry in d.diagnostics:
         if NODE_CONTROLLER in entry["name"]:
-            state = entry["values"].get("state", "")
+            state = entry["values"].get(dg.STATE, "")
             if state == "WALKING" or (not state and "WALKING" in entry["message"]):
                 return float(entry["t"]), "diagnostics"
     if d.zmp_ref_t.size and d.plan_zmp_t.size:
@@ -835,7 +836,7 @@ def analyse_walk(
     for entry in d.diagnostics:
         if NODE_CONTROLLER in entry["name"]:
             controller_diag.update({k: _parse_number(v) for k, v in entry["values"].items()})
-            controller_state = entry["values"].get("state", entry["message"])
+            controller_state = entry["values"].get(dg.STATE, entry["message"])
     tick_wall = np.diff(d.cmd_wall[(d.cmd_t >= t0) & (d.cmd_t <= t_end)]) if d.cmd_t.size else np.zeros(0)
     timing = {
         "real_time_factor": rtf,

@@ -69,6 +69,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
+from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
@@ -263,7 +264,7 @@ class SimNode(Node):
         self._refused_pushes = 0
         self._prev_tick_ns = -1  # stamp of the last stepped tick of this episode
         self._resets = 0
-        self._controller = "absent"  # absent | present | gone
+        self._controller = dg.CONTROLLER_ABSENT  # absent | present | gone (/diagnostics "controller")
         self._silent = False
         self._commanded = False  # a command was applied since the last reset
         self._graph_checked = -math.inf
@@ -431,7 +432,7 @@ class SimNode(Node):
         response.success = bool(ok)
         if not ok:
             response.message = "reset did not complete within 10 s"
-        elif self._settings.lockstep and self._controller == "present" and not self._silent:
+        elif self._settings.lockstep and self._controller == dg.CONTROLLER_PRESENT and not self._silent:
             response.message = "world reset: t = 0, stand pose; lockstep with the controller from the first tick"
         else:
             response.message = f"world reset: t = 0, stand pose; controller {self._controller}: free-running until one answers"
@@ -531,11 +532,11 @@ class SimNode(Node):
 
     def _note_controller(self, present: bool) -> None:
         if present:
-            if self._controller == "gone":
+            if self._controller == dg.CONTROLLER_GONE:
                 self.get_logger().info("a /joint_commands publisher is back: following the controller again")
-            self._controller = "present"
-        elif self._controller == "present":
-            self._controller = "gone"
+            self._controller = dg.CONTROLLER_PRESENT
+        elif self._controller == dg.CONTROLLER_PRESENT:
+            self._controller = dg.CONTROLLER_GONE
             what = "the last command" if self._commanded else "the stand pose"
             self.get_logger().warning(f"controller gone (no /joint_commands publisher left): holding {what}")
 
@@ -548,7 +549,7 @@ class SimNode(Node):
             with self._cond:
                 cmd, self._latest_cmd = self._latest_cmd, None
                 silent = time.monotonic() - self._last_cmd_wall > s.lockstep_timeout
-            if silent and not self._silent and self._controller == "present":
+            if silent and not self._silent and self._controller == dg.CONTROLLER_PRESENT:
                 self.get_logger().warning(
                     f"no /joint_commands for {s.lockstep_timeout:g} s (wall): controller silent, holding the last command")
             self._silent = silent
@@ -625,11 +626,11 @@ class SimNode(Node):
         s = self._settings
         mode = "lockstep" if s.lockstep else "real time"
         held = "the last command" if self._commanded else "the stand pose"
-        if self._silent and self._controller == "present":
+        if self._silent and self._controller == dg.CONTROLLER_PRESENT:
             return DIAG_WARN, "controller silent: holding last command"
-        if self._controller == "gone":
+        if self._controller == dg.CONTROLLER_GONE:
             return DIAG_WARN, f"controller gone: holding last command ({mode})"
-        if self._controller == "absent":
+        if self._controller == dg.CONTROLLER_ABSENT:
             return DIAG_OK, f"{mode}: no controller yet, free-running at real time x{s.real_time_factor:g}, holding {held}"
         if s.lockstep:
             return DIAG_OK, "lockstep: stepping on the controller's commands"
@@ -650,21 +651,21 @@ class SimNode(Node):
         s = self._settings
         values: dict[str, object] = {
             "mode": "lockstep" if s.lockstep else "real_time",
-            "controller": self._controller,
-            "holding": self._controller != "present" or self._silent,
+            dg.CONTROLLER: self._controller,
+            dg.HOLDING: self._controller != dg.CONTROLLER_PRESENT or self._silent,
             "sim_time": f"{obs.t:.3f}",
-            "ticks": self._ticks,
+            dg.TICKS: self._ticks,
             "achieved_real_time_factor": f"{self._achieved_rtf:.3f}",
             "real_time_factor": s.real_time_factor,
             "refused_commands": refused,
             "last_refusal": last_refusal,
             "stale_commands": stale,
-            "lockstep_timeouts": self._timeouts,
+            dg.LOCKSTEP_TIMEOUTS: self._timeouts,
             "lockstep_resends": self._lock.resends,
             "episode": self._lock.episode,
             "pushes": self._push_count,
             "pushes_pending": len(self._pushes),
-            "late_pushes": self._late_pushes,
+            dg.LATE_PUSHES: self._late_pushes,
             "refused_pushes": self._refused_pushes,
             "resets": self._resets,
             "physics_rate_hz": self._backend.physics_rate_hz,
