@@ -437,3 +437,21 @@ def test_ankle_roll_damping_raises_the_edge_a_foot_carries_too_much_on(robot, ki
     Rs, _ = kin.geometry.fk(side, out.command.position[6 * st : 6 * st + 6])
     dR = c.prepared.grid.sole_R_in_base[k1, st].T @ Rs
     assert math.atan2(dR[2, 1], dR[1, 1]) == pytest.approx(float(c.ankle_damping.roll[st]), abs=2e-5)
+
+
+def test_prepare_builds_the_contact_tables_off_the_tick_and_apply_hands_them_to_every_aid(robot, kin, ref, plan):
+    """prepare() (pure, callable from another thread) computes the plan's ContactGeometry on its
+    grid; apply() gives that very object to each aid, and a parameter change keeps the aids'
+    state (Δz) while their configs follow."""
+    from heeltoe_controller.stabilizer import ContactGeometry
+
+    c = PreviewController(robot, ref, _cfg(force_control_gain=4e-5), kin)
+    p = c.prepare(_cfg(force_control_gain=2e-5, zmp_edge_margin=0.01), ref)
+    assert isinstance(p.contact, ContactGeometry) and p.contact.grid is p.grid
+    assert p.contact.cop_s.shape == (p.grid.size, 2) and p.contact is not c.prepared.contact
+    c.force_difference.dz = 1e-3
+    c.apply(p)
+    aids = (c.force_difference, c.touchdown, c.ankle_damping, c.swing_feedback)
+    assert all(a.geometry is p.contact for a in aids)
+    assert c.force_difference.config.gain == 2e-5 and c.force_difference.dz == 1e-3
+    assert c.prepare(ControllerConfig(), None).contact is None

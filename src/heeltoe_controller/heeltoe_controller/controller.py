@@ -92,6 +92,7 @@ from heeltoe_controller.stabilizer import (
     SwingFootFeedback,
     TouchdownAdaptation,
     TouchdownConfig,
+    WalkAid,
     edge_margin,
 )
 from heeltoe_controller.zmp_measurement import measure_zmp
@@ -515,7 +516,8 @@ class PreviewController:
         self.swing_feedback.prepare(SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt), contact)
 
     def _reset_aids(self) -> None:
-        for aid in (self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback):
+        aids: tuple[WalkAid, ...] = (self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback)
+        for aid in aids:
             aid.reset()
 
     def reconfigure(self, config: ControllerConfig) -> Prepared:
