@@ -43,7 +43,7 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
 Beyond the thesis, on in ``config/controller.yaml`` and, except the first, off by default in
 the core (docs/experiments.md has what each did to the PyBullet walk's ZMP error): the plan's own ZMP
 from the multi-body model (``plan_zmp_model``, :meth:`PreviewController.plan_zmp`), the IDLE
-approach (``approach_time``) and the walk aids of :mod:`heeltoe_controller.stabilizer`, each a
+approach (``approach_time``, :mod:`heeltoe_controller.approach`) and the walk aids of :mod:`heeltoe_controller.stabilizer`, each a
 class the controller composes: the single-support ZMP edge margin (``zmp_edge_margin``, a
 per-plan shift of the law's aim), foot force difference control (``force_control_*``), touchdown
 adaptation (``touchdown_adaptation``), ankle damping control (``ankle_damping``,
@@ -72,6 +72,7 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_controller.approach import MinimumJerkApproach
 from heeltoe_controller.estimator import TrunkEstimator
 from heeltoe_controller.preview_control import (
     RICCATI_METHODS,
@@ -352,7 +353,7 @@ class PreviewController:
         self._last_safe: JointCommand | None = None
         self._prev_base: tuple[float, np.ndarray] | None = None
         self._plan_zmp_cache: dict[tuple[int, str], tuple[ReferenceGrid, np.ndarray]] = {}
-        self._approach: tuple[float, np.ndarray, np.ndarray] | None = None  # (t_0, q_0, q_target)
+        self.approach = MinimumJerkApproach()  # IDLE: to the plan's first sample
         # the walk aids (heeltoe_controller.stabilizer), configured and given the plan by _install
         self.force_difference = ForceDifferenceControl()
         self.touchdown = TouchdownAdaptation()
@@ -565,7 +566,7 @@ class PreviewController:
             raise ControllerError(
                 f"still approaching the plan's first pose for {left:.3f} s (approach_time = {self.config.approach_time} s)"
             )
-        self._approach = None
+        self.approach.clear()
         self._t0 = float(t)
         self._k_prev = -1
         self._resume_pending = False
@@ -589,10 +590,7 @@ class PreviewController:
         Before the first IDLE tick (no approach begun yet) this is the whole ``approach_time``."""
         if self.state != IDLE or self._p.reference is None or self.config.approach_time <= 0.0:
             return 0.0
-        ap = self._approach
-        if ap is None or not np.array_equal(ap[2], self._q_first):
-            return self.config.approach_time
-        return max(0.0, ap[0] + self.config.approach_time - t)
+        return self.approach.remaining(t, self._q_first, self.config.approach_time)
 
     def set_fault(self, reason: str, t: float | None = None) -> None:
         """Enter FAULT (hold the last safe command) -- the node calls this on stale sensors."""
@@ -624,7 +622,7 @@ class PreviewController:
         self._dq_corr_prev = np.zeros(12)
         self._resume_pending = False
         self._state_before_fault = IDLE
-        self._approach = None  # a new episode: approach the plan again from the measured pose
+        self.approach.clear()  # a new episode: approach the plan again from the measured pose
         self._last_safe = None
         self._reset_aids()
         if self.estimator is not None:
@@ -829,7 +827,10 @@ class PreviewController:
             zmodel = zref + self._d[0] * delta
             tick = k
         else:  # IDLE
-            cmd = self._approach_command(t)
+            q_from = self._last_safe.position if self._last_safe is not None else self._q_obs
+            cmd = self.approach.command(
+                t, self._dt, self._q_first, self.config.approach_time, self._q_first if q_from is None else q_from
+            )
             if g is not None:
                 trunk = TrunkCommand(g.trunk_pos[0].copy(), np.zeros(3), np.zeros(2))
             else:
@@ -848,38 +849,6 @@ class PreviewController:
             tick=tick,
             trunk_position_estimate=p_base,
         )
-
-    def _approach_command(self, t: float) -> JointCommand:
-        """IDLE: a minimum-jerk move to the plan's first sample q_1 over ``approach_time`` T,
-
-            q(t) = q_0 + (q_1 - q_0) s(τ),   s = 10τ³ - 15τ⁴ + 6τ⁵,   τ = (t + Δt - t_0) / T
-
-        (evaluated at the end of the tick, like every command), starting from the measured pose
-        (after a reset) or the last command (a new plan while IDLE), so nothing jumps: a step to
-        the plan's first pose made the stance feet slide ~3 cm in PyBullet, which shifted the
-        whole walk against its reference.  Then q_1 is held."""
-        target = self._q_first
-        T = self.config.approach_time
-        ap = self._approach
-        if ap is None or not np.array_equal(ap[2], target):
-            if self._last_safe is not None:
-                q0 = self._last_safe.position
-            elif self._q_obs is not None:
-                q0 = self._q_obs
-            else:
-                q0 = target
-            ap = (float(t), np.array(q0, dtype=float), target.copy())
-            self._approach = ap
-            _log.info("approaching the plan's first pose from t = %.3f s (%.2f s, max joint change %.3f rad)",
-                      t, T, float(np.max(np.abs(target - ap[1]))))
-        t0, q0, q1 = ap
-        tau = 1.0 if T <= 0.0 else (t + self._dt - t0) / T
-        if tau >= 1.0:
-            return JointCommand(position=q1.copy(), velocity=np.zeros(12))
-        tau = max(tau, 0.0)
-        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-        ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / T
-        return JointCommand(position=q0 + (q1 - q0) * s, velocity=(q1 - q0) * ds)
 
     def held_command(self) -> JointCommand:
         """The command FAULT/FALLEN hold: the last safe one at rest (the first sample before any)."""
