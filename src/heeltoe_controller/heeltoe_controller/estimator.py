@@ -141,7 +141,7 @@ def _log9(R: M9) -> V3:
 
 def _quat9(q_xyzw: np.ndarray) -> M9:
     """The rotation matrix of a quaternion (x, y, z, w), normalised (as
-    :func:`heeltoe_msgs_py.conversions.rotation_matrix_from_quat`)."""
+    :func:`heeltoe_msgs_py.rotations.rotation_matrix_from_quat`)."""
     x, y, z, w = (float(v) for v in q_xyzw)
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if n == 0.0 or not math.isfinite(n):
