@@ -314,3 +314,122 @@ def zmp_to_com(
 def omega(height: float, g: float = GRAVITY) -> float:
     """ω = √(g/h) [1/s], the LIPM's time constant inverse."""
     return math.sqrt(g / height)
+
+
+def continuation_bases(t: np.ndarray, splice_time: float, bump_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """β_c, ρ_c (N,) of :func:`solve_trunk_continued`: the sin² bump ``sin²(π (t - t_s) / T_b)``
+    on [t_s, t_s + T_b] (zero with zero slope at both ends) and the snap blend 1 -> 0 over the
+    same window (quintic smoothstep), both zero before t_s and after the window."""
+    t = np.asarray(t, dtype=float)
+    u = (t - float(splice_time)) / float(bump_time)
+    inside = (u >= 0.0) & (u <= 1.0)
+    beta = np.where(inside, np.sin(np.pi * np.clip(u, 0.0, 1.0)) ** 2, 0.0)
+    rho = np.where(u >= 0.0, 1.0 - _smoothstep(u), 0.0)
+    return beta, rho
+
+
+def solve_trunk_continued(
+    t: np.ndarray,
+    zmp_ref: np.ndarray,
+    feet: Sequence[PointMass],
+    trunk_mass: float,
+    trunk_height: float,
+    x_prev: Sequence[float],
+    x_splice: Sequence[float],
+    end_xy: Sequence[float],
+    *,
+    zmp_splice: Sequence[float] | None = None,
+    bump_time: float,
+    end_time: float | None = None,
+    g: float = GRAVITY,
+) -> TrunkSolution:
+    """The BVP (★) continued from a committed trunk (receding horizon, issue #14).
+
+    ``t`` (N,) starts one sample before the splice: ``t[0] = t_{s-1}``, ``t[1] = t_s``; ``x_prev``,
+    ``x_splice``: the committed trunk's x, y there.  Four conditions (plus two with ``end_time``)
+    close the second-order BVP:
+
+        x_0 = x_prev,   x_1 = x_splice,   x_{N-1} = end_xy   (and x_{N-1} = x_{N-2}: at rest)
+
+    The two at the start fix the committed trunk's position AND discrete velocity at t_s.  As
+    for the rest correction of :func:`solve_trunk` (module docstring), the missing degree of
+    freedom is a correction of the reference, ``c_c β_c(t)`` with the sin² bump of
+    :func:`continuation_bases` starting at t_s (zero with zero slope there, so the corrected ZMP is
+    C¹ at the splice), and the end rest's ``c_e β_e``.  With ``zmp_splice`` (the committed plan's
+    corrected ZMP at t_s) the difference to ``zmp_ref[1]`` is blended out with ρ_c over the bump
+    window first, so the corrected reference equals the committed one at t_s (its rate may
+    differ: a C⁰ reference, the trunk stays C¹).  Then (★) holds at
+    row 1 with the committed ZMP and feet, so x_2 -- and with it the discrete velocity
+    (:func:`first_difference`) and acceleration at t_s -- is the committed plan's as well: the
+    concatenation satisfies (★) at every interior sample.  ``bump_time`` T_b [s]; the returned
+    ``correction`` is the total reference correction (snap, bump, end), ``coefficients`` rows x,
+    y of (c_c, c_e).
+    """
+    t = np.asarray(t, dtype=float)
+    zmp_ref = np.asarray(zmp_ref, dtype=float)
+    n = t.size
+    if n < 5 or zmp_ref.shape != (n, 2):
+        raise PlanningError(f"solve_trunk_continued needs N >= 5 samples and zmp (N, 2); got t {t.shape}, zmp {zmp_ref.shape}")
+    if not np.all(np.diff(t) > 0.0):
+        raise PlanningError("solve_trunk_continued: sample times must be strictly increasing")
+    if not (trunk_mass > 0.0 and trunk_height > 0.0):
+        raise PlanningError(f"trunk_mass = {trunk_mass} kg and trunk_height = {trunk_height} m must be > 0")
+    if not (math.isfinite(bump_time) and bump_time > 0.0):
+        raise PlanningError(f"bump_time = {bump_time} s must be > 0")
+    for name, v in (("x_prev", x_prev), ("x_splice", x_splice), ("end_xy", end_xy)):
+        if len(v) != 2 or not all(math.isfinite(float(c)) for c in v):
+            raise PlanningError(f"{name} = {tuple(v)} must be two finite numbers")
+    rest = end_time is not None
+    if rest and not (0.0 < float(end_time) < t[-1] - t[1] - bump_time + 1e-9):  # type: ignore[arg-type]
+        raise PlanningError(
+            f"the continuation's bump ({bump_time} s) and end phase ({end_time} s) must fit after the splice "
+            f"({t[-1] - t[1]:.3f} s of plan)"
+        )
+    m2, h = float(trunk_mass), float(trunk_height)
+    D = np.full(n, m2 * g)
+    G = np.zeros((n, 2))
+    for f in feet:
+        fz = f.mass * (f.acc[:, 2] + g)
+        D += fz
+        G[:, 0] += fz * f.pos[:, 0] - f.mass * f.pos[:, 2] * f.acc[:, 0]
+        G[:, 1] += fz * f.pos[:, 1] - f.mass * f.pos[:, 2] * f.acc[:, 1]
+    if np.any(D <= 0.0):
+        k = int(np.argmin(D))
+        raise PlanningError(f"eq. (2.3): Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s")
+    beta, rho = continuation_bases(t, t[1], bump_time)
+    snap_s = np.zeros(2) if zmp_splice is None else np.asarray(zmp_splice, float) - zmp_ref[1]
+    ref = zmp_ref + rho[:, None] * snap_s[None, :]
+    snap = np.zeros((2, 2))
+    snap[0] = snap_s
+    if rest:
+        snap[1] = np.asarray(end_xy, float) - zmp_ref[-1]
+        te = float(end_time)  # type: ignore[arg-type]
+        ue = (t - (t[-1] - te)) / te
+        ref = ref + _smoothstep(ue)[:, None] * snap[1][None, :]
+        be = np.where(ue >= 0.0, np.sin(np.pi * np.clip(ue, 0.0, 1.0)) ** 2, 0.0)
+    else:
+        be = np.zeros(n)
+    cols = np.column_stack([(D[:, None] * ref - G) / m2, D * beta / m2, D * be / m2])
+    cols[0, :] = 0.0
+    cols[-1, :] = 0.0
+    cols[0, 0:2] = x_prev
+    cols[-1, 0:2] = end_xy
+    sol = solve_banded((1, 1), _operator(t, h, g), cols)
+    base, Xc, Xe = sol[:, 0:2].copy(), sol[:, 2], sol[:, 3]
+    coeffs = np.zeros((2, 2))
+    correction = ref - zmp_ref
+    target = np.asarray(x_splice, float)
+    for ax in range(2):
+        if rest:
+            A = np.array([[Xc[1], Xe[1]], [Xc[-1] - Xc[-2], Xe[-1] - Xe[-2]]])
+            b = np.array([target[ax] - base[1, ax], -(base[-1, ax] - base[-2, ax])])
+            c = np.linalg.solve(A, b)
+        else:
+            c = np.array([(target[ax] - base[1, ax]) / Xc[1], 0.0])
+        coeffs[ax] = c
+        base[:, ax] += c[0] * Xc + c[1] * Xe
+        correction[:, ax] += c[0] * beta + c[1] * be
+    pos = np.column_stack([base, np.full(n, h)])
+    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
+    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
+    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, 0.0, 0.0, 0.0)

@@ -169,14 +169,24 @@ def check_footsteps(
 
 
 def footstep_gait(
-    steps: Sequence[Footstep], params: WalkParams, robot: RobotParams, start: Mapping[str, Footstep] | None = None
+    steps: Sequence[Footstep],
+    params: WalkParams,
+    robot: RobotParams,
+    start: Mapping[str, Footstep] | None = None,
+    *,
+    checked_from: int = 0,
 ) -> Gait:
     """Phase timeline (section 2.3) of a footstep list: start, SS_k / DS_k per step, end.
 
     ``last_step`` marks the final SS / DS (the closing step, like :func:`plan_gait`).  The
-    Gait's ``params`` are the caller's (its ``n_steps`` is not used; ``len(steps)`` is)."""
+    Gait's ``params`` are the caller's (its ``n_steps`` is not used; ``len(steps)`` is).
+    ``checked_from``: the first ``checked_from`` steps are already walked (a continuation,
+    :mod:`heeltoe_planner.continuation`) and are not checked against ``params`` again."""
     start = stand_feet(params) if start is None else dict(start)
-    check_footsteps(steps, start, params, robot)
+    cur0 = dict(start)
+    for f in list(steps)[:checked_from]:
+        cur0[f.side] = f
+    check_footsteps(list(steps)[checked_from:], cur0, params, robot)
     if not steps:
         raise PlanningError("a footstep plan needs at least one step")
     t_s, t_ss = params.step_time, params.t_ss

@@ -1,0 +1,357 @@
+r"""Plan continuation (receding horizon, issue #14): a new plan from a committed plan's state.
+
+:func:`continue_plan` keeps a committed plan up to a **splice time** t_s -- the start of the
+double support DS_k of its footstep k (a step boundary: both feet are on the ground and their
+motion in DS_k depends only on footsteps 1..k) -- and plans the rest anew over a new footstep
+list (new step length, a turn, a stop: :mod:`heeltoe_planner.commands`):
+
+1. gait (section 2.3): the committed footsteps 1..k followed by the new ones, on the same
+   timeline (start time, step time, DSR and sample time must not change: the committed samples
+   keep their times); :func:`heeltoe_planner.turning.footstep_gait` checks only the new steps;
+2. reference ZMP, transitions, feet: as :func:`heeltoe_planner.turning.plan_footsteps`;
+3. trunk, eq. (4.3)-(4.7): the BVP (★) of :mod:`heeltoe_planner.three_mass` on the samples from
+   t_{s-1} on, with the committed three-mass trunk's x_{s-1}, x_s as *initial conditions*
+   (position and discrete velocity at t_s) instead of the rest at t = 0:
+   :func:`heeltoe_planner.three_mass.solve_trunk_continued` (a sin² "start-velocity bump" of the
+   reference after t_s, like the rest correction, takes the extra condition); the trunk then
+   satisfies (★) at every interior sample of the concatenation, and its samples up to t_{s+1}
+   are the committed ones;
+4. the whole-body correction (:func:`heeltoe_planner.plan.whole_body_correction`) continued the
+   same way: each pass solves the cart-table BVP for the trunk shift δ on the samples from
+   t_{s-1} with δ_{s-1} = δ_s = 0 and no error fed back at t_s, so δ_{s+1} = 0 too; the first
+   pass starts from the committed correction (published minus three-mass trunk), held after the
+   committed plan's end;
+5. IK (6.4) and joint velocities (6.12)-(6.13) for the samples after t_s.
+
+Result: a :class:`heeltoe_planner.plan.Plan` whose samples up to t_s equal the committed plan's
+(exactly: they are copied) and whose trunk and joints are continuous in position and velocity
+at t_s; ``summary`` gets ``splice_time_s``, ``splice_index``, ``splice_step`` and
+``continuation_bump_m`` (the bump coefficients c_c per axis).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from heeltoe_msgs_py.contract import SIDES
+from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_planner.gait import LEFT, RIGHT, Footstep
+from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_planner.plan import (
+    MAX_FOOT_PITCH,
+    TRUNK_THREE_MASS,
+    TRUNK_WHOLE_BODY,
+    WHOLE_BODY_SENSITIVITY,
+    Plan,
+)
+from heeltoe_planner.swing import SWING_HEIGHT
+
+TIMELINE_FIELDS = ("step_time", "double_support_ratio", "start_time", "sample_time", "trunk_height", "heel_toe")
+
+
+def committed_footsteps(plan: Plan) -> list[Footstep]:
+    """The footsteps of a plan in the order they are taken (the landing pose of every SS)."""
+    return [ph.swing_to for ph in plan.gait.phases if ph.kind == "ss" and ph.swing_to is not None]
+
+
+def splice_times(plan: Plan) -> list[tuple[int, float]]:
+    """(k, t_s) of every step boundary a continuation can start at: the start of each DS_k that
+    is not the plan's closing one (nor flat: a DS without heel-toe roll is fine too)."""
+    n = len(committed_footsteps(plan))
+    return [(ph.step_index, float(ph.t0)) for ph in plan.gait.phases if ph.kind == "ds" and ph.step_index < n]
+
+
+def splice_step_at(plan: Plan, t: float, lead: float = 0.0) -> tuple[int, float] | None:
+    """The first step boundary (k, t_s) of ``plan`` with t_s >= t + lead, None if none is left."""
+    for k, ts in splice_times(plan):
+        if ts >= t + lead - 1e-9:
+            return k, ts
+    return None
+
+
+def feet_after(plan: Plan, k: int) -> tuple[dict[str, Footstep], str]:
+    """The footsteps (both feet) after step k of ``plan`` and the side that swings next."""
+    cur = dict(plan.gait.phases[0].feet)
+    steps = committed_footsteps(plan)
+    for f in steps[:k]:
+        cur[f.side] = f
+    last = steps[k - 1].side if k >= 1 else LEFT
+    return cur, RIGHT if last == LEFT else LEFT
+
+
+def _old_three_mass(plan: Plan) -> np.ndarray:
+    return np.asarray(plan.trunk_pos_three_mass if plan.trunk_pos_three_mass is not None else plan.trunk.pos)
+
+
+def continue_plan(
+    old: Plan,
+    splice_step: int,
+    steps: Sequence[Footstep],
+    params: WalkParams | None = None,
+    *,
+    bump_time: float | None = None,
+    swing_height: float = SWING_HEIGHT,
+    max_foot_pitch: float | None = MAX_FOOT_PITCH,
+    whole_body_iterations: int | None = None,
+    kinematics: Any = None,
+    ik: Any = None,
+) -> Plan:
+    """Continue ``old`` at the start of its DS_{splice_step} with the new footsteps ``steps``
+    (module docstring).  ``params``: the new walking parameters (default the old plan's; the
+    timeline fields :data:`TIMELINE_FIELDS` must be the old plan's); ``bump_time`` [s]: the
+    start-velocity bump's duration (default one ``step_time``); ``whole_body_iterations``:
+    passes of the continued whole-body correction (default: 3 if the old plan's trunk is
+    ``whole_body``, else 0).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError`
+    naming the value and the limit."""
+    from heeltoe_planner.inverse_kinematics import IKError, make_ik
+    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_planner.plan import WHOLE_BODY_ITERATIONS, _joint_velocities
+    from heeltoe_planner.support_polygon import signed_distances
+    from heeltoe_planner.three_mass import (
+        PointMass,
+        TrunkSolution,
+        first_difference,
+        multi_mass_zmp,
+        second_difference,
+        solve_trunk_continued,
+    )
+    from heeltoe_planner.turning import (
+        _ik_yawed,
+        footstep_gait,
+        footstep_trajectories,
+        footstep_zmp,
+        mark_flat_ds,
+        relative_twist,
+        rolling_transitions,
+        sole_targets,
+        yaw_quaternions,
+    )
+
+    tic = time.perf_counter()
+    if not isinstance(old, Plan):
+        raise PlanningError(f"old must be a Plan, got {type(old).__name__}")
+    params = old.params if params is None else params
+    if not isinstance(params, WalkParams):
+        raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
+    for name in TIMELINE_FIELDS:
+        if getattr(params, name) != getattr(old.params, name):
+            raise PlanningError(
+                f"{name} = {getattr(params, name)} differs from the committed plan's {getattr(old.params, name)}: "
+                "a continuation keeps the timeline (it takes effect with a new walk)"
+            )
+    robot = old.robot
+    steps = list(steps)
+    if not steps:
+        raise PlanningError("a continuation needs at least one new footstep (the closing step included)")
+    bounds = dict(splice_times(old))
+    if splice_step not in bounds:
+        raise PlanningError(
+            f"splice_step = {splice_step}: the committed plan can be continued at the start of DS_k for k in "
+            f"{sorted(bounds)} (not its closing step)"
+        )
+    t_s = bounds[splice_step]
+    T_b = float(params.step_time if bump_time is None else bump_time)
+    if not (math.isfinite(T_b) and 0.0 < T_b):
+        raise PlanningError(f"bump_time = {T_b} s must be > 0")
+    done = committed_footsteps(old)[:splice_step]
+    if steps[0].side == done[-1].side:
+        raise InfeasibleGaitError(
+            f"the first new footstep is the {steps[0].side} foot, which took the committed step {splice_step} "
+            "(the feet must alternate)"
+        )
+    start = dict(old.gait.phases[0].feet)
+    gait = footstep_gait(done + steps, params, robot, start, checked_from=len(done))
+    rolling = rolling_transitions(gait, robot, params.heel_toe, max_foot_pitch)
+    gait = mark_flat_ds(gait, rolling)
+    t = gait.sample_times()
+    dt = params.sample_time
+    s = int(round(t_s / dt))
+    if s < 2 or s + 2 >= t.size or abs(t[s] - t_s) > 1e-9 or s + 1 >= old.t.size or not np.allclose(t[: s + 2], old.t[: s + 2]):
+        raise PlanningError(f"the splice time {t_s:.4f} s is not a common sample of the committed and the new plan")
+    zmp_traj = footstep_zmp(gait, rolling)
+    zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
+    feet = footstep_trajectories(gait, t, rolling, swing_height)
+    masses = {}
+    for side, f in feet.items():
+        pos, _, acc = f.point(0.0, robot.ankle_height)
+        masses[side] = PointMass(robot.leg_mass, pos, acc)
+    last = gait.phases[-1].feet
+    end_xy = (0.5 * (last[LEFT].x + last[RIGHT].x), 0.5 * (last[LEFT].y + last[RIGHT].y))
+    n = t.size
+    h = params.trunk_height
+    old3m = _old_three_mass(old)
+    i0 = s - 1  # the sub-grid of the continued BVP starts one sample before the splice
+    sub = slice(i0, None)
+    sub_masses = [PointMass(m.mass, m.pos[sub], m.acc[sub]) for m in (masses[LEFT], masses[RIGHT])]
+    tr = solve_trunk_continued(
+        t[sub], zmp_ref[sub], sub_masses, robot.trunk_mass, h, tuple(old3m[i0, :2]), tuple(old3m[s, :2]), end_xy,
+        zmp_splice=tuple(old.zmp[s]), bump_time=T_b, end_time=params.end_time,
+    )
+    pos3 = np.vstack([old3m[:i0], tr.pos])
+    pos3[:, 2] = h
+    zmp = np.vstack([old.zmp[:s], tr.zmp[1:]])
+    zmp_interp = np.vstack([np.asarray(old.zmp_interpolated)[:s], zmp_ref[s:]])
+    base_yaw = 0.5 * (feet[LEFT].yaw + feet[RIGHT].yaw)
+    base_yaw_rate = 0.5 * (feet[LEFT].yaw_vel + feet[RIGHT].yaw_vel)
+    kin = kinematics if kinematics is not None else RobotKinematics(robot)
+    ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
+    old_model = str(old.summary.get("trunk_model", TRUNK_THREE_MASS))
+    if whole_body_iterations is None:
+        whole_body_iterations = WHOLE_BODY_ITERATIONS if old_model == TRUNK_WHOLE_BODY else 0
+    if (whole_body_iterations > 0) != (old_model == TRUNK_WHOLE_BODY):
+        raise PlanningError(
+            f"whole_body_iterations = {whole_body_iterations} contradicts the committed plan's trunk model "
+            f"{old_model!r}: a continuation keeps the trunk model"
+        )
+    base = pos3.copy()
+    wb_history: list[float] = []
+    if whole_body_iterations > 0:
+        from heeltoe_planner.inverse_kinematics import AnalyticLegIK
+
+        d_old = np.asarray(old.trunk_pos) - old3m  # the committed whole-body correction
+        m = min(n, d_old.shape[0])
+        d_ext = np.vstack([d_old[:m], np.repeat(d_old[m - 1 : m], n - m, axis=0)])
+        base = pos3 + d_ext
+        base[: s + 2] = np.asarray(old.trunk_pos)[: s + 2]  # exactly the committed samples
+        sat = AnalyticLegIK(robot, saturate=True)
+        w0 = max(0, i0 - 2)  # whole-body ZMP from two samples earlier: central differences at t_{s-1}
+        tw = t[w0:]
+        quat_w = yaw_quaternions(base_yaw[w0:])
+        z_c = None
+        for it in range(int(whole_body_iterations) + 1):
+            qw = _ik_yawed(sat, {k_: _slice_foot(f, w0) for k_, f in feet.items()}, base[w0:], base_yaw[w0:])
+            if z_c is None:
+                z_c = float(kin.com(base[i0], quat_w[i0 - w0], qw[i0 - w0])[2])
+            wb = kin.whole_body_zmp(tw, base[w0:], quat_w, qw)[i0 - w0 :]
+            e = wb - zmp[i0:]
+            wb_history.append(float(np.sqrt(np.mean(np.sum(e[2:] * e[2:], axis=1)))))
+            if it == int(whole_body_iterations):
+                break
+            rhs = -e / WHOLE_BODY_SENSITIVITY
+            rhs[:2] = 0.0  # the committed samples are not corrected again
+            delta = solve_trunk_continued(
+                t[sub], rhs, (), 1.0, z_c, (0.0, 0.0), (0.0, 0.0), tuple(rhs[-1]), bump_time=T_b
+            ).pos[:, :2]
+            base[i0:, :2] += delta
+    vel = np.column_stack([first_difference(t, base[:, :2]), np.zeros(n)])
+    acc = np.column_stack([second_difference(t, base[:, :2]), np.zeros(n)])
+    # IK and joint velocities after the splice; the committed samples up to t_s are copied
+    j0 = s + 1
+    q = np.zeros((n, 12))
+    dq = np.zeros((n, 12))
+    q[:j0], dq[:j0] = np.asarray(old.q)[:j0], np.asarray(old.dq)[:j0]
+    for j, side in enumerate(SIDES):
+        f = _slice_foot(feet[side], j0)
+        R, p_rel = sole_targets(f, base[j0:], base_yaw[j0:])
+        try:
+            q[j0:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        except IKError as err:
+            raise InfeasibleGaitError(f"inverse kinematics (6.4) fails for the {side} leg of the continuation: {err}") from err
+        twist = relative_twist(f, base[j0:], vel[j0:], base_yaw[j0:], base_yaw_rate[j0:])
+        dq[j0:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[j0:, 6 * j : 6 * j + 6], twist)
+    quat = yaw_quaternions(base_yaw)
+    quat[:j0] = np.asarray(old.trunk_quat)[:j0]
+    base[:j0] = np.asarray(old.trunk_pos)[:j0]
+    vel[:j0], acc[:j0] = np.asarray(old.trunk_vel)[:j0], np.asarray(old.trunk_acc)[:j0]
+    sole = {sd: np.vstack([np.asarray(old.sole[sd])[:j0], feet[sd].pose[j0:]]) for sd in SIDES}
+    sole_vel = {sd: np.vstack([np.asarray(old.sole_vel[sd])[:j0], feet[sd].vel[j0:]]) for sd in SIDES}
+    contact = {sd: np.concatenate([np.asarray(old.contact[sd])[:j0], feet[sd].contact[j0:]]) for sd in SIDES}
+    acc3 = np.column_stack([second_difference(t, pos3[:, :2]), np.zeros(n)])
+    zmp3 = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, pos3, acc3), masses[RIGHT]])
+    zmp3_pub = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, base, acc), masses[RIGHT]])
+    mode = "thesis" if params.heel_toe else "hull"
+    margin = signed_distances(gait, t[j0:], zmp[j0:], mode=mode)
+    trunk = TrunkSolution(
+        t, pos3, np.column_stack([first_difference(t, pos3[:, :2]), np.zeros(n)]), acc3, zmp,
+        zmp - zmp_interp, tr.coefficients, tr.snap,
+    )
+    summary: dict[str, Any] = {
+        "duration_s": float(t[-1]),
+        "samples": int(n),
+        "sample_time_s": params.sample_time,
+        "heel_toe": params.heel_toe,
+        "ik_method": params.ik_method,
+        "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
+        "footsteps": len(done) + len(steps),
+        "rolling_steps": len(rolling),
+        "splice_time_s": float(t_s),
+        "splice_index": int(s),
+        "splice_step": int(splice_step),
+        "continuation_bump_m": tr.coefficients[:, 0].tolist(),
+        "continuation_snap_m": tr.snap[0].tolist(),
+        "min_zmp_margin_m": float(np.min(margin)),
+        "min_zmp_margin_t_s": float(t[j0 + int(np.argmin(margin))]),
+        "three_mass_zmp_error_max_m": float(np.max(np.abs(zmp3[j0:] - zmp[j0:]))),
+        "rest_correction_max_m": float(np.max(np.abs(trunk.correction))),
+        "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
+        "max_hip_yaw_rad": float(np.max(np.abs(q[:, [0, 6]]))),
+        "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(acc, axis=1))),
+        "max_transition_residual_m": max((sol.max_residual for sol in rolling.values()), default=0.0),
+        "published_three_mass_zmp_error_max_m": float(np.max(np.abs(zmp3_pub[j0:] - zmp[j0:]))),
+    }
+    if wb_history:
+        summary["whole_body_correction_rms_m"] = wb_history
+    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
+    summary["timing_ms"] = {}
+    return Plan(
+        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=zmp, zmp_interpolated=zmp_interp,
+        trunk_pos=base, trunk_vel=vel, trunk_acc=acc, trunk_quat=quat, sole=sole, sole_vel=sole_vel,
+        contact=contact, q=q, dq=dq, transition=next(iter(rolling.values()), old.transition), corrected_segments=(),
+        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=pos3,
+        whole_body_zmp=None, three_mass_zmp_published=zmp3_pub,
+    )
+
+
+def _slice_foot(f: Any, i: int) -> Any:
+    """A (yawed) foot trajectory from sample i on."""
+    kw: dict[str, Any] = {"t": f.t[i:], "pose": f.pose[i:], "vel": f.vel[i:], "acc": f.acc[i:], "contact": f.contact[i:]}
+    for name in ("yaw", "yaw_vel", "yaw_acc"):
+        if hasattr(f, name):
+            kw[name] = getattr(f, name)[i:]
+    return replace(f, **kw)
+
+
+def continuation_footsteps(
+    old: Plan,
+    splice_step: int,
+    params: WalkParams,
+    *,
+    cmd: Sequence[float] | None = None,
+    goal: Sequence[float] | None = None,
+    n_steps: int = 4,
+    robot: RobotParams | None = None,
+) -> list[Footstep]:
+    """The new footsteps after step ``splice_step`` of ``old`` for a velocity command (v_x, v_y,
+    ω_z) held for ``n_steps`` steps and then to rest, or for a goal pose (x, y, ψ) in odom
+    (:mod:`heeltoe_planner.commands`); a zero command gives the steps to rest."""
+    from heeltoe_planner.commands import goal_footsteps, velocity_footsteps
+
+    feet, nxt = feet_after(old, splice_step)
+    if (cmd is None) == (goal is None):
+        raise PlanningError("give exactly one of cmd and goal")
+    if goal is not None:
+        out = goal_footsteps(feet, nxt, goal, params, robot=robot)
+    else:
+        out = velocity_footsteps(feet, nxt, cmd, params, n_steps, then_rest=True, robot=robot)  # type: ignore[arg-type]
+    if not out:  # already at rest with the feet side by side: step in place once to close the walk
+        from heeltoe_planner.commands import rest_footsteps
+
+        out = rest_footsteps(feet, nxt, params, alternate=True) or [feet[nxt]]
+    return out
+
+
+__all__ = [
+    "TIMELINE_FIELDS",
+    "committed_footsteps",
+    "continuation_footsteps",
+    "continue_plan",
+    "feet_after",
+    "splice_step_at",
+    "splice_times",
+]
