@@ -75,9 +75,11 @@ def yaml_controller_config() -> ControllerConfig:
 
 def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any] | None = None,
         pushes: list[tuple[float, float, float]] | None = None, backend_hook: Any = None,
-        plan: Any = None) -> dict[str, Any]:
+        plan: Any = None, tick_hook: Any = None) -> dict[str, Any]:
     """``plan``: walk this plan (e.g. a footstep plan of heeltoe_planner.turning) instead of
-    make_plan(WalkParams(**plan_kw)); plan_kw then only sets the stand height."""
+    make_plan(WalkParams(**plan_kw)); plan_kw then only sets the stand height.  ``tick_hook(ctrl,
+    t)``: called before every tick (e.g. to splice a plan update in, heeltoe_controller.splice).
+    ``_commands`` of the result: (ticks, 13) rows t, commanded joint positions (walking and done)."""
     robot = load_robot()
     params = replace(WalkParams(), **plan_kw) if plan is None else plan.params
     plan = make_plan(params, robot) if plan is None else plan
@@ -95,6 +97,7 @@ def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any]
     pushes = sorted(pushes or [])
     q_err = []
     trace: list[Any] = []
+    cmds: list[np.ndarray] = []
     try:
         while obs.t < t_end:
             t = obs.t
@@ -103,6 +106,8 @@ def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any]
             while pushes and t + 1e-9 >= pushes[0][0]:
                 _, fx, fy = pushes.pop(0)
                 backend.push([fx, fy, 0.0])
+            if tick_hook is not None:
+                tick_hook(ctrl, t)
             out = ctrl.update(obs, t)
             if ctrl.state == FALLEN:
                 fell_at = t
@@ -111,6 +116,8 @@ def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any]
                 rows.append((t, out.tick, *out.zmp_measured, *out.zmp_reference))
             if out.state == WALKING:
                 trace.append((out.tick, obs, out))
+            if out.state in (WALKING, DONE):
+                cmds.append(np.concatenate([[t], out.command.position]))
             obs_next = backend.step(out.command)
             if ctrl.state in (WALKING, DONE):
                 q_err.append(np.abs(obs_next.q - out.command.position))
@@ -133,6 +140,7 @@ def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any]
         "_rows": a,
         "_trace": trace,
         "_plan": plan,
+        "_commands": np.array(cmds) if cmds else np.zeros((0, 13)),
     }
 
 

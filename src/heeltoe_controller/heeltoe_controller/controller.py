@@ -55,7 +55,9 @@ DONE (hold the final sample with the last correction frozen, so that nothing jum
 by the node on stale sensors: hold the last safe command; the plan pauses and resumes with the
 tick after the last one answered, whatever the fault lasted), FALLEN (latched until
 :meth:`PreviewController.reset`: hold).  A new reference is refused while WALKING, FAULT or
-FALLEN (:meth:`PreviewController.reference_refusal`): the plan and the held command stay.
+FALLEN (:meth:`PreviewController.reference_refusal`): the plan and the held command stay.  A plan
+*update* that continues the running plan (issue #14) is spliced in while WALKING by
+:mod:`heeltoe_controller.splice` (:meth:`PreviewController.splice_reference`).
 """
 
 from __future__ import annotations
@@ -490,6 +492,20 @@ class PreviewController:
             self._grid = None  # type: ignore[assignment]
             self._q_first = self._stand.copy()
             self._zmp_first = np.zeros(2)
+
+    @property
+    def next_tick(self) -> int:
+        """The plan tick the next walking :meth:`update` answers (k_prev + 1; 0 before the walk)."""
+        return self._k_prev + 1
+
+    def splice_reference(self, prepared: Prepared) -> None:
+        """Swap in a plan update while walking, between two ticks: only the grid and its tables
+        change; the walk's time origin, the preview law's state and the walk aids' states stay.
+        :func:`heeltoe_controller.splice.apply_update` checks first that the update agrees with
+        the running plan up to its splice tick and that the splice is still ahead."""
+        self._p = prepared
+        self.law.set_gains(prepared.gains)
+        self._install(prepared)
 
     def reconfigure(self, config: ControllerConfig) -> Prepared:
         """Recompute gains for ``config`` now and swap them in."""
