@@ -50,7 +50,7 @@ def old_wb():
 
 @pytest.fixture(scope="module")
 def table71():
-    return make_plan(WalkParams(n_steps=6), ROBOT, kinematics=KIN)
+    return make_plan(WalkParams(), ROBOT, kinematics=KIN)
 
 
 def _jump(old, new, name, s):
@@ -219,6 +219,14 @@ def test_continuation_of_the_table71_plan(table71):
     assert _jump(table71, new, "dq", s) < 1e-2
     # the reference has no step (its rate may change: the designs' DS profiles differ)
     assert np.max(np.abs(new.zmp[s + 1] - new.zmp[s])) < 5e-3  # [m] per sample (the plan's own: 2.3 mm)
+    # the new plan ends long before the committed one: its whole-body correction still ends at the
+    # standing offset (not the walking one of the committed plan at that time: a 50 m/s² spike)
+    assert new.t[-1] < table71.t[-1] - 2.0
+    assert new.summary["max_trunk_acc_m_s2"] < 1.2 * table71.summary["max_trunk_acc_m_s2"]
+    def stand_offset(plan):  # the trunk at the end relative to the feet's midpoint
+        return plan.trunk_pos[-1, :2] - 0.5 * (plan.sole["l_"][-1, :2] + plan.sole["r_"][-1, :2])
+
+    assert np.max(np.abs(stand_offset(new) - stand_offset(table71))) < 5e-3
 
 
 def test_continuation_refuses_what_it_cannot_do(old3m):

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
 K = 2  # splice at the start of DS_2
 OFFER_LEAD = 0.5  # [s] the update is offered this long before the splice
 
@@ -39,7 +40,6 @@ def setup() -> dict[str, Any]:
 
 
 def _spliced_walk(setup: dict[str, Any], params_kw: dict[str, Any], cmd: tuple[float, float, float]) -> dict[str, Any]:
-    sys.path.insert(0, str(ROOT / "tools"))
     import closed_loop  # type: ignore[import-not-found]
 
     from heeltoe_controller.reference import ReferenceTrajectory

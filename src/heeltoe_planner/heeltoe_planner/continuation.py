@@ -19,8 +19,8 @@ list (new step length, a turn, a stop: :mod:`heeltoe_planner.commands`):
 4. the whole-body correction (:func:`heeltoe_planner.plan.whole_body_correction`) continued the
    same way: each pass solves the cart-table BVP for the trunk shift δ on the samples from
    t_{s-1} with δ_{s-1} = δ_s = 0 and no error fed back at t_s, so δ_{s+1} = 0 too; the first
-   pass starts from the committed correction (published minus three-mass trunk), held after the
-   committed plan's end;
+   pass starts from the committed correction (published minus three-mass trunk), blended into
+   the committed plan's final (standing) correction over the new plan's last step and end phase;
 5. IK (6.4) and joint velocities (6.12)-(6.13) for the samples after t_s.
 
 Result: a :class:`heeltoe_planner.plan.Plan` whose samples up to t_s equal the committed plan's
@@ -217,6 +217,10 @@ def continue_plan(
         d_old = np.asarray(old.trunk_pos) - old3m  # the committed whole-body correction
         m = min(n, d_old.shape[0])
         d_ext = np.vstack([d_old[:m], np.repeat(d_old[m - 1 : m], n - m, axis=0)])
+        # ... blended into the committed plan's final (standing) correction over the new plan's
+        # last step and end phase: the static offset of the stand pose the new plan ends in too
+        w = _smooth((t - (t[-1] - params.end_time - params.step_time)) / (params.end_time + params.step_time))
+        d_ext = (1.0 - w)[:, None] * d_ext + w[:, None] * d_old[-1][None, :]
         base = pos3 + d_ext
         base[: s + 2] = np.asarray(old.trunk_pos)[: s + 2]  # exactly the committed samples
         sat = AnalyticLegIK(robot, saturate=True)
@@ -306,6 +310,11 @@ def continue_plan(
         three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=pos3,
         whole_body_zmp=None, three_mass_zmp_published=zmp3_pub,
     )
+
+
+def _smooth(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
 
 
 def _slice_foot(f: Any, i: int) -> Any:
