@@ -18,6 +18,7 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_ZMP,
 )
 from heeltoe_msgs_py.conversions import joint_trajectory_to_arrays, path_to_arrays
+from heeltoe_msgs_py.plan_id import parse_plan_id
 
 TOPICS = (
     (TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory),
@@ -64,7 +65,11 @@ def test_latched_plan_topics(planner, probe):  # type: ignore[no-untyped-def]
     traj = msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name]
     t, q, dq = joint_trajectory_to_arrays(traj)
     assert list(traj.joint_names) == list(JOINT_NAMES) and dq is not None
-    assert traj.header.frame_id == "whole_body"  # the trunk model of the plan (whole_body_iterations > 0)
+    # the plan's identity (heeltoe_msgs_py.plan_id): the trunk model (whole_body_iterations > 0)
+    # first, then the sequence number; a plan from rest has no splice time
+    assert traj.header.frame_id.split(";")[0] == "whole_body"
+    pid = parse_plan_id(traj.header.frame_id)
+    assert pid.model == "whole_body" and pid.seq is not None and pid.seq >= 1 and pid.splice_time is None
     assert abs(t[-1] - (0.7 + 4 * 1.0 + 0.8)) < 1e-6 and abs(t[1] - t[0] - 0.005) < 1e-9
     tz, zmp, _ = path_to_arrays(msgs[TOPIC_PLAN_ZMP.name])
     tc, com, quat = path_to_arrays(msgs[TOPIC_PLAN_COM.name])
@@ -112,7 +117,8 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
     )
     assert res[0].successful, res[0].reason
     msg = col.wait_for(n0 + 1, TIMEOUT)[-1]
-    assert msg.header.frame_id == "three_mass"
+    pid = parse_plan_id(msg.header.frame_id)
+    assert pid.model == "three_mass"
     bad = probe.set_parameters(NODE_PLANNER, {"lateral_omega": 40.0})
     assert not bad[0].successful and "lateral_omega = 40.0" in bad[0].reason and "π / t_ds" in bad[0].reason
     n1 = len(col.messages)  # counted before the change: its replan may be published before the call returns
@@ -120,7 +126,8 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
         NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}
     )
     assert res[0].successful, res[0].reason
-    assert col.wait_for(n1 + 1, TIMEOUT)[-1].header.frame_id == "whole_body"
+    pid2 = parse_plan_id(col.wait_for(n1 + 1, TIMEOUT)[-1].header.frame_id)
+    assert pid2.model == "whole_body" and pid2.seq is not None and pid.seq is not None and pid2.seq > pid.seq
 
 
 def test_out_of_range_parameter_is_refused(planner, probe):  # type: ignore[no-untyped-def]

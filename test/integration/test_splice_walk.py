@@ -75,7 +75,9 @@ def turn(setup: dict[str, Any]) -> dict[str, Any]:
 
 
 @pytest.mark.parametrize("case", ["shorter", "turn"])
-def test_a_spliced_update_walks_without_a_fall_or_a_jump(case: str, setup: dict[str, Any], request: pytest.FixtureRequest) -> None:
+def test_a_spliced_update_walks_without_a_fall_or_a_jump(
+    case: str, setup: dict[str, Any], request: pytest.FixtureRequest
+) -> None:
     import closed_loop  # type: ignore[import-not-found]
 
     res = request.getfixturevalue(case)

@@ -37,7 +37,12 @@ values are turned into gains on a worker thread and swapped in atomically betwee
 plan is converted and prepared on the worker too; while WALKING it is refused (diagnostics and
 log say so) and taken when IDLE or DONE.  A walk paused by FAULT and a FALLEN robot refuse it the
 same way (the old plan and the held command stay; ``plan_status``, ``plans_refused``): it is
-taken once the walk is done, resp. after the reset that ends FALLEN.  Malformed messages
+taken once the walk is done, resp. after the reset that ends FALLEN.  A plan *update* (its
+frame_id names a splice time, :mod:`heeltoe_msgs_py.plan_id`) is instead checked on the worker
+and spliced in while WALKING at the next tick (:mod:`heeltoe_controller.splice`); one that
+disagrees with the running plan, arrives late for its splice point or while not walking is
+dropped and counted (``plan_updates_late`` / ``_refused``, ``last_update_refusal``): the robot
+walks on with its plan.  ``plan_seq`` names the sequence number of the plan that runs.  Malformed messages
 (NaN/inf, wrong names or lengths:
 :class:`heeltoe_msgs_py.conversions.MessageError`) are dropped and counted per topic.
 """
@@ -79,6 +84,7 @@ from heeltoe_controller.controller import (
 )
 from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.reference import ReferenceTrajectory
+from heeltoe_controller.splice import PlanUpdate, SpliceRefused, SpliceStats, offer, prepare_update
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
@@ -124,6 +130,7 @@ from heeltoe_msgs_py.conversions import (
 )
 from heeltoe_msgs_py.lockstep import ControllerLockstep, Verdict, parse_episode
 from heeltoe_msgs_py.parameter_names import declared_names
+from heeltoe_msgs_py.plan_id import PlanId, parse_plan_id
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
@@ -166,6 +173,15 @@ OLD_EPISODE_LEAD_TICKS = 10  # after a time reset, non-joint-state messages this
 def _ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
+
+
+def _plan_id(frame_id: str) -> PlanId:
+    """The plan identity of a joint trajectory's frame_id (heeltoe_msgs_py.plan_id); a frame_id
+    outside the grammar (another tool's) names no model and no sequence, as before issue #14."""
+    try:
+        return parse_plan_id(frame_id)
+    except ValueError:
+        return PlanId()
 
 
 def _mixes_plans(msgs: Any) -> bool:
@@ -283,6 +299,8 @@ class ControllerNode(Node):
         self._plans_refused = 0
         self._plans_rejected = 0  # plans that could not be used at all (see _plan_built)
         self._plans_taken = 0
+        self._splice = SpliceStats()  # plan updates (heeltoe_controller.splice)
+        self._pending_update: PlanUpdate | None = None  # checked off the tick, offered at the next tick
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
         self._job: Future[Prepared] | None = None
         self._job_key: tuple[ControllerConfig, ReferenceTrajectory | None] | None = None
@@ -383,6 +401,17 @@ class ControllerNode(Node):
     def _sync(self) -> None:
         """Bring the controller to (target config, target plan) -- computed off the tick."""
         ctrl = self.ctrl
+        upd = self._pending_update
+        if upd is not None:  # between two ticks: splice a checked plan update in, or refuse it (counted)
+            self._pending_update = None
+            if offer(ctrl, upd, self._splice):
+                self._target_ref = upd.prepared.reference
+                self._refused_ref = None
+                self.get_logger().info(
+                    f"plan update {upd.seq} spliced in at t = {upd.splice_time:.3f} s (plan tick {upd.splice_tick})"
+                )
+            else:
+                self.get_logger().warning(f"plan update {upd.seq} refused: {self._splice.last_reason}")
         want_ref = ctrl.reference
         target = self._target_ref
         if target is not None and target is not ctrl.reference:
@@ -448,7 +477,8 @@ class ControllerNode(Node):
     def _on_plan(self, topic: str, msg: Any) -> None:
         if topic == TOPIC_PLAN_JOINT_TRAJECTORY.name:
             frame = str(getattr(getattr(msg, "header", None), "frame_id", "") or "")
-            self._latest_trunk_model = frame if frame in PLAN_ZMP_MODELS else ""
+            model = _plan_id(frame).model
+            self._latest_trunk_model = model if model in PLAN_ZMP_MODELS else ""
         self._plan_msgs[topic] = msg
         self._plan_gen[topic] += 1
         if len(self._plan_msgs) == len(PLAN_TOPICS) and all(
@@ -473,20 +503,35 @@ class ControllerNode(Node):
         tz, pz, _ = convert(TOPIC_PLAN_ZMP.name, path_to_arrays)
         tc, pc, qc = convert(TOPIC_PLAN_COM.name, path_to_arrays)
         ref = ReferenceTrajectory.from_topics(self._robot, t, q, dq, tz, pz, tc, pc, qc, self.ctrl.kinematics)
-        frame = str(msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name].header.frame_id or "")
-        ref.trunk_model = frame if frame in PLAN_ZMP_MODELS else ""  # which trunk model planned it
+        pid = _plan_id(str(msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name].header.frame_id or ""))
+        ref.trunk_model = pid.model if pid.model in PLAN_ZMP_MODELS else ""  # which trunk model planned it
+        ref.plan_seq, ref.splice_time = pid.seq, pid.splice_time
         why = plan_model_conflict(self._config, ref)
         if why:
             self._conflicting_ref = ref  # taken if plan_zmp_model is changed to fit it
             raise ControllerError(why)
         self._conflicting_ref = None
+        if pid.splice_time is not None and self.ctrl.state != "IDLE":
+            # a plan update: checked here, off the tick, and offered at the next tick (_sync)
+            try:
+                if self.ctrl.state != "WALKING":
+                    raise SpliceRefused("late" if self.ctrl.state == "DONE" else "refused",
+                                        f"update {pid.seq} arrived while {self.ctrl.state}: the robot keeps its plan")
+                self._pending_update = prepare_update(self.ctrl, ref, pid.splice_time, seq=pid.seq or 0)
+            except SpliceRefused as err:
+                self._splice.received += 1
+                self._splice.count(err)
+                self.get_logger().warning(f"plan update refused ({err.kind}): {err}")
+            return ref
         self.ctrl.prepare(self._config, ref)  # fills the reference's grid cache off the tick
         return ref
 
     def _plan_built(self, fut: Future[ReferenceTrajectory]) -> None:
         """Worker thread: publish the new target plan (one reference assignment)."""
         try:
-            self._target_ref = fut.result()
+            ref = fut.result()
+            if ref.splice_time is None or self.ctrl.state == "IDLE":
+                self._target_ref = ref  # (an update is spliced in by _sync, or dropped)
             self._plan_error = ""
         except MessageError as err:
             self._plan_error = f"plan dropped: {err}"
@@ -815,6 +860,13 @@ class ControllerNode(Node):
             "plans_taken": self._plans_taken,
             "plans_refused": self._plans_refused,
             "plans_rejected": self._plans_rejected,
+            "plan_seq": "n/a" if self.ctrl.reference is None or self.ctrl.reference.plan_seq is None
+            else self.ctrl.reference.plan_seq,
+            "plan_updates_received": self._splice.received,
+            "plan_updates_applied": self._splice.applied,
+            "plan_updates_late": self._splice.late,
+            "plan_updates_refused": self._splice.refused,
+            "last_update_refusal": self._splice.last_reason,
             "time_resets": self._time_resets,
             "duplicate_observations": self._lockstep.duplicates,
             "stale_observations": self._lockstep.stale,

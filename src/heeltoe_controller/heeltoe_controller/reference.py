@@ -144,6 +144,8 @@ class ReferenceTrajectory:
     """
 
     trunk_model: str = ""
+    plan_seq: int | None = None  # the planner's sequence number (heeltoe_msgs_py.plan_id), None: not said
+    splice_time: float | None = None  # a plan update: the plan time [s] at which it continues the running plan
 
     def __init__(
         self,

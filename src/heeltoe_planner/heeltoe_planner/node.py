@@ -87,16 +87,24 @@ MODEL_OPTIONS = ("whole_body_iterations", "rest_correction")  # the trunk model 
 PLAN_FIELDS = (*WALK_FIELDS, *EXTRA_RANGES, *MODEL_OPTIONS)
 
 
-def plan_messages(plan: Plan, stamp_ns: int = 0) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
+def plan_messages(
+    plan: Plan, stamp_ns: int = 0, seq: int | None = None
+) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
     """The four planner topics' messages of one plan.  The joint trajectory and the two paths carry
     one header stamp, ``stamp_ns`` (the node: the wall time it planned at), so that a reader can tell
-    a complete plan from a set that mixes two (the controller builds only a set of one stamp)."""
+    a complete plan from a set that mixes two (the controller builds only a set of one stamp).
+    The joint trajectory's frame_id names the plan (:mod:`heeltoe_msgs_py.plan_id`): its trunk
+    model, the sequence number ``seq`` and, for a continuation, its splice time."""
+    from heeltoe_msgs_py.plan_id import format_plan_id
     from heeltoe_planner.support_polygon import phase_polygons
 
     traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES)
     # which trunk model produced the plan (whole_body | three_mass): the controller checks its
-    # plan_zmp_model against it (a joint trajectory's frame_id is otherwise unused)
-    traj.header.frame_id = str(plan.summary.get("trunk_model", ""))
+    # plan_zmp_model against it; then the plan's sequence number and splice time
+    splice = plan.summary.get("splice_time_s")
+    traj.header.frame_id = format_plan_id(
+        str(plan.summary.get("trunk_model", "")), seq, None if splice is None else float(splice)
+    )
     zmp = arrays_to_path(plan.t, plan.zmp)
     com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat)
     for msg in (traj, zmp, com):
@@ -301,7 +309,9 @@ class PlannerNode(Node):
                         max_foot_pitch=opts["max_foot_pitch"], swing_height=opts["swing_height"],
                         whole_body_iterations=opts.get("whole_body_iterations", WHOLE_BODY_ITERATIONS),
                     )
-                msgs = plan_messages(plan, time.time_ns())
+                with self._lock:
+                    seq = self._plans_published + 1
+                msgs = plan_messages(plan, time.time_ns(), seq)
             except Exception as err:  # noqa: BLE001 - report, keep the old plan
                 with self._lock:
                     self._last_error = str(err)
