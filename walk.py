@@ -59,6 +59,7 @@ NODE_STOP_TIMEOUT_S = 5.0  # [s] wall: SIGINT, this long, SIGTERM, this long, SI
 FALL_LINGER_S = 1.0  # [s] wall: after a fall, the nodes keep running this long before walk.py stops them
 RECORD_WAIT_TOPICS = ("/joint_states", "/heeltoe_sim/odom", "/l_ankle_ft/wrench", "/r_ankle_ft/wrench",
                       "/joint_commands", "/heeltoe_controller/zmp_measured", "/heeltoe_controller/zmp_reference")
+CMD_VEL_END_S = 1.0  # [s] --cmd-vel: the run ends once the robot is at rest (DONE) this long after the last command
 RECORD_MARGIN_S = 0.2  # [s] sim time recorded past the plan's end before the nodes are stopped
 
 
@@ -179,6 +180,7 @@ class WalkResult:
     effective: dict[str, dict[str, Any]] = field(default_factory=dict)  # yaml defaults + overrides
     actual: dict[str, dict[str, Any]] = field(default_factory=dict)  # read back from the running nodes
     actual_error: str = ""  # why a node's parameters could not be read back
+    online: dict[str, Any] = field(default_factory=dict)  # --cmd-vel: the commands, final pose, updates
 
 
 class Progress:
@@ -270,6 +272,10 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         eff["sim"]["lockstep"] = False
     if args.gui:
         params.setdefault("sim", {})["gui"] = True
+    cmd_vels = sorted(getattr(args, "cmd_vel", None) or [])
+    if cmd_vels and "initial_plan" not in params.get("planner", {}):  # --cmd-vel: stand until the first command
+        params.setdefault("planner", {})["initial_plan"] = False
+        eff["planner"]["initial_plan"] = False
     pl = eff["planner"]
     n_steps = int(pl.get("n_steps", 12))
     goal = getattr(args, "goal", None)
@@ -318,6 +324,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     sim_t = 0.0
     ok, reason = False, ""
     ctrl_vals: dict[str, str] = {}
+    planner_vals: dict[str, str] = {}
+    odom: Any = None
     actual: dict[str, dict[str, Any]] = {}
     actual_error = ""
     try:
@@ -411,6 +419,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     # autostart may already walk the episode before the reset: fine, the reset ends it
                     if goal is not None and abs(samples - expected_samples) > 1:
                         return False
+                    if cmd_vels:  # no plan before the first command: the controller stands
+                        return autostart or _state_of(v) == "IDLE"
                     return ((autostart or _state_of(v) == "IDLE") and samples > 0
                             and v.get("plan_pending", "False") == "False")
             return False
@@ -488,9 +498,19 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     print(f"[{label}] push {fx:+.0f},{fy:+.0f} N (base_link) scheduled for t = {tp:.3f} s", flush=True)
             if not push_pub.wait_for_all_acked(timeout=Duration(seconds=10)):
                 raise WalkFailed("the sim did not acknowledge the pushes within 10 s")
+        cmd_pub = None
+        if cmd_vels:
+            from geometry_msgs.msg import TwistStamped
+
+            cmd_pub = probe.publisher(c.TOPIC_CMD_VEL, TwistStamped)
+            wait_until(lambda: cmd_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /cmd_vel")
+            from nav_msgs.msg import Odometry
+
+            odom = probe.collect(c.TOPIC_ODOM, Odometry)
+        t_cmd_end = cmd_vels[-1][0] + CMD_VEL_END_S if cmd_vels else 0.0
         # /start may still be refused for a moment ("no data yet" right after the reset): retry
         deadline_start = time.monotonic() + 10.0
-        while not autostart:
+        while not autostart and not cmd_vels:
             res = probe.call_trigger(c.SERVICE_START, timeout=10.0)
             if res.success or "in state WALKING" in res.message:  # (a retried call whose first response was lost)
                 break
@@ -509,6 +529,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if clock.last is not None:
                 sim_t = clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
             for m in reversed(diag.messages[-10:]):
+                if cmd_vels and (pv := _diag_values(m, c.NODE_PLANNER)):
+                    planner_vals = pv
+            for m in reversed(diag.messages[-10:]):
                 v = _diag_values(m, c.NODE_CONTROLLER)
                 if v and time_resets(v) > resets_before:  # not a late one of the old episode (autostart may have walked it)
                     ctrl_vals = v
@@ -526,12 +549,26 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             wall = time.monotonic() - started
             walk_t = max(0.0, sim_t - t_walk0)
             progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, zmp_err, state)
-            if state == "DONE":
-                ok, reason = True, f"walked {n_steps} steps in {sim_t:.2f} s sim time"
+            if cmd_pub is not None:  # the command in force at this sim time, stamped with it
+                from heeltoe_msgs_py.conversions import sec_to_stamp
+
+                now_cmd = [cv for cv in cmd_vels if cv[0] <= sim_t + 1e-9]
+                if now_cmd:
+                    tw = TwistStamped()
+                    tw.header.stamp = sec_to_stamp(sim_t)
+                    tw.header.frame_id = c.FRAME_BASE
+                    tw.twist.linear.x, tw.twist.linear.y, tw.twist.angular.z = now_cmd[-1][1:]
+                    cmd_pub.publish(tw)
+                odom.messages[:-2] = []
+            if cmd_vels and state == "DONE" and sim_t < t_cmd_end:
+                pass  # a stop between commands: the schedule goes on
+            elif state == "DONE":
+                ok, reason = True, (f"walked {n_steps} steps in {sim_t:.2f} s sim time" if not cmd_vels else
+                                    f"walked the {len(cmd_vels)} velocity commands in {sim_t:.2f} s sim time")
                 # the recording must cover the whole walk: on a loaded machine our executor lags
                 # the sim by tens of ms, and what the sim sent but we had not received yet when
                 # its process stops is lost (seen: the last 70 ms, so the metrics' window varied)
-                t_need = t_walk0 + duration + RECORD_MARGIN_S
+                t_need = (t_walk0 + duration if not cmd_vels else sim_t) + RECORD_MARGIN_S
                 deadline_rec = time.monotonic() + 10.0
                 while record and sim_time() < t_need and time.monotonic() < deadline_rec:
                     check_alive()
@@ -587,14 +624,26 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     break
                 time.sleep(0.05)
             recorder.stop()
-        for sub in (clock, diag, zmp_meas, zmp_ref, commands):
+        for sub in (clock, diag, zmp_meas, zmp_ref, commands, *([odom] if odom is not None else [])):
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)
+    online: dict[str, Any] = {}
+    if cmd_vels:
+        online["cmd_vel"] = [list(cv) for cv in cmd_vels]
+        if odom is not None and odom.last is not None:
+            pose = odom.last.pose.pose
+            q = pose.orientation
+            online["final_pose"] = [pose.position.x, pose.position.y,
+                                    math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))]
+        online["controller"] = {k: ctrl_vals.get(k) for k in (
+            "plan_seq", "plan_updates_received", "plan_updates_applied", "plan_updates_late", "plan_updates_refused",
+            "last_update_refusal", "plans_taken")}
+        online["planner"] = planner_vals
     bad_exit = {k: v for k, v in codes.items() if v not in (0, None)}
     if ok and bad_exit:
         ok, reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
     return WalkResult(label, ok, reason, run_dir, bag_path, time.monotonic() - t_wall0, sim_t, params, state,
-                      ctrl_vals, codes, eff, actual, actual_error)
+                      ctrl_vals, codes, eff, actual, actual_error, online)
 
 
 def versions() -> dict[str, str]:
@@ -624,6 +673,18 @@ def analyse(result: WalkResult) -> dict[str, Any]:
     from heeltoe_sim.metrics import compute_metrics
 
     return compute_metrics(result.bag, result.effective.get("planner"))
+
+
+def parse_cmd_vel(text: str) -> tuple[float, float, float, float]:
+    """``T:VX,VY,WZ`` -> (t, v_x, v_y, ω_z) [s, m/s, m/s, rad/s], finite, t >= 0."""
+    tt, _, rest = text.partition(":")
+    try:
+        vals = (float(tt), *(float(v) for v in rest.split(",")))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--cmd-vel {text!r}: expected T:VX,VY,WZ numbers") from None
+    if len(vals) != 4 or not all(math.isfinite(v) for v in vals) or vals[0] < 0.0:
+        raise argparse.ArgumentTypeError(f"--cmd-vel {text!r}: expected T >= 0 and three finite numbers VX,VY,WZ")
+    return vals[0], vals[1], vals[2], vals[3]
 
 
 def parse_goal(text: str) -> tuple[float, float, float]:
@@ -656,6 +717,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--goal", type=parse_goal, default=None, metavar="X,Y,YAW",
                     help="walk to this pose in odom [m, m, rad] (published on /goal_pose: turn towards it, walk, "
                          "turn to its heading, stop); no comparison walks")
+    ap.add_argument("--cmd-vel", action="append", type=parse_cmd_vel, metavar="T:VX,VY,WZ",
+                    help="from sim time T [s] of the episode (the robot stands until the first), publish this velocity "
+                         "command on /cmd_vel (base_link: forward, sideways [m/s], yaw rate [rad/s]) until the next; "
+                         "end with a zero command: the run ends when the robot has come to rest after the last "
+                         "(repeatable; the planner plans online, no comparison walks)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
@@ -715,7 +781,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         main_res = run_walk(args, probe, domain_id, run_dir, "heel-toe", params, record)
         results["heel_toe"] = main_res
-        if record and not args.no_compare and args.goal is None:
+        if record and not args.no_compare and args.goal is None and not args.cmd_vel:
             eff_ctrl = load_yaml_params(NODES["controller"][2], NODES["controller"][1])
             eff_ctrl.update(params.get("controller", {}))
             feedback = bool(eff_ctrl.get("zmp_feedback", True))
@@ -752,6 +818,8 @@ def main(argv: list[str] | None = None) -> int:
         if res.actual_error or set(res.actual) != set(NODES):
             entry["parameters_error"] = res.actual_error or "the walk ended before the nodes' parameters were read back"
         entry["metrics"] = metrics[name]
+        if res.online:
+            entry["online"] = res.online
         summary["walks"][name] = entry
     main_name = "heel_toe"
     if main_name in results:

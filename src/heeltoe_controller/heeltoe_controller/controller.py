@@ -498,6 +498,11 @@ class PreviewController:
         """The plan tick the next walking :meth:`update` answers (k_prev + 1; 0 before the walk)."""
         return self._k_prev + 1
 
+    @property
+    def walk_start(self) -> float | None:
+        """The time [s] of plan time 0 of the walk (None when no walk runs or ran)."""
+        return self._t0
+
     def splice_reference(self, prepared: Prepared) -> None:
         """Swap in a plan update while walking, between two ticks: only the grid and its tables
         change; the walk's time origin, the preview law's state and the walk aids' states stay.

@@ -412,6 +412,7 @@ class ControllerNode(Node):
                 )
             else:
                 self.get_logger().warning(f"plan update {upd.seq} refused: {self._splice.last_reason}")
+            self._publish_diagnostics()  # the planner follows which plan runs (plan_seq, walk_start_s)
         want_ref = ctrl.reference
         target = self._target_ref
         if target is not None and target is not ctrl.reference:
@@ -837,6 +838,7 @@ class ControllerNode(Node):
         g = self.ctrl.gains
         values: dict[str, object] = {
             "state": state,
+            "walk_start_s": "n/a" if self.ctrl.walk_start is None else f"{self.ctrl.walk_start:.6f}",
             "reason": (self._fault_reason or st.last_reason) if state in ("FAULT", "FALLEN") else "",
             "last_fault": st.last_reason,
             "ticks": self._ticks,

@@ -85,6 +85,9 @@ TOPIC_ZMP_REFERENCE: Final = TopicSpec(
 TOPIC_DIAGNOSTICS: Final = TopicSpec("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE)
 # anyone -> planner (issue #14; not in ALL_TOPICS: nothing records or must publish it)
 TOPIC_GOAL_POSE: Final = TopicSpec("/goal_pose", "geometry_msgs/msg/PoseStamped", QOS_STATE, FRAME_ODOM)
+# anyone -> planner (issue #14): velocity command in base_link (TwistStamped; the planner's
+# cmd_vel_stamped:=false takes geometry_msgs/Twist); not in ALL_TOPICS either
+TOPIC_CMD_VEL: Final = TopicSpec("/cmd_vel", "geometry_msgs/msg/TwistStamped", QOS_STATE, FRAME_BASE)
 # the controller's trunk state estimate (heeltoe_controller.estimator), odom -> base_link
 TOPIC_CONTROLLER_ODOM: Final = TopicSpec("/heeltoe_controller/odom", "nav_msgs/msg/Odometry", QOS_STATE, FRAME_ODOM)
 

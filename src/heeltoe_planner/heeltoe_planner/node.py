@@ -36,7 +36,7 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -61,7 +61,9 @@ from heeltoe_msgs_py.base_node import (
 )
 from heeltoe_msgs_py.contract import (
     JOINT_NAMES,
+    NODE_CONTROLLER,
     NODE_PLANNER,
+    TOPIC_CMD_VEL,
     TOPIC_DIAGNOSTICS,
     TOPIC_GOAL_POSE,
     TOPIC_PLAN_COM,
@@ -85,6 +87,8 @@ EXTRA_RANGES = {
 }
 MODEL_OPTIONS = ("whole_body_iterations", "rest_correction")  # the trunk model (0 / false: the thesis')
 PLAN_FIELDS = (*WALK_FIELDS, *EXTRA_RANGES, *MODEL_OPTIONS)
+ONLINE_PERIOD = 0.05  # [s] node clock: how often the online walk checks whether to plan (issue #14)
+PLANS_KEPT = 8  # published plans remembered by sequence number (the controller may run an older one)
 
 
 def plan_messages(
@@ -151,6 +155,22 @@ class PlannerNode(Node):
             str(default_robot_config_path()),
             string_descriptor("robot description YAML (read-only)", read_only=True),
         )
+        # online walking (issue #14): /cmd_vel, receding horizon
+        from heeltoe_planner.commands import CMD_VEL_TIMEOUT
+        from heeltoe_planner.online import HORIZON_STEPS, LEAD_TIME
+
+        self.declare_parameter("cmd_vel_stamped", True, bool_descriptor(
+            "/cmd_vel is geometry_msgs/TwistStamped (false: geometry_msgs/Twist, stamped on receipt; read-only)",
+            read_only=True))
+        self.declare_parameter("cmd_vel_timeout", CMD_VEL_TIMEOUT, float_descriptor(
+            "a velocity command older than this counts as zero (the robot finishes its step and stands) [s]", 0.01, 10.0))
+        self.declare_parameter("horizon_steps", HORIZON_STEPS, int_descriptor(
+            "footsteps of a velocity command planned ahead of each splice (then the steps to rest)", 1, 20))
+        self.declare_parameter("replan_lead_time", LEAD_TIME, float_descriptor(
+            "a plan update splices in at the first step boundary at least this far ahead of the walk [s]", 0.0, 5.0))
+        self.declare_parameter("initial_plan", True, bool_descriptor(
+            "publish the fixed walk of the parameters at start (false: nothing until a command or goal; read-only)",
+            read_only=True))
 
     def _set_up(self) -> None:
         """The rest of the start-up: kinematics, publishers, the first plan, the worker."""
@@ -184,10 +204,44 @@ class PlannerNode(Node):
         self._last_goal_refusal = ""
 
         params, extra = self._current({})  # raises (node exits with the reason) if the start values are bad
-        self._pending = (params, extra)
+        self._pending = (params, extra) if self.get_parameter("initial_plan").value else None
+        # online walking (issue #14): the plans published by sequence number and what each was for,
+        # the controller's view (state, walk start, the plan it runs), the command
+        from heeltoe_planner.online import Intent, RecedingHorizon
+
+        self._Intent = Intent
+        self._rh = RecedingHorizon(
+            self.robot, horizon_steps=int(self.get_parameter("horizon_steps").value),
+            lead_time=float(self.get_parameter("replan_lead_time").value), kinematics=self.kin,
+        )
+        self._published: dict[int, tuple[Plan, Any]] = {}  # seq -> (plan, intent)
+        self._mode = "params"  # what the walk follows: params | goal | cmd
+        self._ctrl_state = ""
+        self._ctrl_walk_start: float | None = None
+        self._ctrl_seq: int | None = None
+        self._online_job: tuple[Any, ...] | None = None
+        self._awaiting: tuple[int, float] | None = None  # (seq, splice time) of the last update published
+        self._cmd: tuple[float, float, float] | None = None
+        self._cmd_stamp = 0.0  # [s] node clock
+        self._cmd_received = 0
+        self._cmd_dropped = 0
+        self._cmd_stale = 0
+        self._last_cmd_drop = ""
+        self._updates_published = 0
+        self._update_errors = 0
+        self._last_update_error = ""
+        self._replan_ms: list[float] = []
+        self._cmd_time: float | None = None  # wall time of the command the next plan answers
         self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
         self._worker.start()
         self.create_subscription(PoseStamped, TOPIC_GOAL_POSE.name, self._on_goal, qos_profile(TOPIC_GOAL_POSE))
+        if self.get_parameter("cmd_vel_stamped").value:
+            self.create_subscription(TwistStamped, TOPIC_CMD_VEL.name, self._on_cmd_vel, qos_profile(TOPIC_CMD_VEL))
+        else:
+            self.create_subscription(Twist, TOPIC_CMD_VEL.name, self._on_cmd_vel, qos_profile(TOPIC_CMD_VEL))
+        self.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS.name, self._on_diagnostics,
+                                 qos_profile(TOPIC_DIAGNOSTICS))
+        self.create_timer(ONLINE_PERIOD, self._online_check)  # node clock (sim time)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accepted)
         enforce_parameter_types(self)
@@ -239,12 +293,152 @@ class PlannerNode(Node):
         return SetParametersResult(successful=True)
 
     def _accepted(self, parameters: list[Parameter]) -> None:
+        names = {p.name for p in parameters}
+        if names & {"horizon_steps", "replan_lead_time"}:
+            with self._lock:
+                self._rh.horizon_steps = int(self.get_parameter("horizon_steps").value)
+                self._rh.lead_time = float(self.get_parameter("replan_lead_time").value)
         if not any(p.name in PLAN_FIELDS for p in parameters):
             return
         params, extra = self._current({})
+        if self._walking():  # from the next planned step: an update (_online_check); a full plan if it can't
+            self.get_logger().info("parameter change while walking: it takes effect from the next planned step")
+            return
         with self._wake:
             self._pending = (params, extra)
             self._wake.notify_all()
+
+    # ---- online walking (issue #14) -----------------------------------------------------------
+    def _walking(self) -> bool:
+        """The controller walks a plan this planner published (its /diagnostics)."""
+        with self._lock:
+            return self._ctrl_state == "WALKING" and self._ctrl_seq in self._published and self._ctrl_walk_start is not None
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if not st.name.endswith(NODE_CONTROLLER):
+                continue
+            v = {kv.key: kv.value for kv in st.values}
+            try:
+                seq = int(v["plan_seq"]) if v.get("plan_seq", "n/a") != "n/a" else None
+                t0 = float(v["walk_start_s"]) if v.get("walk_start_s", "n/a") != "n/a" else None
+            except ValueError:
+                continue
+            with self._lock:
+                self._ctrl_state = str(v.get("state", ""))
+                self._ctrl_seq, self._ctrl_walk_start = seq, t0
+
+    def _on_cmd_vel(self, msg: Any) -> None:
+        """/cmd_vel: validated (NaN, huge: dropped and counted; stale on arrival: counted, taken as zero)."""
+        from heeltoe_planner.commands import command_velocity
+
+        now = self.get_clock().now().nanoseconds * 1e-9
+        twist = msg.twist if hasattr(msg, "twist") else msg
+        stamp = now
+        if hasattr(msg, "header") and (msg.header.stamp.sec or msg.header.stamp.nanosec):
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        timeout = float(self.get_parameter("cmd_vel_timeout").value)
+        try:
+            raw = (twist.linear.x, twist.linear.y, twist.angular.z)
+            cmd = command_velocity(raw, now - stamp, timeout)
+        except PlanningError as err:
+            with self._lock:
+                self._cmd_received += 1
+                self._cmd_dropped += 1
+                self._last_cmd_drop = str(err)
+            self.get_logger().warning(f"/cmd_vel dropped: {err}", throttle_duration_sec=1.0)
+            return
+        with self._lock:
+            self._cmd_received += 1
+            if cmd == (0.0, 0.0, 0.0) and any(v != 0.0 for v in raw):
+                self._cmd_stale += 1
+                self._last_cmd_drop = f"stale: {now - stamp:.3f} s old (cmd_vel_timeout = {timeout} s)"
+            if self._cmd is None or any(abs(a - b) > 1e-9 for a, b in zip(cmd, self._cmd)):
+                self._cmd_time = time.perf_counter()
+            self._cmd, self._cmd_stamp = cmd, stamp
+            self._mode = "cmd"
+
+    def _command(self, now: float) -> tuple[float, float, float]:
+        """The velocity command in force (zero once older than cmd_vel_timeout)."""
+        timeout = float(self.get_parameter("cmd_vel_timeout").value)
+        with self._lock:
+            cmd, stamp = self._cmd, self._cmd_stamp
+        if cmd is None or now - stamp > timeout:
+            return (0.0, 0.0, 0.0)
+        return cmd
+
+    def _online_check(self) -> None:
+        """Timer (node clock): start a walk from rest, or plan the next update (receding horizon);
+        the planning itself runs on the worker thread."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        params, extra = self._current({})
+        with self._lock:
+            busy = self._online_job is not None or self._planning
+            mode, goal, state, seq, t0 = self._mode, self._goal, self._ctrl_state, self._ctrl_seq, self._ctrl_walk_start
+            entry = self._published.get(seq) if seq is not None else None
+            awaiting = self._awaiting
+        if busy:
+            return
+        cmd = self._command(now)
+        if mode == "cmd":
+            intent = self._Intent("cmd", cmd, params)
+        elif mode == "goal" and goal is not None:
+            intent = self._Intent("goal", goal, params)
+        else:
+            intent = self._Intent("params", None, params)
+        if state == "WALKING" and entry is not None and t0 is not None:
+            tau = now - t0
+            if awaiting is not None and awaiting[0] != seq and tau < awaiting[1]:
+                return  # the last update is not confirmed yet (its splice is still ahead)
+            plan, made_for = entry
+            splice = plan.summary.get("splice_time_s")
+            if self._rh.due(plan, made_for, intent, tau, None if splice is None else float(splice)):
+                job: tuple[Any, ...] = ("update", plan, tau, intent, extra)
+            else:
+                return
+        elif mode == "cmd" and state in ("IDLE", "DONE") and not self._rh_is_zero(cmd):
+            with self._lock:
+                last = self._published.get(seq) if seq is not None else None
+                newest = self._published[max(self._published)] if self._published else None
+            if state == "IDLE" and newest is not None and self._Intent("cmd", cmd, params).same(newest[1]):
+                return  # that walk is planned and waits for its start
+            # from where the last walk ended (the plan the controller ran), else the stand pose
+            feet = None if last is None else dict(last[0].gait.phases[-1].feet)
+            job = ("rest", cmd, params, extra, feet)
+        else:
+            return
+        with self._wake:
+            self._online_job = job
+            self._wake.notify_all()
+
+    @staticmethod
+    def _rh_is_zero(cmd: tuple[float, float, float]) -> bool:
+        from heeltoe_planner.online import is_zero
+
+        return is_zero(cmd)
+
+    def _plan_online(self, job: tuple[Any, ...]) -> tuple[Plan | None, Any]:
+        """Worker: an online job -> (plan or None, its intent)."""
+        from heeltoe_planner.commands import velocity_footsteps
+        from heeltoe_planner.gait import RIGHT
+        from heeltoe_planner.turning import plan_footsteps, stand_feet
+
+        if job[0] == "update":
+            _, committed, tau, intent, extra = job
+            self._rh.plan_kw = self._footstep_options(extra)
+            return self._rh.update(committed, tau, intent), intent
+        _, cmd, params, extra, feet = job
+        start = stand_feet(params) if feet is None else feet
+        steps = velocity_footsteps(start, RIGHT, cmd, params, self._rh.horizon_steps, then_rest=True, robot=self.robot)
+        if not steps:
+            return None, None
+        plan = plan_footsteps(steps, params, self.robot, start=start, kinematics=self.kin, **self._footstep_options(extra))
+        return plan, self._Intent("cmd", cmd, params)
+
+    def _footstep_options(self, extra: dict[str, Any]) -> dict[str, Any]:
+        opts = self._options(extra)
+        return {"max_foot_pitch": opts["max_foot_pitch"], "swing_height": opts["swing_height"],
+                "whole_body_iterations": opts.get("whole_body_iterations", WHOLE_BODY_ITERATIONS)}
 
     # ---- goal pose ----------------------------------------------------------------------------
     def _goal_steps(self, goal: tuple[float, float, float], params: WalkParams) -> list[Any]:
@@ -276,10 +470,13 @@ class PlannerNode(Node):
             self.get_logger().warning(f"goal refused: {reason}")
             self._publish_diagnostics()
             return
+        walking = self._walking()
         with self._wake:
             self._goals_received += 1
             self._goal = goal
-            self._pending = (params, extra)
+            self._mode = "goal"
+            if not walking:  # while walking: the goal replaces the old one at the next step (_online_check)
+                self._pending = (params, extra)
             self._wake.notify_all()
         self.get_logger().info(f"goal ({goal[0]:.3f}, {goal[1]:.3f}, {goal[2]:.3f}) accepted: planning the walk to it")
 
@@ -287,15 +484,21 @@ class PlannerNode(Node):
     def _run_worker(self) -> None:
         while True:
             with self._wake:
-                while self._pending is None and not self._stop:
+                while self._pending is None and self._online_job is None and not self._stop:
                     self._wake.wait()
                 if self._stop:
                     return
-                assert self._pending is not None
-                params, extra = self._pending
-                self._pending = None
-                self._planning = True
+                online = self._online_job
+                if online is None:
+                    assert self._pending is not None
+                    params, extra = self._pending
+                    self._pending = None
                 goal = self._goal
+                self._planning = True
+                cmd_time = self._cmd_time
+            if online is not None:
+                self._run_online(online, cmd_time)
+                continue
             try:
                 if goal is None:
                     plan = make_plan(params, self.robot, kinematics=self.kin, **self._options(extra))
@@ -319,17 +522,74 @@ class PlannerNode(Node):
                 self.get_logger().error(f"replanning failed, the old plan stays published: {err}")
                 self._publish_diagnostics()
                 continue
+            intent = self._Intent("goal", goal, params) if goal is not None else self._Intent("params", None, params)
             with self._lock:
                 if self._stop:
                     return
-                for pub, msg in zip((self.pub_traj, self.pub_zmp, self.pub_com, self.pub_markers), msgs):
-                    pub.publish(msg)
-                self._plan = plan
-                self._plans_published += 1
+                self._publish_plan(plan, msgs, seq, intent)
                 self._last_error = ""
                 self._planning = False
             self.get_logger().info(plan.summary_line())
             self._publish_diagnostics()
+
+    def _publish_plan(self, plan: Plan, msgs: Any, seq: int, intent: Any) -> None:
+        """Publish one plan's four messages (caller holds the lock) and remember it by ``seq``."""
+        for pub, msg in zip((self.pub_traj, self.pub_zmp, self.pub_com, self.pub_markers), msgs):
+            pub.publish(msg)
+        self._plan = plan
+        self._plans_published += 1
+        self._published[seq] = (plan, intent)
+        for old in sorted(self._published)[:-PLANS_KEPT]:
+            del self._published[old]
+
+    def _run_online(self, job: tuple[Any, ...], cmd_time: float | None) -> None:
+        """Worker: plan an online job and publish it (an update names its splice time)."""
+        try:
+            plan, intent = self._plan_online(job)
+            if plan is None:
+                with self._lock:
+                    if job[0] == "update":  # nothing to change: remember it was planned for this intent
+                        seq = next((k for k, v in self._published.items() if v[0] is job[1]), None)
+                        if seq is not None:
+                            self._published[seq] = (job[1], job[3])
+                    self._online_job = None
+                    self._planning = False
+                return
+            with self._lock:
+                seq = self._plans_published + 1
+            msgs = plan_messages(plan, time.time_ns(), seq)
+        except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
+            with self._lock:
+                self._update_errors += 1
+                self._last_update_error = str(err)
+                self._online_job = None
+                self._planning = False
+                if job[0] == "update":  # do not retry the same infeasible intent every period
+                    seq = next((k for k, v in self._published.items() if v[0] is job[1]), None)
+                    if seq is not None:
+                        self._published[seq] = (job[1], job[3])
+            self.get_logger().error(f"online plan failed, the robot keeps its plan: {err}")
+            if job[0] == "update" and job[3].kind == "params":
+                with self._wake:  # a change the walk can't continue with (e.g. its timing): a new walk
+                    self._pending = self._current({})
+                    self._wake.notify_all()
+            return
+        with self._lock:
+            self._publish_plan(plan, msgs, seq, intent)
+            if plan.summary.get("splice_time_s") is not None:
+                self._updates_published += 1
+                self._awaiting = (seq, float(plan.summary["splice_time_s"]))
+            if cmd_time is not None:
+                self._replan_ms.append(1e3 * (time.perf_counter() - cmd_time))
+                self._replan_ms = self._replan_ms[-200:]
+                if self._cmd_time == cmd_time:
+                    self._cmd_time = None
+            self._online_job = None
+            self._planning = False
+        splice = plan.summary.get("splice_time_s")
+        what = "from rest" if splice is None else f"update at t = {float(splice):.3f} s"
+        self.get_logger().info(f"plan {seq} ({what}, {intent.kind} {intent.value}): {plan.summary_line()}")
+        self._publish_diagnostics()
 
     # ---- diagnostics --------------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
@@ -341,6 +601,22 @@ class PlannerNode(Node):
                 self._goal, self._goals_received, self._goals_refused, self._last_goal_refusal,
             )
         values: dict[str, object] = {"plans_published": n, "refused_changes": refused, "planning": busy}
+        with self._lock:
+            rp = sorted(self._replan_ms)
+            values.update({
+                "mode": self._mode,
+                "cmd_vel": "none" if self._cmd is None else ", ".join(f"{v:.3f}" for v in self._cmd),
+                "cmd_vel_received": self._cmd_received,
+                "cmd_vel_dropped": self._cmd_dropped,
+                "cmd_vel_stale": self._cmd_stale,
+                "last_cmd_vel_drop": self._last_cmd_drop,
+                "updates_published": self._updates_published,
+                "update_errors": self._update_errors,
+                "last_update_error": self._last_update_error,
+                "controller_plan_seq": "n/a" if self._ctrl_seq is None else self._ctrl_seq,
+                "replan_ms_p50": f"{rp[len(rp) // 2]:.1f}" if rp else "n/a",
+                "replan_ms_p99": f"{rp[min(len(rp) - 1, int(0.99 * len(rp)))]:.1f}" if rp else "n/a",
+            })
         if refusal:
             values["last_refusal"] = refusal
         values.update({"goals_received": goals, "goals_refused": goals_refused})
