@@ -377,6 +377,7 @@ class PlannerNode(Node):
             mode, goal, state, seq, t0 = self._mode, self._goal, self._ctrl_state, self._ctrl_seq, self._ctrl_walk_start
             entry = self._published.get(seq) if seq is not None else None
             awaiting = self._awaiting
+            pending_update = self._published.get(awaiting[0]) if awaiting is not None else None
         if busy:
             return
         cmd = self._command(now)
@@ -388,8 +389,12 @@ class PlannerNode(Node):
             intent = self._Intent("params", None, params)
         if state == "WALKING" and entry is not None and t0 is not None:
             tau = now - t0
-            if awaiting is not None and awaiting[0] != seq and tau < awaiting[1]:
-                return  # the last update is not confirmed yet (its splice is still ahead)
+            if (awaiting is not None and seq is not None and awaiting[0] > seq and tau < awaiting[1]
+                    and pending_update is not None):
+                # the last update is not confirmed yet, its splice still ahead: continue that one
+                # (up to its splice it is the running plan; if the controller refuses it, the
+                # next update continues the running plan again)
+                entry = pending_update
             plan, made_for = entry
             splice = plan.summary.get("splice_time_s")
             if self._rh.due(plan, made_for, intent, tau, None if splice is None else float(splice)):
@@ -539,6 +544,8 @@ class PlannerNode(Node):
         self._plan = plan
         self._plans_published += 1
         self._published[seq] = (plan, intent)
+        if plan.summary.get("splice_time_s") is None:
+            self._awaiting = None  # a new walk: no update of the old one is pending
         for old in sorted(self._published)[:-PLANS_KEPT]:
             del self._published[old]
 
@@ -579,6 +586,8 @@ class PlannerNode(Node):
             if plan.summary.get("splice_time_s") is not None:
                 self._updates_published += 1
                 self._awaiting = (seq, float(plan.summary["splice_time_s"]))
+            else:
+                self._awaiting = None  # a new walk: no update of the old one is pending
             if cmd_time is not None:
                 self._replan_ms.append(1e3 * (time.perf_counter() - cmd_time))
                 self._replan_ms = self._replan_ms[-200:]

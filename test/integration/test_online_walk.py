@@ -1,0 +1,83 @@
+"""End to end (issue #14 online walking): `walk.py --cmd-vel` through the three node processes,
+lockstep and headless, no recording (the final pose and the plan-update counters come from
+summary.json's ``online`` entry: the sim's odom, the controller's and the planner's diagnostics).
+
+* in-place turn: ω_z = 0.4 rad/s from t = 3 s, zero from t = 6.5 s;
+* stop and go with a speed change: v_x 0.3 m/s, then 0.45 m/s with a turn while walking, stop,
+  stand, then turn in place, stop.
+
+In both: no fall, the walk starts without /start (autostart on the first plan), the plan updates
+are spliced in (none late would be ideal; a late one is refused and the robot walks on, so the
+test asks that most are applied), and the robot ends at rest.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _walk(tmp: Path, domain_id: int, cmds: list[str]) -> dict[str, Any]:
+    env = dict(os.environ)
+    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
+    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp)]
+    for c in cmds:
+        args += ["--cmd-vel", c]
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    summary = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())
+    walk = summary["walks"]["heel_toe"]
+    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
+    walk["_code"] = proc.returncode
+    return walk
+
+
+@pytest.fixture(scope="module")
+def turn(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
+    return _walk(tmp_path_factory.mktemp("turn"), domain_id, ["3:0,0,0.4", "6.5:0,0,0"])
+
+
+@pytest.fixture(scope="module")
+def stop_and_go(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
+    return _walk(tmp_path_factory.mktemp("stopgo"), domain_id,
+                 ["3:0.3,0,0", "5.5:0.45,0,0.2", "7.5:0,0,0", "10:0,0,0.4", "12.5:0,0,0"])
+
+
+def _ints(d: dict[str, Any], *keys: str) -> list[int]:
+    return [int(d[k]) for k in keys]
+
+
+def test_in_place_turn(turn: dict[str, Any]) -> None:
+    assert turn["ok"], turn["reason"] + turn["_stdout"]
+    assert turn["_code"] == 0
+    o = turn["online"]
+    x, y, yaw = o["final_pose"]
+    assert yaw > 0.25  # turned left (quantised: whole steps of the command, then the steps to rest)
+    assert math.hypot(x, y) < 0.1  # in place
+    received, applied, late, refused = _ints(o["controller"], "plan_updates_received", "plan_updates_applied",
+                                             "plan_updates_late", "plan_updates_refused")
+    assert applied >= 1 and applied >= received - 1 and refused == 0
+    assert int(o["planner"]["cmd_vel_dropped"]) == 0 and int(o["planner"]["update_errors"]) == 0
+
+
+def test_stop_and_go(stop_and_go: dict[str, Any]) -> None:
+    w = stop_and_go
+    assert w["ok"], w["reason"] + w["_stdout"]
+    o = w["online"]
+    x, y, yaw = o["final_pose"]
+    assert x > 0.5  # walked forward
+    assert yaw > 0.3  # the turn while walking and the one in place
+    c = o["controller"]
+    assert int(c["plans_taken"]) == 2  # two walks from rest: stopped in between, started again without /start
+    received, applied, late, refused = _ints(c, "plan_updates_received", "plan_updates_applied",
+                                             "plan_updates_late", "plan_updates_refused")
+    assert applied >= 3 and applied >= received - 2 and refused == 0
+    assert int(o["planner"]["update_errors"]) == 0
