@@ -237,3 +237,39 @@ def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignor
         pub.publish(msg)
         diag.wait_for(1, 30.0, predicate=lambda m, i=i: counts(m) == (str(i), str(i)))
     assert len(com.messages) == 1 and planner.alive()
+
+
+def test_malformed_and_stale_velocity_commands_are_dropped_and_counted(planner, probe):  # type: ignore[no-untyped-def]
+    """/cmd_vel (issue #14): NaN / inf / huge components are dropped and counted, a command older
+    than cmd_vel_timeout counts as zero (counted as stale); the node stays alive and publishes no
+    plan for them (nor for a valid command while no controller says it stands)."""
+    import math
+    import time
+
+    from geometry_msgs.msg import TwistStamped
+
+    from heeltoe_msgs_py.contract import TOPIC_CMD_VEL
+
+    com = probe.collect(TOPIC_PLAN_COM, Path)
+    com.wait_for(1, TIMEOUT)
+    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
+    pub = probe.publisher(TOPIC_CMD_VEL, TwistStamped)
+    probe.wait_for_subscribers(TOPIC_CMD_VEL.name, timeout=TIMEOUT)
+    _wait_matched(pub)
+
+    def counts(m: DiagnosticArray) -> tuple[str, str, str]:
+        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
+        v = {kv.key: kv.value for kv in st.values} if st is not None else {}
+        return v.get("cmd_vel_received", ""), v.get("cmd_vel_dropped", ""), v.get("cmd_vel_stale", "")
+
+    cases = [((math.nan, 0.0, 0.0), 0.0, (1, 1, 0)), ((0.0, math.inf, 0.0), 0.0, (2, 2, 0)),
+             ((0.0, 0.0, 1e6), 0.0, (3, 3, 0)), ((0.3, 0.0, 0.0), -10.0, (4, 3, 1)), ((0.3, 0.0, 0.0), 0.0, (5, 3, 1))]
+    for (vx, vy, wz), age, want in cases:  # one at a time: none lost in the queue
+        msg = TwistStamped()
+        stamp = time.time() + age  # the node runs on the wall clock here (use_sim_time false)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int((stamp % 1.0) * 1e9)
+        msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = vx, vy, wz
+        pub.publish(msg)
+        diag.wait_for(1, 30.0, predicate=lambda m, w=want: counts(m) == tuple(str(v) for v in w))
+    time.sleep(0.5)
+    assert len(com.messages) == 1 and planner.alive()
