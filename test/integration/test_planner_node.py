@@ -121,13 +121,22 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
     assert pid.model == "three_mass"
     bad = probe.set_parameters(NODE_PLANNER, {"lateral_omega": 40.0})
     assert not bad[0].successful and "lateral_omega = 40.0" in bad[0].reason and "π / t_ds" in bad[0].reason
-    n1 = len(col.messages)  # counted before the change: its replan may be published before the call returns
     res = probe.set_parameters(
         NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}
     )
     assert res[0].successful, res[0].reason
-    pid2 = parse_plan_id(col.wait_for(n1 + 1, TIMEOUT)[-1].header.frame_id)
-    assert pid2.model == "whole_body" and pid2.seq is not None and pid.seq is not None and pid2.seq > pid.seq
+    # the remote set_parameters sets one parameter after the other and each may replan (three_mass
+    # until whole_body_iterations is set): once the replans settle, the newest plan names
+    # whole_body, with a newer sequence number
+    import time
+
+    deadline = time.monotonic() + TIMEOUT
+    while True:
+        newest = parse_plan_id(col.messages[-1].header.frame_id)
+        if newest.model == "whole_body" and newest.seq is not None and pid.seq is not None and newest.seq > pid.seq:
+            break
+        assert time.monotonic() < deadline, [m.header.frame_id for m in col.messages]
+        time.sleep(0.05)
 
 
 def test_out_of_range_parameter_is_refused(planner, probe):  # type: ignore[no-untyped-def]
