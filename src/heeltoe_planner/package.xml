@@ -17,6 +17,7 @@
   <depend>visualization_msgs</depend>
   <depend>diagnostic_msgs</depend>
   <depend>rcl_interfaces</depend>
+  <depend>std_srvs</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <!-- pybullet and pin (Pinocchio) come from PyPI; see requirements.txt -->

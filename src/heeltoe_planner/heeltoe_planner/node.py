@@ -42,6 +42,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -63,6 +64,7 @@ from heeltoe_msgs_py.contract import (
     JOINT_NAMES,
     NODE_CONTROLLER,
     NODE_PLANNER,
+    SERVICE_START,
     TOPIC_CMD_VEL,
     TOPIC_DIAGNOSTICS,
     TOPIC_GOAL_POSE,
@@ -232,6 +234,8 @@ class PlannerNode(Node):
         self._last_update_error = ""
         self._replan_ms: list[float] = []
         self._cmd_time: float | None = None  # wall time of the command the next plan answers
+        self._start_asked: int | None = None  # the plan whose walk the planner asked the controller to start
+        self._start_client = self.create_client(Trigger, SERVICE_START)
         self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
         self._worker.start()
         self.create_subscription(PoseStamped, TOPIC_GOAL_POSE.name, self._on_goal, qos_profile(TOPIC_GOAL_POSE))
@@ -406,7 +410,14 @@ class PlannerNode(Node):
                 last = self._published.get(seq) if seq is not None else None
                 newest = self._published[max(self._published)] if self._published else None
             if state == "IDLE" and newest is not None and self._Intent("cmd", cmd, params).same(newest[1]):
-                return  # that walk is planned and waits for its start
+                # that walk is planned: once the controller holds it, ask it to start (no /start
+                # from the user; with the controller's autostart it starts by itself anyway)
+                newest_seq = max(self._published)
+                if seq == newest_seq and self._start_asked != newest_seq and self._start_client.service_is_ready():
+                    self._start_asked = newest_seq
+                    self._start_client.call_async(Trigger.Request())
+                    self.get_logger().info(f"asked the controller to start the walk of plan {newest_seq}")
+                return
             # from where the last walk ended (the plan the controller ran), else the stand pose
             feet = None if last is None else dict(last[0].gait.phases[-1].feet)
             job = ("rest", cmd, params, extra, feet)
