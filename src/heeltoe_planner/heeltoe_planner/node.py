@@ -15,6 +15,25 @@ a reset); later parameter changes replan that goal.  A malformed goal (NaN, non-
 quaternion, another frame) or one the planner can't walk is refused with the reason in the log
 and counted in ``/diagnostics`` (``goals_refused``, ``last_goal_refusal``); the plan stays.
 
+Online walking (issue #14, :mod:`heeltoe_planner.online`): ``/cmd_vel`` (geometry_msgs/
+TwistStamped in ``base_link``; ``cmd_vel_stamped:=false``: Twist, stamped on receipt) is validated
+(NaN / huge: dropped, ``cmd_vel_dropped``; older than ``cmd_vel_timeout``: zero, ``cmd_vel_stale``).
+A timer on the node clock (``ONLINE_PERIOD``) follows the controller through its ``/diagnostics``
+(``state``, ``walk_start_s``, ``plan_seq``: which of the plans published here it runs, at which
+plan time τ) and hands the worker thread one job at a time -- never the executor, never a
+control tick: from rest, a non-zero command plans ``horizon_steps`` steps of it and the steps to
+rest from where the last walk ended (published as a new plan; the planner asks
+``/heeltoe_controller/start`` once the controller holds it); while walking, an update continuing
+the running plan at its first step boundary ``replan_lead_time`` after τ
+(:mod:`heeltoe_planner.continuation`), whenever the command changed or the walk passed the last
+update's splice (the horizon recedes one step per step); a zero command gives the steps to rest.
+A goal or a parameter change while walking is planned the same way, from the next planned step
+(a change the walk can't continue with, e.g. its timing, makes a new plan the controller takes
+when the walk is done).  Every plan names its sequence number (and an update its splice time) in
+the joint trajectory's frame_id (:mod:`heeltoe_msgs_py.plan_id`); ``/diagnostics`` adds ``mode``,
+``updates_published``, ``update_errors``, ``controller_plan_seq`` and ``replan_ms_p50/_p99``
+(command received -> its plan published).
+
 Parameters: the planner's of the contract (walking parameters of :class:`WalkParams` with their
 ranges, ``heel_toe``, ``ik_method``, ``robot_config`` read-only) plus ``max_foot_pitch`` [rad]
 (limit of the toe-off / heel-strike pitch, 0 = eq. 4.1 unlimited), ``swing_height`` [m], and the
