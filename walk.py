@@ -273,6 +273,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     if args.gui:
         params.setdefault("sim", {})["gui"] = True
     cmd_vels = sorted(getattr(args, "cmd_vel", None) or [])
+    param_ats = sorted(getattr(args, "param_at", None) or [], key=lambda pa: pa[0])
+    param_log: list[list[Any]] = []
     if cmd_vels and "initial_plan" not in params.get("planner", {}):  # --cmd-vel: stand until the first command
         params.setdefault("planner", {})["initial_plan"] = False
         eff["planner"]["initial_plan"] = False
@@ -499,6 +501,10 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if not push_pub.wait_for_all_acked(timeout=Duration(seconds=10)):
                 raise WalkFailed("the sim did not acknowledge the pushes within 10 s")
         cmd_pub = None
+        if param_ats and not cmd_vels:
+            from nav_msgs.msg import Odometry
+
+            odom = probe.collect(c.TOPIC_ODOM, Odometry)
         if cmd_vels:
             from geometry_msgs.msg import TwistStamped
 
@@ -529,7 +535,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if clock.last is not None:
                 sim_t = clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
             for m in reversed(diag.messages[-10:]):
-                if cmd_vels and (pv := _diag_values(m, c.NODE_PLANNER)):
+                if (cmd_vels or param_log or param_ats) and (pv := _diag_values(m, c.NODE_PLANNER)):
                     planner_vals = pv
             for m in reversed(diag.messages[-10:]):
                 v = _diag_values(m, c.NODE_CONTROLLER)
@@ -549,6 +555,16 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             wall = time.monotonic() - started
             walk_t = max(0.0, sim_t - t_walk0)
             progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, zmp_err, state)
+            while param_ats and sim_t + 1e-9 >= param_ats[0][0]:  # --param-at: a parameter change while walking
+                t_pa, node_key, pname, pvalue = param_ats.pop(0)
+                try:
+                    res_pa = probe.set_parameters(NODES[node_key][1], {pname: pvalue})
+                    param_log.append([t_pa, sim_t, f"{node_key}.{pname}", pvalue, bool(res_pa[0].successful),
+                                      res_pa[0].reason])
+                except Exception as err:  # noqa: BLE001 - recorded; the walk goes on
+                    param_log.append([t_pa, sim_t, f"{node_key}.{pname}", pvalue, False, repr(err)])
+                if not args.quiet:
+                    print(f"[{label}] t = {sim_t:.3f} s: {node_key}.{pname} := {pvalue!r}: {param_log[-1][4:]}")
             if cmd_pub is not None:  # the command in force at this sim time, stamped with it
                 from heeltoe_msgs_py.conversions import sec_to_stamp
 
@@ -559,6 +575,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     tw.header.frame_id = c.FRAME_BASE
                     tw.twist.linear.x, tw.twist.linear.y, tw.twist.angular.z = now_cmd[-1][1:]
                     cmd_pub.publish(tw)
+            if odom is not None:
                 odom.messages[:-2] = []
             if cmd_vels and state == "DONE" and sim_t < t_cmd_end:
                 pass  # a stop between commands: the schedule goes on
@@ -628,8 +645,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)
     online: dict[str, Any] = {}
-    if cmd_vels:
+    if cmd_vels or param_log or getattr(args, "param_at", None):
         online["cmd_vel"] = [list(cv) for cv in cmd_vels]
+        online["param_at"] = param_log
         if odom is not None and odom.last is not None:
             pose = odom.last.pose.pose
             q = pose.orientation
@@ -687,6 +705,22 @@ def parse_cmd_vel(text: str) -> tuple[float, float, float, float]:
     return vals[0], vals[1], vals[2], vals[3]
 
 
+def parse_param_at(text: str) -> tuple[float, str, str, Any]:
+    """``T:node.name:=value`` -> (t, node key, name, value)."""
+    tt, _, rest = text.partition(":")
+    try:
+        t = float(tt)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param-at {text!r}: expected T:node.name:=value") from None
+    if not (math.isfinite(t) and t >= 0.0) or ":=" not in rest or "." not in rest.split(":=", 1)[0]:
+        raise argparse.ArgumentTypeError(f"--param-at {text!r}: expected T >= 0 and node.name:=value")
+    key, value = rest.split(":=", 1)
+    node, name = key.split(".", 1)
+    if node not in ALIASES:
+        raise argparse.ArgumentTypeError(f"--param-at: unknown node '{node}' (one of {sorted(set(ALIASES))})")
+    return t, ALIASES[node], name, parse_value(value)
+
+
 def parse_goal(text: str) -> tuple[float, float, float]:
     """``X,Y,YAW`` -> (x, y, yaw) [m, m, rad], finite."""
     try:
@@ -722,6 +756,10 @@ def main(argv: list[str] | None = None) -> int:
                          "command on /cmd_vel (base_link: forward, sideways [m/s], yaw rate [rad/s]) until the next; "
                          "end with a zero command: the run ends when the robot has come to rest after the last "
                          "(repeatable; the planner plans online, no comparison walks)")
+    ap.add_argument("--param-at", action="append", type=parse_param_at, metavar="T:NODE.NAME:=VALUE",
+                    help="set a node parameter at sim time T [s] of the episode, while the robot walks (e.g. "
+                         "4.5:planner.step_length:=0.45: the planner continues the walk with it from the next planned "
+                         "step; repeatable; no comparison walks)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
@@ -781,7 +819,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         main_res = run_walk(args, probe, domain_id, run_dir, "heel-toe", params, record)
         results["heel_toe"] = main_res
-        if record and not args.no_compare and args.goal is None and not args.cmd_vel:
+        if record and not args.no_compare and args.goal is None and not args.cmd_vel and not args.param_at:
             eff_ctrl = load_yaml_params(NODES["controller"][2], NODES["controller"][1])
             eff_ctrl.update(params.get("controller", {}))
             feedback = bool(eff_ctrl.get("zmp_feedback", True))

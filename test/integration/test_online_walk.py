@@ -84,3 +84,32 @@ def test_stop_and_go(stop_and_go: dict[str, Any]) -> None:
                                              "plan_updates_late", "plan_updates_refused")
     assert applied >= 3 and applied >= received - 2 and refused == 0
     assert int(o["planner"]["update_errors"]) == 0
+
+
+@pytest.fixture(scope="module")
+def step_change(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
+    """The fixed walk of the parameters (6 steps of 0.6 m), step_length set to 0.45 m while walking."""
+    tmp = tmp_path_factory.mktemp("stepchange")
+    env = dict(os.environ)
+    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
+    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), "--steps", "6",
+            "--param-at", "4.5:planner.step_length:=0.45"]
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    walk = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())["walks"]["heel_toe"]
+    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
+    return walk
+
+
+def test_step_length_change_while_walking(step_change: dict[str, Any]) -> None:
+    """Set at plan time 1.5 s, the change takes effect from the next planned step (an update at DS_2,
+    t = 2.6 s): two steps of 0.6 m, three of 0.45 m, the closing one -- the trunk ends ~2.5 m ahead
+    instead of ~3.0 m, without a fall."""
+    w = step_change
+    assert w["ok"], w["reason"] + w["_stdout"]
+    o = w["online"]
+    (t_set, _, name, value, ok, reason), = o["param_at"]
+    assert ok, reason
+    x, y, _ = o["final_pose"]
+    assert 2.3 < x < 2.7 and abs(y) < 0.1
+    c = o["controller"]
+    assert int(c["plan_updates_applied"]) == 1 and int(c["plan_updates_late"]) == 0
