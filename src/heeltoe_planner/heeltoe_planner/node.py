@@ -428,15 +428,18 @@ class PlannerNode(Node):
             with self._lock:
                 last = self._published.get(seq) if seq is not None else None
                 newest = self._published[max(self._published)] if self._published else None
-            if state == "IDLE" and newest is not None and self._Intent("cmd", cmd, params).same(newest[1]):
+            if (newest is not None and self._Intent("cmd", cmd, params).same(newest[1])
+                    and newest[0].summary.get("splice_time_s") is None):
                 # that walk is planned: once the controller holds it, ask it to start (no /start
                 # from the user; with the controller's autostart it starts by itself anyway)
                 newest_seq = max(self._published)
-                if seq == newest_seq and self._start_asked != newest_seq and self._start_client.service_is_ready():
+                if state == "IDLE" and seq == newest_seq and self._start_asked != newest_seq \
+                        and self._start_client.service_is_ready():
                     self._start_asked = newest_seq
                     self._start_client.call_async(Trigger.Request())
                     self.get_logger().info(f"asked the controller to start the walk of plan {newest_seq}")
-                return
+                if state == "IDLE" or seq != newest_seq:
+                    return  # it waits to be taken (the controller's view may lag) or started
             # from where the last walk ended (the plan the controller ran), else the stand pose
             feet = None if last is None else dict(last[0].gait.phases[-1].feet)
             job = ("rest", cmd, params, extra, feet)
