@@ -84,3 +84,16 @@ def test_bad_options_are_refused(kw, word):
 def test_bad_intent_is_refused(fixed):
     with pytest.raises(PlanningError, match="intent kind"):
         RH.update(fixed, 1.0, Intent("dance", None, P))
+
+
+def test_a_goal_while_walking_replaces_the_walk_from_the_next_step(fixed):
+    goal = (1.2, 0.3, 0.4)
+    u = RH.update(fixed, 1.0, Intent("goal", goal, P))
+    k = u.summary["splice_step"]
+    assert k == 1
+    steps = committed_footsteps(u)
+    assert steps[:k] == committed_footsteps(fixed)[:k]
+    feet, _ = feet_after(u, len(steps))
+    mid = (0.5 * (feet[LEFT].x + feet[RIGHT].x), 0.5 * (feet[LEFT].y + feet[RIGHT].y))
+    assert np.hypot(mid[0] - goal[0], mid[1] - goal[1]) < 1e-6  # the body reaches the goal exactly
+    assert feet[LEFT].yaw == pytest.approx(goal[2]) and feet[RIGHT].yaw == pytest.approx(goal[2])
