@@ -274,6 +274,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         params.setdefault("sim", {})["gui"] = True
     cmd_vels = sorted(getattr(args, "cmd_vel", None) or [])
     param_ats = sorted(getattr(args, "param_at", None) or [], key=lambda pa: pa[0])
+    goal_ats = sorted(getattr(args, "goal_at", None) or [])
+    goal_log: list[list[float]] = []
+    goal_pub = None
     param_log: list[list[Any]] = []
     if cmd_vels and "initial_plan" not in params.get("planner", {}):  # --cmd-vel: stand until the first command
         params.setdefault("planner", {})["initial_plan"] = False
@@ -501,7 +504,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if not push_pub.wait_for_all_acked(timeout=Duration(seconds=10)):
                 raise WalkFailed("the sim did not acknowledge the pushes within 10 s")
         cmd_pub = None
-        if param_ats and not cmd_vels:
+        if goal_ats:
+            from geometry_msgs.msg import PoseStamped
+
+            goal_pub = probe.publisher(c.TOPIC_GOAL_POSE, PoseStamped)
+            wait_until(lambda: goal_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /goal_pose")
+        if (param_ats or goal_ats) and not cmd_vels:
             from nav_msgs.msg import Odometry
 
             odom = probe.collect(c.TOPIC_ODOM, Odometry)
@@ -535,7 +543,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if clock.last is not None:
                 sim_t = clock.last.clock.sec + 1e-9 * clock.last.clock.nanosec
             for m in reversed(diag.messages[-10:]):
-                if (cmd_vels or param_log or param_ats) and (pv := _diag_values(m, c.NODE_PLANNER)):
+                if (cmd_vels or param_log or param_ats or goal_ats or goal_log) and (pv := _diag_values(m, c.NODE_PLANNER)):
                     planner_vals = pv
             for m in reversed(diag.messages[-10:]):
                 v = _diag_values(m, c.NODE_CONTROLLER)
@@ -555,6 +563,17 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             wall = time.monotonic() - started
             walk_t = max(0.0, sim_t - t_walk0)
             progress.update(walk_t, walk_t / wall if wall > 0 else 0.0, zmp_err, state)
+            while goal_ats and sim_t + 1e-9 >= goal_ats[0][0]:  # --goal-at: a new goal while walking
+                t_g, gx, gy, gyaw = goal_ats.pop(0)
+                gm = PoseStamped()
+                gm.header.frame_id = c.FRAME_ODOM
+                gm.pose.position.x, gm.pose.position.y = gx, gy
+                gm.pose.orientation.z, gm.pose.orientation.w = math.sin(0.5 * gyaw), math.cos(0.5 * gyaw)
+                assert goal_pub is not None
+                goal_pub.publish(gm)
+                goal_log.append([t_g, sim_t, gx, gy, gyaw])
+                if not args.quiet:
+                    print(f"[{label}] t = {sim_t:.3f} s: goal ({gx}, {gy}, {gyaw}) published")
             while param_ats and sim_t + 1e-9 >= param_ats[0][0]:  # --param-at: a parameter change while walking
                 t_pa, node_key, pname, pvalue = param_ats.pop(0)
                 try:
@@ -645,9 +664,10 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)
     online: dict[str, Any] = {}
-    if cmd_vels or param_log or getattr(args, "param_at", None):
+    if cmd_vels or param_log or getattr(args, "param_at", None) or goal_log or getattr(args, "goal_at", None):
         online["cmd_vel"] = [list(cv) for cv in cmd_vels]
         online["param_at"] = param_log
+        online["goal_at"] = goal_log
         if odom is not None and odom.last is not None:
             pose = odom.last.pose.pose
             q = pose.orientation
@@ -721,6 +741,18 @@ def parse_param_at(text: str) -> tuple[float, str, str, Any]:
     return t, ALIASES[node], name, parse_value(value)
 
 
+def parse_goal_at(text: str) -> tuple[float, float, float, float]:
+    """``T:X,Y,YAW`` -> (t, x, y, yaw), finite, t >= 0."""
+    tt, _, rest = text.partition(":")
+    try:
+        t = float(tt)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--goal-at {text!r}: expected T:X,Y,YAW") from None
+    if not (math.isfinite(t) and t >= 0.0):
+        raise argparse.ArgumentTypeError(f"--goal-at {text!r}: expected T >= 0")
+    return (t, *parse_goal(rest))
+
+
 def parse_goal(text: str) -> tuple[float, float, float]:
     """``X,Y,YAW`` -> (x, y, yaw) [m, m, rad], finite."""
     try:
@@ -760,6 +792,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="set a node parameter at sim time T [s] of the episode, while the robot walks (e.g. "
                          "4.5:planner.step_length:=0.45: the planner continues the walk with it from the next planned "
                          "step; repeatable; no comparison walks)")
+    ap.add_argument("--goal-at", action="append", type=parse_goal_at, metavar="T:X,Y,YAW",
+                    help="publish this goal pose on /goal_pose at sim time T [s] of the episode, while the robot walks "
+                         "(it replaces the walk from the next planned step; repeatable; no comparison walks)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
@@ -819,7 +854,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         main_res = run_walk(args, probe, domain_id, run_dir, "heel-toe", params, record)
         results["heel_toe"] = main_res
-        if record and not args.no_compare and args.goal is None and not args.cmd_vel and not args.param_at:
+        if record and not args.no_compare and args.goal is None and not (args.cmd_vel or args.param_at or args.goal_at):
             eff_ctrl = load_yaml_params(NODES["controller"][2], NODES["controller"][1])
             eff_ctrl.update(params.get("controller", {}))
             feedback = bool(eff_ctrl.get("zmp_feedback", True))

@@ -113,3 +113,31 @@ def test_step_length_change_while_walking(step_change: dict[str, Any]) -> None:
     assert 2.3 < x < 2.7 and abs(y) < 0.1
     c = o["controller"]
     assert int(c["plan_updates_applied"]) == 1 and int(c["plan_updates_late"]) == 0
+
+
+@pytest.fixture(scope="module")
+def goal_change(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
+    """--goal 1,0,0, then at t = 4.5 s (plan time 1.5 s) a goal 90° to the left: (1, 1, π/2)."""
+    tmp = tmp_path_factory.mktemp("goalchange")
+    env = dict(os.environ)
+    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
+    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), "--goal", "1,0,0",
+            "--goal-at", f"4.5:1,1,{math.pi / 2}"]
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    walk = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())["walks"]["heel_toe"]
+    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
+    return walk
+
+
+def test_a_new_goal_while_walking_is_reached(goal_change: dict[str, Any]) -> None:
+    """The new goal replaces the walk from the next planned step (one update); the robot ends
+    within 5 cm of it (its trunk: ~3 cm behind the feet's midpoint in the balanced stance) and
+    within 5° of its heading (measured: 3.2 cm, 0.002°)."""
+    w = goal_change
+    assert w["ok"], w["reason"] + w["_stdout"]
+    o = w["online"]
+    x, y, yaw = o["final_pose"]
+    assert math.hypot(x - 1.0, y - 1.0) < 0.05
+    assert abs(yaw - math.pi / 2) < math.radians(5.0)
+    c = o["controller"]
+    assert int(c["plan_updates_applied"]) == 1 and int(c["plan_updates_late"]) == 0
