@@ -18,6 +18,7 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_ZMP,
 )
 from heeltoe_msgs_py.conversions import joint_trajectory_to_arrays, path_to_arrays
+from heeltoe_msgs_py.plan_id import parse_plan_id
 
 TOPICS = (
     (TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory),
@@ -64,7 +65,11 @@ def test_latched_plan_topics(planner, probe):  # type: ignore[no-untyped-def]
     traj = msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name]
     t, q, dq = joint_trajectory_to_arrays(traj)
     assert list(traj.joint_names) == list(JOINT_NAMES) and dq is not None
-    assert traj.header.frame_id == "whole_body"  # the trunk model of the plan (whole_body_iterations > 0)
+    # the plan's identity (heeltoe_msgs_py.plan_id): the trunk model (whole_body_iterations > 0)
+    # first, then the sequence number; a plan from rest has no splice time
+    assert traj.header.frame_id.split(";")[0] == "whole_body"
+    pid = parse_plan_id(traj.header.frame_id)
+    assert pid.model == "whole_body" and pid.seq is not None and pid.seq >= 1 and pid.splice_time is None
     assert abs(t[-1] - (0.7 + 4 * 1.0 + 0.8)) < 1e-6 and abs(t[1] - t[0] - 0.005) < 1e-9
     tz, zmp, _ = path_to_arrays(msgs[TOPIC_PLAN_ZMP.name])
     tc, com, quat = path_to_arrays(msgs[TOPIC_PLAN_COM.name])
@@ -112,16 +117,26 @@ def test_thesis_trunk_model_is_published_and_named(planner, probe):  # type: ign
     )
     assert res[0].successful, res[0].reason
     msg = col.wait_for(n0 + 1, TIMEOUT)[-1]
-    assert msg.header.frame_id == "three_mass"
+    pid = parse_plan_id(msg.header.frame_id)
+    assert pid.model == "three_mass"
     bad = probe.set_parameters(NODE_PLANNER, {"lateral_omega": 40.0})
     assert not bad[0].successful and "lateral_omega = 40.0" in bad[0].reason and "π / t_ds" in bad[0].reason
-    n1 = len(col.messages)  # counted before the change: its replan may be published before the call returns
-    # atomically: set one by one, the planner replans after each value (a three_mass plan first)
     res = probe.set_parameters(
         NODE_PLANNER, {"whole_body_iterations": 3, "rest_correction": True, "lateral_omega": 0.0}, atomic=True
     )
     assert res[0].successful, res[0].reason
-    assert col.wait_for(n1 + 1, TIMEOUT)[-1].header.frame_id == "whole_body"
+    # set atomically: one replan (set one after the other, each may replan: three_mass until
+    # whole_body_iterations is set); either way, once the replans settle, the newest plan names
+    # whole_body, with a newer sequence number
+    import time
+
+    deadline = time.monotonic() + TIMEOUT
+    while True:
+        newest = parse_plan_id(col.messages[-1].header.frame_id)
+        if newest.model == "whole_body" and newest.seq is not None and pid.seq is not None and newest.seq > pid.seq:
+            break
+        assert time.monotonic() < deadline, [m.header.frame_id for m in col.messages]
+        time.sleep(0.05)
 
 
 def test_out_of_range_parameter_is_refused(planner, probe):  # type: ignore[no-untyped-def]
@@ -230,4 +245,40 @@ def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignor
         msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = qx, qy, qz, qw
         pub.publish(msg)
         diag.wait_for(1, 30.0, predicate=lambda m, i=i: counts(m) == (str(i), str(i)))
+    assert len(com.messages) == 1 and planner.alive()
+
+
+def test_malformed_and_stale_velocity_commands_are_dropped_and_counted(planner, probe):  # type: ignore[no-untyped-def]
+    """/cmd_vel (issue #14): NaN / inf / huge components are dropped and counted, a command older
+    than cmd_vel_timeout counts as zero (counted as stale); the node stays alive and publishes no
+    plan for them (nor for a valid command while no controller says it stands)."""
+    import math
+    import time
+
+    from geometry_msgs.msg import TwistStamped
+
+    from heeltoe_msgs_py.contract import TOPIC_CMD_VEL
+
+    com = probe.collect(TOPIC_PLAN_COM, Path)
+    com.wait_for(1, TIMEOUT)
+    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
+    pub = probe.publisher(TOPIC_CMD_VEL, TwistStamped)
+    probe.wait_for_subscribers(TOPIC_CMD_VEL.name, timeout=TIMEOUT)
+    _wait_matched(pub)
+
+    def counts(m: DiagnosticArray) -> tuple[str, str, str]:
+        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
+        v = {kv.key: kv.value for kv in st.values} if st is not None else {}
+        return v.get("cmd_vel_received", ""), v.get("cmd_vel_dropped", ""), v.get("cmd_vel_stale", "")
+
+    cases = [((math.nan, 0.0, 0.0), 0.0, (1, 1, 0)), ((0.0, math.inf, 0.0), 0.0, (2, 2, 0)),
+             ((0.0, 0.0, 1e6), 0.0, (3, 3, 0)), ((0.3, 0.0, 0.0), -10.0, (4, 3, 1)), ((0.3, 0.0, 0.0), 0.0, (5, 3, 1))]
+    for (vx, vy, wz), age, want in cases:  # one at a time: none lost in the queue
+        msg = TwistStamped()
+        stamp = time.time() + age  # the node runs on the wall clock here (use_sim_time false)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int((stamp % 1.0) * 1e9)
+        msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = vx, vy, wz
+        pub.publish(msg)
+        diag.wait_for(1, 30.0, predicate=lambda m, w=want: counts(m) == tuple(str(v) for v in w))
+    time.sleep(0.5)
     assert len(com.messages) == 1 and planner.alive()

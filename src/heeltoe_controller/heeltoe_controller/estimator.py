@@ -95,7 +95,7 @@ V3 = tuple[float, float, float]
 
 
 def _m9(R: np.ndarray) -> M9:
-    return tuple(R.ravel().tolist())  # type: ignore[return-value]
+    return tuple(R.ravel().tolist())
 
 
 def _mul(A: M9, B: M9) -> M9:
@@ -207,7 +207,7 @@ class TrunkEstimator:
         legs: list[Leg] = []
         for i, side in enumerate(SIDES):
             Rs, ps = self._fk(side, np.asarray(q[6 * i : 6 * i + 6]))
-            legs.append((_m9(Rs), tuple(ps.tolist())))  # type: ignore[arg-type]
+            legs.append((_m9(Rs), tuple(ps.tolist())))
         fz = (float(obs.wrench_l.force[2]), float(obs.wrench_r.force[2]))
         if self._R9 is None:
             # odom as the sim defines it: the IMU's yaw at the start removed, soles' midpoint at 0
@@ -234,8 +234,8 @@ class TrunkEstimator:
         R_prev, legs_prev = self._prev
         px, py, pz = self._p3
         for i in range(2):
-            a = self._anchor[i]
-            if a is None or fz[i] <= self.contact_force:
+            anchor = self._anchor[i]
+            if anchor is None or fz[i] <= self.contact_force:
                 continue
             # the pivot anchored so far (if the other edge has just become the lower one, this
             # tick still uses the old: it was still one tick ago; re-anchored below)
@@ -249,9 +249,9 @@ class TrunkEstimator:
                 ny += f * (py + was[1] - now[1])
                 nz += f * (pz + was[2] - now[2])
             else:
-                nx += f * (a[0] - now[0])
-                ny += f * (a[1] - now[1])
-                nz += f * (a[2] - now[2])
+                nx += f * (anchor[0] - now[0])
+                ny += f * (anchor[1] - now[1])
+                nz += f * (anchor[2] - now[2])
             den += f
         p_old = self._p3
         if den > 0.0:
