@@ -29,4 +29,7 @@ heeltoe_controller:
     approach_time: 1.0          # [s] IDLE: smooth move from the measured pose to the plan's first sample
     autostart: false
     sensor_timeout: 0.05      # [s] sim time
+    # no ground truth in the loop (issue #16): IMU + contact-aided leg odometry
+    # (heeltoe_controller.estimator); `odom` (the sim's ground truth) stays an option
+    trunk_state_source: estimator
     contact_force_threshold: 20.0  # [N]

@@ -8,3 +8,6 @@ heeltoe_sim:
     gui: false
     push_duration: 0.1        # [s]
     stand_height: 0.55        # [m] = the planner's trunk_height (walk.py keeps them equal)
+    # the nominal sensor noise (issue #16; levels: README "Sensor models, model mismatch, engines");
+    # the node's own default is ideal sensors (custom, all levels 0)
+    sensor_profile: nominal

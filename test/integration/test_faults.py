@@ -686,18 +686,30 @@ def test_a_plan_arriving_during_a_fault_mid_walk_waits_for_the_end_of_the_walk(w
 def test_a_plan_arriving_while_fallen_does_not_change_the_held_command(walking_controller: WalkingController) -> None:
     """Walking, the trunk pitched 20 deg (> fall_tilt 15 deg) in odom and IMU: the controller
     latches FALLEN and holds its last command at rest; a new plan published then does not change
-    the held command (nor the state)."""
+    the held command (nor the state).
+
+    The IMU is consistent with the fall: its gyro reads the 20 deg rotation during the tick in
+    which it happens (then 0).  (Once it read 0 throughout, which only ground truth could ignore:
+    the trunk state estimator, the shipped ``trunk_state_source``, propagates its orientation
+    with the gyro and is pulled to the IMU's orientation output with tau = 0.1 s, so a
+    jump the gyro never saw crossed 15 deg only ~28 ticks later, and the held command was that
+    later one, not the last before the fall.)"""
     from heeltoe_msgs_py.conversions import quat_from_pitch
 
     wc = walking_controller
     sim = wc.sim
-    tilted = quat_from_pitch(math.radians(20.0))
+    pitch = math.radians(20.0)
+    tilted = quat_from_pitch(pitch)
+    t_fall: list[float] = []  # the stamp of the first tilted tick
 
     def message(key: str, t: float) -> Any:
         if key == "odom":
             return arrays_to_odometry(t, [0.0, 0.0, 0.55], tilted, [0, 0, 0], [0, 0, 0])
         if key == "imu":
-            return arrays_to_imu(t, tilted, [0, 0, 0], [0, 0, 9.81])
+            if not t_fall:
+                t_fall.append(t)
+            rate = pitch / CTRL_DT if abs(t - t_fall[0]) < 1e-9 else 0.0  # about base_link y
+            return arrays_to_imu(t, tilted, [0, rate, 0], [0, 0, 9.81])
         return FakeSim.message(sim, key, t)
 
     sim.message = message  # type: ignore[method-assign]  # the robot has fallen over
