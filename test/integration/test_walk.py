@@ -79,7 +79,8 @@ def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> No
     assert (run_dir / "walk.gif").stat().st_size > 10_000
     data = read_bag(run_dir / "walk.mcap")
     # nothing pushes this walk; the trunk estimate is published only when the estimator is the
-    # controller's trunk state source (test_realism_walk checks it there)
+    # controller's trunk state source (config/controller.yaml's default since issue #16; not
+    # required here, so that an odom walk passes too: test_realism_walk checks it)
     unsent = ("/heeltoe_sim/push", "/heeltoe_controller/odom")
     missing = [t.name for t in ALL_TOPICS if t.name not in unsent and not data.get(t.name)]
     assert not missing, f"bag lacks {missing}"
