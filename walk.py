@@ -493,7 +493,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
 
             goal_pub = probe.publisher(c.TOPIC_GOAL_POSE, PoseStamped)
             wait_until(lambda: goal_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /goal_pose")
-        if (param_ats or goal_ats) and not cmd_vels:
+        if (param_ats or goal_ats or goal is not None) and not cmd_vels:
             from nav_msgs.msg import Odometry
 
             odom = probe.collect(c.TOPIC_ODOM, Odometry)
@@ -522,6 +522,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         deadline_wall = time.monotonic() + args.timeout
         started = time.monotonic()
         t_walk0 = float(eff["controller"].get("start_delay", SETTLE_S))
+        await_walk = False  # a --goal-at published at rest: its walk has not started yet
         while True:
             check_alive()
             if clock.last is not None:
@@ -556,6 +557,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 assert goal_pub is not None
                 goal_pub.publish(gm)
                 goal_log.append([t_g, sim_t, gx, gy, gyaw])
+                if state == "DONE":  # at rest after a walk: the planner walks from there (a new walk)
+                    await_walk = True
                 if not args.quiet:
                     print(f"[{label}] t = {sim_t:.3f} s: goal ({gx}, {gy}, {gyaw}) published")
             while param_ats and sim_t + 1e-9 >= param_ats[0][0]:  # --param-at: a parameter change while walking
@@ -580,8 +583,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     cmd_pub.publish(tw)
             if odom is not None:
                 odom.messages[:-2] = []
+            if state == "WALKING":
+                await_walk = False
             if cmd_vels and state == "DONE" and sim_t < t_cmd_end:
                 pass  # a stop between commands: the schedule goes on
+            elif state == "DONE" and (goal_ats or await_walk):
+                pass  # at rest between goals: the next goal (or the walk to the last one) is still to come
             elif state == "DONE":
                 ok, reason = True, (f"walked {n_steps} steps in {sim_t:.2f} s sim time" if not cmd_vels else
                                     f"walked the {len(cmd_vels)} velocity commands in {sim_t:.2f} s sim time")

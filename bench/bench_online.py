@@ -11,10 +11,37 @@
   (``shorter``) or a turn (v_x 0.3 m/s, ω_z 0.3 rad/s: ``turn``); ``online.fixed_plan_max_step_rad``:
   the fixed plan's own largest sample-to-sample change (the acceptance bound);
   ``online.<case>.fell`` (0/1) and ``online.<case>.zmp_rms_{x,y}_mm``.
+
+**Through the nodes** (:func:`node_walks`): the issue's long walks, each one ``walk.py``
+subprocess (the three node processes, lockstep, headless, recorded; each its own ROS domain,
+two at a time), the path figures from the recorded odom (:mod:`heeltoe_sim.path_tracking`):
+
+* ``turn``: ω_z = 0.2 rad/s from t = 3 s to 16 s (the schedule that turns ~90°; yaw per step
+  is limited to max_step_yaw / 2 = 0.2 rad) -> ``online.turn_heading_error_deg`` (vs π/2);
+* ``circle``: v_x = ω_z = 0.2 (radius 1 m commanded) from 3 s to 51 s ->
+  ``online.circle_radius_error_m`` (Kåsa fit of the trunk path while walking, vs 1 m),
+  ``online.circle.swept_deg``;
+* ``sidestep``: v_y = 0.1 m/s from 3 s to 12 s -> ``online.sidestep_error_m`` (vs (0, 0.5));
+* ``square``: ``--goal 2,0,0`` then at rest ``--goal-at`` (2, 2, π/2), (0, 2, π), (0, 0, -π/2)
+  -> ``online.square_error_m`` (final position vs the start), the corner errors;
+* ``goal``: ``--goal 2,0,0``, at rest (t = 11 s) the pose 90° to the left (2, 0, π/2) ->
+  ``online.goal_error_m`` / ``online.goal_heading_error_deg`` (the first goal: the pose at rest
+  when the second is published), ``online.goal.final_*`` for the second.
+
+Per walk ``online.<walk>.{ok,fell,zmp_rms_x_mm,zmp_rms_y_mm,zmp_inside_pct,final_pose,
+max_cmd_step_rad,wall_s}`` (ZMP figures over the whole walk: first WALKING to the end of the
+recording); ``online.splice_jump_rad``: the largest tick-to-tick change of any joint command in
+any of these walks (it bounds every splice's jump; vs ``online.fixed_plan_max_step_rad``);
+``online.replan_ms_p50`` / ``_p99``: the planner's own diagnostics (command received -> plan
+published, including the wait for the worker), median of the walks' p50 and largest p99.
 """
 
 from __future__ import annotations
 
+import json
+import math
+import os
+import subprocess
 import sys
 import time
 from dataclasses import replace
@@ -26,7 +53,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run() -> dict[str, Any]:
+def run(in_process: bool = True, nodes: bool = True) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if in_process:
+        out.update(run_in_process())
+    if nodes:
+        out.update(node_walks())
+    return out
+
+
+def run_in_process() -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "tools"))
     import closed_loop  # type: ignore[import-not-found]
 
@@ -78,4 +114,163 @@ def run() -> dict[str, Any]:
         out[f"online.{case}.applied"] = int(bool(done.get("ok")))
         out[f"online.{case}.fell"] = int(res["fell_at"] is not None)
         out[f"online.{case}.zmp_rms_x_mm"], out[f"online.{case}.zmp_rms_y_mm"] = res["zmp_rms_mm"]
+    return out
+
+
+HALF_PI = math.pi / 2
+# name -> (walk.py arguments, what the figures compare with)
+NODE_WALKS: dict[str, list[str]] = {
+    "turn": ["--cmd-vel", "3:0,0,0.2", "--cmd-vel", "16:0,0,0"],
+    "circle": ["--cmd-vel", "3:0.2,0,0.2", "--cmd-vel", "51:0,0,0"],
+    "sidestep": ["--cmd-vel", "3:0,0.1,0", "--cmd-vel", "12:0,0,0"],
+    "square": ["--goal", "2,0,0", "--goal-at", f"11:2,2,{HALF_PI}", "--goal-at", f"27:0,2,{math.pi}",
+               "--goal-at", f"43:0,0,{-HALF_PI}"],
+    "goal": ["--goal", "2,0,0", "--goal-at", f"11:2,0,{HALF_PI}"],
+}
+CIRCLE_RADIUS = 1.0  # [m] v_x / ω_z of the circle walk
+SIDESTEP_TARGET = (0.0, 0.5, 0.0)
+TURN_TARGET = (0.0, 0.0, HALF_PI)
+
+
+def _walk_subprocess(name: str, args: list[str], out_dir: Path) -> dict[str, Any]:
+    """One walk.py run (its own ROS domain: walk.py reserves one); its summary's main walk."""
+    cmd = [sys.executable, str(ROOT / "walk.py"), "--no-gif", "--quiet", "--timeout", "900", "--out", str(out_dir), *args]
+    env = {k: v for k, v in os.environ.items() if k != "HEELTOE_DOMAIN_ID"}
+    t0 = time.monotonic()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1200, cwd=ROOT)
+    wall = time.monotonic() - t0
+    try:
+        summary = json.loads(((out_dir / "latest").resolve() / "summary.json").read_text())
+        walk = summary["walks"]["heel_toe"]
+    except (OSError, KeyError, ValueError) as err:
+        return {"ok": False, "reason": f"no summary ({err}): {proc.stderr[-300:]}", "_wall": wall}
+    walk["_wall"] = wall
+    walk["_code"] = proc.returncode
+    return walk
+
+
+def _odom_path(bag: str) -> dict[str, Any]:
+    """Trunk path (t, x, y, yaw), joint commands and the first WALKING time from a walk's bag."""
+    from heeltoe_msgs_py import diagnostics as dg
+    from heeltoe_msgs_py.contract import NODE_CONTROLLER
+    from heeltoe_sim.metrics import load_walk_data
+
+    d = load_walk_data(bag)
+    q = d.base_quat
+    yaw = np.arctan2(2.0 * (q[:, 3] * q[:, 2] + q[:, 0] * q[:, 1]), 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2))
+    t_walk = next((float(e["t"]) for e in d.diagnostics
+                   if NODE_CONTROLLER in e["name"] and e["values"].get(dg.STATE) == "WALKING"), None)
+    return {"data": d, "path": np.column_stack([d.odom_t, d.base_pos[:, 0], d.base_pos[:, 1], yaw]), "t_walk": t_walk}
+
+
+def _whole_walk_metrics(d: Any, t_walk: float | None) -> dict[str, Any]:
+    """ZMP figures over the whole online walk (every plan, the stops between walks): the metrics'
+    window is the plan's duration from its start, which for an online walk is the last plan's."""
+    from dataclasses import replace as dc_replace
+
+    from heeltoe_sim.metrics import analyse_walk
+
+    t0 = float(d.odom_t[0]) if t_walk is None else t_walk
+    bare = dc_replace(d, plan_com_t=np.zeros(0), plan_traj_t=np.zeros(0), plan_zmp_t=np.zeros(0))
+    a = analyse_walk(bare, {"walk_start_time": t0, "n_steps": 0, "start_time": 0.0,
+                            "end_time": max(0.1, float(d.odom_t[-1]) - t0)})
+    return a.metrics
+
+
+def _pose_at(path: np.ndarray, t: float) -> list[float]:
+    k = int(np.clip(np.searchsorted(path[:, 0], t), 0, len(path) - 1))
+    return path[k, 1:].tolist()
+
+
+def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[str, Any]:
+    """The issue's long walks through the nodes (module docstring)."""
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    from heeltoe_sim.path_tracking import fit_circle, pose_error, swept_yaw
+
+    names = tuple(NODE_WALKS) if names is None else names
+    base = Path(tempfile.mkdtemp(prefix="heeltoe-bench-online-"))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {n: pool.submit(_walk_subprocess, n, NODE_WALKS[n], base / n) for n in names}
+        walks = {n: f.result() for n, f in futures.items()}
+    out: dict[str, Any] = {"online.node_walks_dir": str(base)}
+    jumps, p50s, p99s = [], [], []
+    for n, w in walks.items():
+        key = f"online.{n}"
+        out[f"{key}.ok"] = int(bool(w.get("ok")))
+        out[f"{key}.wall_s"] = round(float(w.get("_wall", 0.0)), 1)
+        if not w.get("ok"):
+            out[f"{key}.reason"] = str(w.get("reason", ""))[:300]
+        bag = w.get("bag")
+        if not bag or not Path(bag).exists():
+            out[f"{key}.fell"] = int("fell" in str(w.get("reason", "")))
+            continue
+        try:
+            rec = _odom_path(bag)
+            m = _whole_walk_metrics(rec["data"], rec["t_walk"])
+        except Exception as err:  # noqa: BLE001 - a failed analysis must not hide the other walks
+            out[f"{key}.analysis_error"] = repr(err)[:300]
+            continue
+        path, d = rec["path"], rec["data"]
+        out[f"{key}.fell"] = int(bool(m.get("fell")) or "fell" in str(w.get("reason", "")))
+        out[f"{key}.zmp_rms_x_mm"] = round(float(m["zmp_rms_x_mm"]), 2)
+        out[f"{key}.zmp_rms_y_mm"] = round(float(m["zmp_rms_y_mm"]), 2)
+        out[f"{key}.zmp_inside_pct"] = round(100.0 * float(m["zmp_inside_fraction"]), 2)
+        out[f"{key}.toe_off_max_deg"] = round(float(m.get("toe_off_max_deg") or 0.0), 2)
+        out[f"{key}.heel_strike_max_deg"] = round(float(m.get("heel_strike_max_deg") or 0.0), 2)
+        final = path[-1, 1:].tolist()
+        out[f"{key}.final_pose"] = [round(v, 4) for v in final]
+        if len(d.q_cmd) > 1:
+            step = float(np.max(np.abs(np.diff(d.q_cmd, axis=0))))
+            out[f"{key}.max_cmd_step_rad"] = round(step, 4)
+            jumps.append(step)
+        pl = (w.get("online") or {}).get("planner") or {}
+        for src, dst in (("replan_ms_p50", p50s), ("replan_ms_p99", p99s)):
+            try:
+                dst.append(float(pl[src]))
+                out[f"{key}.{src}"] = float(pl[src])
+            except (KeyError, TypeError, ValueError):
+                pass
+        if n == "turn":
+            e_p, e_psi = pose_error(final, TURN_TARGET)
+            out["online.turn_heading_error_deg"] = round(math.degrees(e_psi), 2)
+            out["online.turn.position_drift_m"] = round(e_p, 4)
+        elif n == "sidestep":
+            e_p, e_psi = pose_error(final, SIDESTEP_TARGET)
+            out["online.sidestep_error_m"] = round(e_p, 4)
+            out["online.sidestep.heading_error_deg"] = round(math.degrees(e_psi), 2)
+        elif n == "circle":
+            t_w = rec["t_walk"] or float(path[0, 0])
+            # the circle proper: from one step after the walk starts to the stop command
+            sel = (path[:, 0] >= t_w + 1.0) & (path[:, 0] <= 51.0)
+            cx, cy, r, rms = fit_circle(path[sel, 1:3])
+            out["online.circle_radius_error_m"] = round(abs(r - CIRCLE_RADIUS), 4)
+            out["online.circle.radius_m"] = round(r, 4)
+            out["online.circle.centre"] = [round(cx, 4), round(cy, 4)]
+            out["online.circle.fit_rms_m"] = round(rms, 4)
+            out["online.circle.swept_deg"] = round(math.degrees(swept_yaw(path[:, 3])), 1)
+        elif n in ("square", "goal"):
+            times = [float(a[1]) for a in (w.get("online") or {}).get("goal_at", [])]
+            args = NODE_WALKS[n]
+            goals = [tuple(float(v) for v in args[i + 1].split(":")[-1].split(",")) for i, a in enumerate(args)
+                     if a in ("--goal", "--goal-at")]
+            # the pose at rest when the next goal was published = the arrival at the previous goal
+            arrivals = [_pose_at(path, t) for t in times] + [final]
+            errs = [pose_error(p, g) for p, g in zip(arrivals, goals)]
+            out[f"{key}.goal_errors_m"] = [round(e[0], 4) for e in errs]
+            out[f"{key}.goal_heading_errors_deg"] = [round(math.degrees(e[1]), 2) for e in errs]
+            if n == "square":
+                out["online.square_error_m"] = round(pose_error(final, (0.0, 0.0, 0.0))[0], 4)
+            else:
+                out["online.goal_error_m"] = round(errs[0][0], 4)
+                out["online.goal_heading_error_deg"] = round(math.degrees(errs[0][1]), 2)
+                out["online.goal.final_error_m"] = round(errs[-1][0], 4)
+                out["online.goal.final_heading_error_deg"] = round(math.degrees(errs[-1][1]), 2)
+    if jumps:
+        out["online.splice_jump_rad"] = round(max(jumps), 4)
+    if p50s:
+        out["online.replan_ms_p50"] = round(float(np.median(p50s)), 1)
+    if p99s:
+        out["online.replan_ms_p99"] = round(max(p99s), 1)
     return out

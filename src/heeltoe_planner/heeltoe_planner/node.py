@@ -8,8 +8,9 @@ footprints, support polygons, ZMP), all four from the same plan, at start and af
 accepted parameter change; ``/diagnostics`` at 1 Hz (steady clock) and on every change.
 
 ``/goal_pose`` (geometry_msgs/PoseStamped in ``odom``, issue #14 foundation): a valid goal is
-planned as a footstep walk from the stand pose at the odom origin (turn towards it, walk, turn
-to its heading, stop; :mod:`heeltoe_planner.commands`, :mod:`heeltoe_planner.turning`) and
+planned as a footstep walk from where the robot stands -- the stand pose at the odom origin
+before the first walk, the last footsteps of the plan the controller ran once it is done with
+it (``DONE``) -- (turn towards it, walk, turn to its heading, stop; :mod:`heeltoe_planner.commands`, :mod:`heeltoe_planner.turning`) and
 published like any plan (the controller takes it while idle: before the walk starts or after
 a reset); later parameter changes replan that goal.  A malformed goal (NaN, non-unit or tilted
 quaternion, another frame) or one the planner can't walk is refused with the reason in the log
@@ -255,6 +256,7 @@ class PlannerNode(Node):
         self._replan_ms: list[float] = []
         self._cmd_time: float | None = None  # wall time of the command the next plan answers
         self._start_asked: int | None = None  # the plan whose walk the planner asked the controller to start
+        self._goal_start_seq: int | None = None  # a goal walk planned from where the last walk ended: to start
         self._start_client = self.create_client(Trigger, SERVICE_START)
         self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
         self._worker.start()
@@ -405,6 +407,15 @@ class PlannerNode(Node):
         if busy:
             return
         cmd = self._command(now)
+        with self._lock:
+            goal_start = self._goal_start_seq
+        if (mode == "goal" and state == "IDLE" and seq is not None and seq == goal_start
+                and self._start_asked != seq and self._start_client.service_is_ready()):
+            # a goal after a walk: the controller holds its plan; start it (as for a command)
+            self._start_asked = seq
+            self._start_client.call_async(Trigger.Request())
+            self.get_logger().info(f"asked the controller to start the walk to the goal (plan {seq})")
+            return
         if mode == "cmd":
             intent = self._Intent("cmd", cmd, params)
         elif mode == "goal" and goal is not None:
@@ -480,16 +491,31 @@ class PlannerNode(Node):
                 "whole_body_iterations": opts.get("whole_body_iterations", WHOLE_BODY_ITERATIONS)}
 
     # ---- goal pose ----------------------------------------------------------------------------
-    def _goal_steps(self, goal: tuple[float, float, float], params: WalkParams) -> list[Any]:
-        """The footsteps from the stand pose to ``goal`` (raises PlanningError if there are none)."""
+    def _rest_feet(self) -> dict[str, Any] | None:
+        """Where the robot stands between walks: the last footsteps of the plan the controller ran
+        (its ``plan_seq``) once it is done with it; None before any walk (the stand pose at the
+        odom origin) or while a walk is running."""
+        with self._lock:
+            state, seq = self._ctrl_state, self._ctrl_seq
+            entry = self._published.get(seq) if seq is not None else None
+        if state != "DONE" or entry is None:
+            return None
+        return dict(entry[0].gait.phases[-1].feet)
+
+    def _goal_steps(
+        self, goal: tuple[float, float, float], params: WalkParams, feet: dict[str, Any] | None = None
+    ) -> list[Any]:
+        """The footsteps from ``feet`` (default: the stand pose) to ``goal`` (raises PlanningError
+        if there are none)."""
         from heeltoe_planner.commands import goal_footsteps
         from heeltoe_planner.gait import RIGHT
         from heeltoe_planner.turning import check_footsteps, stand_feet
 
-        steps = goal_footsteps(stand_feet(params), RIGHT, goal, params, robot=self.robot)
+        start = stand_feet(params) if feet is None else feet
+        steps = goal_footsteps(start, RIGHT, goal, params, robot=self.robot)
         if not steps:
-            raise PlanningError(f"goal {goal} is the stand pose: no step to take")
-        check_footsteps(steps, stand_feet(params), params, self.robot)
+            raise PlanningError(f"goal {goal} is where the robot stands: no step to take")
+        check_footsteps(steps, start, params, self.robot)
         return steps
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -499,7 +525,7 @@ class PlannerNode(Node):
             p, q = msg.pose.position, msg.pose.orientation
             goal = goal_from_pose(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
             params, extra = self._current({})
-            self._goal_steps(goal, params)
+            self._goal_steps(goal, params, self._rest_feet())
         except Exception as err:  # noqa: BLE001 - PlanningError, or a planner bug: never take the node down
             reason = str(err) if isinstance(err, PlanningError) else f"planner error: {err!r}"
             with self._lock:
@@ -538,6 +564,7 @@ class PlannerNode(Node):
             if online is not None:
                 self._run_online(online, cmd_time)
                 continue
+            feet = None
             try:
                 if goal is None:
                     plan = make_plan(params, self.robot, kinematics=self.kin, **self._options(extra))
@@ -546,8 +573,9 @@ class PlannerNode(Node):
                     from heeltoe_planner.turning import plan_footsteps
 
                     opts = self._options(extra)  # the footstep planner has its own ZMP design
+                    feet = self._rest_feet()  # after a walk: from where it ended, not the origin
                     plan = plan_footsteps(
-                        self._goal_steps(goal, params), params, self.robot, kinematics=self.kin,
+                        self._goal_steps(goal, params, feet), params, self.robot, start=feet, kinematics=self.kin,
                         max_foot_pitch=opts["max_foot_pitch"], swing_height=opts["swing_height"],
                         whole_body_iterations=opts.get("whole_body_iterations", WHOLE_BODY_ITERATIONS),
                     )
@@ -566,6 +594,7 @@ class PlannerNode(Node):
                 if self._stop:
                     return
                 self._publish_plan(plan, msgs, seq, intent)
+                self._goal_start_seq = seq if goal is not None and feet is not None else None
                 self._last_error = ""
                 self._planning = False
             self.get_logger().info(plan.summary_line())
