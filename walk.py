@@ -265,6 +265,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         eff["planner"]["initial_plan"] = False
     pl = eff["planner"]
     n_steps = int(pl.get("n_steps", 12))
+    n_steps_param = n_steps  # what the nodes run with (a goal's step count may be odd: not a table 7.1 walk)
     goal = getattr(args, "goal", None)
     if goal is not None:  # --goal: the planner plans the footsteps to it (issue #14); count them here
         from heeltoe_msgs_py.robot import load_robot as _load_robot
@@ -291,7 +292,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
 
     fields = set(WalkParams.__dataclass_fields__)
     try:
-        make_plan(WalkParams(**{k: v for k, v in pl.items() if k in fields}), load_robot(), whole_body=False)
+        make_plan(WalkParams(**{**{k: v for k, v in pl.items() if k in fields}, "n_steps": n_steps_param}), load_robot(),
+                  whole_body=False)
     except PlanningError as err:
         return WalkResult(label, False, f"planner refuses the parameters: {err}", run_dir, None, 0.0, 0.0,
                           params, "not started", {}, {}, eff)
@@ -654,8 +656,11 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)
     online: dict[str, Any] = {}
-    if cmd_vels or param_log or getattr(args, "param_at", None) or goal_log or getattr(args, "goal_at", None):
+    if cmd_vels or param_log or getattr(args, "param_at", None) or goal_log or getattr(args, "goal_at", None) \
+            or goal is not None:
         online["cmd_vel"] = [list(cv) for cv in cmd_vels]
+        if goal is not None:
+            online["goal"] = list(goal)
         online["param_at"] = param_log
         online["goal_at"] = goal_log
         if odom is not None and odom.last is not None:
@@ -663,6 +668,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             q = pose.orientation
             online["final_pose"] = [pose.position.x, pose.position.y,
                                     math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))]
+        online["path_tracking"] = path_tracking(online, sim_t)
         online["controller"] = {k: ctrl_vals.get(k) for k in (
             "plan_seq", "plan_updates_received", "plan_updates_applied", "plan_updates_late", "plan_updates_refused",
             "last_update_refusal", "plans_taken")}
@@ -672,6 +678,30 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         ok, reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
     return WalkResult(label, ok, reason, run_dir, bag_path, time.monotonic() - t_wall0, sim_t, params, state,
                       ctrl_vals, codes, eff, actual, actual_error, online)
+
+
+def path_tracking(online: dict[str, Any], t_end: float) -> dict[str, Any]:
+    """summary.json's path-tracking figures of an online walk: the final pose (odom) against the
+    last goal (position [m], heading [deg]) and against the end of the integrated /cmd_vel
+    schedule (from the origin; the walk starts ~1.5 s after the first command, so this is a
+    comparison with the ideal, not a tracking error of the controller)."""
+    from heeltoe_sim.path_tracking import integrate_cmd_vel, pose_error
+
+    out: dict[str, Any] = {}
+    final = online.get("final_pose")
+    if not final:
+        return out
+    goals = ([online["goal"]] if online.get("goal") else []) + [list(g[2:5]) for g in online.get("goal_at") or []]
+    if goals:
+        e_p, e_psi = pose_error(final, goals[-1])
+        out.update(goal=[round(v, 4) for v in goals[-1]], goal_error_m=round(e_p, 4),
+                   goal_heading_error_deg=round(math.degrees(e_psi), 3))
+    if online.get("cmd_vel"):
+        end = integrate_cmd_vel(online["cmd_vel"], t_end=max(t_end, 0.0))[-1, 1:].tolist()
+        e_p, e_psi = pose_error(final, end)
+        out.update(commanded_final_pose=[round(v, 4) for v in end], commanded_error_m=round(e_p, 4),
+                   commanded_heading_error_deg=round(math.degrees(e_psi), 3))
+    return out
 
 
 def versions() -> dict[str, str]:

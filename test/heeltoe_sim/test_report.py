@@ -116,3 +116,24 @@ def test_a_bag_that_cannot_be_analysed_still_gives_a_report(tmp_path: Path) -> N
     html = out.read_text()
     assert "could not be analysed" in html and "/heeltoe_sim/odom" in html
     assert "NOT ALL CRITERIA PASS" in html and 'id="acceptance"' in html
+
+
+def test_online_walk_report_has_the_path_figure_and_tracking_table(run: dict[str, Any], tmp_path: Path) -> None:
+    """An online walk's summary (walk.py's ``online`` entry) adds the top view of commanded and
+    walked path with the rotated footprints, and the path-tracking figures; a fixed walk has neither."""
+    online = {"goal": [2.0, 0.0, 0.0], "goal_at": [[11.0, 11.02, 2.0, 2.0, 1.5708]],
+              "cmd_vel": [[3.0, 0.2, 0.0, 0.2], [6.0, 0.0, 0.0, 0.0]], "final_pose": [1.98, 1.97, 1.56],
+              "path_tracking": {"goal": [2.0, 2.0, 1.5708], "goal_error_m": 0.036, "goal_heading_error_deg": 0.6}}
+    summary = {"walks": {"heel_toe": {"online": online}}}
+    path = report.write_report(tmp_path, run["metrics"], None, run["bag"], summary, analysis=run["analysis"], render=False)
+    text = path.read_text()
+    assert 'id="fig-online-path"' in text and 'id="path-tracking"' in text and "goal_error_m" in text
+    assert len(re.findall(r"data:image/png;base64,", text)) == len(report.FIGURES) + 1
+    assert 'id="fig-online-path"' not in run["html"]
+    paths = report.commanded_paths(online, t_end=8.0)
+    assert paths["goals"].tolist() == [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 1.5708]]
+    assert paths["cmd_vel"][-1, 0] == pytest.approx(8.0) and paths["cmd_vel"][-1, 3] == pytest.approx(0.6)
+    fig = report.fig_online_path(run["analysis"], online)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert {"commanded: /cmd_vel integrated", "commanded: goal poses", "walked: trunk (odom)"} <= set(labels)
+    assert any("footprint" in lab for lab in labels)

@@ -152,6 +152,76 @@ def fig_xy(a: WalkAnalysis) -> Any:
     return fig
 
 
+def online_entry(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """The ``online`` entry of walk.py's summary (its main walk), or None for a fixed walk."""
+    walks = summary.get("walks") if isinstance(summary, Mapping) else None
+    main = walks.get("heel_toe") if isinstance(walks, Mapping) else None
+    online = main.get("online") if isinstance(main, Mapping) else summary.get("online")
+    return online if isinstance(online, Mapping) and online else None
+
+
+def commanded_paths(online: Mapping[str, Any], t_end: float) -> dict[str, np.ndarray]:
+    """The commanded paths of an online walk: ``goals`` (rows x, y, ψ: the start, then each goal
+    pose in the order given) and ``cmd_vel`` (rows t, x, y, ψ: the /cmd_vel schedule integrated
+    from the origin, :func:`heeltoe_sim.path_tracking.integrate_cmd_vel`); only those it has."""
+    from heeltoe_sim.path_tracking import goal_path, integrate_cmd_vel
+
+    out: dict[str, np.ndarray] = {}
+    goals = ([list(online["goal"])] if online.get("goal") else []) + [list(g[2:5]) for g in online.get("goal_at") or []]
+    if goals:
+        out["goals"] = goal_path((0.0, 0.0, 0.0), goals)
+    if online.get("cmd_vel"):
+        out["cmd_vel"] = integrate_cmd_vel(online["cmd_vel"], t_end=max(t_end, 0.0))
+    return out
+
+
+def fig_online_path(a: WalkAnalysis, online: Mapping[str, Any]) -> Any:
+    """Top view of an online walk: the actual footprints (at mid-contact, rotated by their yaw),
+    the commanded path (goal poses / integrated /cmd_vel) and the walked trunk path (odom)."""
+    from matplotlib.patches import Polygon
+
+    d = a.data
+    fig = _figure(8, 6.5)
+    ax = fig.add_subplot(1, 1, 1)
+    for s in SIDES:
+        first = True
+        for i0, i1 in _contact_runs(a.contact[s], d.js_t):
+            c = a.corners[s][(i0 + i1) // 2][:, :2]
+            ax.add_patch(Polygon(c, closed=True, fc=SIDE_COLOR[s], ec=SIDE_COLOR[s], alpha=0.3,
+                                 label=f"{SIDE_NAME[s]} footprint (actual, mid-contact)" if first else None))
+            first = False
+    t_end = float(d.odom_t[-1]) if d.odom_t.size else 0.0
+    paths = commanded_paths(online, t_end)
+    if "cmd_vel" in paths:
+        p = paths["cmd_vel"]
+        ax.plot(p[:, 1], p[:, 2], color="k", ls="--", lw=1.2, label="commanded: /cmd_vel integrated")
+    if "goals" in paths:
+        g = paths["goals"]
+        ax.plot(g[:, 0], g[:, 1], color="k", ls=":", lw=1.2, marker="o", ms=4, label="commanded: goal poses")
+        ax.quiver(g[1:, 0], g[1:, 1], np.cos(g[1:, 2]), np.sin(g[1:, 2]), color="k", scale=12, width=0.004)
+    if d.base_pos.size:
+        ax.plot(d.base_pos[:, 0], d.base_pos[:, 1], color="teal", lw=1.4, label="walked: trunk (odom)")
+        fin = online.get("final_pose")
+        if fin:
+            ax.quiver([fin[0]], [fin[1]], [math.cos(fin[2])], [math.sin(fin[2])], color="teal", scale=12, width=0.005)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m] (left +)")
+    ax.set_title("Online walk: commanded and walked path, footprints (odom, top view)")
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=7, ncol=2)
+    return fig
+
+
+def _path_tracking_html(online: Mapping[str, Any]) -> str:
+    pt = online.get("path_tracking") or {}
+    if not pt:
+        return '<p class="na">no path-tracking figures in the summary</p>'
+    return _table([(html.escape(str(k)), html.escape(_fmt(v) if not isinstance(v, (list, tuple))
+                                                    else ", ".join(_fmt(x) for x in v))) for k, v in pt.items()],
+                  header=("figure", "value"), raw=True)
+
+
 def _contact_runs(flag: np.ndarray, t: np.ndarray) -> list[tuple[int, int]]:
     from heeltoe_sim.metrics import _intervals
 
@@ -547,6 +617,18 @@ def write_report(
         doc = html.escape((make.__doc__ or "").strip().splitlines()[0])
         parts += [f'<h2 id="fig-{name}">{html.escape(title)}</h2>', f'<p class="small">{doc}</p>',
                   f'<img class="fig" alt="{html.escape(title)}" src="data:image/png;base64,{data}"/>']
+    online = online_entry(summary)
+    if online is not None and analysis is not None:
+        try:
+            data = base64.b64encode(_png(fig_online_path(analysis, online))).decode()
+            parts += ['<h2 id="fig-online-path">Online walk: commanded and walked path</h2>',
+                      f'<p class="small">{html.escape((fig_online_path.__doc__ or "").strip().splitlines()[0])}</p>',
+                      f'<img class="fig" alt="online path" src="data:image/png;base64,{data}"/>']
+        except Exception as err:  # noqa: BLE001 - one broken plot must not lose the report
+            _log.error("figure online_path failed: %r", err)
+            parts.append(f'<p class="fail">online path figure failed: {html.escape(repr(err))}</p>')
+    if online is not None:
+        parts += ['<h2 id="path-tracking">Path tracking</h2>', _path_tracking_html(online)]
     th = m.get("thresholds", {})
     parts.append(
         '<h2 id="definitions">Definitions</h2><p class="small">'
