@@ -22,16 +22,16 @@ two at a time), the path figures from the recorded odom (:mod:`heeltoe_sim.path_
   ``online.circle_radius_error_m`` (Kåsa fit of the trunk path while walking, vs 1 m),
   ``online.circle.swept_deg``;
 * ``sidestep``: v_y = 0.1 m/s from 3 s to 12 s -> ``online.sidestep_error_m`` (vs (0, 0.5));
-* ``square``: ``--goal 2,0,0`` then at rest ``--goal-at`` (2, 2, π/2), (0, 2, π), (0, 0, -π/2)
+* ``square``: ``--goal 2,0,0`` then at rest ``--goal-at`` (2, 2, π/2) at 11 s, (0, 2, π) at 30 s, (0, 0, -π/2) at 49 s
   -> ``online.square_error_m`` (final position vs the start), the corner errors;
 * ``goal``: ``--goal 2,0,0``, at rest (t = 11 s) the pose 90° to the left (2, 0, π/2) ->
   ``online.goal_error_m`` / ``online.goal_heading_error_deg`` (the first goal: the pose at rest
   when the second is published), ``online.goal.final_*`` for the second.
 
 Per walk ``online.<walk>.{ok,fell,zmp_rms_x_mm,zmp_rms_y_mm,zmp_inside_pct,final_pose,
-max_cmd_step_rad,wall_s}`` (ZMP figures over the whole walk: first WALKING to the end of the
+max_cmd_step_rad,recording_gaps,wall_s}`` (ZMP figures over the whole walk: first WALKING to the end of the
 recording); ``online.splice_jump_rad``: the largest tick-to-tick change of any joint command in
-any of these walks (it bounds every splice's jump; vs ``online.fixed_plan_max_step_rad``);
+any of these walks, between consecutive recorded ticks (it bounds every splice's jump; vs ``online.fixed_plan_max_step_rad``);
 ``online.replan_ms_p50`` / ``_p99``: the planner's own diagnostics (command received -> plan
 published, including the wait for the worker), median of the walks' p50 and largest p99.
 """
@@ -123,8 +123,8 @@ NODE_WALKS: dict[str, list[str]] = {
     "turn": ["--cmd-vel", "3:0,0,0.2", "--cmd-vel", "16:0,0,0"],
     "circle": ["--cmd-vel", "3:0.2,0,0.2", "--cmd-vel", "51:0,0,0"],
     "sidestep": ["--cmd-vel", "3:0,0.1,0", "--cmd-vel", "12:0,0,0"],
-    "square": ["--goal", "2,0,0", "--goal-at", f"11:2,2,{HALF_PI}", "--goal-at", f"27:0,2,{math.pi}",
-               "--goal-at", f"43:0,0,{-HALF_PI}"],
+    "square": ["--goal", "2,0,0", "--goal-at", f"11:2,2,{HALF_PI}", "--goal-at", f"30:0,2,{math.pi}",
+               "--goal-at", f"49:0,0,{-HALF_PI}"],
     "goal": ["--goal", "2,0,0", "--goal-at", f"11:2,0,{HALF_PI}"],
 }
 CIRCLE_RADIUS = 1.0  # [m] v_x / ω_z of the circle walk
@@ -182,6 +182,11 @@ def _pose_at(path: np.ndarray, t: float) -> list[float]:
     return path[k, 1:].tolist()
 
 
+def _at_rest(path: np.ndarray, t: float, window: float = 0.5, tol: float = 0.01) -> bool:
+    a, b = np.array(_pose_at(path, t - window)), np.array(_pose_at(path, t))
+    return bool(np.hypot(*(b[:2] - a[:2])) < tol)
+
+
 def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[str, Any]:
     """The issue's long walks through the nodes (module docstring)."""
     import tempfile
@@ -222,8 +227,14 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
         final = path[-1, 1:].tolist()
         out[f"{key}.final_pose"] = [round(v, 4) for v in final]
         if len(d.q_cmd) > 1:
-            step = float(np.max(np.abs(np.diff(d.q_cmd, axis=0))))
+            # tick to tick only: on a loaded machine the recorder loses commands (gaps of
+            # hundreds of ms), and a change across a gap is no jump of the controller's
+            dt = np.diff(d.cmd_t)
+            tick = float(np.median(dt))
+            consecutive = np.abs(dt - tick) <= 0.25 * tick
+            step = float(np.max(np.abs(np.diff(d.q_cmd, axis=0))[consecutive]))
             out[f"{key}.max_cmd_step_rad"] = round(step, 4)
+            out[f"{key}.recording_gaps"] = int((dt > 1.5 * tick).sum())
             jumps.append(step)
         pl = (w.get("online") or {}).get("planner") or {}
         for src, dst in (("replan_ms_p50", p50s), ("replan_ms_p99", p99s)):
@@ -255,11 +266,13 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
             args = NODE_WALKS[n]
             goals = [tuple(float(v) for v in args[i + 1].split(":")[-1].split(",")) for i, a in enumerate(args)
                      if a in ("--goal", "--goal-at")]
-            # the pose at rest when the next goal was published = the arrival at the previous goal
-            arrivals = [_pose_at(path, t) for t in times] + [final]
-            errs = [pose_error(p, g) for p, g in zip(arrivals, goals)]
-            out[f"{key}.goal_errors_m"] = [round(e[0], 4) for e in errs]
-            out[f"{key}.goal_heading_errors_deg"] = [round(math.degrees(e[1]), 2) for e in errs]
+            # the pose when the next goal was published = the arrival at the previous goal, if
+            # the robot was at rest then (trunk moved < 1 cm in the 0.5 s before); else None
+            arrivals = [_pose_at(path, t) if _at_rest(path, t) else None for t in times] + [final]
+            errs = [None if p is None else pose_error(p, g) for p, g in zip(arrivals, goals)]
+            out[f"{key}.goal_errors_m"] = [None if e is None else round(e[0], 4) for e in errs]
+            out[f"{key}.goal_heading_errors_deg"] = [None if e is None else round(math.degrees(e[1]), 2) for e in errs]
+            errs = [e if e is not None else (math.nan, math.nan) for e in errs]
             if n == "square":
                 out["online.square_error_m"] = round(pose_error(final, (0.0, 0.0, 0.0))[0], 4)
             else:

@@ -141,3 +141,31 @@ def test_a_new_goal_while_walking_is_reached(goal_change: dict[str, Any]) -> Non
     assert abs(yaw - math.pi / 2) < math.radians(5.0)
     c = o["controller"]
     assert int(c["plan_updates_applied"]) == 1 and int(c["plan_updates_late"]) == 0
+
+
+@pytest.fixture(scope="module")
+def goal_after_rest(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
+    """--goal 0.6,0,0; at rest after that walk (t = 9 s) a goal 0.6 m further: (1.2, 0, 0)."""
+    tmp = tmp_path_factory.mktemp("goalrest")
+    env = dict(os.environ)
+    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
+    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), "--goal", "0.6,0,0",
+            "--goal-at", "9:1.2,0,0"]
+    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
+    walk = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())["walks"]["heel_toe"]
+    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
+    return walk
+
+
+def test_a_goal_at_rest_is_walked_from_where_the_robot_stands(goal_after_rest: dict[str, Any]) -> None:
+    """The second goal is planned from the feet where the first walk ended, not from the odom
+    origin (that plan would walk 1.2 m from x = 0.6 and end near x = 1.8); the planner starts the
+    new walk itself (a second plan taken), and the robot ends within 5 cm of (1.2, 0)."""
+    w = goal_after_rest
+    assert w["ok"], w["reason"] + w["_stdout"]
+    o = w["online"]
+    (t_g, t_sent, *_), = o["goal_at"]
+    x, y, yaw = o["final_pose"]
+    assert math.hypot(x - 1.2, y) < 0.05 and abs(yaw) < math.radians(5.0)
+    assert int(o["controller"]["plans_taken"]) == 2
+    assert o["path_tracking"]["goal_error_m"] < 0.05

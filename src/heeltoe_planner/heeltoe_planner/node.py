@@ -256,6 +256,7 @@ class PlannerNode(Node):
         self._replan_ms: list[float] = []
         self._cmd_time: float | None = None  # wall time of the command the next plan answers
         self._start_asked: int | None = None  # the plan whose walk the planner asked the controller to start
+        self._goal_after_close: tuple[Any, Any] | None = None  # (goal, plan seq) planned from rest after a walk closed
         self._goal_start_seq: int | None = None  # a goal walk planned from where the last walk ended: to start
         self._start_client = self.create_client(Trigger, SERVICE_START)
         self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
@@ -416,6 +417,19 @@ class PlannerNode(Node):
             self._start_client.call_async(Trigger.Request())
             self.get_logger().info(f"asked the controller to start the walk to the goal (plan {seq})")
             return
+        if mode == "goal" and goal is not None and state == "DONE" and entry is not None:
+            with self._lock:
+                newest = self._published[max(self._published)] if self._published else None
+                pending = self._pending is not None
+            if (not pending and newest is not None and not self._Intent("goal", goal, params).same(newest[1])
+                    and self._goal_after_close != (goal, seq)):
+                self._goal_after_close = (goal, seq)  # once: a failing plan is not retried every period
+                # a goal that came while the walk was closing (no step left to replace): walk it
+                # from where the robot now stands
+                with self._wake:
+                    self._pending = (params, extra)
+                    self._wake.notify_all()
+                return
         if mode == "cmd":
             intent = self._Intent("cmd", cmd, params)
         elif mode == "goal" and goal is not None:
