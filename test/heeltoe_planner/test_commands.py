@@ -147,6 +147,9 @@ def test_velocity_command_validation() -> None:
     assert command_velocity((0.3, -0.1, 0.2), age=0.2) == (0.3, -0.1, 0.2)
     assert command_velocity((0.3, -0.1, 0.2), age=0.6) == (0.0, 0.0, 0.0)  # stale: counts as zero
     assert command_velocity((0.3, -0.1, 0.2), age=math.nan) == (0.0, 0.0, 0.0)
+    assert command_velocity((0.3, -0.1, 0.2), age=-0.2) == (0.3, -0.1, 0.2)  # clock skew within the timeout
+    with pytest.raises(PlanningError, match="in the future"):
+        command_velocity((0.3, -0.1, 0.2), age=-5.0)  # would never go stale
     for bad in ((math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (1e9, 0.0, 0.0), (0.0, 0.0)):
         with pytest.raises(PlanningError):
             command_velocity(bad)

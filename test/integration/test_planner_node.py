@@ -249,8 +249,8 @@ def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignor
 
 
 def test_malformed_and_stale_velocity_commands_are_dropped_and_counted(planner, probe):  # type: ignore[no-untyped-def]
-    """/cmd_vel (issue #14): NaN / inf / huge components are dropped and counted, a command older
-    than cmd_vel_timeout counts as zero (counted as stale); the node stays alive and publishes no
+    """/cmd_vel (issue #14): NaN / inf / huge components and a stamp beyond cmd_vel_timeout in the
+    future are dropped and counted, a command older than cmd_vel_timeout counts as zero (counted as stale); the node stays alive and publishes no
     plan for them (nor for a valid command while no controller says it stands)."""
     import math
     import time
@@ -272,7 +272,8 @@ def test_malformed_and_stale_velocity_commands_are_dropped_and_counted(planner, 
         return v.get("cmd_vel_received", ""), v.get("cmd_vel_dropped", ""), v.get("cmd_vel_stale", "")
 
     cases = [((math.nan, 0.0, 0.0), 0.0, (1, 1, 0)), ((0.0, math.inf, 0.0), 0.0, (2, 2, 0)),
-             ((0.0, 0.0, 1e6), 0.0, (3, 3, 0)), ((0.3, 0.0, 0.0), -10.0, (4, 3, 1)), ((0.3, 0.0, 0.0), 0.0, (5, 3, 1))]
+             ((0.0, 0.0, 1e6), 0.0, (3, 3, 0)), ((0.3, 0.0, 0.0), -10.0, (4, 3, 1)), ((0.3, 0.0, 0.0), 0.0, (5, 3, 1)),
+             ((0.3, 0.0, 0.0), 1e6, (6, 4, 1))]  # stamped in the future: it would never go stale
     for (vx, vy, wz), age, want in cases:  # one at a time: none lost in the queue
         msg = TwistStamped()
         stamp = time.time() + age  # the node runs on the wall clock here (use_sim_time false)

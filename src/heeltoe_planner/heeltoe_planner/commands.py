@@ -265,12 +265,15 @@ def command_velocity(
     """A ``/cmd_vel`` twist ``(v_x, v_y, ω_z)`` as the command to step with: zero if it is older
     than ``timeout`` [s] (``age`` None: no stamp, taken as fresh), :class:`PlanningError` if a
     component is non-finite or beyond ``MAX_SPEED`` (malformed; the gait's limits then clip what
-    is left, :func:`clip_displacement`)."""
+    is left, :func:`clip_displacement`); also one stamped more than ``timeout`` in the future
+    (``age < -timeout``: it would never go stale)."""
     vals = tuple(float(v) for v in cmd)
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
         raise PlanningError(f"velocity command {vals} must be three finite numbers (v_x, v_y, ω_z)")
     if max(abs(v) for v in vals) > MAX_SPEED:
         raise PlanningError(f"velocity command {vals} has a component beyond {MAX_SPEED} (m/s or rad/s)")
+    if age is not None and math.isfinite(age) and age < -timeout:
+        raise PlanningError(f"velocity command stamped {-age:.3f} s in the future (more than cmd_vel_timeout = {timeout} s)")
     if age is not None and (not math.isfinite(age) or age > timeout):
         return 0.0, 0.0, 0.0
     return vals[0], vals[1], vals[2]
