@@ -200,7 +200,9 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
         futures = {n: pool.submit(_walk_subprocess, n, NODE_WALKS[n], base / n) for n in names}
         walks = {n: f.result() for n, f in futures.items()}
     out: dict[str, Any] = {"online.node_walks_dir": str(base)}
-    jumps, p50s, p99s = [], [], []
+    jumps: list[float] = []
+    p50s: list[float] = []
+    p99s: list[float] = []
     for n, w in walks.items():
         key = f"online.{n}"
         out[f"{key}.ok"] = int(bool(w.get("ok")))
@@ -269,10 +271,10 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
             # the pose when the next goal was published = the arrival at the previous goal, if
             # the robot was at rest then (trunk moved < 1 cm in the 0.5 s before); else None
             arrivals = [_pose_at(path, t) if _at_rest(path, t) else None for t in times] + [final]
-            errs = [None if p is None else pose_error(p, g) for p, g in zip(arrivals, goals)]
-            out[f"{key}.goal_errors_m"] = [None if e is None else round(e[0], 4) for e in errs]
-            out[f"{key}.goal_heading_errors_deg"] = [None if e is None else round(math.degrees(e[1]), 2) for e in errs]
-            errs = [e if e is not None else (math.nan, math.nan) for e in errs]
+            errs = [(math.nan, math.nan) if p is None else pose_error(p, g) for p, g in zip(arrivals, goals)]
+            out[f"{key}.goal_errors_m"] = [None if math.isnan(e[0]) else round(e[0], 4) for e in errs]
+            out[f"{key}.goal_heading_errors_deg"] = [None if math.isnan(e[1]) else round(math.degrees(e[1]), 2)
+                                                     for e in errs]
             if n == "square":
                 out["online.square_error_m"] = round(pose_error(final, (0.0, 0.0, 0.0))[0], 4)
             else:

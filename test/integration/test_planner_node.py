@@ -250,7 +250,8 @@ def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignor
 
 def test_malformed_and_stale_velocity_commands_are_dropped_and_counted(planner, probe):  # type: ignore[no-untyped-def]
     """/cmd_vel (issue #14): NaN / inf / huge components and a stamp beyond cmd_vel_timeout in the
-    future are dropped and counted, a command older than cmd_vel_timeout counts as zero (counted as stale); the node stays alive and publishes no
+    future are dropped and counted, a command older than cmd_vel_timeout counts as zero (counted
+    as stale); the node stays alive and publishes no
     plan for them (nor for a valid command while no controller says it stands)."""
     import math
     import time

@@ -10,9 +10,11 @@ accepted parameter change; ``/diagnostics`` at 1 Hz (steady clock) and on every 
 ``/goal_pose`` (geometry_msgs/PoseStamped in ``odom``, issue #14 foundation): a valid goal is
 planned as a footstep walk from where the robot stands -- the stand pose at the odom origin
 before the first walk, the last footsteps of the plan the controller ran once it is done with
-it (``DONE``) -- (turn towards it, walk, turn to its heading, stop; :mod:`heeltoe_planner.commands`, :mod:`heeltoe_planner.turning`) and
-published like any plan (the controller takes it while idle: before the walk starts or after
-a reset); later parameter changes replan that goal.  A malformed goal (NaN, non-unit or tilted
+it (``DONE``) -- (turn towards it, walk, turn to its heading, stop;
+:mod:`heeltoe_planner.commands`, :mod:`heeltoe_planner.turning`) and published like any plan
+(the controller takes it while idle: before the walk starts or after a reset; after a finished
+walk the planner asks ``/heeltoe_controller/start``; a goal that came while the walk was
+closing is walked from where it ends); later parameter changes replan that goal.  A malformed goal (NaN, non-unit or tilted
 quaternion, another frame) or one the planner can't walk is refused with the reason in the log
 and counted in ``/diagnostics`` (``goals_refused``, ``last_goal_refusal``); the plan stays.
 
