@@ -219,6 +219,9 @@ DIAG_WARN = DiagnosticStatus.WARN
 DIAG_ERROR = DiagnosticStatus.ERROR
 
 
+MAX_EXECUTOR_GLITCHES = 100  # consecutive spin errors after which run_node gives up (exit 1)
+
+
 def run_node(
     factory: Callable[[], Node],
     args: Sequence[str] | None = None,
@@ -257,8 +260,23 @@ def run_node(
             # executor's blocking spin() does not notice that (measured: it never returns),
             # so spin in bounded slices and check the context between them.
             context = node.context
+            glitches = 0  # consecutive executor errors
             while context.ok():
-                ex.spin_once(timeout_sec=0.05)
+                try:
+                    ex.spin_once(timeout_sec=0.05)
+                    glitches = 0
+                except RuntimeError as err:
+                    # Seen at a SIGINT stop (fresh-clone make test): the events executor raised
+                    # "Unable to convert call argument '0' to Python object" for an event taken
+                    # while the context was being shut down, and the node exited with code 1.
+                    # One such event is not worth the process: log it and spin on; the context
+                    # check ends the loop on a stop, and an executor that keeps failing is fatal.
+                    if not context.ok():
+                        break
+                    glitches += 1
+                    if glitches > MAX_EXECUTOR_GLITCHES:
+                        raise
+                    node.get_logger().warning(f"executor error, event skipped: {err}", throttle_duration_sec=1.0)
         finally:
             ex.shutdown(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
