@@ -97,3 +97,14 @@ def test_a_goal_while_walking_replaces_the_walk_from_the_next_step(fixed):
     mid = (0.5 * (feet[LEFT].x + feet[RIGHT].x), 0.5 * (feet[LEFT].y + feet[RIGHT].y))
     assert np.hypot(mid[0] - goal[0], mid[1] - goal[1]) < 1e-6  # the body reaches the goal exactly
     assert feet[LEFT].yaw == pytest.approx(goal[2]) and feet[RIGHT].yaw == pytest.approx(goal[2])
+
+
+def test_an_update_planned_too_slowly_is_not_in_time(fixed):
+    """in_time: the splice must still be SPLICE_MARGIN ahead of the walk when planning ends."""
+    from heeltoe_planner.online import SPLICE_MARGIN
+
+    u = RH.update(fixed, 1.5, Intent("params", None, replace(P, step_length=0.45)))
+    splice = float(u.summary["splice_time_s"])
+    assert RH.in_time(u, 1.5) and RH.in_time(u, splice - SPLICE_MARGIN)
+    assert not RH.in_time(u, splice - SPLICE_MARGIN + 1e-3) and not RH.in_time(u, splice + 0.1)
+    assert RH.in_time(fixed, 100.0)  # a plan from rest has no splice: always in time

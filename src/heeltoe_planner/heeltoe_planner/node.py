@@ -34,7 +34,8 @@ A goal or a parameter change while walking is planned the same way, from the nex
 (a change the walk can't continue with, e.g. its timing, makes a new plan the controller takes
 when the walk is done).  Every plan names its sequence number (and an update its splice time) in
 the joint trajectory's frame_id (:mod:`heeltoe_msgs_py.plan_id`); ``/diagnostics`` adds ``mode``,
-``updates_published``, ``update_errors``, ``controller_plan_seq`` and ``replan_ms_p50/_p99``
+``updates_published``, ``update_errors``, ``updates_dropped_late`` (planned too slowly to splice in
+time: planned again), ``controller_plan_seq`` and ``replan_ms_p50/_p99``
 (command received -> its plan published).
 
 Parameters: the planner's of the contract (walking parameters of :class:`WalkParams` with their
@@ -254,6 +255,7 @@ class PlannerNode(Node):
         self._last_cmd_drop = ""
         self._updates_published = 0
         self._update_errors = 0
+        self._updates_dropped_late = 0  # updates planned too slowly to be sent (online.SPLICE_MARGIN)
         self._last_update_error = ""
         self._replan_ms: list[float] = []
         self._cmd_time: float | None = None  # wall time of the command the next plan answers
@@ -628,6 +630,25 @@ class PlannerNode(Node):
         for old in sorted(self._published)[:-PLANS_KEPT]:
             del self._published[old]
 
+    def _update_in_time(self, plan: Plan) -> bool:
+        """An update planned too slowly (its splice came within SPLICE_MARGIN of the walk while it
+        was planned) is dropped and counted; the next timer period plans it again for the next
+        step boundary (the controller would refuse it as late)."""
+        from heeltoe_planner.online import RecedingHorizon
+
+        now = self.get_clock().now().nanoseconds * 1e-9
+        with self._lock:
+            t0 = self._ctrl_walk_start
+            if t0 is None or RecedingHorizon.in_time(plan, now - t0):
+                return True
+            self._updates_dropped_late += 1
+            self._online_job = None
+            self._planning = False
+        self.get_logger().warning(
+            f"plan update for t = {float(plan.summary['splice_time_s']):.3f} s dropped: the walk is at "
+            f"t = {now - t0:.3f} s, nearer than the margin; planning it again for the next step")
+        return False
+
     def _run_online(self, job: tuple[Any, ...], cmd_time: float | None) -> None:
         """Worker: plan an online job and publish it (an update names its splice time)."""
         try:
@@ -640,6 +661,8 @@ class PlannerNode(Node):
                             self._published[seq] = (job[1], job[3])
                     self._online_job = None
                     self._planning = False
+                return
+            if job[0] == "update" and not self._update_in_time(plan):
                 return
             with self._lock:
                 seq = self._plans_published + 1
@@ -700,6 +723,7 @@ class PlannerNode(Node):
                 "last_cmd_vel_drop": self._last_cmd_drop,
                 "updates_published": self._updates_published,
                 "update_errors": self._update_errors,
+                "updates_dropped_late": self._updates_dropped_late,
                 "last_update_error": self._last_update_error,
                 "controller_plan_seq": "n/a" if self._ctrl_seq is None else self._ctrl_seq,
                 "replan_ms_p50": f"{rp[len(rp) // 2]:.1f}" if rp else "n/a",

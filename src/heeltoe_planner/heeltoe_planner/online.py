@@ -19,6 +19,11 @@ r"""Online walking (issue #14): commands -> receding-horizon plan updates, ROS-f
 :meth:`RecedingHorizon.due` says when the node should plan an update: the command changed
 (beyond ``COMMAND_TOLERANCE``), a goal or parameter change is pending, or the walk has passed
 the splice point of the last update (one new step each step: the horizon recedes).
+
+:meth:`RecedingHorizon.in_time` is checked when an update is planned: if the walk came within
+``SPLICE_MARGIN`` of its splice point while it was planned (a slow plan, a loaded machine), it
+is not published -- the controller would refuse it as late -- and the node plans it again for
+the next step boundary.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from heeltoe_planner.plan import Plan
 
 HORIZON_STEPS = 3  # default footsteps of the command planned ahead (then the steps to rest)
 LEAD_TIME = 0.5  # [s] default: the splice point is at least this far ahead of the walk's plan time
+SPLICE_MARGIN = 0.25  # [s] an update whose splice is nearer than this when it is planned is not sent
 COMMAND_TOLERANCE = 1e-3  # [m/s, rad/s] a command change below this does not replan
 
 
@@ -129,6 +135,13 @@ class RecedingHorizon:
         from heeltoe_planner.continuation import splice_step_at
 
         return splice_step_at(committed, tau, self.lead_time)
+
+    @staticmethod
+    def in_time(update: Plan, tau_now: float, margin: float = SPLICE_MARGIN) -> bool:
+        """Whether ``update`` (a plan from :meth:`update`) still splices at least ``margin`` ahead
+        of the walk's plan time ``tau_now`` (module docstring); a plan from rest always is."""
+        splice = update.summary.get("splice_time_s")
+        return splice is None or float(splice) - float(tau_now) >= margin
 
     def update(self, committed: Plan, tau: float, intent: Intent) -> Plan | None:
         """The update continuing ``committed`` at its first splice point after τ + lead_time for
