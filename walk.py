@@ -257,6 +257,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     cmd_vels = sorted(getattr(args, "cmd_vel", None) or [])
     param_ats = sorted(getattr(args, "param_at", None) or [], key=lambda pa: pa[0])
     goal_ats = sorted(getattr(args, "goal_at", None) or [])
+    garbage_ats = sorted(getattr(args, "garbage_at", None) or [])
+    garbage_log: list[list[Any]] = []
     goal_log: list[list[float]] = []
     goal_pub = None
     param_log: list[list[Any]] = []
@@ -490,7 +492,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             if not push_pub.wait_for_all_acked(timeout=Duration(seconds=10)):
                 raise WalkFailed("the sim did not acknowledge the pushes within 10 s")
         cmd_pub = None
-        if goal_ats:
+        if goal_ats or garbage_ats:
             from geometry_msgs.msg import PoseStamped
 
             goal_pub = probe.publisher(c.TOPIC_GOAL_POSE, PoseStamped)
@@ -499,7 +501,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             from nav_msgs.msg import Odometry
 
             odom = probe.collect(c.TOPIC_ODOM, Odometry)
-        if cmd_vels:
+        if cmd_vels or garbage_ats:
             from geometry_msgs.msg import TwistStamped
 
             cmd_pub = probe.publisher(c.TOPIC_CMD_VEL, TwistStamped)
@@ -563,6 +565,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     await_walk = True
                 if not args.quiet:
                     print(f"[{label}] t = {sim_t:.3f} s: goal ({gx}, {gy}, {gyaw}) published")
+            while garbage_ats and sim_t + 1e-9 >= garbage_ats[0]:  # --garbage-at: malformed commands while walking
+                assert cmd_pub is not None and goal_pub is not None
+                garbage_log.append([garbage_ats.pop(0), sim_t, *publish_garbage(cmd_pub, goal_pub, sim_t)])
+                if not args.quiet:
+                    print(f"[{label}] t = {sim_t:.3f} s: {garbage_log[-1][2]} malformed /cmd_vel and "
+                          f"{garbage_log[-1][3]} malformed /goal_pose published")
             while param_ats and sim_t + 1e-9 >= param_ats[0][0]:  # --param-at: a parameter change while walking
                 t_pa, node_key, pname, pvalue = param_ats.pop(0)
                 try:
@@ -657,12 +665,13 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         probe.node.destroy_publisher(push_pub)
     online: dict[str, Any] = {}
     if cmd_vels or param_log or getattr(args, "param_at", None) or goal_log or getattr(args, "goal_at", None) \
-            or goal is not None:
+            or goal is not None or garbage_log:
         online["cmd_vel"] = [list(cv) for cv in cmd_vels]
         if goal is not None:
             online["goal"] = list(goal)
         online["param_at"] = param_log
         online["goal_at"] = goal_log
+        online["garbage_at"] = garbage_log
         if odom is not None and odom.last is not None:
             pose = odom.last.pose.pose
             q = pose.orientation
@@ -773,6 +782,41 @@ def parse_goal_at(text: str) -> tuple[float, float, float, float]:
     return (t, *parse_goal(rest))
 
 
+def publish_garbage(cmd_pub: Any, goal_pub: Any, sim_t: float) -> tuple[int, int]:
+    """Publish every malformed command of :mod:`heeltoe_sim.bad_commands` (each must be dropped
+    and counted by the planner); returns (commands, goals) published."""
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+
+    from heeltoe_msgs_py import contract as c
+    from heeltoe_msgs_py.conversions import sec_to_stamp
+    from heeltoe_sim.bad_commands import BAD_CMD_VELS, BAD_GOALS
+
+    for vx, vy, wz, dt in BAD_CMD_VELS:
+        tw = TwistStamped()
+        tw.header.stamp = sec_to_stamp(sim_t + dt)
+        tw.header.frame_id = c.FRAME_BASE
+        tw.twist.linear.x, tw.twist.linear.y, tw.twist.angular.z = vx, vy, wz
+        cmd_pub.publish(tw)
+    for frame, (x, y, z), (qx, qy, qz, qw) in BAD_GOALS:
+        gm = PoseStamped()
+        gm.header.frame_id = frame
+        gm.pose.position.x, gm.pose.position.y, gm.pose.position.z = x, y, z
+        gm.pose.orientation.x, gm.pose.orientation.y, gm.pose.orientation.z, gm.pose.orientation.w = qx, qy, qz, qw
+        goal_pub.publish(gm)
+    return len(BAD_CMD_VELS), len(BAD_GOALS)
+
+
+def parse_garbage_at(text: str) -> float:
+    """``T`` -> t [s], finite, >= 0."""
+    try:
+        t = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--garbage-at {text!r}: expected a time T [s]") from None
+    if not (math.isfinite(t) and t >= 0.0):
+        raise argparse.ArgumentTypeError(f"--garbage-at {text!r}: expected a finite T >= 0")
+    return t
+
+
 def parse_goal(text: str) -> tuple[float, float, float]:
     """``X,Y,YAW`` -> (x, y, yaw) [m, m, rad], finite."""
     try:
@@ -815,6 +859,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--goal-at", action="append", type=parse_goal_at, metavar="T:X,Y,YAW",
                     help="publish this goal pose on /goal_pose at sim time T [s] of the episode, while the robot walks "
                          "(it replaces the walk from the next planned step; repeatable; no comparison walks)")
+    ap.add_argument("--garbage-at", action="append", type=parse_garbage_at, metavar="T",
+                    help="publish a set of malformed /cmd_vel and /goal_pose messages (heeltoe_sim.bad_commands) at "
+                         "sim time T [s] of the episode: the planner must drop and count every one (repeatable)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")

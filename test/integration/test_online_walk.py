@@ -26,10 +26,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _walk(tmp: Path, domain_id: int, cmds: list[str]) -> dict[str, Any]:
+def _walk(tmp: Path, domain_id: int, cmds: list[str], extra: tuple[str, ...] = ()) -> dict[str, Any]:
     env = dict(os.environ)
     env["HEELTOE_DOMAIN_ID"] = str(domain_id)
-    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp)]
+    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), *extra]
     for c in cmds:
         args += ["--cmd-vel", c]
     proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
@@ -42,7 +42,9 @@ def _walk(tmp: Path, domain_id: int, cmds: list[str]) -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def turn(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
-    return _walk(tmp_path_factory.mktemp("turn"), domain_id, ["3:0,0,0.4", "6.5:0,0,0"])
+    """Turn in place at 0.4 rad/s from t = 3 s to 6.5 s; at 4.5 s (turning) the malformed
+    commands and goals of heeltoe_sim.bad_commands are published (walk.py --garbage-at)."""
+    return _walk(tmp_path_factory.mktemp("turn"), domain_id, ["3:0,0,0.4", "6.5:0,0,0"], ("--garbage-at", "4.5"))
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +70,23 @@ def test_in_place_turn(turn: dict[str, Any]) -> None:
     received, applied, late, refused = _ints(o["controller"], "plan_updates_received", "plan_updates_applied",
                                              "plan_updates_late", "plan_updates_refused")
     assert applied >= 1 and applied >= received - 1 and refused == 0
-    assert int(o["planner"]["cmd_vel_dropped"]) == 0 and int(o["planner"]["update_errors"]) == 0
+    assert int(o["planner"]["update_errors"]) == 0
+
+
+def test_malformed_commands_while_walking_are_dropped_and_counted(turn: dict[str, Any]) -> None:
+    """Issue #14, bad input while walking: every malformed /cmd_vel and /goal_pose published while
+    the robot turns is dropped and counted, none becomes a goal, and the turn goes on (the turn's
+    own assertions above hold with them)."""
+    from heeltoe_sim.bad_commands import BAD_CMD_VELS, BAD_GOALS
+
+    assert turn["ok"], turn["reason"] + turn["_stdout"]
+    o = turn["online"]
+    (t_set, t_sent, n_cmd, n_goal), = o["garbage_at"]
+    assert (n_cmd, n_goal) == (len(BAD_CMD_VELS), len(BAD_GOALS)) and t_sent >= t_set
+    p = o["planner"]
+    assert int(p["cmd_vel_dropped"]) == len(BAD_CMD_VELS), p.get("last_cmd_vel_drop")
+    assert int(p["goals_refused"]) == len(BAD_GOALS) == int(p["goals_received"])
+    assert p["mode"] == "cmd" and "goal" not in p
 
 
 def test_stop_and_go(stop_and_go: dict[str, Any]) -> None:
