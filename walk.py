@@ -865,6 +865,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")
     ap.add_argument("--no-gif", action="store_true", help="skip the GIF")
+    ap.add_argument("--no-report", action="store_true",
+                    help="record the bag and compute the metrics, but no GIF and no HTML report (faster)")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--lockstep-relay", metavar="SPEC", default="",
                     help="route /joint_states and /joint_commands through tools/lockstep_relay.py, which drops, "
@@ -960,6 +962,19 @@ def main(argv: list[str] | None = None) -> int:
         entry["metrics"] = metrics[name]
         if res.online:
             entry["online"] = res.online
+            if res.bag is not None and res.bag.exists():
+                try:  # every walk of the session against its own plan (heeltoe_sim.walk_segments)
+                    from heeltoe_sim.walk_segments import segment_metrics, summarise_segments
+
+                    segs = segment_metrics(res.bag, res.effective.get("planner"))
+                    res.online["walks"] = summarise_segments(segs)
+                    res.online["walk_segments"] = [
+                        {"walk_start_s": sg["walk_start_s"], "plan_seq": sg["plan_seq"],
+                         **{k: sg["metrics"].get(k) for k in ("zmp_rms_x_mm", "zmp_rms_y_mm", "zmp_inside_fraction",
+                                                               "foot_pitch_max_error_deg", "fell")}}
+                        for sg in segs]
+                except Exception as err:  # noqa: BLE001 - recorded; the walk's outcome stands
+                    res.online["walks"] = {"error": repr(err)}
         summary["walks"][name] = entry
     main_name = "heel_toe"
     if main_name in results:
@@ -968,7 +983,8 @@ def main(argv: list[str] | None = None) -> int:
         summary["metrics"] = metrics.get(main_name, {})
         summary["real_time_factor"] = results[main_name].sim_s / results[main_name].wall_s if results[main_name].wall_s else None
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if record and main_name in results and (main_bag := results[main_name].bag) and main_bag.exists():
+    if record and not args.no_report and main_name in results and (main_bag := results[main_name].bag) \
+            and main_bag.exists():
         try:
             if not args.no_gif:
                 from heeltoe_sim.render import render_gif
