@@ -226,6 +226,17 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
         out[f"{key}.zmp_inside_pct"] = round(100.0 * float(m["zmp_inside_fraction"]), 2)
         out[f"{key}.toe_off_max_deg"] = round(float(m.get("toe_off_max_deg") or 0.0), 2)
         out[f"{key}.heel_strike_max_deg"] = round(float(m.get("heel_strike_max_deg") or 0.0), 2)
+        try:  # every walk of the session against its own plan (toe-off / heel strike vs plan)
+            from heeltoe_sim.walk_segments import segment_metrics, summarise_segments
+
+            ws = summarise_segments(segment_metrics(bag))
+            out[f"{key}.walks"] = ws["walks"]
+            pe = ws["foot_pitch_max_error_deg"]
+            out[f"{key}.pitch_error_max_deg"] = None if pe is None else round(float(pe), 2)
+            out[f"{key}.walk_zmp_inside_min_pct"] = (None if ws["zmp_inside_fraction"] is None
+                                                     else round(100.0 * float(ws["zmp_inside_fraction"]), 2))
+        except Exception as err:  # noqa: BLE001 - recorded, the other figures stand
+            out[f"{key}.segments_error"] = repr(err)[:300]
         final = path[-1, 1:].tolist()
         out[f"{key}.final_pose"] = [round(v, 4) for v in final]
         if len(d.q_cmd) > 1:
