@@ -50,6 +50,7 @@ from heeltoe_planner.plan import (
     WHOLE_BODY_SENSITIVITY,
     Plan,
 )
+from heeltoe_planner.plan_summary import summary_head
 from heeltoe_planner.swing import SWING_HEIGHT
 
 TIMELINE_FIELDS = ("step_time", "double_support_ratio", "start_time", "sample_time", "trunk_height", "heel_toe")
@@ -276,11 +277,7 @@ def continue_plan(
         zmp - zmp_interp, tr.coefficients, tr.snap,
     )
     summary: dict[str, Any] = {
-        "duration_s": float(t[-1]),
-        "samples": int(n),
-        "sample_time_s": params.sample_time,
-        "heel_toe": params.heel_toe,
-        "ik_method": params.ik_method,
+        **summary_head(params, t, n),
         "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
         "footsteps": len(done) + len(steps),
         "rolling_steps": len(rolling),

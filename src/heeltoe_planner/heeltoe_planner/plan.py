@@ -44,6 +44,7 @@ from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.gait import Gait, plan_gait
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_head, zmp_error_summary
 from heeltoe_planner.swing import (
     CONTACT_FLAT,
     CONTACT_HEEL,
@@ -51,9 +52,7 @@ from heeltoe_planner.swing import (
     CONTACT_TOE,
     SWING_HEIGHT,
     FootTrajectory,
-    contact_edge_height,
     foot_trajectories,
-    lowest_sole_height,
 )
 from heeltoe_planner.three_mass import PointMass, TrunkSolution, multi_mass_zmp, solve_trunk
 from heeltoe_planner.transition import TransitionSolution, solve_transitions
@@ -477,24 +476,15 @@ def make_plan(
 
     mode = "thesis" if params.heel_toe else "hull"
     margin = signed_distances(gait, t, trunk.zmp, mode=mode)
-    low = min(float(np.min(lowest_sole_height(robot, f))) for f in feet.values())
-    edge = max(float(np.nanmax(np.abs(contact_edge_height(robot, f)))) for f in feet.values())
     summary: dict[str, Any] = {
-        "duration_s": float(t[-1]),
-        "samples": int(n),
-        "sample_time_s": params.sample_time,
-        "heel_toe": params.heel_toe,
-        "ik_method": params.ik_method,
+        **summary_head(params, t, n),
         "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
         "lateral_omega_rad_s": float(getattr(zmp_traj, "lateral_omega", float("nan"))),
         "rest_correction": bool(rest_correction),
-        "min_zmp_margin_m": float(np.min(margin)),
-        "min_zmp_margin_t_s": float(t[int(np.argmin(margin))]),
+        **margin_summary(t, margin),
         "max_transition_residual_m": transition.max_residual if transition is not None else 0.0,
-        "three_mass_zmp_error_max_m": float(np.max(np.abs(zmp3 - trunk.zmp))),
-        "rest_correction_max_m": float(np.max(np.abs(trunk.correction))),
-        "min_sole_height_m": low,
-        "max_contact_edge_height_m": edge,
+        **zmp_error_summary(zmp3, trunk.zmp, trunk.correction),
+        **sole_summary(robot, feet),
         "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
         "ik_fk_position_error_max_m": ik_err["position"],
         "ik_fk_orientation_error_max_rad": ik_err["orientation"],

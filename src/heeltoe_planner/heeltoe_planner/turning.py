@@ -53,6 +53,7 @@ from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.gait import BOTH, LEFT, RIGHT, Footstep, Gait, Phase
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import MAX_FOOT_PITCH, TRUNK_THREE_MASS, TRUNK_WHOLE_BODY
+from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_head, zmp_error_summary
 from heeltoe_planner.swing import (
     CONTACT_FLAT,
     CONTACT_HEEL,
@@ -573,7 +574,6 @@ def plan_footsteps(
     from heeltoe_planner.kinematics import RobotKinematics
     from heeltoe_planner.plan import Plan, _check_height, _joint_velocities
     from heeltoe_planner.support_polygon import signed_distances
-    from heeltoe_planner.swing import contact_edge_height, lowest_sole_height
     from heeltoe_planner.three_mass import PointMass, multi_mass_zmp, solve_trunk
 
     if not isinstance(params, WalkParams):
@@ -631,19 +631,12 @@ def plan_footsteps(
     margin = signed_distances(gait, t, trunk.zmp, mode=mode)
     sol0 = next(iter(rolling.values()), None)
     summary: dict[str, Any] = {
-        "duration_s": float(t[-1]),
-        "samples": int(n),
-        "sample_time_s": params.sample_time,
-        "heel_toe": params.heel_toe,
-        "ik_method": params.ik_method,
+        **summary_head(params, t, n),
         "footsteps": len(steps),
         "rolling_steps": len(rolling),
-        "min_zmp_margin_m": float(np.min(margin)),
-        "min_zmp_margin_t_s": float(t[int(np.argmin(margin))]),
-        "three_mass_zmp_error_max_m": float(np.max(np.abs(zmp3 - trunk.zmp))),
-        "rest_correction_max_m": float(np.max(np.abs(trunk.correction))),
-        "min_sole_height_m": min(float(np.min(lowest_sole_height(robot, f))) for f in feet.values()),
-        "max_contact_edge_height_m": max(float(np.nanmax(np.abs(contact_edge_height(robot, f)))) for f in feet.values()),
+        **margin_summary(t, margin),
+        **zmp_error_summary(zmp3, trunk.zmp, trunk.correction),
+        **sole_summary(robot, feet),
         "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
         "max_hip_yaw_rad": float(np.max(np.abs(q[:, [0, 6]]))),
         "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),

@@ -1,0 +1,58 @@
+"""The figures every plan summary shares (``Plan.summary``: straight, turning and continued plans).
+
+Each helper returns a few consecutive keys, so the summaries keep their key order:
+
+* ``duration_s`` (last sample time [s]), ``samples``, ``sample_time_s``, ``heel_toe``, ``ik_method``;
+* ``min_zmp_margin_m`` (the smallest signed distance of the ZMP inside the support polygon [m],
+  :func:`heeltoe_planner.support_polygon.signed_distances`) and the time it occurs;
+* ``three_mass_zmp_error_max_m`` (max |ZMP of the three-mass model - planned ZMP| [m]) and
+  ``rest_correction_max_m`` (max |trunk correction| [m]);
+* ``min_sole_height_m`` (lowest point of any sole [m]) and ``max_contact_edge_height_m`` (max
+  |height| of the edges in contact [m]).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_planner.params import WalkParams
+from heeltoe_planner.swing import contact_edge_height, lowest_sole_height
+
+
+def summary_head(params: WalkParams, t: np.ndarray, n: int) -> dict[str, Any]:
+    """The keys a plan summary starts with: duration, sample count and time, heel-toe, IK method."""
+    return {
+        "duration_s": float(t[-1]),
+        "samples": int(n),
+        "sample_time_s": params.sample_time,
+        "heel_toe": params.heel_toe,
+        "ik_method": params.ik_method,
+    }
+
+
+def margin_summary(t: np.ndarray, margin: np.ndarray) -> dict[str, Any]:
+    """The smallest ZMP margin [m] over samples at ``t`` and when it occurs [s]."""
+    return {
+        "min_zmp_margin_m": float(np.min(margin)),
+        "min_zmp_margin_t_s": float(t[int(np.argmin(margin))]),
+    }
+
+
+def zmp_error_summary(zmp3: np.ndarray, zmp: np.ndarray, correction: np.ndarray) -> dict[str, Any]:
+    """Max three-mass ZMP error against the planned ZMP [m] and max trunk rest correction [m]."""
+    return {
+        "three_mass_zmp_error_max_m": float(np.max(np.abs(zmp3 - zmp))),
+        "rest_correction_max_m": float(np.max(np.abs(correction))),
+    }
+
+
+def sole_summary(robot: RobotParams, feet: Mapping[str, Any]) -> dict[str, Any]:
+    """Lowest sole point [m] and max |height| of the contact edges [m] over both feet."""
+    return {
+        "min_sole_height_m": min(float(np.min(lowest_sole_height(robot, f))) for f in feet.values()),
+        "max_contact_edge_height_m": max(float(np.nanmax(np.abs(contact_edge_height(robot, f)))) for f in feet.values()),
+    }
