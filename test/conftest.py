@@ -111,6 +111,14 @@ def robot():
     return load_robot(ROOT / "config" / "robot.yaml")
 
 
+@pytest.fixture(scope="session")
+def kin(robot):
+    """The robot's kinematics (Pinocchio model of ``robot``); a module may define its own."""
+    from heeltoe_planner.kinematics import RobotKinematics
+
+    return RobotKinematics(robot)
+
+
 # `make test-fast` (HEELTOE_TEST_FAST=1): the edit loop runs every property-based test with a
 # quarter of its examples (at least 10; still derandomized, so the same ones every run).
 # `make test` runs them all.

@@ -32,13 +32,6 @@ K = 2
 
 
 @pytest.fixture(scope="module")
-def kin(robot):
-    from heeltoe_planner.kinematics import RobotKinematics
-
-    return RobotKinematics(robot)
-
-
-@pytest.fixture(scope="module")
 def plans(robot, kin):
     old = plan_footsteps(straight_footsteps(P), P, robot, kinematics=kin, whole_body_iterations=0)
     p2 = replace(P, step_length=0.45)

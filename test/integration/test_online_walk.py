@@ -13,31 +13,16 @@ test asks that most are applied), and the robot ends at rest.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[2]
+from integration_support import run_walk_py
 
 
 def _walk(tmp: Path, domain_id: int, cmds: list[str]) -> dict[str, Any]:
-    env = dict(os.environ)
-    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
-    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp)]
-    for c in cmds:
-        args += ["--cmd-vel", c]
-    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
-    summary = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())
-    walk = summary["walks"]["heel_toe"]
-    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
-    walk["_code"] = proc.returncode
-    return walk
+    return run_walk_py(tmp, domain_id, *(a for c in cmds for a in ("--cmd-vel", c)))
 
 
 @pytest.fixture(scope="module")
@@ -89,15 +74,8 @@ def test_stop_and_go(stop_and_go: dict[str, Any]) -> None:
 @pytest.fixture(scope="module")
 def step_change(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
     """The fixed walk of the parameters (6 steps of 0.6 m), step_length set to 0.45 m while walking."""
-    tmp = tmp_path_factory.mktemp("stepchange")
-    env = dict(os.environ)
-    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
-    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), "--steps", "6",
-            "--param-at", "4.5:planner.step_length:=0.45"]
-    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
-    walk = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())["walks"]["heel_toe"]
-    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
-    return walk
+    return run_walk_py(tmp_path_factory.mktemp("stepchange"), domain_id, "--steps", "6",
+                       "--param-at", "4.5:planner.step_length:=0.45")
 
 
 def test_step_length_change_while_walking(step_change: dict[str, Any]) -> None:
@@ -119,15 +97,8 @@ def test_step_length_change_while_walking(step_change: dict[str, Any]) -> None:
 @pytest.fixture(scope="module")
 def goal_change(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
     """--goal 1,0,0, then at t = 4.5 s (plan time 1.5 s) a goal 90° to the left: (1, 1, π/2)."""
-    tmp = tmp_path_factory.mktemp("goalchange")
-    env = dict(os.environ)
-    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
-    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), "--goal", "1,0,0",
-            "--goal-at", f"4.5:1,1,{math.pi / 2}"]
-    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
-    walk = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())["walks"]["heel_toe"]
-    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
-    return walk
+    return run_walk_py(tmp_path_factory.mktemp("goalchange"), domain_id, "--goal", "1,0,0",
+                       "--goal-at", f"4.5:1,1,{math.pi / 2}")
 
 
 def test_a_new_goal_while_walking_is_reached(goal_change: dict[str, Any]) -> None:
@@ -151,15 +122,7 @@ def test_a_new_goal_while_walking_is_reached(goal_change: dict[str, Any]) -> Non
 @pytest.fixture(scope="module")
 def goal_after_rest(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
     """--goal 0.6,0,0; at rest after that walk (t = 9 s) a goal 0.6 m further: (1.2, 0, 0)."""
-    tmp = tmp_path_factory.mktemp("goalrest")
-    env = dict(os.environ)
-    env["HEELTOE_DOMAIN_ID"] = str(domain_id)
-    args = [sys.executable, str(ROOT / "walk.py"), "--no-record", "--quiet", "--out", str(tmp), "--goal", "0.6,0,0",
-            "--goal-at", "9:1.2,0,0"]
-    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=900, cwd=ROOT)
-    walk = json.loads(((tmp / "latest").resolve() / "summary.json").read_text())["walks"]["heel_toe"]
-    walk["_stdout"] = proc.stdout[-2000:] + proc.stderr[-2000:]
-    return walk
+    return run_walk_py(tmp_path_factory.mktemp("goalrest"), domain_id, "--goal", "0.6,0,0", "--goal-at", "9:1.2,0,0")
 
 
 def test_a_goal_at_rest_is_walked_from_where_the_robot_stands(goal_after_rest: dict[str, Any]) -> None:

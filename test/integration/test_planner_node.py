@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from integration_support import TIMEOUT, planner_input, planner_values
 from nav_msgs.msg import Path
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -26,7 +27,6 @@ TOPICS = (
     (TOPIC_PLAN_COM, Path),
     (TOPIC_PLAN_FOOTSTEPS, MarkerArray),
 )
-TIMEOUT = 30.0
 
 
 @pytest.fixture
@@ -40,17 +40,6 @@ def planner(nodes, probe):  # type: ignore[no-untyped-def]
 
 def _collect(probe):  # type: ignore[no-untyped-def]
     return {spec.name: probe.collect(spec, typ) for spec, typ in TOPICS}
-
-
-def _wait_matched(pub, timeout: float = TIMEOUT) -> None:  # type: ignore[no-untyped-def]
-    """Until ``pub`` has matched the planner's subscription (the graph may list it earlier)."""
-    import time
-
-    deadline = time.monotonic() + timeout
-    while pub.get_subscription_count() < 1:
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"{pub.topic_name}: no subscription matched within {timeout} s")
-        time.sleep(0.01)
 
 
 def _duration(msg: JointTrajectory) -> float:
@@ -154,8 +143,7 @@ def test_diagnostics_report_the_plan(planner, probe):  # type: ignore[no-untyped
         return any("heeltoe_planner" in s.name and s.message == "plan published" for s in m.status)
 
     msg = col.wait_for(1, TIMEOUT, predicate=ours)[0]
-    st = next(s for s in msg.status if "heeltoe_planner" in s.name)
-    keys = {kv.key for kv in st.values}
+    keys = set(planner_values(msg))
     assert {"plans_published", "min_zmp_margin_mm", "whole_body_zmp_error_rms_mm", "theta_i_rad"} <= keys
 
 
@@ -168,12 +156,7 @@ def test_goal_pose_is_planned_and_bad_goals_are_refused(planner, probe):  # type
 
     from heeltoe_msgs_py.contract import TOPIC_GOAL_POSE
 
-    com = probe.collect(TOPIC_PLAN_COM, Path)
-    com.wait_for(1, TIMEOUT)
-    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
-    pub = probe.publisher(TOPIC_GOAL_POSE, PoseStamped)
-    probe.wait_for_subscribers(TOPIC_GOAL_POSE.name, timeout=TIMEOUT)
-    _wait_matched(pub)
+    com, diag, pub = planner_input(probe, TOPIC_GOAL_POSE, PoseStamped)
 
     def goal(x: float, y: float, yaw: float, frame: str = "odom", qz: float | None = None, qw: float | None = None) -> None:
         msg = PoseStamped()
@@ -182,10 +165,6 @@ def test_goal_pose_is_planned_and_bad_goals_are_refused(planner, probe):  # type
         msg.pose.orientation.z = math.sin(0.5 * yaw) if qz is None else qz
         msg.pose.orientation.w = math.cos(0.5 * yaw) if qw is None else qw
         pub.publish(msg)
-
-    def values(m: DiagnosticArray) -> dict[str, str]:
-        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
-        return {kv.key: kv.value for kv in st.values} if st is not None else {}
 
     goal(0.6, 0.3, 0.5)
     msg = com.wait_for(2, 60.0)[-1]
@@ -196,8 +175,8 @@ def test_goal_pose_is_planned_and_bad_goals_are_refused(planner, probe):  # type
     goal(math.nan, 0.0, 0.0)
     goal(1.0, 0.0, 0.0, frame="map")
     goal(1.0, 0.0, 0.0, qz=0.0, qw=0.0)  # not a unit quaternion
-    m = diag.wait_for(1, TIMEOUT, predicate=lambda d: values(d).get("goals_refused") == "3")[0]
-    v = values(m)
+    m = diag.wait_for(1, TIMEOUT, predicate=lambda d: planner_values(d).get("goals_refused") == "3")[0]
+    v = planner_values(m)
     assert v["goals_received"] == "4" and "unit quaternion" in v["last_goal_refusal"]
     assert v["goal"].startswith("0.6000, 0.3000")
     assert len(com.messages) == n_plans and planner.alive()
@@ -212,12 +191,7 @@ def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignor
 
     from heeltoe_msgs_py.contract import TOPIC_GOAL_POSE
 
-    com = probe.collect(TOPIC_PLAN_COM, Path)
-    com.wait_for(1, TIMEOUT)
-    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
-    pub = probe.publisher(TOPIC_GOAL_POSE, PoseStamped)
-    probe.wait_for_subscribers(TOPIC_GOAL_POSE.name, timeout=TIMEOUT)
-    _wait_matched(pub)
+    com, diag, pub = planner_input(probe, TOPIC_GOAL_POSE, PoseStamped)
     nan, inf = math.nan, math.inf
     bad = [
         ("odom", (nan, 0.0), (0.0, 0.0, 0.0, 1.0)),
@@ -234,8 +208,7 @@ def test_malformed_goals_never_crash_the_planner(planner, probe):  # type: ignor
         ("odom", (0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),  # the stand pose: nothing to walk
     ]
     def counts(m: DiagnosticArray) -> tuple[str, str]:
-        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
-        v = {kv.key: kv.value for kv in st.values} if st is not None else {}
+        v = planner_values(m)
         return v.get("goals_received", ""), v.get("goals_refused", "")
 
     for i, (frame, (x, y), (qx, qy, qz, qw)) in enumerate(bad, start=1):  # one at a time: none lost in the queue
@@ -260,16 +233,10 @@ def test_malformed_and_stale_velocity_commands_are_dropped_and_counted(planner, 
 
     from heeltoe_msgs_py.contract import TOPIC_CMD_VEL
 
-    com = probe.collect(TOPIC_PLAN_COM, Path)
-    com.wait_for(1, TIMEOUT)
-    diag = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
-    pub = probe.publisher(TOPIC_CMD_VEL, TwistStamped)
-    probe.wait_for_subscribers(TOPIC_CMD_VEL.name, timeout=TIMEOUT)
-    _wait_matched(pub)
+    com, diag, pub = planner_input(probe, TOPIC_CMD_VEL, TwistStamped)
 
     def counts(m: DiagnosticArray) -> tuple[str, str, str]:
-        st = next((s for s in m.status if "heeltoe_planner" in s.name), None)
-        v = {kv.key: kv.value for kv in st.values} if st is not None else {}
+        v = planner_values(m)
         return v.get("cmd_vel_received", ""), v.get("cmd_vel_dropped", ""), v.get("cmd_vel_stale", "")
 
     cases = [((math.nan, 0.0, 0.0), 0.0, (1, 1, 0)), ((0.0, math.inf, 0.0), 0.0, (2, 2, 0)),
