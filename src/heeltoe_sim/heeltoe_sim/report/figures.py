@@ -14,7 +14,7 @@ import numpy as np
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
 from heeltoe_sim.metrics import WalkAnalysis, contact_intervals
 from heeltoe_sim.report.formatting import fmt
-from heeltoe_sim.report.plotting import SIDE_COLOR, SIDE_NAME, add_footprints, figure, png, time_axis, top_view
+from heeltoe_sim.report.plotting import SIDE_COLOR, SIDE_NAME, add_footprints, figure, png, subplots, time_axis, top_view
 
 _log = logging.getLogger(__name__)
 
@@ -22,8 +22,7 @@ _log = logging.getLogger(__name__)
 def fig_xy(a: WalkAnalysis) -> Any:
     """XY: footprints (planned outlines, actual at mid-contact), support polygons, ZMP, trunk."""
     d = a.data
-    fig = figure(12, 4.2)
-    ax = fig.add_subplot(1, 1, 1)
+    fig, (ax,) = subplots(12, 4.2, 1, 1)
     for k, fp in enumerate(d.plan_footprints):
         p = np.vstack([fp, fp[:1]])
         ax.plot(p[:, 0], p[:, 1], color="#e0a020", lw=1.2, label="planned footprint" if k == 0 else None)
@@ -52,8 +51,7 @@ def fig_xy(a: WalkAnalysis) -> Any:
 def fig_zmp_time(a: WalkAnalysis) -> Any:
     """ZMP x and y vs time: measured, controller reference, plan; band = actual support polygon extent."""
     d = a.data
-    fig = figure(12, 5.5)
-    axes = [fig.add_subplot(2, 1, i + 1) for i in range(2)]
+    fig, axes = subplots(12, 5.5, 2, 1)
     tt = a.zmp_tick_t - a.t0
     for i, (ax, name) in enumerate(zip(axes, ("x", "y"))):
         if len(tt):
@@ -72,13 +70,11 @@ def fig_zmp_time(a: WalkAnalysis) -> Any:
     return fig
 
 
-
 def fig_trunk(a: WalkAnalysis) -> Any:
     """Trunk (base_link) position: planned com_reference vs odom ground truth."""
     d = a.data
-    fig = figure(12, 6)
-    for i, name in enumerate("xyz"):
-        ax = fig.add_subplot(3, 1, i + 1)
+    fig, axes = subplots(12, 6, 3, 1)
+    for i, (ax, name) in enumerate(zip(axes, "xyz")):
         if d.plan_com_pos.size:
             ax.plot(d.plan_com_t, d.plan_com_pos[:, i], "k--", lw=1.0, label="reference")
         ax.plot(d.odom_t - a.t0, d.base_pos[:, i], color="teal", lw=1.0, label="actual")
@@ -90,13 +86,11 @@ def fig_trunk(a: WalkAnalysis) -> Any:
     return fig
 
 
-
 def fig_joints(a: WalkAnalysis) -> Any:
     """The 12 joint angles: measured, commanded (/joint_commands), planned."""
     d = a.data
-    fig = figure(14, 6)
-    for k, name in enumerate(JOINT_NAMES):
-        ax = fig.add_subplot(2, 6, k + 1)
+    fig, axes = subplots(14, 6, 2, 6)
+    for k, (ax, name) in enumerate(zip(axes, JOINT_NAMES)):
         if d.plan_traj_q.size:
             ax.plot(d.plan_traj_t, np.degrees(d.plan_traj_q[:, k]), "k--", lw=0.8, label="planned")
         if d.q_cmd.size:
@@ -118,9 +112,8 @@ def fig_joints(a: WalkAnalysis) -> Any:
 def fig_foot_pitch(a: WalkAnalysis) -> Any:
     """Sole pitch per foot, planned vs actual, heel strikes (▼) and toe-offs (▲); shaded = in contact."""
     d = a.data
-    fig = figure(12, 5.5)
-    for i, s in enumerate(SIDES):
-        ax = fig.add_subplot(2, 1, i + 1)
+    fig, axes = subplots(12, 5.5, 2, 1)
+    for ax, s in zip(axes, SIDES):
         t = d.js_t - a.t0
         for i0, i1 in contact_intervals(a.contact[s], d.js_t):
             ax.axvspan(t[i0], t[i1], color=SIDE_COLOR[s], alpha=0.08, lw=0)
@@ -148,8 +141,7 @@ def fig_foot_pitch(a: WalkAnalysis) -> Any:
 def fig_timing(a: WalkAnalysis) -> Any:
     """Control loop timing: controller-reported tick statistics, wall period of /joint_commands, sim vs wall time."""
     d = a.data
-    fig = figure(12, 3.6)
-    ax1, ax2, ax3 = (fig.add_subplot(1, 3, i + 1) for i in range(3))
+    fig, (ax1, ax2, ax3) = subplots(12, 3.6, 1, 3)
     series: dict[str, list[tuple[float, float]]] = {}
     for entry in d.diagnostics:
         if "heeltoe_controller" not in entry["name"]:

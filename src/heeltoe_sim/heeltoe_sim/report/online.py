@@ -12,7 +12,7 @@ import numpy as np
 
 from heeltoe_sim.metrics import WalkAnalysis
 from heeltoe_sim.report.formatting import fmt
-from heeltoe_sim.report.plotting import add_footprints, figure, top_view
+from heeltoe_sim.report.plotting import add_footprints, subplots, top_view
 from heeltoe_sim.report.tables import table
 
 
@@ -43,8 +43,7 @@ def fig_online_path(a: WalkAnalysis, online: Mapping[str, Any]) -> Any:
     """Top view of an online walk: the actual footprints (at mid-contact, rotated by their yaw),
     the commanded path (goal poses / integrated /cmd_vel) and the walked trunk path (odom)."""
     d = a.data
-    fig = figure(8, 6.5)
-    ax = fig.add_subplot(1, 1, 1)
+    fig, (ax,) = subplots(8, 6.5, 1, 1)
     add_footprints(ax, a, 0.3, "{side} footprint (actual, mid-contact)")
     t_end = float(d.odom_t[-1]) if d.odom_t.size else 0.0
     paths = commanded_paths(online, t_end)

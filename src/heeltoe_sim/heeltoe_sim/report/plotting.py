@@ -26,6 +26,12 @@ def figure(width: float, height: float) -> Any:
     return fig
 
 
+def subplots(width: float, height: float, rows: int, cols: int) -> tuple[Any, list[Any]]:
+    """:func:`figure` with a ``rows`` x ``cols`` grid of axes (row by row)."""
+    fig = figure(width, height)
+    return fig, [fig.add_subplot(rows, cols, i + 1) for i in range(rows * cols)]
+
+
 def png(fig: Any) -> bytes:
     """The figure as PNG bytes (90 dpi)."""
     buf = io.BytesIO()
