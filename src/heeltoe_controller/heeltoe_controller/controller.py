@@ -378,6 +378,11 @@ class PreviewController:
         return self._p.reference
 
     @property
+    def grid(self) -> ReferenceGrid | None:
+        """The control grid of the running reference (read-only use: the step monitor)."""
+        return self._grid
+
+    @property
     def gains(self) -> PreviewGains:
         return self._p.gains
 

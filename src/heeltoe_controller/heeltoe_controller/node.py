@@ -42,7 +42,16 @@ frame_id names a splice time, :mod:`heeltoe_msgs_py.plan_id`) is instead checked
 and spliced in while WALKING at the next tick (:mod:`heeltoe_controller.splice`); one that
 disagrees with the running plan, arrives late for its splice point or while not walking is
 dropped and counted (``plan_updates_late`` / ``_refused``, ``last_update_refusal``): the robot
-walks on with its plan.  ``plan_seq`` names the sequence number of the plan that runs.  Malformed messages
+walks on with its plan.  ``plan_seq`` names the sequence number of the plan that runs.
+
+Push recovery by stepping (issue #15, :mod:`heeltoe_controller.step_adjust`): with
+``step_adjustment`` (default true) every WALKING tick in single support compares the measured
+capture point (the trunk state source's position and velocity) with the plan's; when the plan
+can't absorb the deviation (neither the stance ankle nor the planned next footstep), it
+publishes ``/heeltoe_controller/step_request`` (geometry_msgs/PointStamped, odom: move the next
+free footstep by point.x, point.y, at most ``step_adjustment_max`` per axis; stamp = the tick's
+sim time) and the planner answers with a plan update spliced in as any other.  The tick's
+command is never changed by it (``step_requests``, ``last_step_request`` in ``/diagnostics``).  Malformed messages
 (NaN/inf, wrong names or lengths:
 :class:`heeltoe_msgs_py.conversions.MessageError`) are dropped and counted per topic.
 """
@@ -115,6 +124,7 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_JOINT_TRAJECTORY,
     TOPIC_PLAN_ZMP,
     TOPIC_R_ANKLE_FT,
+    TOPIC_STEP_REQUEST,
     TOPIC_ZMP_MEASURED,
     TOPIC_ZMP_REFERENCE,
 )
@@ -249,6 +259,13 @@ class ControllerNode(Node):
             choices=RICCATI_METHODS))
         self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
             "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
+        from heeltoe_controller.step_adjust import MAX_ADJUSTMENT, MAX_ADJUSTMENT_RANGE
+
+        self.declare_parameter("step_adjustment", True, bool_descriptor(
+            "push recovery by stepping: ask the planner to move the next footstep when the capture point "
+            "leaves what the plan absorbs (issue #15)"))
+        self.declare_parameter("step_adjustment_max", MAX_ADJUSTMENT, float_descriptor(
+            "step adjustment: largest move of a footstep per axis [m]", *MAX_ADJUSTMENT_RANGE))
         self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
         self.declare_parameter("start_delay", 0.0, float_descriptor(
             "a start (service or autostart) takes effect no earlier than this long after the episode's first "
@@ -309,6 +326,10 @@ class ControllerNode(Node):
         self._last_state = self.ctrl.state
         self._start_requested = False
         self._time_resets = 0
+        from heeltoe_controller.step_adjust import StepMonitor
+
+        self._step_monitor = StepMonitor(self._robot, self._step_config({}))
+        self._step_last_p: tuple[float, np.ndarray] | None = None  # (t, p): finite-difference velocity
 
         # ---- graph -----------------------------------------------------------------------------
         self._pub_cmd = self.create_publisher(JointState, TOPIC_JOINT_COMMANDS.name, qos_profile(TOPIC_JOINT_COMMANDS))
@@ -316,6 +337,7 @@ class ControllerNode(Node):
         self._pub_est = self.create_publisher(Odometry, TOPIC_CONTROLLER_ODOM.name, qos_profile(TOPIC_CONTROLLER_ODOM))
         self._pub_ref = self.create_publisher(PointStamped, TOPIC_ZMP_REFERENCE.name, qos_profile(TOPIC_ZMP_REFERENCE))
         self._pub_diag = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS.name, qos_profile(TOPIC_DIAGNOSTICS))
+        self._pub_step = self.create_publisher(PointStamped, TOPIC_STEP_REQUEST.name, qos_profile(TOPIC_STEP_REQUEST))
         self.create_subscription(JointState, TOPIC_JOINT_STATES.name, self._on_joint_states, qos_profile(TOPIC_JOINT_STATES))
         self.create_subscription(WrenchStamped, TOPIC_L_ANKLE_FT.name, self._on_wrench_l, qos_profile(TOPIC_L_ANKLE_FT))
         self.create_subscription(WrenchStamped, TOPIC_R_ANKLE_FT.name, self._on_wrench_r, qos_profile(TOPIC_R_ANKLE_FT))
@@ -359,8 +381,26 @@ class ControllerNode(Node):
                 values[name] = float(values[name])
         return ControllerConfig(**values)
 
+    def _step_config(self, changes: dict[str, Any]) -> Any:
+        from heeltoe_controller.step_adjust import StepAdjustConfig
+
+        def get(name: str) -> Any:
+            return changes[name] if name in changes else self.get_parameter(name).value
+
+        a = get("step_adjustment_max")
+        return StepAdjustConfig(enabled=get("step_adjustment"),
+                                max_adjustment=float(a) if isinstance(a, int) and not isinstance(a, bool) else a)
+
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """On-set: build the would-be config; refuse with the reason (no side effects)."""
+        from heeltoe_controller.step_adjust import StepAdjustError
+
+        step = {p.name: p.value for p in params if p.name in ("step_adjustment", "step_adjustment_max")}
+        if step:
+            try:
+                self._step_config(step)
+            except StepAdjustError as err:
+                return SetParametersResult(successful=False, reason=str(err))
         changes: dict[str, Any] = {}
         for p in params:
             if p.name in TUNABLE:
@@ -388,6 +428,8 @@ class ControllerNode(Node):
             self._autostart = bool(self.get_parameter("autostart").value)
         if "start_delay" in names:
             self._start_delay = float(self.get_parameter("start_delay").value)
+        if names & {"step_adjustment", "step_adjustment_max"}:
+            self._step_monitor.config = self._step_config({})
         if names & set(TUNABLE):
             self._config = self._config_from({})
             pending = self._conflicting_ref
@@ -625,6 +667,7 @@ class ControllerNode(Node):
         for name in self._sets.get(ns, {}):
             self._last_stamp[name] = ns * 1e-9
         self.ctrl.reset()
+        self._step_monitor.reset()
         self._check_state_change()
 
     def _drop(self, topic: str, err: Exception) -> None:
@@ -759,6 +802,7 @@ class ControllerNode(Node):
             self._start_requested = False
             try:
                 self.ctrl.start(t)  # plan time 0 = this tick
+                self._step_monitor.reset()
                 self.get_logger().info(f"{'autostart' if autostart else 'start'}: walking from t = {t:.3f} s")
             except ControllerError as err:
                 self.get_logger().warning(f"start refused: {err}")
@@ -773,7 +817,39 @@ class ControllerNode(Node):
         self._publish(self._pub_ref, point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
         self._publish_estimate(t)
         self._last_error = out.zmp_error
+        self._watch_step(obs, out, t)
         self._check_state_change()
+
+    def _watch_step(self, obs: Observation, out: Any, t: float) -> None:
+        """After the tick (its command is out): the step monitor; a request goes to the planner."""
+        mon = self._step_monitor
+        p = out.trunk_position_estimate
+        if not mon.config.enabled or self.ctrl.state != "WALKING" or p is None:
+            self._step_last_p = None
+            return
+        p = np.asarray(p, dtype=float)
+        source = self.ctrl.config.trunk_state_source
+        last, self._step_last_p = self._step_last_p, (t, p)
+        if source == "odom":
+            v = np.asarray(obs.base_linear_velocity, dtype=float)
+        elif source == "estimator" and self.ctrl.estimator is not None:
+            v = np.asarray(self.ctrl.estimator.v, dtype=float)
+        elif last is not None and t > last[0]:
+            v = (p - last[1]) / (t - last[0])
+        else:
+            return
+        grid = self.ctrl.grid
+        if grid is None or out.tick < 0:
+            return
+        req = mon.update(grid, int(out.tick), float(grid.t[min(int(out.tick), grid.size - 1)]), p, v)
+        if req is None:
+            return
+        self._publish(self._pub_step, point_stamped(t, (float(req.displacement[0]), float(req.displacement[1]), 0.0)))
+        self.get_logger().warning(
+            f"capture point error ({req.xi_error[0]:+.3f}, {req.xi_error[1]:+.3f}) m at plan t = {req.t:.3f} s "
+            f"({req.xi_error_touchdown[0]:+.3f}, {req.xi_error_touchdown[1]:+.3f}) m at the touchdown at "
+            f"{req.touchdown_time:.3f} s is beyond the plan: step request "
+            f"({req.displacement[0]:+.3f}, {req.displacement[1]:+.3f}) m")
 
     def _publish_estimate(self, t: float) -> None:
         """The trunk state estimator's pose (and finite-difference twist) as ``/heeltoe_controller/odom``."""
@@ -873,6 +949,10 @@ class ControllerNode(Node):
             "plan_updates_late": self._splice.late,
             "plan_updates_refused": self._splice.refused,
             "last_update_refusal": self._splice.last_reason,
+            "step_requests": self._step_monitor.requests,
+            "last_step_request": "" if self._step_monitor.last is None else (
+                f"t={self._step_monitor.last.t:.3f} d={self._step_monitor.last.displacement[0]:+.3f},"
+                f"{self._step_monitor.last.displacement[1]:+.3f}"),
             dg.TIME_RESETS: self._time_resets,
             "duplicate_observations": self._lockstep.duplicates,
             "stale_observations": self._lockstep.stale,

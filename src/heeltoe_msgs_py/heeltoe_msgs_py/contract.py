@@ -88,6 +88,12 @@ TOPIC_GOAL_POSE: Final = TopicSpec("/goal_pose", "geometry_msgs/msg/PoseStamped"
 # anyone -> planner (issue #14): velocity command in base_link (TwistStamped; the planner's
 # cmd_vel_stamped:=false takes geometry_msgs/Twist); not in ALL_TOPICS either
 TOPIC_CMD_VEL: Final = TopicSpec("/cmd_vel", "geometry_msgs/msg/TwistStamped", QOS_STATE, FRAME_BASE)
+# controller -> planner (issue #15, push recovery by stepping): move the next free footstep by
+# point.x, point.y [m] (odom), measured at header.stamp (sim time); not in ALL_TOPICS (sent only
+# when the capture point leaves what the plan absorbs)
+TOPIC_STEP_REQUEST: Final = TopicSpec(
+    "/heeltoe_controller/step_request", "geometry_msgs/msg/PointStamped", QOS_STATE, FRAME_ODOM
+)
 # the controller's trunk state estimate (heeltoe_controller.estimator), odom -> base_link
 TOPIC_CONTROLLER_ODOM: Final = TopicSpec("/heeltoe_controller/odom", "nav_msgs/msg/Odometry", QOS_STATE, FRAME_ODOM)
 

@@ -38,6 +38,15 @@ the joint trajectory's frame_id (:mod:`heeltoe_msgs_py.plan_id`); ``/diagnostics
 time: planned again), ``controller_plan_seq`` and ``replan_ms_p50/_p99``
 (command received -> its plan published).
 
+Push recovery by stepping (issue #15, :mod:`heeltoe_planner.step_adjust`):
+``/heeltoe_controller/step_request`` (geometry_msgs/PointStamped in ``odom``: move the next free
+footstep by point.x, point.y [m], asked at sim time header.stamp) while walking is answered with a
+plan update continuing the running plan at its first step boundary ``RECOVERY_LEAD`` after the
+request, the first new footstep moved within the legs' limits and the rest as planned (the walk
+returns to its path); it goes before any other online job and is sent if it still splices
+``RECOVERY_MARGIN`` ahead of the walk.  ``/diagnostics``: ``step_requests``,
+``recovery_updates``, ``recovery_errors``, ``last_recovery``.
+
 Parameters: the planner's of the contract (walking parameters of :class:`WalkParams` with their
 ranges, ``heel_toe``, ``ik_method``, ``robot_config`` read-only) plus ``max_foot_pitch`` [rad]
 (limit of the toe-off / heel-strike pitch, 0 = eq. 4.1 unlimited), ``swing_height`` [m], and the
@@ -59,7 +68,7 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -96,6 +105,7 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_FOOTSTEPS,
     TOPIC_PLAN_JOINT_TRAJECTORY,
     TOPIC_PLAN_ZMP,
+    TOPIC_STEP_REQUEST,
 )
 from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
 from heeltoe_msgs_py.parameter_names import declared_names
@@ -259,6 +269,11 @@ class PlannerNode(Node):
         self._last_update_error = ""
         self._replan_ms: list[float] = []
         self._cmd_time: float | None = None  # wall time of the command the next plan answers
+        self._step_request: tuple[float, tuple[float, float]] | None = None  # (sim time, d) not planned yet
+        self._step_requests = 0
+        self._recovery_updates = 0
+        self._recovery_errors = 0
+        self._last_recovery = ""
         self._start_asked: int | None = None  # the plan whose walk the planner asked the controller to start
         self._goal_after_close: tuple[Any, Any] | None = None  # (goal, plan seq) planned from rest after a walk closed
         self._goal_start_seq: int | None = None  # a goal walk planned from where the last walk ended: to start
@@ -270,6 +285,8 @@ class PlannerNode(Node):
             self.create_subscription(TwistStamped, TOPIC_CMD_VEL.name, self._on_cmd_vel, qos_profile(TOPIC_CMD_VEL))
         else:
             self.create_subscription(Twist, TOPIC_CMD_VEL.name, self._on_cmd_vel, qos_profile(TOPIC_CMD_VEL))
+        self.create_subscription(PointStamped, TOPIC_STEP_REQUEST.name, self._on_step_request,
+                                 qos_profile(TOPIC_STEP_REQUEST))
         self.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS.name, self._on_diagnostics,
                                  qos_profile(TOPIC_DIAGNOSTICS))
         self.create_timer(ONLINE_PERIOD, self._online_check)  # node clock (sim time)
@@ -359,6 +376,21 @@ class PlannerNode(Node):
                 self._ctrl_state = str(v.get(dg.STATE, ""))
                 self._ctrl_seq, self._ctrl_walk_start = seq, t0
 
+    def _on_step_request(self, msg: PointStamped) -> None:
+        """/heeltoe_controller/step_request: kept (the newest one) for the online timer."""
+        import math
+
+        d = (float(msg.point.x), float(msg.point.y))
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        with self._lock:
+            self._step_requests += 1
+            if not all(math.isfinite(v) for v in d) or (msg.header.frame_id and msg.header.frame_id != "odom"):
+                self._recovery_errors += 1
+                self._last_recovery = f"step request {d} in frame {msg.header.frame_id!r} dropped (finite, odom)"
+                return
+            self._step_request = (stamp, d)
+        self.get_logger().info(f"step request: move the next footstep by ({d[0]:+.3f}, {d[1]:+.3f}) m")
+
     def _on_cmd_vel(self, msg: Any) -> None:
         """/cmd_vel: validated (NaN, huge: dropped and counted; stale on arrival: counted, taken as zero)."""
         from heeltoe_planner.commands import command_velocity
@@ -411,6 +443,19 @@ class PlannerNode(Node):
             pending_update = self._published.get(awaiting[0]) if awaiting is not None else None
         if busy:
             return
+        with self._lock:
+            step, self._step_request = self._step_request, None
+        if step is not None:
+            if state == "WALKING" and entry is not None and t0 is not None:
+                if (awaiting is not None and seq is not None and awaiting[0] > seq and now - t0 < awaiting[1]
+                        and pending_update is not None):
+                    entry = pending_update  # an update not spliced yet: continue that one
+                with self._wake:
+                    self._online_job = ("step", entry[0], step[0] - t0, entry[1], extra, step[1])
+                    self._wake.notify_all()
+                return
+            with self._lock:
+                self._last_recovery = f"step request while {state or 'unknown'}: not walking, ignored"
         cmd = self._command(now)
         with self._lock:
             goal_start = self._goal_start_seq
@@ -495,6 +540,12 @@ class PlannerNode(Node):
             _, committed, tau, intent, extra = job
             self._rh.plan_kw = self._footstep_options(extra)
             return self._rh.update(committed, tau, intent), intent
+        if job[0] == "step":
+            from heeltoe_planner.step_adjust import recovery_update
+
+            _, committed, tau, intent, extra, d = job
+            plan = recovery_update(committed, tau, d, self.robot, kinematics=self.kin, **self._footstep_options(extra))
+            return plan, intent  # planned for the same intent: the online walk goes on from it
         _, cmd, params, extra, feet = job
         start = stand_feet(params) if feet is None else feet
         steps = velocity_footsteps(start, RIGHT, cmd, params, self._rh.horizon_steps, then_rest=True, robot=self.robot)
@@ -630,7 +681,7 @@ class PlannerNode(Node):
         for old in sorted(self._published)[:-PLANS_KEPT]:
             del self._published[old]
 
-    def _update_in_time(self, plan: Plan) -> bool:
+    def _update_in_time(self, plan: Plan, recovery: bool = False) -> bool:
         """An update planned too slowly (its splice came within SPLICE_MARGIN of the walk while it
         was planned) is dropped and counted; the next timer period plans it again for the next
         step boundary (the controller would refuse it as late)."""
@@ -639,8 +690,17 @@ class PlannerNode(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         with self._lock:
             t0 = self._ctrl_walk_start
-            if t0 is None or RecedingHorizon.in_time(plan, now - t0):
+            from heeltoe_planner.online import SPLICE_MARGIN
+            from heeltoe_planner.step_adjust import RECOVERY_MARGIN
+
+            if t0 is None or RecedingHorizon.in_time(plan, now - t0, RECOVERY_MARGIN if recovery else SPLICE_MARGIN):
                 return True
+            if recovery:
+                self._recovery_errors += 1
+                self._last_recovery = f"recovery update for t = {float(plan.summary['splice_time_s']):.3f} s late"
+                self._online_job = None
+                self._planning = False
+                return False
             self._updates_dropped_late += 1
             self._online_job = None
             self._planning = False
@@ -662,12 +722,20 @@ class PlannerNode(Node):
                     self._online_job = None
                     self._planning = False
                 return
-            if job[0] == "update" and not self._update_in_time(plan):
+            if job[0] in ("update", "step") and not self._update_in_time(plan, job[0] == "step"):
                 return
             with self._lock:
                 seq = self._plans_published + 1
             msgs = plan_messages(plan, time.time_ns(), seq)
         except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
+            if job[0] == "step":
+                with self._lock:
+                    self._recovery_errors += 1
+                    self._last_recovery = f"recovery step refused: {err}"
+                    self._online_job = None
+                    self._planning = False
+                self.get_logger().error(f"recovery step failed, the robot keeps its plan: {err}")
+                return
             with self._lock:
                 self._update_errors += 1
                 self._last_update_error = str(err)
@@ -685,6 +753,10 @@ class PlannerNode(Node):
             return
         with self._lock:
             self._publish_plan(plan, msgs, seq, intent)
+            if job[0] == "step":
+                self._recovery_updates += 1
+                f = plan.summary["recovery_footstep"]
+                self._last_recovery = f"plan {seq}: footstep {plan.summary['recovery_step']} at ({f[0]:.3f}, {f[1]:.3f})"
             if plan.summary.get("splice_time_s") is not None:
                 self._updates_published += 1
                 self._awaiting = (seq, float(plan.summary["splice_time_s"]))
@@ -725,6 +797,10 @@ class PlannerNode(Node):
                 "update_errors": self._update_errors,
                 "updates_dropped_late": self._updates_dropped_late,
                 "last_update_error": self._last_update_error,
+                "step_requests": self._step_requests,
+                "recovery_updates": self._recovery_updates,
+                "recovery_errors": self._recovery_errors,
+                "last_recovery": self._last_recovery,
                 "controller_plan_seq": "n/a" if self._ctrl_seq is None else self._ctrl_seq,
                 "replan_ms_p50": f"{rp[len(rp) // 2]:.1f}" if rp else "n/a",
                 "replan_ms_p99": f"{rp[min(len(rp) - 1, int(0.99 * len(rp)))]:.1f}" if rp else "n/a",
