@@ -18,7 +18,8 @@ The cells, push times, bisection, outcome of a run, keys and aggregation are
   share cells) when there is one -- 2 walks when it has not moved -- else bisects [0, bracket]
   (``--fresh``: always the latter);
 * a wall budget (``HEELTOE_PUSH_MAP_BUDGET_MIN``, 150 min): no trial starts after it;
-* ``JOBS`` (2, ``HEELTOE_PUSH_MAP_JOBS``) trials in parallel, each worker with a ROS domain id of its own; a walk.py run that
+* ``JOBS`` (2, ``HEELTOE_PUSH_MAP_JOBS``) trials in parallel, each worker with a ROS domain id of its own
+  (``HEELTOE_PUSH_MAP_DOMAINS=110,111``: these ids, else reserved ones); a walk.py run that
   says nothing about its push (late start or push, a node died, timeout, fall before the push) is
   repeated at most ``RETRIES`` times, then counted as a fall.
 
@@ -112,6 +113,8 @@ class Runner:
         self.domains: queue.Queue[int] = queue.Queue()
         held: list[int] = []
         seed = os.getpid()
+        fixed = [int(v) for v in os.environ.get("HEELTOE_PUSH_MAP_DOMAINS", "").split(",") if v.strip()]
+        held.extend(fixed[:jobs])  # given domain ids (an engineer's own range), else reserved ones
         while len(held) < jobs:  # reserve_domain_id returns a domain this process holds for its seed's first pick
             d = reserve_domain_id(seed=seed)
             seed += 1

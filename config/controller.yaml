@@ -23,6 +23,10 @@ heeltoe_controller:
     swing_fade_time: 0.4        # [s] (smoothstep fade after touchdown; 0.1 s: 27.4 mm x, 0.2-0.6 s: 21 mm)
     zmp_edge_margin: 0.02       # [m] single support: aim the ZMP 2 cm inside the stance heel/toe edges
     touchdown_adaptation: true  # a heel loaded before its planned touchdown lands the rest higher
+    # push recovery by stepping (issue #15): ask the planner to move the next footstep when the
+    # capture point leaves what the plan absorbs (never fires on the un-pushed walk)
+    step_adjustment: true
+    step_adjustment_max: 0.2    # [m] largest footstep move per axis
     ankle_damping: 1000.0       # [N m s/rad] ankle damping control of each loaded foot's pitch (0: off)
     ankle_roll_damping: 500.0   # [N m s/rad] ... and roll (300 is near its stability limit: 200 oscillates)
     ankle_damping_time: 1.0     # [s] their leak

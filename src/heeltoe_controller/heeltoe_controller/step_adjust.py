@@ -30,7 +30,7 @@ by the deviation predicted at the touchdown (:func:`requested_displacement`):
 (the footstep moves with the capture point error it will meet: Englsberger 2011's step
 adjustment with the plan's touchdown time kept).  The planner applies d within the leg's limits
 (:mod:`heeltoe_planner.step_adjust`).  At most one request per single support (the first tick
-the test fails; a larger one later in the same swing replaces it when it grows by
+the test fails; a later one in the same swing replaces it only when |d| grew by more than
 ``REQUEST_GROWTH``).  Timing is not adjusted: plan updates keep the timeline
 (:mod:`heeltoe_planner.continuation`).
 """
@@ -48,8 +48,6 @@ from heeltoe_planner.support_polygon import convex_hull, polygon_signed_distance
 
 MAX_ADJUSTMENT = 0.2  # [m] default largest footstep move per axis
 MAX_ADJUSTMENT_RANGE = (0.0, 0.5)  # [m] allowed values of max_adjustment
-_DEBUG = bool(__import__("os").environ.get("HEELTOE_STEP_DEBUG"))
-_ANKLE_ONLY = bool(__import__("os").environ.get("HEELTOE_STEP_ANKLE_ONLY"))
 REQUEST_GROWTH = 0.03  # [m] a later request in the same swing is sent when d moved by more than this
 
 
@@ -107,8 +105,6 @@ def deviation_absorbed(dxi: np.ndarray, zmp_ref: np.ndarray, stance: np.ndarray,
     d = np.asarray(dxi, dtype=float)
     if polygon_signed_distance(stance, (np.asarray(zmp_ref, dtype=float) + d)[None, :])[0] >= margin:
         return True
-    if _ANKLE_ONLY:
-        return False
     pred = np.asarray(xi_ref_td, dtype=float) + d * math.exp(omega * max(0.0, tau))
     return bool(polygon_signed_distance(region_td, pred[None, :])[0] >= margin)
 
@@ -184,16 +180,12 @@ class StepMonitor:
         sR, sp = grid.sole_R, grid.sole_p  # type: ignore[attr-defined]
         st_poly = sole_footprint(sR[k, stance], sp[k, stance], self.robot)
         region = convex_hull(np.vstack((st_poly, sole_footprint(sR[k_td, swing], sp[k_td, swing], self.robot))))
-        if _DEBUG:
-            print(f"STEPDBG t={t:.3f} st={stance} tau={tau:.3f} dxi={dxi[0]:+.4f},{dxi[1]:+.4f} "
-                  f"ank={polygon_signed_distance(st_poly, (grid.zmp[k] + dxi)[None, :])[0]:+.4f} "  # type: ignore[attr-defined]
-                  f"dv={v[0]-tv[k,0]:+.3f},{v[1]-tv[k,1]:+.3f} dp={p[0]-tp[k,0]:+.4f},{p[1]-tp[k,1]:+.4f}", flush=True)
         if deviation_absorbed(dxi, grid.zmp[k], st_poly, xi_ref_td, region, omega, tau, cfg.margin):  # type: ignore[attr-defined]
             return None
         d = requested_displacement(dxi, omega, tau, cfg.max_adjustment)
         prev = self._sent.get(k_td)
-        if prev is not None and float(np.max(np.abs(d - prev))) <= REQUEST_GROWTH:
-            return None
+        if prev is not None and float(np.hypot(*d)) <= float(np.hypot(*prev)) + REQUEST_GROWTH:
+            return None  # not larger than the one sent for this touchdown
         self._sent[k_td] = d
         req = StepRequest(t=float(t), touchdown_time=float(grid.t[k_td]), displacement=d, xi_error=dxi,  # type: ignore[attr-defined]
                           xi_error_touchdown=dxi * math.exp(omega * tau))

@@ -15,10 +15,12 @@ The moved footstep (:func:`moved_footstep`), in the frame of the stance foot it 
 * forward: |u| <= ``reach`` (default :data:`RECOVERY_REACH`, at least ``step_length``).
 
 A recovery step may be longer than ``step_length``: the plan is checked (and planned) with
-``step_length`` raised to what the new steps need, at most ``reach``; the IK and the whole-body check then say whether
-the legs reach; if not, the move is halved (at most ``RECOVERY_ATTEMPTS`` plans; then the
-error is raised: the robot walks on with its plan).  On table 7.1 (trunk height 0.55 m) a step
-of 0.65 m plans, 0.7 m does not ("vertical COM acceleration <= -g").  The timeline (step time, DSR) is not changed: continuations keep it.
+``step_length`` raised to what the new steps need, at most ``reach``; the IK and the
+whole-body check then say whether the legs reach; if not, the move is halved (at most
+``RECOVERY_ATTEMPTS`` plans; then the error is raised: the robot walks on with its plan).  On
+table 7.1 (trunk height 0.55 m) a step of 0.65 m plans, 0.68 m does not ("vertical COM
+acceleration <= -g"): forward recovery steps are nearly impossible at this trunk height.  The
+timeline (step time, DSR) is not changed: continuations keep it.
 """
 
 from __future__ import annotations
