@@ -770,6 +770,10 @@ class PlannerNode(Node):
             self._online_job = None
             self._planning = False
         splice = plan.summary.get("splice_time_s")
+        if job[0] == "step":
+            f = plan.summary["recovery_footstep"]
+            self.get_logger().info(f"recovery step: plan {seq} moves footstep {plan.summary['recovery_step']} "
+                                   f"({f[3]}) to ({f[0]:.4f}, {f[1]:.4f}) m, spliced at t = {float(splice):.3f} s")
         what = "from rest" if splice is None else f"update at t = {float(splice):.3f} s"
         self.get_logger().info(f"plan {seq} ({what}, {intent.kind} {intent.value}): {plan.summary_line()}")
         self._publish_diagnostics()
