@@ -40,9 +40,14 @@ def test_moved_footstep_is_the_planned_one_plus_d_within_the_limits(robot):
     f = sa.moved_footstep(STANCE, PLANNED, (-0.1, -0.05), P, robot)
     assert (f.x, f.y, f.yaw, f.side) == (pytest.approx(1.7), pytest.approx(-0.165), 0.0, RIGHT)
     assert isinstance(f.x, float)
-    # lateral: never closer than foot width + clearance (no crossing), never wider than w + max_lateral_step
+    # lateral: never narrower than step_width (nor the planned width), never wider than w + max_lateral_step
     inner = sa.moved_footstep(STANCE, PLANNED, (0.0, 0.5), P, robot)
-    assert STANCE.y - inner.y == pytest.approx(robot.foot_width + sa.FOOT_CLEARANCE)
+    assert STANCE.y - inner.y == pytest.approx(P.step_width)
+    narrow = Footstep(1.8, 0.115 - 0.18, 0.0, RIGHT)  # planned 0.18 m beside the stance: kept, not narrowed
+    assert STANCE.y - sa.moved_footstep(STANCE, narrow, (0.0, 0.5), P, robot).y == pytest.approx(0.18)
+    tight = Footstep(1.8, 0.115 - 0.1, 0.0, RIGHT)  # planned closer than the soles allow: pushed out to them
+    assert STANCE.y - sa.moved_footstep(STANCE, tight, (0.0, 0.0), P, robot).y == pytest.approx(
+        robot.foot_width + sa.FOOT_CLEARANCE)
     outer = sa.moved_footstep(STANCE, PLANNED, (0.0, -0.5), P, robot)
     assert STANCE.y - outer.y == pytest.approx(P.step_width + P.max_lateral_step)
     # forward: at most the reach
@@ -54,8 +59,8 @@ def test_moved_footstep_is_the_planned_one_plus_d_within_the_limits(robot):
     turned = Footstep(0.0, 0.0, np.pi / 2, LEFT)
     f2 = sa.moved_footstep(turned, Footstep(0.23, 0.6, np.pi / 2, RIGHT), (0.0, 0.0), P, robot)
     assert (f2.x, f2.y) == (pytest.approx(0.23), pytest.approx(0.6))  # 0.6 ahead, 0.23 to the right: kept
-    f3 = sa.moved_footstep(turned, Footstep(0.23, 0.6, np.pi / 2, RIGHT), (-0.2, 0.0), P, robot)
-    assert (f3.x, f3.y) == (pytest.approx(robot.foot_width + sa.FOOT_CLEARANCE), pytest.approx(0.6))
+    f3 = sa.moved_footstep(turned, Footstep(0.23, 0.6, np.pi / 2, RIGHT), (0.2, 0.0), P, robot)
+    assert (f3.x, f3.y) == (pytest.approx(0.43), pytest.approx(0.6))  # outwards: up to w + max_lateral_step
 
 
 def test_moved_footstep_refuses_bad_input(robot):
@@ -68,7 +73,7 @@ def test_moved_footstep_refuses_bad_input(robot):
 
 
 def test_recovery_footsteps_raise_step_length_only_when_needed(plan, robot):
-    steps, checked = sa.recovery_footsteps(plan, 2, (0.0, -0.05), P, robot)
+    steps, checked = sa.recovery_footsteps(plan, 2, (0.0, -0.05), P, robot)  # outwards
     assert checked == P and steps[1:] == committed_footsteps(plan)[3:]
     steps, checked = sa.recovery_footsteps(plan, 2, (0.05, 0.0), P, robot)
     # footstep 3 lands 0.65 m ahead of footstep 2 (x = 1.2)
@@ -80,7 +85,7 @@ def test_recovery_footsteps_raise_step_length_only_when_needed(plan, robot):
 
 def test_recovery_update_moves_the_next_free_footstep_and_keeps_the_rest(plan, robot, kin):
     """Pushed at 2.15 s (mid SS_2): the update splices at DS_2 (2.6 s), footstep 3 moves, 4 stays."""
-    up = sa.recovery_update(plan, 2.15, (0.0, -0.1), robot, kinematics=kin)
+    up = sa.recovery_update(plan, 2.15, (0.0, -0.1), robot, kinematics=kin)  # footstep 3 (right) outwards
     assert up.summary["splice_time_s"] == pytest.approx(2.6)
     assert up.summary["recovery_step"] == 3
     old, new = committed_footsteps(plan), committed_footsteps(up)

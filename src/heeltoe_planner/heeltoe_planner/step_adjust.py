@@ -10,8 +10,12 @@ the committed ones (the walk returns to its path, and ends where it was going).
 The moved footstep (:func:`moved_footstep`), in the frame of the stance foot it leaves from
 (footstep k's pose, the other side): (u, v) = planned + Rᵀ d, then
 
-* lateral: σ v ∈ [foot_width + FOOT_CLEARANCE, step_width + max_lateral_step] (σ = +1 for a
-  left foot): the feet never cross nor touch, nor spread beyond the planner's limit;
+* lateral: σ v ∈ [max(foot_width + FOOT_CLEARANCE, min(σ v_planned, step_width)), step_width +
+  max_lateral_step] (σ = +1 for a left foot): the feet never cross nor touch, nor spread beyond
+  the planner's limit, and a recovery step does not narrow the stance below ``step_width`` (or
+  the planned width if narrower): measured, an inward step made a sideways push worse -- the
+  controller's pull back to the planned trunk reverses the lateral error within the next step
+  and then finds a narrow stance (quick push map, left 21.25 N s: survived without, fell with);
 * forward: |u| <= ``reach`` (default :data:`RECOVERY_REACH`, at least ``step_length``).
 
 A recovery step may be longer than ``step_length``: the plan is checked (and planned) with
@@ -63,7 +67,9 @@ def moved_footstep(stance: Footstep, planned: Footstep, displacement: Any, param
         raise PlanningError(f"reach = {reach} m must be finite and > 0")
     u, v = _in_frame(stance, planned.x + d[0], planned.y + d[1])
     sg = 1.0 if planned.side == LEFT else -1.0
-    w_lo, w_hi = robot.foot_width + FOOT_CLEARANCE, params.step_width + params.max_lateral_step
+    v_planned = sg * _in_frame(stance, planned.x, planned.y)[1]
+    w_hi = params.step_width + params.max_lateral_step
+    w_lo = min(max(robot.foot_width + FOOT_CLEARANCE, min(v_planned, params.step_width)), w_hi)
     v = sg * min(max(sg * v, w_lo), w_hi)
     r = max(reach, params.step_length)
     u = min(max(u, -r), r)
