@@ -81,6 +81,8 @@ def test_recovery_footsteps_raise_step_length_only_when_needed(plan, robot):
     assert checked.step_time == P.step_time
     with pytest.raises(PlanningError, match="walk is closing"):
         sa.recovery_footsteps(plan, 4, (0.0, 0.0), P, robot)
+    with pytest.raises(PlanningError, match="footstep 4 is the walk's last"):
+        sa.recovery_footsteps(plan, 3, (0.0, -0.1), P, robot)
 
 
 def test_recovery_update_moves_the_next_free_footstep_and_keeps_the_rest(plan, robot, kin):
@@ -107,5 +109,7 @@ def test_recovery_update_halves_an_infeasible_move(plan, robot, kin):
 def test_recovery_update_needs_a_step_boundary_ahead(plan, robot, kin):
     with pytest.raises(PlanningError, match="walk is closing"):
         sa.recovery_update(plan, 4.5, (0.0, 0.0), robot, kinematics=kin)
+    with pytest.raises(PlanningError, match="walk's last"):
+        sa.recovery_update(plan, 3.15, (0.0, 0.1), robot, kinematics=kin)  # SS_3: footstep 4 closes the walk
     with pytest.raises(PlanningError, match="tau"):
         sa.recovery_update(plan, float("nan"), (0.0, 0.0), robot, kinematics=kin)

@@ -773,7 +773,7 @@ class PlannerNode(Node):
         if job[0] == "step":
             f = plan.summary["recovery_footstep"]
             self.get_logger().info(f"recovery step: plan {seq} moves footstep {plan.summary['recovery_step']} "
-                                   f"({f[3]}) to ({f[0]:.4f}, {f[1]:.4f}) m, spliced at t = {float(splice):.3f} s")
+                                   f"({f[3]}) to ({f[0]:.4f}, {f[1]:.4f}) m, spliced at t = {float(splice or 0.0):.3f} s")
         what = "from rest" if splice is None else f"update at t = {float(splice):.3f} s"
         self.get_logger().info(f"plan {seq} ({what}, {intent.kind} {intent.value}): {plan.summary_line()}")
         self._publish_diagnostics()

@@ -7,6 +7,11 @@ continue_plan`) at its first step boundary t_s >= τ + ``lead`` (DS_k: footsteps
 running swing stay; the first new footstep k+1 is the moved one); the footsteps after it are
 the committed ones (the walk returns to its path, and ends where it was going).
 
+The walk's last footstep (the one that closes the feet at the goal or at rest) is never moved:
+there would be no step after it to return to the path (measured: requests late in a walk come
+from the controller's pull back to the planned trunk, and moving the closing step made the walk
+fall sooner and end 0.3 m short).
+
 The moved footstep (:func:`moved_footstep`), in the frame of the stance foot it leaves from
 (footstep k's pose, the other side): (u, v) = planned + Rᵀ d, then
 
@@ -86,6 +91,8 @@ def recovery_footsteps(committed: Plan, k: int, displacement: Any, params: WalkP
     rest = committed_footsteps(committed)[k:]
     if not rest:
         raise PlanningError(f"no footstep after step {k} to move: the walk is closing")
+    if len(rest) == 1:
+        raise PlanningError(f"footstep {k + 1} is the walk's last (it closes the feet at the goal): not moved")
     feet, nxt = feet_after(committed, k)
     other = RIGHT if nxt == LEFT else LEFT
     moved = moved_footstep(feet[other], rest[0], displacement, params, robot, reach)
