@@ -1,7 +1,8 @@
 r"""Capture point and footstep adjustment (issue #15, beyond the thesis): pure LIPM functions.
 
-Not wired into the nodes yet (the step adjustment needs plan splicing, issue #14); this module is
-the math the controller's step-adjustment aid will call each tick.
+The nodes' step adjustment (:mod:`heeltoe_controller.step_adjust`, :mod:`heeltoe_planner.step_adjust`)
+uses its LIPM (ω, ξ) on the deviation from the plan; :func:`adjust_step` (timing and position of
+the running swing) is not wired: a plan update can't change the running swing.
 
 Model
 -----
