@@ -76,6 +76,10 @@ KV = KP * SERVO_TIME_CONSTANT  # [N m s/rad] its damping (implicit): k_v / k_p =
 MJ_SUBSTEPS = 4  # MuJoCo steps per physics step (0.25 ms at 1 kHz): a 1 ms step chatters
 SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
+SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"); False: the PD actuator
+SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
+SERVO_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+CONTACT_DAMPRATIO = 1.5  # MuJoCo dampratio of the foot contacts (see "Contact")
 
 
 def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -150,9 +154,11 @@ class MuJoCoBackend:
         if not self.fixed_base:
             base.add_freejoint(name="base_free")
         m_c = r.total_mass / CONTACT_POINTS_STANDING
-        timeconst = max(math.sqrt(m_c / self.contact_stiffness), 2.0 * self.physics_dt / MJ_SUBSTEPS)
-        dampratio = self.contact_damping / (2.0 * math.sqrt(self.contact_stiffness * m_c))
-        self.solref = (timeconst, dampratio)
+        # MuJoCo's contact stiffness term 1 / (timeconst dampratio)^2 of the M/8 mapping (timeconst
+        # sqrt(m_c / k), dampratio b / (2 sqrt(k m_c))), at the dampratio CONTACT_DAMPRATIO
+        bullet_dampratio = self.contact_damping / (2.0 * math.sqrt(self.contact_stiffness * m_c))
+        timeconst = math.sqrt(m_c / self.contact_stiffness) * bullet_dampratio / CONTACT_DAMPRATIO
+        self.solref = (max(timeconst, 2.0 * self.physics_dt / MJ_SUBSTEPS), CONTACT_DAMPRATIO)
         friction = [r.foot_lateral_friction, r.foot_spinning_friction, r.foot_rolling_friction]
         spec.worldbody.add_geom(
             name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=friction,
@@ -172,6 +178,13 @@ class MuJoCoBackend:
                 raise SimError(f"URDF {self._urdf} lacks joint {name}")
             act = spec.add_actuator(name=f"{name}_servo", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             act.set_to_position(kp=KP, kv=KV)
+            if SERVO_CONSTRAINT:  # the actuator stays (its ctrl follows the reference) but has no gain
+                act.gainprm[0] = 0.0
+                act.biasprm[1:3] = 0.0
+                eq = spec.add_equality(name=f"{name}_servo", type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT)
+                eq.name1 = name
+                eq.solref = list(SERVO_SOLREF)
+                eq.solimp = list(SERVO_SOLIMP)
             lim = r.limit(name).effort
             act.forcelimited = True
             act.forcerange = [-lim, lim]
@@ -184,6 +197,11 @@ class MuJoCoBackend:
         self._qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES])
         self._dadr = np.array([model.jnt_dofadr[model.joint(n).id] for n in JOINT_NAMES])
         self._act = np.array([model.actuator(f"{n}_servo").id for n in JOINT_NAMES])
+        self._servo_constraint = SERVO_CONSTRAINT
+        if SERVO_CONSTRAINT:
+            self._eq = np.array([model.equality(f"{n}_servo").id for n in JOINT_NAMES])
+            tc, dr = SERVO_SOLREF
+            self._eq_lead = 2.0 * SERVO_SOLIMP[1] * tc * dr * dr  # b / k of the constraint's reference acceleration
         self._free = not self.fixed_base
         return model
 
@@ -314,7 +332,26 @@ class MuJoCoBackend:
     def _servo(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> None:
         d = self._data
         assert d is not None
+        if self._servo_constraint:
+            self._model.eq_data[self._eq, 0] = q_ref + self._eq_lead * dq_ref
+            return
         d.ctrl[self._act] = q_ref + SERVO_TIME_CONSTANT * dq_ref  # k_p (ctrl - q) - k_v q̇ = k_p (q_ref - q) + k_v (q̇_ref - q̇)
+
+    def _servo_torque(self) -> np.ndarray:
+        """The servo torques [N m] of the last step, in JOINT_NAMES order (the constraint's
+        force: a joint equality row's Jacobian is the unit vector of its dof)."""
+        d = self._data
+        assert d is not None
+        if not self._servo_constraint:
+            return np.array(d.actuator_force[self._act])
+        tau = np.zeros(len(JOINT_NAMES))
+        rows = np.flatnonzero(np.asarray(d.efc_type) == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        pos = {int(e): j for j, e in enumerate(self._eq)}
+        for r in rows:
+            j = pos.get(int(d.efc_id[r]))
+            if j is not None:
+                tau[j] = d.efc_force[r]
+        return tau
 
     def _foot_corners(self) -> np.ndarray:
         r = self.robot
@@ -398,7 +435,7 @@ class MuJoCoBackend:
         assert d is not None
         q = np.array(d.qpos[self._qadr])
         dq = np.array(d.qvel[self._dadr])
-        tau = np.array(d.actuator_force[self._act])
+        tau = self._servo_torque()
         pos, orn, v, w = self._base_state()
         R = _rot_from_wxyz(np.array([orn[3], orn[0], orn[1], orn[2]]))
         accel = (v - self._v_prev) / self.control_period
