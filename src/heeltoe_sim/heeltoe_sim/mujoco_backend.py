@@ -11,29 +11,42 @@ Model
 * The URDF is loaded into an ``MjSpec`` (MuJoCo's URDF importer: the massless sole/toe/heel
   frames are fused into the foot, ``<dynamics damping>`` becomes the joint damping), then
   ``base_link`` gets a free joint, a ground plane (z = 0) is added, and each of the 12 joints a
-  velocity actuator (below).  Integrator ``implicitfast`` (the actuator damping implicit),
-  ``timestep = 1 / physics_rate_hz``.
-* Contact (what differs most from Bullet): MuJoCo's soft constraints are set by ``solref =
-  (timeconst, dampratio)``, not by a stiffness in N/m.  ``contact_stiffness`` k and
-  ``contact_damping`` b per contact point are mapped onto them with the mass each point carries
-  standing, ``m_c = M / 8`` (4 corner points per foot, two feet): ``timeconst = sqrt(m_c / k)``
-  (clamped to >= 2 timesteps, MuJoCo's stability limit), ``dampratio = b / (2 sqrt(k m_c))``
-  (1e6 N/m, 2e4 N s/m: 3.2 ms, 3.2 -- over-damped, as in Bullet).  ``solimp = (0.95, 0.99,
-  1 mm)``.  Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo
-  takes the max of the pair, Bullet the product with the ground's 1.0), torsional =
+  servo (below).  Integrator ``implicitfast``, ``timestep = 1 / (physics_rate_hz MJ_SUBSTEPS)``
+  (``MJ_SUBSTEPS`` = 1: the 1 ms step of Bullet).
+* Contact (what differs most from Bullet): MuJoCo's contacts are near-hard constraints whose
+  reference acceleration ``a_ref = -b v - k r`` is set by ``solref = (timeconst, dampratio)``:
+  ``k = 1 / (d_max timeconst dampratio)^2``, ``b = 2 / (d_max timeconst)``, per unit of the
+  constraint's effective mass -- not a spring in N/m.  ``contact_stiffness`` k_c and
+  ``contact_damping`` b_c per contact point are mapped with the mass each point carries
+  standing, ``m_c = M / 8`` (4 corner points per foot, two feet): Bullet's point contact has
+  ``ω = sqrt(k_c / m_c)`` and ``ζ = b_c / (2 sqrt(k_c m_c))`` (1e6 N/m, 2e4 N s/m: 316 rad/s, 3.16,
+  over-damped); MuJoCo gets the stiffness term ``1 / (timeconst dampratio)^2 = 1 / (ζ / ω)^2``
+  of the earlier mapping ``(1/ω, ζ)`` at ``dampratio = CONTACT_DAMPRATIO`` = 1.5:
+  ``timeconst = ζ / (ω CONTACT_DAMPRATIO)`` (6.7 ms; clamped to >= 2 timesteps, MuJoCo's
+  stability limit).  Why not ``(1/ω, ζ)`` = (3.2 ms, 3.16): b = 631 /s removes a touching
+  heel's velocity in ~1.6 ms, a hard impact (F_z spikes to 1300-1900 N, the pivots of the
+  trunk estimator jump: it drifted ~1 mm per step in z); with the 4-substep PD servo the
+  in-process walk fell in step 10 (docs/results.md, "MuJoCo").  ``solimp = (0.95, 0.99, 1 mm)``.
+  Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo takes the
+  max of the pair, Bullet the product with the ground's 1.0), torsional =
   ``foot_spinning_friction`` (``condim = 4``), rolling 0; MuJoCo's friction is soft (a slow
   creep under a steady tangential load) where Bullet's friction anchors stick.
-* Servo: NOT Bullet's.  Bullet's motor is a velocity-level constraint solved together with
-  the contacts (position-stiff, ~2e6 N m/rad at the stance ankle).  In MuJoCo actuation is a
-  force outside the constraint solve, and the same law as an actuator (a velocity servo
-  ``τ = k_v (q̇_ref + (q_ref - q) / T_servo - q̇)``, k_v implicit) makes the standing robot
-  chatter on its contacts at every k_v tried (2e3-2e5; the feet leave the ground, F_z std
-  400-600 N), also at a 0.25 ms step.  So the MuJoCo servo is a PD position actuator
-  ``τ = k_p (q_ref - q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, with ``k_p = KP`` = 3e4 N m/rad
-  and ``k_v = k_p T_servo`` (implicit), stepped at ``MJ_SUBSTEPS`` = 4 MuJoCo steps per physics
-  step (standing: F_z std 0.1 N, joint error 2 mrad; 1e5 N m/rad chatters again) -- about 70x
-  softer than Bullet's servo, so the joints lag the plan more under load.  ``q_ref`` runs
-  along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
+* Servo (``SERVO_CONSTRAINT``, the default): like Bullet's motor, a constraint solved together
+  with the contacts -- a joint equality constraint per joint, ``q = c(t)``, ``solref =
+  SERVO_SOLREF`` (4 ms, 1), its target moved every physics step to ``c = q_ref + (b/k) q̇_ref``
+  (``b/k = 2 d_max timeconst dampratio^2``: the lead that makes the constraint's
+  ``a_ref = -b q̇ - k (q - c)`` vanish on the ramp ``q_ref``, i.e. the feed-forward velocity).
+  ``q_ref`` runs along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
+  ``Observation.tau`` is the constraint's force.  What differs from Bullet: a MuJoCo equality
+  constraint has no force bound, so the URDF effort limits are NOT enforced (table 7.1,
+  in process: peak |τ| 1.4-1.6x effort at touchdowns, p99 below 0.7x; Bullet saturates at 1.0x).
+  ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
+  q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, ``k_p = KP`` = 3e4 N m/rad, ``k_v = k_p T_servo``
+  (implicit), which needs ``MJ_SUBSTEPS`` = 4 (a 1 ms step chatters) and is ~70x softer than
+  Bullet's: its joints lag under load, touchdowns ring at ~25 Hz, and the walk falls
+  (docs/results.md, "MuJoCo").  A stiffer PD (1e5-3e5 N m/rad) chatters on the contacts
+  (explicit stiffness on the 0.5 kg links between the hip and ankle joints; 0.05 kg m² of
+  armature stops it standing, not walking).
 * F/T sensors: from ``data.contact`` of each foot geom with the ground, ``mj_contactForce``
   (in the contact frame, the force of geom 1 on geom 2), rotated to world axes, signed as ground
   on foot, summed about the ankle point and expressed in the ankle frame; the MEAN over the
@@ -73,7 +86,7 @@ from heeltoe_sim.backend import (
 
 KP = 3.0e4  # [N m/rad] position-servo stiffness
 KV = KP * SERVO_TIME_CONSTANT  # [N m s/rad] its damping (implicit): k_v / k_p = T_servo
-MJ_SUBSTEPS = 4  # MuJoCo steps per physics step (0.25 ms at 1 kHz): a 1 ms step chatters
+MJ_SUBSTEPS = 1  # MuJoCo steps per physics step (the PD actuator servo needs 4: a 1 ms step chatters)
 SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
 SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"); False: the PD actuator
