@@ -11,8 +11,9 @@ robot mismatched by :func:`true_robot` (the controller keeps the nominal robot.y
   {-2, 0, +2 cm} x engine {PyBullet, MuJoCo} (54 cells);
 * friction mu {0.5, 1.0} and sensor delay {0, 1, 2 ticks} at nominal noise elsewhere (PyBullet).
 
-MuJoCo cells run the documented MuJoCo profile (``swing_foot_feedback = false``, README); the
-MuJoCo backend's servo and contacts differ from Bullet's (see ``heeltoe_sim.mujoco_backend``).
+MuJoCo cells run the same controller configuration (``MUJOCO_PROFILE`` is empty since the MuJoCo
+backend's constraint servo, docs/results.md "MuJoCo"); the MuJoCo backend's servo and contacts
+are modelled differently from Bullet's (see ``heeltoe_sim.mujoco_backend``).
 
 Keys: ``realism.cells_walked``, ``realism.cells_total``, one ``realism.cell.<name>`` per cell
 (walked 1/0, ZMP RMS x / y [mm], final position error [cm], estimation drift [mm] at the end),
@@ -38,7 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
-MUJOCO_PROFILE = {"swing_foot_feedback": False}
+MUJOCO_PROFILE: dict[str, Any] = {}  # the same controller configuration on both engines (docs/results.md, "MuJoCo")
 STEPS = 12
 
 

@@ -5,10 +5,10 @@ the second engine.  One walk per fixture, shared by its assertions.
   noise on: every walk criterion of the acceptance table, and the estimator's drift against the
   ground truth over the walk within the bounds below (measured with absolute anchors: 2.8 mm at
   the end, 3.0 mm max, orientation RMS 0.06 deg; 12 steps with the incremental odometry: docs/results.md, "Realism");
-* MuJoCo (``physics_engine:=mujoco``): with the same controller configuration it falls in the
-  fourth step (docs/results.md, "Realism"); with the one documented
-  difference, ``swing_foot_feedback:=false``, it walks the 4 steps, but its ZMP error (74 / 30 mm
-  RMS) is far outside the 20 mm criterion -- so this test asserts the walk, not the criterion.
+* MuJoCo (``physics_engine:=mujoco``) with the same controller configuration (the shipped yaml:
+  estimator, nominal sensor noise): the 4 steps without a fall and the final position within the
+  5 cm criterion; its ZMP error (12 steps: 33.7 / 21.0 mm RMS, docs/results.md, "MuJoCo") is
+  still outside the 20 mm criterion, so the ZMP bound below is a sanity bound.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ STEPS = 4
 DRIFT_FINAL_M = 0.01  # [m] estimator position error at the end of the 4-step walk
 DRIFT_MAX_M = 0.015  # [m] at any tick of the walk
 ORIENTATION_RMS_DEG = 0.3
-MUJOCO_ZMP_RMS_MM = 100.0  # a sanity bound only (see the module docstring)
+MUJOCO_ZMP_RMS_MM = 60.0  # a sanity bound only (see the module docstring)
+MUJOCO_FINAL_ERROR_M = 0.05  # the walk criterion
 
 
 def _walk(
@@ -68,8 +69,9 @@ def test_estimator_drift_over_the_walk_is_bounded(estimator_walk) -> None:
 
 
 def test_mujoco_walks_four_steps(tmp_path: Path, domain_id: int) -> None:
-    proc, summary = _walk(tmp_path, domain_id, "sim.physics_engine:=mujoco", "controller.swing_foot_feedback:=false")
+    proc, summary = _walk(tmp_path, domain_id, "sim.physics_engine:=mujoco")
     m = summary["metrics"]
     assert summary["ok"], summary["reason"]
     assert m["steps_completed"] == STEPS, m["steps_completed"]
+    assert m["final_position_error_m"] <= MUJOCO_FINAL_ERROR_M, m["final_position_error_m"]
     assert max(m["zmp_rms_x_mm"], m["zmp_rms_y_mm"]) <= MUJOCO_ZMP_RMS_MM, (m["zmp_rms_x_mm"], m["zmp_rms_y_mm"])
