@@ -11,29 +11,43 @@ Model
 * The URDF is loaded into an ``MjSpec`` (MuJoCo's URDF importer: the massless sole/toe/heel
   frames are fused into the foot, ``<dynamics damping>`` becomes the joint damping), then
   ``base_link`` gets a free joint, a ground plane (z = 0) is added, and each of the 12 joints a
-  velocity actuator (below).  Integrator ``implicitfast`` (the actuator damping implicit),
-  ``timestep = 1 / physics_rate_hz``.
-* Contact (what differs most from Bullet): MuJoCo's soft constraints are set by ``solref =
-  (timeconst, dampratio)``, not by a stiffness in N/m.  ``contact_stiffness`` k and
-  ``contact_damping`` b per contact point are mapped onto them with the mass each point carries
-  standing, ``m_c = M / 8`` (4 corner points per foot, two feet): ``timeconst = sqrt(m_c / k)``
-  (clamped to >= 2 timesteps, MuJoCo's stability limit), ``dampratio = b / (2 sqrt(k m_c))``
-  (1e6 N/m, 2e4 N s/m: 3.2 ms, 3.2 -- over-damped, as in Bullet).  ``solimp = (0.95, 0.99,
-  1 mm)``.  Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo
-  takes the max of the pair, Bullet the product with the ground's 1.0), torsional =
+  servo (below).  Integrator ``implicitfast``, ``timestep = 1 / (physics_rate_hz MJ_SUBSTEPS)``
+  (``MJ_SUBSTEPS`` = 1: the 1 ms step of Bullet).
+* Contact (what differs most from Bullet): MuJoCo's contacts are near-hard constraints whose
+  reference acceleration ``a_ref = -b v - k r`` is set by ``solref = (timeconst, dampratio)``:
+  ``k = 1 / (d_max timeconst dampratio)^2``, ``b = 2 / (d_max timeconst)``, per unit of the
+  constraint's effective mass -- not a spring in N/m.  ``contact_stiffness`` k_c and
+  ``contact_damping`` b_c per contact point are mapped with the mass each point carries
+  standing, ``m_c = M / 8`` (4 corner points per foot, two feet): Bullet's point contact has
+  ``ω = sqrt(k_c / m_c)`` and ``ζ = b_c / (2 sqrt(k_c m_c))`` (1e6 N/m, 2e4 N s/m: 316 rad/s, 3.16,
+  over-damped); MuJoCo gets the stiffness term ``1 / (timeconst dampratio)^2 = 1 / (ζ / ω)^2``
+  of the earlier mapping ``(1/ω, ζ)`` at ``dampratio = CONTACT_DAMPRATIO`` = 1.5:
+  ``timeconst = ζ / (ω CONTACT_DAMPRATIO)`` (6.7 ms; clamped to >= 2 timesteps, MuJoCo's
+  stability limit).  Why not ``(1/ω, ζ)`` = (3.2 ms, 3.16): b = 631 /s removes a touching
+  heel's velocity in ~1.6 ms, a hard impact (F_z spikes to 1300-1900 N, the pivots of the
+  trunk estimator jump: it drifted ~1 mm per step in z); with the 4-substep PD servo the
+  in-process walk fell in step 10 (docs/results.md, "MuJoCo").  ``solimp = (0.95, 0.99, 1 mm)``.
+  Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo takes the
+  max of the pair, Bullet the product with the ground's 1.0), torsional =
   ``foot_spinning_friction`` (``condim = 4``), rolling 0; MuJoCo's friction is soft (a slow
   creep under a steady tangential load) where Bullet's friction anchors stick.
-* Servo: NOT Bullet's.  Bullet's motor is a velocity-level constraint solved together with
-  the contacts (position-stiff, ~2e6 N m/rad at the stance ankle).  In MuJoCo actuation is a
-  force outside the constraint solve, and the same law as an actuator (a velocity servo
-  ``τ = k_v (q̇_ref + (q_ref - q) / T_servo - q̇)``, k_v implicit) makes the standing robot
-  chatter on its contacts at every k_v tried (2e3-2e5; the feet leave the ground, F_z std
-  400-600 N), also at a 0.25 ms step.  So the MuJoCo servo is a PD position actuator
-  ``τ = k_p (q_ref - q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, with ``k_p = KP`` = 3e4 N m/rad
-  and ``k_v = k_p T_servo`` (implicit), stepped at ``MJ_SUBSTEPS`` = 4 MuJoCo steps per physics
-  step (standing: F_z std 0.1 N, joint error 2 mrad; 1e5 N m/rad chatters again) -- about 70x
-  softer than Bullet's servo, so the joints lag the plan more under load.  ``q_ref`` runs
-  along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
+* Servo (``SERVO_CONSTRAINT``, the default): like Bullet's motor, a constraint solved together
+  with the contacts -- a joint equality constraint per joint, ``q = c(t)``, ``solref =
+  SERVO_SOLREF`` (4 ms, 1), its target moved every physics step to ``c = q_ref + (b/k) q̇_ref``
+  (``b/k = 2 d_max timeconst dampratio^2``: the lead that makes the constraint's
+  ``a_ref = -b q̇ - k (q - c)`` vanish on the ramp ``q_ref``, i.e. the feed-forward velocity).
+  ``q_ref`` runs along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
+  ``Observation.tau`` is the constraint's force.  What differs from Bullet: a MuJoCo equality
+  constraint has no force bound, so the URDF effort limits are NOT enforced (table 7.1,
+  in process: peak |τ| 1.09x effort on one tick of a knee, p99 below 0.5x; Bullet's hip servos
+  reach their bound, 1.0x).
+  ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
+  q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, ``k_p = KP`` = 3e4 N m/rad, ``k_v = k_p T_servo``
+  (implicit), which needs ``MJ_SUBSTEPS`` = 4 (a 1 ms step chatters) and is ~70x softer than
+  Bullet's: its joints lag under load, touchdowns ring at ~25 Hz, and the walk falls
+  (docs/results.md, "MuJoCo").  A stiffer PD (1e5-3e5 N m/rad) chatters on the contacts
+  (explicit stiffness on the 0.5 kg links between the hip and ankle joints; 0.05 kg m² of
+  armature stops it standing, not walking).
 * F/T sensors: from ``data.contact`` of each foot geom with the ground, ``mj_contactForce``
   (in the contact frame, the force of geom 1 on geom 2), rotated to world axes, signed as ground
   on foot, summed about the ankle point and expressed in the ankle frame; the MEAN over the
@@ -73,9 +87,13 @@ from heeltoe_sim.backend import (
 
 KP = 3.0e4  # [N m/rad] position-servo stiffness
 KV = KP * SERVO_TIME_CONSTANT  # [N m s/rad] its damping (implicit): k_v / k_p = T_servo
-MJ_SUBSTEPS = 4  # MuJoCo steps per physics step (0.25 ms at 1 kHz): a 1 ms step chatters
+MJ_SUBSTEPS = 1  # MuJoCo steps per physics step (the PD actuator servo needs 4: a 1 ms step chatters)
 SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
+SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"); False: the PD actuator
+SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
+SERVO_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+CONTACT_DAMPRATIO = 1.5  # MuJoCo dampratio of the foot contacts (see "Contact")
 
 
 def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -150,9 +168,11 @@ class MuJoCoBackend:
         if not self.fixed_base:
             base.add_freejoint(name="base_free")
         m_c = r.total_mass / CONTACT_POINTS_STANDING
-        timeconst = max(math.sqrt(m_c / self.contact_stiffness), 2.0 * self.physics_dt / MJ_SUBSTEPS)
-        dampratio = self.contact_damping / (2.0 * math.sqrt(self.contact_stiffness * m_c))
-        self.solref = (timeconst, dampratio)
+        # MuJoCo's contact stiffness term 1 / (timeconst dampratio)^2 of the M/8 mapping (timeconst
+        # sqrt(m_c / k), dampratio b / (2 sqrt(k m_c))), at the dampratio CONTACT_DAMPRATIO
+        bullet_dampratio = self.contact_damping / (2.0 * math.sqrt(self.contact_stiffness * m_c))
+        timeconst = math.sqrt(m_c / self.contact_stiffness) * bullet_dampratio / CONTACT_DAMPRATIO
+        self.solref = (max(timeconst, 2.0 * self.physics_dt / MJ_SUBSTEPS), CONTACT_DAMPRATIO)
         friction = [r.foot_lateral_friction, r.foot_spinning_friction, r.foot_rolling_friction]
         spec.worldbody.add_geom(
             name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=friction,
@@ -172,6 +192,13 @@ class MuJoCoBackend:
                 raise SimError(f"URDF {self._urdf} lacks joint {name}")
             act = spec.add_actuator(name=f"{name}_servo", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             act.set_to_position(kp=KP, kv=KV)
+            if SERVO_CONSTRAINT:  # the actuator stays (its ctrl follows the reference) but has no gain
+                act.gainprm[0] = 0.0
+                act.biasprm[1:3] = 0.0
+                eq = spec.add_equality(name=f"{name}_servo", type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT)
+                eq.name1 = name
+                eq.solref = list(SERVO_SOLREF)
+                eq.solimp = list(SERVO_SOLIMP)
             lim = r.limit(name).effort
             act.forcelimited = True
             act.forcerange = [-lim, lim]
@@ -184,6 +211,11 @@ class MuJoCoBackend:
         self._qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in JOINT_NAMES])
         self._dadr = np.array([model.jnt_dofadr[model.joint(n).id] for n in JOINT_NAMES])
         self._act = np.array([model.actuator(f"{n}_servo").id for n in JOINT_NAMES])
+        self._servo_constraint = SERVO_CONSTRAINT
+        if SERVO_CONSTRAINT:
+            self._eq = np.array([model.equality(f"{n}_servo").id for n in JOINT_NAMES])
+            tc, dr = SERVO_SOLREF
+            self._eq_lead = 2.0 * SERVO_SOLIMP[1] * tc * dr * dr  # b / k of the constraint's reference acceleration
         self._free = not self.fixed_base
         return model
 
@@ -314,7 +346,26 @@ class MuJoCoBackend:
     def _servo(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> None:
         d = self._data
         assert d is not None
+        if self._servo_constraint:
+            self._model.eq_data[self._eq, 0] = q_ref + self._eq_lead * dq_ref
+            return
         d.ctrl[self._act] = q_ref + SERVO_TIME_CONSTANT * dq_ref  # k_p (ctrl - q) - k_v q̇ = k_p (q_ref - q) + k_v (q̇_ref - q̇)
+
+    def _servo_torque(self) -> np.ndarray:
+        """The servo torques [N m] of the last step, in JOINT_NAMES order (the constraint's
+        force: a joint equality row's Jacobian is the unit vector of its dof)."""
+        d = self._data
+        assert d is not None
+        if not self._servo_constraint:
+            return np.array(d.actuator_force[self._act])
+        tau = np.zeros(len(JOINT_NAMES))
+        rows = np.flatnonzero(np.asarray(d.efc_type) == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        pos = {int(e): j for j, e in enumerate(self._eq)}
+        for r in rows:
+            j = pos.get(int(d.efc_id[r]))
+            if j is not None:
+                tau[j] = d.efc_force[r]
+        return tau
 
     def _foot_corners(self) -> np.ndarray:
         r = self.robot
@@ -398,7 +449,7 @@ class MuJoCoBackend:
         assert d is not None
         q = np.array(d.qpos[self._qadr])
         dq = np.array(d.qvel[self._dadr])
-        tau = np.array(d.actuator_force[self._act])
+        tau = self._servo_torque()
         pos, orn, v, w = self._base_state()
         R = _rot_from_wxyz(np.array([orn[3], orn[0], orn[1], orn[2]]))
         accel = (v - self._v_prev) / self.control_period
