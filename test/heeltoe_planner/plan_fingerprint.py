@@ -91,8 +91,28 @@ def scenarios() -> dict[str, Any]:
     return out
 
 
+def tolerance(name: str, tol: float = 1e-9) -> float:
+    """``tol`` for positions, angles and ZMPs; the discrete derivatives carry the rounding of the
+    positions (~1e-11 after the whole-body correction's BVP) times 1/dt = 200 and 1/dt² = 4e4:
+    velocities 10 ``tol``, accelerations (and the ZMP of eq. 2.3 that they enter) 100 ``tol``."""
+    if "acc" in name or "three_mass_zmp_published" in name:
+        return 100.0 * tol
+    if "vel" in name or name == "dq" or "joint_speed" in name:
+        return 10.0 * tol
+    return tol
+
+
+def compare_arrays(name: str, a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> str | None:
+    """None if the arrays are equal within :func:`tolerance` (``name``), else the difference."""
+    if a.shape != b.shape:
+        return f"{name}: shape {a.shape} != {b.shape}"
+    d = float(np.max(np.abs(a - b), initial=0.0))
+    return None if d <= tolerance(name, tol) else f"{name}: differs by {d:.3g} (tolerance {tolerance(name, tol):.3g})"
+
+
 def compare(ref: dict[str, Any], plan: Any, tol: float = 1e-9) -> list[str]:
-    """Differences of ``plan`` from the stored fingerprint ``ref`` (empty: equal within ``tol``)."""
+    """Differences of ``plan`` from the stored fingerprint ``ref`` (empty: equal within
+    :func:`tolerance`)."""
     errs: list[str] = []
     have = plan_arrays(plan)
     if set(have) != set(ref["arrays"]):
@@ -104,12 +124,12 @@ def compare(ref: dict[str, Any], plan: Any, tol: float = 1e-9) -> list[str]:
         if list(a.shape) != r["shape"]:
             errs.append(f"{name}: shape {a.shape} != {r['shape']}")
             continue
-        d = float(np.max(np.abs(a[::ROW_STRIDE] - np.asarray(r["rows"]))))
-        if d > tol:
-            errs.append(f"{name}: sampled rows differ by {d:.3g}")
+        err = compare_arrays(name, a[::ROW_STRIDE], np.asarray(r["rows"]).reshape(-1, a.shape[1]), tol)
+        if err:
+            errs.append(f"sampled rows of {err}")
         w = weights(a.shape[0])
         # all elements within tol move the sums by at most tol * sum(weights) (+ their rounding)
-        bound = tol * float(np.sum(w)) + 1e-12 * float(np.max(np.abs(a)) + 1.0) * a.shape[0]
+        bound = tolerance(name, tol) * float(np.sum(w)) + 1e-12 * float(np.max(np.abs(a)) + 1.0) * a.shape[0]
         for key, val in (("sum", a.sum(axis=0)), ("wsum", w @ a)):
             d = float(np.max(np.abs(val - np.asarray(r[key]))))
             if d > bound:
@@ -120,9 +140,10 @@ def compare(ref: dict[str, Any], plan: Any, tol: float = 1e-9) -> list[str]:
             if got != v:
                 errs.append(f"summary {k}: {got!r} != {v!r}")
         elif isinstance(v, list):
-            if got is None or np.max(np.abs(np.ravel(np.asarray(got, dtype=float)) - np.asarray(v)), initial=0.0) > tol:
+            d = np.inf if got is None else np.max(np.abs(np.ravel(np.asarray(got, dtype=float)) - np.asarray(v)), initial=0.0)
+            if d > tolerance(k, tol):
                 errs.append(f"summary {k}: {got} != {v}")
-        elif got is None or abs(float(got) - float(v)) > tol * max(1.0, abs(float(v))):
+        elif got is None or abs(float(got) - float(v)) > tolerance(k, tol) * max(1.0, abs(float(v))):
             errs.append(f"summary {k}: {got} != {v}")
     return errs
 

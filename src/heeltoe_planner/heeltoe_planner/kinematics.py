@@ -36,6 +36,7 @@ needed there; rotation matrices of (x, y, z, w) quaternions come from
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -253,6 +254,28 @@ class LegGeometry:
 # ---------------------------------------------------------------------------------------
 # Pinocchio model
 # ---------------------------------------------------------------------------------------
+_BUFFERS = threading.local()  # per-thread scratch of RobotKinematics._centroidal_batched
+
+
+@dataclass(frozen=True)
+class _TreeBody:
+    """One joint of the URDF tree and the body it moves (:meth:`RobotKinematics._centroidal_tree`):
+    joint / parent ids, its axis (0, 1, 2: x, y, z; -1 for the free flyer), its column in
+    JOINT_NAMES, the placement in the parent (R0 None: identity; p0 None: zero) and the body's
+    mass, COM lever (None: zero) and inertia about the COM (inertia_diag (3, 1) when diagonal)."""
+
+    joint: int
+    parent: int
+    axis: int
+    col: int
+    R0: np.ndarray | None
+    p0: np.ndarray | None
+    mass: float
+    lever: np.ndarray | None
+    inertia_diag: np.ndarray | None
+    inertia: np.ndarray
+
+
 class RobotKinematics:
     """Pinocchio model of ``urdf_path_for(robot)`` with a free-flyer base (nq = 19, nv = 18).
 
@@ -415,7 +438,7 @@ class RobotKinematics:
 
     # ---- whole-body ZMP --------------------------------------------------------------------
     def whole_body_zmp(
-        self, t: ArrayLike, base_pos: ArrayLike, base_quat: ArrayLike, q: ArrayLike
+        self, t: ArrayLike, base_pos: ArrayLike, base_quat: ArrayLike, q: ArrayLike, *, per_sample: bool = False
     ) -> np.ndarray:
         """Multi-body ZMP (N, 2) [m] on the ground z = 0 of a sampled motion.
 
@@ -434,10 +457,14 @@ class RobotKinematics:
         This is eq. (2.1)-(2.2) for all bodies of the URDF including their rotational inertia
         (for point masses ``L̇ = Σ m_i (r_i - c) × r̈_i`` turns it into eq. (2.1) exactly).
 
-        Numerics: ``c`` and ``L`` come from Pinocchio (``computeCentroidalMomentum``) at each
-        sample; the velocities it needs are second-order central differences of the samples
-        (joints: ``np.gradient``; base: ``v = Rᵀ ṗ``, ``ω = Rᵀ ω_odom`` with
-        ``ω_odom = 2 vec(q̇ ⊗ q̄)``), and ``c̈``, ``L̇`` are again central differences in time.
+        Numerics: ``c`` and ``L`` are the centroidal momentum of the URDF's kinematic tree for
+        all samples at once (:meth:`centroidal_many`: a forward pass over the joints on (N, 3)
+        arrays; it equals Pinocchio's ``computeCentroidalMomentum`` sample by sample to
+        rounding, ~1e-15); the velocities it needs are second-order central differences of the
+        samples (joints: ``np.gradient``; base: ``ṗ`` and ``ω_odom = 2 vec(q̇ ⊗ q̄)``), and
+        ``c̈``, ``L̇`` are again central differences in time.  ``per_sample=True``: one Pinocchio
+        ``computeCentroidalMomentum`` call per sample (the code this replaced, ~20x slower;
+        kept as the reference of the tests and the bench).
 
         Args:
             t: sample times (N,) [s], strictly increasing, N >= 3.
@@ -469,6 +496,12 @@ class RobotKinematics:
         qv, qw = quat[:, :3], quat[:, 3:]
         dv, dw = dquat[:, :3], dquat[:, 3:]
         omega_odom = 2.0 * (qw * dv - dw * qv - np.cross(dv, qv))
+        tree = None if per_sample else self._centroidal_tree()
+        if tree is not None:
+            com_b, ang_b = self._centroidal_batched(tree, pos, quat, qj, dpos, omega_odom, dqj)
+            ddc_b = np.gradient(np.gradient(com_b, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
+            dL_b: np.ndarray = np.gradient(ang_b, t, axis=0, edge_order=2)
+            return zmp_from_momentum_rate(self.total_mass, com_b, ddc_b, dL_b)
         com = np.empty((n, 3))
         ang = np.empty((n, 3))
         model, data = self.model, self.data
@@ -492,6 +525,126 @@ class RobotKinematics:
         ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
         dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
         return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+
+    # ---- batched centroidal momentum -----------------------------------------------------
+    _AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+
+    def _centroidal_tree(self) -> list[_TreeBody] | None:
+        """The model's bodies in tree order for :meth:`_centroidal_batched` (cached), or None
+        if a joint is not a revolute joint about a frame axis named in JOINT_NAMES (nor the free
+        flyer at the root): :meth:`whole_body_zmp` then calls Pinocchio per sample."""
+        if not hasattr(self, "_tree_cache"):
+            self._tree_cache = self._build_centroidal_tree()
+        return self._tree_cache
+
+    def _build_centroidal_tree(self) -> list[_TreeBody] | None:
+        model = self.model
+        tree: list[_TreeBody] = []
+        for i in range(1, model.njoints):
+            M, Y = model.jointPlacements[i], model.inertias[i]
+            R0, p0, inertia = np.array(M.rotation), np.array(M.translation), np.array(Y.inertia)
+            diagonal = np.array_equal(inertia, np.diag(np.diag(inertia)))
+            if i == 1:
+                if model.joints[1].shortname() != "JointModelFreeFlyer" or not np.array_equal(R0, np.eye(3)) or np.any(p0):
+                    return None
+                axis, col = -1, -1
+            else:
+                axis = self._AXES.get(model.joints[i].shortname(), -1)
+                if axis < 0 or model.names[i] not in JOINT_NAMES or model.parents[i] < 1:
+                    return None
+                col = JOINT_NAMES.index(model.names[i])
+            tree.append(
+                _TreeBody(
+                    joint=i, parent=int(model.parents[i]), axis=axis, col=col,
+                    R0=None if np.array_equal(R0, np.eye(3)) else R0, p0=p0 if np.any(p0) else None,
+                    mass=float(Y.mass), lever=np.array(Y.lever) if np.any(Y.lever) else None,
+                    inertia_diag=np.diag(inertia).copy()[:, None] if diagonal else None, inertia=inertia,
+                )
+            )
+        return tree
+
+    def _centroidal_batched(
+        self,
+        tree: list[_TreeBody],
+        pos: np.ndarray,
+        quat: np.ndarray,
+        qj: np.ndarray,
+        vel: np.ndarray,
+        omega: np.ndarray,
+        dqj: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """COM (N, 3) and the angular momentum about it in odom axes (N, 3) of every sample:
+        the base pose (pos, quat (x, y, z, w)), its velocity ``vel`` and angular velocity
+        ``omega`` in odom, joint angles qj / rates dqj (N, 12) -- Pinocchio's
+        ``computeCentroidalMomentum`` for all samples at once.
+
+        A forward pass over the tree: ``R_i = R_parent R0_i Rot_axis(q_i)``, ``o_i = o_parent +
+        R_parent p0_i``, ``ω_i = ω_parent + R_parent R0_i e_axis q̇_i``, ``v_i = v_parent + ω_parent ×
+        (o_i - o_parent)``; each body's COM ``c_i = o_i + R_i l_i`` moves with ``v_i + ω_i × R_i l_i``;
+        ``c = Σ m_i c_i / M`` and ``L = Σ m_i (c_i - c) × ċ_i + R_i I_i R_iᵀ ω_i``, summed about the
+        base origin and then moved to the COM."""
+
+        # structure of arrays: vectors (3, N), rotations (3, 3, N), so every operation below runs
+        # on contiguous rows of N samples
+        def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+        def rotate(R: np.ndarray, x: np.ndarray) -> np.ndarray:  # R x for a constant x (3,)
+            out = None
+            for k in np.flatnonzero(x):
+                term = R[:, k] * x[k]
+                out = term if out is None else out + term
+            return out if out is not None else np.zeros(R.shape[::2])
+
+        n = pos.shape[0]
+        # the rotations of all bodies in one buffer kept per thread: fresh (3, 3, N) arrays that
+        # stay alive are each a new mmap and ~50 page faults (4x the arithmetic at N = 2701)
+        local = _BUFFERS.__dict__
+        buf = local.get("rotations")
+        if buf is None or buf.shape != (len(tree), 3, 3, n):
+            buf = local["rotations"] = np.empty((len(tree), 3, 3, n))
+        Rb = buf[0]
+        Rb[...] = rotation_matrices_from_quat(quat).transpose(1, 2, 0)
+        qT = np.ascontiguousarray(qj.T)
+        cos, sin, dqT = np.cos(qT), np.sin(qT), np.ascontiguousarray(dqj.T)
+        frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        mc = np.zeros((3, n))  # Σ m_i (c_i - o_base)
+        lin = np.zeros((3, n))  # Σ m_i ċ_i
+        kb = np.zeros((3, n))  # Σ m_i (c_i - o_base) × ċ_i + R_i I_i R_iᵀ ω_i
+        for k_body, b in enumerate(tree):
+            if b.joint == 1:  # o: relative to the base origin
+                R, o, w, v = Rb, np.zeros((3, n)), np.ascontiguousarray(omega.T), np.ascontiguousarray(vel.T)
+            else:
+                Rp, op, wp, vp = frames[b.parent]
+                A = Rp if b.R0 is None else np.einsum("ijn,jk->ikn", Rp, b.R0)
+                if b.p0 is not None:
+                    d = rotate(Rp, b.p0)
+                    o, v = op + d, vp + cross(wp, d)
+                else:
+                    o, v = op, vp
+                ax, c, s = b.axis, cos[b.col], sin[b.col]
+                ia, ib = (ax + 1) % 3, (ax + 2) % 3  # e_a -> c e_a + s e_b, e_b -> -s e_a + c e_b
+                R = buf[k_body]
+                R[:, ax] = A[:, ax]
+                R[:, ia] = c * A[:, ia] + s * A[:, ib]
+                R[:, ib] = c * A[:, ib] - s * A[:, ia]
+                w = wp + A[:, ax] * dqT[b.col]
+            frames[b.joint] = (R, o, w, v)
+            if b.mass == 0.0:
+                continue
+            if b.lever is not None:
+                r = rotate(R, b.lever)
+                ci, vi = o + r, v + cross(w, r)
+            else:
+                ci, vi = o, v
+            mvi = b.mass * vi
+            mc += b.mass * ci
+            lin += mvi
+            wl = np.einsum("jkn,jn->kn", R, w)  # R_iᵀ ω
+            Iwl = b.inertia_diag * wl if b.inertia_diag is not None else b.inertia @ wl
+            kb += cross(ci, mvi) + np.einsum("ijn,jn->in", R, Iwl)
+        rel = mc / self.total_mass
+        return pos + rel.T, (kb - cross(rel, lin)).T
 
 
 def zmp_from_momentum_rate(
