@@ -413,10 +413,23 @@ def solve_heel_strike(robot: RobotParams, step_length: float, trunk_height: floa
     )
 
 
+_MEMO: dict[tuple[str, float, float, float | None], TransitionSolution] = {}
+MEMO_SIZE = 256  # solutions kept by solve_transitions (oldest dropped first)
+
+
+def clear_transition_cache() -> None:
+    """Forget the solutions :func:`solve_transitions` keeps (for timing a cold plan)."""
+    _MEMO.clear()
+
+
 def solve_transitions(
     robot: RobotParams, step_length: float, trunk_height: float, max_pitch: float | None = None
 ) -> TransitionSolution:
     """Toe-off (eq. 4.1) then heel strike (eq. 4.2, which needs z_i) for one step length and trunk height.
+
+    The solution depends on nothing else, so the last :data:`MEMO_SIZE` solutions are kept and
+    returned again for the same arguments (the same object: it is frozen; a re-plan with the
+    same step length, and every online update, solves the two least-squares problems once).
 
     ``max_pitch`` [rad] (None: no limit) caps the toe-off pitch the planner uses: when eq.
     (4.1)'s θ_i exceeds it, the toe-off configuration keeps the toe on the ground but pitches
@@ -429,6 +442,20 @@ def solve_transitions(
     trunk height).  The reference configurations are not checked against the joint limits:
     the planned trunk is not where the straight-leg configurations put it, the plan's IK is.
     """
+    key = (repr(robot), float(step_length), float(trunk_height), None if max_pitch is None else float(max_pitch))
+    hit = _MEMO.get(key)
+    if hit is not None:
+        return hit
+    sol = _solve_transitions(robot, step_length, trunk_height, max_pitch)
+    while len(_MEMO) >= MEMO_SIZE:
+        _MEMO.pop(next(iter(_MEMO)), None)
+    _MEMO[key] = sol
+    return sol
+
+
+def _solve_transitions(
+    robot: RobotParams, step_length: float, trunk_height: float, max_pitch: float | None
+) -> TransitionSolution:
     toe = solve_toe_off(robot, step_length, trunk_height)
     thesis = toe
     if max_pitch is not None:
