@@ -202,15 +202,23 @@ def signed_distances(gait: Gait, t: np.ndarray, points: np.ndarray, mode: str = 
         raise PlanningError(f"points shape {pts.shape} must be ({len(t_arr)}, 2) to match t")
     a_all, e_all, len_all, valid_all, area_all = _edge_tables(gait, mode)
     idx = np.asarray(gait.phase_index(t_arr))
-    a, e, length, valid = a_all[idx], e_all[idx], len_all[idx], valid_all[idx]  # (N, K, ...)
-    rel = pts[:, None, :] - a
-    safe_len = np.where(length > 0.0, length, 1.0)
-    d_line = np.where(valid, (e[..., 0] * rel[..., 1] - e[..., 1] * rel[..., 0]) / safe_len, np.inf)
-    inside_d = np.where(area_all[idx], d_line.min(axis=1), -np.inf)
-    s = np.clip((rel * e).sum(axis=2) / np.where(length > 0.0, length**2, 1.0), 0.0, 1.0)
-    diff = rel - s[..., None] * e
-    seg_d = np.where(valid, np.hypot(diff[..., 0], diff[..., 1]), np.inf)
-    return np.where(inside_d >= 0.0, inside_d, -seg_d.min(axis=1))
+    px, py = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+    # one edge slot at a time on (N,) columns (the same arithmetic as on (N, K, 2) arrays,
+    # without their large temporaries)
+    inside = np.full(len(t_arr), np.inf)
+    seg = np.full(len(t_arr), np.inf)
+    safe_len_all = np.where(len_all > 0.0, len_all, 1.0)
+    safe_len2_all = np.where(len_all > 0.0, len_all**2, 1.0)
+    for k in range(a_all.shape[1]):
+        valid = valid_all[idx, k]
+        ex, ey = e_all[idx, k, 0], e_all[idx, k, 1]
+        rx, ry = px - a_all[idx, k, 0], py - a_all[idx, k, 1]
+        inside = np.minimum(inside, np.where(valid, (ex * ry - ey * rx) / safe_len_all[idx, k], np.inf))
+        s = np.clip((rx * ex + ry * ey) / safe_len2_all[idx, k], 0.0, 1.0)
+        dx, dy = rx - s * ex, ry - s * ey
+        seg = np.minimum(seg, np.where(valid, np.hypot(dx, dy), np.inf))
+    inside_d = np.where(area_all[idx], inside, -np.inf)
+    return np.where(inside_d >= 0.0, inside_d, -seg)
 
 
 def signed_distance(gait: Gait, t: float, point_xy: np.ndarray, mode: str = "thesis") -> float:
