@@ -166,6 +166,14 @@ def continue_plan(
             "(the feet must alternate)"
         )
     start = dict(old.gait.phases[0].feet)
+    stages: dict[str, float] = {}
+    lap_t = [time.perf_counter()]
+
+    def lap(name: str) -> None:
+        now = time.perf_counter()
+        stages[name] = 1e3 * (now - lap_t[0])
+        lap_t[0] = now
+
     gait = footstep_gait(done + steps, params, robot, start, checked_from=len(done))
     rolling = rolling_transitions(gait, robot, params.heel_toe, max_foot_pitch)
     gait = mark_flat_ds(gait, rolling)
@@ -174,6 +182,7 @@ def continue_plan(
     s = int(round(t_s / dt))
     if s < 2 or s + 2 >= t.size or abs(t[s] - t_s) > 1e-9 or s + 1 >= old.t.size or not np.allclose(t[: s + 2], old.t[: s + 2]):
         raise PlanningError(f"the splice time {t_s:.4f} s is not a common sample of the committed and the new plan")
+    lap("gait_transition")
     zmp_traj = footstep_zmp(gait, rolling)
     zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
     feet = footstep_trajectories(gait, t, rolling, swing_height)
@@ -189,6 +198,7 @@ def continue_plan(
     i0 = s - 1  # the sub-grid of the continued BVP starts one sample before the splice
     sub = slice(i0, None)
     sub_masses = [PointMass(m.mass, m.pos[sub], m.acc[sub]) for m in (masses[LEFT], masses[RIGHT])]
+    lap("zmp_feet")
     tr = solve_trunk_continued(
         t[sub], zmp_ref[sub], sub_masses, robot.trunk_mass, h, tuple(old3m[i0, :2]), tuple(old3m[s, :2]), end_xy,
         zmp_splice=tuple(old.zmp[s]), bump_time=T_b, end_time=params.end_time,
@@ -209,6 +219,7 @@ def continue_plan(
             f"whole_body_iterations = {whole_body_iterations} contradicts the committed plan's trunk model "
             f"{old_model!r}: a continuation keeps the trunk model"
         )
+    lap("trunk")
     base = pos3.copy()
     wb_history: list[float] = []
     if whole_body_iterations > 0:
@@ -243,6 +254,7 @@ def continue_plan(
                 t[sub], rhs, (), 1.0, z_c, (0.0, 0.0), (0.0, 0.0), tuple(rhs[-1]), bump_time=T_b
             ).pos[:, :2]
             base[i0:, :2] += delta
+    lap("whole_body_correction")
     vel = np.column_stack([first_difference(t, base[:, :2]), np.zeros(n)])
     acc = np.column_stack([second_difference(t, base[:, :2]), np.zeros(n)])
     # IK and joint velocities after the splice; the committed samples up to t_s are copied
@@ -259,6 +271,7 @@ def continue_plan(
             raise InfeasibleGaitError(f"inverse kinematics (6.4) fails for the {side} leg of the continuation: {err}") from err
         twist = relative_twist(f, base[j0:], vel[j0:], base_yaw[j0:], base_yaw_rate[j0:])
         dq[j0:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[j0:, 6 * j : 6 * j + 6], twist)
+    lap("ik_joint_velocities")
     quat = yaw_quaternions(base_yaw)
     quat[:j0] = np.asarray(old.trunk_quat)[:j0]
     base[:j0] = np.asarray(old.trunk_pos)[:j0]
@@ -302,7 +315,8 @@ def continue_plan(
     if wb_history:
         summary["whole_body_correction_rms_m"] = wb_history
     summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
-    summary["timing_ms"] = {}
+    lap("summary")
+    summary["timing_ms"] = stages
     return Plan(
         params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=zmp, zmp_interpolated=zmp_interp,
         trunk_pos=base, trunk_vel=vel, trunk_acc=acc, trunk_quat=quat, sole=sole, sole_vel=sole_vel,

@@ -489,9 +489,13 @@ class RobotKinematics:
         # hemisphere continuity so that the finite differences of q are meaningful
         flip = np.cumprod(np.where(np.einsum("ij,ij->i", quat[1:], quat[:-1]) < 0.0, -1.0, 1.0))
         quat[1:] *= flip[:, None]
-        dpos = np.gradient(pos, t, axis=0, edge_order=2)
-        dquat = np.gradient(quat, t, axis=0, edge_order=2)
-        dqj = np.gradient(qj, t, axis=0, edge_order=2)
+        if per_sample:
+            dpos = np.gradient(pos, t, axis=0, edge_order=2)
+            dquat = np.gradient(quat, t, axis=0, edge_order=2)
+            dqj = np.gradient(qj, t, axis=0, edge_order=2)
+        else:  # one call for all columns: the same numbers (np.gradient works column by column)
+            d_all = np.gradient(np.concatenate([pos, quat, qj], axis=1), t, axis=0, edge_order=2)
+            dpos, dquat, dqj = d_all[:, :3], d_all[:, 3:7], np.ascontiguousarray(d_all[:, 7:])
         # ω_odom = 2 vec(q̇ ⊗ q*), q = (v, w): vec(a ⊗ b*) = w_b a_v - w_a b_v - a_v × b_v
         qv, qw = quat[:, :3], quat[:, 3:]
         dv, dw = dquat[:, :3], dquat[:, 3:]
@@ -499,9 +503,9 @@ class RobotKinematics:
         tree = None if per_sample else self._centroidal_tree()
         if tree is not None:
             com_b, ang_b = self._centroidal_batched(tree, pos, quat, qj, dpos, omega_odom, dqj)
-            ddc_b = np.gradient(np.gradient(com_b, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
-            dL_b: np.ndarray = np.gradient(ang_b, t, axis=0, edge_order=2)
-            return zmp_from_momentum_rate(self.total_mass, com_b, ddc_b, dL_b)
+            d1 = np.gradient(np.concatenate([com_b, ang_b], axis=1), t, axis=0, edge_order=2)
+            ddc_b = np.gradient(d1[:, :3], t, axis=0, edge_order=2)
+            return zmp_from_momentum_rate(self.total_mass, com_b, ddc_b, d1[:, 3:])
         com = np.empty((n, 3))
         ang = np.empty((n, 3))
         model, data = self.model, self.data
