@@ -5,9 +5,19 @@
 
 * ``planner.plan_ms``: median time of :func:`make_plan` for table 7.1 at 200 Hz (2701 samples,
   analytic IK for every sample, joint velocities; the kinematics model reused as the node
-  does; the Pinocchio whole-body ZMP check excluded) -- target <= 50 ms;
-  ``planner.plan_whole_body_ms`` the same with the whole-body check, ``planner.plan_cold_ms``
-  building the Pinocchio model too.
+  does; without the whole-body correction) -- target <= 20 ms (issue #13);
+  ``planner.plan_whole_body_ms`` the same with the whole-body correction (the default, 3
+  passes) -- target <= 50 ms; ``planner.plan_cold_ms`` building the Pinocchio model too;
+  ``planner.plan_ms_uncached`` / ``planner.plan_whole_body_ms_uncached`` with the transition
+  solutions' cache cleared before every plan (a plan for a new step length).
+  ``planner.continue_plan_ms_p50`` / ``_p99``: :func:`continue_plan` (3 whole-body passes) of
+  the table 7.1 plan at every step boundary but the last, a (0.4 m/s, 0, 0.1 rad/s) command for
+  3 steps (the online update while walking; its footsteps not timed).  ``_cpu_ms`` variants:
+  the same in process CPU time (less sensitive to a loaded machine).
+* ``..._baseline``: the same figures of the planner before issue #13's vectorisation (commit
+  :data:`BASELINE_COMMIT`, exported with ``git archive`` and timed in a subprocess in this run,
+  alternating with the current code, two rounds each, the median of the rounds); absent when
+  git or that commit is unavailable (``planner.baseline_ran`` 0.0).
 * ``planner.plan_ms_ik_<method>`` (analytic, numerical, sampling): the same as
   ``plan_whole_body_ms`` with each ``ik_method`` (median of 1 after a warm-up), and
   ``planner.ik_fk_error_max_mm_<method>``: the worst FK(q) miss of its sole targets.
@@ -37,9 +47,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,8 +63,11 @@ from heeltoe_msgs_py.robot import GRAVITY, load_robot
 from heeltoe_planner.inverse_kinematics import make_ik
 from heeltoe_planner.kinematics import RobotKinematics
 from heeltoe_planner.params import WalkParams
-from heeltoe_planner.plan import make_plan
+from heeltoe_planner.plan import Plan, make_plan
 from heeltoe_planner.three_mass import zmp_to_com
+
+BASELINE_COMMIT = "48d9bf4"  # the planner before issue #13 item 4 (per-sample whole-body ZMP, 6x6 LU)
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _median_ms(fn: Callable[[], Any], repeat: int) -> float:
@@ -133,7 +151,85 @@ def _whole_body_zmp_per_sample(kin: Any, t: np.ndarray, pos: np.ndarray, quat: n
     return zmp_from_momentum_rate(kin.total_mass, com, ddc, dL)  # type: ignore[arg-type]
 
 
+def _times(fn: Callable[[], Any], repeat: int) -> tuple[list[float], list[float]]:
+    """Wall and CPU times [ms] of ``repeat`` calls after one warm-up."""
+    fn()
+    wall, cpu = [], []
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        wall.append(1e3 * (time.perf_counter() - t0))
+        cpu.append(1e3 * (time.process_time() - c0))
+    return wall, cpu
+
+
+def plan_timings(repeat: int = 10) -> dict[str, float]:
+    """``plan_ms``, ``plan_whole_body_ms``, ``continue_plan_ms_p50/_p99`` (and ``_cpu_ms``
+    medians) of the importable planner; runs with the current code and, in a subprocess,
+    with the baseline commit's (only APIs both have)."""
+    from heeltoe_planner.continuation import continuation_footsteps, continue_plan, splice_times
+
+    robot = load_robot()
+    params = WalkParams()
+    kin = RobotKinematics(robot)
+    ik = make_ik("analytic", robot)
+    out: dict[str, float] = {}
+    for key, wb, k in (("plan_ms", False, repeat), ("plan_whole_body_ms", True, max(3, repeat // 2))):
+        wall, cpu = _times(lambda wb=wb: make_plan(params, robot, kinematics=kin, ik=ik, whole_body=wb), k)  # type: ignore[misc]
+        out[key] = statistics.median(wall)
+        out[key.replace("_ms", "_cpu_ms")] = statistics.median(cpu)
+    plan = make_plan(params, robot, kinematics=kin, ik=ik)
+    cases = []
+    for k_s, _ in splice_times(plan)[:-1]:
+        cases.append((k_s, continuation_footsteps(plan, k_s, plan.params, cmd=(0.4, 0.0, 0.1), n_steps=3, robot=robot)))
+    walls, cpus = [], []
+    continue_plan(plan, cases[0][0], cases[0][1], kinematics=kin)  # warm-up
+    for _ in range(2):
+        for k_s, steps in cases:
+            c0, t0 = time.process_time(), time.perf_counter()
+            continue_plan(plan, k_s, steps, kinematics=kin)
+            walls.append(1e3 * (time.perf_counter() - t0))
+            cpus.append(1e3 * (time.process_time() - c0))
+    out["continue_plan_ms_p50"] = float(np.percentile(walls, 50))
+    out["continue_plan_ms_p99"] = float(np.percentile(walls, 99))
+    out["continue_plan_cpu_ms_p50"] = float(np.percentile(cpus, 50))
+    return out
+
+
+def _baseline_timings(repeat: int) -> dict[str, float] | None:
+    """:func:`plan_timings` of :data:`BASELINE_COMMIT`'s planner (subprocess), None if unavailable."""
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            archive = subprocess.run(
+                ["git", "-C", str(ROOT), "archive", BASELINE_COMMIT, "src", "config"], capture_output=True, check=True, timeout=60
+            ).stdout
+            subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True, timeout=60)
+        except (OSError, subprocess.SubprocessError) as err:
+            print(f"  (baseline {BASELINE_COMMIT} skipped: {err})")
+            return None
+        pkgs = [str(Path(tmp) / "src" / p) for p in ("heeltoe_msgs_py", "heeltoe_planner")]
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(pkgs + [str(ROOT / "bench")]),
+            "HEELTOE_ROBOT_CONFIG": str(Path(tmp) / "config" / "robot.yaml"),
+        }
+        code = (
+            "import json, heeltoe_planner, bench_planner as b; "
+            f"assert heeltoe_planner.__file__.startswith({tmp!r}), heeltoe_planner.__file__; "
+            f"print(json.dumps(b.plan_timings({int(repeat)})))"
+        )
+        try:
+            res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env, timeout=900)
+        except subprocess.SubprocessError as err:
+            tail = getattr(err, "stderr", "") or ""
+            print(f"  (baseline {BASELINE_COMMIT} failed: {err}: {tail.strip().splitlines()[-1:]})")
+            return None
+        return json.loads(res.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
 def run() -> dict[str, float]:
+    from heeltoe_planner.transition import clear_transition_cache
+
     robot = load_robot()
     params = WalkParams()
     kin = RobotKinematics(robot)
@@ -149,8 +245,27 @@ def run() -> dict[str, float]:
         np.array_equal(kin.whole_body_zmp(*wb_args), _whole_body_zmp_per_sample(kin, *wb_args))
     )
 
-    out["planner.plan_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik, whole_body=False), 10)
-    out["planner.plan_whole_body_ms"] = _median_ms(lambda: make_plan(params, robot, kinematics=kin, ik=ik), 3)
+    # the current planner and the baseline commit's, alternating, two rounds each (medians)
+    rounds: dict[str, list[dict[str, float]]] = {"": [], "_baseline": []}
+    for _ in range(2):
+        base = _baseline_timings(10)
+        if base is not None:
+            rounds["_baseline"].append(base)
+        rounds[""].append(plan_timings(10))
+    for suffix, runs in rounds.items():
+        for key in (runs[0] if runs else {}):
+            out[f"planner.{key}{suffix}"] = statistics.median(r[key] for r in runs)
+    out["planner.baseline_ran"] = 1.0 if rounds["_baseline"] else 0.0
+    if rounds["_baseline"]:
+        for key in ("plan_ms", "plan_whole_body_ms", "continue_plan_ms_p50"):
+            out[f"planner.{key}_speedup"] = out[f"planner.{key}_baseline"] / out[f"planner.{key}"]
+
+    def uncached(wb: bool) -> Plan:
+        clear_transition_cache()
+        return make_plan(params, robot, kinematics=kin, ik=ik, whole_body=wb)
+
+    out["planner.plan_ms_uncached"] = _median_ms(lambda: uncached(False), 10)
+    out["planner.plan_whole_body_ms_uncached"] = _median_ms(lambda: uncached(True), 5)
     out["planner.plan_cold_ms"] = _median_ms(lambda: make_plan(params, robot, whole_body=False), 3)
     # each ik_method side by side: table 7.1 with the whole-body correction, as the node plans it
     # (sampling: the database answer refined numerically; its database is built/loaded first)
@@ -203,7 +318,6 @@ def run() -> dict[str, float]:
         default = _drake(t, ref, h, x0, 0.1)
         assert default is not None
         out["planner.drake_default_weights_zmp_error_mm"] = 1e3 * default[1]
-    return out
     return out
 
 
