@@ -190,6 +190,20 @@ def _swing(
     return np.stack(vals), np.stack(d1), np.stack(d2)
 
 
+def phase_selections(idx: np.ndarray, n_phases: int) -> list[slice | np.ndarray | None]:
+    """Per phase k, the samples with ``idx == k``: a slice when ``idx`` is sorted (a sample grid in
+    time order: each phase a contiguous run), else an index array; None for a phase without samples."""
+    out: list[slice | np.ndarray | None] = []
+    if idx.size == 0 or np.all(idx[1:] >= idx[:-1]):
+        ks = np.arange(n_phases)
+        lo, hi = np.searchsorted(idx, ks, side="left"), np.searchsorted(idx, ks, side="right")
+        return [slice(int(a), int(b)) if b > a else None for a, b in zip(lo, hi)]
+    for k in range(n_phases):
+        sel = np.flatnonzero(idx == k)
+        out.append(sel if sel.size else None)
+    return out
+
+
 def foot_trajectories(
     gait: Gait,
     t: np.ndarray,
@@ -219,6 +233,7 @@ def foot_trajectories(
         ph = gait.phases[ph_index]
         return heel_toe and ph.kind == "ds" and not ph.last_step
 
+    selections = phase_selections(idx, len(gait.phases))
     for side in (LEFT, RIGHT):
         pose = np.zeros((n, 4))
         vel = np.zeros((n, 4))
@@ -226,8 +241,8 @@ def foot_trajectories(
         contact = np.full(n, CONTACT_FLAT, dtype=int)
         pose[:, 1] = y_of[side]
         for k, ph in enumerate(gait.phases):
-            sel = np.flatnonzero(idx == k)
-            if sel.size == 0:
+            sel = selections[k]
+            if sel is None:
                 continue
             dur = ph.t1 - ph.t0
             tau = np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)
@@ -254,8 +269,8 @@ def foot_trajectories(
                     contact[sel] = CONTACT_HEEL
             else:
                 x_foot = ph.feet[side].x
-                v = np.stack([np.full(sel.size, x_foot), np.zeros(sel.size), np.zeros(sel.size)])
-                d1 = d2 = np.zeros((3, sel.size))
+                v = np.stack([np.full(tau.size, x_foot), np.zeros(tau.size), np.zeros(tau.size)])
+                d1 = d2 = np.zeros((3, tau.size))
             pose[sel, 0], pose[sel, 2], pose[sel, 3] = v
             vel[sel, 0], vel[sel, 2], vel[sel, 3] = d1
             acc[sel, 0], acc[sel, 2], acc[sel, 3] = d2

@@ -62,6 +62,7 @@ from heeltoe_planner.swing import (
     FootTrajectory,
     bump,
     cycloid,
+    phase_selections,
     quintic,
 )
 from heeltoe_planner.transition import TransitionSolution, solve_transitions
@@ -401,14 +402,15 @@ def footstep_trajectories(
     idx = np.atleast_1d(gait.phase_index(t))
     n = t.size
     out: dict[str, YawedFootTrajectory] = {}
+    selections = phase_selections(idx, len(gait.phases))
     for side in (LEFT, RIGHT):
         P = np.zeros((n, 6))  # x, y, z, pitch, yaw  (+ spare)
         V = np.zeros((n, 6))
         A = np.zeros((n, 6))
         contact = np.full(n, CONTACT_FLAT, dtype=int)
         for k, ph in enumerate(gait.phases):
-            sel = np.flatnonzero(idx == k)
-            if sel.size == 0:
+            sel = selections[k]
+            if sel is None:
                 continue
             dur = ph.t1 - ph.t0
             tau = np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)
