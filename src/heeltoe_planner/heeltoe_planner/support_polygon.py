@@ -163,16 +163,22 @@ def polygon_signed_distance(polygon: np.ndarray, points: np.ndarray) -> np.ndarr
 
 
 @lru_cache(maxsize=32)
-def _edge_tables(gait: Gait, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per phase, padded to K_max edges: start points a, edge vectors e, lengths, valid, area>0."""
-    polys = _cached_polygons(gait, mode)
-    k_max = max(max(len(p) for p in polys), 1)
-    n_ph = len(polys)
+def _edge_tables(
+    gait: Gait, mode: str, phases: tuple[int, ...] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per phase, padded to K_max edges: start points a, edge vectors e, lengths, valid, area>0.
+    ``phases``: only these phases' polygons (the others' rows stay empty); None: all."""
+    if phases is None:
+        polys: dict[int, np.ndarray] = dict(enumerate(_cached_polygons(gait, mode)))
+    else:
+        polys = {k: phase_polygon(gait, gait.phases[k], mode) for k in phases}
+    k_max = max(max((len(p) for p in polys.values()), default=1), 1)
+    n_ph = len(gait.phases)
     a = np.zeros((n_ph, k_max, 2))
     e = np.zeros((n_ph, k_max, 2))
     valid = np.zeros((n_ph, k_max), dtype=bool)
     has_area = np.zeros(n_ph, dtype=bool)
-    for i, poly in enumerate(polys):
+    for i, poly in polys.items():
         if len(poly) >= 3:
             k = len(poly)
             a[i, :k] = poly
@@ -200,8 +206,10 @@ def signed_distances(gait: Gait, t: np.ndarray, points: np.ndarray, mode: str = 
     pts = np.atleast_2d(np.asarray(points, dtype=float))
     if pts.shape != (len(t_arr), 2):
         raise PlanningError(f"points shape {pts.shape} must be ({len(t_arr)}, 2) to match t")
-    a_all, e_all, len_all, valid_all, area_all = _edge_tables(gait, mode)
     idx = np.asarray(gait.phase_index(t_arr))
+    # only the polygons of the phases the samples fall in (a continued plan asks for its tail)
+    present = tuple(int(k) for k in np.unique(idx))
+    a_all, e_all, len_all, valid_all, area_all = _edge_tables(gait, mode, None if len(present) == len(gait.phases) else present)
     px, py = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
     # one edge slot at a time on (N,) columns (the same arithmetic as on (N, K, 2) arrays,
     # without their large temporaries)
