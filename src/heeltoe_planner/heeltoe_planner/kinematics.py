@@ -274,6 +274,7 @@ class _TreeBody:
     lever: np.ndarray | None
     inertia_diag: np.ndarray | None
     inertia: np.ndarray
+    axisymmetric: bool = False  # diagonal with I_xx == I_yy (a cylinder or a square box about z)
 
 
 class RobotKinematics:
@@ -563,6 +564,7 @@ class RobotKinematics:
                     R0=None if np.array_equal(R0, np.eye(3)) else R0, p0=p0 if np.any(p0) else None,
                     mass=float(Y.mass), lever=np.array(Y.lever) if np.any(Y.lever) else None,
                     inertia_diag=np.diag(inertia).copy()[:, None] if diagonal else None, inertia=inertia,
+                    axisymmetric=diagonal and inertia[0, 0] == inertia[1, 1],
                 )
             )
         return tree
@@ -644,9 +646,14 @@ class RobotKinematics:
             mvi = b.mass * vi
             mc += b.mass * ci
             lin += mvi
-            wl = np.einsum("jkn,jn->kn", R, w)  # R_iᵀ ω
-            Iwl = b.inertia_diag * wl if b.inertia_diag is not None else b.inertia @ wl
-            kb += cross(ci, mvi) + np.einsum("ijn,jn->in", R, Iwl)
+            if b.axisymmetric:  # I = I_xx 1 + (I_zz - I_xx) e_z e_zᵀ: R I Rᵀ ω = I_xx ω + (I_zz - I_xx) (z·ω) z
+                z = R[:, 2]
+                spin = b.inertia[0, 0] * w + ((b.inertia[2, 2] - b.inertia[0, 0]) * (z[0] * w[0] + z[1] * w[1] + z[2] * w[2])) * z
+            else:
+                wl = np.einsum("jkn,jn->kn", R, w)  # R_iᵀ ω
+                Iwl = b.inertia_diag * wl if b.inertia_diag is not None else b.inertia @ wl
+                spin = np.einsum("ijn,jn->in", R, Iwl)
+            kb += cross(ci, mvi) + spin
         rel = mc / self.total_mass
         return pos + rel.T, (kb - cross(rel, lin)).T
 
