@@ -102,6 +102,30 @@ def _separated(p: np.ndarray, q: np.ndarray, gap: float) -> bool:
     return False
 
 
+def _separated_swing(
+    stance: np.ndarray, a: Footstep, b: Footstep, taus: np.ndarray, robot: RobotParams, gap: float
+) -> np.ndarray:
+    """:func:`_separated` of the stance sole (K, 2) and the swing sole at each ``taus`` (J,) of
+    the swing from ``a`` to ``b`` (:func:`_swing_pose`), all at once: (J,) bool."""
+    c = cycloid(np.asarray(taus, dtype=float))[0]
+    x, y, yaw = a.x + (b.x - a.x) * c, a.y + (b.y - a.y) * c, a.yaw + (b.yaw - a.yaw) * c
+    h, t, hw = robot.heel_offset, robot.toe_offset, 0.5 * robot.foot_width
+    local = np.array([[h, -hw], [t, -hw], [t, hw], [h, hw]])
+    cy, sy = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    swing = np.stack([x[:, None] + cy * local[:, 0] - sy * local[:, 1], y[:, None] + sy * local[:, 0] + cy * local[:, 1]], axis=2)
+    polys = np.concatenate([np.broadcast_to(stance, swing.shape), swing], axis=1)  # (J, 2K, 2): edges of both
+    k = stance.shape[0]
+    ea, eb = polys[:, :k], polys[:, k:]
+    e = np.concatenate([np.roll(ea, -1, axis=1) - ea, np.roll(eb, -1, axis=1) - eb], axis=1)
+    normals = np.stack([e[..., 1], -e[..., 0]], axis=2)
+    normals /= np.linalg.norm(normals, axis=2)[..., None]
+    pa = np.einsum("kd,jnd->jkn", stance, normals)  # (J, K, 2K): stance corners on every normal
+    pb = np.einsum("jkd,jnd->jkn", swing, normals)
+    gap_ab = pa.min(axis=1) - pb.max(axis=1)
+    gap_ba = pb.min(axis=1) - pa.max(axis=1)
+    return np.any((gap_ab >= gap) | (gap_ba >= gap), axis=1)
+
+
 def _swing_pose(a: Footstep, b: Footstep, tau: float) -> Footstep:
     c = float(cycloid(np.array([tau]))[0][0])
     return Footstep(a.x + (b.x - a.x) * c, a.y + (b.y - a.y) * c, a.yaw + (b.yaw - a.yaw) * c, a.side)
@@ -158,14 +182,15 @@ def check_footsteps(
                 "(out of reach)"
             )
         poly_stance = stance.corners(robot)
-        for tau in np.linspace(0.0, 1.0, SWING_CHECK_SAMPLES)[1:]:
-            pose = _swing_pose(cur[f.side], f, float(tau))
-            if not _separated(poly_stance, pose.corners(robot), FOOT_CLEARANCE):
-                raise InfeasibleGaitError(
-                    f"step {k}: the {f.side} foot would collide with the stance foot "
-                    f"({'at landing' if tau == 1.0 else f'during the swing, τ = {tau:.1f}'}; soles closer than "
-                    f"{FOOT_CLEARANCE} m)"
-                )
+        taus = np.linspace(0.0, 1.0, SWING_CHECK_SAMPLES)[1:]
+        sep = _separated_swing(poly_stance, cur[f.side], f, taus, robot, FOOT_CLEARANCE)
+        if not np.all(sep):
+            tau = float(taus[int(np.argmin(sep))])
+            raise InfeasibleGaitError(
+                f"step {k}: the {f.side} foot would collide with the stance foot "
+                f"({'at landing' if tau == 1.0 else f'during the swing, τ = {tau:.1f}'}; soles closer than "
+                f"{FOOT_CLEARANCE} m)"
+            )
         cur[f.side] = f
 
 
