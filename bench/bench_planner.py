@@ -29,9 +29,13 @@
   ``planner.zmp_error_discrete_mm``).  The reference is ch. 3's ZMP plus the start/end rest
   correction (``planner.rest_correction_mm``).
 * ``planner.whole_body_zmp_ms``: :meth:`RobotKinematics.whole_body_zmp` of the table 7.1 plan
-  (2701 samples, one Pinocchio centroidal-momentum call each), median of 5;
-  ``planner.whole_body_zmp_ms_reference_path`` the per-sample Python loop it replaced (kept
-  here), side by side; ``planner.whole_body_zmp_identical`` 1.0 if both agree bit for bit.
+  (2701 samples, the centroidal momentum of all samples at once), median of 5;
+  ``planner.whole_body_zmp_ms_per_sample`` the same with ``per_sample=True`` (one Pinocchio
+  centroidal-momentum call per sample, the path the batched one replaced) and
+  ``planner.whole_body_zmp_batched_diff_m`` the largest difference of the two ZMPs [m];
+  ``planner.whole_body_zmp_ms_reference_path`` the older per-sample Python loop (kept here),
+  side by side; ``planner.whole_body_zmp_identical`` 1.0 if it and ``per_sample=True`` agree
+  bit for bit.
 * plan figures: ``planner.whole_body_zmp_error_rms_mm`` / ``_max_mm`` (the three-mass model's
   error on the URDF's real mass distribution), ``planner.transition_residual_m``,
   ``planner.min_zmp_margin_mm``, ``planner.theta_i_deg`` (used) and ``planner.theta_i_thesis_deg``
@@ -240,10 +244,11 @@ def run() -> dict[str, float]:
     wb_plan = make_plan(params, robot, kinematics=kin, ik=ik, whole_body=False)
     wb_args = (wb_plan.t, wb_plan.trunk_pos, np.tile([0.0, 0.0, 0.0, 1.0], (wb_plan.t.size, 1)), wb_plan.q)
     out["planner.whole_body_zmp_ms"] = _median_ms(lambda: kin.whole_body_zmp(*wb_args), 5)
+    out["planner.whole_body_zmp_ms_per_sample"] = _median_ms(lambda: kin.whole_body_zmp(*wb_args, per_sample=True), 5)
     out["planner.whole_body_zmp_ms_reference_path"] = _median_ms(lambda: _whole_body_zmp_per_sample(kin, *wb_args), 5)
-    out["planner.whole_body_zmp_identical"] = float(
-        np.array_equal(kin.whole_body_zmp(*wb_args), _whole_body_zmp_per_sample(kin, *wb_args))
-    )
+    per_sample = kin.whole_body_zmp(*wb_args, per_sample=True)
+    out["planner.whole_body_zmp_identical"] = float(np.array_equal(per_sample, _whole_body_zmp_per_sample(kin, *wb_args)))
+    out["planner.whole_body_zmp_batched_diff_m"] = float(np.max(np.abs(kin.whole_body_zmp(*wb_args) - per_sample)))
 
     # the current planner and the baseline commit's, alternating, two rounds each (medians)
     rounds: dict[str, list[dict[str, float]]] = {"": [], "_baseline": []}

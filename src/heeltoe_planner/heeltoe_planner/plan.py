@@ -441,7 +441,7 @@ def make_plan(
     smallest round value with which table 7.1 stays within the legs' reach (less pitch lowers
     the ankles at toe-off and heel strike and the leg runs out of reach by about 1 mm).
     ``whole_body``: also compute the multi-body ZMP of the joint motion with Pinocchio (the
-    summary's ``whole_body_zmp_error_*``; a Python loop over the samples, ~30 ms).
+    summary's ``whole_body_zmp_error_*``; all samples at once, a few ms).
     ``whole_body_iterations``: passes of :func:`whole_body_correction` (0: the thesis'
     three-mass trunk as it is; needs ``whole_body``).  The trunk then tracks the reference with
     the real mass distribution; ``trunk_pos_three_mass`` keeps the thesis' solution.
