@@ -50,10 +50,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
-from heeltoe_planner.gait import Gait, Phase
+from heeltoe_planner.gait import Footstep, Gait, Phase
 from heeltoe_planner.params import PlanningError
 
 MODES = ("thesis", "hull")
@@ -102,12 +104,30 @@ def phase_polygon(gait: Gait, phase: Phase, mode: str = "thesis") -> np.ndarray:
         foot = phase.support_foot
         assert foot is not None
         return foot.corners(robot)
+    sole = (float(robot.heel_offset), float(robot.toe_offset), float(robot.foot_width))
     if phase.kind in ("start", "end") or mode == "hull":
-        return convex_hull(np.vstack([f.corners(robot) for f in phase.feet.values()]))
-    rear, front = phase.rear, phase.front
-    assert rear is not None and front is not None
-    rear_part = rear.corners(robot) if phase.last_step else rear.toe_edge(robot)
-    return convex_hull(np.vstack([rear_part, front.heel_edge(robot)]))
+        return _hull_polygon(tuple(phase.feet.values()), None, False, sole)
+    assert phase.rear is not None and phase.front is not None
+    return _hull_polygon((phase.rear,), phase.front, phase.last_step, sole)
+
+
+@lru_cache(maxsize=1024)
+def _hull_polygon(
+    feet: tuple[Footstep, ...], front: Footstep | None, last_step: bool, sole: tuple[float, float, float]
+) -> np.ndarray:
+    """The hull of the soles ``feet`` (``front`` None), or of a DS: the rear foot's toe edge (its
+    whole sole if ``last_step``) and the front foot's heel edge; ``sole`` = (heel_offset,
+    toe_offset, foot_width) [m].  Cached (the same footsteps recur in every re-plan and online
+    update): the result is read-only."""
+    geom: Any = SimpleNamespace(heel_offset=sole[0], toe_offset=sole[1], foot_width=sole[2])
+    if front is None:
+        out = convex_hull(np.vstack([f.corners(geom) for f in feet]))
+    else:
+        rear = feet[0]
+        rear_part = rear.corners(geom) if last_step else rear.toe_edge(geom)
+        out = convex_hull(np.vstack([rear_part, front.heel_edge(geom)]))
+    out.flags.writeable = False
+    return out
 
 
 def phase_polygons(gait: Gait, mode: str = "thesis") -> list[np.ndarray]:
