@@ -181,3 +181,23 @@ def test_random_sets_solve_or_raise(l_step: float, h: float):
     assert sol.theta_i > 0.0 > sol.theta_e
     _check_toe_off(sol, l_step, h)
     _check_heel_strike(sol, l_step, h)
+
+
+def test_solutions_are_kept_and_equal_a_fresh_solve():
+    """solve_transitions keeps its solutions: the same arguments give the same (frozen) object,
+    equal to a solve after clear_transition_cache; an infeasible set still raises every time."""
+    from heeltoe_planner.transition import clear_transition_cache
+
+    a = solve_transitions(ROBOT, 0.55, 0.55, 0.6)
+    assert solve_transitions(ROBOT, 0.55, 0.55, 0.6) is a
+    clear_transition_cache()
+    b = solve_transitions(ROBOT, 0.55, 0.55, 0.6)
+    assert b is not a
+    assert (b.theta_i, b.theta_e, b.z_i) == (a.theta_i, a.theta_e, a.z_i)
+    assert np.array_equal(b.toe_off.unknowns, a.toe_off.unknowns)
+    assert solve_transitions(ROBOT, 0.55, 0.55, None) is not a  # the pitch limit is part of the key
+    for _ in range(2):
+        with pytest.raises(InfeasibleGaitError, match="step too long"):
+            solve_transitions(ROBOT, 1.2, 0.55)
+    with pytest.raises(InfeasibleGaitError):
+        solve_transitions(ROBOT, float("nan"), 0.55)
