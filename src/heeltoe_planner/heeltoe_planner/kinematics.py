@@ -617,6 +617,10 @@ class RobotKinematics:
         mc = np.zeros((3, n))  # Σ m_i (c_i - o_base)
         lin = np.zeros((3, n))  # Σ m_i ċ_i
         kb = np.zeros((3, n))  # Σ m_i (c_i - o_base) × ċ_i + R_i I_i R_iᵀ ω_i
+        children = {b.joint: 0 for b in tree}
+        for b in tree:
+            if b.parent in children:
+                children[b.parent] += 1
         for k_body, b in enumerate(tree):
             if b.joint == 1:  # o: relative to the base origin
                 R, o, w, v = Rb, np.zeros((3, n)), np.ascontiguousarray(omega.T), np.ascontiguousarray(vel.T)
@@ -635,6 +639,9 @@ class RobotKinematics:
                 R[:, ia] = c * A[:, ia] + s * A[:, ib]
                 R[:, ib] = c * A[:, ib] - s * A[:, ia]
                 w = wp + A[:, ax] * dqT[b.col]
+                children[b.parent] -= 1
+                if children[b.parent] == 0:  # keep only the frames a later body still needs
+                    del frames[b.parent]
             frames[b.joint] = (R, o, w, v)
             if b.mass == 0.0:
                 continue

@@ -360,10 +360,19 @@ def plan_motion(
     return Motion(params, robot, gait, zmp_traj, t, zmp_ref, transition, feet, masses, trunk, zmp3, stages)
 
 
-def _ik_all(ik_solver: Any, feet: Mapping[str, FootTrajectory], base_pos: np.ndarray) -> np.ndarray:
+def _ik_all(
+    ik_solver: Any, feet: Mapping[str, FootTrajectory], base_pos: np.ndarray, rotations: dict[str, np.ndarray] | None = None
+) -> np.ndarray:
+    """IK of both legs; ``rotations``: the sole orientations of :func:`_sole_targets` per side,
+    filled on the first call and reused (they depend on the feet only, not on the trunk)."""
     q = np.zeros((base_pos.shape[0], 12))
     for j, side in enumerate(SIDES):
-        R, p_rel = _sole_targets(feet[side].pose, base_pos)
+        if rotations is not None and side in rotations:
+            R, p_rel = rotations[side], feet[side].pose[:, :3] - base_pos
+        else:
+            R, p_rel = _sole_targets(feet[side].pose, base_pos)
+            if rotations is not None:
+                rotations[side] = R
         q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
     return q
 
@@ -401,7 +410,8 @@ def whole_body_correction(
 
     pos = np.array(base_pos, dtype=float)
     quat = np.tile(UPRIGHT, (t.size, 1))
-    q = _ik_all(ik_solver, feet, pos)
+    rotations: dict[str, np.ndarray] = {}
+    q = _ik_all(ik_solver, feet, pos, rotations)
     z_c = float(kin.com(pos[0], quat[0], q[0])[2])
     history: list[float] = []
     wb = kin.whole_body_zmp(t, pos, quat, q)
@@ -411,7 +421,7 @@ def whole_body_correction(
         rhs = -e / sensitivity
         delta = solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
         pos[:, :2] += delta
-        q = _ik_all(ik_solver, feet, pos)
+        q = _ik_all(ik_solver, feet, pos, rotations)
         wb = kin.whole_body_zmp(t, pos, quat, q)
     e = wb - zmp_target
     history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
