@@ -239,8 +239,10 @@ def continue_plan(
         tw = t[w0:]
         quat_w = yaw_quaternions(base_yaw[w0:])
         z_c = None
+        feet_w = {k_: _slice_foot(f, w0) for k_, f in feet.items()}
+        rotations: dict[str, np.ndarray] = {}
         for it in range(int(whole_body_iterations) + 1):
-            qw = _ik_yawed(sat, {k_: _slice_foot(f, w0) for k_, f in feet.items()}, base[w0:], base_yaw[w0:])
+            qw = _ik_yawed(sat, feet_w, base[w0:], base_yaw[w0:], rotations)
             if z_c is None:
                 z_c = float(kin.com(base[i0], quat_w[i0 - w0], qw[i0 - w0])[2])
             wb = kin.whole_body_zmp(tw, base[w0:], quat_w, qw)[i0 - w0 :]

@@ -533,10 +533,28 @@ def relative_twist(
     return out
 
 
-def _ik_yawed(ik_solver: Any, feet: Mapping[str, YawedFootTrajectory], base_pos: np.ndarray, base_yaw: np.ndarray) -> np.ndarray:
+def _ik_yawed(
+    ik_solver: Any,
+    feet: Mapping[str, YawedFootTrajectory],
+    base_pos: np.ndarray,
+    base_yaw: np.ndarray,
+    rotations: dict[str, np.ndarray] | None = None,
+) -> np.ndarray:
+    """IK of both legs for the yawed trunk; ``rotations``: the sole orientations of
+    :func:`sole_targets` per side, filled on the first call and reused (they depend on the feet
+    and the trunk's yaw only, which the whole-body correction does not change)."""
     q = np.zeros((base_pos.shape[0], 12))
     for j, side in enumerate(SIDES):
-        R, p_rel = sole_targets(feet[side], base_pos, base_yaw)
+        if rotations is not None and side in rotations:
+            # sole_targets' position with the kept rotations (the same arithmetic)
+            R, cb, sb = rotations[side], rotations["cos_yaw"], rotations["sin_yaw"]
+            d = feet[side].pose[:, :3] - base_pos
+            p_rel = np.column_stack([cb * d[:, 0] + sb * d[:, 1], -sb * d[:, 0] + cb * d[:, 1], d[:, 2]])
+        else:
+            R, p_rel = sole_targets(feet[side], base_pos, base_yaw)
+            if rotations is not None:
+                rotations[side] = R
+                rotations["cos_yaw"], rotations["sin_yaw"] = np.cos(base_yaw), np.sin(base_yaw)
         q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
     return q
 
@@ -561,7 +579,8 @@ def whole_body_correction_yawed(
     sat = AnalyticLegIK(kin.robot, saturate=True)
     pos = np.array(base_pos, dtype=float)
     quat = yaw_quaternions(base_yaw)
-    q = _ik_yawed(sat, feet, pos, base_yaw)
+    rotations: dict[str, np.ndarray] = {}
+    q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
     z_c = float(kin.com(pos[0], quat[0], q[0])[2])
     wb = kin.whole_body_zmp(t, pos, quat, q)
     history: list[float] = []
@@ -570,7 +589,7 @@ def whole_body_correction_yawed(
         history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
         rhs = -e / WHOLE_BODY_SENSITIVITY
         pos[:, :2] += solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
-        q = _ik_yawed(sat, feet, pos, base_yaw)
+        q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
         wb = kin.whole_body_zmp(t, pos, quat, q)
     e = wb - zmp_target
     history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
