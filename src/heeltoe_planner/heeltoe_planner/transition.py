@@ -89,6 +89,7 @@ the geometric reason.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -414,12 +415,14 @@ def solve_heel_strike(robot: RobotParams, step_length: float, trunk_height: floa
 
 
 _MEMO: dict[tuple[str, float, float, float | None], TransitionSolution] = {}
+_MEMO_LOCK = threading.Lock()  # the node plans on its worker thread and its executor
 MEMO_SIZE = 256  # solutions kept by solve_transitions (oldest dropped first)
 
 
 def clear_transition_cache() -> None:
     """Forget the solutions :func:`solve_transitions` keeps (for timing a cold plan)."""
-    _MEMO.clear()
+    with _MEMO_LOCK:
+        _MEMO.clear()
 
 
 def solve_transitions(
@@ -443,13 +446,15 @@ def solve_transitions(
     the planned trunk is not where the straight-leg configurations put it, the plan's IK is.
     """
     key = (repr(robot), float(step_length), float(trunk_height), None if max_pitch is None else float(max_pitch))
-    hit = _MEMO.get(key)
+    with _MEMO_LOCK:
+        hit = _MEMO.get(key)
     if hit is not None:
         return hit
     sol = _solve_transitions(robot, step_length, trunk_height, max_pitch)
-    while len(_MEMO) >= MEMO_SIZE:
-        _MEMO.pop(next(iter(_MEMO)), None)
-    _MEMO[key] = sol
+    with _MEMO_LOCK:
+        while len(_MEMO) >= MEMO_SIZE:
+            _MEMO.pop(next(iter(_MEMO)), None)
+        _MEMO[key] = sol
     return sol
 
 
