@@ -50,10 +50,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import lru_cache
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
-from heeltoe_planner.gait import Gait, Phase
+from heeltoe_planner.gait import Footstep, Gait, Phase
 from heeltoe_planner.params import PlanningError
 
 MODES = ("thesis", "hull")
@@ -102,12 +104,30 @@ def phase_polygon(gait: Gait, phase: Phase, mode: str = "thesis") -> np.ndarray:
         foot = phase.support_foot
         assert foot is not None
         return foot.corners(robot)
+    sole = (float(robot.heel_offset), float(robot.toe_offset), float(robot.foot_width))
     if phase.kind in ("start", "end") or mode == "hull":
-        return convex_hull(np.vstack([f.corners(robot) for f in phase.feet.values()]))
-    rear, front = phase.rear, phase.front
-    assert rear is not None and front is not None
-    rear_part = rear.corners(robot) if phase.last_step else rear.toe_edge(robot)
-    return convex_hull(np.vstack([rear_part, front.heel_edge(robot)]))
+        return _hull_polygon(tuple(phase.feet.values()), None, False, sole)
+    assert phase.rear is not None and phase.front is not None
+    return _hull_polygon((phase.rear,), phase.front, phase.last_step, sole)
+
+
+@lru_cache(maxsize=1024)
+def _hull_polygon(
+    feet: tuple[Footstep, ...], front: Footstep | None, last_step: bool, sole: tuple[float, float, float]
+) -> np.ndarray:
+    """The hull of the soles ``feet`` (``front`` None), or of a DS: the rear foot's toe edge (its
+    whole sole if ``last_step``) and the front foot's heel edge; ``sole`` = (heel_offset,
+    toe_offset, foot_width) [m].  Cached (the same footsteps recur in every re-plan and online
+    update): the result is read-only."""
+    geom: Any = SimpleNamespace(heel_offset=sole[0], toe_offset=sole[1], foot_width=sole[2])
+    if front is None:
+        out = convex_hull(np.vstack([f.corners(geom) for f in feet]))
+    else:
+        rear = feet[0]
+        rear_part = rear.corners(geom) if last_step else rear.toe_edge(geom)
+        out = convex_hull(np.vstack([rear_part, front.heel_edge(geom)]))
+    out.flags.writeable = False
+    return out
 
 
 def phase_polygons(gait: Gait, mode: str = "thesis") -> list[np.ndarray]:
@@ -163,16 +183,22 @@ def polygon_signed_distance(polygon: np.ndarray, points: np.ndarray) -> np.ndarr
 
 
 @lru_cache(maxsize=32)
-def _edge_tables(gait: Gait, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per phase, padded to K_max edges: start points a, edge vectors e, lengths, valid, area>0."""
-    polys = _cached_polygons(gait, mode)
-    k_max = max(max(len(p) for p in polys), 1)
-    n_ph = len(polys)
+def _edge_tables(
+    gait: Gait, mode: str, phases: tuple[int, ...] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per phase, padded to K_max edges: start points a, edge vectors e, lengths, valid, area>0.
+    ``phases``: only these phases' polygons (the others' rows stay empty); None: all."""
+    if phases is None:
+        polys: dict[int, np.ndarray] = dict(enumerate(_cached_polygons(gait, mode)))
+    else:
+        polys = {k: phase_polygon(gait, gait.phases[k], mode) for k in phases}
+    k_max = max(max((len(p) for p in polys.values()), default=1), 1)
+    n_ph = len(gait.phases)
     a = np.zeros((n_ph, k_max, 2))
     e = np.zeros((n_ph, k_max, 2))
     valid = np.zeros((n_ph, k_max), dtype=bool)
     has_area = np.zeros(n_ph, dtype=bool)
-    for i, poly in enumerate(polys):
+    for i, poly in polys.items():
         if len(poly) >= 3:
             k = len(poly)
             a[i, :k] = poly
@@ -200,17 +226,27 @@ def signed_distances(gait: Gait, t: np.ndarray, points: np.ndarray, mode: str = 
     pts = np.atleast_2d(np.asarray(points, dtype=float))
     if pts.shape != (len(t_arr), 2):
         raise PlanningError(f"points shape {pts.shape} must be ({len(t_arr)}, 2) to match t")
-    a_all, e_all, len_all, valid_all, area_all = _edge_tables(gait, mode)
     idx = np.asarray(gait.phase_index(t_arr))
-    a, e, length, valid = a_all[idx], e_all[idx], len_all[idx], valid_all[idx]  # (N, K, ...)
-    rel = pts[:, None, :] - a
-    safe_len = np.where(length > 0.0, length, 1.0)
-    d_line = np.where(valid, (e[..., 0] * rel[..., 1] - e[..., 1] * rel[..., 0]) / safe_len, np.inf)
-    inside_d = np.where(area_all[idx], d_line.min(axis=1), -np.inf)
-    s = np.clip((rel * e).sum(axis=2) / np.where(length > 0.0, length**2, 1.0), 0.0, 1.0)
-    diff = rel - s[..., None] * e
-    seg_d = np.where(valid, np.hypot(diff[..., 0], diff[..., 1]), np.inf)
-    return np.where(inside_d >= 0.0, inside_d, -seg_d.min(axis=1))
+    # only the polygons of the phases the samples fall in (a continued plan asks for its tail)
+    present = tuple(int(k) for k in np.unique(idx))
+    a_all, e_all, len_all, valid_all, area_all = _edge_tables(gait, mode, None if len(present) == len(gait.phases) else present)
+    px, py = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+    # one edge slot at a time on (N,) columns (the same arithmetic as on (N, K, 2) arrays,
+    # without their large temporaries)
+    inside = np.full(len(t_arr), np.inf)
+    seg = np.full(len(t_arr), np.inf)
+    safe_len_all = np.where(len_all > 0.0, len_all, 1.0)
+    safe_len2_all = np.where(len_all > 0.0, len_all**2, 1.0)
+    for k in range(a_all.shape[1]):
+        valid = valid_all[idx, k]
+        ex, ey = e_all[idx, k, 0], e_all[idx, k, 1]
+        rx, ry = px - a_all[idx, k, 0], py - a_all[idx, k, 1]
+        inside = np.minimum(inside, np.where(valid, (ex * ry - ey * rx) / safe_len_all[idx, k], np.inf))
+        s = np.clip((rx * ex + ry * ey) / safe_len2_all[idx, k], 0.0, 1.0)
+        dx, dy = rx - s * ex, ry - s * ey
+        seg = np.minimum(seg, np.where(valid, np.hypot(dx, dy), np.inf))
+    inside_d = np.where(area_all[idx], inside, -np.inf)
+    return np.where(inside_d >= 0.0, inside_d, -seg)
 
 
 def signed_distance(gait: Gait, t: float, point_xy: np.ndarray, mode: str = "thesis") -> float:

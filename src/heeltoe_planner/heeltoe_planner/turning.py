@@ -63,6 +63,7 @@ from heeltoe_planner.swing import (
     FootTrajectory,
     bump,
     cycloid,
+    phase_selections,
     quintic,
 )
 from heeltoe_planner.transition import TransitionSolution, solve_transitions
@@ -100,6 +101,30 @@ def _separated(p: np.ndarray, q: np.ndarray, gap: float) -> bool:
             if a.min() - b.max() >= gap or b.min() - a.max() >= gap:
                 return True
     return False
+
+
+def _separated_swing(
+    stance: np.ndarray, a: Footstep, b: Footstep, taus: np.ndarray, robot: RobotParams, gap: float
+) -> np.ndarray:
+    """:func:`_separated` of the stance sole (K, 2) and the swing sole at each ``taus`` (J,) of
+    the swing from ``a`` to ``b`` (:func:`_swing_pose`), all at once: (J,) bool."""
+    c = cycloid(np.asarray(taus, dtype=float))[0]
+    x, y, yaw = a.x + (b.x - a.x) * c, a.y + (b.y - a.y) * c, a.yaw + (b.yaw - a.yaw) * c
+    h, t, hw = robot.heel_offset, robot.toe_offset, 0.5 * robot.foot_width
+    local = np.array([[h, -hw], [t, -hw], [t, hw], [h, hw]])
+    cy, sy = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    swing = np.stack([x[:, None] + cy * local[:, 0] - sy * local[:, 1], y[:, None] + sy * local[:, 0] + cy * local[:, 1]], axis=2)
+    polys = np.concatenate([np.broadcast_to(stance, swing.shape), swing], axis=1)  # (J, 2K, 2): edges of both
+    k = stance.shape[0]
+    ea, eb = polys[:, :k], polys[:, k:]
+    e = np.concatenate([np.roll(ea, -1, axis=1) - ea, np.roll(eb, -1, axis=1) - eb], axis=1)
+    normals = np.stack([e[..., 1], -e[..., 0]], axis=2)
+    normals /= np.linalg.norm(normals, axis=2)[..., None]
+    pa = np.einsum("kd,jnd->jkn", stance, normals)  # (J, K, 2K): stance corners on every normal
+    pb = np.einsum("jkd,jnd->jkn", swing, normals)
+    gap_ab = pa.min(axis=1) - pb.max(axis=1)
+    gap_ba = pb.min(axis=1) - pa.max(axis=1)
+    return np.any((gap_ab >= gap) | (gap_ba >= gap), axis=1)
 
 
 def _swing_pose(a: Footstep, b: Footstep, tau: float) -> Footstep:
@@ -158,14 +183,15 @@ def check_footsteps(
                 "(out of reach)"
             )
         poly_stance = stance.corners(robot)
-        for tau in np.linspace(0.0, 1.0, SWING_CHECK_SAMPLES)[1:]:
-            pose = _swing_pose(cur[f.side], f, float(tau))
-            if not _separated(poly_stance, pose.corners(robot), FOOT_CLEARANCE):
-                raise InfeasibleGaitError(
-                    f"step {k}: the {f.side} foot would collide with the stance foot "
-                    f"({'at landing' if tau == 1.0 else f'during the swing, τ = {tau:.1f}'}; soles closer than "
-                    f"{FOOT_CLEARANCE} m)"
-                )
+        taus = np.linspace(0.0, 1.0, SWING_CHECK_SAMPLES)[1:]
+        sep = _separated_swing(poly_stance, cur[f.side], f, taus, robot, FOOT_CLEARANCE)
+        if not np.all(sep):
+            tau = float(taus[int(np.argmin(sep))])
+            raise InfeasibleGaitError(
+                f"step {k}: the {f.side} foot would collide with the stance foot "
+                f"({'at landing' if tau == 1.0 else f'during the swing, τ = {tau:.1f}'}; soles closer than "
+                f"{FOOT_CLEARANCE} m)"
+            )
         cur[f.side] = f
 
 
@@ -402,14 +428,15 @@ def footstep_trajectories(
     idx = np.atleast_1d(gait.phase_index(t))
     n = t.size
     out: dict[str, YawedFootTrajectory] = {}
+    selections = phase_selections(idx, len(gait.phases))
     for side in (LEFT, RIGHT):
         P = np.zeros((n, 6))  # x, y, z, pitch, yaw  (+ spare)
         V = np.zeros((n, 6))
         A = np.zeros((n, 6))
         contact = np.full(n, CONTACT_FLAT, dtype=int)
         for k, ph in enumerate(gait.phases):
-            sel = np.flatnonzero(idx == k)
-            if sel.size == 0:
+            sel = selections[k]
+            if sel is None:
                 continue
             dur = ph.t1 - ph.t0
             tau = np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)
@@ -507,10 +534,28 @@ def relative_twist(
     return out
 
 
-def _ik_yawed(ik_solver: Any, feet: Mapping[str, YawedFootTrajectory], base_pos: np.ndarray, base_yaw: np.ndarray) -> np.ndarray:
+def _ik_yawed(
+    ik_solver: Any,
+    feet: Mapping[str, YawedFootTrajectory],
+    base_pos: np.ndarray,
+    base_yaw: np.ndarray,
+    rotations: dict[str, np.ndarray] | None = None,
+) -> np.ndarray:
+    """IK of both legs for the yawed trunk; ``rotations``: the sole orientations of
+    :func:`sole_targets` per side, filled on the first call and reused (they depend on the feet
+    and the trunk's yaw only, which the whole-body correction does not change)."""
     q = np.zeros((base_pos.shape[0], 12))
     for j, side in enumerate(SIDES):
-        R, p_rel = sole_targets(feet[side], base_pos, base_yaw)
+        if rotations is not None and side in rotations:
+            # sole_targets' position with the kept rotations (the same arithmetic)
+            R, cb, sb = rotations[side], rotations["cos_yaw"], rotations["sin_yaw"]
+            d = feet[side].pose[:, :3] - base_pos
+            p_rel = np.column_stack([cb * d[:, 0] + sb * d[:, 1], -sb * d[:, 0] + cb * d[:, 1], d[:, 2]])
+        else:
+            R, p_rel = sole_targets(feet[side], base_pos, base_yaw)
+            if rotations is not None:
+                rotations[side] = R
+                rotations["cos_yaw"], rotations["sin_yaw"] = np.cos(base_yaw), np.sin(base_yaw)
         q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
     return q
 
@@ -535,7 +580,8 @@ def whole_body_correction_yawed(
     sat = AnalyticLegIK(kin.robot, saturate=True)
     pos = np.array(base_pos, dtype=float)
     quat = yaw_quaternions(base_yaw)
-    q = _ik_yawed(sat, feet, pos, base_yaw)
+    rotations: dict[str, np.ndarray] = {}
+    q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
     z_c = float(kin.com(pos[0], quat[0], q[0])[2])
     wb = kin.whole_body_zmp(t, pos, quat, q)
     history: list[float] = []
@@ -544,7 +590,7 @@ def whole_body_correction_yawed(
         history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
         rhs = -e / WHOLE_BODY_SENSITIVITY
         pos[:, :2] += solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
-        q = _ik_yawed(sat, feet, pos, base_yaw)
+        q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
         wb = kin.whole_body_zmp(t, pos, quat, q)
     e = wb - zmp_target
     history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
