@@ -76,6 +76,7 @@ import numpy as np
 
 from heeltoe_controller.approach import MinimumJerkApproach
 from heeltoe_controller.estimator import TrunkEstimator
+from heeltoe_controller.fk_cache import LastFk
 from heeltoe_controller.preview_control import (
     RICCATI_METHODS,
     PreviewGains,
@@ -335,7 +336,8 @@ class PreviewController:
         self.kinematics = kinematics if kinematics is not None else (
             reference.kinematics if reference is not None else RobotKinematics(robot)
         )
-        self._fk = self.kinematics.geometry.fk  # type: ignore[attr-defined]
+        # leg FK of the measured joints, once per tick for the estimator and the measured ZMP
+        self._fk = LastFk(self.kinematics.geometry.fk)  # type: ignore[attr-defined]
         self.estimator: TrunkEstimator | None = None
         self.estimate: tuple[np.ndarray, np.ndarray] | None = None  # the estimator's last (R, p)
         self._ik = make_ik("analytic", robot)
@@ -767,12 +769,16 @@ class PreviewController:
                 e = np.clip(e, -lim_e, lim_e)
         else:
             e = e_model
-        saturated = np.abs(law.X[0]) >= self._p.config.max_correction  # per axis (x, y)
-        law.step(e, deps[k + 1 : k + 1 + n], integrate=~saturated if saturated.any() else True)
-        lim = self._p.config.max_correction
+        lim = cfg.max_correction
+        x0, y0 = law.X[0].tolist()
+        if abs(x0) >= lim or abs(y0) >= lim:  # saturated, per axis (x, y): hold that axis' integral
+            law.step(e, deps[k + 1 : k + 1 + n], integrate=np.array([not abs(x0) >= lim, not abs(y0) >= lim]))
+        else:
+            law.step(e, deps[k + 1 : k + 1 + n])
         X = law.X
-        over = np.abs(X[0]) > lim
-        if over.any():
+        x0, y0 = X[0].tolist()
+        if abs(x0) > lim or abs(y0) > lim:
+            over = np.abs(X[0]) > lim
             self.stats.saturated_corrections += 1
             X[0] = np.clip(X[0], -lim, lim)
             out_vel = over & (X[1] * X[0] > 0.0)

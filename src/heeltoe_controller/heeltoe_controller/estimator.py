@@ -142,7 +142,7 @@ def _log9(R: M9) -> V3:
 def _quat9(q_xyzw: np.ndarray) -> M9:
     """The rotation matrix of a quaternion (x, y, z, w), normalised (as
     :func:`heeltoe_msgs_py.rotations.rotation_matrix_from_quat`)."""
-    x, y, z, w = (float(v) for v in q_xyzw)
+    x, y, z, w = q_xyzw.tolist() if isinstance(q_xyzw, np.ndarray) else (float(v) for v in q_xyzw)
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if n == 0.0 or not math.isfinite(n):
         raise ValueError(f"quaternion {tuple(q_xyzw)} has no rotation (norm {n})")
@@ -201,13 +201,19 @@ class TrunkEstimator:
             self.last_us = (time.perf_counter() - tic) * 1e6
 
     def _update(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
-        q = obs.q.tolist() if isinstance(obs.q, np.ndarray) else [float(v) for v in obs.q]
+        q = obs.q
+        if not (isinstance(q, np.ndarray) and q.dtype == np.float64):
+            q = np.array([float(v) for v in q])
         R_imu = _quat9(obs.imu_orientation)
-        gx, gy, gz = (float(v) for v in obs.imu_angular_velocity)
-        legs: list[Leg] = []
-        for i, side in enumerate(SIDES):
-            Rs, ps = self._fk(side, np.asarray(q[6 * i : 6 * i + 6]))
-            legs.append((_m9(Rs), tuple(ps.tolist())))
+        w_imu = obs.imu_angular_velocity
+        gx, gy, gz = w_imu.tolist() if isinstance(w_imu, np.ndarray) else (float(v) for v in w_imu)
+        fk = self._fk
+        # the slices of obs.q itself: the controller's FK of the same tick finds them cached
+        # (heeltoe_controller.fk_cache); fk reads them as Python floats, as the lists before
+        R0, p0 = fk(SIDES[0], q[0:6])
+        R1, p1 = fk(SIDES[1], q[6:12])
+        legs: list[Leg] = [(tuple(R0.ravel().tolist()), tuple(p0.tolist())),
+                           (tuple(R1.ravel().tolist()), tuple(p1.tolist()))]
         fz = (float(obs.wrench_l.force[2]), float(obs.wrench_r.force[2]))
         if self._R9 is None:
             # odom as the sim defines it: the IMU's yaw at the start removed, soles' midpoint at 0

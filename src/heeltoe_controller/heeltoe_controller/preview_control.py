@@ -343,7 +343,7 @@ class PreviewLaw:
     increments Δr[k+1 .. k+N] (N, 2).
     """
 
-    __slots__ = ("gains", "X", "X_prev", "u", "_Ks", "_Kx", "_G", "_A", "_B")
+    __slots__ = ("gains", "X", "X_prev", "u", "_Ks", "_Kx", "_G", "_A", "_B", "_Bcol")
 
     def __init__(self, gains: PreviewGains) -> None:
         self.X = np.zeros((3, 2))
@@ -361,6 +361,7 @@ class PreviewLaw:
         self._G = gains.G
         self._A = gains.A
         self._B = gains.B
+        self._Bcol = np.asarray(gains.B, dtype=float).reshape(-1, 1)  # B as a column: B u = np.outer(B, u)
         if old is not None and old.dt != gains.dt:
             self.X_prev = np.linalg.solve(self._A, self.X - np.outer(self._B, self.u))
 
@@ -376,12 +377,15 @@ class PreviewLaw:
         ``integrate=False`` drops the -K_s e[k] increment (anti-windup while saturated); a (2,)
         bool array does so per axis (only the saturated axis holds its integral).
         """
-        du = self._G @ dwindow - self._Kx @ (self.X - self.X_prev)
+        X = self.X
+        du = self._G @ dwindow - self._Kx @ (X - self.X_prev)
         if integrate is True:
-            du = du - self._Ks * e
+            du -= self._Ks * e
         elif integrate is not False:
-            du = du - self._Ks * np.where(np.asarray(integrate, dtype=bool), e, 0.0)
-        self.u = self.u + du
-        self.X_prev = self.X
-        self.X = self._A @ self.X + np.outer(self._B, self.u)
-        return self.u
+            du -= self._Ks * np.where(np.asarray(integrate, dtype=bool), e, 0.0)
+        u = self.u + du
+        self.u = u
+        self.X_prev = X
+        # np.outer(B, u) is this product (B as a column times u as a row), without its call overhead
+        self.X = self._A @ X + self._Bcol * u
+        return u
