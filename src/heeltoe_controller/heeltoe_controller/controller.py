@@ -746,29 +746,42 @@ class PreviewController:
                 self._zmp_model_hist[j % self._zmp_model_hist.shape[0]] = zc[j] + e_model
                 law.step(e_model, deps[j + 1 : j + 1 + n])
         self._k_prev = k
-        e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[k]
-        zmp_model = zc[k] + e_model
+        # the per-axis algebra of the model error, the measured-ZMP feedback and its clip on Python
+        # floats (element by element the same IEEE operations as the (2,) numpy expressions before)
+        d0, d2 = float(d[0]), float(d[2])
+        (X0x, X0y), _, (X2x, X2y) = law.X.tolist()
+        ekx, eky = eps[k].tolist()
+        emx = d0 * X0x + d2 * X2x - ekx  # e_model = d0 X[0] + d2 X[2] - ε[k]
+        emy = d0 * X0y + d2 * X2y - eky
+        zcx, zcy = zc[k].tolist()
+        zmp_model = np.array([zcx + emx, zcy + emy])
         hist = self._zmp_model_hist
         hist[k % hist.shape[0]] = zmp_model
         cfg = self._p.config
         if cfg.zmp_feedback and zmp_meas is not None:
             kd = k - cfg.zmp_delay_ticks
-            model_then = hist[kd % hist.shape[0]] if kd >= 0 else zc[0] - eps[0]
+            mtx, mty = (hist[kd % hist.shape[0]] if kd >= 0 else zc[0] - eps[0]).tolist()
             # the measurement's disagreement with the model, low-passed (time constant
             # zmp_filter_time): heel-strike impacts make the measured ZMP jump by decimetres for a
             # few ms, which the integral must not wind up on
-            raw = zmp_meas - model_then
+            zmx, zmy = zmp_meas.tolist()
+            rx, ry = zmx - mtx, zmy - mty
             if cfg.zmp_filter_time > 0.0:
                 a = cfg.dt / (cfg.zmp_filter_time + cfg.dt)
-                self._meas_filt += a * (raw - self._meas_filt)
+                fx, fy = self._meas_filt.tolist()
+                fx += a * (rx - fx)
+                fy += a * (ry - fy)
             else:
-                self._meas_filt = raw
-            e = e_model + cfg.zmp_feedback_gain * self._meas_filt
+                fx, fy = rx, ry
+            self._meas_filt = np.array([fx, fy])
+            gain = cfg.zmp_feedback_gain
+            ex, ey = emx + gain * fx, emy + gain * fy
+            e = np.array([ex, ey])
             lim_e = cfg.zmp_error_limit
-            if abs(e[0]) > lim_e or abs(e[1]) > lim_e:
+            if abs(ex) > lim_e or abs(ey) > lim_e:
                 e = np.clip(e, -lim_e, lim_e)
         else:
-            e = e_model
+            e = np.array([emx, emy])
         lim = cfg.max_correction
         x0, y0 = law.X[0].tolist()
         if abs(x0) >= lim or abs(y0) >= lim:  # saturated, per axis (x, y): hold that axis' integral
@@ -807,21 +820,22 @@ class PreviewController:
 
     def _command(self, k1: int, delta: np.ndarray, delta_vel: np.ndarray) -> tuple[JointCommand, TrunkCommand]:
         g = self._grid
-        Rt = g.trunk_R[k1]
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = g.trunk_R[k1].tolist()
         dx, dy = float(delta[0]), float(delta[1])
         # R_tᵀ (δx, δy, 0)
-        sx = Rt[0, 0] * dx + Rt[1, 0] * dy
-        sy = Rt[0, 1] * dx + Rt[1, 1] * dy
-        sz = Rt[0, 2] * dx + Rt[1, 2] * dy
+        sx = r00 * dx + r10 * dy
+        sy = r01 * dx + r11 * dy
+        sz = r02 * dx + r12 * dy
         q_plan = g.q[k1]
         q = np.empty(12)
         base_meas = self._base_meas if self.state == WALKING else None
+        sole_p = g.sole_p_in_base[k1].tolist()
         for i, side in enumerate(SIDES):
-            p = g.sole_p_in_base[k1, i]
+            px, py, pz = sole_p[i]
             # world-z shift of this sole, R_tᵀ (0, 0, zs): force difference control and touchdown adaptation
             zs = self.force_difference.sole_z_shift(i) + self.touchdown.sole_z_shift(i, k1)
             target: tuple[float, float, float] | np.ndarray = (
-                p[0] - sx + zs * Rt[2, 0], p[1] - sy + zs * Rt[2, 1], p[2] - sz + zs * Rt[2, 2]
+                px - sx + zs * r20, py - sy + zs * r21, pz - sz + zs * r22
             )
             target, R = self.ankle_damping.turn_sole(i, k1, target, g.sole_R_in_base[k1, i])
             if base_meas is not None:

@@ -63,9 +63,10 @@ def cop_in_foot_axes(cop: np.ndarray | None, R_ankle: np.ndarray, p_ankle: np.nd
     if cop is None:
         return math.nan, math.nan
     dx, dy = float(cop[0] - p_ankle[0]), float(cop[1] - p_ankle[1])
-    nx = max(1e-9, math.hypot(R_ankle[0, 0], R_ankle[1, 0]))
-    ny = max(1e-9, math.hypot(R_ankle[0, 1], R_ankle[1, 1]))
-    return (dx * R_ankle[0, 0] + dy * R_ankle[1, 0]) / nx, (dx * R_ankle[0, 1] + dy * R_ankle[1, 1]) / ny
+    (r00, r01, _), (r10, r11, _) = R_ankle[:2].tolist()  # Python floats: the same arithmetic, cheaper
+    nx = max(1e-9, math.hypot(r00, r10))
+    ny = max(1e-9, math.hypot(r01, r11))
+    return (dx * r00 + dy * r10) / nx, (dx * r01 + dy * r11) / ny
 
 
 class AnkleDamping:
@@ -98,20 +99,22 @@ class AnkleDamping:
         cfg, geo = self.config, self.geometry
         if not cfg.enabled or geo is None:
             return
-        sw = geo.in_swing
+        swing = geo.in_swing[k].tolist()
+        fzs = fz.tolist() if isinstance(fz, np.ndarray) else [float(f) for f in fz]
         for i, side in enumerate(SIDES):
             s, t = cop_in_foot_axes(cop.get(side), *ankle_poses[side])
-            loaded = not sw[k, i] and fz[i] > cfg.contact_force
+            f = fzs[i]
+            loaded = not swing[i] and f > cfg.contact_force
             if cfg.pitch_damping > 0.0:
-                th = self.pitch[i]
+                th = float(self.pitch[i])
                 if loaded and math.isfinite(s):
-                    th -= cfg.dt * fz[i] * (s - float(geo.cop_s[k, i])) / cfg.pitch_damping
+                    th -= cfg.dt * f * (s - float(geo.cop_s[k, i])) / cfg.pitch_damping
                 th -= cfg.dt * th / cfg.time
                 self.pitch[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, th))
             if cfg.roll_damping > 0.0:
-                ph = self.roll[i]
+                ph = float(self.roll[i])
                 if loaded and math.isfinite(t):
-                    ph += cfg.dt * fz[i] * (t - float(geo.cop_t[k, i])) / cfg.roll_damping
+                    ph += cfg.dt * f * (t - float(geo.cop_t[k, i])) / cfg.roll_damping
                 ph -= cfg.dt * ph / cfg.time
                 self.roll[i] = min(ANKLE_LIMIT, max(-ANKLE_LIMIT, ph))
 
