@@ -19,18 +19,75 @@ Figures (all measured in this one run, so the ratios are meaningful):
 * ``controller.rms_mm_preview_<T>``: the horizon sweep T = 0.4 ... 2.0 s, RMS of |e| (both axes).
 * ``controller.reference_is_synthetic``: 1 if the planner could not plan table 7.1 and the
   synthetic walk was used instead.
+* Side by side with the baseline (issue #13 item 3: the tick before its optimisation, commit
+  ``BASELINE_COMMIT``, extracted with ``git archive``): ``bench/tick_worker.py`` runs in
+  ``SIDE_BY_SIDE_ROUNDS`` alternating pairs of processes (baseline tree, this tree), each timing
+  the table 7.1 walk in the ideal world; the medians over the rounds are
+  ``controller.side_by_side_tick_us_p50`` / ``_p99`` and ``..._cpu_us_p50`` / ``_p99`` (the bench's
+  configuration above) and ``controller.side_by_side_walk_tick_us_p50`` / ``_p99`` (the default
+  walk's aids and ``trunk_state_source = estimator``; the ideal world is no estimator's world, it
+  falls after ~750 ticks, which are the ones timed), ``controller.estimator_us_in_process`` (p50
+  of ``TrunkEstimator.last_us``) -- each also with the suffix ``_baseline``; and
+  ``controller.load_average`` (1 min, at the start). ``controller.estimator_us`` stays
+  ``bench_realism``'s (PyBullet nominal cell).
 """
 
 from __future__ import annotations
 
 import gc
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 TARGET_TICK_US = 500.0
 ANCHOR_PREVIEW_US = 21.0
+BASELINE_COMMIT = "48d9bf4"  # the controller core before the tick optimisation (issue #13 item 3)
+SIDE_BY_SIDE_ROUNDS = 3
+REPO = Path(__file__).resolve().parent.parent
+PACKAGES = ("heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim")
+
+
+def _worker(src: Path) -> dict[str, float]:
+    """bench/tick_worker.py in a fresh process on the packages under ``src``."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(str(src / p) for p in PACKAGES))
+    res = subprocess.run([sys.executable, str(REPO / "bench" / "tick_worker.py")], env=env, cwd=str(src.parent),
+                         capture_output=True, text=True, check=False, timeout=900)
+    if res.returncode != 0:
+        raise RuntimeError(f"tick_worker.py on {src} failed ({res.returncode}): {res.stderr[-2000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, float]:
+    """The tick of this tree and of BASELINE_COMMIT's, alternating processes (see the docstring)."""
+    out: dict[str, float] = {"controller.load_average": round(os.getloadavg()[0], 2)}
+    with tempfile.TemporaryDirectory(prefix="heeltoe_tick_base_") as tmp:
+        base = Path(tmp)
+        arch = subprocess.run(["git", "-C", str(REPO), "archive", BASELINE_COMMIT, "src", "config"], capture_output=True,
+                              check=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(base)], input=arch, check=True)
+        runs: dict[str, list[dict[str, float]]] = {"_baseline": [], "": []}
+        for _ in range(rounds):
+            runs["_baseline"].append(_worker(base / "src"))
+            runs[""].append(_worker(REPO / "src"))
+    keys = {"bench_p50": "tick_us_p50", "bench_p99": "tick_us_p99", "bench_cpu_p50": "tick_cpu_us_p50",
+            "bench_cpu_p99": "tick_cpu_us_p99", "walk_p50": "walk_tick_us_p50", "walk_p99": "walk_tick_us_p99",
+            "walk_cpu_p50": "walk_tick_cpu_us_p50", "walk_cpu_p99": "walk_tick_cpu_us_p99"}
+    for suffix, rs in runs.items():
+        for k, name in keys.items():
+            vals = [r[k] for r in rs if k in r]
+            if vals:
+                out[f"controller.side_by_side_{name}{suffix}"] = round(float(np.median(vals)), 1)
+        est = [r["estimator_us_p50"] for r in rs if "estimator_us_p50" in r]
+        if est:
+            out[f"controller.estimator_us_in_process{suffix}"] = round(float(np.median(est)), 1)
+    return out
 
 
 def _reference(robot: Any, kin: Any) -> tuple[Any, float]:
@@ -120,9 +177,10 @@ def run() -> dict[str, float]:
         lg = run_closed_loop(c, IdealThreeMassWorld(robot, ref, cfg.dt))
         e2 = np.sum(lg.true_error**2, axis=1)
         out[f"controller.rms_mm_preview_{T:.1f}"] = round(float(1e3 * np.sqrt(np.mean(e2))), 3)
+    out.update(side_by_side())
     return out
 
 
 if __name__ == "__main__":
-    for k, v in run().items():
+    for k, v in (side_by_side() if "--side-by-side" in sys.argv else run()).items():
         print(f"{k} = {v}")

@@ -3,7 +3,8 @@ baseline commit's, alternating; it imports only the heeltoe packages, so ``PYTHO
 tree).  Prints one JSON line: the tick's wall-clock p50/p99 [µs] over the table 7.1 walk in the
 ideal three-mass world, for the bench's configuration (``bench``: ``controller.tick_us_*``) and
 for the default walk's (``walk``: config/controller.yaml's aids, ``trunk_state_source =
-estimator``; the estimator's own cost ``estimator_us_p50`` / ``_p99``)."""
+estimator``; the estimator's own cost ``estimator_us_p50`` / ``_p99``); ``*_cpu_*`` the same
+ticks' CPU time (``time.thread_time``, without the preemption of a loaded machine)."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ WALK_CONFIG: dict[str, Any] = dict(
 )
 
 
-def _walk(robot: Any, ref: Any, kin: Any, cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+def _walk(robot: Any, ref: Any, kin: Any, cfg: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from heeltoe_controller.controller import PreviewController
     from heeltoe_controller.ideal_model import IdealThreeMassWorld
 
@@ -34,19 +35,21 @@ def _walk(robot: Any, ref: Any, kin: Any, cfg: Any) -> tuple[np.ndarray, np.ndar
     obs = world.reset()
     world.start_walk(0.0)
     ctrl.start(obs.t)
-    tick, est = [], []
-    clock = time.perf_counter
+    tick, cpu, est = [], [], []
+    clock, cpu_clock = time.perf_counter, time.thread_time
     gc.collect()
     for _ in range(ref_ticks(ref, cfg.dt)):
+        c0 = cpu_clock()
         tic = clock()
         out = ctrl.update(obs, obs.t)
         tick.append(clock() - tic)
+        cpu.append(cpu_clock() - c0)
         if ctrl.estimator is not None:
             est.append(ctrl.estimator.last_us)
         if out.state != "WALKING":
             break
         obs = world.step(out.command)
-    return 1e6 * np.asarray(tick), np.asarray(est)
+    return 1e6 * np.asarray(tick), 1e6 * np.asarray(cpu), np.asarray(est)
 
 
 def ref_ticks(ref: Any, dt: float) -> int:
@@ -68,9 +71,11 @@ def main() -> None:
     res: dict[str, float] = {}
     for name, cfg in (("bench", ControllerConfig(zmp_delay_ticks=1, plan_zmp_model="three_mass")),
                       ("walk", ControllerConfig(**WALK_CONFIG))):
-        us, est = _walk(robot, ref, kin, cfg)
+        us, cpu, est = _walk(robot, ref, kin, cfg)
         res[f"{name}_p50"] = float(np.percentile(us, 50))
         res[f"{name}_p99"] = float(np.percentile(us, 99))
+        res[f"{name}_cpu_p50"] = float(np.percentile(cpu, 50))
+        res[f"{name}_cpu_p99"] = float(np.percentile(cpu, 99))
         res[f"{name}_ticks"] = float(us.size)
         if est.size:
             res["estimator_us_p50"] = float(np.percentile(est, 50))

@@ -73,16 +73,19 @@ def foot_cop(
 
     Callers must check f_z against a threshold before using the CoP.
     """
-    R = R_ankle_in_odom
-    f = R @ np.asarray(force_in_ankle, dtype=float)
-    tau = R @ np.asarray(torque_in_ankle, dtype=float)
-    a = np.asarray(p_ankle_in_odom, dtype=float)
-    fz = float(f[2])
-    if fz == 0.0:
-        return np.array([math.nan, math.nan]), 0.0
-    px = a[0] - (tau[1] + a[2] * f[0]) / fz
-    py = a[1] + (tau[0] - a[2] * f[1]) / fz
+    px, py, fz = _foot_cop(force_in_ankle, torque_in_ankle, R_ankle_in_odom, p_ankle_in_odom)
     return np.array([px, py]), fz
+
+
+def _foot_cop(force_in_ankle: np.ndarray, torque_in_ankle: np.ndarray, R: np.ndarray,
+              p_ankle_in_odom: np.ndarray) -> tuple[float, float, float]:
+    """:func:`foot_cop` as Python floats (px, py, f_z): the rotations by numpy, the rest scalar."""
+    f0, f1, f2 = (R @ np.asarray(force_in_ankle, dtype=float)).tolist()
+    t0, t1, _ = (R @ np.asarray(torque_in_ankle, dtype=float)).tolist()
+    a0, a1, a2 = np.asarray(p_ankle_in_odom, dtype=float).tolist()
+    if f2 == 0.0:
+        return math.nan, math.nan, 0.0
+    return a0 - (t1 + a2 * f0) / f2, a1 + (t0 - a2 * f1) / f2, f2
 
 
 def measure_zmp(
@@ -99,7 +102,7 @@ def measure_zmp(
         raise ZmpMeasurementError(
             f"contact_force_threshold = {contact_force_threshold} N must be a finite number > 0"
         )
-    num = np.zeros(2)
+    nx = ny = 0.0
     den = 0.0
     cops: dict[str, np.ndarray] = {}
     fzs: dict[str, float] = {}
@@ -108,15 +111,16 @@ def measure_zmp(
             continue
         w = wrenches[side]
         R, p = ankle_poses[side]
-        cop, fz = foot_cop(w.force, w.torque, R, p)
+        px, py, fz = _foot_cop(w.force, w.torque, R, p)
         fzs[side] = fz
-        if fz > contact_force_threshold and math.isfinite(cop[0]) and math.isfinite(cop[1]):
-            cops[side] = cop
-            num += fz * cop
+        if fz > contact_force_threshold and math.isfinite(px) and math.isfinite(py):
+            cops[side] = np.array([px, py])
+            nx += fz * px  # Σ F_z,i p_i, per axis (the (2,) sum before, element by element)
+            ny += fz * py
             den += fz
     if not cops:
         return None
-    return ZmpMeasurement(zmp=num / den, total_force_z=den, cop=cops, force_z=fzs)
+    return ZmpMeasurement(zmp=np.array([nx / den, ny / den]), total_force_z=den, cop=cops, force_z=fzs)
 
 
 def ankle_poses_from_kinematics(
