@@ -129,9 +129,10 @@ class AnkleDamping:
             c, sn = math.cos(th), math.sin(th)
             Ry = np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])
             sd = float(self.geometry.cop_s[k1, i])
-            pc = R @ np.array([sd, 0.0, 0.0])  # CoP target relative to the sole origin, in base axes
+            # R (s_d, 0, 0) is R's first column times s_d (the other two products are exact zeros)
+            pc = R[:, 0] * sd  # CoP target relative to the sole origin, in base axes
             R_new = R @ Ry
-            target = np.asarray(target) + pc - R_new @ np.array([sd, 0.0, 0.0])
+            target = np.asarray(target) + pc - R_new[:, 0] * sd
             R = R_new
         ph = float(self.roll[i])
         if ph != 0.0:

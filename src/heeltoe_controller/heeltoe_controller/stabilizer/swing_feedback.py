@@ -81,7 +81,8 @@ class SwingFootFeedback:
             R_new = Rb.T @ g.sole_R[k1, i]
             dR = R_new @ R.T
             self.offset[i] = t_new - np.asarray(target)
-            self.rotation[i] = 0.5 * np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+            (_, d01, d02), (d10, _, d12), (d20, d21, _) = dR.tolist()
+            self.rotation[i] = 0.5 * np.array([d21 - d12, d02 - d20, d10 - d01])
             self.weight[i] = 1.0
             return t_new, R_new
         w = self.weight[i]
