@@ -28,7 +28,7 @@ Figures (all measured in this one run, so the ratios are meaningful):
   walk's aids and ``trunk_state_source = estimator``; the ideal world is no estimator's world, it
   falls after ~750 ticks, which are the ones timed), ``controller.estimator_us_in_process`` (p50
   of ``TrunkEstimator.last_us``) -- each also with the suffix ``_baseline``; and
-  ``controller.load_average`` (1 min, at the start). ``controller.estimator_us`` stays
+  ``controller.load_average`` (1 min, at the start) and ``controller.side_by_side_note``. ``controller.estimator_us`` stays
   ``bench_realism``'s (PyBullet nominal cell).
 """
 
@@ -49,7 +49,7 @@ import numpy as np
 TARGET_TICK_US = 500.0
 ANCHOR_PREVIEW_US = 21.0
 BASELINE_COMMIT = "48d9bf4"  # the controller core before the tick optimisation (issue #13 item 3)
-SIDE_BY_SIDE_ROUNDS = 3
+SIDE_BY_SIDE_ROUNDS = 5
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim")
 
@@ -64,9 +64,9 @@ def _worker(src: Path) -> dict[str, float]:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, float]:
+def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, Any]:
     """The tick of this tree and of BASELINE_COMMIT's, alternating processes (see the docstring)."""
-    out: dict[str, float] = {"controller.load_average": round(os.getloadavg()[0], 2)}
+    out: dict[str, Any] = {"controller.load_average": round(os.getloadavg()[0], 2)}
     with tempfile.TemporaryDirectory(prefix="heeltoe_tick_base_") as tmp:
         base = Path(tmp)
         arch = subprocess.run(["git", "-C", str(REPO), "archive", BASELINE_COMMIT, "src", "config"], capture_output=True,
@@ -87,6 +87,12 @@ def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, float]:
         est = [r["estimator_us_p50"] for r in rs if "estimator_us_p50" in r]
         if est:
             out[f"controller.estimator_us_in_process{suffix}"] = round(float(np.median(est)), 1)
+    load_end = round(os.getloadavg()[0], 2)
+    out["controller.side_by_side_note"] = (
+        f"{BASELINE_COMMIT} (baseline) and this tree in {rounds} alternating process pairs, medians; "
+        f"1-min load average {out['controller.load_average']} at the start, {load_end} at the end "
+        "(2 cores shared: the wall-clock p99 is mostly preemption, the cpu_us figures are thread_time)"
+    )
     return out
 
 
