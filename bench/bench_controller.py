@@ -22,7 +22,8 @@ Figures (all measured in this one run, so the ratios are meaningful):
 * Side by side with the baseline (issue #13 item 3: the tick before its optimisation, commit
   ``BASELINE_COMMIT``, extracted with ``git archive``): ``bench/tick_worker.py`` runs in
   ``SIDE_BY_SIDE_ROUNDS`` alternating pairs of processes (baseline tree, this tree), each timing
-  the table 7.1 walk in the ideal world; the medians over the rounds are
+  the table 7.1 walk in the ideal world; the minima over the rounds (the least disturbed round:
+  on the shared machine the same code's p50 varies by 2x from one minute to the next) are
   ``controller.side_by_side_tick_us_p50`` / ``_p99`` and ``..._cpu_us_p50`` / ``_p99`` (the bench's
   configuration above) and ``controller.side_by_side_walk_tick_us_p50`` / ``_p99`` (the default
   walk's aids and ``trunk_state_source = estimator``; the ideal world is no estimator's world, it
@@ -49,7 +50,7 @@ import numpy as np
 TARGET_TICK_US = 500.0
 ANCHOR_PREVIEW_US = 21.0
 BASELINE_COMMIT = "48d9bf4"  # the controller core before the tick optimisation (issue #13 item 3)
-SIDE_BY_SIDE_ROUNDS = 5
+SIDE_BY_SIDE_ROUNDS = 6
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim")
 
@@ -73,9 +74,10 @@ def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, Any]:
                               check=True).stdout
         subprocess.run(["tar", "-x", "-C", str(base)], input=arch, check=True)
         runs: dict[str, list[dict[str, float]]] = {"_baseline": [], "": []}
-        for _ in range(rounds):
-            runs["_baseline"].append(_worker(base / "src"))
-            runs[""].append(_worker(REPO / "src"))
+        for r in range(rounds):  # ABBA: each tree first in every other pair (no order bias)
+            order = (("_baseline", base / "src"), ("", REPO / "src"))
+            for suffix, src in order if r % 2 == 0 else order[::-1]:
+                runs[suffix].append(_worker(src))
     keys = {"bench_p50": "tick_us_p50", "bench_p99": "tick_us_p99", "bench_cpu_p50": "tick_cpu_us_p50",
             "bench_cpu_p99": "tick_cpu_us_p99", "walk_p50": "walk_tick_us_p50", "walk_p99": "walk_tick_us_p99",
             "walk_cpu_p50": "walk_tick_cpu_us_p50", "walk_cpu_p99": "walk_tick_cpu_us_p99"}
@@ -83,13 +85,14 @@ def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, Any]:
         for k, name in keys.items():
             vals = [r[k] for r in rs if k in r]
             if vals:
-                out[f"controller.side_by_side_{name}{suffix}"] = round(float(np.median(vals)), 1)
+                out[f"controller.side_by_side_{name}{suffix}"] = round(float(np.min(vals)), 1)
         est = [r["estimator_us_p50"] for r in rs if "estimator_us_p50" in r]
         if est:
-            out[f"controller.estimator_us_in_process{suffix}"] = round(float(np.median(est)), 1)
+            out[f"controller.estimator_us_in_process{suffix}"] = round(float(np.min(est)), 1)
     load_end = round(os.getloadavg()[0], 2)
     out["controller.side_by_side_note"] = (
-        f"{BASELINE_COMMIT} (baseline) and this tree in {rounds} alternating process pairs, medians; "
+        f"{BASELINE_COMMIT} (baseline) and this tree in {rounds} alternating process pairs (ABBA), the least "
+        "disturbed round of each (minimum over the rounds: the machine's load changes by 2x within a minute); "
         f"1-min load average {out['controller.load_average']} at the start, {load_end} at the end "
         "(2 cores shared: the wall-clock p99 is mostly preemption, the cpu_us figures are thread_time)"
     )
