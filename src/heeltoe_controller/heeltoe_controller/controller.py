@@ -715,7 +715,12 @@ class PreviewController:
         else:
             out = self._static_output(zmp_meas, t, p_base)
         cmd = out.command
-        if not (np.isfinite(cmd.position).all() and np.isfinite(cmd.velocity).all()):
+        # a finite sum means every element is finite (a NaN or ±inf makes it non-finite); only a
+        # non-finite sum (or an overflow of huge finite values) needs the element-wise check
+        pos, vel = np.asarray(cmd.position), np.asarray(cmd.velocity)
+        if not (math.isfinite(pos.sum()) and math.isfinite(vel.sum())) and not (
+            np.isfinite(pos).all() and np.isfinite(vel).all()
+        ):
             self.stats.invalid_observations += 1
             return self._hold("command not finite", t)
         self._last_safe = cmd
@@ -951,7 +956,8 @@ def _invalid_field(obs: Observation) -> str | None:
         ("base_linear_velocity", obs.base_linear_velocity),
     )
     try:  # the common case: one check instead of ten (1-D float arrays, as the sim and the node give)
-        if np.isfinite(np.concatenate([v for _, v in fields])).all():
+        flat = np.concatenate([v for _, v in fields])
+        if math.isfinite(flat.sum()) or np.isfinite(flat).all():  # a finite sum: every element finite
             return None
     except (TypeError, ValueError):  # other shapes or types: the field-by-field check below
         pass
