@@ -105,6 +105,17 @@ def test_every_walk_of_a_stop_and_go_meets_the_walk_criteria_against_its_own_pla
     assert walks["foot_pitch_max_error_deg"] is not None and walks["foot_pitch_max_error_deg"] <= 2.0
 
 
+def test_the_bag_of_an_online_walk_holds_its_velocity_commands(stop_and_go: dict[str, Any]) -> None:
+    """The recorder writes the commands to the planner too (contract.RECORDED_TOPICS): walk.py
+    published /cmd_vel every probe period from t = 3 s on."""
+    from mcap.reader import make_reader
+
+    with open(stop_and_go["bag"], "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    counts = {c.topic: summary.statistics.channel_message_counts.get(c.id, 0) for c in summary.channels.values()}
+    assert counts.get("/cmd_vel", 0) > 10 and "/goal_pose" in counts and "/heeltoe_controller/step_request" in counts
+
+
 @pytest.fixture(scope="module")
 def step_change(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
     """The fixed walk of the parameters (6 steps of 0.6 m), step_length set to 0.45 m while walking."""

@@ -116,6 +116,10 @@ ALL_TOPICS: Final[tuple[TopicSpec, ...]] = (
     TOPIC_CONTROLLER_ODOM,
 )
 
+# what the recorder writes (walk.mcap): every contract topic plus the commands to the planner
+# (velocity commands, goal poses, the controller's step requests), which a walk need not have
+RECORDED_TOPICS: Final[tuple[TopicSpec, ...]] = (*ALL_TOPICS, TOPIC_GOAL_POSE, TOPIC_CMD_VEL, TOPIC_STEP_REQUEST)
+
 # ---- services (std_srvs/srv/Trigger) -------------------------------------------------
 SERVICE_START: Final = "/heeltoe_controller/start"
 SERVICE_RESET: Final = "/heeltoe_sim/reset"

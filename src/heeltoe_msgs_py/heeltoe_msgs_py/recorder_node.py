@@ -27,7 +27,7 @@ from rclpy.node import Node
 from heeltoe_msgs_py import bag as _bag
 from heeltoe_msgs_py.bag import BagWriter, iter_raw, message_class
 from heeltoe_msgs_py.base_node import qos_profile
-from heeltoe_msgs_py.contract import ALL_TOPICS, TopicSpec
+from heeltoe_msgs_py.contract import RECORDED_TOPICS, TopicSpec
 
 _log = logging.getLogger(__name__)
 _STOP = object()
@@ -54,7 +54,8 @@ def _cdr_stamp_ns(data: bytes) -> int | None:
 
 
 class Recorder:
-    """Raw-subscribe to ``topics`` (default: every contract topic) on ``node`` and write ``bag_path``.
+    """Raw-subscribe to ``topics`` (default: every contract topic and the commands to the planner,
+    ``RECORDED_TOPICS``) on ``node`` and write ``bag_path``.
 
     ``start()`` creates the bag and the subscriptions; ``stop()`` destroys the subscriptions,
     drains the queue, closes the bag and returns the per-topic counts.  Also a context manager.
@@ -64,7 +65,7 @@ class Recorder:
         self,
         node: Node,
         bag_path: str | os.PathLike[str],
-        topics: Iterable[TopicSpec] = ALL_TOPICS,
+        topics: Iterable[TopicSpec] = RECORDED_TOPICS,
         compression: str = "zstd",
         history_depth: int = 1000,
     ) -> None:
