@@ -15,7 +15,7 @@ def _msg(sec: int, nanosec: int = 0) -> SimpleNamespace:
 
 def test_one_plan_is_not_mixed_and_two_plans_are() -> None:
     """Equal stamps: one plan; a differing one: a mixed set; unstamped (zero) sets are not judged."""
-    from heeltoe_controller.node import _mixes_plans
+    from heeltoe_controller.plan_intake import mixes_plans as _mixes_plans
 
     assert not _mixes_plans([_msg(5, 7), _msg(5, 7), _msg(5, 7)])
     assert _mixes_plans([_msg(6, 1), _msg(5, 7), _msg(5, 7)])

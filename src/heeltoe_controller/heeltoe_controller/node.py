@@ -58,12 +58,9 @@ command is never changed by it (``step_requests``, ``last_step_request`` in ``/d
 
 from __future__ import annotations
 
-import collections
-import math
 import os
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -78,12 +75,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from heeltoe_controller import node_parameters as params
 from heeltoe_controller.controller import (
-    OUTPUT_ROWS,
-    PLAN_ZMP_MODELS,
-    RANGES,
-    RICCATI_METHODS,
-    TRUNK_STATE_SOURCES,
     ControllerConfig,
     ControllerConfigError,
     ControllerError,
@@ -92,9 +85,15 @@ from heeltoe_controller.controller import (
     plan_model_conflict,
 )
 from heeltoe_controller.estimator import quat_from_rotation
+from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values
+from heeltoe_controller.node_parameters import NODE_APPROACH_TIME  # noqa: F401 - re-exported (tools/closed_loop.py)
+from heeltoe_controller.observation_intake import observation_from, stale_reason, stale_topics, stamp_ns
+from heeltoe_controller.plan_intake import PlanIntake, plan_id, refused_until, trunk_model
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import PlanUpdate, SpliceRefused, SpliceStats, offer, prepare_update
-from heeltoe_msgs_py import diagnostics as dg
+from heeltoe_controller.stamp_sets import StampSets
+from heeltoe_controller.step_adjust import StepMonitor
+from heeltoe_controller.step_request import request_message, trunk_velocity
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
@@ -141,68 +140,13 @@ from heeltoe_msgs_py.conversions import (
 )
 from heeltoe_msgs_py.lockstep import ControllerLockstep, Verdict, parse_episode
 from heeltoe_msgs_py.parameter_names import declared_names
-from heeltoe_msgs_py.plan_id import PlanId, parse_plan_id
 from heeltoe_msgs_py.robot import load_robot
-from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
+from heeltoe_msgs_py.types import JointCommand, Observation
 
 SENSOR_TOPICS = (TOPIC_JOINT_STATES, TOPIC_L_ANKLE_FT, TOPIC_R_ANKLE_FT, TOPIC_IMU, TOPIC_ODOM)
 PLAN_TOPICS = (TOPIC_PLAN_JOINT_TRAJECTORY, TOPIC_PLAN_ZMP, TOPIC_PLAN_COM)
-TUNABLE = (
-    "rate_hz",
-    "preview_time",
-    "zmp_weight",
-    "jerk_weight",
-    "zmp_feedback",
-    "sensor_timeout",
-    "contact_force_threshold",
-    "max_correction",
-    "zmp_error_limit",
-    "zmp_filter_time",
-    "zmp_feedback_gain",
-    "zmp_delay_ticks",
-    "approach_time",
-    "plan_zmp_model",
-    "output_row",
-    "riccati",
-    "force_control_gain",
-    "force_control_time",
-    "force_control_limit",
-    "swing_foot_feedback",
-    "swing_fade_time",
-    "zmp_edge_margin",
-    "ankle_damping",
-    "ankle_damping_time",
-    "ankle_roll_damping",
-    "touchdown_adaptation",
-)
-NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)
-TICK_WINDOW = 2000  # tick compute times kept for p50/p99
-MAX_PENDING_STAMPS = 50
-OLD_EPISODE_LEAD_TICKS = 10  # after a time reset, non-joint-state messages this far ahead of it are the old episode's
-
-
-def _ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-
-def _plan_id(frame_id: str) -> PlanId:
-    """The plan identity of a joint trajectory's frame_id (heeltoe_msgs_py.plan_id); a frame_id
-    outside the grammar (another tool's) names no model and no sequence, as before issue #14."""
-    try:
-        return parse_plan_id(frame_id)
-    except ValueError:
-        return PlanId()
-
-
-def _mixes_plans(msgs: Any) -> bool:
-    """Whether a set of plan messages mixes two plans: heeltoe's planner stamps the trajectory and
-    both paths of one plan with one header stamp (its wall time when it planned,
-    :func:`heeltoe_planner.node.plan_messages`).  A reader that matches while the planner publishes
-    can get one plan's trajectory with the previous plan's paths; the set then waits for the rest
-    of the new plan.  Messages without a stamp (zero, e.g. from other tools) are not compared."""
-    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs}
-    return (0, 0) not in stamps and len(stamps) > 1
+DIAG_LEVELS = {"ok": DIAG_OK, "warn": DIAG_WARN, "error": DIAG_ERROR}
+SENSOR_NAMES = tuple(t.name for t in SENSOR_TOPICS)
 
 
 class ControllerNode(Node):
@@ -219,68 +163,21 @@ class ControllerNode(Node):
 
     def _declare_parameters(self) -> None:
         """Declare every controller parameter (also run by :func:`parameter_names`, on a recorder)."""
-        d = ControllerConfig()
-
-        def fd(name: str, value: float) -> None:
-            lo, hi, unit, desc = RANGES[name]
-            self.declare_parameter(name, float(value), float_descriptor(f"{desc} [{unit}]" if unit else desc, lo, hi))
-
-        fd("rate_hz", d.rate_hz)
-        fd("preview_time", d.preview_time)
-        fd("zmp_weight", d.zmp_weight)
-        fd("jerk_weight", d.jerk_weight)
-        fd("sensor_timeout", d.sensor_timeout)
-        fd("contact_force_threshold", d.contact_force_threshold)
-        fd("max_correction", d.max_correction)
-        fd("zmp_error_limit", d.zmp_error_limit)
-        fd("zmp_filter_time", d.zmp_filter_time)
-        fd("zmp_feedback_gain", d.zmp_feedback_gain)
-        fd("approach_time", NODE_APPROACH_TIME)
-        fd("force_control_gain", d.force_control_gain)
-        fd("force_control_time", d.force_control_time)
-        fd("force_control_limit", d.force_control_limit)
-        fd("swing_fade_time", d.swing_fade_time)
-        fd("zmp_edge_margin", d.zmp_edge_margin)
-        fd("ankle_damping", d.ankle_damping)
-        fd("ankle_damping_time", d.ankle_damping_time)
-        fd("ankle_roll_damping", d.ankle_roll_damping)
-        self.declare_parameter("touchdown_adaptation", d.touchdown_adaptation, bool_descriptor(
-            "a foot loaded before its planned touchdown keeps the rest of its planned descent as a height offset"))
-        self.declare_parameter("swing_foot_feedback", d.swing_foot_feedback, bool_descriptor(
-            "place the swing foot in odom through the measured trunk pose (false: through the planned one)"))
-        self.declare_parameter("plan_zmp_model", d.plan_zmp_model, string_descriptor(
-            "model of the plan's own ZMP in the preview error (whole_body: multi-body ZMP of the planned "
-            "motion; three_mass: eq. 2.3, the thesis); must be the plan's trunk model", choices=PLAN_ZMP_MODELS))
-        self.declare_parameter("output_row", d.output_row, string_descriptor(
-            "output row D of the preview model (three_mass: feet held at their planned poses; thesis: eq. 5.10 "
-            "literally, the feet moving with the trunk)", choices=OUTPUT_ROWS))
-        self.declare_parameter("riccati", d.riccati, string_descriptor(
-            "Riccati solver of the preview gains (dare: scipy; eigen: the thesis' eigenvector method, eq. 5.19-5.20)",
-            choices=RICCATI_METHODS))
-        self.declare_parameter("zmp_feedback", d.zmp_feedback, bool_descriptor(
-            "close the integral on the measured ZMP (false: on the model-predicted ZMP)"))
-        from heeltoe_controller.step_adjust import MAX_ADJUSTMENT, MAX_ADJUSTMENT_RANGE
-
-        self.declare_parameter("step_adjustment", True, bool_descriptor(
-            "push recovery by stepping: ask the planner to move the next footstep when the capture point "
-            "leaves what the plan absorbs (issue #15)"))
-        self.declare_parameter("step_adjustment_max", MAX_ADJUSTMENT, float_descriptor(
-            "step adjustment: largest move of a footstep per axis [m]", *MAX_ADJUSTMENT_RANGE))
-        self.declare_parameter("autostart", False, bool_descriptor("start as soon as a plan and sensors are there"))
-        self.declare_parameter("start_delay", 0.0, float_descriptor(
-            "a start (service or autostart) takes effect no earlier than this long after the episode's first "
-            "tick (sim time), so that a lockstep run starts at the same tick every time [s]", 0.0, 60.0))
-        self.declare_parameter("zmp_delay_ticks", d.zmp_delay_ticks, int_descriptor(
-            "age of the measured ZMP in control ticks (used for the model mismatch only)", 0, 20))
-        self.declare_parameter("trunk_state_source", d.trunk_state_source, string_descriptor(
-            "trunk state estimate", read_only=True, choices=TRUNK_STATE_SOURCES))
-        self.declare_parameter("robot_config", "", string_descriptor(
-            "robot description YAML (empty: the default config/robot.yaml)", read_only=True))
+        for p in params.parameter_specs():
+            if p.kind == "float":
+                desc = float_descriptor(p.description, p.lo, p.hi, read_only=p.read_only)
+            elif p.kind == "int":
+                desc = int_descriptor(p.description, int(p.lo), int(p.hi), read_only=p.read_only)
+            elif p.kind == "bool":
+                desc = bool_descriptor(p.description, read_only=p.read_only)
+            else:
+                desc = string_descriptor(p.description, read_only=p.read_only, choices=p.choices)
+            self.declare_parameter(p.name, p.default, desc)
 
     def _set_up(self) -> None:
         """The rest of the start-up: the config, the core controller, topics, timers."""
         try:
-            self._config = self._config_from({})
+            self._config = params.config_from(self._get, {})
         except ControllerConfigError as err:
             raise SystemExit(f"invalid controller parameters: {err}") from err
         path = str(self.get_parameter("robot_config").value) or None
@@ -289,46 +186,24 @@ class ControllerNode(Node):
         self._autostart = bool(self.get_parameter("autostart").value)
         self._start_delay = float(self.get_parameter("start_delay").value)
         self._episode_t0: float | None = None  # stamp of this episode's first tick [s]
-        self._last_js_ns: int | None = None  # newest /joint_states stamp
-        self._old_episode_end_ns: int | None = None  # after a time reset: the old episode's last stamp
 
         # ---- state shared with callbacks ----------------------------------------------------
-        self._sets: dict[int, dict[str, Any]] = {}  # stamp ns -> topic -> sample
-        self._stamp_msgs: dict[int, Any] = {}
-        self._last_answered_ns: int | None = None
+        self._sets = StampSets()  # the observation sets by stamp, freshness, episodes
         self._lockstep: ControllerLockstep[JointState] = ControllerLockstep(0.5 * self._config.dt * 1e9)
         self._pending_tick = False
-        self._last_stamp: dict[str, float] = {}
-        self._dropped = {t.name: 0 for t in SENSOR_TOPICS + PLAN_TOPICS}
-        self._est_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
-        self._tick_us: collections.deque[float] = collections.deque(maxlen=TICK_WINDOW)
-        self._missed = 0
-        self._ticks = 0
-        self._last_error: np.ndarray | None = None
-        self._fault_reason = ""
-        self._plan_msgs: dict[str, Any] = {}
-        self._plan_gen = {t.name: 0 for t in PLAN_TOPICS}
-        self._plan_built_gen: dict[str, int] = {}
+        self._n = NodeCounters(topics=tuple(t.name for t in SENSOR_TOPICS + PLAN_TOPICS))  # for /diagnostics
+        self._plans = PlanIntake(tuple(t.name for t in PLAN_TOPICS), TOPIC_PLAN_JOINT_TRAJECTORY.name)
         self._target_ref: ReferenceTrajectory | None = None
-        self._plan_error = ""
-        self._latest_trunk_model = ""  # the trunk model of the newest plan received (joint trajectory frame_id)
         self._conflicting_ref: ReferenceTrajectory | None = None  # newest plan refused for its trunk model
         self._refused_ref: ReferenceTrajectory | None = None  # the target plan last refused (logged once)
-        self._plans_refused = 0
-        self._plans_rejected = 0  # plans that could not be used at all (see _plan_built)
-        self._plans_taken = 0
         self._splice = SpliceStats()  # plan updates (heeltoe_controller.splice)
         self._pending_update: PlanUpdate | None = None  # checked off the tick, offered at the next tick
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
         self._job: Future[Prepared] | None = None
         self._job_key: tuple[ControllerConfig, ReferenceTrajectory | None] | None = None
-        self._plan_job: Future[ReferenceTrajectory] | None = None
         self._last_state = self.ctrl.state
         self._start_requested = False
-        self._time_resets = 0
-        from heeltoe_controller.step_adjust import StepMonitor
-
-        self._step_monitor = StepMonitor(self._robot, self._step_config({}))
+        self._step_monitor = StepMonitor(self._robot, params.step_config(self._get, {}))
         self._step_last_p: tuple[float, np.ndarray] | None = None  # (t, p): finite-difference velocity
 
         # ---- graph -----------------------------------------------------------------------------
@@ -367,77 +242,33 @@ class ControllerNode(Node):
         self._worker.shutdown(wait=False, cancel_futures=True)
 
     # ---- parameters ------------------------------------------------------------------------------
-    def _config_from(self, changes: dict[str, Any]) -> ControllerConfig:
-        values: dict[str, Any] = {}
-        for name in TUNABLE + ("trunk_state_source",):
-            v = changes[name] if name in changes else self.get_parameter(name).value
-            values[name] = v
-        for name in ("rate_hz", "preview_time", "zmp_weight", "jerk_weight", "sensor_timeout",
-                     "contact_force_threshold", "max_correction", "zmp_error_limit", "zmp_filter_time", "zmp_feedback_gain",
-                     "approach_time", "force_control_gain", "force_control_time", "force_control_limit",
-                     "swing_fade_time", "zmp_edge_margin", "ankle_damping", "ankle_damping_time",
-                     "ankle_roll_damping"):
-            if isinstance(values[name], int) and not isinstance(values[name], bool):
-                values[name] = float(values[name])
-        return ControllerConfig(**values)
+    def _get(self, name: str) -> Any:
+        return self.get_parameter(name).value
 
-    def _step_config(self, changes: dict[str, Any]) -> Any:
-        from heeltoe_controller.step_adjust import StepAdjustConfig
-
-        def get(name: str) -> Any:
-            return changes[name] if name in changes else self.get_parameter(name).value
-
-        a = get("step_adjustment_max")
-        return StepAdjustConfig(enabled=get("step_adjustment"),
-                                max_adjustment=float(a) if isinstance(a, int) and not isinstance(a, bool) else a)
-
-    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _validate_parameters(self, changes: list[Parameter]) -> SetParametersResult:
         """On-set: build the would-be config; refuse with the reason (no side effects)."""
-        from heeltoe_controller.step_adjust import StepAdjustError
+        why = params.refusal([(p.name, p.value) for p in changes], self._get, self._config,
+                             self._plans.latest_trunk_model)
+        return SetParametersResult(successful=True) if why is None else SetParametersResult(successful=False, reason=why)
 
-        step = {p.name: p.value for p in params if p.name in ("step_adjustment", "step_adjustment_max")}
-        if step:
-            try:
-                self._step_config(step)
-            except StepAdjustError as err:
-                return SetParametersResult(successful=False, reason=str(err))
-        changes: dict[str, Any] = {}
-        for p in params:
-            if p.name in TUNABLE:
-                changes[p.name] = p.value
-            elif p.name == "autostart" and not isinstance(p.value, bool):
-                return SetParametersResult(successful=False, reason=f"autostart = {p.value!r} must be a bool")
-        if not changes:
-            return SetParametersResult(successful=True)
-        model = changes.get("plan_zmp_model")
-        if model is not None and self._latest_trunk_model and model != self._latest_trunk_model:
-            why = plan_model_conflict(replace(self._config, plan_zmp_model=model), self._latest_ref_stub())
-            return SetParametersResult(successful=False, reason=why)
-        try:
-            self._config_from(changes)
-        except ControllerConfigError as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        except (TypeError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=f"invalid controller parameter: {err}")
-        return SetParametersResult(successful=True)
-
-    def _parameters_set(self, params: list[Parameter]) -> None:
+    def _parameters_set(self, changed: list[Parameter]) -> None:
         """Post-set: remember the new config; gains are prepared on the worker (see _sync)."""
-        names = {p.name for p in params}
+        names = {p.name for p in changed}
         if "autostart" in names:
             self._autostart = bool(self.get_parameter("autostart").value)
         if "start_delay" in names:
             self._start_delay = float(self.get_parameter("start_delay").value)
-        if names & {"step_adjustment", "step_adjustment_max"}:
-            self._step_monitor.config = self._step_config({})
-        if names & set(TUNABLE):
-            self._config = self._config_from({})
+        if names & set(params.STEP_PARAMETERS):
+            self._step_monitor.config = params.step_config(self._get, {})
+        tuned = names & set(params.TUNABLE)
+        if tuned:
+            self._config = params.config_from(self._get, {})
             pending = self._conflicting_ref
             if pending is not None and not plan_model_conflict(self._config, pending):
                 self._target_ref = pending  # the newest plan, refused for its trunk model, fits now
                 self._conflicting_ref = None
-                self._plan_error = ""
-            self.get_logger().info(f"parameters changed ({', '.join(sorted(names & set(TUNABLE)))}): new gains on the worker")
+                self._n.plan_error = ""
+            self.get_logger().info(f"parameters changed ({', '.join(sorted(tuned))}): new gains on the worker")
             self._sync()
 
     # ---- worker synchronisation --------------------------------------------------------------------
@@ -463,9 +294,8 @@ class ControllerNode(Node):
             if why is not None:
                 if self._refused_ref is not target:  # once per plan (and counted)
                     self._refused_ref = target
-                    self._plans_refused += 1
-                    until = ("a reset" if ctrl.state == "FALLEN" else
-                             "the sensors are fresh again" if why == "while FAULT" else "the walk is done")
+                    self._n.plans_refused += 1
+                    until = refused_until(ctrl.state, why)
                     self.get_logger().warning(f"a new plan arrived {why}: refused until {until}")
             else:
                 want_ref = target
@@ -481,14 +311,14 @@ class ControllerNode(Node):
                 prepared = job.result()
             except Exception as err:  # noqa: BLE001 - a plan/config the controller cannot use
                 self.get_logger().error(f"preparing the controller failed: {err}")
-                self._plan_error = str(err)
+                self._n.plan_error = str(err)
                 if key[1] is self._target_ref and key[1] is not ctrl.reference:
                     self._target_ref = ctrl.reference
                 return
             try:
                 if prepared.reference is not ctrl.reference:
                     ctrl.set_reference(prepared)
-                    self._plans_taken += 1
+                    self._n.plans_taken += 1
                     self._refused_ref = None
                     self.get_logger().info(
                         f"plan taken: {prepared.reference.t.size if prepared.reference else 0} samples, "
@@ -512,24 +342,9 @@ class ControllerNode(Node):
             self._timer_period = config.dt
 
     # ---- plan --------------------------------------------------------------------------------------
-    def _latest_ref_stub(self) -> Any:
-        class _Stub:
-            trunk_model = self._latest_trunk_model
-
-        return _Stub()
-
     def _on_plan(self, topic: str, msg: Any) -> None:
-        if topic == TOPIC_PLAN_JOINT_TRAJECTORY.name:
-            frame = str(getattr(getattr(msg, "header", None), "frame_id", "") or "")
-            model = _plan_id(frame).model
-            self._latest_trunk_model = model if model in PLAN_ZMP_MODELS else ""
-        self._plan_msgs[topic] = msg
-        self._plan_gen[topic] += 1
-        if len(self._plan_msgs) == len(PLAN_TOPICS) and all(
-            self._plan_gen[t] > self._plan_built_gen.get(t, 0) for t in self._plan_gen
-        ) and not _mixes_plans(self._plan_msgs.values()):
-            self._plan_built_gen = dict(self._plan_gen)
-            msgs = dict(self._plan_msgs)
+        msgs = self._plans.offer(topic, msg)
+        if msgs is not None:
             fut = self._worker.submit(self._build_reference, msgs)
             fut.add_done_callback(self._plan_built)
 
@@ -540,15 +355,15 @@ class ControllerNode(Node):
             try:
                 return fn(msgs[topic], *args)
             except MessageError as err:
-                self._dropped[topic] += 1
+                self._n.dropped[topic] += 1
                 raise MessageError(f"{topic}: {err}") from err
 
         t, q, dq = convert(TOPIC_PLAN_JOINT_TRAJECTORY.name, joint_trajectory_to_arrays, JOINT_NAMES)
         tz, pz, _ = convert(TOPIC_PLAN_ZMP.name, path_to_arrays)
         tc, pc, qc = convert(TOPIC_PLAN_COM.name, path_to_arrays)
         ref = ReferenceTrajectory.from_topics(self._robot, t, q, dq, tz, pz, tc, pc, qc, self.ctrl.kinematics)
-        pid = _plan_id(str(msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name].header.frame_id or ""))
-        ref.trunk_model = pid.model if pid.model in PLAN_ZMP_MODELS else ""  # which trunk model planned it
+        pid = plan_id(str(msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name].header.frame_id or ""))
+        ref.trunk_model = trunk_model(pid)  # which trunk model planned it
         ref.plan_seq, ref.splice_time = pid.seq, pid.splice_time
         why = plan_model_conflict(self._config, ref)
         if why:
@@ -576,20 +391,22 @@ class ControllerNode(Node):
             ref = fut.result()
             if ref.splice_time is None or self.ctrl.state == "IDLE":
                 self._target_ref = ref  # (an update is spliced in by _sync, or dropped)
-            self._plan_error = ""
+            self._n.plan_error = ""
         except MessageError as err:
-            self._plan_error = f"plan dropped: {err}"
+            self._n.plan_error = f"plan dropped: {err}"
         except Exception as err:  # noqa: BLE001 - reported, the old plan stays
-            self._plan_error = f"plan refused: {err}"
-        if self._plan_error:
-            self._plans_rejected += 1  # an unusable plan (topics that disagree, malformed, ...)
-            self.get_logger().error(self._plan_error)
+            self._n.plan_error = f"plan refused: {err}"
+        if self._n.plan_error:
+            self._n.plans_rejected += 1  # an unusable plan (topics that disagree, malformed, ...)
+            self.get_logger().error(self._n.plan_error)
 
     # ---- sensors -------------------------------------------------------------------------------------
     def _store(self, topic: str, stamp: Any, sample: Any, tag: str | None = None) -> None:
-        ns = _ns(stamp)
+        ns = stamp_ns(stamp)
+        sets = self._sets
+        js = topic == TOPIC_JOINT_STATES.name
         new_episode = False
-        if topic == TOPIC_JOINT_STATES.name:
+        if js:
             self._lockstep.half_period_ns = 0.5 * self._timer_period * 1e9
             verdict = self._lockstep.classify(ns, tag)
             if verdict is Verdict.DUPLICATE:
@@ -603,54 +420,32 @@ class ControllerNode(Node):
                 return
             self._lockstep.note(verdict, tag)
             new_episode = verdict is Verdict.NEW_EPISODE and tag is not None
-            if self._old_episode_end_ns is not None and ns > self._old_episode_end_ns:
-                self._old_episode_end_ns = None  # the new episode is past the old one's stamps
-        elif self._old_episode_end_ns is not None and self._last_js_ns is not None and (
-            self._last_js_ns + OLD_EPISODE_LEAD_TICKS * self._timer_period * 1e9 < ns <= self._old_episode_end_ns
-        ):
-            # in flight from before a sim reset (stamped ahead of the new episode, within the old
-            # one's): dropped -- kept, it would complete a future tick of the new episode with old
-            # data (when that tick's /joint_states is read before its other messages)
-            return
-        last = self._last_answered_ns
-        older = last is not None and ns < last - 0.5 * self._timer_period * 1e9
-        if new_episode or (older and topic == TOPIC_JOINT_STATES.name):
+            sets.joint_state_seen(ns)
+        elif sets.in_old_episode(ns, self._timer_period):
+            return  # in flight from before a sim reset: dropped
+        older = sets.is_older(ns, self._timer_period)
+        if new_episode or (older and js):
             # Only the message that closes a tick (/joint_states, published last) starts a new
             # episode (a sim reset).  An older message of another topic is kept aside -- it may
             # be the start of the new episode's first set -- but it is not taken as fresh data,
             # so one late message neither aborts a walk nor trips the freshness check.
             self._time_reset(ns)
             older = False
-        if topic == TOPIC_JOINT_STATES.name:
-            self._last_js_ns = ns
-        entry = self._sets.setdefault(ns, {})
-        entry[topic] = sample
-        if topic == TOPIC_JOINT_STATES.name or ns not in self._stamp_msgs:
-            self._stamp_msgs[ns] = stamp
-        if not older:
-            self._last_stamp[topic] = ns * 1e-9
-        if len(self._sets) > MAX_PENDING_STAMPS:
-            # evict the sets farthest from the newest answered tick first: a burst of stamps far
-            # in the future (or past) must not push the real, current observation sets out
-            ref = self._last_answered_ns if self._last_answered_ns is not None else ns
-            for old in sorted(self._sets, key=lambda k: -abs(k - ref))[: len(self._sets) - MAX_PENDING_STAMPS]:
-                self._sets.pop(old, None)
-                self._stamp_msgs.pop(old, None)
-        if self._is_new(ns):
+        entry = sets.add(topic, ns, stamp, sample, joint_states=js, fresh=not older)
+        if sets.is_new(ns, self._timer_period):
             if len(entry) == len(SENSOR_TOPICS):
                 self._tick(ns)
-            elif topic == TOPIC_JOINT_STATES.name and self.ctrl.state == "FAULT":
+            elif js and self.ctrl.state == "FAULT":
                 self._answer_held(ns)  # FAULT: hold, but answer the tick so a lockstep sim steps on
 
     def _time_reset(self, ns: int) -> None:
         """Stamps went back (a sim reset): a new episode -- forget the old stamps, back to IDLE."""
-        self._time_resets += 1
-        self._old_episode_end_ns = self._last_js_ns
+        self._n.time_resets += 1
         self.get_logger().warning(
             f"observation time went back to {ns * 1e-9:.3f} s (last answered "
-            f"{(self._last_answered_ns or 0) * 1e-9:.3f} s): new episode, controller reset to IDLE"
+            f"{(self._sets.last_answered_ns or 0) * 1e-9:.3f} s): new episode, controller reset to IDLE"
         )
-        self._last_answered_ns = None
+        self._sets.new_episode(ns)
         self._lockstep.forget()
         self._pending_tick = False
         self._start_requested = False
@@ -658,20 +453,12 @@ class ControllerNode(Node):
         # start delay counts from it, not from the first tick this node answers (held FAULT
         # answers or a late set could make that a few ticks later: the walk started 45 ms late)
         self._episode_t0 = ns * 1e-9
-        for old in [k for k in self._sets if k > ns]:
-            self._sets.pop(old, None)
-            self._stamp_msgs.pop(old, None)
-        self._last_stamp.clear()
-        # the new episode's messages kept aside before its /joint_states are its data: fresh,
-        # so the freshness check does not fault on them (a timer-phase-dependent FAULT tick)
-        for name in self._sets.get(ns, {}):
-            self._last_stamp[name] = ns * 1e-9
         self.ctrl.reset()
         self._step_monitor.reset()
         self._check_state_change()
 
     def _drop(self, topic: str, err: Exception) -> None:
-        self._dropped[topic] += 1
+        self._n.dropped[topic] += 1
         self.get_logger().warning(f"dropped a {topic} message: {err}", throttle_duration_sec=1.0)
 
     def _on_joint_states(self, msg: JointState) -> None:
@@ -708,10 +495,6 @@ class ControllerNode(Node):
             return self._drop(TOPIC_ODOM.name, err)
         self._store(TOPIC_ODOM.name, msg.header.stamp, s)
 
-    def _is_new(self, ns: int) -> bool:
-        last = self._last_answered_ns
-        return last is None or ns - last >= 0.5 * self._timer_period * 1e9
-
     # ---- ticks ---------------------------------------------------------------------------------------
     def _on_timer(self) -> None:
         """Tick due: answer the newest complete new set, else defer; check freshness."""
@@ -719,17 +502,16 @@ class ControllerNode(Node):
         self._sync()
         stale = self._stale_topics(now)
         if stale:
-            reason = "stale sensors: " + ", ".join(f"{n} ({a * 1e3:.0f} ms old)" for n, a in stale)
-            reason += f" > sensor_timeout {self._config.sensor_timeout * 1e3:.0f} ms"
-            self._fault_reason = reason
+            reason = stale_reason(stale, self._config.sensor_timeout)
+            self._n.fault_reason = reason
             self.ctrl.set_fault(reason, now)
             self._check_state_change()
             return
         if self.ctrl.state == "FAULT":
             self.ctrl.clear_fault(now)
-            self._fault_reason = ""
+            self._n.fault_reason = ""
             self._check_state_change()
-        complete = [ns for ns, e in self._sets.items() if len(e) == len(SENSOR_TOPICS) and self._is_new(ns)]
+        complete = self._sets.complete_new(len(SENSOR_TOPICS), self._timer_period)
         if complete:
             self._tick(max(complete))
         else:
@@ -739,56 +521,19 @@ class ControllerNode(Node):
             self._pending_tick = True
 
     def _stale_topics(self, now: float) -> list[tuple[str, float]]:
-        if not self._last_stamp:
-            return []  # nothing received yet: waiting, not a fault
-        timeout = self._config.sensor_timeout
-        out = []
-        for spec in SENSOR_TOPICS:
-            last = self._last_stamp.get(spec.name)
-            age = math.inf if last is None else now - last
-            if age > timeout:
-                out.append((spec.name, age))
-        return out
-
-    def _observation(self, entry: dict[str, Any], t: float) -> Observation:
-        js, wl, wr = entry[TOPIC_JOINT_STATES.name], entry[TOPIC_L_ANKLE_FT.name], entry[TOPIC_R_ANKLE_FT.name]
-        imu, odom = entry[TOPIC_IMU.name], entry[TOPIC_ODOM.name]
-        zeros = np.zeros(12)
-        return Observation(
-            t=t,
-            q=js.position,
-            dq=js.velocity if js.velocity is not None else zeros,
-            tau=js.effort if js.effort is not None else zeros,
-            wrench_l=Wrench(wl.force, wl.torque),
-            wrench_r=Wrench(wr.force, wr.torque),
-            imu_orientation=imu.orientation_xyzw,
-            imu_angular_velocity=imu.angular_velocity,
-            imu_linear_acceleration=imu.linear_acceleration,
-            base_position=odom.position,
-            base_orientation=odom.orientation_xyzw,
-            base_linear_velocity=odom.linear_velocity,
-            base_angular_velocity=odom.angular_velocity,
-        )
+        return stale_topics(self._sets.last_stamp, SENSOR_NAMES, now, self._config.sensor_timeout)
 
     def _tick(self, ns: int) -> None:
         if not self.context.ok():
             return
         self._sync()
-        entry = self._sets.pop(ns)
-        stamp = self._stamp_msgs.pop(ns)
-        for old in [k for k in self._sets if k < ns]:
-            self._sets.pop(old, None)
-            self._stamp_msgs.pop(old, None)
+        entry, stamp = self._sets.take(ns)
         t = ns * 1e-9
-        if self._last_answered_ns is not None:
-            gap = (ns - self._last_answered_ns) * 1e-9 / self._timer_period
-            if gap > 1.5:
-                self._missed += int(round(gap)) - 1
-        self._last_answered_ns = ns
+        self._n.missed += self._sets.answer(ns, self._timer_period)
         self._pending_tick = False
         if self.ctrl.state == "FAULT":
             self.ctrl.clear_fault(t)
-            self._fault_reason = ""
+            self._n.fault_reason = ""
         autostart = (
             self._autostart
             and self.ctrl.state == "IDLE"
@@ -806,17 +551,17 @@ class ControllerNode(Node):
                 self.get_logger().info(f"{'autostart' if autostart else 'start'}: walking from t = {t:.3f} s")
             except ControllerError as err:
                 self.get_logger().warning(f"start refused: {err}")
-        obs = self._observation(entry, t)
+        obs = observation_from(entry, t, *SENSOR_NAMES)
         tic = time.perf_counter()
         out = self.ctrl.update(obs, t)
-        self._tick_us.append((time.perf_counter() - tic) * 1e6)
-        self._ticks += 1
+        self._n.tick_us.append((time.perf_counter() - tic) * 1e6)
+        self._n.ticks += 1
         self._publish_command(ns, stamp, out.command)
         if out.zmp_measured is not None:
             self._publish(self._pub_zmp, point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
         self._publish(self._pub_ref, point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
         self._publish_estimate(t)
-        self._last_error = out.zmp_error
+        self._n.last_error = out.zmp_error
         self._watch_step(obs, out, t)
         self._check_state_change()
 
@@ -828,15 +573,9 @@ class ControllerNode(Node):
             self._step_last_p = None
             return
         p = np.asarray(p, dtype=float)
-        source = self.ctrl.config.trunk_state_source
         last, self._step_last_p = self._step_last_p, (t, p)
-        if source == "odom":
-            v = np.asarray(obs.base_linear_velocity, dtype=float)
-        elif source == "estimator" and self.ctrl.estimator is not None:
-            v = np.asarray(self.ctrl.estimator.v, dtype=float)
-        elif last is not None and t > last[0]:
-            v = (p - last[1]) / (t - last[0])
-        else:
+        v = trunk_velocity(self.ctrl.config.trunk_state_source, obs.base_linear_velocity, self.ctrl.estimator, p, t, last)
+        if v is None:
             return
         grid = self.ctrl.grid
         if grid is None or out.tick < 0:
@@ -845,18 +584,14 @@ class ControllerNode(Node):
         if req is None:
             return
         self._publish(self._pub_step, point_stamped(t, (float(req.displacement[0]), float(req.displacement[1]), 0.0)))
-        self.get_logger().warning(
-            f"capture point error ({req.xi_error[0]:+.3f}, {req.xi_error[1]:+.3f}) m at plan t = {req.t:.3f} s "
-            f"({req.xi_error_touchdown[0]:+.3f}, {req.xi_error_touchdown[1]:+.3f}) m at the touchdown at "
-            f"{req.touchdown_time:.3f} s is beyond the plan: step request "
-            f"({req.displacement[0]:+.3f}, {req.displacement[1]:+.3f}) m")
+        self.get_logger().warning(request_message(req))
 
     def _publish_estimate(self, t: float) -> None:
         """The trunk state estimator's pose (and finite-difference twist) as ``/heeltoe_controller/odom``."""
         est = self.ctrl.estimator
         if est is None or est.R is None:
             return
-        self._est_us.append(est.last_us)
+        self._n.est_us.append(est.last_us)
         self._publish(self._pub_est, arrays_to_odometry(t, est.p, quat_from_rotation(est.R), est.v, est.w))
 
     def _publish(self, pub: Any, msg: Any) -> None:
@@ -879,10 +614,10 @@ class ControllerNode(Node):
 
     def _answer_held(self, ns: int) -> None:
         """Answer the observation stamped ``ns`` with the held command (FAULT)."""
-        stamp = self._stamp_msgs.get(ns)
+        stamp = self._sets.stamps.get(ns)
         if stamp is None:
             return
-        self._last_answered_ns = ns
+        self._sets.last_answered_ns = ns
         self._pending_tick = False
         self._publish_command(ns, stamp, self.ctrl.held_command())
 
@@ -892,8 +627,8 @@ class ControllerNode(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         if self.ctrl.reference is None:
             response.success, response.message = False, "no plan received yet (/heeltoe_planner/* topics)"
-        elif not self._last_stamp or self._stale_topics(now):
-            response.success, response.message = False, "sensors missing or stale: " + (self._fault_reason or "no data yet")
+        elif not self._sets.last_stamp or self._stale_topics(now):
+            response.success, response.message = False, "sensors missing or stale: " + (self._n.fault_reason or "no data yet")
         elif self.ctrl.state not in ("IDLE", "DONE"):
             response.success, response.message = False, f"cannot start in state {self.ctrl.state}"
         else:
@@ -912,67 +647,9 @@ class ControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         self._sync()
-        st = self.ctrl.stats
-        state = self.ctrl.state
-        ticks = np.array(self._tick_us) if self._tick_us else np.zeros(1)
-        g = self.ctrl.gains
-        values: dict[str, object] = {
-            dg.STATE: state,
-            "walk_start_s": "n/a" if self.ctrl.walk_start is None else f"{self.ctrl.walk_start:.6f}",
-            dg.REASON: (self._fault_reason or st.last_reason) if state in ("FAULT", "FALLEN") else "",
-            "last_fault": st.last_reason,
-            "ticks": self._ticks,
-            "missed_ticks": self._missed,  # observation ticks skipped between answered ones
-            "tick_us_p50": f"{np.percentile(ticks, 50):.1f}",
-            "tick_us_p99": f"{np.percentile(ticks, 99):.1f}",
-            "estimator_us_p50": f"{np.percentile(np.array(self._est_us), 50):.1f}" if self._est_us else "n/a",
-            "zmp_error_x": "undefined" if self._last_error is None else f"{self._last_error[0]:.5f}",
-            "zmp_error_y": "undefined" if self._last_error is None else f"{self._last_error[1]:.5f}",
-            "zmp_undefined": st.zmp_undefined,
-            "invalid_observations": st.invalid_observations,
-            "ik_saturations": st.ik_saturations,
-            "rate_hz": self.ctrl.config.rate_hz,
-            "preview_time": self.ctrl.config.preview_time,
-            "preview_steps": g.preview_steps,
-            "zmp_weight": g.zmp_weight,
-            "jerk_weight": g.jerk_weight,
-            "K_s": f"{g.K_s:.6g}",
-            "gain_synthesis_ms": f"{self.ctrl.prepared.synthesis_ms:.3f}",
-            dg.PLAN_SAMPLES: 0 if self.ctrl.reference is None else self.ctrl.reference.t.size,
-            "plans_taken": self._plans_taken,
-            "plans_refused": self._plans_refused,
-            "plans_rejected": self._plans_rejected,
-            "plan_seq": "n/a" if self.ctrl.reference is None or self.ctrl.reference.plan_seq is None
-            else self.ctrl.reference.plan_seq,
-            "plan_updates_received": self._splice.received,
-            "plan_updates_applied": self._splice.applied,
-            "plan_updates_late": self._splice.late,
-            "plan_updates_refused": self._splice.refused,
-            "last_update_refusal": self._splice.last_reason,
-            "step_requests": self._step_monitor.requests,
-            "last_step_request": "" if self._step_monitor.last is None else (
-                f"t={self._step_monitor.last.t:.3f} d={self._step_monitor.last.displacement[0]:+.3f},"
-                f"{self._step_monitor.last.displacement[1]:+.3f}"),
-            dg.TIME_RESETS: self._time_resets,
-            "duplicate_observations": self._lockstep.duplicates,
-            "stale_observations": self._lockstep.stale,
-            dg.PLAN_PENDING: self._target_ref is not None and self._target_ref is not self.ctrl.reference,
-            "plan_status": self._plan_error or (f"new plan refused {refusal}" if (
-                self._target_ref is not None and self._target_ref is not self.ctrl.reference
-                and (refusal := self.ctrl.reference_refusal()) is not None) else "ok"),
-        }
-        for name, n in self._dropped.items():
-            values[f"dropped {name}"] = n
-        level = DIAG_OK
-        msg = f"{state}"
-        if state in ("FAULT", "FALLEN"):
-            level = DIAG_ERROR
-            msg = f"{state}: {values[dg.REASON]}"
-        elif not self._last_stamp:
-            level, msg = DIAG_WARN, f"{state}: waiting for sensors"
-        elif self.ctrl.reference is None:
-            level, msg = DIAG_WARN, f"{state}: no plan"
-        self._publish(self._pub_diag, make_diagnostics(self, level, msg, values))
+        values = diagnostic_values(self.ctrl, self._n, self._splice, self._step_monitor, self._lockstep, self._target_ref)
+        level, msg = diagnostic_level(values, bool(self._sets.last_stamp), self.ctrl.reference is not None)
+        self._publish(self._pub_diag, make_diagnostics(self, DIAG_LEVELS[level], msg, values))
 
 
 def parameter_names() -> tuple[str, ...]:

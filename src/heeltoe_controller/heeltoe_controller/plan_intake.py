@@ -1,0 +1,66 @@
+"""The controller node's plan intake, ROS-free: a plan arrives as three latched messages (joint
+trajectory, ZMP path, CoM path); :class:`PlanIntake` tells when a new complete set of one plan is
+there.  Plus the plan identity of the trajectory's ``frame_id`` (:mod:`heeltoe_msgs_py.plan_id`)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from heeltoe_controller.controller import PLAN_ZMP_MODELS
+from heeltoe_msgs_py.plan_id import PlanId, parse_plan_id
+
+
+def plan_id(frame_id: str) -> PlanId:
+    """The plan identity of a joint trajectory's frame_id (heeltoe_msgs_py.plan_id); a frame_id
+    outside the grammar (another tool's) names no model and no sequence, as before issue #14."""
+    try:
+        return parse_plan_id(frame_id)
+    except ValueError:
+        return PlanId()
+
+
+def trunk_model(pid: PlanId) -> str:
+    """The trunk model a plan names, "" when it names none the controller knows."""
+    return pid.model if pid.model in PLAN_ZMP_MODELS else ""
+
+
+def mixes_plans(msgs: Iterable[Any]) -> bool:
+    """Whether a set of plan messages mixes two plans: heeltoe's planner stamps the trajectory and
+    both paths of one plan with one header stamp (its wall time when it planned,
+    :func:`heeltoe_planner.node.plan_messages`).  A reader that matches while the planner publishes
+    can get one plan's trajectory with the previous plan's paths; the set then waits for the rest
+    of the new plan.  Messages without a stamp (zero, e.g. from other tools) are not compared."""
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs}
+    return (0, 0) not in stamps and len(stamps) > 1
+
+
+class PlanIntake:
+    """The newest message of each plan topic; :meth:`offer` answers the complete set once every
+    topic has a message newer than those of the last set answered and they are one plan's."""
+
+    def __init__(self, topics: Sequence[str], trajectory_topic: str) -> None:
+        self.trajectory_topic = trajectory_topic
+        self.msgs: dict[str, Any] = {}
+        self.generation = {t: 0 for t in topics}
+        self.built_generation: dict[str, int] = {}
+        self.latest_trunk_model = ""  # the trunk model of the newest trajectory received
+
+    def offer(self, topic: str, msg: Any) -> dict[str, Any] | None:
+        """Keep ``msg`` of ``topic``; the set to build a reference from, or None (not yet)."""
+        if topic == self.trajectory_topic:
+            frame = str(getattr(getattr(msg, "header", None), "frame_id", "") or "")
+            self.latest_trunk_model = trunk_model(plan_id(frame))
+        self.msgs[topic] = msg
+        self.generation[topic] += 1
+        if len(self.msgs) == len(self.generation) and all(
+            self.generation[t] > self.built_generation.get(t, 0) for t in self.generation
+        ) and not mixes_plans(self.msgs.values()):
+            self.built_generation = dict(self.generation)
+            return dict(self.msgs)
+        return None
+
+
+def refused_until(state: str, why: str) -> str:
+    """Until when a new plan refused with ``why`` (:meth:`PreviewController.reference_refusal`) waits."""
+    return "a reset" if state == "FALLEN" else "the sensors are fresh again" if why == "while FAULT" else "the walk is done"

@@ -1,0 +1,32 @@
+"""The controller node's step request decision, ROS-free: the trunk velocity the step monitor
+(:mod:`heeltoe_controller.step_adjust`) compares with the plan, and the log line of a request."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from heeltoe_controller.step_adjust import StepRequest
+
+
+def trunk_velocity(source: str, odom_velocity: Any, estimator: Any, p: np.ndarray, t: float,
+                   last: tuple[float, np.ndarray] | None) -> np.ndarray | None:
+    """The trunk velocity [m/s] of the trunk state ``source``: odometry's, the estimator's, else the
+    finite difference of the position ``p`` at ``t`` to ``last`` = (t, p) of the previous tick
+    (None when there is none yet)."""
+    if source == "odom":
+        return np.asarray(odom_velocity, dtype=float)
+    if source == "estimator" and estimator is not None:
+        return np.asarray(estimator.v, dtype=float)
+    if last is not None and t > last[0]:
+        return (p - last[1]) / (t - last[0])
+    return None
+
+
+def request_message(req: StepRequest) -> str:
+    """The log line of a step request."""
+    return (f"capture point error ({req.xi_error[0]:+.3f}, {req.xi_error[1]:+.3f}) m at plan t = {req.t:.3f} s "
+            f"({req.xi_error_touchdown[0]:+.3f}, {req.xi_error_touchdown[1]:+.3f}) m at the touchdown at "
+            f"{req.touchdown_time:.3f} s is beyond the plan: step request "
+            f"({req.displacement[0]:+.3f}, {req.displacement[1]:+.3f}) m")
