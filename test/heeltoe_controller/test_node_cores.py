@@ -238,3 +238,65 @@ def test_diagnostic_level() -> None:
     assert diagnostic_level({"state": "IDLE", "reason": ""}, False, False) == ("warn", "IDLE: waiting for sensors")
     assert diagnostic_level({"state": "IDLE", "reason": ""}, True, False) == ("warn", "IDLE: no plan")
     assert diagnostic_level({"state": "WALKING", "reason": ""}, True, True) == ("ok", "WALKING")
+
+
+# ---- start gate, plan messages, plan updates -----------------------------------------------------------
+
+
+def test_start_answer() -> None:
+    from heeltoe_controller.start_gate import start_answer
+
+    assert start_answer(False, True, "", "IDLE", 1.0, 0.0, 0.0) == (False, "no plan received yet (/heeltoe_planner/* topics)")
+    assert start_answer(True, False, "", "IDLE", 1.0, 0.0, 0.0) == (False, "sensors missing or stale: no data yet")
+    assert start_answer(True, False, "stale x", "IDLE", 1.0, 0.0, 0.0) == (False, "sensors missing or stale: stale x")
+    assert start_answer(True, True, "", "WALKING", 1.0, 0.0, 0.0) == (False, "cannot start in state WALKING")
+    assert start_answer(True, True, "", "DONE", 1.0, 0.5, 2.0) == (
+        True, "walk starts at the first control tick at or after t = 2.500 s")
+    assert start_answer(True, True, "", "IDLE", 1.0, None, 0.0)[1].endswith("t = 1.000 s")
+
+
+def test_start_due_and_autostart() -> None:
+    from heeltoe_controller.start_gate import autostart_now, start_due
+
+    asked: list[float] = []
+
+    def remaining(t: float) -> float:
+        asked.append(t)
+        return 0.0
+
+    assert not start_due(1.0, 0.0, 2.0, remaining) and asked == []  # the approach is asked only after the delay
+    assert start_due(2.0 - 5e-10, 0.0, 2.0, remaining) and asked == [2.0 - 5e-10]
+    assert not start_due(3.0, 0.0, 2.0, lambda t: 0.1)
+    ref = object()
+    assert autostart_now(True, "IDLE", ref, ref)
+    assert not autostart_now(True, "IDLE", ref, object()) and not autostart_now(True, "DONE", ref, ref)
+    assert not autostart_now(False, "IDLE", ref, ref) and not autostart_now(True, "IDLE", None, None)
+
+
+def test_update_refusal() -> None:
+    from heeltoe_controller.plan_intake import update_refusal
+
+    assert update_refusal("WALKING", 3) is None
+    late = update_refusal("DONE", 3)
+    assert late is not None and late.kind == "late" and str(late) == "update 3 arrived while DONE: the robot keeps its plan"
+    refused = update_refusal("FAULT", None)
+    assert refused is not None and refused.kind == "refused"
+
+
+def test_reference_from_messages_counts_a_malformed_topic() -> None:
+    from heeltoe_controller.plan_intake import reference_from_messages
+    from heeltoe_msgs_py.conversions import MessageError
+    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_planner.node import plan_messages
+    from heeltoe_planner.params import WalkParams
+    from heeltoe_planner.plan import make_plan
+
+    robot = load_robot()
+    traj, zmp, com, _ = plan_messages(make_plan(WalkParams(n_steps=2), robot, whole_body=False), 5)
+    dropped = {"t": 0, "z": 0, "c": 0}
+    ref = reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
+    assert ref.t.size > 0 and dropped == {"t": 0, "z": 0, "c": 0}
+    zmp.poses[0].pose.position.x = float("nan")
+    with pytest.raises(MessageError, match="^z: "):
+        reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
+    assert dropped == {"t": 0, "z": 1, "c": 0}

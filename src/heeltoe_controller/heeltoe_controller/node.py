@@ -19,41 +19,31 @@ again with the cached command, bit for bit, without computing the tick again
 (``duplicate_observations``); an older one of the same episode is ignored
 (``stale_observations``); a new tag is a new episode, like stamps going back.
 
-Timing (the protocol agreed with the sim): at tick t_k the sim publishes ``/clock = t_k`` and the
-five observation messages stamped t_k, then (lockstep) waits for ``/joint_commands`` stamped
-t_k.  The node keeps the messages by stamp; a tick is computed for the complete set of a new
-stamp (at least half a period after the last answered one) as soon as it is complete: when the
-timer (rate_hz, node clock, ``use_sim_time`` true by default) fires first, the tick is deferred
-until the last of the five messages arrives and then computed in that callback -- and since a
-set is only ever complete after the sim published its clock, computing on completion even before
-the timer fires is the same rule, made independent of the timer's phase (a timer offset from the
-sim's grid cannot stall lockstep).  The timer checks freshness: sensor data older than
-``sensor_timeout`` (node clock) -> FAULT (the last safe command is held and republished, the
-reason named in diagnostics), recovery when fresh data returns.
+Timing (the protocol agreed with the sim; the sets by stamp: :mod:`heeltoe_controller.stamp_sets`):
+at tick t_k the sim publishes ``/clock = t_k`` and the five observation messages stamped t_k,
+then (lockstep) waits for ``/joint_commands`` stamped t_k.  A tick is computed for the complete
+set of a new stamp as soon as it is complete: when the timer (rate_hz, node clock,
+``use_sim_time`` true by default) fires first, the tick is deferred until the last of the five
+messages arrives (a timer offset from the sim's grid cannot stall lockstep).  The timer checks
+freshness: sensor data older than ``sensor_timeout`` (node clock) -> FAULT (the last safe command
+is held and republished, the reason named in diagnostics), recovery when fresh data returns.
 
-Parameters: every controller parameter of the contract with descriptor and range, validated in
-the on-set callback (no side effects; refusals name the parameter and the limit); accepted
-values are turned into gains on a worker thread and swapped in atomically between ticks.  A new
-plan is converted and prepared on the worker too; while WALKING it is refused (diagnostics and
-log say so) and taken when IDLE or DONE.  A walk paused by FAULT and a FALLEN robot refuse it the
-same way (the old plan and the held command stay; ``plan_status``, ``plans_refused``): it is
-taken once the walk is done, resp. after the reset that ends FALLEN.  A plan *update* (its
-frame_id names a splice time, :mod:`heeltoe_msgs_py.plan_id`) is instead checked on the worker
-and spliced in while WALKING at the next tick (:mod:`heeltoe_controller.splice`); one that
-disagrees with the running plan, arrives late for its splice point or while not walking is
-dropped and counted (``plan_updates_late`` / ``_refused``, ``last_update_refusal``): the robot
-walks on with its plan.  ``plan_seq`` names the sequence number of the plan that runs.
+Parameters (:mod:`heeltoe_controller.node_parameters`): declared with descriptor and range,
+validated in the on-set callback (no side effects); accepted values are turned into gains on a
+worker thread and swapped in atomically between ticks.  A new plan
+(:mod:`heeltoe_controller.plan_intake`) is converted and prepared on the worker too; while
+WALKING, FAULT or FALLEN it is refused (diagnostics and log say so; the old plan and the held
+command stay; ``plan_status``, ``plans_refused``) and taken once the walk is done, resp. after
+the reset that ends FALLEN; a plan *update* is spliced in while WALKING.  ``plan_seq`` names the
+sequence number of the plan that runs.
 
-Push recovery by stepping (issue #15, :mod:`heeltoe_controller.step_adjust`): with
-``step_adjustment`` (default true) every WALKING tick in single support compares the measured
-capture point (the trunk state source's position and velocity) with the plan's; when the plan
-can't absorb the deviation (neither the stance ankle nor the planned next footstep), it
-publishes ``/heeltoe_controller/step_request`` (geometry_msgs/PointStamped, odom: move the next
-free footstep by point.x, point.y, at most ``step_adjustment_max`` per axis; stamp = the tick's
-sim time) and the planner answers with a plan update spliced in as any other.  The tick's
-command is never changed by it (``step_requests``, ``last_step_request`` in ``/diagnostics``).  Malformed messages
-(NaN/inf, wrong names or lengths:
-:class:`heeltoe_msgs_py.conversions.MessageError`) are dropped and counted per topic.
+Push recovery by stepping (issue #15, :mod:`heeltoe_controller.step_adjust`,
+:mod:`heeltoe_controller.step_request`): with ``step_adjustment`` a capture point the plan can't
+absorb publishes ``/heeltoe_controller/step_request`` (geometry_msgs/PointStamped, odom: move the
+next free footstep by point.x, point.y; stamp = the tick's sim time); the tick's command is never
+changed by it.  Malformed messages (NaN/inf, wrong names or lengths:
+:class:`heeltoe_msgs_py.conversions.MessageError`) are dropped and counted per topic.  The
+``/diagnostics`` values: :mod:`heeltoe_controller.node_diagnostics`.
 """
 
 from __future__ import annotations
@@ -88,10 +78,11 @@ from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values
 from heeltoe_controller.node_parameters import NODE_APPROACH_TIME  # noqa: F401 - re-exported (tools/closed_loop.py)
 from heeltoe_controller.observation_intake import observation_from, stale_reason, stale_topics, stamp_ns
-from heeltoe_controller.plan_intake import PlanIntake, plan_id, refused_until, trunk_model
+from heeltoe_controller.plan_intake import PlanIntake, reference_from_messages, refused_until, update_refusal
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import PlanUpdate, SpliceRefused, SpliceStats, offer, prepare_update
 from heeltoe_controller.stamp_sets import StampSets
+from heeltoe_controller.start_gate import autostart_now, start_answer, start_due
 from heeltoe_controller.step_adjust import StepMonitor
 from heeltoe_controller.step_request import request_message, trunk_velocity
 from heeltoe_msgs_py.base_node import (
@@ -132,9 +123,7 @@ from heeltoe_msgs_py.conversions import (
     arrays_to_odometry,
     imu_to_arrays,
     joint_state_to_arrays,
-    joint_trajectory_to_arrays,
     odometry_to_arrays,
-    path_to_arrays,
     point_stamped,
     wrench_to_arrays,
 )
@@ -351,32 +340,20 @@ class ControllerNode(Node):
     def _build_reference(self, msgs: dict[str, Any]) -> ReferenceTrajectory:
         """Worker thread: messages -> ReferenceTrajectory (and its control grid)."""
 
-        def convert(topic: str, fn: Any, *args: Any) -> Any:
-            try:
-                return fn(msgs[topic], *args)
-            except MessageError as err:
-                self._n.dropped[topic] += 1
-                raise MessageError(f"{topic}: {err}") from err
-
-        t, q, dq = convert(TOPIC_PLAN_JOINT_TRAJECTORY.name, joint_trajectory_to_arrays, JOINT_NAMES)
-        tz, pz, _ = convert(TOPIC_PLAN_ZMP.name, path_to_arrays)
-        tc, pc, qc = convert(TOPIC_PLAN_COM.name, path_to_arrays)
-        ref = ReferenceTrajectory.from_topics(self._robot, t, q, dq, tz, pz, tc, pc, qc, self.ctrl.kinematics)
-        pid = plan_id(str(msgs[TOPIC_PLAN_JOINT_TRAJECTORY.name].header.frame_id or ""))
-        ref.trunk_model = trunk_model(pid)  # which trunk model planned it
-        ref.plan_seq, ref.splice_time = pid.seq, pid.splice_time
+        names = tuple(t.name for t in PLAN_TOPICS)
+        ref = reference_from_messages(self._robot, self.ctrl.kinematics, msgs, names, self._n.dropped)
         why = plan_model_conflict(self._config, ref)
         if why:
             self._conflicting_ref = ref  # taken if plan_zmp_model is changed to fit it
             raise ControllerError(why)
         self._conflicting_ref = None
-        if pid.splice_time is not None and self.ctrl.state != "IDLE":
+        if ref.splice_time is not None and self.ctrl.state != "IDLE":
             # a plan update: checked here, off the tick, and offered at the next tick (_sync)
             try:
-                if self.ctrl.state != "WALKING":
-                    raise SpliceRefused("late" if self.ctrl.state == "DONE" else "refused",
-                                        f"update {pid.seq} arrived while {self.ctrl.state}: the robot keeps its plan")
-                self._pending_update = prepare_update(self.ctrl, ref, pid.splice_time, seq=pid.seq or 0)
+                refused = update_refusal(self.ctrl.state, ref.plan_seq)
+                if refused is not None:
+                    raise refused
+                self._pending_update = prepare_update(self.ctrl, ref, ref.splice_time, seq=ref.plan_seq or 0)
             except SpliceRefused as err:
                 self._splice.received += 1
                 self._splice.count(err)
@@ -534,15 +511,10 @@ class ControllerNode(Node):
         if self.ctrl.state == "FAULT":
             self.ctrl.clear_fault(t)
             self._n.fault_reason = ""
-        autostart = (
-            self._autostart
-            and self.ctrl.state == "IDLE"
-            and self.ctrl.reference is not None
-            and self._target_ref is self.ctrl.reference
-        )
+        autostart = autostart_now(self._autostart, self.ctrl.state, self.ctrl.reference, self._target_ref)
         if self._episode_t0 is None:
             self._episode_t0 = t
-        due = t + 1e-9 >= self._episode_t0 + self._start_delay and self.ctrl.approach_remaining(t) <= 0.0
+        due = start_due(t, self._episode_t0, self._start_delay, self.ctrl.approach_remaining)
         if (self._start_requested or autostart) and due:
             self._start_requested = False
             try:
@@ -625,17 +597,11 @@ class ControllerNode(Node):
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._sync()
         now = self.get_clock().now().nanoseconds * 1e-9
-        if self.ctrl.reference is None:
-            response.success, response.message = False, "no plan received yet (/heeltoe_planner/* topics)"
-        elif not self._sets.last_stamp or self._stale_topics(now):
-            response.success, response.message = False, "sensors missing or stale: " + (self._n.fault_reason or "no data yet")
-        elif self.ctrl.state not in ("IDLE", "DONE"):
-            response.success, response.message = False, f"cannot start in state {self.ctrl.state}"
-        else:
+        fresh = bool(self._sets.last_stamp) and not self._stale_topics(now)
+        response.success, response.message = start_answer(self.ctrl.reference is not None, fresh, self._n.fault_reason,
+                                                           self.ctrl.state, now, self._episode_t0, self._start_delay)
+        if response.success:
             self._start_requested = True  # taken by the next tick: plan time 0 = its stamp
-            t_due = (self._episode_t0 or now) + self._start_delay
-            response.success, response.message = True, (
-                f"walk starts at the first control tick at or after t = {max(now, t_due):.3f} s")
         return response
 
     # ---- diagnostics ---------------------------------------------------------------------------------------

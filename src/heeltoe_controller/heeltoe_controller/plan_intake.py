@@ -1,13 +1,24 @@
 """The controller node's plan intake, ROS-free: a plan arrives as three latched messages (joint
 trajectory, ZMP path, CoM path); :class:`PlanIntake` tells when a new complete set of one plan is
-there.  Plus the plan identity of the trajectory's ``frame_id`` (:mod:`heeltoe_msgs_py.plan_id`)."""
+there; :func:`reference_from_messages` converts and checks it (malformed messages are counted
+per topic), with the plan identity of the trajectory's ``frame_id`` (:mod:`heeltoe_msgs_py.plan_id`);
+:func:`update_refusal` decides whether a plan update can be spliced in at all.
+
+A plan *update* (its frame_id names a splice time) is checked on the node's worker and spliced in
+while WALKING at the next tick (:mod:`heeltoe_controller.splice`); one that disagrees with the
+running plan, arrives late for its splice point or while not walking is dropped and counted
+(``plan_updates_late`` / ``_refused``, ``last_update_refusal``): the robot walks on with its plan."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from heeltoe_controller.controller import PLAN_ZMP_MODELS
+from heeltoe_controller.reference import ReferenceTrajectory
+from heeltoe_controller.splice import SpliceRefused
+from heeltoe_msgs_py.contract import JOINT_NAMES
+from heeltoe_msgs_py.conversions import MessageError, joint_trajectory_to_arrays, path_to_arrays
 from heeltoe_msgs_py.plan_id import PlanId, parse_plan_id
 
 
@@ -64,3 +75,37 @@ class PlanIntake:
 def refused_until(state: str, why: str) -> str:
     """Until when a new plan refused with ``why`` (:meth:`PreviewController.reference_refusal`) waits."""
     return "a reset" if state == "FALLEN" else "the sensors are fresh again" if why == "while FAULT" else "the walk is done"
+
+
+def reference_from_messages(robot: Any, kinematics: Any, msgs: Mapping[str, Any], topics: Sequence[str],
+                            dropped: dict[str, int]) -> ReferenceTrajectory:
+    """The reference of one plan's messages ``msgs`` (topic -> message; ``topics``: the joint
+    trajectory's, the ZMP path's and the CoM path's names), with the plan identity of the
+    trajectory's frame_id (trunk model, sequence number, splice time).  A malformed message is
+    counted in ``dropped`` and raises :class:`MessageError` naming its topic."""
+    traj, zmp, com = topics
+
+    def convert(topic: str, fn: Any, *args: Any) -> Any:
+        try:
+            return fn(msgs[topic], *args)
+        except MessageError as err:
+            dropped[topic] += 1
+            raise MessageError(f"{topic}: {err}") from err
+
+    t, q, dq = convert(traj, joint_trajectory_to_arrays, JOINT_NAMES)
+    tz, pz, _ = convert(zmp, path_to_arrays)
+    tc, pc, qc = convert(com, path_to_arrays)
+    ref = ReferenceTrajectory.from_topics(robot, t, q, dq, tz, pz, tc, pc, qc, kinematics)
+    pid = plan_id(str(msgs[traj].header.frame_id or ""))
+    ref.trunk_model = trunk_model(pid)  # which trunk model planned it
+    ref.plan_seq, ref.splice_time = pid.seq, pid.splice_time
+    return ref
+
+
+def update_refusal(state: str, seq: int | None) -> SpliceRefused | None:
+    """Why a plan update (sequence number ``seq``) that arrives in ``state`` (not IDLE) is refused:
+    only a walk takes updates (late once it is DONE), else None."""
+    if state == "WALKING":
+        return None
+    return SpliceRefused("late" if state == "DONE" else "refused",
+                         f"update {seq} arrived while {state}: the robot keeps its plan")

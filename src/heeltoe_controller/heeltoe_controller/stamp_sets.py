@@ -4,6 +4,13 @@ answered, keeps the newest stamp of each topic (freshness), counts ticks skipped
 ones, and separates episodes: stamps going back (a sim reset) start a new one, and messages still
 in flight from the old episode are recognised and dropped.
 
+Timing (the protocol agreed with the sim): at tick t_k the sim publishes ``/clock = t_k`` and the
+five observation messages stamped t_k, then (lockstep) waits for ``/joint_commands`` stamped
+t_k.  The node keeps the messages by stamp; a tick is computed for the complete set of a new
+stamp (at least half a period after the last answered one) as soon as it is complete -- since a
+set is only ever complete after the sim published its clock, computing on completion even before
+the timer fires is the same rule as computing at the timer, made independent of the timer's phase.
+
 ``period`` is the control period [s] (the node's timer period) wherever it appears; a stamp is
 *new* at least half a period after the last answered one."""
 

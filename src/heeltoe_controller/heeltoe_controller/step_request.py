@@ -1,5 +1,12 @@
 """The controller node's step request decision, ROS-free: the trunk velocity the step monitor
-(:mod:`heeltoe_controller.step_adjust`) compares with the plan, and the log line of a request."""
+(:mod:`heeltoe_controller.step_adjust`) compares with the plan, and the log line of a request.
+
+With ``step_adjustment`` (default true) every WALKING tick in single support compares the measured
+capture point (the trunk state source's position and velocity) with the plan's; when the plan
+can't absorb the deviation (neither the stance ankle nor the planned next footstep), the node
+publishes a step request (move the next free footstep by at most ``step_adjustment_max`` per
+axis) and the planner answers with a plan update spliced in as any other (``step_requests``,
+``last_step_request`` in ``/diagnostics``)."""
 
 from __future__ import annotations
 
