@@ -300,3 +300,54 @@ def test_reference_from_messages_counts_a_malformed_topic() -> None:
     with pytest.raises(MessageError, match="^z: "):
         reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
     assert dropped == {"t": 0, "z": 1, "c": 0}
+
+
+# ---- plan switch, step watch -------------------------------------------------------------------------
+
+
+def test_wanted_reference() -> None:
+    from heeltoe_controller.plan_switch import wanted_reference
+
+    old, new = object(), object()
+    walking = SimpleNamespace(reference=old, reference_refusal=lambda: "while WALKING")
+    idle = SimpleNamespace(reference=old, reference_refusal=lambda: None)
+    assert wanted_reference(walking, None) == (old, None)
+    assert wanted_reference(walking, old) == (old, None)
+    assert wanted_reference(walking, new) == (old, "while WALKING")
+    assert wanted_reference(idle, new) == (new, None)
+
+
+def test_preparation_one_job_at_a_time() -> None:
+    from concurrent.futures import Future
+
+    from heeltoe_controller.plan_switch import Preparation
+
+    jobs: list[tuple[Future[object], tuple[object, ...]]] = []
+
+    def submit(fn: object, *args: object) -> Future[object]:
+        f: Future[object] = Future()
+        jobs.append((f, args))
+        return f
+
+    prep = Preparation(submit)
+    ref_a, ref_b = object(), object()
+    assert prep.poll(("cfg", ref_a), print) is None and len(jobs) == 1  # submitted
+    assert prep.poll(("cfg", ref_a), print) is None and len(jobs) == 1  # running
+    assert prep.poll(("cfg", ref_b), print) is None and len(jobs) == 1  # another key waits for the running job
+    jobs[0][0].set_result("prepared a")
+    done = prep.poll(("cfg", ref_a), print)
+    assert done is not None and done.result() == "prepared a"  # taken once
+    assert prep.poll(("cfg", ref_b), print) is None and len(jobs) == 2 and jobs[1][1] == ("cfg", ref_b)
+
+
+def test_step_watch_gates_the_monitor() -> None:
+    from heeltoe_controller.step_request import StepWatch
+
+    mon = StepMonitor(load_robot(), StepAdjustConfig())
+    watch = StepWatch(mon)
+    out = SimpleNamespace(trunk_position_estimate=[0.0, 0.0, 0.8], tick=3)
+    ctrl = SimpleNamespace(state="WALKING", grid=None, estimator=None, config=SimpleNamespace(trunk_state_source="odom"))
+    assert watch.update(ctrl, [0.1, 0.0, 0.0], out, 1.0) is None and watch.last_p is not None  # no grid yet
+    ctrl.state = "IDLE"
+    assert watch.update(ctrl, [0.1, 0.0, 0.0], out, 1.005) is None and watch.last_p is None
+    assert mon.requests == 0

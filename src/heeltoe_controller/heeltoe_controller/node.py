@@ -53,7 +53,6 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
@@ -70,7 +69,6 @@ from heeltoe_controller.controller import (
     ControllerConfig,
     ControllerConfigError,
     ControllerError,
-    Prepared,
     PreviewController,
     plan_model_conflict,
 )
@@ -79,12 +77,13 @@ from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, 
 from heeltoe_controller.node_parameters import NODE_APPROACH_TIME  # noqa: F401 - re-exported (tools/closed_loop.py)
 from heeltoe_controller.observation_intake import observation_from, stale_reason, stale_topics, stamp_ns
 from heeltoe_controller.plan_intake import PlanIntake, reference_from_messages, refused_until, update_refusal
+from heeltoe_controller.plan_switch import Preparation, wanted_reference
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import PlanUpdate, SpliceRefused, SpliceStats, offer, prepare_update
 from heeltoe_controller.stamp_sets import StampSets
 from heeltoe_controller.start_gate import autostart_now, start_answer, start_due
 from heeltoe_controller.step_adjust import StepMonitor
-from heeltoe_controller.step_request import request_message, trunk_velocity
+from heeltoe_controller.step_request import StepWatch, request_message
 from heeltoe_msgs_py.base_node import (
     DIAG_ERROR,
     DIAG_OK,
@@ -130,7 +129,7 @@ from heeltoe_msgs_py.conversions import (
 from heeltoe_msgs_py.lockstep import ControllerLockstep, Verdict, parse_episode
 from heeltoe_msgs_py.parameter_names import declared_names
 from heeltoe_msgs_py.robot import load_robot
-from heeltoe_msgs_py.types import JointCommand, Observation
+from heeltoe_msgs_py.types import JointCommand
 
 SENSOR_TOPICS = (TOPIC_JOINT_STATES, TOPIC_L_ANKLE_FT, TOPIC_R_ANKLE_FT, TOPIC_IMU, TOPIC_ODOM)
 PLAN_TOPICS = (TOPIC_PLAN_JOINT_TRAJECTORY, TOPIC_PLAN_ZMP, TOPIC_PLAN_COM)
@@ -188,12 +187,11 @@ class ControllerNode(Node):
         self._splice = SpliceStats()  # plan updates (heeltoe_controller.splice)
         self._pending_update: PlanUpdate | None = None  # checked off the tick, offered at the next tick
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
-        self._job: Future[Prepared] | None = None
-        self._job_key: tuple[ControllerConfig, ReferenceTrajectory | None] | None = None
+        self._prep = Preparation(self._worker.submit)  # gains and grids off the tick, one job at a time
         self._last_state = self.ctrl.state
         self._start_requested = False
-        self._step_monitor = StepMonitor(self._robot, params.step_config(self._get, {}))
-        self._step_last_p: tuple[float, np.ndarray] | None = None  # (t, p): finite-difference velocity
+        self._step_watch = StepWatch(StepMonitor(self._robot, params.step_config(self._get, {})))
+        self._step_monitor = self._step_watch.monitor
 
         # ---- graph -----------------------------------------------------------------------------
         self._pub_cmd = self.create_publisher(JointState, TOPIC_JOINT_COMMANDS.name, qos_profile(TOPIC_JOINT_COMMANDS))
@@ -276,53 +274,40 @@ class ControllerNode(Node):
             else:
                 self.get_logger().warning(f"plan update {upd.seq} refused: {self._splice.last_reason}")
             self._publish_diagnostics()  # the planner follows which plan runs (plan_seq, walk_start_s)
-        want_ref = ctrl.reference
         target = self._target_ref
-        if target is not None and target is not ctrl.reference:
-            why = ctrl.reference_refusal()  # WALKING, FAULT, FALLEN: deferred, the old plan stays
-            if why is not None:
-                if self._refused_ref is not target:  # once per plan (and counted)
-                    self._refused_ref = target
-                    self._n.plans_refused += 1
-                    until = refused_until(ctrl.state, why)
-                    self.get_logger().warning(f"a new plan arrived {why}: refused until {until}")
-            else:
-                want_ref = target
+        want_ref, why = wanted_reference(ctrl, target)
+        if why is not None and self._refused_ref is not target:  # once per plan (and counted)
+            self._refused_ref = target
+            self._n.plans_refused += 1
+            self.get_logger().warning(f"a new plan arrived {why}: refused until {refused_until(ctrl.state, why)}")
         key = (self._config, want_ref)
         if ctrl.config == key[0] and ctrl.reference is key[1]:
             return
-        job = self._job
-        if job is not None and self._job_key is not None and self._job_key[0] == key[0] and self._job_key[1] is key[1]:
-            if not job.done():
-                return
-            self._job = None
-            try:
-                prepared = job.result()
-            except Exception as err:  # noqa: BLE001 - a plan/config the controller cannot use
-                self.get_logger().error(f"preparing the controller failed: {err}")
-                self._n.plan_error = str(err)
-                if key[1] is self._target_ref and key[1] is not ctrl.reference:
-                    self._target_ref = ctrl.reference
-                return
-            try:
-                if prepared.reference is not ctrl.reference:
-                    ctrl.set_reference(prepared)
-                    self._n.plans_taken += 1
-                    self._refused_ref = None
-                    self.get_logger().info(
-                        f"plan taken: {prepared.reference.t.size if prepared.reference else 0} samples, "
-                        f"{prepared.reference.duration if prepared.reference else 0:.2f} s"
-                    )
-                else:
-                    ctrl.apply(prepared)
-                self._apply_rate(prepared.config)
-            except ControllerError as err:
-                self.get_logger().warning(str(err))
+        job = self._prep.poll(key, ctrl.prepare)
+        if job is None:
             return
-        if job is not None and not job.done():
-            return  # one job at a time; the next _sync submits for the newest target
-        self._job_key = key
-        self._job = self._worker.submit(ctrl.prepare, key[0], key[1])
+        try:
+            prepared = job.result()
+        except Exception as err:  # noqa: BLE001 - a plan/config the controller cannot use
+            self.get_logger().error(f"preparing the controller failed: {err}")
+            self._n.plan_error = str(err)
+            if key[1] is self._target_ref and key[1] is not ctrl.reference:
+                self._target_ref = ctrl.reference
+            return
+        try:
+            if prepared.reference is not ctrl.reference:
+                ctrl.set_reference(prepared)
+                self._n.plans_taken += 1
+                self._refused_ref = None
+                self.get_logger().info(
+                    f"plan taken: {prepared.reference.t.size if prepared.reference else 0} samples, "
+                    f"{prepared.reference.duration if prepared.reference else 0:.2f} s"
+                )
+            else:
+                ctrl.apply(prepared)
+            self._apply_rate(prepared.config)
+        except ControllerError as err:
+            self.get_logger().warning(str(err))
 
     def _apply_rate(self, config: ControllerConfig) -> None:
         if abs(config.dt - self._timer_period) > 1e-12:
@@ -534,29 +519,11 @@ class ControllerNode(Node):
         self._publish(self._pub_ref, point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
         self._publish_estimate(t)
         self._n.last_error = out.zmp_error
-        self._watch_step(obs, out, t)
+        req = self._step_watch.update(self.ctrl, obs.base_linear_velocity, out, t)  # after the command is out
+        if req is not None:
+            self._publish(self._pub_step, point_stamped(t, (float(req.displacement[0]), float(req.displacement[1]), 0.0)))
+            self.get_logger().warning(request_message(req))
         self._check_state_change()
-
-    def _watch_step(self, obs: Observation, out: Any, t: float) -> None:
-        """After the tick (its command is out): the step monitor; a request goes to the planner."""
-        mon = self._step_monitor
-        p = out.trunk_position_estimate
-        if not mon.config.enabled or self.ctrl.state != "WALKING" or p is None:
-            self._step_last_p = None
-            return
-        p = np.asarray(p, dtype=float)
-        last, self._step_last_p = self._step_last_p, (t, p)
-        v = trunk_velocity(self.ctrl.config.trunk_state_source, obs.base_linear_velocity, self.ctrl.estimator, p, t, last)
-        if v is None:
-            return
-        grid = self.ctrl.grid
-        if grid is None or out.tick < 0:
-            return
-        req = mon.update(grid, int(out.tick), float(grid.t[min(int(out.tick), grid.size - 1)]), p, v)
-        if req is None:
-            return
-        self._publish(self._pub_step, point_stamped(t, (float(req.displacement[0]), float(req.displacement[1]), 0.0)))
-        self.get_logger().warning(request_message(req))
 
     def _publish_estimate(self, t: float) -> None:
         """The trunk state estimator's pose (and finite-difference twist) as ``/heeltoe_controller/odom``."""

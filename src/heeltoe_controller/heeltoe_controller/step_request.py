@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_controller.step_adjust import StepRequest
+from heeltoe_controller.step_adjust import StepMonitor, StepRequest
 
 
 def trunk_velocity(source: str, odom_velocity: Any, estimator: Any, p: np.ndarray, t: float,
@@ -37,3 +37,30 @@ def request_message(req: StepRequest) -> str:
             f"({req.xi_error_touchdown[0]:+.3f}, {req.xi_error_touchdown[1]:+.3f}) m at the touchdown at "
             f"{req.touchdown_time:.3f} s is beyond the plan: step request "
             f"({req.displacement[0]:+.3f}, {req.displacement[1]:+.3f}) m")
+
+
+class StepWatch:
+    """The step monitor after each tick (its command is out): WALKING, with a trunk position
+    estimate and a reference grid, the monitor's answer; else None (and no finite difference
+    across the gap)."""
+
+    def __init__(self, monitor: StepMonitor) -> None:
+        self.monitor = monitor
+        self.last_p: tuple[float, np.ndarray] | None = None  # (t, p): finite-difference velocity
+
+    def update(self, ctrl: Any, odom_velocity: Any, out: Any, t: float) -> StepRequest | None:
+        """``ctrl``: the :class:`PreviewController` after the tick, ``out`` its output at ``t`` [s]."""
+        mon = self.monitor
+        p = out.trunk_position_estimate
+        if not mon.config.enabled or ctrl.state != "WALKING" or p is None:
+            self.last_p = None
+            return None
+        p = np.asarray(p, dtype=float)
+        last, self.last_p = self.last_p, (t, p)
+        v = trunk_velocity(ctrl.config.trunk_state_source, odom_velocity, ctrl.estimator, p, t, last)
+        if v is None:
+            return None
+        grid = ctrl.grid
+        if grid is None or out.tick < 0:
+            return None
+        return mon.update(grid, int(out.tick), float(grid.t[min(int(out.tick), grid.size - 1)]), p, v)
