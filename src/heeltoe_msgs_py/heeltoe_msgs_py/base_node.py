@@ -220,6 +220,32 @@ DIAG_ERROR = DiagnosticStatus.ERROR
 
 
 MAX_EXECUTOR_GLITCHES = 100  # consecutive spin errors after which run_node gives up (exit 1)
+SHUTDOWN_WATCHDOG_S = 3.0  # [s] wall: a stop that takes longer is forced (stacks logged first)
+_exit_code = {"code": 0}  # what the shutdown watchdog exits with (run_node's code once known)
+
+
+def _arm_shutdown_watchdog(name: str, timeout: float = SHUTDOWN_WATCHDOG_S) -> None:
+    """Once the node is told to stop: if the process still runs ``timeout`` s later (seen once in
+    a fresh-clone make test: the sim, killed with -9 by walk.py after SIGINT and SIGTERM, 5 s each,
+    with nothing in its log), write every thread's stack to stderr (the node's log) and exit with
+    the node's code.  The teardown (executor shutdown, DDS entities, a thread join, interpreter
+    exit) is then never what decides a walk's outcome; the stacks say where it hung."""
+    import faulthandler
+    import threading
+
+    def fire() -> None:
+        try:
+            sys.stderr.write(f"[{name}] shutdown did not finish within {timeout} s: thread stacks follow, "
+                             f"then a forced exit with code {_exit_code['code']}\n")
+            faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+            sys.stderr.flush()
+            sys.stdout.flush()
+        finally:
+            os._exit(_exit_code["code"])
+
+    timer = threading.Timer(timeout, fire)
+    timer.daemon = True
+    timer.start()
 
 
 def run_node(
@@ -278,6 +304,7 @@ def run_node(
                         raise
                     node.get_logger().warning(f"executor error, event skipped: {err}", throttle_duration_sec=1.0)
         finally:
+            _arm_shutdown_watchdog(node.get_name())
             ex.shutdown(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -297,6 +324,7 @@ def run_node(
 
 
 def _finish(node: Node | None, on_shutdown: Iterable[Callable[[], None]], code: int) -> int:
+    _exit_code["code"] = code  # the shutdown watchdog's code if the teardown below hangs
     for fn in on_shutdown:
         try:
             fn()
