@@ -262,7 +262,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     goal_log: list[list[float]] = []
     goal_pub = None
     param_log: list[list[Any]] = []
-    if cmd_vels and "initial_plan" not in params.get("planner", {}):  # --cmd-vel: stand until the first command
+    # --cmd-vel: stand until the first command; --goal: stand until the plan to the goal (else the
+    # controller may start the fixed walk before the goal arrives, and the goal becomes an update of it)
+    if (cmd_vels or getattr(args, "goal", None) is not None) and "initial_plan" not in params.get("planner", {}):
         params.setdefault("planner", {})["initial_plan"] = False
         eff["planner"]["initial_plan"] = False
     pl = eff["planner"]
