@@ -735,13 +735,15 @@ def versions() -> dict[str, str]:
     return out
 
 
-def analyse(result: WalkResult) -> dict[str, Any]:
-    """Metrics of one recorded walk (empty dict with a reason if there is no bag)."""
+def analyse(result: WalkResult) -> tuple[dict[str, Any], Any]:
+    """Metrics of one recorded walk and its analysis (the report's plots and the GIF reuse it: the
+    bag is read once); ``({}, None)`` if there is no bag."""
     if result.bag is None or not result.bag.exists():
-        return {}
-    from heeltoe_sim.metrics import compute_metrics
+        return {}, None
+    from heeltoe_sim.metrics import analyse_walk
 
-    return compute_metrics(result.bag, result.effective.get("planner"))
+    analysis = analyse_walk(result.bag, result.effective.get("planner"))
+    return analysis.metrics, analysis
 
 
 def parse_cmd_vel(text: str) -> tuple[float, float, float, float]:
@@ -950,13 +952,14 @@ def main(argv: list[str] | None = None) -> int:
 
     summary: dict[str, Any] = {"run_dir": str(run_dir), "domain_id": domain_id, "versions": versions(), "walks": {}}
     metrics: dict[str, dict[str, Any]] = {}
+    analyses: dict[str, Any] = {}
     for name, res in results.items():
         entry: dict[str, Any] = {"ok": res.ok, "reason": res.reason, "wall_s": round(res.wall_s, 3), "sim_s": round(res.sim_s, 4),
                                  "parameters": res.actual, "overrides": res.params, "final_state": res.final_state,
                                  "controller_diagnostics": res.controller_diag,
                                  "exit_codes": res.exit_codes, "bag": str(res.bag) if res.bag else None}
         try:
-            metrics[name] = analyse(res)
+            metrics[name], analyses[name] = analyse(res)
         except Exception as err:  # noqa: BLE001 - a failed analysis must not hide the walk's outcome
             metrics[name] = {"error": repr(err)}
         if res.actual_error or set(res.actual) != set(NODES):
@@ -991,12 +994,13 @@ def main(argv: list[str] | None = None) -> int:
             if not args.no_gif:
                 from heeltoe_sim.render import render_gif
 
-                render_gif(main_bag, run_dir / "walk.gif")
+                main_data = analyses[main_name].data if analyses.get(main_name) is not None else main_bag
+                render_gif(main_data, run_dir / "walk.gif")
             from heeltoe_sim.report import write_report
 
             comps = {k: v for k, v in metrics.items() if k != main_name} or None
             report = write_report(run_dir, metrics.get(main_name, {}), comps, main_bag, summary,
-                                  render=not args.no_gif)
+                                  analysis=analyses.get(main_name), render=not args.no_gif)
             print(f"report: {report}")
         except Exception as err:  # noqa: BLE001
             print(f"report failed: {err!r}", file=sys.stderr)

@@ -28,7 +28,7 @@ def goal_run(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> tuple[
     env["HEELTOE_DOMAIN_ID"] = str(domain_id)
     proc = subprocess.run(
         [sys.executable, str(ROOT / "walk.py"), "--goal", ",".join(str(v) for v in GOAL), "--out", str(out),
-         "--quiet", "--no-gif"],
+         "--quiet", "--no-report"],
         env=env, capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     return proc, (out / "latest").resolve()

@@ -33,7 +33,7 @@ def _walk(out: Path, domain_id: int, *extra: str) -> tuple[subprocess.CompletedP
     env["HEELTOE_DOMAIN_ID"] = str(domain_id)
     proc = subprocess.run(
         [sys.executable, str(ROOT / "walk.py"), "--steps", "4", "--out", str(out), "--quiet", "--no-compare",
-         "--no-gif", "--push", PUSH, *extra],
+         "--no-report", "--push", PUSH, *extra],
         env=env, capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     run_dir = (out / "latest").resolve()

@@ -39,7 +39,7 @@ def _walk(
     args = [a for p in params for a in ("--param", p)]
     proc = subprocess.run(
         [sys.executable, str(ROOT / "walk.py"), "--steps", str(STEPS), "--out", str(out), "--quiet",
-         "--no-compare", "--no-gif", *args],
+         "--no-compare", "--no-report", *args],
         env=env, capture_output=True, text=True, timeout=timeout, cwd=ROOT,
     )
     path = (out / "latest").resolve() / "summary.json"

@@ -182,7 +182,7 @@ def _lockstep_walk(out: Path, domain_id: int, *extra: str, prefix: tuple[str, ..
     full_env = dict(os.environ, HEELTOE_DOMAIN_ID=str(domain_id), **(env or {}))
     proc = subprocess.run(
         [*prefix, sys.executable, str(ROOT / "walk.py"), "--steps", str(STEPS), "--out", str(out), "--quiet",
-         "--no-compare", "--no-gif", "--push", DETERMINISM_PUSH, *extra],
+         "--no-compare", "--no-report", "--push", DETERMINISM_PUSH, *extra],
         env=full_env, capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     run_dir = (out / "latest").resolve()
@@ -301,7 +301,7 @@ def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
 )
 def test_other_gaits_walk_too(param: str, tmp_path: Path, domain_id: int) -> None:
     """Gaits besides table 7.1 walk heel-toe too: all steps, no fall, within 5 cm of the planned end point."""
-    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-gif", "--param", param)
+    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-report", "--param", param)
     s = json.loads(((tmp_path / "latest").resolve() / "summary.json").read_text())
     assert proc.returncode == 0, s.get("reason")
     m = s["metrics"]
