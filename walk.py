@@ -365,17 +365,28 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                 time.sleep(0.02)
 
         node = probe.node
+
+        def matched(pub: Any, node_name: str) -> bool:
+            """``pub`` has matched ``node_name``'s subscription: that node's reader is in the graph and
+            the writer counts it besides walk.py's own recorder (which subscribes to every recorded
+            topic; counting readers alone would let a command go out before the node listens)."""
+            mine = int(recorder is not None and any(t.name == pub.topic_name for t in c.RECORDED_TOPICS))
+            return (pub.get_subscription_count() >= 1 + mine
+                    and any(i.node_name == node_name for i in node.get_subscriptions_info_by_topic(pub.topic_name)))
+
         wait_until(lambda: node.count_publishers(c.TOPIC_PLAN_JOINT_TRAJECTORY.name) >= 1, args.ready_timeout, "planner topics")
         if goal is not None:
             from geometry_msgs.msg import PoseStamped
 
             goal_pub = probe.publisher(c.TOPIC_GOAL_POSE, PoseStamped)
-            wait_until(lambda: goal_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /goal_pose")
+            wait_until(lambda: matched(goal_pub, c.NODE_PLANNER), args.ready_timeout, "planner subscribed to /goal_pose")
             gmsg = PoseStamped()
             gmsg.header.frame_id = c.FRAME_ODOM
             gmsg.pose.position.x, gmsg.pose.position.y = goal[0], goal[1]
             gmsg.pose.orientation.z, gmsg.pose.orientation.w = math.sin(0.5 * goal[2]), math.cos(0.5 * goal[2])
             goal_pub.publish(gmsg)
+            if not goal_pub.wait_for_all_acked(timeout=Duration(seconds=args.ready_timeout)):
+                raise WalkFailed(f"the planner did not acknowledge the goal within {args.ready_timeout:.0f} s")
 
             def goal_planned() -> bool:
                 for m in reversed(diag.messages[-20:]):
@@ -394,8 +405,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                    args.ready_timeout, "controller subscribed to /joint_states")
         wait_until(lambda: node.count_publishers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout,
                    "controller /joint_commands")
-        wait_until(lambda: node.count_subscribers(c.TOPIC_JOINT_COMMANDS.name) >= 1, args.ready_timeout,
-                   "sim subscribed to /joint_commands")
+        wait_until(lambda: any(i.node_name == c.NODE_SIM
+                               for i in node.get_subscriptions_info_by_topic(c.TOPIC_JOINT_COMMANDS.name)),
+                   args.ready_timeout, "sim subscribed to /joint_commands")
 
         expected_samples = int(round(duration / float(pl.get("sample_time", 0.005)))) + 1
 
@@ -486,7 +498,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         # the pushes, up front: each stamped with its sim time, which the sim schedules it for
         # (tick-exact, whatever the wall clock does); after the reset, which drops pending pushes
         if pushes:
-            wait_until(lambda: push_pub.get_subscription_count() >= 1, args.ready_timeout, "sim subscribed to /heeltoe_sim/push")
+            wait_until(lambda: matched(push_pub, c.NODE_SIM), args.ready_timeout, "sim subscribed to /heeltoe_sim/push")
             for tp, fx, fy in pushes:
                 push_pub.publish(arrays_to_wrench(tp, [fx, fy, 0.0], [0.0, 0.0, 0.0], c.FRAME_BASE))
                 if not args.quiet:
@@ -498,7 +510,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             from geometry_msgs.msg import PoseStamped
 
             goal_pub = probe.publisher(c.TOPIC_GOAL_POSE, PoseStamped)
-            wait_until(lambda: goal_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /goal_pose")
+            wait_until(lambda: matched(goal_pub, c.NODE_PLANNER), args.ready_timeout, "planner subscribed to /goal_pose")
         if (param_ats or goal_ats or goal is not None) and not cmd_vels:
             from nav_msgs.msg import Odometry
 
@@ -507,7 +519,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             from geometry_msgs.msg import TwistStamped
 
             cmd_pub = probe.publisher(c.TOPIC_CMD_VEL, TwistStamped)
-            wait_until(lambda: cmd_pub.get_subscription_count() >= 1, args.ready_timeout, "planner subscribed to /cmd_vel")
+            wait_until(lambda: matched(cmd_pub, c.NODE_PLANNER), args.ready_timeout, "planner subscribed to /cmd_vel")
             from nav_msgs.msg import Odometry
 
             odom = probe.collect(c.TOPIC_ODOM, Odometry)

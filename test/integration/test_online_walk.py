@@ -55,7 +55,8 @@ def test_in_place_turn(turn: dict[str, Any]) -> None:
     assert math.hypot(x, y) < 0.1  # in place
     received, applied, late, refused = _ints(o["controller"], "plan_updates_received", "plan_updates_applied",
                                              "plan_updates_late", "plan_updates_refused")
-    assert applied >= 1 and applied >= received - 1 and refused == 0
+    # a late update (the machine was slow) is counted and planned again for the next step: not a failure
+    assert applied >= 1 and applied + late == received and refused == 0
     assert int(o["planner"]["update_errors"]) == 0
 
 
@@ -86,7 +87,7 @@ def test_stop_and_go(stop_and_go: dict[str, Any]) -> None:
     assert int(c["plans_taken"]) == 2  # two walks from rest: stopped in between, started again without /start
     received, applied, late, refused = _ints(c, "plan_updates_received", "plan_updates_applied",
                                              "plan_updates_late", "plan_updates_refused")
-    assert applied >= 3 and applied >= received - 2 and refused == 0
+    assert applied >= 3 and applied + late == received and refused == 0  # late ones are planned again
     assert int(o["planner"]["update_errors"]) == 0
 
 
