@@ -181,6 +181,7 @@ class WalkResult:
     actual: dict[str, dict[str, Any]] = field(default_factory=dict)  # read back from the running nodes
     actual_error: str = ""  # why a node's parameters could not be read back
     online: dict[str, Any] = field(default_factory=dict)  # --cmd-vel: the commands, final pose, updates
+    phases: dict[str, float] = field(default_factory=dict)  # wall seconds of each phase of the run
 
 
 class Progress:
@@ -313,6 +314,15 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     commands = probe.collect(c.TOPIC_JOINT_COMMANDS, JointState)
     pushes = sorted(args.push or [])
     t_wall0 = time.monotonic()
+    phases: dict[str, float] = {}
+    phase_t = [t_wall0]
+
+    def phase(name: str) -> None:
+        """End the phase ``name`` (summary.json's ``phases_s``: where a run's wall time goes)."""
+        now = time.monotonic()
+        phases[name] = round(now - phase_t[0], 3)
+        phase_t[0] = now
+
     state = "?"
     sim_t = 0.0
     ok, reason = False, ""
@@ -344,6 +354,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             exe, node_name, yaml_path = NODES[key]
             group.start(exe, name=node_name, params=params.get(key, {}), params_files=[yaml_path],
                         extra_args=relay_args if key == "controller" else (), prefix=prefixes.get(key, "").split())
+        phase("start_processes")
         progress = Progress(
             label, duration, n_steps, float(pl.get("start_time", 0.7)), float(pl.get("step_time", 1.0)), args.quiet
         )
@@ -435,12 +446,14 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             return 0.0 if m is None else m.clock.sec + 1e-9 * m.clock.nanosec
 
         wait_until(controller_ready, args.ready_timeout, "controller received the plan")
+        phase("nodes_ready")  # imports, discovery, the plan, the controller's gains, lockstep
         # what each node runs with, from the node itself (its defaults, the yaml, the overrides)
         for key, (_, node_name, _) in NODES.items():
             try:
                 actual[key] = probe.all_parameters(node_name, timeout=args.ready_timeout)
             except Exception as err:  # noqa: BLE001 - recorded in the summary; the walk goes on
                 actual_error = f"{actual_error}; {node_name}: {err}" if actual_error else f"{node_name}: {err}"
+        phase("read_parameters")
 
         mark: list[int] = []  # len(diag.messages) when the controller's first command was seen
 
@@ -495,6 +508,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
             return any((v := dg.diag_values(m, c.NODE_CONTROLLER)) and time_resets(v) > resets_before
                        for m in diag.messages[-30:])
         wait_until(new_episode_diag, args.ready_timeout, "controller diagnostics of the new episode")
+        phase("reset")
         # the pushes, up front: each stamped with its sim time, which the sim schedules it for
         # (tick-exact, whatever the wall clock does); after the reset, which drops pending pushes
         if pushes:
@@ -660,7 +674,9 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
         if not args.quiet:
             print()
     finally:
+        phase("walk")  # (or up to the failure)
         codes = group.stop_all(timeout=NODE_STOP_TIMEOUT_S)
+        phase("stop_nodes")
         if recorder is not None:
             # the nodes are gone: let the probe's executor deliver what is still queued (it lags
             # behind on a loaded machine), then close the bag
@@ -674,6 +690,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
                     break
                 time.sleep(0.05)
             recorder.stop()
+            phase("close_bag")
         for sub in (clock, diag, zmp_meas, zmp_ref, commands, *([odom] if odom is not None else [])):
             probe.node.destroy_subscription(sub.subscription)
         probe.node.destroy_publisher(push_pub)
@@ -700,7 +717,7 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     if ok and bad_exit:
         ok, reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
     return WalkResult(label, ok, reason, run_dir, bag_path, time.monotonic() - t_wall0, sim_t, params, state,
-                      ctrl_vals, codes, eff, actual, actual_error, online)
+                      ctrl_vals, codes, eff, actual, actual_error, online, phases)
 
 
 def path_tracking(online: dict[str, Any], t_end: float) -> dict[str, Any]:
@@ -970,10 +987,13 @@ def main(argv: list[str] | None = None) -> int:
                                  "parameters": res.actual, "overrides": res.params, "final_state": res.final_state,
                                  "controller_diagnostics": res.controller_diag,
                                  "exit_codes": res.exit_codes, "bag": str(res.bag) if res.bag else None}
+        t_analysis = time.monotonic()
         try:
             metrics[name], analyses[name] = analyse(res)
         except Exception as err:  # noqa: BLE001 - a failed analysis must not hide the walk's outcome
             metrics[name] = {"error": repr(err)}
+        res.phases["analyse_bag"] = round(time.monotonic() - t_analysis, 3)
+        entry["phases_s"] = res.phases
         if res.actual_error or set(res.actual) != set(NODES):
             entry["parameters_error"] = res.actual_error or "the walk ended before the nodes' parameters were read back"
         entry["metrics"] = metrics[name]
@@ -1002,6 +1022,7 @@ def main(argv: list[str] | None = None) -> int:
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if record and not args.no_report and main_name in results and (main_bag := results[main_name].bag) \
             and main_bag.exists():
+        t_report = time.monotonic()
         try:
             if not args.no_gif:
                 from heeltoe_sim.render import render_gif
@@ -1014,6 +1035,8 @@ def main(argv: list[str] | None = None) -> int:
             report = write_report(run_dir, metrics.get(main_name, {}), comps, main_bag, summary,
                                   analysis=analyses.get(main_name), render=not args.no_gif)
             print(f"report: {report}")
+            if not args.quiet:
+                print(f"[report] GIF and report.html written in {time.monotonic() - t_report:.1f} s")
         except Exception as err:  # noqa: BLE001
             print(f"report failed: {err!r}", file=sys.stderr)
     print(f"run: {run_dir}")
