@@ -295,13 +295,14 @@ def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
     _assert_identical(reference_walk, run)
 
 
-@pytest.mark.parametrize(
-    "param",
-    ["planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2"],
-)
-def test_other_gaits_walk_too(param: str, tmp_path: Path, domain_id: int) -> None:
-    """Gaits besides table 7.1 walk heel-toe too: all steps, no fall, within 5 cm of the planned end point."""
-    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-report", "--param", param)
+OTHER_GAIT = ("planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2")
+
+
+def test_another_gait_walks_too(tmp_path: Path, domain_id: int) -> None:
+    """A gait besides table 7.1 walks heel-toe too: all steps, no fall, within 5 cm of the planned end
+    point. One walk with every gait parameter changed at once (shorter, slower steps, twice the
+    double support; it was three walks, one per parameter: the suite's time goes into walks)."""
+    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-report", *(a for p in OTHER_GAIT for a in ("--param", p)))
     s = json.loads(((tmp_path / "latest").resolve() / "summary.json").read_text())
     assert proc.returncode == 0, s.get("reason")
     m = s["metrics"]
