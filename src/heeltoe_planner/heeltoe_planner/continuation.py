@@ -41,17 +41,42 @@ import numpy as np
 
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_planner.commands import goal_footsteps, rest_footsteps, velocity_footsteps
 from heeltoe_planner.gait import LEFT, RIGHT, Footstep
+from heeltoe_planner.inverse_kinematics import AnalyticLegIK, IKError, make_ik
+from heeltoe_planner.kinematics import RobotKinematics
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import (
     MAX_FOOT_PITCH,
     TRUNK_THREE_MASS,
     TRUNK_WHOLE_BODY,
+    WHOLE_BODY_ITERATIONS,
     WHOLE_BODY_SENSITIVITY,
     Plan,
+    _joint_velocities,
 )
 from heeltoe_planner.plan_summary import summary_head
+from heeltoe_planner.support_polygon import signed_distances
 from heeltoe_planner.swing import SWING_HEIGHT
+from heeltoe_planner.three_mass import (
+    PointMass,
+    TrunkSolution,
+    first_difference,
+    multi_mass_zmp,
+    second_difference,
+    solve_trunk_continued,
+)
+from heeltoe_planner.turning import (
+    _ik_yawed,
+    footstep_gait,
+    footstep_trajectories,
+    footstep_zmp,
+    mark_flat_ds,
+    relative_twist,
+    rolling_transitions,
+    sole_targets,
+    yaw_quaternions,
+)
 
 TIMELINE_FIELDS = ("step_time", "double_support_ratio", "start_time", "sample_time", "trunk_height", "heel_toe")
 
@@ -110,62 +135,10 @@ def continue_plan(
     passes of the continued whole-body correction (default: 3 if the old plan's trunk is
     ``whole_body``, else 0).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError`
     naming the value and the limit."""
-    from heeltoe_planner.inverse_kinematics import IKError, make_ik
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.plan import WHOLE_BODY_ITERATIONS, _joint_velocities
-    from heeltoe_planner.support_polygon import signed_distances
-    from heeltoe_planner.three_mass import (
-        PointMass,
-        TrunkSolution,
-        first_difference,
-        multi_mass_zmp,
-        second_difference,
-        solve_trunk_continued,
-    )
-    from heeltoe_planner.turning import (
-        _ik_yawed,
-        footstep_gait,
-        footstep_trajectories,
-        footstep_zmp,
-        mark_flat_ds,
-        relative_twist,
-        rolling_transitions,
-        sole_targets,
-        yaw_quaternions,
-    )
 
     tic = time.perf_counter()
-    if not isinstance(old, Plan):
-        raise PlanningError(f"old must be a Plan, got {type(old).__name__}")
-    params = old.params if params is None else params
-    if not isinstance(params, WalkParams):
-        raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
-    for name in TIMELINE_FIELDS:
-        if getattr(params, name) != getattr(old.params, name):
-            raise PlanningError(
-                f"{name} = {getattr(params, name)} differs from the committed plan's {getattr(old.params, name)}: "
-                "a continuation keeps the timeline (it takes effect with a new walk)"
-            )
+    params, steps, t_s, T_b, done = _checked_continuation(old, splice_step, steps, params, bump_time)
     robot = old.robot
-    steps = list(steps)
-    if not steps:
-        raise PlanningError("a continuation needs at least one new footstep (the closing step included)")
-    bounds = dict(splice_times(old))
-    if splice_step not in bounds:
-        raise PlanningError(
-            f"splice_step = {splice_step}: the committed plan can be continued at the start of DS_k for k in "
-            f"{sorted(bounds)} (not its closing step)"
-        )
-    t_s = bounds[splice_step]
-    T_b = float(params.step_time if bump_time is None else bump_time)
-    if not (math.isfinite(T_b) and 0.0 < T_b):
-        raise PlanningError(f"bump_time = {T_b} s must be > 0")
-    done = committed_footsteps(old)[:splice_step]
-    if steps[0].side == done[-1].side:
-        raise InfeasibleGaitError(
-            f"the first new footstep is the {steps[0].side} foot, which took the committed step {splice_step} "
-            "(the feet must alternate)"
-        )
     start = dict(old.gait.phases[0].feet)
     stages: dict[str, float] = {}
     lap_t = [time.perf_counter()]
@@ -191,21 +164,12 @@ def continue_plan(
     for side, f in feet.items():
         pos, _, acc = f.point(0.0, robot.ankle_height)
         masses[side] = PointMass(robot.leg_mass, pos, acc)
-    last = gait.phases[-1].feet
-    end_xy = (0.5 * (last[LEFT].x + last[RIGHT].x), 0.5 * (last[LEFT].y + last[RIGHT].y))
     n = t.size
-    h = params.trunk_height
     old3m = _old_three_mass(old)
-    i0 = s - 1  # the sub-grid of the continued BVP starts one sample before the splice
-    sub = slice(i0, None)
-    sub_masses = [PointMass(m.mass, m.pos[sub], m.acc[sub]) for m in (masses[LEFT], masses[RIGHT])]
     lap("zmp_feet")
-    tr = solve_trunk_continued(
-        t[sub], zmp_ref[sub], sub_masses, robot.trunk_mass, h, tuple(old3m[i0, :2]), tuple(old3m[s, :2]), end_xy,
-        zmp_splice=tuple(old.zmp[s]), bump_time=T_b, end_time=params.end_time,
-    )
-    pos3 = np.vstack([old3m[:i0], tr.pos])
-    pos3[:, 2] = h
+    tr = _continued_trunk(old, old3m, gait, t, s, zmp_ref, masses, params, T_b)
+    pos3 = np.vstack([old3m[: s - 1], tr.pos])
+    pos3[:, 2] = params.trunk_height
     zmp = np.vstack([old.zmp[:s], tr.zmp[1:]])
     zmp_interp = np.vstack([np.asarray(old.zmp_interpolated)[:s], zmp_ref[s:]])
     base_yaw = 0.5 * (feet[LEFT].yaw + feet[RIGHT].yaw)
@@ -224,56 +188,15 @@ def continue_plan(
     base = pos3.copy()
     wb_history: list[float] = []
     if whole_body_iterations > 0:
-        from heeltoe_planner.inverse_kinematics import AnalyticLegIK
-
-        d_old = np.asarray(old.trunk_pos) - old3m  # the committed whole-body correction
-        m = min(n, d_old.shape[0])
-        d_ext = np.vstack([d_old[:m], np.repeat(d_old[m - 1 : m], n - m, axis=0)])
-        # ... blended into the committed plan's final (standing) correction over the new plan's
-        # last step and end phase: the static offset of the stand pose the new plan ends in too
-        w = _smooth((t - (t[-1] - params.end_time - params.step_time)) / (params.end_time + params.step_time))
-        d_ext = (1.0 - w)[:, None] * d_ext + w[:, None] * d_old[-1][None, :]
-        base = pos3 + d_ext
-        base[: s + 2] = np.asarray(old.trunk_pos)[: s + 2]  # exactly the committed samples
-        sat = AnalyticLegIK(robot, saturate=True)
-        w0 = max(0, i0 - 2)  # whole-body ZMP from two samples earlier: central differences at t_{s-1}
-        tw = t[w0:]
-        quat_w = yaw_quaternions(base_yaw[w0:])
-        z_c = None
-        feet_w = {k_: _slice_foot(f, w0) for k_, f in feet.items()}
-        rotations: dict[str, np.ndarray] = {}
-        for it in range(int(whole_body_iterations) + 1):
-            qw = _ik_yawed(sat, feet_w, base[w0:], base_yaw[w0:], rotations)
-            if z_c is None:
-                z_c = float(kin.com(base[i0], quat_w[i0 - w0], qw[i0 - w0])[2])
-            wb = kin.whole_body_zmp(tw, base[w0:], quat_w, qw)[i0 - w0 :]
-            e = wb - zmp[i0:]
-            wb_history.append(float(np.sqrt(np.mean(np.sum(e[2:] * e[2:], axis=1)))))
-            if it == int(whole_body_iterations):
-                break
-            rhs = -e / WHOLE_BODY_SENSITIVITY
-            rhs[:2] = 0.0  # the committed samples are not corrected again
-            delta = solve_trunk_continued(
-                t[sub], rhs, (), 1.0, z_c, (0.0, 0.0), (0.0, 0.0), tuple(rhs[-1]), bump_time=T_b
-            ).pos[:, :2]
-            base[i0:, :2] += delta
+        base, wb_history = _continued_whole_body(
+            old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(whole_body_iterations), T_b
+        )
     lap("whole_body_correction")
     vel = np.column_stack([first_difference(t, base[:, :2]), np.zeros(n)])
     acc = np.column_stack([second_difference(t, base[:, :2]), np.zeros(n)])
     # IK and joint velocities after the splice; the committed samples up to t_s are copied
     j0 = s + 1
-    q = np.zeros((n, 12))
-    dq = np.zeros((n, 12))
-    q[:j0], dq[:j0] = np.asarray(old.q)[:j0], np.asarray(old.dq)[:j0]
-    for j, side in enumerate(SIDES):
-        f = _slice_foot(feet[side], j0)
-        R, p_rel = sole_targets(f, base[j0:], base_yaw[j0:])
-        try:
-            q[j0:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
-        except IKError as err:
-            raise InfeasibleGaitError(f"inverse kinematics (6.4) fails for the {side} leg of the continuation: {err}") from err
-        twist = relative_twist(f, base[j0:], vel[j0:], base_yaw[j0:], base_yaw_rate[j0:])
-        dq[j0:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[j0:, 6 * j : 6 * j + 6], twist)
+    q, dq = _continued_joints(old, j0, feet, base, vel, base_yaw, base_yaw_rate, kin, ik_solver)
     lap("ik_joint_velocities")
     quat = yaw_quaternions(base_yaw)
     quat[:j0] = np.asarray(old.trunk_quat)[:j0]
@@ -325,6 +248,132 @@ def continue_plan(
     )
 
 
+def _checked_continuation(
+    old: Plan, splice_step: int, steps: Sequence[Footstep], params: WalkParams | None, bump_time: float | None,
+) -> tuple[WalkParams, list[Footstep], float, float, list[Footstep]]:
+    """:func:`continue_plan`'s input checks: (params, steps, splice time t_s [s], bump time T_b [s],
+    the committed footsteps 1..k); raises naming the value and the limit."""
+    if not isinstance(old, Plan):
+        raise PlanningError(f"old must be a Plan, got {type(old).__name__}")
+    params = old.params if params is None else params
+    if not isinstance(params, WalkParams):
+        raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
+    for name in TIMELINE_FIELDS:
+        if getattr(params, name) != getattr(old.params, name):
+            raise PlanningError(
+                f"{name} = {getattr(params, name)} differs from the committed plan's {getattr(old.params, name)}: "
+                "a continuation keeps the timeline (it takes effect with a new walk)"
+            )
+    steps = list(steps)
+    if not steps:
+        raise PlanningError("a continuation needs at least one new footstep (the closing step included)")
+    bounds = dict(splice_times(old))
+    if splice_step not in bounds:
+        raise PlanningError(
+            f"splice_step = {splice_step}: the committed plan can be continued at the start of DS_k for k in "
+            f"{sorted(bounds)} (not its closing step)"
+        )
+    t_s = bounds[splice_step]
+    T_b = float(params.step_time if bump_time is None else bump_time)
+    if not (math.isfinite(T_b) and 0.0 < T_b):
+        raise PlanningError(f"bump_time = {T_b} s must be > 0")
+    done = committed_footsteps(old)[:splice_step]
+    if steps[0].side == done[-1].side:
+        raise InfeasibleGaitError(
+            f"the first new footstep is the {steps[0].side} foot, which took the committed step {splice_step} "
+            "(the feet must alternate)"
+        )
+    return params, steps, t_s, T_b, done
+
+
+def _continued_trunk(
+    old: Plan, old3m: np.ndarray, gait: Any, t: np.ndarray, s: int, zmp_ref: np.ndarray, masses: dict[str, Any],
+    params: WalkParams, T_b: float,
+) -> Any:
+    """Step 3 of the module docstring: the BVP (★), eq. (4.3)-(4.7), on the samples from t_{s-1}
+    on with the committed three-mass trunk's x_{s-1}, x_s as initial conditions, ending at rest
+    between the last footsteps (:func:`heeltoe_planner.three_mass.solve_trunk_continued`)."""
+
+    last = gait.phases[-1].feet
+    end_xy = (0.5 * (last[LEFT].x + last[RIGHT].x), 0.5 * (last[LEFT].y + last[RIGHT].y))
+    i0 = s - 1  # the sub-grid of the continued BVP starts one sample before the splice
+    sub = slice(i0, None)
+    sub_masses = [PointMass(m.mass, m.pos[sub], m.acc[sub]) for m in (masses[LEFT], masses[RIGHT])]
+    return solve_trunk_continued(
+        t[sub], zmp_ref[sub], sub_masses, old.robot.trunk_mass, params.trunk_height, tuple(old3m[i0, :2]),
+        tuple(old3m[s, :2]), end_xy, zmp_splice=tuple(old.zmp[s]), bump_time=T_b, end_time=params.end_time,
+    )
+
+
+def _continued_whole_body(
+    old: Plan, pos3: np.ndarray, old3m: np.ndarray, t: np.ndarray, s: int, zmp: np.ndarray, feet: dict[str, Any],
+    base_yaw: np.ndarray, params: WalkParams, kin: Any, iterations: int, T_b: float,
+) -> tuple[np.ndarray, list[float]]:
+    """Step 4 of the module docstring: the whole-body correction continued from t_{s-1} (the
+    cart-table BVP for the trunk shift δ with δ_{s-1} = δ_s = 0, ``iterations`` passes, starting
+    from the committed correction blended into its final one).  Returns the corrected trunk
+    positions and the whole-body ZMP error RMS [m] before each pass and after the last."""
+
+    n = t.size
+    i0 = s - 1
+    d_old = np.asarray(old.trunk_pos) - old3m  # the committed whole-body correction
+    m = min(n, d_old.shape[0])
+    d_ext = np.vstack([d_old[:m], np.repeat(d_old[m - 1 : m], n - m, axis=0)])
+    # ... blended into the committed plan's final (standing) correction over the new plan's
+    # last step and end phase: the static offset of the stand pose the new plan ends in too
+    w = _smooth((t - (t[-1] - params.end_time - params.step_time)) / (params.end_time + params.step_time))
+    d_ext = (1.0 - w)[:, None] * d_ext + w[:, None] * d_old[-1][None, :]
+    base = pos3 + d_ext
+    base[: s + 2] = np.asarray(old.trunk_pos)[: s + 2]  # exactly the committed samples
+    sat = AnalyticLegIK(old.robot, saturate=True)
+    w0 = max(0, i0 - 2)  # whole-body ZMP from two samples earlier: central differences at t_{s-1}
+    tw = t[w0:]
+    quat_w = yaw_quaternions(base_yaw[w0:])
+    z_c = None
+    feet_w = {k_: _slice_foot(f, w0) for k_, f in feet.items()}
+    rotations: dict[str, np.ndarray] = {}
+    history: list[float] = []
+    for it in range(iterations + 1):
+        qw = _ik_yawed(sat, feet_w, base[w0:], base_yaw[w0:], rotations)
+        if z_c is None:
+            z_c = float(kin.com(base[i0], quat_w[i0 - w0], qw[i0 - w0])[2])
+        wb = kin.whole_body_zmp(tw, base[w0:], quat_w, qw)[i0 - w0 :]
+        e = wb - zmp[i0:]
+        history.append(float(np.sqrt(np.mean(np.sum(e[2:] * e[2:], axis=1)))))
+        if it == iterations:
+            break
+        rhs = -e / WHOLE_BODY_SENSITIVITY
+        rhs[:2] = 0.0  # the committed samples are not corrected again
+        delta = solve_trunk_continued(
+            t[i0:], rhs, (), 1.0, z_c, (0.0, 0.0), (0.0, 0.0), tuple(rhs[-1]), bump_time=T_b
+        ).pos[:, :2]
+        base[i0:, :2] += delta
+    return base, history
+
+
+def _continued_joints(
+    old: Plan, j0: int, feet: dict[str, Any], base: np.ndarray, vel: np.ndarray, base_yaw: np.ndarray,
+    base_yaw_rate: np.ndarray, kin: Any, ik_solver: Any,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Step 5: joint angles by IK (6.4) and velocities (6.12)-(6.13) for the samples from ``j0``
+    on; the committed samples before ``j0`` are copied."""
+
+    n = base.shape[0]
+    q = np.zeros((n, 12))
+    dq = np.zeros((n, 12))
+    q[:j0], dq[:j0] = np.asarray(old.q)[:j0], np.asarray(old.dq)[:j0]
+    for j, side in enumerate(SIDES):
+        f = _slice_foot(feet[side], j0)
+        R, p_rel = sole_targets(f, base[j0:], base_yaw[j0:])
+        try:
+            q[j0:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        except IKError as err:
+            raise InfeasibleGaitError(f"inverse kinematics (6.4) fails for the {side} leg of the continuation: {err}") from err
+        twist = relative_twist(f, base[j0:], vel[j0:], base_yaw[j0:], base_yaw_rate[j0:])
+        dq[j0:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[j0:, 6 * j : 6 * j + 6], twist)
+    return q, dq
+
+
 def _smooth(u: np.ndarray) -> np.ndarray:
     u = np.clip(u, 0.0, 1.0)
     return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
@@ -352,7 +401,6 @@ def continuation_footsteps(
     """The new footsteps after step ``splice_step`` of ``old`` for a velocity command (v_x, v_y,
     ω_z) held for ``n_steps`` steps and then to rest, or for a goal pose (x, y, ψ) in odom
     (:mod:`heeltoe_planner.commands`); a zero command gives the steps to rest."""
-    from heeltoe_planner.commands import goal_footsteps, velocity_footsteps
 
     feet, nxt = feet_after(old, splice_step)
     if (cmd is None) == (goal is None):
@@ -362,8 +410,6 @@ def continuation_footsteps(
     else:
         out = velocity_footsteps(feet, nxt, cmd, params, n_steps, then_rest=True, robot=robot)  # type: ignore[arg-type]
     if not out:  # already at rest with the feet side by side: step in place once to close the walk
-        from heeltoe_planner.commands import rest_footsteps
-
         out = rest_footsteps(feet, nxt, params, alternate=True) or [feet[nxt]]
     return out
 
