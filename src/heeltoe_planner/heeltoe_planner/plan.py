@@ -470,7 +470,7 @@ def make_plan(
     IK's worst miss, checked against the tolerances), whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
     in timing_ms).
     """
-    from heeltoe_planner.inverse_kinematics import IKError, make_ik
+    from heeltoe_planner.inverse_kinematics import make_ik
     from heeltoe_planner.kinematics import RobotKinematics
     from heeltoe_planner.support_polygon import signed_distances
 
@@ -510,37 +510,9 @@ def make_plan(
         base_vel = np.column_stack([first_difference(t, base_pos[:, :2]), np.zeros(n)])
         base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
         t0 = lap("whole_body_correction", t0)
-    q = np.zeros((n, 12))
-    ik_err = {"position": 0.0, "orientation": 0.0}
-    for j, side in enumerate(SIDES):
-        R, p_rel = _sole_targets(feet[side].pose, base_pos)
-        try:
-            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
-        except IKError as err:
-            raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
-        dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel)
-        ik_err["position"] = max(ik_err["position"], float(np.max(dp)))
-        ik_err["orientation"] = max(ik_err["orientation"], float(np.max(dr)))
-        bad = np.flatnonzero((dp > IK_POSITION_TOLERANCE) | (dr > IK_ORIENTATION_TOLERANCE))
-        if bad.size:
-            k = int(bad[0])
-            raise _ik_failure(
-                IKError(
-                    f"sample {k} of {n}: FK(q) misses the {side}sole target by {1e3 * dp[k]:.3f} mm / "
-                    f"{dr[k]:.4f} rad (tolerance {1e3 * IK_POSITION_TOLERANCE:g} mm / {IK_ORIENTATION_TOLERANCE:g} "
-                    f"rad; {bad.size} samples miss)"
-                ),
-                side, t, gait, p_rel, robot, params,
-            )
+    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params)
     t0 = lap("ik", t0)
-
-    dq = np.zeros((n, 12))
-    for j, side in enumerate(SIDES):
-        f = feet[side]
-        twist = np.zeros((n, 6))
-        twist[:, :3] = f.vel[:, :3] - base_vel
-        twist[:, 4] = f.vel[:, 3]
-        dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist)
+    dq = _legs_joint_velocities(kin, feet, q, base_vel)
     t0 = lap("joint_velocities", t0)
 
     mode = "thesis" if params.heel_toe else "hull"
@@ -582,34 +554,65 @@ def make_plan(
     summary["timing_ms"] = dict(stages)
 
     plan = Plan(
-        params=params,
-        robot=robot,
-        gait=gait,
-        zmp_traj=zmp_traj,
-        t=t,
-        zmp=trunk.zmp,
-        zmp_interpolated=zmp_ref,
-        trunk_pos=base_pos,
-        trunk_vel=base_vel,
-        trunk_acc=base_acc,
-        trunk_quat=trunk_quat,
-        sole={s: f.pose for s, f in feet.items()},
-        sole_vel={s: f.vel for s, f in feet.items()},
-        contact={s: f.contact for s, f in feet.items()},
-        q=q,
-        dq=dq,
-        transition=transition,
-        corrected_segments=tuple(getattr(zmp_traj, "corrected_segments", ())),
-        three_mass_zmp=zmp3,
-        feet=feet,
-        trunk=trunk,
-        summary=summary,
-        trunk_pos_three_mass=base_three_mass,
-        whole_body_zmp=wb_zmp,
+        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=trunk.zmp, zmp_interpolated=zmp_ref,
+        trunk_pos=base_pos, trunk_vel=base_vel, trunk_acc=base_acc, trunk_quat=trunk_quat,
+        sole={s: f.pose for s, f in feet.items()}, sole_vel={s: f.vel for s, f in feet.items()},
+        contact={s: f.contact for s, f in feet.items()}, q=q, dq=dq, transition=transition,
+        corrected_segments=tuple(getattr(zmp_traj, "corrected_segments", ())), three_mass_zmp=zmp3, feet=feet,
+        trunk=trunk, summary=summary, trunk_pos_three_mass=base_three_mass, whole_body_zmp=wb_zmp,
         three_mass_zmp_published=zmp3_pub,
     )
     _log.info(plan.summary_line())
     return plan
+
+
+def _legs_ik(
+    ik_solver: Any, kin: Any, feet: Mapping[str, Any], base_pos: np.ndarray, t: np.ndarray, gait: Any,
+    robot: RobotParams, params: WalkParams,
+) -> tuple[np.ndarray, dict[str, float]]:
+    """Joint angles q (n, 12) by the legs' IK (6.4) of the sole targets relative to the trunk,
+    each checked by FK against :data:`IK_POSITION_TOLERANCE` / :data:`IK_ORIENTATION_TOLERANCE`,
+    and the worst miss {"position" [m], "orientation" [rad]}; raises InfeasibleGaitError naming
+    the sample, the leg and the miss."""
+    from heeltoe_planner.inverse_kinematics import IKError
+
+    n = t.size
+    q = np.zeros((n, 12))
+    ik_err = {"position": 0.0, "orientation": 0.0}
+    for j, side in enumerate(SIDES):
+        R, p_rel = _sole_targets(feet[side].pose, base_pos)
+        try:
+            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        except IKError as err:
+            raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
+        dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel)
+        ik_err["position"] = max(ik_err["position"], float(np.max(dp)))
+        ik_err["orientation"] = max(ik_err["orientation"], float(np.max(dr)))
+        bad = np.flatnonzero((dp > IK_POSITION_TOLERANCE) | (dr > IK_ORIENTATION_TOLERANCE))
+        if bad.size:
+            k = int(bad[0])
+            raise _ik_failure(
+                IKError(
+                    f"sample {k} of {n}: FK(q) misses the {side}sole target by {1e3 * dp[k]:.3f} mm / "
+                    f"{dr[k]:.4f} rad (tolerance {1e3 * IK_POSITION_TOLERANCE:g} mm / {IK_ORIENTATION_TOLERANCE:g} "
+                    f"rad; {bad.size} samples miss)"
+                ),
+                side, t, gait, p_rel, robot, params,
+            )
+    return q, ik_err
+
+
+def _legs_joint_velocities(kin: Any, feet: Mapping[str, Any], q: np.ndarray, base_vel: np.ndarray) -> np.ndarray:
+    """Joint velocities (6.12)-(6.13) of both legs from the soles' twist relative to the trunk."""
+    n = q.shape[0]
+    dq = np.zeros((n, 12))
+    for j, side in enumerate(SIDES):
+        f = feet[side]
+        twist = np.zeros((n, 6))
+        twist[:, :3] = f.vel[:, :3] - base_vel
+        twist[:, 4] = f.vel[:, 3]
+        dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist)
+    return dq
 
 
 def check_feasible(
