@@ -216,6 +216,70 @@ class Progress:
             self._last_print = now
 
 
+def effective_parameters(args: argparse.Namespace, params: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Each node's effective parameters (its yaml + the overrides ``params``) with the couplings
+    walk.py keeps consistent; the couplings it sets are added to ``params`` too (what the nodes are
+    started with): the sim's control rate and stand height follow the controller and the planner,
+    the controller starts itself at SETTLE_S of sim time (autostart: no /start request whose
+    wall-clock arrival could make the start tick vary; ``controller.autostart:=false`` calls
+    /heeltoe_controller/start instead), --realtime and --gui, and --cmd-vel / --goal start the
+    planner without a plan (else the controller could start the fixed walk before the command or
+    the goal arrives, and the goal would become an update of it)."""
+    eff = {k: load_yaml_params(NODES[k][2], NODES[k][1]) for k in NODES}
+    for k in NODES:
+        eff[k].update(params.get(k, {}))
+
+    def couple(node: str, name: str, value: Any) -> None:
+        if name not in params.get(node, {}):
+            params.setdefault(node, {})[name] = value
+            eff[node][name] = value
+
+    couple("sim", "control_rate_hz", float(eff["controller"].get("rate_hz", 200.0)))
+    couple("sim", "stand_height", float(eff["planner"].get("trunk_height", 0.55)))
+    couple("controller", "start_delay", SETTLE_S)
+    couple("controller", "autostart", True)
+    if args.realtime:
+        params.setdefault("sim", {})["lockstep"] = False
+        eff["sim"]["lockstep"] = False
+    if args.gui:
+        params.setdefault("sim", {})["gui"] = True
+    if getattr(args, "cmd_vel", None) or getattr(args, "goal", None) is not None:
+        couple("planner", "initial_plan", False)
+    return eff
+
+
+def walk_length(eff: dict[str, dict[str, Any]], goal: tuple[float, float, float] | None) -> tuple[int, float]:
+    """(steps, duration [s]) of the walk the nodes will plan: the planner's ``n_steps``, or with
+    ``goal`` the footsteps to it (``eff["planner"]["n_steps"]`` is then set to their count, for the
+    metrics; the nodes keep theirs).  Raises ValueError with the planner's own reason when it would
+    refuse the goal or the parameters (the node would publish no plan)."""
+    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_planner.params import PlanningError, WalkParams
+    from heeltoe_planner.plan import make_plan
+
+    pl = eff["planner"]
+    try:
+        wp = WalkParams(**{k: v for k, v in pl.items() if k in WalkParams.__dataclass_fields__})
+    except (PlanningError, TypeError) as err:
+        raise ValueError(f"planner refuses the parameters: {err}") from None
+    n_steps = wp.n_steps
+    if goal is not None:  # --goal: the planner plans the footsteps to it (issue #14); count them here
+        from heeltoe_planner.commands import goal_footsteps
+        from heeltoe_planner.gait import RIGHT
+        from heeltoe_planner.turning import stand_feet
+
+        try:
+            n_steps = len(goal_footsteps(stand_feet(wp), RIGHT, goal, wp, robot=load_robot()))
+        except PlanningError as err:
+            raise ValueError(f"planner refuses the goal: {err}") from None
+        pl["n_steps"] = n_steps  # the metrics count the goal's steps (a goal's count may be odd)
+    try:
+        make_plan(wp, load_robot(), whole_body=False)
+    except PlanningError as err:
+        raise ValueError(f"planner refuses the parameters: {err}") from None
+    return n_steps, float(pl.get("start_time", 0.7)) + n_steps * float(pl.get("step_time", 1.0)) + float(pl.get("end_time", 0.8))
+
+
 def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path, label: str,
              params: dict[str, dict[str, Any]], record: bool) -> WalkResult:
     from diagnostic_msgs.msg import DiagnosticArray
@@ -230,31 +294,8 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     from heeltoe_msgs_py.harness_node import ProcessGroup
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    # effective parameters = yaml defaults + overrides, with the couplings kept consistent
-    eff = {k: load_yaml_params(NODES[k][2], NODES[k][1]) for k in NODES}
-    for k in NODES:
-        eff[k].update(params.get(k, {}))
-    if "control_rate_hz" not in params.get("sim", {}):
-        eff["sim"]["control_rate_hz"] = float(eff["controller"].get("rate_hz", 200.0))
-        params.setdefault("sim", {})["control_rate_hz"] = eff["sim"]["control_rate_hz"]
-    if "stand_height" not in params.get("sim", {}):
-        eff["sim"]["stand_height"] = float(eff["planner"].get("trunk_height", 0.55))
-        params.setdefault("sim", {})["stand_height"] = eff["sim"]["stand_height"]
-    if "start_delay" not in params.get("controller", {}):
-        params.setdefault("controller", {})["start_delay"] = SETTLE_S
-        eff["controller"]["start_delay"] = SETTLE_S
-    # The controller starts itself at the first tick start_delay after the episode's first one
-    # (sim time): no /start request whose wall-clock arrival could make the start tick vary.
-    # (--param controller.autostart:=false: walk.py calls /heeltoe_controller/start instead.)
-    if "autostart" not in params.get("controller", {}):
-        params.setdefault("controller", {})["autostart"] = True
-        eff["controller"]["autostart"] = True
+    eff = effective_parameters(args, params)
     autostart = bool(eff["controller"].get("autostart", False))
-    if args.realtime:
-        params.setdefault("sim", {})["lockstep"] = False
-        eff["sim"]["lockstep"] = False
-    if args.gui:
-        params.setdefault("sim", {})["gui"] = True
     cmd_vels = sorted(getattr(args, "cmd_vel", None) or [])
     param_ats = sorted(getattr(args, "param_at", None) or [], key=lambda pa: pa[0])
     goal_ats = sorted(getattr(args, "goal_at", None) or [])
@@ -263,45 +304,12 @@ def run_walk(args: argparse.Namespace, probe: Any, domain_id: int, run_dir: Path
     goal_log: list[list[float]] = []
     goal_pub = None
     param_log: list[list[Any]] = []
-    # --cmd-vel: stand until the first command; --goal: stand until the plan to the goal (else the
-    # controller may start the fixed walk before the goal arrives, and the goal becomes an update of it)
-    if (cmd_vels or getattr(args, "goal", None) is not None) and "initial_plan" not in params.get("planner", {}):
-        params.setdefault("planner", {})["initial_plan"] = False
-        eff["planner"]["initial_plan"] = False
     pl = eff["planner"]
-    n_steps = int(pl.get("n_steps", 12))
-    n_steps_param = n_steps  # what the nodes run with (a goal's step count may be odd: not a table 7.1 walk)
     goal = getattr(args, "goal", None)
-    if goal is not None:  # --goal: the planner plans the footsteps to it (issue #14); count them here
-        from heeltoe_msgs_py.robot import load_robot as _load_robot
-        from heeltoe_planner.commands import goal_footsteps
-        from heeltoe_planner.gait import RIGHT
-        from heeltoe_planner.params import PlanningError as _PlanningError
-        from heeltoe_planner.params import WalkParams as _WalkParams
-        from heeltoe_planner.turning import stand_feet
-
-        wp = _WalkParams(**{k: v for k, v in pl.items() if k in _WalkParams.__dataclass_fields__})
-        try:
-            n_steps = len(goal_footsteps(stand_feet(wp), RIGHT, goal, wp, robot=_load_robot()))
-        except _PlanningError as err:
-            return WalkResult(label, False, f"planner refuses the goal: {err}", run_dir, None, 0.0, 0.0,
-                              params, "not started", {}, {}, eff)
-        eff["planner"]["n_steps"] = n_steps  # the metrics count the goal's steps (the nodes keep their n_steps)
-    duration = float(pl.get("start_time", 0.7)) + n_steps * float(pl.get("step_time", 1.0)) + float(pl.get("end_time", 0.8))
-
-    # Refuse an infeasible parameter set up front, with the planner's own reason (the node would
-    # refuse it too and publish no plan).
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.params import PlanningError, WalkParams
-    from heeltoe_planner.plan import make_plan
-
-    fields = set(WalkParams.__dataclass_fields__)
     try:
-        make_plan(WalkParams(**{**{k: v for k, v in pl.items() if k in fields}, "n_steps": n_steps_param}), load_robot(),
-                  whole_body=False)
-    except PlanningError as err:
-        return WalkResult(label, False, f"planner refuses the parameters: {err}", run_dir, None, 0.0, 0.0,
-                          params, "not started", {}, {}, eff)
+        n_steps, duration = walk_length(eff, goal)
+    except ValueError as err:
+        return WalkResult(label, False, str(err), run_dir, None, 0.0, 0.0, params, "not started", {}, {}, eff)
 
     group = ProcessGroup(run_dir / "logs", domain_id=domain_id)
     bag_path = run_dir / "walk.mcap" if record else None
