@@ -943,9 +943,13 @@ def main(argv: list[str] | None = None) -> int:
     except OSError:
         pass
 
-    from heeltoe_msgs_py.environment import apply_localhost_env, reserve_domain_id
+    from heeltoe_msgs_py.environment import apply_localhost_env, claim_domain_id, reserve_domain_id
 
-    domain_id = int(os.environ["HEELTOE_DOMAIN_ID"]) if os.environ.get("HEELTOE_DOMAIN_ID") else reserve_domain_id()
+    if os.environ.get("HEELTOE_DOMAIN_ID"):  # chosen by hand (or the test run's own): claimed, not reserved
+        domain_id = int(os.environ["HEELTOE_DOMAIN_ID"])
+        claim_domain_id(domain_id)
+    else:
+        domain_id = reserve_domain_id()
     apply_localhost_env(domain_id=domain_id)
     from heeltoe_msgs_py.harness_node import GraphProbe
     from heeltoe_msgs_py.recorder_node import use_rclpy_decoder

@@ -29,3 +29,20 @@ def test_this_test_run_holds_its_domain(domain_id: int) -> None:
     # another process cannot take the lock on this run's domain while the run lives
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
     assert reserve_domain_id() == domain_id  # this process already holds it
+
+
+def test_a_child_shares_its_runs_domain_and_other_runs_skip_a_claimed_one(domain_id: int) -> None:
+    """walk.py started by this run claims the run's domain (shared lock: it succeeds); a domain
+    held shared -- by a run for its children, or claimed by hand -- is never reserved by another run."""
+    from heeltoe_msgs_py.environment import claim_domain_id
+
+    claim = ("import sys; from heeltoe_msgs_py.environment import claim_domain_id; "
+             f"sys.exit(0 if claim_domain_id({domain_id}) else 1)")
+    assert subprocess.run([sys.executable, "-c", claim]).returncode == 0
+    assert claim_domain_id(domain_id)  # this process holds it already
+    # a second domain held (shared) by this process: another run with the same seed must pick another one
+    seed = 12345
+    mine = reserve_domain_id(seed=seed)
+    other = f"from heeltoe_msgs_py.environment import reserve_domain_id; print(reserve_domain_id(seed={seed}))"
+    out = subprocess.run([sys.executable, "-c", other], capture_output=True, text=True, check=True).stdout
+    assert int(out) not in (mine, domain_id)

@@ -3,7 +3,11 @@
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user already chose a range;
 * a ``ROS_DOMAIN_ID`` per run: :func:`reserve_domain_id` takes an id no other heeltoe run on
   this machine holds (an ``flock`` on ``/tmp/heeltoe-ros-domain-<id>.lock`` for as long as the
-  process lives), so parallel test runs never see each other.
+  process lives), so parallel test runs never see each other;
+* a domain id chosen by hand (``HEELTOE_DOMAIN_ID``: walk.py, the bench) is *claimed* with a
+  shared lock (:func:`claim_domain_id`) for as long as the process lives: a run's own children
+  share its domain, and no other run reserves it meanwhile (a reservation needs the lock alone,
+  then keeps it shared for its children).
 """
 
 from __future__ import annotations
@@ -33,13 +37,31 @@ def reserve_domain_id(seed: int | None = None, lock_dir: str = "/tmp") -> int:
         path = os.path.join(lock_dir, f"heeltoe-ros-domain-{domain}.lock")
         fh = open(path, "a+")  # noqa: SIM115 - held open for the life of the process
         try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # nobody holds or claims it
         except OSError:
             fh.close()
             continue
+        fcntl.flock(fh.fileno(), fcntl.LOCK_SH)  # kept shared: this run's children claim it too
         _held_locks[domain] = fh
         return domain
     raise RuntimeError(f"no free ROS domain id in [{DOMAIN_MIN}, {DOMAIN_MAX}]")
+
+
+def claim_domain_id(domain: int, lock_dir: str = "/tmp") -> bool:
+    """Mark a domain id chosen by hand as in use for the life of this process (a shared lock:
+    :func:`reserve_domain_id` in another run skips it).  False if it could not be claimed at
+    once (another run is reserving it this instant); the domain is used anyway."""
+    domain = int(domain)
+    if domain in _held_locks:
+        return True
+    fh = open(os.path.join(lock_dir, f"heeltoe-ros-domain-{domain}.lock"), "a+")  # noqa: SIM115 - held open
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        return False
+    _held_locks[domain] = fh
+    return True
 
 
 def localhost_env(
