@@ -21,6 +21,17 @@ in odom fixed at touchdown and averaged; the load transfer between slightly inco
 then drags the estimate: table 7.1, 12 steps, ideal sensors, in process: drift 10.8 mm and ZMP
 RMS 32 / 21 mm, against 4.9 mm and 17.5 / 10.6 mm incrementally.)
 
+Ground correction (``GROUND_TIME``): the odometry's z is open loop -- every tick a loaded pivot
+really moves is integrated as base motion: on a soft contact the pivot sinks as the foot loads
+and rises as it unloads, and a level foot's "lower edge" flips between heel and toe as it rocks
+by a few hundredths of a degree.  On MuJoCo's contacts this drifted z by -0.4 mm per step (-4.7 mm
+over table 7.1; PyBullet's stiffer contacts: ~0.1 mm), and the swing heel, placed through the
+estimated trunk, struck late (the heel hovered ~1 mm above the ground at the planned strike).
+So the flat-ground assumption the initialisation already makes (soles on z = 0) is kept up:
+while a loaded foot's sole is level (its x and y axes within ``FLAT_PITCH`` of horizontal in the
+estimated orientation) the F_z-weighted height of the level soles' origins is pulled to 0 with
+the gain ``dt / GROUND_TIME`` (first order, τ = 0.1 s).  x and y stay pure odometry.
+
 Initialisation (first tick of an episode): yaw 0 apart from the IMU's, and the base placed so
 that the midpoint of the two soles is the ``odom`` origin on z = 0 -- the sim's definition of
 ``odom`` at reset (:mod:`heeltoe_sim.backend`), so the estimate and the ground truth start
@@ -40,6 +51,8 @@ from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_msgs_py.types import Observation
 
 INCREMENTAL = True  # position from the per-tick motion of each loaded pivot (else: absolute anchors)
+GROUND_TIME = 0.1  # [s] time constant pulling z so that loaded flat soles sit on z = 0 (None: off)
+FLAT_PITCH = math.radians(2.0)  # [rad] a loaded sole this close to level is "flat" (on the ground)
 FkFn = Callable[[str, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
@@ -177,6 +190,8 @@ class TrunkEstimator:
         self.dt = float(dt)
         self.contact_force = float(contact_force)
         self.alpha = min(1.0, self.dt / self.orientation_time)
+        self.ground_gain = 0.0 if GROUND_TIME is None else min(1.0, self.dt / GROUND_TIME)
+        self._flat = math.sin(FLAT_PITCH)
 
     def reset(self) -> None:
         """Forget the state: the next :meth:`update` initialises (a new episode)."""
@@ -262,6 +277,8 @@ class TrunkEstimator:
         p_old = self._p3
         if den > 0.0:
             self._p3 = (nx / den, ny / den, nz / den)
+            if self.ground_gain > 0.0:
+                self._p3 = self._ground(R, legs, fz)
         self._prev = (R, legs)
         self._set(R)
         t_prev = self.t
@@ -274,6 +291,29 @@ class TrunkEstimator:
         return self.R.copy(), self.p.copy()  # type: ignore[union-attr]
 
     # ---- internals ----------------------------------------------------------------------------
+    def _ground(self, R: M9, legs: list[Leg], fz: tuple[float, float]) -> V3:
+        """``_p3`` with z pulled towards the flat ground: the F_z-weighted height of the loaded,
+        level soles' origins (the sole plane under the ankle) in odom is driven to 0 with the
+        gain ``dt / GROUND_TIME`` (the odometry's z is otherwise open-loop: every tick a loaded
+        pivot moves -- it sinks into a soft contact as it loads and rises as it unloads, or the
+        lower edge of a level foot switches -- is integrated as base motion)."""
+        px, py, pz = self._p3
+        num = den = 0.0
+        for i in range(2):
+            if fz[i] <= self.contact_force:
+                continue
+            Rs, ps = legs[i]
+            # the sole x axis' z in odom, (R Rs)[2, 0], and its y axis' z, (R Rs)[2, 1]
+            sx = R[6] * Rs[0] + R[7] * Rs[3] + R[8] * Rs[6]
+            sy = R[6] * Rs[1] + R[7] * Rs[4] + R[8] * Rs[7]
+            if abs(sx) > self._flat or abs(sy) > self._flat:
+                continue
+            num += fz[i] * (pz + R[6] * ps[0] + R[7] * ps[1] + R[8] * ps[2])
+            den += fz[i]
+        if den <= 0.0:
+            return self._p3
+        return (px, py, pz - self.ground_gain * num / den)
+
     def _set(self, R: M9) -> None:
         """The state as the public numpy attributes ``R`` and ``p``."""
         self._R9 = R
