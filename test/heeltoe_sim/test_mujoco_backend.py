@@ -1,16 +1,20 @@
 """The MuJoCo backend (issue #16), no ROS: the same robot and sensor conventions as PyBullet's
 (standing: the feet carry M g, the ZMP / ankle moments agree with PyBullet's within 1 N m, four
-corner contacts per foot, the trunk stays put), pushes move the trunk, bad engines are refused."""
+corner contacts per foot, the trunk stays put, the contacts sink like Bullet's per-point spring:
+the impedance's closed form), pushes move the trunk, bad engines are refused."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
 
+import heeltoe_sim.mujoco_backend as MB  # noqa: E402
 from heeltoe_msgs_py.robot import GRAVITY, load_robot  # noqa: E402
-from heeltoe_sim.backend import PyBulletBackend, SimError  # noqa: E402
+from heeltoe_sim.backend import CONTACT_STIFFNESS, PyBulletBackend, SimError  # noqa: E402
 from heeltoe_sim.engines import check_engine, make_backend  # noqa: E402
 from heeltoe_sim.mujoco_backend import MuJoCoBackend  # noqa: E402
 
@@ -47,6 +51,40 @@ def test_standing_trunk_stays_put_and_imu_reads_g(standing):
 def test_standing_four_corner_contacts_per_foot(standing):
     for side in ("l_", "r_"):
         assert len(standing[-1].contact_points[side]) == 4
+
+
+def test_contact_impedance_gives_bullets_static_stiffness(robot):
+    """The solimp d of the contact: (1 - d) (ω timeconst dampratio)² = 1 with Bullet's per-point
+    ω = sqrt(k_c / m_c) -- 0.9 at the defaults (ζ = 3.16); an under-damped mapping takes the floor."""
+    with MuJoCoBackend(robot) as sim:
+        m_c = robot.total_mass / 8
+        wtd = math.sqrt(sim.contact_stiffness / m_c) * sim.solref[0] * sim.solref[1]
+        assert sim.solimp[0] == sim.solimp[1] == pytest.approx(1.0 - 1.0 / wtd**2, rel=1e-12)
+        assert sim.solimp[0] == pytest.approx(0.9, abs=1e-3)
+    with MuJoCoBackend(robot, contact_stiffness=1e5, contact_damping=1e3) as soft:  # ζ = 0.5
+        assert soft.solimp[0] == MB.SOLIMP_D_MIN
+
+
+def test_standing_contacts_sink_as_bullets(robot):
+    """Standing, the mean penetration of the 8 corner contacts is the per-point spring's
+    M g / (8 k_c) within 25 % on both engines (MuJoCo 0.083, Bullet 0.108, closed form 0.098 mm;
+    the earlier impedance (0.95, 0.99) sank 0.045 mm)."""
+    import pybullet as p
+
+    closed = robot.total_mass * GRAVITY / (8 * CONTACT_STIFFNESS)
+    with MuJoCoBackend(robot) as sim:
+        sim.reset()
+        for _ in range(STAND_TICKS):
+            sim.step(None)
+        d = sim._data
+        pen_mj = np.mean([-d.contact[i].dist for i in range(d.ncon)])
+    with PyBulletBackend(robot) as sim:
+        sim.reset()
+        for _ in range(STAND_TICKS):
+            sim.step(None)
+        pen_pb = np.mean([-c[8] for c in p.getContactPoints(sim._body, sim._ground, physicsClientId=sim._cid)])
+    assert pen_mj == pytest.approx(closed, rel=0.25), pen_mj
+    assert pen_pb == pytest.approx(closed, rel=0.25), pen_pb
 
 
 def test_ankle_moments_agree_with_pybullet(standing, robot):

@@ -26,7 +26,21 @@ Model
   stability limit).  Why not ``(1/ω, ζ)`` = (3.2 ms, 3.16): b = 631 /s removes a touching
   heel's velocity in ~1.6 ms, a hard impact (F_z spikes to 1300-1900 N, the pivots of the
   trunk estimator jump: it drifted ~1 mm per step in z); with the 4-substep PD servo the
-  in-process walk fell in step 10 (docs/results.md, "MuJoCo").  ``solimp = (0.95, 0.99, 1 mm)``.
+  in-process walk fell in step 10 (docs/results.md, "MuJoCo").
+  Impedance ``solimp = (d, d, 1 mm)``, constant, with ``d = 1 - 1/ζ²`` (0.9 at the defaults):
+  MuJoCo's soft constraint satisfies ``a + d (b v + k r) = (1 - d) a_0``, so standing still
+  (``a = v = 0``) a point of mass ``m_c`` carries ``m_c k d/(1 - d) r``: its static stiffness is
+  ``m_c k d/(1-d) = m_c / ((1-d) (timeconst dampratio)²)`` (``k = d / (d_max timeconst
+  dampratio)²``), which is Bullet's ``k_c = m_c ω²`` for ``1 - d = 1/ζ²`` (whatever
+  ``CONTACT_DAMPRATIO``; the damping ``m_c b d/(1-d)`` is then ``CONTACT_DAMPRATIO`` x Bullet's
+  ``b_c``).  The earlier ``(0.95, 0.99, 1 mm)`` was ~2x stiffer than Bullet at rest and ~10x at
+  1 mm (``d`` rising with depth): standing it sank 0.045 mm (Bullet 0.108, the closed form
+  ``M g / (8 k_c)`` 0.098, MuJoCo now 0.083), and at the end of toe-off the rear toe kept
+  1-20 N (below the 20 N contact threshold) for ~10 ticks, which put the measured ZMP outside
+  the stance foot's polygon (table 7.1 in process, nominal noise: ZMP inside 97.4 %, now
+  99.6 %; the stance F_z's tick-to-tick RMS 44 -> 34 N, Bullet 65 N).  In general ``1 - d =
+  1 / (ω timeconst dampratio)²`` (a clamped timeconst too); below ``SOLIMP_D_MIN`` (an
+  under-damped Bullet mapping, ``ζ <= 1``: no such ``d``) it is ``SOLIMP_D_MIN``.
   Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo takes the
   max of the pair, Bullet the product with the ground's 1.0), torsional =
   ``foot_spinning_friction`` (``condim = 4``), rolling 0; MuJoCo's friction is soft (a slow
@@ -88,7 +102,8 @@ from heeltoe_sim.backend import (
 KP = 3.0e4  # [N m/rad] position-servo stiffness
 KV = KP * SERVO_TIME_CONSTANT  # [N m s/rad] its damping (implicit): k_v / k_p = T_servo
 MJ_SUBSTEPS = 1  # MuJoCo steps per physics step (the PD actuator servo needs 4: a 1 ms step chatters)
-SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+SOLIMP_WIDTH = 0.001  # [m] solimp width (the impedance is constant: d_min = d_max, see "Contact")
+SOLIMP_D_MIN = 0.5  # the contact impedance when Bullet's mapping is not over-damped (zeta <= 1)
 CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
 SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"); False: the PD actuator
 SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
@@ -173,10 +188,15 @@ class MuJoCoBackend:
         bullet_dampratio = self.contact_damping / (2.0 * math.sqrt(self.contact_stiffness * m_c))
         timeconst = math.sqrt(m_c / self.contact_stiffness) * bullet_dampratio / CONTACT_DAMPRATIO
         self.solref = (max(timeconst, 2.0 * self.physics_dt / MJ_SUBSTEPS), CONTACT_DAMPRATIO)
+        # constant impedance d with (1 - d) (ω timeconst dampratio)² = 1: MuJoCo's static stiffness
+        # per point is Bullet's k_c (d = 1 - 1/ζ² unless the timeconst was clamped)
+        wtd = math.sqrt(self.contact_stiffness / m_c) * self.solref[0] * self.solref[1]
+        d = min(0.9999, max(SOLIMP_D_MIN, 1.0 - 1.0 / wtd**2))
+        self.solimp = (d, d, SOLIMP_WIDTH, 0.5, 2.0)
         friction = [r.foot_lateral_friction, r.foot_spinning_friction, r.foot_rolling_friction]
         spec.worldbody.add_geom(
             name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0], friction=friction,
-            solref=list(self.solref), solimp=list(SOLIMP), condim=4,
+            solref=list(self.solref), solimp=list(self.solimp), condim=4,
         )
         for side in SIDES:
             foot = spec.body(f"{side}ankle")
@@ -185,7 +205,7 @@ class MuJoCoBackend:
             for g in foot.geoms:
                 g.friction = friction
                 g.solref = list(self.solref)
-                g.solimp = list(SOLIMP)
+                g.solimp = list(self.solimp)
                 g.condim = 4
         for name in JOINT_NAMES:
             if spec.joint(name) is None:
