@@ -6,9 +6,11 @@ the second engine.  One walk per fixture, shared by its assertions.
   ground truth over the walk within the bounds below (measured with absolute anchors: 2.8 mm at
   the end, 3.0 mm max, orientation RMS 0.06 deg; 12 steps with the incremental odometry: docs/results.md, "Realism");
 * MuJoCo (``physics_engine:=mujoco``) with the same controller configuration (the shipped yaml:
-  estimator, nominal sensor noise): the 4 steps without a fall and the final position within the
-  5 cm criterion; its ZMP error (12 steps: 33.7 / 21.0 mm RMS, docs/results.md, "MuJoCo") is
-  still outside the 20 mm criterion, so the ZMP bound below is a sanity bound.
+  estimator, nominal sensor noise): the 4 steps without a fall, the final position within the
+  5 cm criterion and the ZMP RMS within the 20 mm criterion (4 steps in process: 12.9 / 9.1 mm;
+  12 steps through the nodes 15.4 / 10.1 mm, docs/results.md, "MuJoCo"), and the estimator's
+  height error at the end within 1 mm (the estimator's ground correction: without it the
+  odometry's z drifted -0.4 mm per step on MuJoCo's contacts, -1.4 mm after 4 steps; now 0.07).
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ STEPS = 4
 DRIFT_FINAL_M = 0.01  # [m] estimator position error at the end of the 4-step walk
 DRIFT_MAX_M = 0.015  # [m] at any tick of the walk
 ORIENTATION_RMS_DEG = 0.3
-MUJOCO_ZMP_RMS_MM = 60.0  # a sanity bound only (see the module docstring)
+MUJOCO_ZMP_RMS_MM = 20.0  # the walk criterion
+MUJOCO_DRIFT_Z_M = 1e-3  # [m] |estimator z - true z| at the end of the 4-step MuJoCo walk
 MUJOCO_FINAL_ERROR_M = 0.05  # the walk criterion
 
 
@@ -75,3 +78,5 @@ def test_mujoco_walks_four_steps(tmp_path: Path, domain_id: int) -> None:
     assert m["steps_completed"] == STEPS, m["steps_completed"]
     assert m["final_position_error_m"] <= MUJOCO_FINAL_ERROR_M, m["final_position_error_m"]
     assert max(m["zmp_rms_x_mm"], m["zmp_rms_y_mm"]) <= MUJOCO_ZMP_RMS_MM, (m["zmp_rms_x_mm"], m["zmp_rms_y_mm"])
+    est = m["estimation"]
+    assert est is not None and abs(est["drift_final_xyz_m"][2]) <= MUJOCO_DRIFT_Z_M, est
