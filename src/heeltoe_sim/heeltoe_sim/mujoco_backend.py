@@ -53,8 +53,9 @@ Model
   ``q_ref`` runs along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
   ``Observation.tau`` is the constraint's force.  What differs from Bullet: a MuJoCo equality
   constraint has no force bound, so the URDF effort limits are NOT enforced (table 7.1,
-  in process: peak |τ| 1.09x effort on one tick of a knee, p99 below 0.5x; Bullet's hip servos
-  reach their bound, 1.0x).
+  in process, nominal noise, 2026-12-25: peak |τ| 0.62x effort (right knee), p99 0.41x, no tick
+  over the bound; 1.09x on one knee tick before the contact impedance and the estimator's
+  ground correction; Bullet's hip servos reach their bound, 1.0x).
   ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
   q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, ``k_p = KP`` = 3e4 N m/rad, ``k_v = k_p T_servo``
   (implicit), which needs ``MJ_SUBSTEPS`` = 4 (a 1 ms step chatters) and is ~70x softer than
