@@ -756,7 +756,16 @@ def test_sim_holds_the_last_command_when_the_controller_is_killed(make_rig: Call
     last = sorted(episode_commands(list(rig.commands.messages)), key=lambda m: stamp_ns(m.header.stamp))[-2:]
     t_gone = rig.sim_time()
     rig.wait_sim_time(t_gone + 1.0, timeout=30.0)  # the sim free-runs (real time) on the held command
-    after = [m for m in episode_commands(list(joint_states.messages)) if stamp_ns(m.header.stamp) * 1e-9 > t_gone + 0.5]
+
+    def states_after() -> list[Any]:
+        return [m for m in episode_commands(list(joint_states.messages)) if stamp_ns(m.header.stamp) * 1e-9 > t_gone + 0.5]
+
+    # /joint_states (reliable, deep queue) may trail /clock (best effort, depth 1) in the probe's
+    # executor on a loaded machine: wait for the samples themselves, not for the clock
+    deadline = time.monotonic() + 30.0
+    while not (after := states_after()) and time.monotonic() < deadline:
+        rig.assert_alive()
+        time.sleep(0.05)
     got = list(joint_states.messages)
     assert after, (f"no /joint_states after the controller was gone (t_gone = {t_gone:.3f} s, clock at "
                    f"{rig.sim_time():.3f} s; {len(got)} received, {len(episode_commands(got))} in the episode, "
