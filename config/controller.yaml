@@ -21,6 +21,9 @@ heeltoe_controller:
     force_control_limit: 0.01   # [m]
     swing_foot_feedback: true
     swing_fade_time: 0.4        # [s] (smoothstep fade after touchdown; 0.1 s: 27.4 mm x, 0.2-0.6 s: 21 mm)
+    # push recovery (issue #15, on with step_adjustment): a foot that lands under a trunk tilted by a
+    # push has its rotation faded at most this fast (10 deg/s; the un-pushed walk lands within 0.8 deg)
+    swing_fade_max_rate: 0.1745 # [rad/s]
     zmp_edge_margin: 0.02       # [m] single support: aim the ZMP 2 cm inside the stance heel/toe edges
     touchdown_adaptation: true  # a heel loaded before its planned touchdown lands the rest higher
     # push recovery by stepping (issue #15): ask the planner to move the next footstep when the

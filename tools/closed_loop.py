@@ -75,10 +75,11 @@ def yaml_controller_config() -> ControllerConfig:
 
 def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any] | None = None,
         pushes: list[tuple[float, float, float]] | None = None, backend_hook: Any = None,
-        plan: Any = None, tick_hook: Any = None) -> dict[str, Any]:
+        plan: Any = None, tick_hook: Any = None, post_hook: Any = None) -> dict[str, Any]:
     """``plan``: walk this plan (e.g. a footstep plan of heeltoe_planner.turning) instead of
     make_plan(WalkParams(**plan_kw)); plan_kw then only sets the stand height.  ``tick_hook(ctrl,
-    t)``: called before every tick (e.g. to splice a plan update in, heeltoe_controller.splice).
+    t)``: called before every tick (e.g. to splice a plan update in, heeltoe_controller.splice);
+    ``post_hook(ctrl, obs, out, t)`` after it (its command is out; e.g. the step watch).
     ``_commands`` of the result: (ticks, 13) rows t, commanded joint positions (walking and done)."""
     robot = load_robot()
     params = replace(WalkParams(), **plan_kw) if plan is None else plan.params
@@ -109,6 +110,8 @@ def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any]
             if tick_hook is not None:
                 tick_hook(ctrl, t)
             out = ctrl.update(obs, t)
+            if post_hook is not None:
+                post_hook(ctrl, obs, out, t)
             if ctrl.state == FALLEN:
                 fell_at = t
                 break

@@ -144,6 +144,9 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "force_control_time": (1e-3, 10.0, "s", "foot force difference control: leak time constant of the relative foot height"),
     "force_control_limit": (0.0, 0.05, "m", "foot force difference control: limit of the relative foot height"),
     "swing_fade_time": (1e-3, 2.0, "s", "swing foot feedback: time its correction fades out after touchdown"),
+    "swing_fade_max_rate": (
+        0.0, 10.0, "rad/s", "swing foot feedback: largest mean rate of its rotation fade after touchdown (0: off)"
+    ),
     "zmp_edge_margin": (
         0.0, 0.1, "m", "single support: aim the ZMP at least this far inside the stance heel and toe edges (0: off)"
     ),
@@ -169,6 +172,7 @@ class ControllerConfig:
     zmp_feedback: bool = True
     swing_foot_feedback: bool = False  # swing foot placed in odom from the measured trunk pose
     swing_fade_time: float = 0.1  # [s] that correction fades out after touchdown
+    swing_fade_max_rate: float = 0.0  # [rad/s] ... at most this fast on average for its rotation (0: off)
     zmp_edge_margin: float = 0.0  # [m] single support: aim the ZMP this far inside the heel / toe edges (0: thesis)
     contact_force_threshold: float = 20.0  # [N]
     sensor_timeout: float = 0.05  # [s]
@@ -523,7 +527,7 @@ class PreviewController:
         self.ankle_damping.prepare(
             AnkleDampingConfig(cfg.ankle_damping, cfg.ankle_roll_damping, cfg.ankle_damping_time, thr, dt), contact
         )
-        self.swing_feedback.prepare(SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt), contact)
+        self.swing_feedback.prepare(SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt, cfg.swing_fade_max_rate), contact)
 
     def _reset_aids(self) -> None:
         aids: tuple[WalkAid, ...] = (self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback)

@@ -247,7 +247,7 @@ class ControllerNode(Node):
             self._start_delay = float(self.get_parameter("start_delay").value)
         if names & set(params.STEP_PARAMETERS):
             self._step_monitor.config = params.step_config(self._get, {})
-        tuned = names & set(params.TUNABLE)
+        tuned = names & (set(params.TUNABLE) | set(params.CONFIG_STEP_PARAMETERS))
         if tuned:
             self._config = params.config_from(self._get, {})
             pending = self._conflicting_ref

@@ -42,6 +42,7 @@ FLOAT_FIELDS = (
     "force_control_time",
     "force_control_limit",
     "swing_fade_time",
+    "swing_fade_max_rate",
     "zmp_edge_margin",
     "ankle_damping",
     "ankle_damping_time",
@@ -70,6 +71,7 @@ TUNABLE = (
     "force_control_limit",
     "swing_foot_feedback",
     "swing_fade_time",
+    "swing_fade_max_rate",
     "zmp_edge_margin",
     "ankle_damping",
     "ankle_damping_time",
@@ -77,6 +79,8 @@ TUNABLE = (
     "touchdown_adaptation",
 )
 STEP_PARAMETERS = ("step_adjustment", "step_adjustment_max")
+# step parameters that also change the controller's config (step_adjustment gates swing_fade_max_rate)
+CONFIG_STEP_PARAMETERS = ("step_adjustment",)
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,8 @@ def config_from(get: Callable[[str], Any], changes: Mapping[str, Any]) -> Contro
     values = {name: changes[name] if name in changes else get(name) for name in TUNABLE + ("trunk_state_source",)}
     for name in FLOAT_FIELDS:
         values[name] = _as_float(values[name])
+    if (changes["step_adjustment"] if "step_adjustment" in changes else get("step_adjustment")) is False:
+        values["swing_fade_max_rate"] = 0.0  # part of push recovery (issue #15): off with step_adjustment
     return ControllerConfig(**values)
 
 

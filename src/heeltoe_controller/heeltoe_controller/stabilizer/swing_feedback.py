@@ -17,6 +17,19 @@ against the base-relative target, Δp_i (position) and the small-angle rotation 
 
 so the command stays continuous and has no velocity step at either end of the fade.  (Why the
 tolerance is 0.3 mm and not the grid's 2 mm, and what it did to the walk: docs/experiments.md.)
+
+Rate-limited fade (``max_rate`` ω_f [rad/s], 0: off; issue #15, push recovery): the fade of foot
+i takes
+
+    T_i = max(T, |r_i| / ω_f)
+
+so a large frozen rotation -- a foot that landed under a trunk tilted by a push -- is undone at
+most at ω_f on average instead of within T.  Measured (in process, table 7.1, 4 steps, pushed
+forward at mid SS_2): a 25 N s push tilts the robot ~8 deg forward about the stance toe, the swing
+foot lands under the tilted trunk with r = 8.0 deg, Δp = 62 mm frozen, and the 0.4 s fade snaps
+the robot upright so fast that it tips on backwards over the new stance heel (falls 1.1 s after
+the push); the un-pushed 12-step walk freezes at most 0.8 deg, 7.5 mm, so with ω_f >= 2 deg/s
+T_i = T at every touchdown there (bit-identical).
 """
 
 from __future__ import annotations
@@ -35,12 +48,20 @@ class SwingFeedbackConfig:
     enabled: bool = False
     fade_time: float = 0.1  # T [s]
     dt: float = 0.005  # Δt [s], the control period
+    max_rate: float = 0.0  # ω_f [rad/s] largest mean rate of the rotation fade (0: off, the fade takes T)
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise ValueError(f"swing foot feedback: enabled = {self.enabled!r} must be a bool")
         check_range("swing foot feedback", "fade_time", self.fade_time, 0.0, positive=True)
         check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
+        check_range("swing foot feedback", "max_rate", self.max_rate, 0.0)
+
+    def fade_duration(self, rotation: np.ndarray) -> float:
+        """T_i = max(T, |r_i| / ω_f) [s] of a frozen rotation vector r_i (module docstring); T when off."""
+        if self.max_rate <= 0.0:
+            return self.fade_time
+        return max(self.fade_time, float(np.linalg.norm(rotation)) / self.max_rate)
 
 
 class SwingFootFeedback:
@@ -60,6 +81,7 @@ class SwingFootFeedback:
         self.offset = [np.zeros(3), np.zeros(3)]  # Δp_i in base_link [m]
         self.rotation = [np.zeros(3), np.zeros(3)]  # r_i [rad]
         self.weight = np.zeros(2)  # w_i [-]
+        self.fade = [self.config.fade_time, self.config.fade_time]  # T_i [s] of the running fades
 
     def sole_target(
         self,
@@ -84,11 +106,12 @@ class SwingFootFeedback:
             (_, d01, d02), (d10, _, d12), (d20, d21, _) = dR.tolist()
             self.rotation[i] = 0.5 * np.array([d21 - d12, d02 - d20, d10 - d01])
             self.weight[i] = 1.0
+            self.fade[i] = self.config.fade_duration(self.rotation[i])
             return t_new, R_new
         w = self.weight[i]
         if w <= 0.0:
             return target, R
-        w = max(0.0, w - self.config.dt / self.config.fade_time)
+        w = max(0.0, w - self.config.dt / self.fade[i])
         self.weight[i] = w
         s = w * w * (3.0 - 2.0 * w)  # smoothstep: no velocity step at either end of the fade
         return np.asarray(target) + s * self.offset[i], rotate(s * self.rotation[i], R)
