@@ -12,6 +12,8 @@ the controller (:mod:`heeltoe_controller.splice`) ``--delay`` s of sim time afte
     .venv/bin/python tools/push_recovery_loop.py --push 5.15:250,0 [--off] [--steps 4]
 
 Prints one JSON line: the fall time (or None), the final error, every request and update.
+``step_adjustment`` off (``--off``) also turns ``swing_fade_max_rate`` off, as the controller
+node does.
 """
 
 from __future__ import annotations
@@ -103,8 +105,8 @@ def run(push: tuple[float, float, float] | None, steps: int = 4, enabled: bool =
     out["events"] = log
     out["splices_applied"] = stats.applied
     final_plan = state["plan"]
-    out["final_err_plan_cm"] = out["final_err_cm"]
     out["goal"] = [round(float(v), 4) for v in np.asarray(final_plan.trunk_pos[-1, :2])]
+    out["_commands"] = res["_commands"]
     return out
 
 
@@ -121,7 +123,7 @@ def main(argv: list[str]) -> int:
         fx, fy = (float(v) for v in f.split(","))
         push = (float(tt), fx, fy)
     res = run(push, ns.steps, not ns.off, ns.delay, verbose=True)
-    print(json.dumps(res))
+    print(json.dumps({k: v for k, v in res.items() if not k.startswith("_")}))
     return 0 if res["fell_at"] is None else 1
 
 

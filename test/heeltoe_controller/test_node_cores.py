@@ -54,6 +54,21 @@ def test_config_from_defaults_and_changes() -> None:
         np_.config_from(vals.__getitem__, {"rate_hz": -1.0})
 
 
+def test_step_adjustment_off_turns_the_rate_limited_fade_off() -> None:
+    """swing_fade_max_rate is part of push recovery (issue #15): with step_adjustment false the
+    config is today's (no limit), whatever the parameter says."""
+    vals = _defaults()
+    vals["swing_fade_max_rate"] = 0.1745
+    assert np_.config_from(vals.__getitem__, {}).swing_fade_max_rate == 0.1745
+    assert np_.config_from(vals.__getitem__, {"step_adjustment": False}).swing_fade_max_rate == 0.0
+    vals["step_adjustment"] = False
+    assert np_.config_from(vals.__getitem__, {}).swing_fade_max_rate == 0.0
+    assert np_.config_from(vals.__getitem__, {"step_adjustment": True}).swing_fade_max_rate == 0.1745
+    assert "step_adjustment" in np_.CONFIG_STEP_PARAMETERS
+    with pytest.raises(ControllerConfigError, match=r"swing_fade_max_rate = -1.0 rad/s is outside"):
+        np_.config_from(vals.__getitem__, {"swing_fade_max_rate": -1.0, "step_adjustment": True})
+
+
 def test_step_config() -> None:
     vals = _defaults()
     assert np_.step_config(vals.__getitem__, {}) == StepAdjustConfig(enabled=True, max_adjustment=MAX_ADJUSTMENT)

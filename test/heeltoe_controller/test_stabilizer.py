@@ -186,6 +186,49 @@ def test_swing_feedback_places_the_sole_in_odom_and_fades_its_offset_along_a_smo
     assert off_aid.sole_target(0, 0, target, R, (Rb, pb))[0] is target
 
 
+def test_swing_feedback_fade_is_rate_limited_for_a_large_frozen_rotation():
+    """max_rate ω_f: the fade takes T_i = max(T, |r_i| / ω_f) -- w falls by Δt / T_i per tick --, so
+    a rotation of |r| = 0.1 rad with ω_f = 1.25 rad/s (|r| / ω_f = 16 Δt) fades in 16 ticks instead
+    of T = 4 Δt; a small one (|r| / ω_f < T) in exactly T, bit for bit as without the limit."""
+    T, rate = 4 * DT, 1.25
+    n = 20
+    in_swing = np.zeros((n, 2), dtype=bool)
+    in_swing[0, 0] = True
+    sole_p = np.zeros((n, 2, 3))
+    grid = SimpleNamespace(contact=np.ones((n, 2), dtype=bool), sole_p=sole_p,
+                           sole_R=np.tile(np.eye(3), (n, 2, 1, 1)), zmp=np.zeros((n, 2)))
+    geo = replace(_geometry(), grid=grid, in_swing=in_swing)
+    target, R = np.array([0.0, 0.1, -0.6]), np.eye(3)
+    pb = np.array([0.0, 0.0, 0.6])
+
+    def fade(angle: float, max_rate: float) -> list[np.ndarray]:
+        sf = SwingFootFeedback()
+        sf.prepare(SwingFeedbackConfig(enabled=True, fade_time=T, dt=DT, max_rate=max_rate), geo)
+        Rb = rotate(np.array([0.0, angle, 0.0]), np.eye(3))  # the trunk pitched by `angle`
+        out = [sf.sole_target(0, 0, target, R, (Rb, pb))[0]]
+        assert float(np.linalg.norm(sf.rotation[0])) == pytest.approx(math.sin(angle), rel=1e-9)  # small-angle vector
+        out += [np.asarray(sf.sole_target(0, k, target, R, (Rb, pb))[0]) for k in range(1, n)]
+        return out
+
+    big = fade(math.asin(0.1), rate)  # |r_i| = sin(angle) = 0.1 rad
+    off = big[0] - target
+    ticks = round(0.1 / rate / DT)
+    assert ticks == 16 and 0.1 / rate == pytest.approx(ticks * DT)
+    for k in range(1, ticks + 1):
+        w = max(0.0, 1.0 - k * DT / (0.1 / rate))  # (the loop's w - Δt/T_i each tick, to rounding)
+        np.testing.assert_allclose(big[k], target + w * w * (3 - 2 * w) * off, atol=1e-12)
+    np.testing.assert_allclose(big[ticks], target, atol=1e-15)
+    unlimited = fade(math.asin(0.1), 0.0)
+    np.testing.assert_allclose(unlimited[4], target, atol=1e-15)  # today's: T = 4 ticks
+    assert not np.allclose(big[4], target)
+    small_limited, small_off = fade(0.004, rate), fade(0.004, 0.0)  # |r| / ω_f = 0.64 Δt < T
+    for a, b in zip(small_limited, small_off):
+        assert np.array_equal(a, b)  # bit-identical
+    cfg = SwingFeedbackConfig(enabled=True, fade_time=T, dt=DT, max_rate=rate)
+    assert cfg.fade_duration(np.array([0.0, 0.1, 0.0])) == pytest.approx(0.08)
+    assert cfg.fade_duration(np.zeros(3)) == T and replace(cfg, max_rate=0.0).fade_duration(np.ones(3)) == T
+
+
 # ---- contact tables, configs --------------------------------------------------------------------------
 def test_the_load_share_follows_the_reference_between_the_feet_and_stays_on_a_flat_foot():
     """Left segment x in [0, 0.2] at y = 0, right one a point (an edge) at x = 0.5: a reference on
@@ -204,6 +247,7 @@ def test_the_load_share_follows_the_reference_between_the_feet_and_stays_on_a_fl
         (lambda: ForceDifferenceConfig(time=0.0), r"force difference control: time = 0\.0 is outside \(0\.0"),
         (lambda: AnkleDampingConfig(pitch_damping=-1.0), r"ankle damping: pitch_damping = -1\.0 is outside \[0\.0"),
         (lambda: SwingFeedbackConfig(fade_time=math.nan), r"swing foot feedback: fade_time = nan"),
+        (lambda: SwingFeedbackConfig(max_rate=-0.1), r"swing foot feedback: max_rate = -0\.1 is outside \[0\.0"),
         (lambda: TouchdownConfig(enabled=1), r"touchdown adaptation: enabled = 1 must be a bool"),  # type: ignore[arg-type]
     ],
 )

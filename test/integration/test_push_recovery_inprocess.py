@@ -1,0 +1,47 @@
+"""Push recovery (issue #15) in process: tools/push_recovery_loop.py (the controller's step watch,
+the planner's recovery update and the splice, as the nodes run them; PyBullet, no ROS), 4-step
+table 7.1 walk.  Deterministic (no wall clock): the same run gives the same ticks every time.
+
+* un-pushed, step adjustment on and off give the same joint commands bit for bit and the monitor
+  never asks (the rate-limited swing fade, ``swing_fade_max_rate``, never engages either);
+* a 25 N s forward push at mid single support of step 2 (t = 5.15 s) falls with step adjustment
+  off (today: the 0.4 s swing-correction fade snaps the tilted robot upright into a backward
+  fall over the new stance heel) and is survived with it on, the walk ending at its goal.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+PUSH = (5.15, 250.0, 0.0)  # 25 N s forward for 0.1 s at mid SS_2
+GOAL_TOLERANCE = 0.10  # [m]
+
+
+def _run(push, enabled: bool) -> dict:
+    import push_recovery_loop  # type: ignore[import-not-found]
+
+    return push_recovery_loop.run(push, steps=4, enabled=enabled)
+
+
+def test_the_unpushed_walk_never_asks_and_is_bit_identical() -> None:
+    on, off = _run(None, True), _run(None, False)
+    assert on["fell_at"] is None and off["fell_at"] is None
+    assert on["events"] == [] and on["splices_applied"] == 0
+    assert on["_commands"].shape == off["_commands"].shape
+    assert np.array_equal(on["_commands"], off["_commands"])
+
+
+@pytest.mark.parametrize("enabled", [False, True])
+def test_a_forward_push_falls_without_and_is_survived_with_step_adjustment(enabled: bool) -> None:
+    res = _run(PUSH, enabled)
+    if not enabled:
+        assert res["fell_at"] is not None and res["events"] == []
+        return
+    assert res["fell_at"] is None, res["events"]
+    assert res["final_err_cm"] < 100 * GOAL_TOLERANCE
