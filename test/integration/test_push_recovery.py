@@ -7,6 +7,14 @@ right foot in stance) of the 4-step table 7.1 walk: without step adjustment the 
 right foot) moved outwards, the controller splices it in at DS_2 (t = 2.6 s of plan time), and
 the walk ends at its goal.
 
+A 25 N s push forward (0.31 m/s) at the same instant: without step adjustment the robot falls
+(the quick push map: 18.75 N s survived; in process test_push_recovery_inprocess.py), with it it
+walks on to its goal.  What saves it is not a moved footstep (the monitor's one request, in SS_3,
+is for the walk's closing footstep and is refused) but the rate-limited swing-correction fade
+that comes with step adjustment (``swing_fade_max_rate``): the push tilts the robot ~8 deg
+forward about the stance toe, the swing foot lands under the tilted trunk, and the 0.4 s fade
+used to snap it upright into a backward fall over the new stance heel.
+
 Not timing-bound: the push is tick-exact, the request is sent at ~2.24 s of plan time for a
 splice at 2.6 s (0.36 s of sim time ahead; planning takes ~0.15 s wall and lockstep sim time
 runs at most at the speed the machine gives the controller, so a slower machine slows both).
@@ -25,15 +33,16 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PUSH = "5.15:0,-275"  # base_link axes: 275 N to the right for 0.1 s = 27.5 N s
+PUSH_FORWARD = "5.15:250,0"  # 250 N forward for 0.1 s = 25 N s
 GOAL_TOLERANCE = 0.10  # [m] the acceptance
 
 
-def _walk(out: Path, domain_id: int, *extra: str) -> tuple[subprocess.CompletedProcess[str], dict, Path]:
+def _walk(out: Path, domain_id: int, *extra: str, push: str = PUSH) -> tuple[subprocess.CompletedProcess[str], dict, Path]:
     env = dict(os.environ)
     env["HEELTOE_DOMAIN_ID"] = str(domain_id)
     proc = subprocess.run(
         [sys.executable, str(ROOT / "walk.py"), "--steps", "4", "--out", str(out), "--quiet", "--no-compare",
-         "--no-gif", "--push", PUSH, *extra],
+         "--no-gif", "--push", push, *extra],
         env=env, capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     run_dir = (out / "latest").resolve()
@@ -66,3 +75,10 @@ def test_without_step_adjustment_the_same_push_falls(tmp_path: Path, domain_id: 
     proc, walk, _ = _walk(tmp_path, domain_id, "--no-record", "--param", "controller.step_adjustment:=false")
     assert not walk["ok"] and "fell" in walk["reason"], walk["reason"]
     assert int(walk["controller_diagnostics"]["step_requests"]) == 0
+
+
+def test_a_forward_push_is_survived_with_step_adjustment(tmp_path: Path, domain_id: int) -> None:
+    proc, walk, _ = _walk(tmp_path, domain_id, push=PUSH_FORWARD)
+    assert walk["ok"], f"{walk['reason']}\n{proc.stdout[-2000:]}"
+    assert walk["final_state"] == "DONE"
+    assert walk["metrics"]["final_position_error_m"] < GOAL_TOLERANCE

@@ -527,7 +527,9 @@ class PreviewController:
         self.ankle_damping.prepare(
             AnkleDampingConfig(cfg.ankle_damping, cfg.ankle_roll_damping, cfg.ankle_damping_time, thr, dt), contact
         )
-        self.swing_feedback.prepare(SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt, cfg.swing_fade_max_rate), contact)
+        self.swing_feedback.prepare(
+            SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt, cfg.swing_fade_max_rate), contact
+        )
 
     def _reset_aids(self) -> None:
         aids: tuple[WalkAid, ...] = (self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback)
