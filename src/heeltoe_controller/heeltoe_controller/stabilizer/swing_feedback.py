@@ -57,11 +57,13 @@ class SwingFeedbackConfig:
         check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
         check_range("swing foot feedback", "max_rate", self.max_rate, 0.0)
 
+    def rate_time(self, rotation: np.ndarray) -> float:
+        """|r_i| / ω_f [s] of a frozen rotation vector r_i; 0 when off."""
+        return float(np.linalg.norm(rotation)) / self.max_rate if self.max_rate > 0.0 else 0.0
+
     def fade_duration(self, rotation: np.ndarray) -> float:
-        """T_i = max(T, |r_i| / ω_f) [s] of a frozen rotation vector r_i (module docstring); T when off."""
-        if self.max_rate <= 0.0:
-            return self.fade_time
-        return max(self.fade_time, float(np.linalg.norm(rotation)) / self.max_rate)
+        """T_i = max(T, |r_i| / ω_f) [s] (module docstring); T when off."""
+        return max(self.fade_time, self.rate_time(rotation))
 
 
 class SwingFootFeedback:
@@ -81,7 +83,7 @@ class SwingFootFeedback:
         self.offset = [np.zeros(3), np.zeros(3)]  # Δp_i in base_link [m]
         self.rotation = [np.zeros(3), np.zeros(3)]  # r_i [rad]
         self.weight = np.zeros(2)  # w_i [-]
-        self.fade = [self.config.fade_time, self.config.fade_time]  # T_i [s] of the running fades
+        self.rate_time = [0.0, 0.0]  # |r_i| / ω_f [s] of the running fades (0: the fade takes T)
 
     def sole_target(
         self,
@@ -106,12 +108,15 @@ class SwingFootFeedback:
             (_, d01, d02), (d10, _, d12), (d20, d21, _) = dR.tolist()
             self.rotation[i] = 0.5 * np.array([d21 - d12, d02 - d20, d10 - d01])
             self.weight[i] = 1.0
-            self.fade[i] = self.config.fade_duration(self.rotation[i])
+            self.rate_time[i] = self.config.rate_time(self.rotation[i])
             return t_new, R_new
         w = self.weight[i]
         if w <= 0.0:
             return target, R
-        w = max(0.0, w - self.config.dt / self.fade[i])
+        T = self.config.fade_time
+        if self.rate_time[i] > T:
+            T = self.rate_time[i]  # T_i = max(T, |r_i| / ω_f): T itself (bit for bit) unless the rotation is large
+        w = max(0.0, w - self.config.dt / T)
         self.weight[i] = w
         s = w * w * (3.0 - 2.0 * w)  # smoothstep: no velocity step at either end of the fade
         return np.asarray(target) + s * self.offset[i], rotate(s * self.rotation[i], R)
