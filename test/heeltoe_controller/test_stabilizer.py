@@ -227,6 +227,8 @@ def test_swing_feedback_fade_is_rate_limited_for_a_large_frozen_rotation():
     cfg = SwingFeedbackConfig(enabled=True, fade_time=T, dt=DT, max_rate=rate)
     assert cfg.fade_duration(np.array([0.0, 0.1, 0.0])) == pytest.approx(0.08)
     assert cfg.fade_duration(np.zeros(3)) == T and replace(cfg, max_rate=0.0).fade_duration(np.ones(3)) == T
+    assert cfg.fade_duration(np.array([0.0, 0.0, 0.5])) == T  # yaw does not count, only the tilt
+    assert cfg.fade_duration(np.array([0.06, 0.08, 0.5])) == pytest.approx(0.08)  # |r_xy| = 0.1 rad
 
 
 # ---- contact tables, configs --------------------------------------------------------------------------

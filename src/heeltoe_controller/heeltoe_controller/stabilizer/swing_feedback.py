@@ -21,10 +21,12 @@ tolerance is 0.3 mm and not the grid's 2 mm, and what it did to the walk: docs/e
 Rate-limited fade (``max_rate`` ω_f [rad/s], 0: off; issue #15, push recovery): the fade of foot
 i takes
 
-    T_i = max(T, |r_i| / ω_f)
+    T_i = max(T, |r_i,xy| / ω_f)      (r_i,xy: the tilt part of r_i, its base_link x and y)
 
-so a large frozen rotation -- a foot that landed under a trunk tilted by a push -- is undone at
-most at ω_f on average instead of within T.  Measured (in process, table 7.1, 4 steps, pushed
+so a large frozen tilt -- a foot that landed under a trunk tilted by a push -- is undone at
+most at ω_f on average instead of within T.  The yaw part does not count: a 4 deg yaw
+correction after a 37.5 N s backward push, faded in 0.42 s instead of 0.4 s, tipped that
+(chaotic, near its limit) walk into a fall.  Measured (in process, table 7.1, 4 steps, pushed
 forward at mid SS_2): a 25 N s push tilts the robot ~8 deg forward about the stance toe, the swing
 foot lands under the tilted trunk with r = 8.0 deg, Δp = 62 mm frozen, and the 0.4 s fade snaps
 the robot upright so fast that it tips on backwards over the new stance heel (falls 1.1 s after
@@ -34,6 +36,7 @@ T_i = T at every touchdown there (bit-identical).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,11 +61,14 @@ class SwingFeedbackConfig:
         check_range("swing foot feedback", "max_rate", self.max_rate, 0.0)
 
     def rate_time(self, rotation: np.ndarray) -> float:
-        """|r_i| / ω_f [s] of a frozen rotation vector r_i; 0 when off."""
-        return float(np.linalg.norm(rotation)) / self.max_rate if self.max_rate > 0.0 else 0.0
+        """|r_i,xy| / ω_f [s] of a frozen rotation vector r_i (its tilt part); 0 when off."""
+        if self.max_rate <= 0.0:
+            return 0.0
+        r = np.asarray(rotation, dtype=float)
+        return math.hypot(float(r[0]), float(r[1])) / self.max_rate
 
     def fade_duration(self, rotation: np.ndarray) -> float:
-        """T_i = max(T, |r_i| / ω_f) [s] (module docstring); T when off."""
+        """T_i = max(T, |r_i,xy| / ω_f) [s] (module docstring); T when off."""
         return max(self.fade_time, self.rate_time(rotation))
 
 
