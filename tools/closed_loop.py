@@ -75,7 +75,7 @@ def yaml_controller_config() -> ControllerConfig:
 
 def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any] | None = None,
         pushes: list[tuple[float, float, float]] | None = None, backend_hook: Any = None,
-        plan: Any = None, tick_hook: Any = None, post_hook: Any = None) -> dict[str, Any]:
+        plan: Any = None, tick_hook: Any = None, post_hook: Any = None, tail: float = 0.5) -> dict[str, Any]:
     """``plan``: walk this plan (e.g. a footstep plan of heeltoe_planner.turning) instead of
     make_plan(WalkParams(**plan_kw)); plan_kw then only sets the stand height.  ``tick_hook(ctrl,
     t)``: called before every tick (e.g. to splice a plan update in, heeltoe_controller.splice);
@@ -92,7 +92,7 @@ def run(plan_kw: dict[str, Any], ctrl_kw: dict[str, Any], sim_kw: dict[str, Any]
         backend_hook(backend)
     obs = backend.reset()
     duration = float(plan.t[-1])
-    t_end = SETTLE_S + duration + 0.5
+    t_end = SETTLE_S + duration + tail  # [s] sim time: the walk and this long after it
     rows: list[tuple[float, ...]] = []
     fell_at = None
     pushes = sorted(pushes or [])

@@ -33,7 +33,7 @@ DELAY = 0.05  # [s] sim time from a request to its update being offered (planner
 
 def run(push: tuple[float, float, float] | None, steps: int = 4, enabled: bool = True, delay: float = DELAY,
         ctrl_kw: dict[str, Any] | None = None, verbose: bool = False,
-        max_adjustment: float | None = None) -> dict[str, Any]:
+        max_adjustment: float | None = None, tail: float = 0.5) -> dict[str, Any]:
     import closed_loop  # type: ignore[import-not-found]
 
     from heeltoe_controller.reference import ReferenceTrajectory
@@ -100,7 +100,8 @@ def run(push: tuple[float, float, float] | None, steps: int = 4, enabled: bool =
         state["plan"] = new
         state["pending"] = (t + delay, upd)
 
-    res = closed_loop.run({}, kw, pushes=[push] if push else [], plan=plan, tick_hook=tick_hook, post_hook=post_hook)
+    res = closed_loop.run({}, kw, pushes=[push] if push else [], plan=plan, tick_hook=tick_hook, post_hook=post_hook,
+                          tail=tail)
     out = {k: v for k, v in res.items() if not k.startswith("_")}
     out["events"] = log
     out["splices_applied"] = stats.applied
