@@ -17,10 +17,26 @@ against the base-relative target, Δp_i (position) and the small-angle rotation 
 
 so the command stays continuous and has no velocity step at either end of the fade.  (Why the
 tolerance is 0.3 mm and not the grid's 2 mm, and what it did to the walk: docs/experiments.md.)
+
+Rate-limited fade (``max_rate`` ω_f [rad/s], 0: off; issue #15, push recovery): the fade of foot
+i takes
+
+    T_i = max(T, |r_i,xy| / ω_f)      (r_i,xy: the tilt part of r_i, its base_link x and y)
+
+so a large frozen tilt -- a foot that landed under a trunk tilted by a push -- is undone at
+most at ω_f on average instead of within T.  The yaw part does not count: a 4 deg yaw
+correction after a 37.5 N s backward push, faded in 0.42 s instead of 0.4 s, tipped that
+(chaotic, near its limit) walk into a fall.  Measured (in process, table 7.1, 4 steps, pushed
+forward at mid SS_2): a 25 N s push tilts the robot ~8 deg forward about the stance toe, the swing
+foot lands under the tilted trunk with r = 8.0 deg, Δp = 62 mm frozen, and the 0.4 s fade snaps
+the robot upright so fast that it tips on backwards over the new stance heel (falls 1.1 s after
+the push); the un-pushed 12-step walk freezes at most 0.8 deg, 7.5 mm, so with ω_f >= 2 deg/s
+T_i = T at every touchdown there (bit-identical).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,12 +51,25 @@ class SwingFeedbackConfig:
     enabled: bool = False
     fade_time: float = 0.1  # T [s]
     dt: float = 0.005  # Δt [s], the control period
+    max_rate: float = 0.0  # ω_f [rad/s] largest mean rate of the rotation fade (0: off, the fade takes T)
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise ValueError(f"swing foot feedback: enabled = {self.enabled!r} must be a bool")
         check_range("swing foot feedback", "fade_time", self.fade_time, 0.0, positive=True)
         check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
+        check_range("swing foot feedback", "max_rate", self.max_rate, 0.0)
+
+    def rate_time(self, rotation: np.ndarray) -> float:
+        """|r_i,xy| / ω_f [s] of a frozen rotation vector r_i (its tilt part); 0 when off."""
+        if self.max_rate <= 0.0:
+            return 0.0
+        r = np.asarray(rotation, dtype=float)
+        return math.hypot(float(r[0]), float(r[1])) / self.max_rate
+
+    def fade_duration(self, rotation: np.ndarray) -> float:
+        """T_i = max(T, |r_i,xy| / ω_f) [s] (module docstring); T when off."""
+        return max(self.fade_time, self.rate_time(rotation))
 
 
 class SwingFootFeedback:
@@ -60,6 +89,7 @@ class SwingFootFeedback:
         self.offset = [np.zeros(3), np.zeros(3)]  # Δp_i in base_link [m]
         self.rotation = [np.zeros(3), np.zeros(3)]  # r_i [rad]
         self.weight = np.zeros(2)  # w_i [-]
+        self.rate_time = [0.0, 0.0]  # |r_i| / ω_f [s] of the running fades (0: the fade takes T)
 
     def sole_target(
         self,
@@ -84,11 +114,15 @@ class SwingFootFeedback:
             (_, d01, d02), (d10, _, d12), (d20, d21, _) = dR.tolist()
             self.rotation[i] = 0.5 * np.array([d21 - d12, d02 - d20, d10 - d01])
             self.weight[i] = 1.0
+            self.rate_time[i] = self.config.rate_time(self.rotation[i])
             return t_new, R_new
         w = self.weight[i]
         if w <= 0.0:
             return target, R
-        w = max(0.0, w - self.config.dt / self.config.fade_time)
+        T = self.config.fade_time
+        if self.rate_time[i] > T:
+            T = self.rate_time[i]  # T_i = max(T, |r_i| / ω_f): T itself (bit for bit) unless the rotation is large
+        w = max(0.0, w - self.config.dt / T)
         self.weight[i] = w
         s = w * w * (3.0 - 2.0 * w)  # smoothstep: no velocity step at either end of the fade
         return np.asarray(target) + s * self.offset[i], rotate(s * self.rotation[i], R)
