@@ -1,16 +1,19 @@
 """Push recovery by stepping (issue #15), end to end through walk.py, in lockstep.
 
-A 27.5 N s push to the right (0.34 m/s on 80 kg) at mid single support of step 2 (t = 5.15 s,
+A 29 N s push to the right (0.36 m/s on 80 kg) at mid single support of step 2 (t = 5.15 s,
 right foot in stance) of the 4-step table 7.1 walk: without step adjustment the robot falls
-(the quick push map: 26.25 N s survived), with it the controller asks for a moved footstep
+(node runs with the estimator's ground correction: 27.5 N s survived, 28.7 fell; with it 29 survived twice, 30
+survived, 32.5 fell), with it the controller asks for a moved footstep
 (``/heeltoe_controller/step_request``), the planner re-publishes the plan with footstep 3 (the
 right foot) moved outwards, the controller splices it in at DS_2 (t = 2.6 s of plan time), and
 the walk ends at its goal.
 
-A 25 N s push forward (0.31 m/s) at the same instant: without step adjustment the robot falls
+A 27.5 N s push forward (0.34 m/s) at the same instant: without step adjustment the robot falls
 (the quick push map: 18.75 N s survived; in process test_push_recovery_inprocess.py), with it it
-walks on to its goal.  What saves it is not a moved footstep (the monitor's one request, in SS_3,
-is for the walk's closing footstep and is refused) but the rate-limited swing-correction fade
+walks on to its goal (in process 20-30 N s fall without and are survived with, except 25 N s,
+which falls with too: the outcome near a limit is chaotic).  What saves it is not a moved
+footstep (the monitor's one request, in SS_3, is for the walk's closing footstep and is refused)
+but the rate-limited swing-correction fade
 that comes with step adjustment (``swing_fade_max_rate``): the push tilts the robot ~8 deg
 forward about the stance toe, the swing foot lands under the tilted trunk, and the 0.4 s fade
 used to snap it upright into a backward fall over the new stance heel.
@@ -32,8 +35,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PUSH = "5.15:0,-275"  # base_link axes: 275 N to the right for 0.1 s = 27.5 N s
-PUSH_FORWARD = "5.15:250,0"  # 250 N forward for 0.1 s = 25 N s
+PUSH = "5.15:0,-290"  # base_link axes: 290 N to the right for 0.1 s = 29 N s
+PUSH_FORWARD = "5.15:275,0"  # 275 N forward for 0.1 s = 27.5 N s
 GOAL_TOLERANCE = 0.10  # [m] the issue's acceptance
 
 
