@@ -811,15 +811,22 @@ def parse_param_at(text: str) -> tuple[float, str, str, Any]:
     return t, ALIASES[node], name, parse_value(value)
 
 
+def parse_sim_time(flag: str, text: str, value: str, form: str, bound: str) -> float:
+    """``value`` -> a sim time [s], finite and >= 0; else an error naming ``flag``, the whole
+    ``text``, the expected ``form`` (not a number) or ``bound`` (out of range)."""
+    try:
+        t = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected {form}") from None
+    if not (math.isfinite(t) and t >= 0.0):
+        raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected {bound}")
+    return t
+
+
 def parse_goal_at(text: str) -> tuple[float, float, float, float]:
     """``T:X,Y,YAW`` -> (t, x, y, yaw), finite, t >= 0."""
     tt, _, rest = text.partition(":")
-    try:
-        t = float(tt)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--goal-at {text!r}: expected T:X,Y,YAW") from None
-    if not (math.isfinite(t) and t >= 0.0):
-        raise argparse.ArgumentTypeError(f"--goal-at {text!r}: expected T >= 0")
+    t = parse_sim_time("--goal-at", text, tt, "T:X,Y,YAW", "T >= 0")
     return (t, *parse_goal(rest))
 
 
@@ -849,13 +856,7 @@ def publish_garbage(cmd_pub: Any, goal_pub: Any, sim_t: float) -> tuple[int, int
 
 def parse_garbage_at(text: str) -> float:
     """``T`` -> t [s], finite, >= 0."""
-    try:
-        t = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--garbage-at {text!r}: expected a time T [s]") from None
-    if not (math.isfinite(t) and t >= 0.0):
-        raise argparse.ArgumentTypeError(f"--garbage-at {text!r}: expected a finite T >= 0")
-    return t
+    return parse_sim_time("--garbage-at", text, text, "a time T [s]", "a finite T >= 0")
 
 
 def parse_goal(text: str) -> tuple[float, float, float]:
