@@ -1,0 +1,148 @@
+"""The sole trajectories of a footstep list with yaw (eq. 4.5 and 4.8 in each foot's own frame).
+
+Swing: x and y of the sole frame follow the cycloid of eq. (4.5) from the lift-off pose to the
+landing pose, the height the cycloid plus the lift, pitch and yaw the cycloid; the toe-off and
+heel-strike rotations of eq. (4.8) turn about each foot's own (yawed) toe / heel edge.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait
+from heeltoe_planner.params import PlanningError
+from heeltoe_planner.swing import (
+    CONTACT_FLAT,
+    CONTACT_HEEL,
+    CONTACT_SWING,
+    CONTACT_TOE,
+    SWING_HEIGHT,
+    FootTrajectory,
+    bump,
+    cycloid,
+    phase_selections,
+    quintic,
+)
+from heeltoe_planner.transition import TransitionSolution
+
+
+@dataclass(frozen=True)
+class YawedFootTrajectory(FootTrajectory):
+    """A :class:`FootTrajectory` whose sole also yaws: ``yaw`` / ``yaw_vel`` / ``yaw_acc`` (N,)
+    [rad, rad/s, rad/s²].  ``pose`` is (x, y, z, pitch) as before; pitch is about the foot's own
+    (yawed) y axis, so a sole point (ξ, 0, ζ) is at ``p + Rz(ψ) (ξ cos φ + ζ sin φ, 0,
+    -ξ sin φ + ζ cos φ)``."""
+
+    yaw: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    yaw_vel: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    yaw_acc: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def point(self, xi: float, zeta: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration (N, 3) of the sole-frame point (ξ, 0, ζ) [m]."""
+        x, y, z, ph = self.pose.T
+        dx, dy, dz, dph = self.vel.T
+        ddx, ddy, ddz, ddph = self.acc.T
+        ps, dps, ddps = self.yaw, self.yaw_vel, self.yaw_acc
+        c, s = np.cos(ph), np.sin(ph)
+        os_, oz = xi * c + zeta * s, -xi * s + zeta * c  # along the foot, up
+        dos, doz = oz * dph, -os_ * dph
+        ddos = oz * ddph - os_ * dph * dph
+        ddoz = -os_ * ddph - oz * dph * dph
+        cy, sy = np.cos(ps), np.sin(ps)
+        pos = np.stack([x + cy * os_, y + sy * os_, z + oz], axis=1)
+        vel = np.stack([dx - sy * dps * os_ + cy * dos, dy + cy * dps * os_ + sy * dos, dz + doz], axis=1)
+        acc = np.stack(
+            [
+                ddx - cy * dps * dps * os_ - sy * ddps * os_ - 2.0 * sy * dps * dos + cy * ddos,
+                ddy - sy * dps * dps * os_ + cy * ddps * os_ + 2.0 * cy * dps * dos + sy * ddos,
+                ddz + ddoz,
+            ],
+            axis=1,
+        )
+        return pos, vel, acc
+
+
+def _along(foot: Footstep, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return foot.x + math.cos(foot.yaw) * s, foot.y + math.sin(foot.yaw) * s
+
+
+def footstep_trajectories(
+    gait: Gait, t: np.ndarray, rolling: Mapping[int, TransitionSolution], swing_height: float = SWING_HEIGHT
+) -> dict[str, YawedFootTrajectory]:
+    """Both feet's yawed sole trajectories at t (N,) (eq. 4.5, 4.8 in each foot's frame)."""
+    if not (math.isfinite(swing_height) and swing_height >= 0.0):
+        raise PlanningError(f"swing_height = {swing_height} m must be >= 0")
+    robot = gait.robot
+    toe, heel = robot.toe_offset, -robot.heel_offset
+    t = np.asarray(t, dtype=float)
+    idx = np.atleast_1d(gait.phase_index(t))
+    n = t.size
+    out: dict[str, YawedFootTrajectory] = {}
+    selections = phase_selections(idx, len(gait.phases))
+    for side in (LEFT, RIGHT):
+        P = np.zeros((n, 6))  # x, y, z, pitch, yaw  (+ spare)
+        V = np.zeros((n, 6))
+        A = np.zeros((n, 6))
+        contact = np.full(n, CONTACT_FLAT, dtype=int)
+        for k, ph in enumerate(gait.phases):
+            sel = selections[k]
+            if sel is None:
+                continue
+            dur = ph.t1 - ph.t0
+            tau = np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)
+            if ph.kind == "ss" and ph.swing == side:
+                fa, fb = ph.swing_from, ph.swing_to
+                assert fa is not None and fb is not None
+                prev, nxt = rolling.get(k - 1), rolling.get(k + 1)
+                pa = prev.theta_i if prev is not None else 0.0
+                sa, za = (toe * (1.0 - math.cos(pa)), toe * math.sin(pa)) if prev is not None else (0.0, 0.0)
+                pb = nxt.theta_e if nxt is not None else 0.0
+                sb, zb = (-heel * (1.0 - math.cos(pb)), -heel * math.sin(pb)) if nxt is not None else (0.0, 0.0)
+                xa, ya = fa.x + math.cos(fa.yaw) * sa, fa.y + math.sin(fa.yaw) * sa
+                xb, yb = fb.x + math.cos(fb.yaw) * sb, fb.y + math.sin(fb.yaw) * sb
+                c, dc, ddc = cycloid(tau)
+                bb, db, ddb = bump(tau)
+                ends = ((xa, xb, 0.0), (ya, yb, 0.0), (za, zb, swing_height), (pa, pb, 0.0), (fa.yaw, fb.yaw, 0.0))
+                for j, (v0, v1, lift) in enumerate(ends):
+                    P[sel, j] = v0 + (v1 - v0) * c + lift * bb
+                    V[sel, j] = ((v1 - v0) * dc + lift * db) / dur
+                    A[sel, j] = ((v1 - v0) * ddc + lift * ddb) / (dur * dur)
+                contact[sel] = CONTACT_SWING
+            elif ph.kind == "ds" and k in rolling and ph.rear is not None and ph.front is not None and (
+                ph.rear.side == side or ph.front.side == side
+            ):
+                sol = rolling[k]
+                rear = ph.rear.side == side
+                foot = ph.rear if rear else ph.front
+                phi0, phi1 = (0.0, sol.theta_i) if rear else (sol.theta_e, 0.0)
+                q, dq, ddq = quintic(tau)
+                phi = phi0 + (phi1 - phi0) * q
+                dphi = (phi1 - phi0) * dq / dur
+                ddphi = (phi1 - phi0) * ddq / (dur * dur)
+                cp, sp = np.cos(phi), np.sin(phi)
+                if rear:  # about the toe edge: s = t (1 - cos φ), z = t sin φ
+                    s, ds, dds = toe * (1.0 - cp), toe * sp * dphi, toe * (cp * dphi**2 + sp * ddphi)
+                    z, dz, ddz = toe * sp, toe * cp * dphi, toe * (-sp * dphi**2 + cp * ddphi)
+                    contact[sel] = CONTACT_TOE
+                else:  # about the heel edge: s = -e (1 - cos φ), z = -e sin φ
+                    s, ds, dds = -heel * (1.0 - cp), -heel * sp * dphi, -heel * (cp * dphi**2 + sp * ddphi)
+                    z, dz, ddz = -heel * sp, -heel * cp * dphi, -heel * (-sp * dphi**2 + cp * ddphi)
+                    contact[sel] = CONTACT_HEEL
+                cy, sy = math.cos(foot.yaw), math.sin(foot.yaw)
+                P[sel, 0], P[sel, 1] = _along(foot, s)
+                V[sel, 0], V[sel, 1], A[sel, 0], A[sel, 1] = cy * ds, sy * ds, cy * dds, sy * dds
+                P[sel, 2], V[sel, 2], A[sel, 2] = z, dz, ddz
+                P[sel, 3], V[sel, 3], A[sel, 3] = phi, dphi, ddphi
+                P[sel, 4] = foot.yaw
+            else:
+                foot = ph.feet[side]
+                P[sel, 0], P[sel, 1], P[sel, 4] = foot.x, foot.y, foot.yaw
+        out[side] = YawedFootTrajectory(
+            side, t, P[:, :4].copy(), V[:, :4].copy(), A[:, :4].copy(), contact,
+            yaw=P[:, 4].copy(), yaw_vel=V[:, 4].copy(), yaw_acc=A[:, 4].copy(),
+        )
+    return out
