@@ -9,7 +9,7 @@ import pytest
 
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.plan import KNEE_SINGULAR, _fk_errors, _joint_velocities
+from heeltoe_planner.plan_joints import KNEE_SINGULAR, _fk_errors, _joint_velocities
 from heeltoe_planner.swing import phase_selections
 
 ROBOT = load_robot()

@@ -53,8 +53,8 @@ from heeltoe_planner.plan import (
     WHOLE_BODY_ITERATIONS,
     WHOLE_BODY_SENSITIVITY,
     Plan,
-    _joint_velocities,
 )
+from heeltoe_planner.plan_joints import _joint_velocities
 from heeltoe_planner.plan_summary import summary_head
 from heeltoe_planner.support_polygon import signed_distances
 from heeltoe_planner.swing import SWING_HEIGHT

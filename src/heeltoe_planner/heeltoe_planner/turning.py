@@ -194,7 +194,8 @@ def plan_footsteps(
     (0: the three-mass trunk as it is).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError` with the reason."""
     from heeltoe_planner.inverse_kinematics import IKError, make_ik
     from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.plan import Plan, _check_height, _joint_velocities
+    from heeltoe_planner.plan import Plan, _check_height
+    from heeltoe_planner.plan_joints import _joint_velocities
     from heeltoe_planner.support_polygon import signed_distances
     from heeltoe_planner.three_mass import PointMass, multi_mass_zmp, solve_trunk
 
