@@ -65,6 +65,7 @@ def _mirror_joints(q: np.ndarray) -> np.ndarray:
     """Left-leg joints of the mirrored pose: yaw, roll and ankle roll change sign."""
     return q * _MIRROR_JOINTS
 
+
 class LegIK(ABC):
     """A leg IK solver.  ``position_tolerance`` [m] / ``orientation_tolerance`` [rad]: the
     guaranteed accuracy of FK(IK(x)) for reachable targets.

@@ -39,6 +39,8 @@ from heeltoe_planner.ik_orientation import mrp_from_quat, se3_distance
 from heeltoe_planner.kinematics import RobotKinematics
 
 _log = logging.getLogger(__name__)
+
+
 @dataclass(frozen=True)
 class SamplingSettings:
     """What the database is built from (part of its cache key).

@@ -21,6 +21,8 @@ from heeltoe_planner.transition import TransitionSolution
 from heeltoe_planner.turning_gait import _sigma
 
 ZMP_INSET = 0.03  # [m] via points this far inside the foot's inner edge (eq. 3.14's m)
+
+
 def via_point(foot: Footstep, robot: RobotParams, where: str, inset: float = ZMP_INSET) -> np.ndarray:
     """Eq. (3.14)'s via point on ``foot`` in odom (2,): at its heel edge, toe edge or under the
     ankle ('heel' | 'toe' | 'centre'), ``inset`` inside the inner edge (toward the other foot)."""
