@@ -1,0 +1,49 @@
+"""What one controller tick answers (thesis ch. 5, step 5 of the tick) and its counters.
+
+:class:`ControllerOutput` -- the joint command (the desired state at t_{k+1}), the measured,
+reference and model ZMP at t_k, the state, the trunk command (planned trunk + the correction
+δ of eq. 5.16) and the plan tick; :class:`TrunkCommand`; :class:`ControllerStats` -- the
+diagnostics counters (invalid observations, missed ticks, IK saturations, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from heeltoe_msgs_py.types import JointCommand
+
+
+@dataclass(frozen=True)
+class TrunkCommand:
+    position: np.ndarray  # (3,) commanded base_link position in odom [m]
+    velocity: np.ndarray  # (3,) [m/s]
+    correction: np.ndarray  # (2,) δ (x, y) [m]
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    command: JointCommand
+    zmp_measured: np.ndarray | None  # (2,) [m] in odom, None = undefined (no foot loaded)
+    zmp_reference: np.ndarray  # (2,) [m] reference at the observation time
+    zmp_error: np.ndarray | None  # (2,) measured - reference [m] (None if undefined)
+    zmp_model: np.ndarray  # (2,) model-predicted ZMP of the commanded motion at t_k [m]
+    state: str
+    trunk_command: TrunkCommand
+    tick: int  # plan tick k (-1 before the walk)
+    trunk_position_estimate: np.ndarray | None = None  # (3,) [m]
+    note: str = ""  # why the last safe command was held, if it was
+
+
+@dataclass
+class ControllerStats:
+    """Counters for diagnostics."""
+
+    ticks: int = 0
+    invalid_observations: int = 0
+    missed_ticks: int = 0
+    ik_saturations: int = 0
+    zmp_undefined: int = 0
+    saturated_corrections: int = 0
+    last_reason: str = ""
