@@ -115,6 +115,7 @@ from heeltoe_controller.stabilizer import (
     TouchdownConfig,
     WalkAid,
 )
+from heeltoe_controller.zmp_feedback import propagate_missed, saturating_step, zmp_error
 from heeltoe_controller.zmp_measurement import measure_zmp
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams, stand_pose
@@ -528,65 +529,14 @@ class PreviewController:
         # catch up on missed ticks with the model error (no measurement for them)
         start = self._k_prev + 1
         if k - start > 0:
-            missed = k - start
-            self.stats.missed_ticks += missed
-            for j in range(max(start, k - MAX_CATCH_UP_STEPS), k):
-                e_model = d[0] * law.X[0] + d[2] * law.X[2] - eps[j]
-                self._zmp_model_hist[j % self._zmp_model_hist.shape[0]] = zc[j] + e_model
-                law.step(e_model, deps[j + 1 : j + 1 + n])
+            self.stats.missed_ticks += k - start
+            propagate_missed(law, d, eps, deps, zc, self._zmp_model_hist, start, k, n)
         self._k_prev = k
-        # the per-axis algebra of the model error, the measured-ZMP feedback and its clip on Python
-        # floats (element by element the same IEEE operations as the (2,) numpy expressions before)
-        d0, d2 = float(d[0]), float(d[2])
-        (X0x, X0y), _, (X2x, X2y) = law.X.tolist()
-        ekx, eky = eps[k].tolist()
-        emx = d0 * X0x + d2 * X2x - ekx  # e_model = d0 X[0] + d2 X[2] - ε[k]
-        emy = d0 * X0y + d2 * X2y - eky
-        zcx, zcy = zc[k].tolist()
-        zmp_model = np.array([zcx + emx, zcy + emy])
-        hist = self._zmp_model_hist
-        hist[k % hist.shape[0]] = zmp_model
         cfg = self._p.config
-        if cfg.zmp_feedback and zmp_meas is not None:
-            kd = k - cfg.zmp_delay_ticks
-            mtx, mty = (hist[kd % hist.shape[0]] if kd >= 0 else zc[0] - eps[0]).tolist()
-            # the measurement's disagreement with the model, low-passed (time constant
-            # zmp_filter_time): heel-strike impacts make the measured ZMP jump by decimetres for a
-            # few ms, which the integral must not wind up on
-            zmx, zmy = zmp_meas.tolist()
-            rx, ry = zmx - mtx, zmy - mty
-            if cfg.zmp_filter_time > 0.0:
-                a = cfg.dt / (cfg.zmp_filter_time + cfg.dt)
-                fx, fy = self._meas_filt.tolist()
-                fx += a * (rx - fx)
-                fy += a * (ry - fy)
-            else:
-                fx, fy = rx, ry
-            self._meas_filt = np.array([fx, fy])
-            gain = cfg.zmp_feedback_gain
-            ex, ey = emx + gain * fx, emy + gain * fy
-            e = np.array([ex, ey])
-            lim_e = cfg.zmp_error_limit
-            if abs(ex) > lim_e or abs(ey) > lim_e:
-                e = np.clip(e, -lim_e, lim_e)
-        else:
-            e = np.array([emx, emy])
-        lim = cfg.max_correction
-        x0, y0 = law.X[0].tolist()
-        if abs(x0) >= lim or abs(y0) >= lim:  # saturated, per axis (x, y): hold that axis' integral
-            law.step(e, deps[k + 1 : k + 1 + n], integrate=np.array([not abs(x0) >= lim, not abs(y0) >= lim]))
-        else:
-            law.step(e, deps[k + 1 : k + 1 + n])
-        X = law.X
-        x0, y0 = X[0].tolist()
-        if abs(x0) > lim or abs(y0) > lim:
-            over = np.abs(X[0]) > lim
+        e, zmp_model, self._meas_filt = zmp_error(law, d, eps, zc, self._zmp_model_hist, k, cfg, zmp_meas, self._meas_filt)
+        if saturating_step(law, e, deps[k + 1 : k + 1 + n], cfg.max_correction):
             self.stats.saturated_corrections += 1
-            X[0] = np.clip(X[0], -lim, lim)
-            out_vel = over & (X[1] * X[0] > 0.0)
-            X[1, out_vel] = 0.0
-            X[2, over] = 0.0
-            law.u[over] = 0.0
+        X = law.X
         k1 = min(k + 1, self._kmax)
         # the walk aids (each does nothing when off)
         self.touchdown.update(k, self._fz)
