@@ -95,6 +95,7 @@ from heeltoe_controller.controller_config import (
 from heeltoe_controller.controller_output import ControllerOutput, ControllerStats, TrunkCommand
 from heeltoe_controller.estimator import TrunkEstimator
 from heeltoe_controller.fk_cache import LastFk
+from heeltoe_controller.leg_command import LegCommand
 from heeltoe_controller.observation_check import _invalid_field, observation_is_finite
 from heeltoe_controller.plan_preparation import Prepared, prepare_plan
 from heeltoe_controller.preview_control import (
@@ -137,7 +138,6 @@ class PreviewController:
         config: ControllerConfig | None = None,
         kinematics: object | None = None,
     ) -> None:
-        from heeltoe_planner.inverse_kinematics import make_ik
         from heeltoe_planner.kinematics import RobotKinematics
 
         self.robot = robot
@@ -148,8 +148,6 @@ class PreviewController:
         self._fk = LastFk(self.kinematics.geometry.fk)  # type: ignore[attr-defined]
         self.estimator: TrunkEstimator | None = None
         self.estimate: tuple[np.ndarray, np.ndarray] | None = None  # the estimator's last (R, p)
-        self._ik = make_ik("analytic", robot)
-        self._ik_saturating = make_ik("analytic", robot, saturate=True)
         self._stand = stand_pose(robot, DEFAULT_STAND_HEIGHT)
         self.stats = ControllerStats()
         self.state = IDLE
@@ -159,7 +157,6 @@ class PreviewController:
         self._resume_pending = False  # a walk paused by FAULT: re-anchor t0 at the next tick
         self._t0: float | None = None
         self._k_prev = -1
-        self._dq_corr_prev = np.zeros(12)
         self._zmp_model_hist = np.zeros((MAX_ZMP_DELAY_TICKS + 1, 2))  # ring buffer by tick
         self._last_output: ControllerOutput | None = None
         self._last_safe: JointCommand | None = None
@@ -171,6 +168,8 @@ class PreviewController:
         self.touchdown = TouchdownAdaptation()
         self.ankle_damping = AnkleDamping()
         self.swing_feedback = SwingFootFeedback()
+        # step 5: the IK command of the corrected sole targets (it applies the aids' sole offsets)
+        self.legs = LegCommand(robot, self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback)
         self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # measured (R, p) of base_link at t_k
         self._fz = np.zeros(2)  # vertical ground forces of the feet (l, r) this tick [N]
         self._q_obs: np.ndarray | None = None
@@ -388,7 +387,7 @@ class PreviewController:
             self._zmp_model_hist[:] = p.zmp_ctrl[0] - p.eps[0]
         else:
             self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
-        self._dq_corr_prev = np.zeros(12)
+        self.legs.reset()
         self._reset_aids()
         self._set_state(WALKING, f"start at t = {t:.3f} s")
 
@@ -427,7 +426,7 @@ class PreviewController:
         self._meas_filt = np.zeros(2)
         self._t0 = None
         self._k_prev = -1
-        self._dq_corr_prev = np.zeros(12)
+        self.legs.reset()
         self._resume_pending = False
         self._state_before_fault = IDLE
         self.approach.clear()  # a new episode: approach the plan again from the measured pose
@@ -558,42 +557,8 @@ class PreviewController:
         )
 
     def _command(self, k1: int, delta: np.ndarray, delta_vel: np.ndarray) -> tuple[JointCommand, TrunkCommand]:
-        g = self._grid
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = g.trunk_R[k1].tolist()
-        dx, dy = float(delta[0]), float(delta[1])
-        # R_tᵀ (δx, δy, 0)
-        sx = r00 * dx + r10 * dy
-        sy = r01 * dx + r11 * dy
-        sz = r02 * dx + r12 * dy
-        q_plan = g.q[k1]
-        q = np.empty(12)
         base_meas = self._base_meas if self.state == WALKING else None
-        sole_p = g.sole_p_in_base[k1].tolist()
-        for i, side in enumerate(SIDES):
-            px, py, pz = sole_p[i]
-            # world-z shift of this sole, R_tᵀ (0, 0, zs): force difference control and touchdown adaptation
-            zs = self.force_difference.sole_z_shift(i) + self.touchdown.sole_z_shift(i, k1)
-            target: tuple[float, float, float] | np.ndarray = (
-                px - sx + zs * r20, py - sy + zs * r21, pz - sz + zs * r22
-            )
-            target, R = self.ankle_damping.turn_sole(i, k1, target, g.sole_R_in_base[k1, i])
-            if base_meas is not None:
-                target, R = self.swing_feedback.sole_target(i, k1, target, R, base_meas)
-            try:
-                q[6 * i : 6 * i + 6] = self._ik.solve(side, R, target)
-            except Exception:  # IKError: out of reach / limits -> the nearest feasible pose
-                self.stats.ik_saturations += 1
-                q[6 * i : 6 * i + 6] = self._ik_saturating.solve(side, R, target)
-        dq_corr = q - q_plan
-        dq = g.dq[k1] + (dq_corr - self._dq_corr_prev) / self._dt
-        self._dq_corr_prev = dq_corr
-        pos = g.trunk_pos[k1].copy()
-        pos[0] += dx
-        pos[1] += dy
-        vel = g.trunk_vel[k1].copy()
-        vel[0] += float(delta_vel[0])
-        vel[1] += float(delta_vel[1])
-        return JointCommand(position=q, velocity=dq), TrunkCommand(pos, vel, np.array([dx, dy]))
+        return self.legs.command(self._grid, k1, delta, delta_vel, base_meas, self._dt, self.stats)
 
     def _static_output(self, zmp_meas: np.ndarray | None, t: float, p_base: np.ndarray) -> ControllerOutput:
         g = self._grid
