@@ -21,24 +21,18 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
 
        Δu[k] = -K_s e[k] - K_x Δδ[k] + Σ_{j=1}^{N} G[j] Δε[k+j],   δ[k+1] = A δ[k] + B u[k]
 
-   with e[k] the MEASURED error (``zmp_feedback=True``; the model error when no foot is loaded)
-   or the model-predicted error e_model = D δ - ε (``zmp_feedback=False``).  A measurement that
-   is ``zmp_delay_ticks`` = d old is used for the model mismatch only:
-   ``e[k] = e_model[k] + (p_meas - p_model[k-d])``, p_model = p_ref + e_model; for d = 0 this is
-   exactly p_meas[k] - p_ref[k], and for d > 0 the fast, known part (the reference moving during
-   the delay) is not mistaken for an error.  The state fed back through K_x is the controller's
+   with e[k] the MEASURED error (``zmp_feedback=True``: the model error plus the low-passed
+   disagreement of the measurement with the model ZMP of its tick, ``zmp_delay_ticks`` old;
+   the model error when no foot is loaded) or the model error e_model = D δ - ε
+   (``zmp_feedback=False``); anti-windup and the clip of δ at ``max_correction``, the clip of the
+   measured e at ``zmp_error_limit`` and the propagation of missed ticks are in
+   :mod:`heeltoe_controller.zmp_feedback`.  The state fed back through K_x is the controller's
    own cart state δ (the commanded correction, as in Kajita 2003's cart-table model); the sensor
-   enters through the integral of e.  While |δ| is at ``max_correction`` on an axis that axis'
-   integral is held (anti-windup, per axis) and δ is clipped; the measured e is clipped to ``zmp_error_limit`` per axis
-   (default 1 m: off, the thesis' loop) -- in PyBullet the load rocks between the feet at heel
-   strike and the measured ZMP jumps by decimetres for a few ticks;
-5. the command answering observation t_k is the desired state at t_{k+1} (what the world should
-   reach by the next observation): corrected trunk = planned trunk[k+1] + (δx, δy, 0); legs by
-   analytic IK of the planned sole poses relative to the corrected trunk,
-   ``p_sole^base = leg_fk(q_plan)_p - R_trunkᵀ (δx, δy, 0)``, orientation unchanged; joint
-   velocities = plan dq[k+1] + the finite difference of the IK correction
-   ``(Δq[k+1] - Δq[k]) / Δt``, Δq = q_ik - q_plan (the correction's velocity through the leg's
-   inverse Jacobian, to first order, without a Jacobian evaluation per tick).
+   enters through the integral of e;
+5. the command answering observation t_k is the desired state at t_{k+1}: corrected trunk =
+   planned trunk[k+1] + (δx, δy, 0), legs by analytic IK of the planned sole poses relative to
+   it, joint velocities = plan dq[k+1] + the IK correction's finite difference
+   (:mod:`heeltoe_controller.leg_command`).
 
 Beyond the thesis, on in ``config/controller.yaml`` and, except the first, off by default in
 the core (docs/experiments.md has what each did to the PyBullet walk's ZMP error): the plan's own ZMP

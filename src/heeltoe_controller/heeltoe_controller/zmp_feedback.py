@@ -12,6 +12,12 @@ eq. 5.16, :class:`heeltoe_controller.preview_control.PreviewLaw`) with per-axis 
 |δ| is at ``max_correction`` and δ clipped to it.  Ticks missed between two observations are
 propagated with the model error (no measurement for them), at most ``MAX_CATCH_UP_STEPS``.
 
+The delayed measurement is used for the model mismatch only: ``p_model = p_ctrl + e_model``, so
+for d = 0 (gain 1, no filter) ``e[k]`` is exactly ``p_meas[k] - p_ctrl[k]``, and for d > 0 the
+fast, known part (the reference moving during the delay) is not mistaken for an error.
+``zmp_error_limit`` defaults to 1 m (off, the thesis' loop): in PyBullet the load rocks between
+the feet at heel strike and the measured ZMP jumps by decimetres for a few ticks.
+
 The per-axis algebra runs on Python floats: element by element the same IEEE operations as the
 (2,) numpy expressions, faster on the tick.
 """
