@@ -38,6 +38,15 @@ def _fmt_target(side: str, p: Sequence[float] | np.ndarray) -> str:
     return f"{side}sole target p = ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m"
 
 
+def _as_target(R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
+    """One target (R (3, 3), p (3,)) as float arrays; IKError naming the shapes otherwise."""
+    R = np.asarray(R, dtype=float)
+    p = np.asarray(p, dtype=float)
+    if R.shape != (3, 3) or p.shape != (3,):
+        raise IKError(f"target must be R (3, 3) and p (3,); got {R.shape} and {p.shape}")
+    return R, p
+
+
 def _as_targets(R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
     R = np.asarray(R, dtype=float)
     p = np.asarray(p, dtype=float)

@@ -14,7 +14,7 @@ import pinocchio as pin
 
 from heeltoe_msgs_py.contract import LEG_JOINTS, SIDES
 from heeltoe_msgs_py.robot import RobotParams, stand_pose
-from heeltoe_planner.ik_common import IKError, LegIK, _as_targets, _check_side, _fmt_target
+from heeltoe_planner.ik_common import IKError, LegIK, _as_target, _as_targets, _check_side, _fmt_target
 from heeltoe_planner.kinematics import RobotKinematics
 
 
@@ -107,10 +107,7 @@ class NumericalLegIK(LegIK):
 
     def solve(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
         _check_side(side)
-        R = np.asarray(R, dtype=float)
-        p = np.asarray(p, dtype=float)
-        if R.shape != (3, 3) or p.shape != (3,):
-            raise IKError(f"target must be R (3, 3) and p (3,); got {R.shape} and {p.shape}")
+        R, p = _as_target(R, p)
         self._reach_check(side, R, p)
         target = pin.SE3(R, p)
         lo, hi = self.lower[side], self.upper[side]

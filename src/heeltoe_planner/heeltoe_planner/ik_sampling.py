@@ -28,6 +28,7 @@ from heeltoe_planner.ik_common import (
     _CACHE_VERSION,
     IKError,
     LegIK,
+    _as_target,
     _as_targets,
     _check_side,
     _fmt_target,
@@ -303,10 +304,7 @@ class SamplingLegIK(LegIK):
 
     def solve(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
         _check_side(side)
-        R = np.asarray(R, dtype=float)
-        p = np.asarray(p, dtype=float)
-        if R.shape != (3, 3) or p.shape != (3,):
-            raise IKError(f"target must be R (3, 3) and p (3,); got {R.shape} and {p.shape}")
+        R, p = _as_target(R, p)
         Rl, pl = self._to_left(side, R, p)
         key = tuple(int(v) for v in self._cell_index(pl))
         cell = self._cells.get(key)  # type: ignore[arg-type]
