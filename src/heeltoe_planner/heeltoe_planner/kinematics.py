@@ -308,6 +308,17 @@ class RobotKinematics:
             d1 = np.gradient(np.concatenate([com_b, ang_b], axis=1), t, axis=0, edge_order=2)
             ddc_b = np.gradient(d1[:, :3], t, axis=0, edge_order=2)
             return zmp_from_momentum_rate(self.total_mass, com_b, ddc_b, d1[:, 3:])
+        com, ang = self._centroidal_per_sample(pos, quat, qj, dpos, omega_odom, dqj)
+        ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
+        dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)
+        return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+
+    def _centroidal_per_sample(
+        self, pos: np.ndarray, quat: np.ndarray, qj: np.ndarray, dpos: np.ndarray, omega_odom: np.ndarray, dqj: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """COM (N, 3) [m] and angular momentum about it (N, 3) [kg m²/s] of each sample by one Pinocchio
+        ``computeCentroidalMomentum`` call per sample (``whole_body_zmp(per_sample=True)``)."""
+        n = pos.shape[0]
         com = np.empty((n, 3))
         ang = np.empty((n, 3))
         model, data = self.model, self.data
@@ -328,9 +339,7 @@ class RobotKinematics:
         for k in range(n):
             ang[k] = centroidal(model, data, qfull[k], vfull[k]).angular
             com[k] = com0[0]
-        ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
-        dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
-        return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+        return com, ang
 
     # ---- batched centroidal momentum -----------------------------------------------------
     _AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
