@@ -5,7 +5,9 @@ the impedance's closed form), pushes move the trunk, bad engines are refused."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
 
 import numpy as np
 import pytest
@@ -13,7 +15,9 @@ import pytest
 pytest.importorskip("mujoco")
 
 import heeltoe_sim.mujoco_backend as MB  # noqa: E402
+from heeltoe_msgs_py.contract import JOINT_NAMES  # noqa: E402
 from heeltoe_msgs_py.robot import GRAVITY, load_robot  # noqa: E402
+from heeltoe_msgs_py.types import JointCommand  # noqa: E402
 from heeltoe_sim.backend import CONTACT_STIFFNESS, PyBulletBackend, SimError  # noqa: E402
 from heeltoe_sim.engines import check_engine, make_backend  # noqa: E402
 from heeltoe_sim.mujoco_backend import MuJoCoBackend  # noqa: E402
@@ -128,3 +132,97 @@ def test_factory_and_bad_engine(robot):
     assert isinstance(make_backend("pybullet", robot), PyBulletBackend)
     with pytest.raises(SimError, match="physics_engine"):
         check_engine("ode")
+
+
+# ---- the effort-bounded servo (module docstring, "Servo") ---------------------------------------
+KNEE = JOINT_NAMES.index("l_knee")
+
+
+def _weak_knees(robot, effort: float):
+    """``robot`` with both knees' effort limit set to ``effort`` [N m] (standing needs ~60)."""
+    limits = dict(robot.joint_limits)
+    limits["knee"] = dataclasses.replace(limits["knee"], effort=effort)
+    return dataclasses.replace(robot, joint_limits=limits)
+
+
+def _stand(robot, ticks: int = 40):
+    with MuJoCoBackend(robot) as sim:
+        obs = [sim.reset()] + [sim.step(None) for _ in range(ticks)]
+        return obs, sim._effort.copy(), sim.stand_q.copy()
+
+
+def test_effort_bound_holds_against_an_overload_and_the_joint_yields(robot, monkeypatch):
+    """Knees of 30 N m under the ~60 N m standing load: every servo torque stays within its
+    effort and the knees give way (they flex, the trunk sinks); an unbounded servo (the
+    equality constraint alone) holds them at twice the limit."""
+    weak = _weak_knees(robot, 30.0)
+    obs, effort, stand_q = _stand(weak)
+    tau = np.array([o.tau for o in obs])
+    assert np.all(np.abs(tau) <= effort * (1.0 + 1e-9))
+    assert np.max(np.abs(tau[:, KNEE])) == pytest.approx(30.0, rel=1e-9)  # saturated at the bound
+    assert obs[-1].q[KNEE] - stand_q[KNEE] > 0.1  # the knee yields
+    assert obs[-1].base_position[2] < obs[0].base_position[2] - 0.02
+
+    monkeypatch.setattr(MB, "EFFORT_BOUND", False)
+    obs_u, _, _ = _stand(weak)
+    assert np.max(np.abs([o.tau[KNEE] for o in obs_u])) > 1.5 * 30.0
+    assert abs(obs_u[-1].q[KNEE] - stand_q[KNEE]) < 0.01
+
+
+def test_effort_bound_saturates_on_a_bad_command_and_recovers(robot):
+    """A 0.3 rad knee step: the demand is far above 400 N m; the knee moves at the bound
+    (no tick over it) and then tracks the command again (the constraint re-engages)."""
+    with MuJoCoBackend(robot) as sim:
+        sim.reset()
+        q = sim.stand_command().position.copy()
+        q[KNEE] += 0.3
+        obs = [sim.step(JointCommand(q.copy(), np.zeros(12))) for _ in range(40)]
+        effort = sim._effort
+    tau = np.array([o.tau for o in obs])
+    assert np.all(np.abs(tau) <= effort * (1.0 + 1e-9))
+    assert abs(tau[0, KNEE]) == pytest.approx(effort[KNEE], rel=1e-9)
+    assert obs[0].q[KNEE] - q[KNEE] < -0.25  # it yields: one tick at 400 N m
+    assert np.all(np.abs(tau[-10:]) < effort)  # out of saturation
+    assert abs(obs[-1].q[KNEE] - q[KNEE]) < 1e-3
+
+
+def test_effort_bound_leaves_standing_bit_identical(robot, monkeypatch):
+    """Below the bound the servo is today's equality constraint, bit for bit."""
+    obs_b, _, _ = _stand(robot, 100)
+    monkeypatch.setattr(MB, "EFFORT_BOUND", False)
+    obs_u, _, _ = _stand(robot, 100)
+    for a, b in zip(obs_b, obs_u, strict=True):
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.tau, b.tau)
+        np.testing.assert_array_equal(a.wrench_l.force, b.wrench_l.force)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("HEELTOE_TEST_FAST") == "1", reason="a 12-step walk (~10 s): make test only")
+def test_effort_bound_barely_touches_the_table_7_1_walk(monkeypatch):
+    """The 12-step table 7.1 walk in process (bench_realism's MuJoCo nominal-noise cell): the
+    bound clamps only a handful of the 17,300 physics steps (the hips, where the command jumps:
+    the unbounded servo reached 2.5x effort there), |tau| <= effort on every physics step, and
+    the figures stay those of the unbounded servo (15.4 / 10.1 mm, 1.05 cm) within 0.3 mm / 0.1 cm."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    import bench_realism as BR
+
+    ratios: list[np.ndarray] = []
+    orig = MB.MuJoCoBackend._physics_step
+
+    def spy(self):
+        orig(self)
+        ratios.append(np.abs(self._tau) / self._effort)
+
+    monkeypatch.setattr(MB.MuJoCoBackend, "_physics_step", spy)
+    res = BR.walk_cell(BR.Cell(engine="mujoco"))
+    r = np.array(ratios)
+    assert res["walked"] == 1
+    assert r.max() <= 1.0 + 1e-9
+    assert 0 < int((r >= 1.0 - 1e-12).any(axis=1).sum()) < 0.001 * len(r)
+    assert res["zmp_rms_x_mm"] == pytest.approx(15.4, abs=0.3)
+    assert res["zmp_rms_y_mm"] == pytest.approx(10.1, abs=0.3)
+    assert res["final_error_cm"] == pytest.approx(1.05, abs=0.1)

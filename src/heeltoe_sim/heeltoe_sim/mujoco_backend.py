@@ -110,6 +110,8 @@ SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"
 SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
 SERVO_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 CONTACT_DAMPRATIO = 1.5  # MuJoCo dampratio of the foot contacts (see "Contact")
+EFFORT_BOUND = True  # the constraint servo's |tau| <= effort (see "Servo"); False: unbounded (for tests)
+_STATE_SIG = mujoco.mjtState.mjSTATE_INTEGRATION  # what a rolled-back servo step restores
 
 
 def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -213,8 +215,8 @@ class MuJoCoBackend:
                 raise SimError(f"URDF {self._urdf} lacks joint {name}")
             act = spec.add_actuator(name=f"{name}_servo", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             act.set_to_position(kp=KP, kv=KV)
-            if SERVO_CONSTRAINT:  # the actuator stays (its ctrl follows the reference) but has no gain
-                act.gainprm[0] = 0.0
+            if SERVO_CONSTRAINT:  # the actuator becomes a torque motor (force = ctrl): 0, or +-effort when saturated
+                act.gainprm[0] = 1.0
                 act.biasprm[1:3] = 0.0
                 eq = spec.add_equality(name=f"{name}_servo", type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT)
                 eq.name1 = name
@@ -237,6 +239,12 @@ class MuJoCoBackend:
             self._eq = np.array([model.equality(f"{n}_servo").id for n in JOINT_NAMES])
             tc, dr = SERVO_SOLREF
             self._eq_lead = 2.0 * SERVO_SOLIMP[1] * tc * dr * dr  # b / k of the constraint's reference acceleration
+            self._bounded = EFFORT_BOUND
+            self._state = np.zeros(mujoco.mj_stateSize(model, _STATE_SIG))
+            self._eq_joint = np.full(model.neq, -1)  # equality id -> index in JOINT_NAMES
+            self._eq_joint[self._eq] = np.arange(len(JOINT_NAMES))
+        self._saturated = np.zeros(len(JOINT_NAMES), dtype=bool)
+        self._tau = np.zeros(len(JOINT_NAMES))
         self._free = not self.fixed_base
         return model
 
@@ -275,12 +283,14 @@ class MuJoCoBackend:
         self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
         self._push_force = np.zeros(3)
         self._push_steps = 0
+        self._saturated[:] = False
+        self._tau = np.zeros(len(JOINT_NAMES))
         n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
         n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
         for i in range(1, n_ramp + n_hold + 1):
             m.opt.gravity[:] = [0.0, 0.0, -GRAVITY * min(1.0, i / n_ramp)]
             self._servo(q0, np.zeros(len(JOINT_NAMES)))
-            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            self._physics_step()
         self._tick = 0
         self._v_prev = self._base_state()[2]
         self._last = self._observe()
@@ -304,7 +314,6 @@ class MuJoCoBackend:
     def step(self, command: JointCommand | None = None) -> Observation:
         """Apply ``command`` (``None``: hold the last valid one) and advance one control period."""
         d = self._require_world()
-        m = self._model
         if command is not None:
             self._hold = self.validate_command(command)
         T = self.control_period
@@ -319,7 +328,7 @@ class MuJoCoBackend:
                 self._push_steps -= 1
             else:
                 d.xfrc_applied[self._base_id, 0:3] = 0.0
-            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            self._physics_step()
             for j, side in enumerate(SIDES):
                 w = self._foot_wrench(side)[0]
                 acc[6 * j : 6 * j + 3] += w.force
@@ -372,21 +381,64 @@ class MuJoCoBackend:
             return
         d.ctrl[self._act] = q_ref + SERVO_TIME_CONSTANT * dq_ref  # k_p (ctrl - q) - k_v q̇ = k_p (q_ref - q) + k_v (q̇_ref - q̇)
 
+    def _physics_step(self) -> None:
+        """One physics step (``MJ_SUBSTEPS`` MuJoCo steps) of the effort-bounded constraint servo
+        (module docstring, "Servo"): each MuJoCo step is first taken with every joint's equality
+        constraint active; if a joint's constraint force exceeded its effort, the step is rolled
+        back (``mj_setState``) and re-taken with that joint's constraint off and its motor at
+        +-effort in the direction of the force, until no active joint is over its bound."""
+        m, d = self._model, self._data
+        assert d is not None
+        if not self._servo_constraint or not self._bounded:
+            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            if self._servo_constraint:
+                self._tau = self._constraint_torque()
+            return
+        eff = self._effort
+        for _ in range(MJ_SUBSTEPS):
+            if self._saturated.any():  # every step first tries the full constraint: a joint leaves saturation
+                d.eq_active[self._eq] = 1  # as soon as its demand is back inside the bound
+                d.ctrl[self._act] = 0.0
+                self._saturated[:] = False
+            mujoco.mj_getState(m, d, self._state, _STATE_SIG)
+            sat = self._saturated
+            motor = np.zeros(len(JOINT_NAMES))
+            while True:
+                mujoco.mj_step(m, d)
+                tau = self._constraint_torque()
+                ratio = np.where(sat, 0.0, np.abs(tau) / eff)
+                worst = int(np.argmax(ratio))
+                if ratio[worst] <= 1.0:
+                    break
+                over = np.zeros(len(JOINT_NAMES), dtype=bool)
+                over[worst] = True
+                mujoco.mj_setState(m, d, self._state, _STATE_SIG)
+                motor[over] = np.copysign(eff[over], tau[over])
+                sat |= over
+                d.eq_active[self._eq[sat]] = 0
+                d.ctrl[self._act] = motor
+            tau[sat] = d.actuator_force[self._act[sat]]
+            self._tau = tau
+
+    def _constraint_torque(self) -> np.ndarray:
+        """The equality constraints' forces [N m] of the last step, in JOINT_NAMES order (a joint
+        equality row's Jacobian is the unit vector of its dof); 0 for a deactivated one."""
+        d = self._data
+        assert d is not None
+        tau = np.zeros(len(JOINT_NAMES))
+        ne = int(d.ne)  # the equality rows come first
+        j = self._eq_joint[np.asarray(d.efc_id[:ne])]
+        tau[j] = d.efc_force[:ne]
+        return tau
+
     def _servo_torque(self) -> np.ndarray:
-        """The servo torques [N m] of the last step, in JOINT_NAMES order (the constraint's
-        force: a joint equality row's Jacobian is the unit vector of its dof)."""
+        """The servo torques [N m] of the last step, in JOINT_NAMES order: the constraint's force,
+        a saturated joint's motor torque."""
         d = self._data
         assert d is not None
         if not self._servo_constraint:
             return np.array(d.actuator_force[self._act])
-        tau = np.zeros(len(JOINT_NAMES))
-        rows = np.flatnonzero(np.asarray(d.efc_type) == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        pos = {int(e): j for j, e in enumerate(self._eq)}
-        for r in rows:
-            j = pos.get(int(d.efc_id[r]))
-            if j is not None:
-                tau[j] = d.efc_force[r]
-        return tau
+        return self._tau.copy()
 
     def _foot_corners(self) -> np.ndarray:
         r = self.robot
