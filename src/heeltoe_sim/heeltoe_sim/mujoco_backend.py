@@ -51,12 +51,30 @@ Model
   (``b/k = 2 d_max timeconst dampratio^2``: the lead that makes the constraint's
   ``a_ref = -b q̇ - k (q - c)`` vanish on the ramp ``q_ref``, i.e. the feed-forward velocity).
   ``q_ref`` runs along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
-  ``Observation.tau`` is the constraint's force.  What differs from Bullet: a MuJoCo equality
-  constraint has no force bound, so the URDF effort limits are NOT enforced (table 7.1,
-  in process, nominal noise, 2026-12-25: peak |τ| 0.62x effort (right knee), p99 0.41x, no tick
-  over the bound; 1.09x on one knee tick before the contact impedance and the estimator's
-  ground correction; Bullet's hip servos reach their bound, 1.0x).
-  ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
+  ``Observation.tau`` is the constraint's force (a saturated joint's: its motor torque).
+* Effort bound (``EFFORT_BOUND``): a MuJoCo equality constraint has no force bound, so the
+  servo clamps by an active set around each MuJoCo step: the step is taken with every joint's
+  constraint active; if a joint's constraint force exceeded its URDF effort, the step is rolled
+  back (``mj_getState`` / ``mj_setState`` of ``mjSTATE_INTEGRATION``, warm start included) and
+  re-taken with the worst joint's equality off (``data.eq_active``) and its motor (the joint's
+  actuator, force = ctrl, ``forcerange`` +-effort) at +-effort in the direction of the demand;
+  repeated, one joint at a time, until no active joint is over its bound.  Every step starts
+  again from the full constraint, so a joint leaves saturation as soon as its demand is back
+  inside the bound: the saturating servo of Bullet's velocity-level motor with a maximum
+  impulse.  (Releasing every violator at once chattered: the demands were computed with the
+  other joints held, and two released joints at +-effort overshot, the 0.3 rad knee step of the
+  tests rang at +-400 N m in all 12 joints; one at a time it settles in 8 ticks.)  Below the
+  bound the step is today's, bit for bit (one ``mj_getState`` per step: the cost).  Table 7.1
+  in process, nominal noise, 2026-12-25: the unbounded servo reached 2.48x effort on 8 of 17,300
+  physics steps (both hips' pitch and roll, on the first physics step after a command whose
+  reference jumps; the per-tick observation, the last step of each tick, peaked at 0.62x); the
+  bound clamps 7 of them, the walk's figures move by <= 0.1 mm (15.4 / 10.1 -> 15.5 / 10.2 mm).
+  Bullet's hip servos reach their bound too (1.0x).  ``EFFORT_BOUND = False`` (tests only): the
+  unbounded servo.  Rejected options: the PD actuator below (bounded by ``forcerange`` but
+  falls, t = 7.8 s, on the same walk with the estimator's ground correction, 80.6 / 42.9 mm);
+  a lagged switch (saturate from the step after the violation) lets one step through over the
+  bound.
+* ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
   q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, ``k_p = KP`` = 3e4 N m/rad, ``k_v = k_p T_servo``
   (implicit), which needs ``MJ_SUBSTEPS`` = 4 (a 1 ms step chatters) and is ~70x softer than
   Bullet's: its joints lag under load, touchdowns ring at ~25 Hz, and the walk falls
