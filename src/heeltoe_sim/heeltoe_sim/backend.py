@@ -115,8 +115,21 @@ import pybullet as p
 import pybullet_data
 
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
+from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
+from heeltoe_sim.backend_base import (
+    FIXED_BASE_CLEARANCE,
+    SETTLE_HOLD,
+    SETTLE_RAMP,
+    BackendBase,
+    SimError,
+    _vec,
+    check_rates,  # noqa: F401 (re-exported: heeltoe_sim.node imports it from here)
+    foot_corner_points,
+    pitch_of,
+    servo_references,
+    specific_force,
+)
 
 log = logging.getLogger(__name__)
 
@@ -129,36 +142,14 @@ CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Jo
 WRENCH_AVERAGE = True  # F/T reading averaged over the control period (see "Force-torque sensors")
 COMMAND_AT_END = True  # a command is the reference at the END of its control period (see "Joint servo")
 FAST_STEP = True  # step(): the per-physics-step F/T sums by _feet_fast (bit-identical to _foot_wrench, faster)
-SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
-SETTLE_HOLD = 0.2  # [s] then held, before t = 0
-FIXED_BASE_CLEARANCE = 0.3  # [m] feet above the ground when fixed_base
 GROUND_URDF = "plane.urdf"
-
-
-class SimError(ValueError):
-    """Bad input to the simulator (a command, a push, a rate); the text names value and limit."""
-
-
-def _vec(name: str, value: Sequence[float] | np.ndarray, n: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (n,):
-        raise SimError(f"{name} must have shape ({n},); got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        bad = np.flatnonzero(~np.isfinite(arr)).tolist()
-        raise SimError(f"{name} has non-finite values at index {bad}")
-    return arr
 
 
 def _rot(q_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.asarray(p.getMatrixFromQuaternion(q_xyzw), dtype=float).reshape(3, 3)
 
 
-def pitch_of(rotation: np.ndarray) -> float:
-    """Pitch [rad] about +y of a rotation matrix (the middle angle of ``R = Rz Ry Rx``)."""
-    return math.atan2(-rotation[2, 0], math.hypot(rotation[0, 0], rotation[1, 0]))
-
-
-class PyBulletBackend:
+class PyBulletBackend(BackendBase):
     """PyBullet simulation of the heeltoe biped (see the module docstring for the models).
 
     ``physics_rate_hz / control_rate_hz`` must be an integer ``n``: one :meth:`step` is ``n``
@@ -181,56 +172,18 @@ class PyBulletBackend:
         contact_stiffness: float = CONTACT_STIFFNESS,
         contact_damping: float = CONTACT_DAMPING,
     ) -> None:
-        self.robot = robot
-        self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
-        self.physics_dt = 1.0 / self.physics_rate_hz  # Δt [s]
-        self.control_period = self.substeps * self.physics_dt  # T [s]
-        try:
-            self.stand_q = stand_pose(robot, stand_height)
-        except RobotModelError as err:
-            raise SimError(f"stand_height = {stand_height}: {err}") from err
-        self.stand_height = float(stand_height)
-        self.push_duration = check_push_duration(push_duration)
-        self.seed = int(seed)
-        self.fixed_base = bool(fixed_base)
-        self.contact_stiffness = float(contact_stiffness)  # [N/m] per foot contact point
-        self.contact_damping = float(contact_damping)  # [N s/m]
-        self.total_mass = float(robot.total_mass)
+        super().__init__(robot, physics_rate_hz, control_rate_hz, stand_height, push_duration, seed,
+                         fixed_base, contact_stiffness, contact_damping)
         self._gui = bool(gui)
         self._cid = p.connect(p.GUI if gui else p.DIRECT)
         if self._cid < 0:
             raise SimError("cannot connect to a PyBullet physics server")
         self._closed = False
-        self._lower, self._upper = robot.joint_position_bounds()
         self._effort = [robot.limit(n).effort for n in JOINT_NAMES]
         self._kp = [self.physics_dt / SERVO_TIME_CONSTANT] * len(JOINT_NAMES)
         self._kv = [VELOCITY_GAIN] * len(JOINT_NAMES)
-        self._urdf = str(urdf_path_for(robot))
-        self._tick = 0
-        self._hold: JointCommand = self.stand_command()
-        self._push_force = np.zeros(3)
-        self._push_steps = 0
-        self._last: Observation | None = None
 
     # ---- life cycle ---------------------------------------------------------------------------
-    def stand_command(self) -> JointCommand:
-        """The stand pose at ``stand_height`` with zero velocity."""
-        return JointCommand(self.stand_q.copy(), np.zeros(len(JOINT_NAMES)))
-
-    @property
-    def t(self) -> float:
-        """Sim time of the current observation [s] (0 after :meth:`reset`)."""
-        return self._tick * self.control_period
-
-    @property
-    def tick(self) -> int:
-        return self._tick
-
-    @property
-    def held_command(self) -> JointCommand:
-        """The command :meth:`step` applies when given ``None``."""
-        return self._hold
-
     @property
     def client_id(self) -> int:
         return self._cid
@@ -323,12 +276,6 @@ class PyBulletBackend:
             except p.error:  # already gone
                 pass
 
-    def __enter__(self) -> PyBulletBackend:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     def __del__(self) -> None:  # pragma: no cover - best effort
         try:
             self.close()
@@ -336,11 +283,6 @@ class PyBulletBackend:
             pass
 
     # ---- stepping -----------------------------------------------------------------------------
-    def validate_command(self, command: JointCommand) -> JointCommand:
-        """``command`` with float arrays of shape (12,), all finite; else :class:`SimError`."""
-        n = len(JOINT_NAMES)
-        return JointCommand(_vec("command.position", command.position, n), _vec("command.velocity", command.velocity, n))
-
     def step(self, command: JointCommand | None = None) -> Observation:
         """Apply ``command`` (``None``: hold the last valid one) and advance one control period."""
         self._require_world()
@@ -364,8 +306,7 @@ class PyBulletBackend:
         last_feet = None
         n = self.substeps
         if fast:  # every physics step's servo reference at once (the same products and sums)
-            offsets = np.arange(n if moving else 1) * self.physics_dt
-            refs = np.clip(start + slope * offsets[:, None], self._lower, self._upper)
+            refs = servo_references(start, slope, n if moving else 1, self.physics_dt, self._lower, self._upper)
         for i in range(n):
             if i == 0 or moving:
                 q_ref = refs[i] if fast else np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
@@ -388,22 +329,6 @@ class PyBulletBackend:
         self._ref_end = end
         self._tick += 1
         self._last = self._observe(None if acc is None else acc / self.substeps, last_feet)
-        return self._last
-
-    def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
-        """Push ``base_link`` at its centre of mass with ``force_xyz`` [N] (world axes) for
-        ``duration`` [s] (default ``push_duration``), from the next physics step on."""
-        force = _vec("push force", force_xyz, 3)
-        d = self.push_duration if duration is None else check_push_duration(duration)
-        self._push_force = force
-        self._push_steps = max(1, int(round(d * self.physics_rate_hz)))
-
-    @property
-    def pushing(self) -> bool:
-        return self._push_steps > 0
-
-    @property
-    def last_observation(self) -> Observation | None:
         return self._last
 
     # ---- ground truth helpers ---------------------------------------------------------------
@@ -441,10 +366,6 @@ class PyBulletBackend:
         return np.ascontiguousarray(img[:, :, :3])
 
     # ---- internals ----------------------------------------------------------------------------
-    def _require_open(self) -> None:
-        if self._closed:
-            raise SimError("the backend is closed")
-
     def _require_world(self) -> None:
         self._require_open()
         if self._last is None:
@@ -470,22 +391,9 @@ class PyBulletBackend:
         info = p.getDynamicsInfo(body, -1, physicsClientId=cid)
         # base_link frame relative to the base inertial frame (what PyBullet reports as the base pose)
         self._base_from_com = p.invertTransform(info[3], info[4])
-        self._foot_corners = self._foot_corner_points()
+        self._foot_corners = foot_corner_points(self.robot)
         self._fast_links = [self._ankle_link[s] for s in SIDES]
         self._fast_links_full = [link for s in SIDES for link in (self._ankle_link[s], self._sole_link[s])]
-
-    def _foot_corner_points(self) -> np.ndarray:
-        """The 8 corners of a foot box in its ankle frame [m]."""
-        r = self.robot
-        z0, z1 = -r.ankle_height, -r.ankle_height + r.foot_thickness
-        return np.array(
-            [
-                [x, y, z]
-                for x in (r.heel_offset, r.toe_offset)
-                for y in (-0.5 * r.foot_width, 0.5 * r.foot_width)
-                for z in (z0, z1)
-            ]
-        )
 
     def _color_links(self) -> None:
         """Trunk grey-blue, left leg red, right leg green (for the rendered GIF)."""
@@ -635,9 +543,8 @@ class PyBulletBackend:
         tau = np.array([s[3] for s in states])
         pos, orn, v, w = self._base_state()
         R = _rot(orn)
-        accel = (v - self._v_prev) / self.control_period
+        f_imu = specific_force(R, v, self._v_prev, self.control_period)
         self._v_prev = v
-        specific_force = R.T @ (accel - np.array([0.0, 0.0, -GRAVITY]))
         wrenches: dict[str, Wrench] = {}
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
@@ -657,7 +564,7 @@ class PyBulletBackend:
             wrench_r=wrenches["r_"],
             imu_orientation=orn,
             imu_angular_velocity=R.T @ w,
-            imu_linear_acceleration=specific_force,
+            imu_linear_acceleration=f_imu,
             base_position=pos,
             base_orientation=orn,
             base_linear_velocity=v,
@@ -665,26 +572,4 @@ class PyBulletBackend:
             contact_points=contacts,
             sole_pose=soles,
         )
-
-
-def check_rates(physics_rate_hz: float, control_rate_hz: float) -> tuple[float, float, int]:
-    """(physics_rate_hz, control_rate_hz, substeps) or :class:`SimError`: both finite and > 0,
-    ``physics_rate_hz / control_rate_hz`` an integer >= 1 (to 1e-9)."""
-    for name, val in (("physics_rate_hz", physics_rate_hz), ("control_rate_hz", control_rate_hz)):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0.0):
-            raise SimError(f"{name} = {val!r} must be a finite number > 0 [Hz]")
-    ratio = float(physics_rate_hz) / float(control_rate_hz)
-    n = int(round(ratio))
-    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
-        raise SimError(
-            f"physics_rate_hz / control_rate_hz = {physics_rate_hz} / {control_rate_hz} = {ratio:g} "
-            "must be an integer >= 1 (physics steps per control tick)"
-        )
-    return float(physics_rate_hz), float(control_rate_hz), n
-
-
-def check_push_duration(duration: float) -> float:
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0.0):
-        raise SimError(f"push duration = {duration!r} must be a finite number > 0 [s]")
-    return float(duration)
 

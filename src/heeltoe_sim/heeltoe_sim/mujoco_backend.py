@@ -2,7 +2,7 @@
 :class:`heeltoe_sim.backend.PyBulletBackend`, on the ``mujoco`` engine (PyPI, 4.0.0).
 
 Same seam: ``reset() / step(command) -> Observation / push / close`` and the ground-truth
-helpers, the same generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
+helpers (the shared bookkeeping in :class:`heeltoe_sim.backend_base.BackendBase`), the same generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
 conventions (read the PyBullet module's docstring for the frames, the sensor conventions and the
 servo timing; only what differs is written here).  No rclpy here.
 
@@ -102,20 +102,20 @@ import mujoco
 import numpy as np
 
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
+from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
-from heeltoe_sim.backend import (
-    CONTACT_DAMPING,
-    CONTACT_STIFFNESS,
+from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, SERVO_TIME_CONSTANT
+from heeltoe_sim.backend_base import (
     FIXED_BASE_CLEARANCE,
-    SERVO_TIME_CONSTANT,
     SETTLE_HOLD,
     SETTLE_RAMP,
+    BackendBase,
     SimError,
     _vec,
-    check_push_duration,
-    check_rates,
+    foot_corner_points,
     pitch_of,
+    servo_references,
+    specific_force,
 )
 
 KP = 3.0e4  # [N m/rad] position-servo stiffness
@@ -142,7 +142,7 @@ def _rot_from_wxyz(q: np.ndarray) -> np.ndarray:
     return R.reshape(3, 3)
 
 
-class MuJoCoBackend:
+class MuJoCoBackend(BackendBase):
     """MuJoCo simulation of the heeltoe biped (see the module docstring); the constructor
     arguments are :class:`heeltoe_sim.backend.PyBulletBackend`'s (``gui`` is not supported)."""
 
@@ -164,32 +164,12 @@ class MuJoCoBackend:
             raise SimError("gui = true: the MuJoCo backend runs headless only")
         if fixed_base:
             raise SimError("fixed_base: not supported by the MuJoCo backend")
-        self.robot = robot
-        self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
-        self.physics_dt = 1.0 / self.physics_rate_hz
-        self.control_period = self.substeps * self.physics_dt
-        try:
-            self.stand_q = stand_pose(robot, stand_height)
-        except RobotModelError as err:
-            raise SimError(f"stand_height = {stand_height}: {err}") from err
-        self.stand_height = float(stand_height)
-        self.push_duration = check_push_duration(push_duration)
-        self.seed = int(seed)
-        self.fixed_base = bool(fixed_base)
-        self.contact_stiffness = float(contact_stiffness)
-        self.contact_damping = float(contact_damping)
-        self.total_mass = float(robot.total_mass)
-        self._lower, self._upper = robot.joint_position_bounds()
+        super().__init__(robot, physics_rate_hz, control_rate_hz, stand_height, push_duration, seed,
+                         fixed_base, contact_stiffness, contact_damping)
         self._effort = np.array([robot.limit(n).effort for n in JOINT_NAMES])
-        self._urdf = str(urdf_path_for(robot))
         self._model = self._build_model()
         self._data: mujoco.MjData | None = None
         self._closed = False
-        self._tick = 0
-        self._hold = self.stand_command()
-        self._push_force = np.zeros(3)
-        self._push_steps = 0
-        self._last: Observation | None = None
 
     # ---- model --------------------------------------------------------------------------------
     def _build_model(self) -> mujoco.MjModel:
@@ -267,21 +247,6 @@ class MuJoCoBackend:
         return model
 
     # ---- life cycle ---------------------------------------------------------------------------
-    def stand_command(self) -> JointCommand:
-        return JointCommand(self.stand_q.copy(), np.zeros(len(JOINT_NAMES)))
-
-    @property
-    def t(self) -> float:
-        return self._tick * self.control_period
-
-    @property
-    def tick(self) -> int:
-        return self._tick
-
-    @property
-    def held_command(self) -> JointCommand:
-        return self._hold
-
     def reset(self, q: Sequence[float] | np.ndarray | None = None) -> Observation:
         """A fresh ``MjData`` with the robot in ``q`` (default: the stand pose), placed with its
         lowest foot corner on z = 0 and the soles' midpoint at the origin, gravity ramped up
@@ -318,17 +283,7 @@ class MuJoCoBackend:
         self._closed = True
         self._data = None
 
-    def __enter__(self) -> MuJoCoBackend:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     # ---- stepping -----------------------------------------------------------------------------
-    def validate_command(self, command: JointCommand) -> JointCommand:
-        n = len(JOINT_NAMES)
-        return JointCommand(_vec("command.position", command.position, n), _vec("command.velocity", command.velocity, n))
-
     def step(self, command: JointCommand | None = None) -> Observation:
         """Apply ``command`` (``None``: hold the last valid one) and advance one control period."""
         d = self._require_world()
@@ -338,9 +293,9 @@ class MuJoCoBackend:
         q_cmd, slope = self._hold.position, self._hold.velocity
         start = q_cmd - slope * T
         acc = np.zeros(12)
+        refs = servo_references(start, slope, self.substeps, self.physics_dt, self._lower, self._upper)
         for i in range(self.substeps):
-            q_ref = np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
-            self._servo(q_ref, slope)
+            self._servo(refs[i], slope)
             if self._push_steps > 0:
                 d.xfrc_applied[self._base_id, 0:3] = self._push_force
                 self._push_steps -= 1
@@ -356,21 +311,6 @@ class MuJoCoBackend:
         self._last = self._observe(acc / self.substeps)
         return self._last
 
-    def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
-        """Push ``base_link`` at its centre of mass with ``force_xyz`` [N] (world axes)."""
-        force = _vec("push force", force_xyz, 3)
-        dur = self.push_duration if duration is None else check_push_duration(duration)
-        self._push_force = force
-        self._push_steps = max(1, int(round(dur * self.physics_rate_hz)))
-
-    @property
-    def pushing(self) -> bool:
-        return self._push_steps > 0
-
-    @property
-    def last_observation(self) -> Observation | None:
-        return self._last
-
     def center_of_mass(self) -> np.ndarray:
         d = self._require_world()
         mujoco.mj_kinematics(self._model, d)
@@ -381,10 +321,6 @@ class MuJoCoBackend:
         raise SimError("render: the MuJoCo backend has no headless renderer here (the report renders with PyBullet)")
 
     # ---- internals ----------------------------------------------------------------------------
-    def _require_open(self) -> None:
-        if self._closed:
-            raise SimError("the backend is closed")
-
     def _require_world(self) -> mujoco.MjData:
         self._require_open()
         if self._data is None or self._last is None:
@@ -458,18 +394,12 @@ class MuJoCoBackend:
             return np.array(d.actuator_force[self._act])
         return self._tau.copy()
 
-    def _foot_corners(self) -> np.ndarray:
-        r = self.robot
-        z0, z1 = -r.ankle_height, -r.ankle_height + r.foot_thickness
-        return np.array([[x, y, z] for x in (r.heel_offset, r.toe_offset)
-                         for y in (-0.5 * r.foot_width, 0.5 * r.foot_width) for z in (z0, z1)])
-
     def _place_on_ground(self, clearance: float) -> None:
         d = self._data
         assert d is not None
         lowest = math.inf
         mids = []
-        corners = self._foot_corners()
+        corners = foot_corner_points(self.robot)
         for side in SIDES:
             a, R = self._ankle_pose(side)
             pts = a + corners @ R.T
@@ -543,9 +473,8 @@ class MuJoCoBackend:
         tau = self._servo_torque()
         pos, orn, v, w = self._base_state()
         R = _rot_from_wxyz(np.array([orn[3], orn[0], orn[1], orn[2]]))
-        accel = (v - self._v_prev) / self.control_period
+        f_imu = specific_force(R, v, self._v_prev, self.control_period)
         self._v_prev = v
-        specific_force = R.T @ (accel - np.array([0.0, 0.0, -GRAVITY]))
         wrenches: dict[str, Wrench] = {}
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
@@ -556,7 +485,7 @@ class MuJoCoBackend:
         return Observation(
             t=self.t, q=q, dq=dq, tau=tau,
             wrench_l=wrenches["l_"], wrench_r=wrenches["r_"],
-            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=specific_force,
+            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=f_imu,
             base_position=pos, base_orientation=orn, base_linear_velocity=v, base_angular_velocity=w,
             contact_points=contacts, sole_pose=soles,
         )
