@@ -2,7 +2,8 @@
 :class:`heeltoe_sim.backend.PyBulletBackend`, on the ``mujoco`` engine (PyPI, 4.0.0).
 
 Same seam: ``reset() / step(command) -> Observation / push / close`` and the ground-truth
-helpers (the shared bookkeeping in :class:`heeltoe_sim.backend_base.BackendBase`), the same generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
+helpers (the shared bookkeeping in :class:`heeltoe_sim.backend_base.BackendBase`), the same
+generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
 conventions (read the PyBullet module's docstring for the frames, the sensor conventions and the
 servo timing; only what differs is written here).  No rclpy here.
 
