@@ -67,8 +67,9 @@ Model
   tests rang at +-400 N m in all 12 joints; one at a time it settles in 8 ticks.)  Below the
   bound the step is today's, bit for bit (one ``mj_getState`` per step: the cost).  Table 7.1
   in process, nominal noise, 2026-12-25: the unbounded servo reached 2.48x effort on 8 of 17,300
-  physics steps (both hips' pitch and roll, on the first physics step after a command whose
-  reference jumps; the per-tick observation, the last step of each tick, peaked at 0.62x); the
+  physics steps (both hips' pitch and roll, equal and opposite, at the toe-offs of steps 1-3:
+  the closed double-support chain opening; the per-tick observation, the last step of each
+  tick, peaked at 0.62x); the
   bound clamps 7 of them, the walk's figures move by <= 0.1 mm (15.4 / 10.1 -> 15.5 / 10.2 mm).
   Bullet's hip servos reach their bound too (1.0x).  ``EFFORT_BOUND = False`` (tests only): the
   unbounded servo.  Rejected options: the PD actuator below (bounded by ``forcerange`` but
