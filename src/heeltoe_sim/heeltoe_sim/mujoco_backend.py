@@ -2,7 +2,8 @@
 :class:`heeltoe_sim.backend.PyBulletBackend`, on the ``mujoco`` engine (PyPI, 4.0.0).
 
 Same seam: ``reset() / step(command) -> Observation / push / close`` and the ground-truth
-helpers, the same generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
+helpers (the shared bookkeeping in :class:`heeltoe_sim.backend_base.BackendBase`), the same
+generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
 conventions (read the PyBullet module's docstring for the frames, the sensor conventions and the
 servo timing; only what differs is written here).  No rclpy here.
 
@@ -51,12 +52,31 @@ Model
   (``b/k = 2 d_max timeconst dampratio^2``: the lead that makes the constraint's
   ``a_ref = -b q̇ - k (q - c)`` vanish on the ramp ``q_ref``, i.e. the feed-forward velocity).
   ``q_ref`` runs along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
-  ``Observation.tau`` is the constraint's force.  What differs from Bullet: a MuJoCo equality
-  constraint has no force bound, so the URDF effort limits are NOT enforced (table 7.1,
-  in process, nominal noise, 2026-12-25: peak |τ| 0.62x effort (right knee), p99 0.41x, no tick
-  over the bound; 1.09x on one knee tick before the contact impedance and the estimator's
-  ground correction; Bullet's hip servos reach their bound, 1.0x).
-  ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
+  ``Observation.tau`` is the constraint's force (a saturated joint's: its motor torque).
+* Effort bound (``EFFORT_BOUND``): a MuJoCo equality constraint has no force bound, so the
+  servo clamps by an active set around each MuJoCo step: the step is taken with every joint's
+  constraint active; if a joint's constraint force exceeded its URDF effort, the step is rolled
+  back (``mj_getState`` / ``mj_setState`` of ``mjSTATE_INTEGRATION``, warm start included) and
+  re-taken with the worst joint's equality off (``data.eq_active``) and its motor (the joint's
+  actuator, force = ctrl, ``forcerange`` +-effort) at +-effort in the direction of the demand;
+  repeated, one joint at a time, until no active joint is over its bound.  Every step starts
+  again from the full constraint, so a joint leaves saturation as soon as its demand is back
+  inside the bound: the saturating servo of Bullet's velocity-level motor with a maximum
+  impulse.  (Releasing every violator at once chattered: the demands were computed with the
+  other joints held, and two released joints at +-effort overshot, the 0.3 rad knee step of the
+  tests rang at +-400 N m in all 12 joints; one at a time it settles in 8 ticks.)  Below the
+  bound the step is today's, bit for bit (one ``mj_getState`` per step: the cost).  Table 7.1
+  in process, nominal noise, 2026-12-25: the unbounded servo reached 2.48x effort on 8 of 17,300
+  physics steps (both hips' pitch and roll, equal and opposite, at the toe-offs of steps 1-3:
+  the closed double-support chain opening; the per-tick observation, the last step of each
+  tick, peaked at 0.62x); the
+  bound clamps 7 of them, the walk's figures move by <= 0.1 mm (15.4 / 10.1 -> 15.5 / 10.2 mm).
+  Bullet's hip servos reach their bound too (1.0x).  ``EFFORT_BOUND = False`` (tests only): the
+  unbounded servo.  Rejected options: the PD actuator below (bounded by ``forcerange`` but
+  falls, t = 7.8 s, on the same walk with the estimator's ground correction, 80.6 / 42.9 mm);
+  a lagged switch (saturate from the step after the violation) lets one step through over the
+  bound.
+* ``SERVO_CONSTRAINT = False`` is the earlier servo: a PD position actuator ``τ = k_p (q_ref -
   q) + k_v (q̇_ref - q̇)``, ``|τ| <= effort``, ``k_p = KP`` = 3e4 N m/rad, ``k_v = k_p T_servo``
   (implicit), which needs ``MJ_SUBSTEPS`` = 4 (a 1 ms step chatters) and is ~70x softer than
   Bullet's: its joints lag under load, touchdowns ring at ~25 Hz, and the walk falls
@@ -84,20 +104,20 @@ import mujoco
 import numpy as np
 
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
+from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
-from heeltoe_sim.backend import (
-    CONTACT_DAMPING,
-    CONTACT_STIFFNESS,
+from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, SERVO_TIME_CONSTANT
+from heeltoe_sim.backend_base import (
     FIXED_BASE_CLEARANCE,
-    SERVO_TIME_CONSTANT,
     SETTLE_HOLD,
     SETTLE_RAMP,
+    BackendBase,
     SimError,
     _vec,
-    check_push_duration,
-    check_rates,
+    foot_corner_points,
     pitch_of,
+    servo_references,
+    specific_force,
 )
 
 KP = 3.0e4  # [N m/rad] position-servo stiffness
@@ -110,6 +130,8 @@ SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"
 SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
 SERVO_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 CONTACT_DAMPRATIO = 1.5  # MuJoCo dampratio of the foot contacts (see "Contact")
+EFFORT_BOUND = True  # the constraint servo's |tau| <= effort (see "Servo"); False: unbounded (for tests)
+_STATE_SIG = mujoco.mjtState.mjSTATE_INTEGRATION  # what a rolled-back servo step restores
 
 
 def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -122,7 +144,7 @@ def _rot_from_wxyz(q: np.ndarray) -> np.ndarray:
     return R.reshape(3, 3)
 
 
-class MuJoCoBackend:
+class MuJoCoBackend(BackendBase):
     """MuJoCo simulation of the heeltoe biped (see the module docstring); the constructor
     arguments are :class:`heeltoe_sim.backend.PyBulletBackend`'s (``gui`` is not supported)."""
 
@@ -144,32 +166,12 @@ class MuJoCoBackend:
             raise SimError("gui = true: the MuJoCo backend runs headless only")
         if fixed_base:
             raise SimError("fixed_base: not supported by the MuJoCo backend")
-        self.robot = robot
-        self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
-        self.physics_dt = 1.0 / self.physics_rate_hz
-        self.control_period = self.substeps * self.physics_dt
-        try:
-            self.stand_q = stand_pose(robot, stand_height)
-        except RobotModelError as err:
-            raise SimError(f"stand_height = {stand_height}: {err}") from err
-        self.stand_height = float(stand_height)
-        self.push_duration = check_push_duration(push_duration)
-        self.seed = int(seed)
-        self.fixed_base = bool(fixed_base)
-        self.contact_stiffness = float(contact_stiffness)
-        self.contact_damping = float(contact_damping)
-        self.total_mass = float(robot.total_mass)
-        self._lower, self._upper = robot.joint_position_bounds()
+        super().__init__(robot, physics_rate_hz, control_rate_hz, stand_height, push_duration, seed,
+                         fixed_base, contact_stiffness, contact_damping)
         self._effort = np.array([robot.limit(n).effort for n in JOINT_NAMES])
-        self._urdf = str(urdf_path_for(robot))
         self._model = self._build_model()
         self._data: mujoco.MjData | None = None
         self._closed = False
-        self._tick = 0
-        self._hold = self.stand_command()
-        self._push_force = np.zeros(3)
-        self._push_steps = 0
-        self._last: Observation | None = None
 
     # ---- model --------------------------------------------------------------------------------
     def _build_model(self) -> mujoco.MjModel:
@@ -213,8 +215,8 @@ class MuJoCoBackend:
                 raise SimError(f"URDF {self._urdf} lacks joint {name}")
             act = spec.add_actuator(name=f"{name}_servo", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             act.set_to_position(kp=KP, kv=KV)
-            if SERVO_CONSTRAINT:  # the actuator stays (its ctrl follows the reference) but has no gain
-                act.gainprm[0] = 0.0
+            if SERVO_CONSTRAINT:  # the actuator becomes a torque motor (force = ctrl): 0, or +-effort when saturated
+                act.gainprm[0] = 1.0
                 act.biasprm[1:3] = 0.0
                 eq = spec.add_equality(name=f"{name}_servo", type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT)
                 eq.name1 = name
@@ -237,25 +239,16 @@ class MuJoCoBackend:
             self._eq = np.array([model.equality(f"{n}_servo").id for n in JOINT_NAMES])
             tc, dr = SERVO_SOLREF
             self._eq_lead = 2.0 * SERVO_SOLIMP[1] * tc * dr * dr  # b / k of the constraint's reference acceleration
+            self._bounded = EFFORT_BOUND
+            self._state = np.zeros(mujoco.mj_stateSize(model, _STATE_SIG))
+            self._eq_joint = np.full(model.neq, -1)  # equality id -> index in JOINT_NAMES
+            self._eq_joint[self._eq] = np.arange(len(JOINT_NAMES))
+        self._saturated = np.zeros(len(JOINT_NAMES), dtype=bool)
+        self._tau = np.zeros(len(JOINT_NAMES))
         self._free = not self.fixed_base
         return model
 
     # ---- life cycle ---------------------------------------------------------------------------
-    def stand_command(self) -> JointCommand:
-        return JointCommand(self.stand_q.copy(), np.zeros(len(JOINT_NAMES)))
-
-    @property
-    def t(self) -> float:
-        return self._tick * self.control_period
-
-    @property
-    def tick(self) -> int:
-        return self._tick
-
-    @property
-    def held_command(self) -> JointCommand:
-        return self._hold
-
     def reset(self, q: Sequence[float] | np.ndarray | None = None) -> Observation:
         """A fresh ``MjData`` with the robot in ``q`` (default: the stand pose), placed with its
         lowest foot corner on z = 0 and the soles' midpoint at the origin, gravity ramped up
@@ -275,12 +268,14 @@ class MuJoCoBackend:
         self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
         self._push_force = np.zeros(3)
         self._push_steps = 0
+        self._saturated[:] = False
+        self._tau = np.zeros(len(JOINT_NAMES))
         n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
         n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
         for i in range(1, n_ramp + n_hold + 1):
             m.opt.gravity[:] = [0.0, 0.0, -GRAVITY * min(1.0, i / n_ramp)]
             self._servo(q0, np.zeros(len(JOINT_NAMES)))
-            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            self._physics_step()
         self._tick = 0
         self._v_prev = self._base_state()[2]
         self._last = self._observe()
@@ -290,36 +285,25 @@ class MuJoCoBackend:
         self._closed = True
         self._data = None
 
-    def __enter__(self) -> MuJoCoBackend:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     # ---- stepping -----------------------------------------------------------------------------
-    def validate_command(self, command: JointCommand) -> JointCommand:
-        n = len(JOINT_NAMES)
-        return JointCommand(_vec("command.position", command.position, n), _vec("command.velocity", command.velocity, n))
-
     def step(self, command: JointCommand | None = None) -> Observation:
         """Apply ``command`` (``None``: hold the last valid one) and advance one control period."""
         d = self._require_world()
-        m = self._model
         if command is not None:
             self._hold = self.validate_command(command)
         T = self.control_period
         q_cmd, slope = self._hold.position, self._hold.velocity
         start = q_cmd - slope * T
         acc = np.zeros(12)
+        refs = servo_references(start, slope, self.substeps, self.physics_dt, self._lower, self._upper)
         for i in range(self.substeps):
-            q_ref = np.clip(start + slope * (i * self.physics_dt), self._lower, self._upper)
-            self._servo(q_ref, slope)
+            self._servo(refs[i], slope)
             if self._push_steps > 0:
                 d.xfrc_applied[self._base_id, 0:3] = self._push_force
                 self._push_steps -= 1
             else:
                 d.xfrc_applied[self._base_id, 0:3] = 0.0
-            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            self._physics_step()
             for j, side in enumerate(SIDES):
                 w = self._foot_wrench(side)[0]
                 acc[6 * j : 6 * j + 3] += w.force
@@ -327,21 +311,6 @@ class MuJoCoBackend:
         d.xfrc_applied[self._base_id, 0:3] = 0.0
         self._tick += 1
         self._last = self._observe(acc / self.substeps)
-        return self._last
-
-    def push(self, force_xyz: Sequence[float] | np.ndarray, duration: float | None = None) -> None:
-        """Push ``base_link`` at its centre of mass with ``force_xyz`` [N] (world axes)."""
-        force = _vec("push force", force_xyz, 3)
-        dur = self.push_duration if duration is None else check_push_duration(duration)
-        self._push_force = force
-        self._push_steps = max(1, int(round(dur * self.physics_rate_hz)))
-
-    @property
-    def pushing(self) -> bool:
-        return self._push_steps > 0
-
-    @property
-    def last_observation(self) -> Observation | None:
         return self._last
 
     def center_of_mass(self) -> np.ndarray:
@@ -354,10 +323,6 @@ class MuJoCoBackend:
         raise SimError("render: the MuJoCo backend has no headless renderer here (the report renders with PyBullet)")
 
     # ---- internals ----------------------------------------------------------------------------
-    def _require_open(self) -> None:
-        if self._closed:
-            raise SimError("the backend is closed")
-
     def _require_world(self) -> mujoco.MjData:
         self._require_open()
         if self._data is None or self._last is None:
@@ -372,34 +337,71 @@ class MuJoCoBackend:
             return
         d.ctrl[self._act] = q_ref + SERVO_TIME_CONSTANT * dq_ref  # k_p (ctrl - q) - k_v q̇ = k_p (q_ref - q) + k_v (q̇_ref - q̇)
 
+    def _physics_step(self) -> None:
+        """One physics step (``MJ_SUBSTEPS`` MuJoCo steps) of the effort-bounded constraint servo
+        (module docstring, "Servo"): each MuJoCo step is first taken with every joint's equality
+        constraint active; if a joint's constraint force exceeded its effort, the step is rolled
+        back (``mj_setState``) and re-taken with that joint's constraint off and its motor at
+        +-effort in the direction of the force, until no active joint is over its bound."""
+        m, d = self._model, self._data
+        assert d is not None
+        if not self._servo_constraint or not self._bounded:
+            mujoco.mj_step(m, d, MJ_SUBSTEPS)
+            if self._servo_constraint:
+                self._tau = self._constraint_torque()
+            return
+        eff = self._effort
+        for _ in range(MJ_SUBSTEPS):
+            if self._saturated.any():  # every step first tries the full constraint: a joint leaves saturation
+                d.eq_active[self._eq] = 1  # as soon as its demand is back inside the bound
+                d.ctrl[self._act] = 0.0
+                self._saturated[:] = False
+            mujoco.mj_getState(m, d, self._state, _STATE_SIG)
+            sat = self._saturated
+            motor = np.zeros(len(JOINT_NAMES))
+            while True:
+                mujoco.mj_step(m, d)
+                tau = self._constraint_torque()
+                ratio = np.where(sat, 0.0, np.abs(tau) / eff)
+                worst = int(np.argmax(ratio))
+                if ratio[worst] <= 1.0:
+                    break
+                over = np.zeros(len(JOINT_NAMES), dtype=bool)
+                over[worst] = True
+                mujoco.mj_setState(m, d, self._state, _STATE_SIG)
+                motor[over] = np.copysign(eff[over], tau[over])
+                sat |= over
+                d.eq_active[self._eq[sat]] = 0
+                d.ctrl[self._act] = motor
+            tau[sat] = d.actuator_force[self._act[sat]]
+            self._tau = tau
+
+    def _constraint_torque(self) -> np.ndarray:
+        """The equality constraints' forces [N m] of the last step, in JOINT_NAMES order (a joint
+        equality row's Jacobian is the unit vector of its dof); 0 for a deactivated one."""
+        d = self._data
+        assert d is not None
+        tau = np.zeros(len(JOINT_NAMES))
+        ne = int(d.ne)  # the equality rows come first
+        j = self._eq_joint[np.asarray(d.efc_id[:ne])]
+        tau[j] = d.efc_force[:ne]
+        return tau
+
     def _servo_torque(self) -> np.ndarray:
-        """The servo torques [N m] of the last step, in JOINT_NAMES order (the constraint's
-        force: a joint equality row's Jacobian is the unit vector of its dof)."""
+        """The servo torques [N m] of the last step, in JOINT_NAMES order: the constraint's force,
+        a saturated joint's motor torque."""
         d = self._data
         assert d is not None
         if not self._servo_constraint:
             return np.array(d.actuator_force[self._act])
-        tau = np.zeros(len(JOINT_NAMES))
-        rows = np.flatnonzero(np.asarray(d.efc_type) == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        pos = {int(e): j for j, e in enumerate(self._eq)}
-        for r in rows:
-            j = pos.get(int(d.efc_id[r]))
-            if j is not None:
-                tau[j] = d.efc_force[r]
-        return tau
-
-    def _foot_corners(self) -> np.ndarray:
-        r = self.robot
-        z0, z1 = -r.ankle_height, -r.ankle_height + r.foot_thickness
-        return np.array([[x, y, z] for x in (r.heel_offset, r.toe_offset)
-                         for y in (-0.5 * r.foot_width, 0.5 * r.foot_width) for z in (z0, z1)])
+        return self._tau.copy()
 
     def _place_on_ground(self, clearance: float) -> None:
         d = self._data
         assert d is not None
         lowest = math.inf
         mids = []
-        corners = self._foot_corners()
+        corners = foot_corner_points(self.robot)
         for side in SIDES:
             a, R = self._ankle_pose(side)
             pts = a + corners @ R.T
@@ -473,9 +475,8 @@ class MuJoCoBackend:
         tau = self._servo_torque()
         pos, orn, v, w = self._base_state()
         R = _rot_from_wxyz(np.array([orn[3], orn[0], orn[1], orn[2]]))
-        accel = (v - self._v_prev) / self.control_period
+        f_imu = specific_force(R, v, self._v_prev, self.control_period)
         self._v_prev = v
-        specific_force = R.T @ (accel - np.array([0.0, 0.0, -GRAVITY]))
         wrenches: dict[str, Wrench] = {}
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
@@ -486,7 +487,7 @@ class MuJoCoBackend:
         return Observation(
             t=self.t, q=q, dq=dq, tau=tau,
             wrench_l=wrenches["l_"], wrench_r=wrenches["r_"],
-            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=specific_force,
+            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=f_imu,
             base_position=pos, base_orientation=orn, base_linear_velocity=v, base_angular_velocity=w,
             contact_points=contacts, sole_pose=soles,
         )
