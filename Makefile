@@ -20,8 +20,13 @@ $(STAMP): requirements.txt requirements-dev.txt constraints.txt $(SETUPS) tools/
 	$(PY) tools/ament_layout.py $(VENV)
 	@touch $(STAMP)
 
+# two workers (pytest-xdist): a lockstep walk keeps about one core busy (sim and controller take
+# turns), so two files' walks share the 2-core machine; `--dist loadfile` keeps a file's
+# module-scoped walks on one worker, `--no-loadscope-reorder` keeps test/conftest.py's order (the
+# longest files first). TEST_WORKERS=0 runs in one process.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest test $(PYTEST_ARGS)
+	$(PY) -m pytest test $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder) $(PYTEST_ARGS)
 
 # the edit loop: the unit tests of every package's ROS-free core (no node processes, no DDS;
 # test_layout starts nodes and runs colcon, so it stays in `make test`; property-based tests with a

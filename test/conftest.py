@@ -125,7 +125,37 @@ def kin(robot):
 FAST_EXAMPLES_SHARE = 0.25
 
 
+# `make test` runs the files on two workers (pytest-xdist, ``--dist loadfile``: a file's
+# module-scoped walks stay on one worker). The files with the longest walks go first, so that
+# neither worker is left with a long file at the end while the other idles; the rest keep
+# their order. The weights are a file's approximate seconds on the 2-core machine
+# (`--durations`, 2026-12-25); a file not listed weighs nothing.
+FILE_WEIGHTS_S = {
+    "test/integration/test_online_walk.py": 230,
+    "test/integration/test_walk.py": 185,
+    "test/integration/test_faults.py": 130,
+    "test/integration/test_realism_walk.py": 70,
+    "test/integration/test_push_recovery.py": 65,
+    "test/integration/test_malformed_messages.py": 45,
+    "test/integration/test_goal_walk.py": 30,
+    "test/integration/test_splice_walk.py": 25,
+    "test/integration/test_push_recovery_inprocess.py": 25,
+    "test/integration/test_sim_node.py": 20,
+    "test/heeltoe_msgs_py/test_layout.py": 16,
+}
+
+
+def _heavy_files_first(items: list[pytest.Item]) -> None:
+    def weight(item: pytest.Item) -> int:
+        path = Path(str(item.fspath)).resolve()
+        rel = path.relative_to(ROOT).as_posix() if path.is_relative_to(ROOT) else path.as_posix()
+        return FILE_WEIGHTS_S.get(rel, 0)
+
+    items.sort(key=lambda item: -weight(item))  # stable: a file's tests keep their order
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    _heavy_files_first(items)
     if os.environ.get("HEELTOE_TEST_FAST") != "1":
         return
     for item in items:
