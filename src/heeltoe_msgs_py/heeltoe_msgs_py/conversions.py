@@ -181,26 +181,49 @@ def arrays_to_joint_state(
 
 
 # ---- JointTrajectory -------------------------------------------------------------------------
+def common_prefix(*pairs: tuple[np.ndarray, np.ndarray]) -> int:
+    """The number of leading samples (rows) on which every ``(new, old)`` pair is exactly equal --
+    how many of an old message's points a new message of a continued plan can take unchanged."""
+    n = min(min(len(a), len(b)) for a, b in pairs)
+    for a, b in pairs:
+        a, b = np.asarray(a)[:n], np.asarray(b)[:n]
+        same = (a == b).reshape(n, -1).all(axis=1)
+        n = int(n if same.all() else np.argmin(same))
+    return n
+
+
+def _durations(t: np.ndarray) -> list[tuple[int, int]]:
+    """(sec, nanosec) of each time [s], rounded to the nanosecond as :func:`sec_to_duration`."""
+    return [divmod(int(round(v * 1e9)), 1_000_000_000) for v in t.tolist()]
+
+
 def arrays_to_joint_trajectory(
     t: np.ndarray,
     positions: np.ndarray,
     velocities: np.ndarray | None = None,
     names: Sequence[str] = JOINT_NAMES,
     stamp: float = 0.0,
+    reuse: tuple[JointTrajectory, int] | None = None,
 ) -> JointTrajectory:
-    """JointTrajectory with ``time_from_start = t[i]`` (positions (N, J), velocities (N, J))."""
+    """JointTrajectory with ``time_from_start = t[i]`` (positions (N, J), velocities (N, J)).
+    ``reuse = (msg, n)``: the first n points are ``msg``'s point objects (the caller checked that
+    they are the same samples, :func:`common_prefix`; messages are not changed once built), only
+    the rest are built -- a plan update re-publishes the running plan's past unchanged."""
     t = np.asarray(t, dtype=float)
     positions = np.asarray(positions, dtype=float)
     msg = JointTrajectory()
     msg.header = header(stamp)
     msg.joint_names = list(names)
-    pts = []
-    for i in range(t.size):
+    pts: list[JointTrajectoryPoint] = list(reuse[0].points[: reuse[1]]) if reuse is not None else []
+    start = len(pts)
+    pos = positions[start:].tolist()
+    vel = np.asarray(velocities, dtype=float)[start:].tolist() if velocities is not None else None
+    for j, (sec, nsec) in enumerate(_durations(t[start:])):
         p = JointTrajectoryPoint()
-        p.positions = positions[i].tolist()
-        if velocities is not None:
-            p.velocities = np.asarray(velocities[i], dtype=float).tolist()
-        p.time_from_start = sec_to_duration(float(t[i]))
+        p.positions = pos[j]
+        if vel is not None:
+            p.velocities = vel[j]
+        p.time_from_start = Duration(sec=sec, nanosec=nsec)
         pts.append(p)
     msg.points = pts
     return msg
@@ -245,23 +268,32 @@ def arrays_to_path(
     positions: np.ndarray,
     orientations_xyzw: np.ndarray | None = None,
     frame_id: str = FRAME_ODOM,
+    reuse: tuple[Path, int] | None = None,
 ) -> Path:
-    """nav_msgs/Path, each pose stamped with its sample time ``t[i]`` [s]."""
+    """nav_msgs/Path, each pose stamped with its sample time ``t[i]`` [s]; ``reuse = (msg, n)``:
+    the first n poses are ``msg``'s (as in :func:`arrays_to_joint_trajectory`)."""
     t = np.asarray(t, dtype=float)
     positions = np.asarray(positions, dtype=float)
     if positions.ndim != 2 or positions.shape[1] not in (2, 3) or positions.shape[0] != t.size:
         raise MessageError(f"positions must be (N, 2|3) with N = {t.size}; got {positions.shape}")
+    if not np.all(np.isfinite(t)):
+        raise MessageError(f"time {t[~np.isfinite(t)][0]} is not finite")
     msg = Path()
     msg.header = header(float(t[0]) if t.size else 0.0, frame_id)
-    poses = []
-    for i in range(t.size):
+    poses: list[PoseStamped] = list(reuse[0].poses[: reuse[1]]) if reuse is not None else []
+    start = len(poses)
+    xyz = positions[start:].tolist()
+    quats = np.asarray(orientations_xyzw, dtype=float)[start:].tolist() if orientations_xyzw is not None else None
+    for j, (sec, nsec) in enumerate(_durations(t[start:])):
         ps = PoseStamped()
-        ps.header = header(float(t[i]), frame_id)
-        p = positions[i]
-        ps.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]) if p.size > 2 else 0.0)
-        ps.pose.orientation = (
-            quat_to_msg(orientations_xyzw[i]) if orientations_xyzw is not None else Quaternion(w=1.0)
-        )
+        ps.header.stamp.sec, ps.header.stamp.nanosec = sec, nsec
+        ps.header.frame_id = frame_id
+        p = xyz[j]
+        pos = ps.pose.position
+        pos.x, pos.y, pos.z = p[0], p[1], (p[2] if len(p) > 2 else 0.0)
+        if quats is not None:
+            o = ps.pose.orientation
+            o.x, o.y, o.z, o.w = quats[j]
         poses.append(ps)
     msg.poses = poses
     return msg
@@ -415,22 +447,26 @@ def footsteps_marker_array(
     zmp_xy: np.ndarray | None = None,
     frame_id: str = FRAME_ODOM,
     stamp: float = 0.0,
+    reuse_zmp: tuple[MarkerArray, int] | None = None,
 ) -> MarkerArray:
     """Markers: footprints (closed LINE_STRIPs, namespace ``footprints``), support polygons
     (namespace ``support_polygons``) and the reference ZMP (LINE_STRIP, namespace ``zmp``).
-    Each polygon is an (K, 2) array of vertices in ``odom``."""
+    Each polygon is an (K, 2) array of vertices in ``odom``.  ``reuse_zmp = (markers, n)``: the
+    ZMP strip's first n points are those of ``markers``' ZMP strip (as in
+    :func:`arrays_to_joint_trajectory`)."""
     out = MarkerArray()
     markers: list[Marker] = [Marker(action=Marker.DELETEALL)]
 
-    def strip(ns: str, idx: int, pts: np.ndarray, color: ColorRGBA, width: float, closed: bool) -> Marker:
+    def strip(ns: str, idx: int, pts: np.ndarray, color: ColorRGBA, width: float, closed: bool,
+              head: Sequence[Point] = ()) -> Marker:
         m = Marker()
         m.header = header(stamp, frame_id)
         m.ns, m.id, m.type, m.action = ns, idx, Marker.LINE_STRIP, Marker.ADD
         m.pose.orientation.w = 1.0
         m.scale.x = width
         m.color = color
-        seq = list(pts) + ([pts[0]] if closed and len(pts) else [])
-        m.points = [Point(x=float(p[0]), y=float(p[1]), z=0.001) for p in seq]
+        seq = list(pts[len(head):]) + ([pts[0]] if closed and len(pts) else [])
+        m.points = [*head, *(Point(x=float(p[0]), y=float(p[1]), z=0.001) for p in seq)]
         return m
 
     for i, fp in enumerate(footprints):
@@ -438,6 +474,10 @@ def footsteps_marker_array(
     for i, poly in enumerate(support_polygons):
         markers.append(strip("support_polygons", i, np.asarray(poly), _color(0.9, 0.5, 0.1, 0.6), 0.003, True))
     if zmp_xy is not None and len(zmp_xy):
-        markers.append(strip("zmp", 0, np.asarray(zmp_xy), _color(0.9, 0.1, 0.1), 0.004, False))
+        head: Sequence[Point] = ()
+        if reuse_zmp is not None:
+            old = next((m for m in reuse_zmp[0].markers if m.ns == "zmp"), None)
+            head = old.points[: min(reuse_zmp[1], len(zmp_xy))] if old is not None else ()
+        markers.append(strip("zmp", 0, np.asarray(zmp_xy), _color(0.9, 0.1, 0.1), 0.004, False, head))
     out.markers = markers
     return out

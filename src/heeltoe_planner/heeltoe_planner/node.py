@@ -24,7 +24,8 @@ TwistStamped in ``base_link``; ``cmd_vel_stamped:=false``: Twist, stamped on rec
 A timer on the node clock (``ONLINE_PERIOD``) follows the controller through its ``/diagnostics``
 (``state``, ``walk_start_s``, ``plan_seq``: which of the plans published here it runs, at which
 plan time τ) and hands the worker thread one job at a time -- never the executor, never a
-control tick: from rest, a non-zero command plans ``horizon_steps`` steps of it and the steps to
+control tick (a changed command or a goal while walking runs the same check at once, without
+waiting for the timer): from rest, a non-zero command plans ``horizon_steps`` steps of it and the steps to
 rest from where the last walk ended (published as a new plan; the planner asks
 ``/heeltoe_controller/start`` once the controller holds it); while walking, an update continuing
 the running plan at its first step boundary ``replan_lead_time`` after τ
@@ -36,7 +37,9 @@ when the walk is done).  Every plan names its sequence number (and an update its
 the joint trajectory's frame_id (:mod:`heeltoe_msgs_py.plan_id`); ``/diagnostics`` adds ``mode``,
 ``updates_published``, ``update_errors``, ``updates_dropped_late`` (planned too slowly to splice in
 time: planned again), ``controller_plan_seq`` and ``replan_ms_p50/_p99``
-(command received -> its plan published).
+(command received -> its plan published).  An update's messages reuse the running plan's point
+objects for the samples both share (:func:`plan_messages`' ``base``): building them is what cost
+most of an update (50-120 ms for a 1900-sample plan against 9-20 ms of planning, 2026-12-25).
 
 Push recovery by stepping (issue #15, :mod:`heeltoe_planner.step_adjust`):
 ``/heeltoe_controller/step_request`` (geometry_msgs/PointStamped in ``odom``: move the next free
@@ -128,29 +131,44 @@ PLANS_KEPT = 8  # published plans remembered by sequence number (the controller 
 
 
 def plan_messages(
-    plan: Plan, stamp_ns: int = 0, seq: int | None = None
+    plan: Plan, stamp_ns: int = 0, seq: int | None = None, base: tuple[Plan, Any] | None = None
 ) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
     """The four planner topics' messages of one plan.  The joint trajectory and the two paths carry
     one header stamp, ``stamp_ns`` (the node: the wall time it planned at), so that a reader can tell
     a complete plan from a set that mixes two (the controller builds only a set of one stamp).
     The joint trajectory's frame_id names the plan (:mod:`heeltoe_msgs_py.plan_id`): its trunk
-    model, the sequence number ``seq`` and, for a continuation, its splice time."""
+    model, the sequence number ``seq`` and, for a continuation, its splice time.
+
+    ``base = (plan, messages)``: a plan this one continues, and its messages.  The samples both
+    plans share from the start (exactly equal: :func:`heeltoe_msgs_py.conversions.common_prefix`;
+    a continuation's samples up to its splice are the running plan's) take ``base``'s point
+    objects instead of being built again, so that an update costs what its new samples cost, not
+    what the whole walk so far does (issue #14's replan latency).  The messages are the same."""
+    from heeltoe_msgs_py.conversions import common_prefix
     from heeltoe_msgs_py.plan_id import format_plan_id
     from heeltoe_planner.support_polygon import phase_polygons
 
-    traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES)
+    n_traj = n_zmp = n_com = 0
+    if base is not None:
+        old, (old_traj, old_zmp, old_com, old_markers) = base
+        n_traj = common_prefix((plan.t, old.t), (plan.q, old.q), (plan.dq, old.dq))
+        n_zmp = common_prefix((plan.t, old.t), (plan.zmp, old.zmp))
+        n_com = common_prefix((plan.t, old.t), (plan.trunk_pos, old.trunk_pos), (plan.trunk_quat, old.trunk_quat))
+    traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES,
+                                      reuse=(old_traj, n_traj) if base is not None else None)
     # which trunk model produced the plan (whole_body | three_mass): the controller checks its
     # plan_zmp_model against it; then the plan's sequence number and splice time
     splice = plan.summary.get("splice_time_s")
     traj.header.frame_id = format_plan_id(
         str(plan.summary.get("trunk_model", "")), seq, None if splice is None else float(splice)
     )
-    zmp = arrays_to_path(plan.t, plan.zmp)
-    com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat)
+    zmp = arrays_to_path(plan.t, plan.zmp, reuse=(old_zmp, n_zmp) if base is not None else None)
+    com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat, reuse=(old_com, n_com) if base is not None else None)
     for msg in (traj, zmp, com):
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     mode = "thesis" if plan.params.heel_toe else "hull"
-    markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp)
+    markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp,
+                                     reuse_zmp=(old_markers, n_zmp) if base is not None else None)
     return traj, zmp, com, markers
 
 
@@ -251,6 +269,7 @@ class PlannerNode(Node):
             lead_time=float(self.get_parameter("replan_lead_time").value), kinematics=self.kin,
         )
         self._published: dict[int, tuple[Plan, Any]] = {}  # seq -> (plan, intent)
+        self._published_msgs: dict[int, tuple[Plan, Any]] = {}  # seq -> (plan, its messages): plan_messages' base
         self._mode = "params"  # what the walk follows: params | goal | cmd
         self._ctrl_state = ""
         self._ctrl_walk_start: float | None = None
@@ -416,10 +435,13 @@ class PlannerNode(Node):
             if cmd == (0.0, 0.0, 0.0) and any(v != 0.0 for v in raw):
                 self._cmd_stale += 1
                 self._last_cmd_drop = f"stale: {now - stamp:.3f} s old (cmd_vel_timeout = {timeout} s)"
-            if self._cmd is None or any(abs(a - b) > 1e-9 for a, b in zip(cmd, self._cmd)):
+            changed = self._cmd is None or any(abs(a - b) > 1e-9 for a, b in zip(cmd, self._cmd))
+            if changed:
                 self._cmd_time = time.perf_counter()
             self._cmd, self._cmd_stamp = cmd, stamp
             self._mode = "cmd"
+        if changed:  # plan for it now, not at the next ONLINE_PERIOD (the timer goes on as before)
+            self._online_check()
 
     def _command(self, now: float) -> tuple[float, float, float]:
         """The velocity command in force (zero once older than cmd_vel_timeout)."""
@@ -613,6 +635,8 @@ class PlannerNode(Node):
                 self._pending = (params, extra)
             self._wake.notify_all()
         self.get_logger().info(f"goal ({goal[0]:.3f}, {goal[1]:.3f}, {goal[2]:.3f}) accepted: planning the walk to it")
+        if walking:
+            self._online_check()  # the update to the new goal: now, not at the next ONLINE_PERIOD
 
     # ---- worker -------------------------------------------------------------------------------
     def _run_worker(self) -> None:
@@ -676,10 +700,12 @@ class PlannerNode(Node):
         self._plan = plan
         self._plans_published += 1
         self._published[seq] = (plan, intent)
+        self._published_msgs[seq] = (plan, msgs)
         if plan.summary.get("splice_time_s") is None:
             self._awaiting = None  # a new walk: no update of the old one is pending
         for old in sorted(self._published)[:-PLANS_KEPT]:
             del self._published[old]
+            self._published_msgs.pop(old, None)
 
     def _update_in_time(self, plan: Plan, recovery: bool = False) -> bool:
         """An update planned too slowly (its splice came within SPLICE_MARGIN of the walk while it
@@ -712,7 +738,9 @@ class PlannerNode(Node):
     def _run_online(self, job: tuple[Any, ...], cmd_time: float | None) -> None:
         """Worker: plan an online job and publish it (an update names its splice time)."""
         try:
+            tic = time.perf_counter()
             plan, intent = self._plan_online(job)
+            planned = time.perf_counter()
             if plan is None:
                 with self._lock:
                     if job[0] == "update":  # nothing to change: remember it was planned for this intent
@@ -726,7 +754,11 @@ class PlannerNode(Node):
                 return
             with self._lock:
                 seq = self._plans_published + 1
-            msgs = plan_messages(plan, time.time_ns(), seq)
+                # the plan it continues (an update, a recovery step): its messages' points are reused
+                base = next((v for v in self._published_msgs.values() if v[0] is job[1]), None) \
+                    if job[0] in ("update", "step") else None
+            msgs = plan_messages(plan, time.time_ns(), seq, base)
+            built = time.perf_counter()
         except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
             if job[0] == "step":
                 with self._lock:
@@ -753,6 +785,7 @@ class PlannerNode(Node):
             return
         with self._lock:
             self._publish_plan(plan, msgs, seq, intent)
+            published = time.perf_counter()
             if job[0] == "step":
                 self._recovery_updates += 1
                 f = plan.summary["recovery_footstep"]
@@ -775,7 +808,11 @@ class PlannerNode(Node):
             self.get_logger().info(f"recovery step: plan {seq} moves footstep {plan.summary['recovery_step']} "
                                    f"({f[3]}) to ({f[0]:.4f}, {f[1]:.4f}) m, spliced at t = {float(splice or 0.0):.3f} s")
         what = "from rest" if splice is None else f"update at t = {float(splice):.3f} s"
-        self.get_logger().info(f"plan {seq} ({what}, {intent.kind} {intent.value}): {plan.summary_line()}")
+        self.get_logger().info(
+            f"plan {seq} ({what}, {intent.kind} {intent.value}): {plan.summary_line()}; planned in "
+            f"{1e3 * (planned - tic):.1f} ms, messages {1e3 * (built - planned):.1f} ms, "
+            f"published {1e3 * (published - built):.1f} ms"
+            + ("" if cmd_time is None else f", {1e3 * (published - cmd_time):.1f} ms after the command"))
         self._publish_diagnostics()
 
     # ---- diagnostics --------------------------------------------------------------------------
