@@ -45,6 +45,8 @@ from heeltoe_controller.stabilizer.contact_geometry import ContactGeometry
 from heeltoe_controller.stabilizer.limits import check_range
 from heeltoe_msgs_py.rotations import rotate
 
+ROLL_RATE_SCALE = 0.5  # the roll part of a frozen rotation fades at most at this fraction of ω_f (issue #15, lateral pushes)
+
 
 @dataclass(frozen=True)
 class SwingFeedbackConfig:
@@ -60,16 +62,22 @@ class SwingFeedbackConfig:
         check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
         check_range("swing foot feedback", "max_rate", self.max_rate, 0.0)
 
-    def rate_time(self, rotation: np.ndarray) -> float:
-        """|r_i,xy| / ω_f [s] of a frozen rotation vector r_i (its tilt part); 0 when off."""
+    def rate_time(self, rotation: np.ndarray, foot: int | None = None) -> float:
+        """|r_i,xy| / ω_f [s] of a frozen rotation vector r_i (its tilt part), or, for ``foot`` i
+        (0 left, 1 right) whose roll tilts the trunk over its own outer side (σ_i r_i,x > 0, σ = +1
+        left, -1 right), max(that, σ_i r_i,x / (ROLL_RATE_SCALE ω_f)) (module docstring); 0 when off."""
         if self.max_rate <= 0.0:
             return 0.0
         r = np.asarray(rotation, dtype=float)
-        return math.hypot(float(r[0]), float(r[1])) / self.max_rate
+        tilt = math.hypot(float(r[0]), float(r[1]))
+        if foot is not None:
+            outward = float(r[0]) if foot == 0 else -float(r[0])
+            tilt = max(tilt, outward / ROLL_RATE_SCALE)
+        return tilt / self.max_rate
 
-    def fade_duration(self, rotation: np.ndarray) -> float:
-        """T_i = max(T, |r_i,xy| / ω_f) [s] (module docstring); T when off."""
-        return max(self.fade_time, self.rate_time(rotation))
+    def fade_duration(self, rotation: np.ndarray, foot: int | None = None) -> float:
+        """T_i = max(T, :meth:`rate_time`) [s] (module docstring); T when off."""
+        return max(self.fade_time, self.rate_time(rotation, foot))
 
 
 class SwingFootFeedback:
@@ -114,7 +122,7 @@ class SwingFootFeedback:
             (_, d01, d02), (d10, _, d12), (d20, d21, _) = dR.tolist()
             self.rotation[i] = 0.5 * np.array([d21 - d12, d02 - d20, d10 - d01])
             self.weight[i] = 1.0
-            self.rate_time[i] = self.config.rate_time(self.rotation[i])
+            self.rate_time[i] = self.config.rate_time(self.rotation[i], i)
             return t_new, R_new
         w = self.weight[i]
         if w <= 0.0:
