@@ -231,6 +231,29 @@ def test_swing_feedback_fade_is_rate_limited_for_a_large_frozen_rotation():
     assert cfg.fade_duration(np.array([0.06, 0.08, 0.5])) == pytest.approx(0.08)  # |r_xy| = 0.1 rad
 
 
+
+def test_an_outward_roll_fades_at_the_roll_rate_and_an_inward_one_at_the_tilt_rate() -> None:
+    """Issue #15, lateral pushes: foot i's frozen roll r_x that tilts the trunk over its own outer
+    side (σ_i r_x > 0, σ = +1 left (0), -1 right (1)) fades at most at ROLL_RATE_SCALE ω_f:
+    T_i = max(T, |r_xy| / ω_f, σ_i r_x / (ROLL_RATE_SCALE ω_f)); inward, pitch and yaw as before."""
+    from heeltoe_controller.stabilizer.swing_feedback import ROLL_RATE_SCALE
+
+    T, rate = 0.4, math.radians(10.0)
+    cfg = SwingFeedbackConfig(enabled=True, fade_time=T, dt=DT, max_rate=rate)
+    r = math.radians(6.2)  # the left foot's frozen roll after a 22.5 N s left push (in process)
+    out_l, in_l = np.array([r, 0.0, 0.0]), np.array([-r, 0.0, 0.0])
+    assert ROLL_RATE_SCALE == 0.5
+    assert cfg.fade_duration(out_l, 0) == pytest.approx(r / (ROLL_RATE_SCALE * rate))  # 1.24 s
+    assert cfg.fade_duration(-out_l, 1) == pytest.approx(r / (ROLL_RATE_SCALE * rate))  # the right foot, mirrored
+    assert cfg.fade_duration(in_l, 0) == pytest.approx(r / rate)  # inward (a push towards the stance side): 0.62 s
+    assert cfg.fade_duration(out_l, 1) == pytest.approx(r / rate)
+    assert cfg.fade_duration(out_l) == pytest.approx(r / rate)  # no foot given: the tilt rule alone
+    pitch = np.array([0.0, 0.1, 0.3])
+    assert cfg.fade_duration(pitch, 0) == cfg.fade_duration(pitch, 1) == pytest.approx(0.1 / rate)
+    small = np.array([math.radians(0.8), 0.0, 0.0])  # the un-pushed walk's largest frozen tilt: T stays
+    assert cfg.fade_duration(small, 0) == T and cfg.fade_duration(-small, 1) == T
+    assert replace(cfg, max_rate=0.0).fade_duration(out_l, 0) == T
+
 # ---- contact tables, configs --------------------------------------------------------------------------
 def test_the_load_share_follows_the_reference_between_the_feet_and_stays_on_a_flat_foot():
     """Left segment x in [0, 0.2] at y = 0, right one a point (an edge) at x = 0.5: a reference on

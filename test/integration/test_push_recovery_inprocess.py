@@ -45,3 +45,20 @@ def test_a_forward_push_falls_without_and_is_survived_with_step_adjustment(enabl
         return
     assert res["fell_at"] is None, res["events"]
     assert res["final_err_cm"] < 100 * GOAL_TOLERANCE
+
+
+LEFT_PUSH = (5.15, 0.0, 225.0)  # 22.5 N s to the left (towards the swing foot) at mid SS_2
+
+
+@pytest.mark.parametrize("enabled", [False, True])
+def test_a_left_push_falls_without_and_is_survived_with_step_adjustment(enabled: bool) -> None:
+    """The left foot lands under a trunk rolled ~6 deg over its outer side; the swing fade's roll
+    part at half ``swing_fade_max_rate`` (ROLL_RATE_SCALE, on with step adjustment) keeps that
+    fade from throwing the robot back over the right side while the right foot swings (it fell
+    there in SS_3 with the 0.63 s tilt-rate fade, and falls without step adjustment)."""
+    res = _run(LEFT_PUSH, enabled)
+    if not enabled:
+        assert res["fell_at"] is not None
+        return
+    assert res["fell_at"] is None, res["events"]
+    assert res["final_err_cm"] < 100 * GOAL_TOLERANCE
