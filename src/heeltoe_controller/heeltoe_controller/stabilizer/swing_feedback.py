@@ -32,6 +32,18 @@ foot lands under the tilted trunk with r = 8.0 deg, Δp = 62 mm frozen, and the 
 the robot upright so fast that it tips on backwards over the new stance heel (falls 1.1 s after
 the push); the un-pushed 12-step walk freezes at most 0.8 deg, 7.5 mm, so with ω_f >= 2 deg/s
 T_i = T at every touchdown there (bit-identical).
+
+Outward roll (issue #15, lateral pushes): foot i's frozen roll r_i,x that tilts the trunk over
+the foot's own outer side, σ_i r_i,x > 0 (σ = +1 left foot 0, -1 right foot 1), fades at most at
+``ROLL_RATE_SCALE`` ω_f:
+
+    T_i = max(T, |r_i,xy| / ω_f, σ_i r_i,x / (ROLL_RATE_SCALE ω_f)).
+
+Measured (in process, as above, pushed 22.5 N s to the left, towards the swing foot): the left
+foot lands with r_x = +6.2 deg; undone in 0.63 s the robot rolls -8 -> +15 deg and falls over
+the right side while the right foot swings; in 1.24 s it walks on.  An inward roll (a push
+towards the stance side: -6.8 deg after 27.5 N s to the right) keeps the tilt rule: fading it at
+the lower rate made every right push of 25-32.5 N s fall.
 """
 
 from __future__ import annotations
