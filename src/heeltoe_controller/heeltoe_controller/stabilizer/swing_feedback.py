@@ -32,6 +32,18 @@ foot lands under the tilted trunk with r = 8.0 deg, Δp = 62 mm frozen, and the 
 the robot upright so fast that it tips on backwards over the new stance heel (falls 1.1 s after
 the push); the un-pushed 12-step walk freezes at most 0.8 deg, 7.5 mm, so with ω_f >= 2 deg/s
 T_i = T at every touchdown there (bit-identical).
+
+Outward roll (issue #15, lateral pushes): foot i's frozen roll r_i,x that tilts the trunk over
+the foot's own outer side, σ_i r_i,x > 0 (σ = +1 left foot 0, -1 right foot 1), fades at most at
+``ROLL_RATE_SCALE`` ω_f:
+
+    T_i = max(T, |r_i,xy| / ω_f, σ_i r_i,x / (ROLL_RATE_SCALE ω_f)).
+
+Measured (in process, as above, pushed 22.5 N s to the left, towards the swing foot): the left
+foot lands with r_x = +6.2 deg; undone in 0.63 s the robot rolls -8 -> +15 deg and falls over
+the right side while the right foot swings; in 1.24 s it walks on.  An inward roll (a push
+towards the stance side: -6.8 deg after 27.5 N s to the right) keeps the tilt rule: fading it at
+the lower rate made every right push of 25-32.5 N s fall.
 """
 
 from __future__ import annotations
@@ -44,6 +56,8 @@ import numpy as np
 from heeltoe_controller.stabilizer.contact_geometry import ContactGeometry
 from heeltoe_controller.stabilizer.limits import check_range
 from heeltoe_msgs_py.rotations import rotate
+
+ROLL_RATE_SCALE = 0.5  # the roll part of a frozen rotation fades at most at this fraction of ω_f (issue #15, lateral pushes)
 
 
 @dataclass(frozen=True)
@@ -60,16 +74,22 @@ class SwingFeedbackConfig:
         check_range("swing foot feedback", "dt", self.dt, 0.0, positive=True)
         check_range("swing foot feedback", "max_rate", self.max_rate, 0.0)
 
-    def rate_time(self, rotation: np.ndarray) -> float:
-        """|r_i,xy| / ω_f [s] of a frozen rotation vector r_i (its tilt part); 0 when off."""
+    def rate_time(self, rotation: np.ndarray, foot: int | None = None) -> float:
+        """|r_i,xy| / ω_f [s] of a frozen rotation vector r_i (its tilt part), or, for ``foot`` i
+        (0 left, 1 right) whose roll tilts the trunk over its own outer side (σ_i r_i,x > 0, σ = +1
+        left, -1 right), max(that, σ_i r_i,x / (ROLL_RATE_SCALE ω_f)) (module docstring); 0 when off."""
         if self.max_rate <= 0.0:
             return 0.0
         r = np.asarray(rotation, dtype=float)
-        return math.hypot(float(r[0]), float(r[1])) / self.max_rate
+        tilt = math.hypot(float(r[0]), float(r[1]))
+        if foot is not None:
+            outward = float(r[0]) if foot == 0 else -float(r[0])
+            tilt = max(tilt, outward / ROLL_RATE_SCALE)
+        return tilt / self.max_rate
 
-    def fade_duration(self, rotation: np.ndarray) -> float:
-        """T_i = max(T, |r_i,xy| / ω_f) [s] (module docstring); T when off."""
-        return max(self.fade_time, self.rate_time(rotation))
+    def fade_duration(self, rotation: np.ndarray, foot: int | None = None) -> float:
+        """T_i = max(T, :meth:`rate_time`) [s] (module docstring); T when off."""
+        return max(self.fade_time, self.rate_time(rotation, foot))
 
 
 class SwingFootFeedback:
@@ -114,7 +134,7 @@ class SwingFootFeedback:
             (_, d01, d02), (d10, _, d12), (d20, d21, _) = dR.tolist()
             self.rotation[i] = 0.5 * np.array([d21 - d12, d02 - d20, d10 - d01])
             self.weight[i] = 1.0
-            self.rate_time[i] = self.config.rate_time(self.rotation[i])
+            self.rate_time[i] = self.config.rate_time(self.rotation[i], i)
             return t_new, R_new
         w = self.weight[i]
         if w <= 0.0:
