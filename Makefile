@@ -20,11 +20,13 @@ $(STAMP): requirements.txt requirements-dev.txt constraints.txt $(SETUPS) tools/
 	$(PY) tools/ament_layout.py $(VENV)
 	@touch $(STAMP)
 
-# two workers (pytest-xdist): a lockstep walk keeps about one core busy (sim and controller take
-# turns), so two files' walks share the 2-core machine; `--dist loadfile` keeps a file's
+# three workers (pytest-xdist): a lockstep walk keeps about one core busy (sim and controller take
+# turns, and a walk spends seconds starting nodes and reading its bag on one core), so three files'
+# walks share the 2-core machine (2026-12-25, loaded: 8.8 min with 3, 10.3 with 2, 17.1 with
+# one process); `--dist loadfile` keeps a file's
 # module-scoped walks on one worker, `--no-loadscope-reorder` keeps test/conftest.py's order (the
 # longest files first). TEST_WORKERS=0 runs in one process.
-TEST_WORKERS ?= 2
+TEST_WORKERS ?= 3
 test: $(STAMP)
 	$(PY) -m pytest test $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder) $(PYTEST_ARGS)
 
