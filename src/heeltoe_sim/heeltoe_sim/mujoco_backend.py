@@ -460,7 +460,11 @@ class MuJoCoBackend(BackendBase):
             f = sign * (frame.T @ f6[0:3])
             p = np.array(c.pos)
             force += f
-            moment += np.cross(p - a, f)
+            rx, ry, rz = (p - a).tolist()
+            fx, fy, fz = f.tolist()
+            # np.cross(p - a, f) in plain floats: its own operations (a1 b2 - a2 b1, ...), bit for
+            # bit, without its per-call overhead (it was half of a MuJoCo tick's time)
+            moment += np.array([ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx])
             pts.append(p)
         sole = a + R @ np.array([0.0, 0.0, -self.robot.ankle_height])
         sole_pose = np.array([sole[0], sole[1], sole[2], pitch_of(R)])
