@@ -491,8 +491,17 @@ class TestSim(_Table):
         v = wait_diag(probe, cls.NODE, lambda v: "physics_rate_hz" in v)
         assert {k: v[k] for k in SIM_DIAG_KEYS} == before, "the sim's physics settings changed"
         period = round(1e9 / float(before["control_rate_hz"]))
-        d = _clock_periods(probe)
-        # /clock is best effort: a lost message shows as a multiple of the period
-        assert np.all(d > 0), f"/clock does not advance: {d}"
-        assert np.all(np.abs(d / period - np.round(d / period)) < 1e-3), f"/clock steps {d} ns are not multiples of {period} ns"
-        assert d.min() == pytest.approx(period, abs=2), f"/clock steps {d} ns, expected {period} ns per tick"
+        # /clock is best effort: a lost message shows as a multiple of the period, and a loaded
+        # machine can lose many (CI: not one pair of consecutive ticks in 12). The tick period is
+        # the greatest common divisor of the steps; a batch whose lost samples happen to leave
+        # only multiples of 2 periods is followed by another (at most 3 batches).
+        ticks: list[np.ndarray] = []  # each step in ticks of the period (a stamp may be 1-2 ns off)
+        for _ in range(3):
+            d = _clock_periods(probe)
+            assert np.all(d > 0), f"/clock does not advance: {d}"
+            m = np.round(d / period).astype(np.int64)
+            assert np.all(np.abs(d - m * period) <= 2), f"/clock steps {d} ns are not multiples of {period} ns"
+            ticks.append(m)
+            if int(np.gcd.reduce(np.concatenate(ticks))) == 1:
+                break
+        assert int(np.gcd.reduce(np.concatenate(ticks))) == 1, f"/clock steps {ticks} periods, expected one {period} ns tick"
