@@ -22,8 +22,9 @@ Model
   standing, ``m_c = M / 8`` (4 corner points per foot, two feet): Bullet's point contact has
   ``ω = sqrt(k_c / m_c)`` and ``ζ = b_c / (2 sqrt(k_c m_c))`` (1e6 N/m, 2e4 N s/m: 316 rad/s, 3.16,
   over-damped); MuJoCo gets the stiffness term ``1 / (timeconst dampratio)^2 = 1 / (ζ / ω)^2``
-  of the earlier mapping ``(1/ω, ζ)`` at ``dampratio = CONTACT_DAMPRATIO`` = 1.5:
-  ``timeconst = ζ / (ω CONTACT_DAMPRATIO)`` (6.7 ms; clamped to >= 2 timesteps, MuJoCo's
+  of the earlier mapping ``(1/ω, ζ)`` at ``dampratio = CONTACT_DAMPRATIO`` = 3.0:
+  ``timeconst = ζ / (ω CONTACT_DAMPRATIO)`` (3.3 ms; 6.7 ms at the earlier 1.5; clamped to
+  >= 2 timesteps, MuJoCo's
   stability limit).  Why not ``(1/ω, ζ)`` = (3.2 ms, 3.16): b = 631 /s removes a touching
   heel's velocity in ~1.6 ms, a hard impact (F_z spikes to 1300-1900 N, the pivots of the
   trunk estimator jump: it drifted ~1 mm per step in z); with the 4-substep PD servo the
@@ -42,6 +43,19 @@ Model
   99.6 %; the stance F_z's tick-to-tick RMS 44 -> 34 N, Bullet 65 N).  In general ``1 - d =
   1 / (ω timeconst dampratio)²`` (a clamped timeconst too); below ``SOLIMP_D_MIN`` (an
   under-damped Bullet mapping, ``ζ <= 1``: no such ``d``) it is ``SOLIMP_D_MIN``.
+  ``CONTACT_DAMPRATIO`` = 3.0 (was 1.5; the stiffness term and ``d``, hence the static
+  stiffness, are unchanged -- only the damping doubles, to 3x Bullet's ``b_c``): the heel
+  strikes on a toe-up foot, i.e. on the heel EDGE's two box corners only, and the leg behind it
+  is the stiff constraint servo, so at 1.5 the landing heel bounced: its F_z (tick mean) went
+  41 -> 225 -> 19 -> 1 -> 1 -> 34 -> 9 -> 1 -> 2 -> 1 -> 102 N over the first 50 ms (Bullet's
+  velocity-level, restitution-free contact: one tick off, then 68 -> 20 N and loaded).  In each
+  unloaded tick (< 20 N) the measured ZMP is the stance foot's CoP alone, pinned at its
+  front-inner corner 3 mm beyond the FK toe edge, the polygon the stance foot alone: ~50 ticks
+  outside per walk, ZMP inside 97.7-97.9 % through the nodes (98.1 % with ideal sensors: the
+  true ZMP leaves, not the noise).  Twice the damping takes more of the impact energy out in the
+  first contact: fewer and shorter unloaded ticks (docs/results.md, "Heel-strike bounce on
+  MuJoCo"; it shortens the bounce, it does not remove it).  This is MuJoCo-only (Bullet's
+  contact has no such rebound); the controller is unchanged.
   Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo takes the
   max of the pair, Bullet the product with the ground's 1.0), torsional =
   ``foot_spinning_friction`` (``condim = 4``), rolling 0; MuJoCo's friction is soft (a slow
@@ -129,7 +143,7 @@ CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
 SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"); False: the PD actuator
 SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
 SERVO_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
-CONTACT_DAMPRATIO = 1.5  # MuJoCo dampratio of the foot contacts (see "Contact")
+CONTACT_DAMPRATIO = 3.0  # MuJoCo dampratio of the foot contacts (see "Contact": 3.0 damps the heel-strike bounce)
 EFFORT_BOUND = True  # the constraint servo's |tau| <= effort (see "Servo"); False: unbounded (for tests)
 _STATE_SIG = mujoco.mjtState.mjSTATE_INTEGRATION  # what a rolled-back servo step restores
 
