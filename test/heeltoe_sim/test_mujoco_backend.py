@@ -202,9 +202,9 @@ def test_effort_bound_leaves_standing_bit_identical(robot, monkeypatch):
 def test_effort_bound_barely_touches_the_table_7_1_walk(monkeypatch):
     """The 12-step table 7.1 walk in process (bench_realism's MuJoCo nominal-noise cell): the
     bound clamps only a handful of the 17,300 physics steps (the hips, where the command jumps:
-    the unbounded servo reached 2.5x effort there; 7 steps at CONTACT_DAMPRATIO 1.5, 22 at the
-    shipped 3.0), |tau| <= effort on every physics step, and the figures are the shipped
-    contact's (16.4 / 9.6 mm, 1.01 cm; 15.5 / 10.2 mm, 1.05 cm at dampratio 1.5) within
+    the unbounded servo reached 2.5x effort there; 7 steps at CONTACT_DAMPRATIO 1.5, 9 at the
+    shipped 2.25), |tau| <= effort on every physics step, and the figures are the shipped
+    contact's (15.3 / 9.5 mm, 1.03 cm; 15.5 / 10.2 mm, 1.05 cm at dampratio 1.5) within
     0.3 mm / 0.1 cm."""
     import sys
     from pathlib import Path
@@ -224,7 +224,7 @@ def test_effort_bound_barely_touches_the_table_7_1_walk(monkeypatch):
     r = np.array(ratios)
     assert res["walked"] == 1
     assert r.max() <= 1.0 + 1e-9
-    assert 0 < int((r >= 1.0 - 1e-12).any(axis=1).sum()) < 0.002 * len(r)
-    assert res["zmp_rms_x_mm"] == pytest.approx(16.4, abs=0.3)
-    assert res["zmp_rms_y_mm"] == pytest.approx(9.6, abs=0.3)
-    assert res["final_error_cm"] == pytest.approx(1.01, abs=0.1)
+    assert 0 < int((r >= 1.0 - 1e-12).any(axis=1).sum()) < 0.001 * len(r)
+    assert res["zmp_rms_x_mm"] == pytest.approx(15.3, abs=0.3)
+    assert res["zmp_rms_y_mm"] == pytest.approx(9.5, abs=0.3)
+    assert res["final_error_cm"] == pytest.approx(1.03, abs=0.1)

@@ -22,8 +22,8 @@ Model
   standing, ``m_c = M / 8`` (4 corner points per foot, two feet): Bullet's point contact has
   ``ω = sqrt(k_c / m_c)`` and ``ζ = b_c / (2 sqrt(k_c m_c))`` (1e6 N/m, 2e4 N s/m: 316 rad/s, 3.16,
   over-damped); MuJoCo gets the stiffness term ``1 / (timeconst dampratio)^2 = 1 / (ζ / ω)^2``
-  of the earlier mapping ``(1/ω, ζ)`` at ``dampratio = CONTACT_DAMPRATIO`` = 3.0:
-  ``timeconst = ζ / (ω CONTACT_DAMPRATIO)`` (3.3 ms; 6.7 ms at the earlier 1.5; clamped to
+  of the earlier mapping ``(1/ω, ζ)`` at ``dampratio = CONTACT_DAMPRATIO`` = 2.25:
+  ``timeconst = ζ / (ω CONTACT_DAMPRATIO)`` (4.5 ms; 6.7 ms at the earlier 1.5; clamped to
   >= 2 timesteps, MuJoCo's
   stability limit).  Why not ``(1/ω, ζ)`` = (3.2 ms, 3.16): b = 631 /s removes a touching
   heel's velocity in ~1.6 ms, a hard impact (F_z spikes to 1300-1900 N, the pivots of the
@@ -43,8 +43,8 @@ Model
   99.6 %; the stance F_z's tick-to-tick RMS 44 -> 34 N, Bullet 65 N).  In general ``1 - d =
   1 / (ω timeconst dampratio)²`` (a clamped timeconst too); below ``SOLIMP_D_MIN`` (an
   under-damped Bullet mapping, ``ζ <= 1``: no such ``d``) it is ``SOLIMP_D_MIN``.
-  ``CONTACT_DAMPRATIO`` = 3.0 (was 1.5; the stiffness term and ``d``, hence the static
-  stiffness, are unchanged -- only the damping doubles, to 3x Bullet's ``b_c``): the heel
+  ``CONTACT_DAMPRATIO`` = 2.25 (was 1.5; the stiffness term and ``d``, hence the static
+  stiffness, are unchanged -- only the damping grows 1.5x, to 2.25x Bullet's ``b_c``): the heel
   strikes on a toe-up foot, i.e. on the heel EDGE's two box corners only, and the leg behind it
   is the stiff constraint servo, so at 1.5 the landing heel bounced: its F_z (tick mean) went
   41 -> 225 -> 19 -> 1 -> 1 -> 34 -> 9 -> 1 -> 2 -> 1 -> 102 N over the first 50 ms (Bullet's
@@ -52,9 +52,10 @@ Model
   unloaded tick (< 20 N) the measured ZMP is the stance foot's CoP alone, pinned at its
   front-inner corner 3 mm beyond the FK toe edge, the polygon the stance foot alone: ~50 ticks
   outside per walk, ZMP inside 97.7-97.9 % through the nodes (98.1 % with ideal sensors: the
-  true ZMP leaves, not the noise).  Twice the damping takes more of the impact energy out in the
-  first contact: fewer and shorter unloaded ticks (docs/results.md, "Heel-strike bounce on
-  MuJoCo"; it shortens the bounce, it does not remove it).  This is MuJoCo-only (Bullet's
+  true ZMP leaves, not the noise).  More damping takes more of the impact energy out in the
+  first contact: fewer unloaded ticks (docs/results.md, "Heel-strike bounce on MuJoCo"; it
+  shortens the bounce, it does not remove it; 2.25 is the best of 1.5 / 2.25 / 3.0 / 4.0 on the
+  node walk, all of 2.25-4.0 >= 98.3 % inside).  This is MuJoCo-only (Bullet's
   contact has no such rebound); the controller is unchanged.
   Friction: the foot's and the ground's μ are both ``foot_lateral_friction`` (MuJoCo takes the
   max of the pair, Bullet the product with the ground's 1.0), torsional =
@@ -84,7 +85,8 @@ Model
   physics steps (both hips' pitch and roll, equal and opposite, at the toe-offs of steps 1-3:
   the closed double-support chain opening; the per-tick observation, the last step of each
   tick, peaked at 0.62x); the
-  bound clamps 7 of them, the walk's figures move by <= 0.1 mm (15.4 / 10.1 -> 15.5 / 10.2 mm).
+  bound clamps 7 of them, the walk's figures move by <= 0.1 mm (15.4 / 10.1 -> 15.5 / 10.2 mm;
+  these at ``CONTACT_DAMPRATIO`` 1.5; at 2.25: 9 steps clamped, 15.3 / 9.5 mm).
   Bullet's hip servos reach their bound too (1.0x).  ``EFFORT_BOUND = False`` (tests only): the
   unbounded servo.  Rejected options: the PD actuator below (bounded by ``forcerange`` but
   falls, t = 7.8 s, on the same walk with the estimator's ground correction, 80.6 / 42.9 mm);
@@ -143,7 +145,7 @@ CONTACT_POINTS_STANDING = 8  # 4 corner points per flat foot, two feet
 SERVO_CONSTRAINT = True  # the servo as a joint equality constraint (see "Servo"); False: the PD actuator
 SERVO_SOLREF = (0.004, 1.0)  # (timeconst [s], dampratio) of the servo constraint
 SERVO_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
-CONTACT_DAMPRATIO = 3.0  # MuJoCo dampratio of the foot contacts (see "Contact": 3.0 damps the heel-strike bounce)
+CONTACT_DAMPRATIO = 2.25  # MuJoCo dampratio of the foot contacts (see "Contact": damps the heel-strike bounce)
 EFFORT_BOUND = True  # the constraint servo's |tau| <= effort (see "Servo"); False: unbounded (for tests)
 _STATE_SIG = mujoco.mjtState.mjSTATE_INTEGRATION  # what a rolled-back servo step restores
 
