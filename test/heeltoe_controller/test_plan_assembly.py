@@ -27,9 +27,9 @@ def test_one_plan_is_not_mixed_and_two_plans_are() -> None:
 def test_plan_messages_share_one_stamp(stamp_ns: int) -> None:
     """plan_messages gives the trajectory and both paths the stamp it is given."""
     from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.node import plan_messages
     from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
+    from heeltoe_planner.plan_topics import plan_messages
 
     plan = make_plan(WalkParams(n_steps=2), load_robot(), whole_body=False)
     traj, zmp, com, _ = plan_messages(plan, stamp_ns)

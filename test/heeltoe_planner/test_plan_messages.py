@@ -23,7 +23,7 @@ def plans(robot, kin):
 
 
 def test_an_update_reuses_the_running_plans_points_and_its_messages_are_the_same(plans) -> None:
-    from heeltoe_planner.node import plan_messages
+    from heeltoe_planner.plan_topics import plan_messages
 
     committed, update = plans
     base_msgs = plan_messages(committed, 123, 1)

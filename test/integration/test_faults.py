@@ -564,9 +564,9 @@ class WalkingController:
 @pytest.fixture
 def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pytest.FixtureRequest) -> WalkingController:
     from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.node import plan_messages
     from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
+    from heeltoe_planner.plan_topics import plan_messages
 
     plan = make_plan(WalkParams(n_steps=2), load_robot(), whole_body=False)
     traj, zmp, com, _ = plan_messages(plan)

@@ -39,7 +39,7 @@ def trunk_model(pid: PlanId) -> str:
 def mixes_plans(msgs: Iterable[Any]) -> bool:
     """Whether a set of plan messages mixes two plans: heeltoe's planner stamps the trajectory and
     both paths of one plan with one header stamp (its wall time when it planned,
-    :func:`heeltoe_planner.node.plan_messages`).  A reader that matches while the planner publishes
+    :func:`heeltoe_planner.plan_topics.plan_messages`).  A reader that matches while the planner publishes
     can get one plan's trajectory with the previous plan's paths; the set then waits for the rest
     of the new plan.  Messages without a stamp (zero, e.g. from other tools) are not compared."""
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs}

@@ -38,7 +38,7 @@ the joint trajectory's frame_id (:mod:`heeltoe_msgs_py.plan_id`); ``/diagnostics
 ``updates_published``, ``update_errors``, ``updates_dropped_late`` (planned too slowly to splice in
 time: planned again), ``controller_plan_seq`` and ``replan_ms_p50/_p99``
 (command received -> its plan published).  An update's messages reuse the running plan's point
-objects for the samples both share (:func:`plan_messages`' ``base``): building them is what cost
+objects for the samples both share (:func:`heeltoe_planner.plan_topics.plan_messages`' ``base``): building them is what cost
 most of an update (50-120 ms for a 1900-sample plan against 9-20 ms of planning, 2026-12-25).
 
 Push recovery by stepping (issue #15, :mod:`heeltoe_planner.step_adjust`):
@@ -97,7 +97,6 @@ from heeltoe_msgs_py.base_node import (
     string_descriptor,
 )
 from heeltoe_msgs_py.contract import (
-    JOINT_NAMES,
     NODE_CONTROLLER,
     NODE_PLANNER,
     SERVICE_START,
@@ -110,11 +109,11 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_ZMP,
     TOPIC_STEP_REQUEST,
 )
-from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
 from heeltoe_msgs_py.parameter_names import declared_names
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
 from heeltoe_planner.params import IK_METHODS, RANGES, PlanningError, WalkParams
 from heeltoe_planner.plan import MAX_FOOT_PITCH, WHOLE_BODY_ITERATIONS, Plan, make_plan
+from heeltoe_planner.plan_topics import plan_messages
 from heeltoe_planner.swing import SWING_HEIGHT
 
 WALK_FIELDS = tuple(RANGES) + ("heel_toe", "ik_method")
@@ -128,48 +127,6 @@ MODEL_OPTIONS = ("whole_body_iterations", "rest_correction")  # the trunk model 
 PLAN_FIELDS = (*WALK_FIELDS, *EXTRA_RANGES, *MODEL_OPTIONS)
 ONLINE_PERIOD = 0.05  # [s] node clock: how often the online walk checks whether to plan (issue #14)
 PLANS_KEPT = 8  # published plans remembered by sequence number (the controller may run an older one)
-
-
-def plan_messages(
-    plan: Plan, stamp_ns: int = 0, seq: int | None = None, base: tuple[Plan, Any] | None = None
-) -> tuple[JointTrajectory, Path, Path, MarkerArray]:
-    """The four planner topics' messages of one plan.  The joint trajectory and the two paths carry
-    one header stamp, ``stamp_ns`` (the node: the wall time it planned at), so that a reader can tell
-    a complete plan from a set that mixes two (the controller builds only a set of one stamp).
-    The joint trajectory's frame_id names the plan (:mod:`heeltoe_msgs_py.plan_id`): its trunk
-    model, the sequence number ``seq`` and, for a continuation, its splice time.
-
-    ``base = (plan, messages)``: a plan this one continues, and its messages.  The samples both
-    plans share from the start (exactly equal: :func:`heeltoe_msgs_py.conversions.common_prefix`;
-    a continuation's samples up to its splice are the running plan's) take ``base``'s point
-    objects instead of being built again, so that an update costs what its new samples cost, not
-    what the whole walk so far does (issue #14's replan latency).  The messages are the same."""
-    from heeltoe_msgs_py.conversions import common_prefix
-    from heeltoe_msgs_py.plan_id import format_plan_id
-    from heeltoe_planner.support_polygon import phase_polygons
-
-    n_traj = n_zmp = n_com = 0
-    if base is not None:
-        old, (old_traj, old_zmp, old_com, old_markers) = base
-        n_traj = common_prefix((plan.t, old.t), (plan.q, old.q), (plan.dq, old.dq))
-        n_zmp = common_prefix((plan.t, old.t), (plan.zmp, old.zmp))
-        n_com = common_prefix((plan.t, old.t), (plan.trunk_pos, old.trunk_pos), (plan.trunk_quat, old.trunk_quat))
-    traj = arrays_to_joint_trajectory(plan.t, plan.q, plan.dq, JOINT_NAMES,
-                                      reuse=(old_traj, n_traj) if base is not None else None)
-    # which trunk model produced the plan (whole_body | three_mass): the controller checks its
-    # plan_zmp_model against it; then the plan's sequence number and splice time
-    splice = plan.summary.get("splice_time_s")
-    traj.header.frame_id = format_plan_id(
-        str(plan.summary.get("trunk_model", "")), seq, None if splice is None else float(splice)
-    )
-    zmp = arrays_to_path(plan.t, plan.zmp, reuse=(old_zmp, n_zmp) if base is not None else None)
-    com = arrays_to_path(plan.t, plan.trunk_pos, plan.trunk_quat, reuse=(old_com, n_com) if base is not None else None)
-    for msg in (traj, zmp, com):
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    mode = "thesis" if plan.params.heel_toe else "hull"
-    markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp,
-                                     reuse_zmp=(old_markers, n_zmp) if base is not None else None)
-    return traj, zmp, com, markers
 
 
 class PlannerNode(Node):
