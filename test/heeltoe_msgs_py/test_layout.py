@@ -71,6 +71,10 @@ def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, 
     exe, node_name = EXECUTABLES[pkg]
     path = _lookup(VENV)[pkg]["exe"]
     env = localhost_env(domain_id=domain_id)
+    # an earlier test's node of the same name may still be in the graph (make test runs this file
+    # after the walks on its worker): seen there, the signal went to a process that had not even
+    # installed its handlers (exit -2 / -15, an empty log)
+    probe.wait_for_node_gone(node_name)
     log = open(tmp_path / f"{exe}.log", "wb")
     proc = subprocess.Popen(
         [path, "--ros-args", "-p", "use_sim_time:=false"], env=env, stdout=log, stderr=subprocess.STDOUT,

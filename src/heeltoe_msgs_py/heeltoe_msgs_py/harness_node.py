@@ -334,6 +334,12 @@ class GraphProbe:
     def wait_for_node(self, name: str, timeout: float = 15.0) -> None:
         self._wait(lambda: name in self.node.get_node_names(), timeout, f"node {name}")
 
+    def wait_for_node_gone(self, name: str, timeout: float = 30.0) -> None:
+        """Until no node called ``name`` is in the graph (a node of an earlier process stays there
+        until DDS notices its participant is gone) -- so that a following :meth:`wait_for_node`
+        sees the new process's node, not the old one's."""
+        self._wait(lambda: name not in self.node.get_node_names(), timeout, f"node {name} gone from the graph")
+
     # ---- topics ----------------------------------------------------------------------------
     def collect(self, topic: str | TopicSpec, msg_type: Any, qos: QosSpec | QoSProfile | None = None) -> Collector:
         spec_name = topic.name if isinstance(topic, TopicSpec) else topic
