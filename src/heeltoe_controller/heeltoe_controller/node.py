@@ -537,8 +537,10 @@ class ControllerNode(Node):
         """Publish unless the process is shutting down (SIGINT races the executor)."""
         try:
             pub.publish(msg)
-        except Exception:  # noqa: BLE001 - only tolerated once the context is gone
-            if self.context.ok():
+        except Exception as err:  # noqa: BLE001 - only tolerated once the context is gone
+            # CI (stop 23): "publisher's context is invalid" while context.ok() still said True
+            # (the signal handler was shutting the context down at that moment)
+            if self.context.ok() and "context is invalid" not in str(err):
                 raise
 
     def _publish_command(self, ns: int, stamp: Any, cmd: JointCommand) -> None:

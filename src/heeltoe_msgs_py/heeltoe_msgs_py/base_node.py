@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
 
@@ -224,6 +225,22 @@ SHUTDOWN_WATCHDOG_S = 3.0  # [s] wall: a stop that takes longer is forced (stack
 _exit_code = {"code": 0}  # what the shutdown watchdog exits with (run_node's code once known)
 
 
+STACK_DUMP_SIGNAL = signal.SIGUSR1  # every thread's Python stack to stderr (the node's log)
+
+
+def _register_stack_dump() -> None:
+    """SIGUSR1 writes every thread's stack to stderr from the C signal handler (faulthandler: no
+    GIL needed, so it works in a process deadlocked inside rclpy / the DDS library).  The
+    harness sends it before a SIGKILL: a node that would not stop leaves its stacks in its log
+    (CI, stop 23: the planner ignored SIGINT and SIGTERM for 10 s after a complete walk)."""
+    import faulthandler
+
+    try:
+        faulthandler.register(STACK_DUMP_SIGNAL, file=sys.stderr, all_threads=True, chain=False)
+    except (AttributeError, ValueError, OSError, RuntimeError):  # no usable stderr / not POSIX
+        pass
+
+
 def _arm_shutdown_watchdog(name: str, timeout: float = SHUTDOWN_WATCHDOG_S) -> None:
     """Once the node is told to stop: if the process still runs ``timeout`` s later (seen once in
     a fresh-clone make test: the sim, killed with -9 by walk.py after SIGINT and SIGTERM, 5 s each,
@@ -262,6 +279,7 @@ def run_node(
     ``ExternalShutdownException`` (or ``KeyboardInterrupt``); both are the normal way out.
     """
     apply_localhost_env()
+    _register_stack_dump()
     rclpy.init(args=list(sys.argv if args is None else args))
     node: Node | None = None
     code = 0

@@ -37,6 +37,7 @@ from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import localhost_env
 
 _LIVE: set[NodeProcess] = set()
+STACK_DUMP_WAIT_S = 1.0  # [s] wall: after SIGUSR1 (stacks to the log), before SIGKILL
 
 
 def _kill_all_at_exit() -> None:
@@ -148,6 +149,11 @@ class NodeProcess:
                 code = self.wait(timeout)
                 if code is not None:
                     break
+        if code is None:
+            # the node would not stop: its stacks into its log first (base_node registers
+            # faulthandler on SIGUSR1), so that the hang can be found, then SIGKILL
+            self.signal(signal.SIGUSR1)
+            code = self.wait(STACK_DUMP_WAIT_S)
         if code is None:
             try:
                 os.killpg(self.popen.pid, signal.SIGKILL)
