@@ -67,7 +67,9 @@ def test_ament_index_resolves_every_package_in_the_venv() -> None:
 @pytest.mark.parametrize("pkg", sorted(EXECUTABLES))
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, probe, domain_id: int, tmp_path: Path) -> None:
-    """<prefix>/lib/<pkg>/<exe> starts a node with the contract's name; SIGINT/SIGTERM stop it with exit 0 in < 2 s."""
+    """<prefix>/lib/<pkg>/<exe> starts a node with the contract's name; SIGINT/SIGTERM stop it with exit 0
+    before walk.py would escalate (NODE_STOP_TIMEOUT_S = 5 s; the bound is 4 s: the node's own teardown
+    takes ~0.2 s, the interpreter's exit 1.5-2.5 s on a machine at load 20)."""
     exe, node_name = EXECUTABLES[pkg]
     path = _lookup(VENV)[pkg]["exe"]
     env = localhost_env(domain_id=domain_id)
@@ -87,7 +89,7 @@ def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, 
         code = proc.wait(timeout=10.0)
         elapsed = time.monotonic() - t0
         assert code == 0, (tmp_path / f"{exe}.log").read_text()
-        assert elapsed < 2.0, f"{exe} took {elapsed:.2f} s to stop"
+        assert elapsed < 4.0, f"{exe} took {elapsed:.2f} s to stop"
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)

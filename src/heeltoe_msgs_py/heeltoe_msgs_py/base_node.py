@@ -13,7 +13,9 @@ import math
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -26,6 +28,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rclpy.signals import SignalHandlerOptions
 
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import apply_localhost_env
@@ -221,7 +224,10 @@ DIAG_ERROR = DiagnosticStatus.ERROR
 
 
 MAX_EXECUTOR_GLITCHES = 100  # consecutive spin errors after which run_node gives up (exit 1)
-SHUTDOWN_WATCHDOG_S = 3.0  # [s] wall: a stop that takes longer is forced (stacks logged first)
+SHUTDOWN_WATCHDOG_S = 4.0  # [s] wall from the first stop signal: a stop that takes longer is forced (stacks
+# logged first); below the harness' 5 s before it escalates to SIGTERM
+_watchdog_armed: list[str] = []  # the node name once the shutdown watchdog is armed
+_watchdog_lock = threading.Lock()
 _exit_code = {"code": 0}  # what the shutdown watchdog exits with (run_node's code once known)
 
 
@@ -246,9 +252,10 @@ def _arm_shutdown_watchdog(name: str, timeout: float = SHUTDOWN_WATCHDOG_S) -> N
     a fresh-clone make test: the sim, killed with -9 by walk.py after SIGINT and SIGTERM, 5 s each,
     with nothing in its log), write every thread's stack to stderr (the node's log) and exit with
     the node's code.  The teardown (executor shutdown, DDS entities, a thread join, interpreter
-    exit) is then never what decides a walk's outcome; the stacks say where it hung."""
+    exit) is then never what decides a walk's outcome; the stacks say where it hung.  That timer
+    is Python and needs the GIL; a thread that deadlocks holding it is caught by faulthandler's
+    own C thread half a second later (stacks, then exit code 1)."""
     import faulthandler
-    import threading
 
     def fire() -> None:
         try:
@@ -260,9 +267,17 @@ def _arm_shutdown_watchdog(name: str, timeout: float = SHUTDOWN_WATCHDOG_S) -> N
         finally:
             os._exit(_exit_code["code"])
 
+    with _watchdog_lock:
+        if _watchdog_armed:
+            return  # once: the first stop signal (watcher thread) or the end of the spin loop
+        _watchdog_armed.append(name)
     timer = threading.Timer(timeout, fire)
     timer.daemon = True
     timer.start()
+    try:
+        faulthandler.dump_traceback_later(timeout + 0.5, repeat=False, file=sys.stderr, exit=True)
+    except (ValueError, OSError, RuntimeError):  # no usable stderr
+        pass
 
 
 def run_node(
@@ -274,64 +289,65 @@ def run_node(
 ) -> int:
     """Run one node until SIGINT/SIGTERM; return the process exit code (0 on a clean stop).
 
-    ``factory`` builds the node after ``rclpy.init``.  rclpy's own signal handlers turn
-    SIGINT/SIGTERM into a context shutdown, which ends ``spin`` with
-    ``ExternalShutdownException`` (or ``KeyboardInterrupt``); both are the normal way out.
+    The stop signals only set a flag (:class:`heeltoe_msgs_py.stop_signal.StopRequest`; rclpy's
+    own handlers are not installed): the main thread spins in bounded slices, sees the flag
+    between two of them, and then shuts the executor, the node and the context down itself --
+    never under a running callback.  A signal while the node is still being built interrupts the
+    build (``KeyboardInterrupt``), which is a requested stop (code 0).  The first signal also arms
+    the shutdown watchdog (stacks to the log, then an exit with the node's code) from a watcher
+    thread, so that a teardown that hangs never decides a walk's outcome.
     """
+    from heeltoe_msgs_py.stop_signal import StopRequest
+
     apply_localhost_env()
     _register_stack_dump()
-    rclpy.init(args=list(sys.argv if args is None else args))
+    name = {"node": "heeltoe node"}
+    stop = StopRequest(on_first_signal=lambda _sig: _arm_shutdown_watchdog(name["node"])).install()
     node: Node | None = None
     code = 0
     try:
+        rclpy.init(args=list(sys.argv if args is None else args), signal_handler_options=SignalHandlerOptions.NO)
         node = factory()
+        name["node"] = node.get_name()
         check_parameter_overrides(node)  # again: the names the node declared after its own check
-        if executor == "events":
-            from rclpy.experimental import EventsExecutor
-
-            ex = EventsExecutor()
-        elif executor == "multi":
-            from rclpy.executors import MultiThreadedExecutor
-
-            ex = MultiThreadedExecutor(num_threads=2)
-        else:
-            from rclpy.executors import SingleThreadedExecutor
-
-            ex = SingleThreadedExecutor()
+        ex = _make_executor(executor)
         ex.add_node(node)
+        stop.building = False
+        if stop.requested:
+            raise KeyboardInterrupt  # the signal came between the build and the flag
         try:
-            # rclpy's signal handlers shut the context down on SIGINT/SIGTERM.  The events
-            # executor's blocking spin() does not notice that (measured: it never returns),
-            # so spin in bounded slices and check the context between them.
+            # bounded slices: the flag is read between two of them (the events executor's
+            # blocking spin() would never return)
             context = node.context
             glitches = 0  # consecutive executor errors
-            while context.ok():
+            while not stop.requested and context.ok():
                 try:
                     ex.spin_once(timeout_sec=0.05)
                     glitches = 0
                 except RuntimeError as err:
-                    # Seen at a SIGINT stop (fresh-clone make test): the events executor raised
-                    # "Unable to convert call argument '0' to Python object" for an event taken
-                    # while the context was being shut down, and the node exited with code 1.
-                    # One such event is not worth the process: log it and spin on; the context
-                    # check ends the loop on a stop, and an executor that keeps failing is fatal.
-                    if not context.ok():
+                    # Seen at a stop while rclpy's handlers shut the context down under the
+                    # executor ("Unable to convert call argument '0' to Python object"); kept
+                    # as a guard: one bad event is logged and skipped, an executor that keeps
+                    # failing is fatal.
+                    if stop.requested or not context.ok():
                         break
                     glitches += 1
                     if glitches > MAX_EXECUTOR_GLITCHES:
                         raise
                     node.get_logger().warning(f"executor error, event skipped: {err}", throttle_duration_sec=1.0)
         finally:
+            _trace("loop ended")
+            # a second signal during the teardown is only counted; the watchdog ends a hang
             _arm_shutdown_watchdog(node.get_name())
             ex.shutdown(timeout_sec=0.5)
+            _trace("executor shut down")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterOverrideError:
         code = 2  # logged by check_parameter_overrides, one line
     except Exception as err:  # noqa: BLE001 - report and exit non-zero, never a traceback loop
-        if not rclpy.ok():
-            # SIGINT/SIGTERM arrived while the node was still being built: rclpy invalidated the
-            # context under it.  That is a requested stop, not a failure.
+        if stop.requested or not rclpy.ok():
+            # a stop signal arrived while the node was still being built
             return _finish(node, on_shutdown, 0)
         print(f"[{getattr(node, 'get_name', lambda: '?')()}] fatal: {err!r}", file=sys.stderr)
         import traceback
@@ -339,6 +355,28 @@ def run_node(
         traceback.print_exc()
         code = 1
     return _finish(node, on_shutdown, code)
+
+
+def _trace(what: str) -> None:
+    if os.environ.get("HEELTOE_STOP_TRACE"):
+        import time
+
+        print(f"STOP_TRACE {time.monotonic():.3f} {what}", file=sys.stderr, flush=True)
+
+
+def _make_executor(kind: str) -> Any:
+    """The executor ``run_node`` spins: ``events`` (rclpy's EventsExecutor), ``multi`` or single."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind == "multi":
+        from rclpy.executors import MultiThreadedExecutor
+
+        return MultiThreadedExecutor(num_threads=2)
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
 
 
 def _finish(node: Node | None, on_shutdown: Iterable[Callable[[], None]], code: int) -> int:
@@ -353,19 +391,23 @@ def _finish(node: Node | None, on_shutdown: Iterable[Callable[[], None]], code: 
             close = getattr(node, "close", None)
             if callable(close):
                 close()
+            _trace("node closed")
             node.destroy_node()
+            _trace("node destroyed")
         except Exception:  # noqa: BLE001
             pass
     try:
         rclpy.try_shutdown()
     except Exception:  # noqa: BLE001 - the signal handler shut the context down at the same moment
         pass
+    _trace("context shut down")
     return code
 
 
 def main_wrapper(factory: Callable[[], Node]) -> None:
     """Console-script entry: run ``factory``'s node and exit with its code."""
     code = run_node(factory)
+    _trace("exiting")
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code) if os.environ.get("HEELTOE_FAST_EXIT") else sys.exit(code)
