@@ -17,8 +17,9 @@ from typing import Any
 import pytest
 
 from heeltoe_planner.online import Intent, RecedingHorizon
-from heeltoe_planner.online_session import PLANS_KEPT, OnlineSession, controller_view, plan_values
+from heeltoe_planner.online_session import PLANS_KEPT, OnlineSession, controller_view
 from heeltoe_planner.params import WalkParams
+from heeltoe_planner.plan_summary import plan_values
 from heeltoe_planner.planner_parameters import PLAN_FIELDS, parameter_specs, refusal_reason, walk_config
 
 P = WalkParams()
@@ -421,17 +422,19 @@ def test_an_update_with_nothing_to_change_or_failing_counts_as_planned_for_its_i
 
 def test_an_update_planned_too_late_is_dropped_and_counted() -> None:
     h, _ = walking_session()
-    assert h.s.late_update(fake_plan(splice=2.0), now=11.0, recovery=False) is None  # 1 s ahead
-    assert h.s.late_update(fake_plan(), now=50.0, recovery=False) is None  # from rest: always in time
+    update, step = ("update",), ("step",)
+    assert h.s.late_update(update, fake_plan(splice=2.0), now=11.0) is None  # 1 s ahead
+    assert h.s.late_update(update, fake_plan(), now=50.0) is None  # from rest: always in time
+    assert h.s.late_update(("rest",), fake_plan(splice=2.0), now=50.0) is None
     h.s.online_job, h.s.planning = ("update",), True
-    late = h.s.late_update(fake_plan(splice=2.0), now=11.9, recovery=False)
+    late = h.s.late_update(update, fake_plan(splice=2.0), now=11.9)
     assert late is not None and late.startswith("plan update for t = 2.000 s dropped: the walk is at t = 1.900 s")
     assert h.s.updates_dropped_late == 1 and h.s.online_job is None and not h.s.planning
-    assert h.s.late_update(fake_plan(splice=2.0), now=11.9, recovery=True) is None  # the recovery margin is shorter
-    assert h.s.late_update(fake_plan(splice=2.0), now=11.99, recovery=True) == ""
+    assert h.s.late_update(step, fake_plan(splice=2.0), now=11.9) is None  # the recovery margin is shorter
+    assert h.s.late_update(step, fake_plan(splice=2.0), now=11.99) == ""
     assert (h.s.recovery_errors, h.s.last_recovery) == (1, "recovery update for t = 2.000 s late")
     h.controller("WALKING", 1, None)
-    assert h.s.late_update(fake_plan(splice=2.0), now=100.0, recovery=False) is None
+    assert h.s.late_update(update, fake_plan(splice=2.0), now=100.0) is None
 
 
 def test_a_published_online_plan_updates_the_counters_and_the_latency() -> None:

@@ -5,16 +5,13 @@ Out (latched, contract QoS), all four from the same plan (:mod:`heeltoe_planner.
 time; frame_id: sequence number, splice time, trunk model, :mod:`heeltoe_msgs_py.plan_id`),
 ``/heeltoe_planner/zmp_reference`` and ``/heeltoe_planner/com_reference`` (nav_msgs/Path in
 ``odom``, poses stamped with their sample time), ``/heeltoe_planner/footsteps`` (MarkerArray);
-``/diagnostics`` at 1 Hz (steady clock) and on every change; ``/heeltoe_controller/start``
-requests.  In: ``/goal_pose``, ``/cmd_vel`` (TwistStamped; ``cmd_vel_stamped:=false``: Twist),
-the controller's ``/diagnostics``, ``/heeltoe_controller/step_request``, parameter changes.
+``/diagnostics`` at 1 Hz (steady clock) and on every change; start requests.  In: ``/goal_pose``,
+``/cmd_vel`` (TwistStamped; ``cmd_vel_stamped:=false``: Twist), ``/diagnostics``, step requests.
 
 The ROS wiring only (issue #12): the walking state and every decision (which walk or online job
-to plan, validation and counters, the /diagnostics values) are :class:`heeltoe_planner.
-online_session.OnlineSession`'s, the planning :mod:`heeltoe_planner.planner_jobs`', the parameters
-:mod:`heeltoe_planner.planner_parameters`'.  A parameter change is validated in the on-set
-callback (an analytic-IK plan without the whole-body check, ~20 ms: refused with the planner's
-reason, the old plan stays) and planned on the worker (while walking: from the next step).
+to plan, validation, counters, /diagnostics values) are :class:`heeltoe_planner.online_session.
+OnlineSession`'s, the planning :mod:`heeltoe_planner.planner_jobs`', the parameters (validated in
+the on-set callback by a ~20 ms analytic-IK plan) :mod:`heeltoe_planner.planner_parameters`'.
 Threads: the executor runs the callbacks and timers (the online check every ``ONLINE_PERIOD`` of
 the node clock); the worker plans and publishes the plans under the lock; both publish diagnostics.
 """
@@ -45,7 +42,7 @@ from heeltoe_planner.online_session import OnlineSession
 from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
 from heeltoe_planner.plan_topics import plan_messages
-from heeltoe_planner.planner_jobs import check_change, goal_steps, online_line, online_plan, recovery_line, walk_plan
+from heeltoe_planner.planner_jobs import check_change, checked_goal, online_line, online_plan, recovery_line, walk_plan
 from heeltoe_planner.planner_parameters import (
     ONLINE_FIELDS,
     PLAN_FIELDS,
@@ -79,7 +76,6 @@ class PlannerNode(Node):
         self._declare_parameters()
         bn.check_parameter_overrides(self)  # an undeclared name: the node exits 2 before it plans
         self.robot = load_robot(self.get_parameter("robot_config").value or None)
-        # the rest of the start-up: kinematics, publishers, the first plan, the worker, subscriptions
         from heeltoe_planner.inverse_kinematics import make_ik
         from heeltoe_planner.kinematics import RobotKinematics
 
@@ -131,8 +127,7 @@ class PlannerNode(Node):
             params, extra = self._current(changes)
             check_change(params, extra, self.robot, self.kin, self.analytic_ik)
         except PlanningError as err:
-            reason = refusal_reason(changes, err)
-            self.s.refuse_change(reason)
+            self.s.refuse_change(reason := refusal_reason(changes, err))
             self.get_logger().warning(f"refused {changes}: {err}")
             return SetParametersResult(successful=False, reason=reason)
         except Exception as err:  # noqa: BLE001 - never let a planner bug take the node down
@@ -145,11 +140,10 @@ class PlannerNode(Node):
                                float(self.get_parameter("replan_lead_time").value))
         if not any(p.name in PLAN_FIELDS for p in parameters):
             return
-        params, extra = self._current({})
         if self.s.walking():  # from the next planned step: an update (_online_check); a full plan if it can't
             self.get_logger().info("parameter change while walking: it takes effect from the next planned step")
             return
-        self.s.request_walk((params, extra))
+        self.s.request_walk(self._current({}))
 
     # ---- subscriptions and the online timer ---------------------------------------------------
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -176,13 +170,11 @@ class PlannerNode(Node):
             self._online_check()
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        from heeltoe_planner.commands import goal_from_pose
-
         try:
             p, q = msg.pose.position, msg.pose.orientation
-            goal = goal_from_pose(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
             params, extra = self._current({})
-            goal_steps(goal, params, self.robot, self.s.rest_feet())
+            goal = checked_goal(msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), params, self.robot,
+                                self.s.rest_feet())
         except Exception as err:  # noqa: BLE001 - PlanningError, or a planner bug: never take the node down
             reason = str(err) if isinstance(err, PlanningError) else f"planner error: {err!r}"
             self.s.refuse_goal(reason)
@@ -254,12 +246,11 @@ class PlannerNode(Node):
             if plan is None:
                 self.s.online_unchanged(job)
                 return
-            if job[0] in ("update", "step"):  # None: in time; else dropped (with the warning, if any)
-                late = self.s.late_update(plan, self.get_clock().now().nanoseconds * 1e-9, job[0] == "step")
-                if late is not None:
-                    if late:
-                        self.get_logger().warning(late)
-                    return
+            late = self.s.late_update(job, plan, self.get_clock().now().nanoseconds * 1e-9)  # None: in time
+            if late is not None:  # dropped (with the warning, if any)
+                if late:
+                    self.get_logger().warning(late)
+                return
             seq, base = self.s.base_messages(job)
             msgs = plan_messages(plan, time.time_ns(), seq, base)
             built = time.perf_counter()
@@ -281,7 +272,6 @@ class PlannerNode(Node):
         self.get_logger().info(online_line(plan, seq, intent, tic, planned, built, published, cmd_time))
         self._publish_diagnostics()
 
-    # ---- diagnostics --------------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         level, message, values = self.s.diagnostics()
         try:

@@ -45,6 +45,7 @@ from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_planner.online import SPLICE_MARGIN, Intent, RecedingHorizon, is_zero
 from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
+from heeltoe_planner.plan_summary import plan_values
 
 PLANS_KEPT = 8  # published plans remembered by sequence number (the controller may run an older one)
 REPLAN_SAMPLES = 200  # command -> plan latencies kept for replan_ms_p50/_p99
@@ -236,9 +237,7 @@ class OnlineSession:
             step, self.step_request = self.step_request, None
         if step is not None:
             if state == "WALKING" and entry is not None and t0 is not None:
-                if (awaiting is not None and seq is not None and awaiting[0] > seq and now - t0 < awaiting[1]
-                        and pending_update is not None):
-                    entry = pending_update  # an update not spliced yet: continue that one
+                entry = self._continued(entry, seq, now - t0, awaiting, pending_update)
                 self._queue(("step", entry[0], step[0] - t0, entry[1], extra, step[1]))
                 return
             with self.lock:
@@ -271,38 +270,53 @@ class OnlineSession:
             intent = Intent("params", None, params)
         if state == "WALKING" and entry is not None and t0 is not None:
             tau = now - t0
-            if (awaiting is not None and seq is not None and awaiting[0] > seq and tau < awaiting[1]
-                    and pending_update is not None):
-                # the last update is not confirmed yet, its splice still ahead: continue that one
-                # (up to its splice it is the running plan; if the controller refuses it, the
-                # next update continues the running plan again)
-                entry = pending_update
-            plan, made_for = entry
+            plan, made_for = self._continued(entry, seq, tau, awaiting, pending_update)
             splice = plan.summary.get("splice_time_s")
             if self.rh.due(plan, made_for, intent, tau, None if splice is None else float(splice)):
                 job: tuple[Any, ...] = ("update", plan, tau, intent, extra)
             else:
                 return
         elif mode == "cmd" and state in ("IDLE", "DONE") and not is_zero(cmd):
-            with self.lock:
-                last = self.published.get(seq) if seq is not None else None
-                newest = self.published[max(self.published)] if self.published else None
-            if (newest is not None and Intent("cmd", cmd, params).same(newest[1])
-                    and newest[0].summary.get("splice_time_s") is None):
-                # that walk is planned: once the controller holds it, ask it to start (no /start
-                # from the user; with the controller's autostart it starts by itself anyway)
-                newest_seq = max(self.published)
-                if state == "IDLE" and seq == newest_seq and self.start_asked != newest_seq and service_ready():
-                    self.start_asked = newest_seq
-                    ask_start(f"asked the controller to start the walk of plan {newest_seq}")
-                if state == "IDLE" or seq != newest_seq:
-                    return  # it waits to be taken (the controller's view may lag) or started
-            # from where the last walk ended (the plan the controller ran), else the stand pose
-            feet = None if last is None else dict(last[0].gait.phases[-1].feet)
-            job = ("rest", cmd, params, extra, feet)
+            rest = self._rest_job(cmd, params, extra, state, seq, service_ready, ask_start)
+            if rest is None:
+                return
+            job = rest
         else:
             return
         self._queue(job)
+
+    @staticmethod
+    def _continued(entry: tuple[Plan, Any], seq: int | None, tau: float, awaiting: tuple[int, float] | None,
+                   pending_update: tuple[Plan, Any] | None) -> tuple[Plan, Any]:
+        """The plan an update or a step continues at plan time τ: the last update published, while
+        the controller has not confirmed it and its splice is still ahead (up to its splice it is
+        the running plan; if the controller refuses it, the next update continues the running
+        plan again), else the running plan ``entry``."""
+        if (awaiting is not None and seq is not None and awaiting[0] > seq and tau < awaiting[1]
+                and pending_update is not None):
+            return pending_update
+        return entry
+
+    def _rest_job(self, cmd: tuple[float, float, float], params: WalkParams, extra: dict[str, Any], state: str,
+                  seq: int | None, service_ready: Callable[[], bool], ask_start: Callable[[str], None]) -> tuple[Any, ...] | None:
+        """A non-zero command while IDLE or DONE: the walk from rest to plan, or None when the
+        newest plan is that walk (then the IDLE controller holding it is asked to start, once)."""
+        with self.lock:
+            last = self.published.get(seq) if seq is not None else None
+            newest = self.published[max(self.published)] if self.published else None
+        if (newest is not None and Intent("cmd", cmd, params).same(newest[1])
+                and newest[0].summary.get("splice_time_s") is None):
+            # that walk is planned: once the controller holds it, ask it to start (no /start
+            # from the user; with the controller's autostart it starts by itself anyway)
+            newest_seq = max(self.published)
+            if state == "IDLE" and seq == newest_seq and self.start_asked != newest_seq and service_ready():
+                self.start_asked = newest_seq
+                ask_start(f"asked the controller to start the walk of plan {newest_seq}")
+            if state == "IDLE" or seq != newest_seq:
+                return None  # it waits to be taken (the controller's view may lag) or started
+        # from where the last walk ended (the plan the controller ran), else the stand pose
+        feet = None if last is None else dict(last[0].gait.phases[-1].feet)
+        return ("rest", cmd, params, extra, feet)
 
     # ---- the worker (caller holds the lock unless said otherwise) -----------------------------
     def has_work(self) -> bool:
@@ -371,13 +385,16 @@ class OnlineSession:
             self.online_job = None
             self.planning = False
 
-    def late_update(self, plan: Plan, now: float, recovery: bool) -> str | None:
-        """None if the update still splices in time at node time ``now``, else the warning to log
-        ('' for a recovery step): an update whose splice came within SPLICE_MARGIN (RECOVERY_MARGIN
-        for a recovery step) of the walk while it was planned is dropped and counted; the next
-        check plans it again."""
+    def late_update(self, job: tuple[Any, ...], plan: Plan, now: float) -> str | None:
+        """None if the plan of ``job`` still splices in time at node time ``now`` (a walk from rest
+        always does), else the warning to log ('' for a recovery step): an update whose splice came
+        within SPLICE_MARGIN (RECOVERY_MARGIN for a recovery step) of the walk while it was planned
+        is dropped and counted; the next check plans it again."""
         from heeltoe_planner.step_adjust import RECOVERY_MARGIN
 
+        if job[0] not in ("update", "step"):
+            return None
+        recovery = job[0] == "step"
         with self.lock:
             t0 = self.ctrl_walk_start
             if t0 is None or RecedingHorizon.in_time(plan, now - t0, RECOVERY_MARGIN if recovery else SPLICE_MARGIN):
@@ -480,26 +497,4 @@ class OnlineSession:
         }
 
 
-def plan_values(plan: Plan) -> dict[str, object]:
-    """The /diagnostics values of a published plan (its summary)."""
-    s = plan.summary
-    values: dict[str, object] = {
-        "heel_toe": plan.params.heel_toe,
-        "trunk_model": s.get("trunk_model", ""),
-        dg.DURATION_S: f"{s['duration_s']:.3f}",
-        "samples": s["samples"],
-        "min_zmp_margin_mm": f"{1e3 * s['min_zmp_margin_m']:.2f}",
-        "three_mass_zmp_error_max_mm": f"{1e3 * s['three_mass_zmp_error_max_m']:.3g}",
-        "max_transition_residual_m": f"{s['max_transition_residual_m']:.2e}",
-        "planning_time_ms": f"{s['planning_time_ms']:.1f}",
-    }
-    if "whole_body_zmp_error_rms_m" in s:
-        values["whole_body_zmp_error_rms_mm"] = f"{1e3 * s['whole_body_zmp_error_rms_m']:.1f}"
-        values["whole_body_zmp_error_max_mm"] = f"{1e3 * s['whole_body_zmp_error_max_m']:.1f}"
-    if plan.transition is not None:
-        values["theta_i_rad"] = f"{plan.transition.theta_i:.4f}"
-        values["theta_e_rad"] = f"{plan.transition.theta_e:.4f}"
-    return values
-
-
-__all__ = ["PLANS_KEPT", "OnlineSession", "controller_view", "plan_values"]
+__all__ = ["PLANS_KEPT", "OnlineSession", "controller_view"]

@@ -9,6 +9,8 @@ Each helper returns a few consecutive keys, so the summaries keep their key orde
   ``rest_correction_max_m`` (max |trunk correction| [m]);
 * ``min_sole_height_m`` (lowest point of any sole [m]) and ``max_contact_edge_height_m`` (max
   |height| of the edges in contact [m]).
+
+:func:`plan_values` formats a published plan's figures for the planner node's ``/diagnostics``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_msgs_py.diagnostics import DURATION_S
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.params import WalkParams
 from heeltoe_planner.swing import contact_edge_height, lowest_sole_height
@@ -56,3 +59,27 @@ def sole_summary(robot: RobotParams, feet: Mapping[str, Any]) -> dict[str, Any]:
         "min_sole_height_m": min(float(np.min(lowest_sole_height(robot, f))) for f in feet.values()),
         "max_contact_edge_height_m": max(float(np.nanmax(np.abs(contact_edge_height(robot, f)))) for f in feet.values()),
     }
+
+
+def plan_values(plan: Any) -> dict[str, object]:
+    """The planner's /diagnostics values of a published plan (a :class:`~heeltoe_planner.plan.Plan`):
+    its summary's figures, formatted, in the contract's units."""
+    s = plan.summary
+    values: dict[str, object] = {
+        "heel_toe": plan.params.heel_toe,
+        "trunk_model": s.get("trunk_model", ""),
+        DURATION_S: f"{s['duration_s']:.3f}",
+        "samples": s["samples"],
+        "min_zmp_margin_mm": f"{1e3 * s['min_zmp_margin_m']:.2f}",
+        "three_mass_zmp_error_max_mm": f"{1e3 * s['three_mass_zmp_error_max_m']:.3g}",
+        "max_transition_residual_m": f"{s['max_transition_residual_m']:.2e}",
+        "planning_time_ms": f"{s['planning_time_ms']:.1f}",
+    }
+    if "whole_body_zmp_error_rms_m" in s:
+        values["whole_body_zmp_error_rms_mm"] = f"{1e3 * s['whole_body_zmp_error_rms_m']:.1f}"
+        values["whole_body_zmp_error_max_mm"] = f"{1e3 * s['whole_body_zmp_error_max_m']:.1f}"
+    if plan.transition is not None:
+        values["theta_i_rad"] = f"{plan.transition.theta_i:.4f}"
+        values["theta_e_rad"] = f"{plan.transition.theta_e:.4f}"
+    return values
+

@@ -63,6 +63,17 @@ def goal_steps(goal: tuple[float, float, float], params: WalkParams, robot: Robo
     return steps
 
 
+def checked_goal(frame_id: str, position: tuple[float, float, float], quaternion_xyzw: tuple[float, float, float, float],
+                 params: WalkParams, robot: RobotParams, feet: dict[str, Any] | None) -> tuple[float, float, float]:
+    """A /goal_pose as (x, y, yaw) in odom, if well-formed and walkable from ``feet`` (raises
+    PlanningError with the reason: frame, NaN, non-unit or tilted quaternion, no footsteps)."""
+    from heeltoe_planner.commands import goal_from_pose
+
+    goal = goal_from_pose(frame_id, position, quaternion_xyzw)
+    goal_steps(goal, params, robot, feet)
+    return goal
+
+
 def goal_plan(goal: tuple[float, float, float], params: WalkParams, extra: Mapping[str, Any], robot: RobotParams,
               kinematics: Any, feet: dict[str, Any] | None) -> Plan:
     """The walk from ``feet`` (None: the stand pose at the odom origin) to ``goal``."""
