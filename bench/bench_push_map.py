@@ -69,12 +69,13 @@ def log(msg: str) -> None:
 
 
 def _walk_module() -> Any:
-    sys.path.insert(0, str(ROOT))
-    try:
-        import walk  # walk.py: its yaml loader, SETTLE_S and the nodes' declared parameter names
-    finally:
-        sys.path.remove(str(ROOT))
-    return walk
+    """walk.py's orchestration: its yaml loader, SETTLE_S and the nodes' declared parameter names."""
+    from types import SimpleNamespace
+
+    from heeltoe_walk import constants, parameters
+
+    return SimpleNamespace(SETTLE_S=constants.SETTLE_S, NODES=constants.NODES, load_yaml_params=parameters.load_yaml_params,
+                           declared_parameter_names=parameters.declared_parameter_names)
 
 
 def configurations() -> list[tuple[str, dict[str, dict[str, Any]]]]:

@@ -4,7 +4,7 @@ The push is applied at mid single support of step ``k`` (= 2), at sim time
 
     t_push = start_delay + start_time + step_time (k - 1) + t_ss / 2,   t_ss = step_time (1 - DSR)
 
-(start_delay = walk.py's SETTLE_S, read from walk.py (3.0 s now); start_time / step_time /
+(start_delay = walk.py's SETTLE_S, from heeltoe_walk.constants (3.0 s now); start_time / step_time /
 DSR = double_support_ratio from config/planner.yaml; table 7.1: 3.0 + 0.7 + 1.0 + 0.45 = 5.15 s,
 the right foot in stance), on base_link, for the sim's ``push_duration`` T (config/sim.yaml,
 0.1 s), so the impulse is J = F T [N s] and F = J / T.
@@ -40,6 +40,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from heeltoe_walk.constants import SETTLE_S
+
 ROOT = Path(__file__).resolve().parents[1]
 STEPS = 4
 PUSH_STEP = 2  # k: pushed at mid single support of this step
@@ -51,18 +53,7 @@ RETRIES = 2  # an invalid run (see outcome()) is repeated at most this often
 WALL_BUDGET = 25 * 60.0  # [s] wall: no new bisection step is started after this
 
 
-def _walk_py_settle() -> float:
-    """walk.py's SETTLE_S [s] (the controller's start_delay: the walk starts at this sim time),
-    read from its source (importing walk.py would not run it as the script it is)."""
-    import ast
-
-    for node in ast.parse((ROOT / "walk.py").read_text()).body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SETTLE_S" for t in node.targets):
-            return float(ast.literal_eval(node.value))
-    raise RuntimeError("walk.py defines no SETTLE_S")
-
-
-START_DELAY = _walk_py_settle()  # [s]
+START_DELAY = SETTLE_S  # [s] walk.py's settle time (heeltoe_walk.constants)
 
 
 def _ros_params(path: Path, node: str) -> dict[str, Any]:

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-SETTLE_S = 3.0
+from heeltoe_walk.constants import SETTLE_S  # walk.py's settle time, one source
 
 
 def _closed_loop() -> Any:

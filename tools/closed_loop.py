@@ -28,8 +28,7 @@ from heeltoe_msgs_py.robot import load_robot
 from heeltoe_planner.params import WalkParams
 from heeltoe_planner.plan import make_plan
 from heeltoe_sim.backend import PyBulletBackend
-
-SETTLE_S = 3.0
+from heeltoe_walk.constants import SETTLE_S  # walk.py's settle time, one source
 
 
 def _value(text: str) -> Any:

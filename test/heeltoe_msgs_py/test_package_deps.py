@@ -24,5 +24,5 @@ def test_imported_heeltoe_packages_are_declared(pkg: str) -> None:
 
 
 def test_every_package_is_checked() -> None:
-    """The four packages of the contract are found (the parametrised test above is not vacuous)."""
-    assert {"heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim"} <= set(PACKAGES)
+    """The five packages are found (the parametrised test above is not vacuous)."""
+    assert {"heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim", "heeltoe_walk"} <= set(PACKAGES)

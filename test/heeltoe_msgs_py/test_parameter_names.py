@@ -3,10 +3,7 @@ its own declarations), and walk.py's up-front refusal of a name no node declares
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from types import ModuleType
+from types import SimpleNamespace
 
 import pytest
 
@@ -19,25 +16,18 @@ from heeltoe_msgs_py.parameter_names import (
     unknown_parameter_reason,
 )
 
-ROOT = Path(__file__).resolve().parents[2]
 
+@pytest.fixture(scope="module")
+def walk() -> SimpleNamespace:
+    """walk.py's parameter checks, from heeltoe_walk (walk.py re-exports them)."""
+    from heeltoe_walk import arguments, parameters
 
-def _walk_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("heeltoe_walk_script", ROOT / "walk.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return SimpleNamespace(declared_parameter_names=parameters.declared_parameter_names,
+                           parse_params=arguments.parse_params, unknown_parameters=parameters.unknown_parameters)
 
 
 @pytest.fixture(scope="module")
-def walk() -> ModuleType:
-    return _walk_module()
-
-
-@pytest.fixture(scope="module")
-def declared(walk: ModuleType) -> dict[str, tuple[str, ...]]:
+def declared(walk: SimpleNamespace) -> dict[str, tuple[str, ...]]:
     return walk.declared_parameter_names()
 
 
@@ -95,7 +85,7 @@ def test_rclpy_declares_exactly_ros_parameters() -> None:
         rclpy.try_shutdown(context=ctx)
 
 
-def test_walk_refuses_an_undeclared_name_and_accepts_declared_ones(walk: ModuleType, declared: dict) -> None:
+def test_walk_refuses_an_undeclared_name_and_accepts_declared_ones(walk: SimpleNamespace, declared: dict) -> None:
     """walk.py's check: a typo in any node is named with its closest name; declared names and the
     config/*.yaml files pass."""
     params = walk.parse_params(["sim.physics_engin:=mujoco", "controller.zmp_feedbak_gain:=0.5", "planner.n_steps:=4"])

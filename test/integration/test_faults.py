@@ -66,6 +66,7 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
 )
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
+from heeltoe_walk.constants import SETTLE_S  # noqa: E402 - walk.py's settle time
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -78,18 +79,6 @@ NODES = {  # key -> (executable, node name, parameter file), as walk.py
 }
 
 
-def _walk_py_settle() -> float:
-    """walk.py's SETTLE_S [s] (the controller's start_delay: the walk starts at this sim time),
-    read from its source (importing walk.py would not run it as the script it is)."""
-    import ast
-
-    for node in ast.parse((ROOT / "walk.py").read_text()).body:
-        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "SETTLE_S" for t in node.targets):
-            return float(ast.literal_eval(node.value))
-    raise RuntimeError("walk.py defines no SETTLE_S")
-
-
-SETTLE_S = _walk_py_settle()
 N_STEPS = 2
 UP_TIMEOUT = 60.0  # [s] wall: start-up, discovery, plan
 WALK_TIMEOUT = 120.0  # [s] wall: one short lockstep walk
