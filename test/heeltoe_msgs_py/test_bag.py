@@ -141,12 +141,13 @@ def test_read_bag_any_uses_the_registered_decoder_else_mcap_ros2(written, monkey
 def test_the_pure_cores_never_import_rclpy() -> None:
     """Only the ROS adapters import rclpy (architecture: two layers): each package's node.py and,
     in heeltoe_msgs_py, the node life cycle, the harness and the recorder (with the rclpy bag
-    decoder)."""
+    decoder), and heeltoe_walk's graph helpers (walk.py's orchestration)."""
     root = Path(__file__).resolve().parents[2] / "src"
     allowed = {"node.py", "base_node.py", "harness_node.py", "recorder_node.py"}
     pattern = re.compile(r"^\s*(import rclpy|from rclpy)", re.M)
+    allowed_paths = {"heeltoe_walk/heeltoe_walk/graph.py"}
     offenders = [str(f.relative_to(root)) for f in sorted(root.glob("heeltoe_*/heeltoe_*/*.py"))
-                 if f.name not in allowed and pattern.search(f.read_text())]
+                 if f.name not in allowed and str(f.relative_to(root)) not in allowed_paths and pattern.search(f.read_text())]
     assert not offenders, offenders
 
 

@@ -107,7 +107,7 @@ def test_colcon_build_gives_the_same_layout(tmp_path: Path) -> None:
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
     )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    assert "4 packages finished" in res.stdout, res.stdout[-2000:]
+    assert f"{len(PACKAGES)} packages finished" in res.stdout, res.stdout[-2000:]
     for pkg in PACKAGES:
         prefix = tmp_path / "install" / pkg
         assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / pkg).is_file()

@@ -13,6 +13,7 @@ One concept per module:
 * :mod:`.session` -- a whole walk.py session: run directory, domain, main and comparison walks
   (:func:`.session.run_session`).
 
-Only :mod:`.run`, :mod:`.readiness`, :mod:`.events` and :mod:`.state` use rclpy and the message
-packages (imported once the session has set the DDS environment).
+:mod:`.run`, :mod:`.readiness`, :mod:`.events` and :mod:`.state` talk to the graph (through the
+harness's ``GraphProbe`` and the message packages, imported once the session has set the DDS
+environment); :mod:`.graph` is the one module that imports rclpy itself.
 """

@@ -11,6 +11,7 @@ from typing import Any
 
 from heeltoe_msgs_py import contract as c
 from heeltoe_walk.constants import NODES, SETTLE_S
+from heeltoe_walk.graph import all_acked
 from heeltoe_walk.state import Walk, WalkFailed
 
 
@@ -40,8 +41,6 @@ def publish_garbage(cmd_pub: Any, goal_pub: Any, sim_t: float) -> tuple[int, int
 def schedule_pushes(w: Walk) -> None:
     """The pushes, up front: each stamped with its sim time, which the sim schedules it for
     (tick-exact, whatever the wall clock does); after the reset, which drops pending pushes."""
-    from rclpy.duration import Duration
-
     from heeltoe_msgs_py.conversions import arrays_to_wrench
 
     if not w.pushes:
@@ -51,7 +50,7 @@ def schedule_pushes(w: Walk) -> None:
         w.push_pub.publish(arrays_to_wrench(tp, [fx, fy, 0.0], [0.0, 0.0, 0.0], c.FRAME_BASE))
         if not w.args.quiet:
             print(f"[{w.label}] push {fx:+.0f},{fy:+.0f} N (base_link) scheduled for t = {tp:.3f} s", flush=True)
-    if not w.push_pub.wait_for_all_acked(timeout=Duration(seconds=10)):
+    if not all_acked(w.push_pub, 10):
         raise WalkFailed("the sim did not acknowledge the pushes within 10 s")
 
 

@@ -10,13 +10,13 @@ from collections.abc import Callable
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_walk.constants import NODES, SETTLE_S
+from heeltoe_walk.graph import all_acked
 from heeltoe_walk.state import Walk, WalkFailed, time_resets
 
 
 def send_goal(w: Walk) -> None:
     """``--goal``: publish it on /goal_pose once the planner listens, and wait for its plan."""
     from geometry_msgs.msg import PoseStamped
-    from rclpy.duration import Duration
 
     assert w.goal is not None
     goal, timeout = w.goal, w.args.ready_timeout
@@ -27,7 +27,7 @@ def send_goal(w: Walk) -> None:
     gmsg.pose.position.x, gmsg.pose.position.y = goal[0], goal[1]
     gmsg.pose.orientation.z, gmsg.pose.orientation.w = math.sin(0.5 * goal[2]), math.cos(0.5 * goal[2])
     w.goal_pub.publish(gmsg)
-    if not w.goal_pub.wait_for_all_acked(timeout=Duration(seconds=timeout)):
+    if not all_acked(w.goal_pub, timeout):
         raise WalkFailed(f"the planner did not acknowledge the goal within {timeout:.0f} s")
 
     def goal_planned() -> bool:
