@@ -17,7 +17,7 @@ from heeltoe_msgs_py.environment import localhost_env
 
 ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
-PACKAGES = ("heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim")
+PACKAGES = ("heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim", "heeltoe_walk")
 EXECUTABLES = {
     "heeltoe_planner": ("planner_node", NODE_PLANNER),
     "heeltoe_controller": ("controller_node", NODE_CONTROLLER),
@@ -109,7 +109,7 @@ def test_colcon_build_gives_the_same_layout(tmp_path: Path) -> None:
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
     )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    assert "4 packages finished" in res.stdout, res.stdout[-2000:]
+    assert f"{len(PACKAGES)} packages finished" in res.stdout, res.stdout[-2000:]
     for pkg in PACKAGES:
         prefix = tmp_path / "install" / pkg
         assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / pkg).is_file()
