@@ -106,3 +106,16 @@ def test_walk_py_is_a_short_cli_over_the_package() -> None:
     funcs = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert funcs == {"build_parser", "main"}
     assert not [n for n in tree.body if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "SETTLE_S" for t in n.targets)]
+
+
+def test_the_nodes_whose_shutdown_watchdog_fired_are_named(tmp_path: Path) -> None:
+    """run.shutdown_watchdog_nodes reads each node's log for base_node's watchdog line."""
+    from types import SimpleNamespace
+
+    from heeltoe_msgs_py.base_node import SHUTDOWN_WATCHDOG_MARK
+    from heeltoe_walk.run import shutdown_watchdog_nodes
+
+    (tmp_path / "a.log").write_text("[INFO] ready\n")
+    (tmp_path / "b.log").write_text(f"[b] {SHUTDOWN_WATCHDOG_MARK} 4.0 s: thread stacks follow\n")
+    procs = [SimpleNamespace(name=n, log_path=tmp_path / f"{n}.log") for n in ("a", "b", "missing")]
+    assert shutdown_watchdog_nodes(procs) == ["b"]

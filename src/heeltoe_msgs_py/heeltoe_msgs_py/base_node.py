@@ -226,6 +226,7 @@ DIAG_ERROR = DiagnosticStatus.ERROR
 MAX_EXECUTOR_GLITCHES = 100  # consecutive spin errors after which run_node gives up (exit 1)
 SHUTDOWN_WATCHDOG_S = 4.0  # [s] wall from the first stop signal: a stop that takes longer is forced (stacks
 # logged first); below the harness' 5 s before it escalates to SIGTERM
+SHUTDOWN_WATCHDOG_MARK = "shutdown did not finish within"  # the watchdog's line in the node's log
 _watchdog_armed: list[str] = []  # the node name once the shutdown watchdog is armed
 _watchdog_lock = threading.Lock()
 _exit_code = {"code": 0}  # what the shutdown watchdog exits with (run_node's code once known)
@@ -259,7 +260,7 @@ def _arm_shutdown_watchdog(name: str, timeout: float = SHUTDOWN_WATCHDOG_S) -> N
 
     def fire() -> None:
         try:
-            sys.stderr.write(f"[{name}] shutdown did not finish within {timeout} s: thread stacks follow, "
+            sys.stderr.write(f"[{name}] {SHUTDOWN_WATCHDOG_MARK} {timeout} s: thread stacks follow, "
                              f"then a forced exit with code {_exit_code['code']}\n")
             faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
             sys.stderr.flush()

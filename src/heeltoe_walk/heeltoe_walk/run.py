@@ -179,6 +179,10 @@ def stop_and_collect(w: Walk) -> None:
     w.phase("walk")  # (or up to the failure)
     w.codes = w.group.stop_all(timeout=NODE_STOP_TIMEOUT_S)
     w.phase("stop_nodes")
+    w.watchdog_nodes = shutdown_watchdog_nodes(w.group.procs)
+    for name in w.watchdog_nodes:
+        print(f"[{w.label}] note: {name}'s shutdown watchdog fired (exit code {w.codes.get(name)}); its thread "
+              f"stacks are in {w.group.log_dir / (name + '.log')}")
     if w.recorder is not None:
         # the nodes are gone: let the probe's executor deliver what is still queued (it lags
         # behind on a loaded machine), then close the bag
@@ -223,12 +227,30 @@ def online_summary(w: Walk) -> dict[str, Any]:
     return online
 
 
+def shutdown_watchdog_nodes(procs: Any) -> list[str]:
+    """The nodes whose log has the shutdown watchdog's line (base_node: a stop that hung; the
+    log then holds every thread's stack)."""
+    from heeltoe_msgs_py.base_node import SHUTDOWN_WATCHDOG_MARK
+
+    out = []
+    for p in procs:
+        try:
+            if SHUTDOWN_WATCHDOG_MARK in p.log_path.read_text(errors="replace"):
+                out.append(p.name)
+        except OSError:
+            pass
+    return out
+
+
 def collect_result(w: Walk) -> WalkResult:
     """The walk's result: a node that exited with a non-zero code at shutdown fails a walk that succeeded."""
     online = online_summary(w)
     bad_exit = {k: v for k, v in w.codes.items() if v not in (0, None)}
     if w.ok and bad_exit:
-        w.ok, w.reason = False, f"node {next(iter(bad_exit))} exited with code {next(iter(bad_exit.values()))} at shutdown"
+        name, code = next(iter(bad_exit.items()))
+        w.ok, w.reason = False, f"node {name} exited with code {code} at shutdown"
+        if name in w.watchdog_nodes:
+            w.reason += " (its shutdown watchdog fired: thread stacks in its log)"
     res = w.result()
     res.online = online
     return res

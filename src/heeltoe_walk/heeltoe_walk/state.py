@@ -107,6 +107,7 @@ class Walk:
         self.resets_before = 0  # the controller's time_resets before walk.py's reset
         self.t_walk0 = float(eff["controller"].get("start_delay", SETTLE_S))  # [s] sim time the walk starts
         self.codes: dict[str, int | None] = {}
+        self.watchdog_nodes: list[str] = []  # nodes whose shutdown watchdog fired (stacks in their log)
 
     def phase(self, name: str) -> None:
         """End the phase ``name`` (summary.json's ``phases_s``: where a run's wall time goes)."""
