@@ -1,4 +1,5 @@
-"""The controller node's observation intake, ROS-free: message stamps in nanoseconds, one tick's
+"""The controller node's observation intake, ROS-free: message stamps in nanoseconds
+(:func:`heeltoe_msgs_py.lockstep.stamp_ns`), one tick's
 set of sensor samples (converted and checked by :mod:`heeltoe_msgs_py.conversions`) -> an
 :class:`Observation`, and the freshness check of the sensor topics."""
 
@@ -10,12 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_msgs_py.lockstep import stamp_ns  # noqa: F401 - re-exported (the node, tests)
 from heeltoe_msgs_py.types import Observation, Wrench
-
-
-def stamp_ns(stamp: Any) -> int:
-    """A ``builtin_interfaces/Time`` (anything with ``sec``, ``nanosec``) in integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def observation_from(entry: Mapping[str, Any], t: float, joints: str, left: str, right: str, imu: str,
@@ -62,3 +59,18 @@ def stale_reason(stale: Iterable[tuple[str, float]], timeout: float) -> str:
     """The FAULT reason of :func:`stale_topics`' answer."""
     reason = "stale sensors: " + ", ".join(f"{n} ({a * 1e3:.0f} ms old)" for n, a in stale)
     return reason + f" > sensor_timeout {timeout * 1e3:.0f} ms"
+
+
+def check_freshness(ctrl: Any, counters: Any, stale: list[tuple[str, float]], timeout: float, now: float) -> bool:
+    """The freshness check at the timer (``stale``: :func:`stale_topics`' answer at ``now`` [s]):
+    stale sensors put ``ctrl`` in FAULT with the reason (kept in ``counters.fault_reason``) and
+    answer True (no tick now: the held command stays); fresh ones end a FAULT."""
+    if stale:
+        reason = stale_reason(stale, timeout)
+        counters.fault_reason = reason
+        ctrl.set_fault(reason, now)
+        return True
+    if ctrl.state == "FAULT":
+        ctrl.clear_fault(now)
+        counters.fault_reason = ""
+    return False

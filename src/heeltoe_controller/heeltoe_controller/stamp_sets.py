@@ -12,11 +12,19 @@ set is only ever complete after the sim published its clock, computing on comple
 the timer fires is the same rule as computing at the timer, made independent of the timer's phase.
 
 ``period`` is the control period [s] (the node's timer period) wherever it appears; a stamp is
-*new* at least half a period after the last answered one."""
+*new* at least half a period after the last answered one.
+
+:class:`ObservationGate` adds the lockstep protocol of :mod:`heeltoe_msgs_py.lockstep` (re-sends
+answered from the cache, stale duplicates dropped, episode tags) on top: what the node does with
+each message."""
 
 from __future__ import annotations
 
+import enum
+from dataclasses import dataclass
 from typing import Any
+
+from heeltoe_msgs_py.lockstep import ControllerLockstep, Verdict
 
 MAX_PENDING_STAMPS = 50
 OLD_EPISODE_LEAD_TICKS = 10  # after a time reset, non-joint-state messages this far ahead of it are the old episode's
@@ -111,3 +119,125 @@ class StampSets:
         self.last_stamp.clear()
         for name in self.sets.get(ns, {}):
             self.last_stamp[name] = ns * 1e-9
+
+
+class Admit(enum.Enum):
+    """What the node does with one received observation message (:meth:`ObservationGate.admit`)."""
+
+    RESEND = "resend"  # a re-send of the tick answered last: publish the cached answer again
+    DROP = "drop"  # stale (older, this episode) or in flight from before a sim reset
+    KEEP = "keep"  # keep it in its set (:meth:`ObservationGate.keep`)
+    NEW_EPISODE = "new_episode"  # a sim reset: start a new episode, then keep it
+
+
+class Next(enum.Enum):
+    """What follows a kept message (:meth:`ObservationGate.keep`)."""
+
+    WAIT = "wait"  # the set of its stamp is not complete (or not new)
+    TICK = "tick"  # the set of a new stamp is complete: compute the tick
+    HOLD = "hold"  # FAULT: answer the tick with the held command (a lockstep sim steps on)
+
+
+@dataclass(frozen=True)
+class Admission:
+    """:meth:`ObservationGate.admit`'s answer: the action, the cached answer (RESEND), whether the
+    message counts as fresh (KEEP; NEW_EPISODE: always) and the last answered stamp before a
+    new episode [ns] (for the log)."""
+
+    kind: Admit
+    cached: Any = None
+    fresh: bool = True
+    last_answered_ns: int | None = None
+
+
+class ObservationGate:
+    """The controller node's side of the observation protocol, ROS-free: the sets by stamp
+    (:class:`StampSets`) and the lockstep bookkeeping (:class:`heeltoe_msgs_py.lockstep.ControllerLockstep`)
+    of ``n_topics`` sensor topics, ``joint_states`` the one that closes a tick's set.
+
+    Per message: :meth:`admit` (lockstep verdict of a ``/joint_states``, old-episode filter of
+    the others, reset detection), then -- after the node started the new episode
+    (:meth:`new_episode`) if told so -- :meth:`keep` (store, and whether the tick is due).  Only
+    the message that closes a tick (``/joint_states``, published last) starts a new episode (a sim
+    reset); an older message of another topic is kept aside -- it may be the start of the new
+    episode's first set -- but not taken as fresh data, so one late message neither aborts a
+    walk nor trips the freshness check."""
+
+    def __init__(self, n_topics: int, joint_states: str, period: float) -> None:
+        self.sets = StampSets()
+        self.lockstep: ControllerLockstep[Any] = ControllerLockstep(0.5 * period * 1e9)
+        self.n_topics = n_topics
+        self.joint_states = joint_states
+
+    def admit(self, topic: str, ns: int, tag: str | None, period: float) -> Admission:
+        """A message of ``topic`` stamped ``ns`` (``tag``: its episode, ``/joint_states`` only)."""
+        sets, lock = self.sets, self.lockstep
+        js = topic == self.joint_states
+        new_episode = False
+        if js:
+            lock.half_period_ns = 0.5 * period * 1e9
+            verdict = lock.classify(ns, tag)
+            if verdict is Verdict.DUPLICATE:
+                cached = lock.cached(ns)
+                if cached is not None:  # a re-send of the tick answered last: the same answer again
+                    lock.note(verdict, tag)
+                    return Admission(Admit.RESEND, cached=cached)
+            elif verdict is Verdict.STALE:  # an older observation of this episode (a late duplicate)
+                lock.note(verdict, tag)
+                return Admission(Admit.DROP)
+            lock.note(verdict, tag)
+            new_episode = verdict is Verdict.NEW_EPISODE and tag is not None
+            sets.joint_state_seen(ns)
+        elif sets.in_old_episode(ns, period):
+            return Admission(Admit.DROP)  # in flight from before a sim reset
+        older = sets.is_older(ns, period)
+        if new_episode or (older and js):
+            return Admission(Admit.NEW_EPISODE, last_answered_ns=sets.last_answered_ns)
+        return Admission(Admit.KEEP, fresh=not older)
+
+    def new_episode(self, ns: int) -> None:
+        """Stamps went back to ``ns`` (a sim reset): forget the old stamps and the cached answer."""
+        self.sets.new_episode(ns)
+        self.lockstep.forget()
+
+    def keep(self, topic: str, ns: int, stamp: Any, sample: Any, fresh: bool, period: float,
+             fault: bool) -> Next:
+        """Store an admitted message; ``fault``: the controller is in FAULT."""
+        js = topic == self.joint_states
+        entry = self.sets.add(topic, ns, stamp, sample, joint_states=js, fresh=fresh)
+        if self.sets.is_new(ns, period):
+            if len(entry) == self.n_topics:
+                return Next.TICK
+            if js and fault:
+                return Next.HOLD
+        return Next.WAIT
+
+    def due(self, period: float) -> int | None:
+        """At the timer: the newest complete new set's stamp, None if none is complete yet (in
+        lockstep the /clock that fires the timer arrives before the sensor messages of its tick:
+        the tick is then answered when the set completes)."""
+        complete = self.sets.complete_new(self.n_topics, period)
+        return max(complete) if complete else None
+
+    def take(self, ns: int, period: float) -> tuple[dict[str, Any], Any, int]:
+        """The tick ``ns`` is computed: (its set, its stamp message, ticks skipped since the last
+        answered one -- a tick never answered shows up as a gap in the answered stamps)."""
+        entry, stamp = self.sets.take(ns)
+        return entry, stamp, self.sets.answer(ns, period)
+
+    def hold(self, ns: int) -> Any:
+        """FAULT: the tick ``ns`` is answered with the held command; its stamp message (None:
+        not kept)."""
+        stamp = self.sets.stamps.get(ns)
+        if stamp is not None:
+            self.sets.last_answered_ns = ns
+        return stamp
+
+    @property
+    def episode(self) -> str:
+        """The episode tag an answer carries (the observation's; "" untagged)."""
+        return self.lockstep.episode or ""
+
+    def answered(self, ns: int, answer: Any) -> None:
+        """The answer to the tick ``ns`` is out (cached for re-sends)."""
+        self.lockstep.answered(ns, answer)

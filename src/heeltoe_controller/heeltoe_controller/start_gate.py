@@ -10,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from heeltoe_controller.controller import ControllerError
+
 
 def start_answer(has_plan: bool, sensors_fresh: bool, fault_reason: str, state: str, now: float,
                  episode_t0: float | None, start_delay: float) -> tuple[bool, str]:
@@ -34,3 +36,50 @@ def start_due(t: float, episode_t0: float, start_delay: float, approach_remainin
     """Whether a start may take effect at the tick ``t`` [s] (``approach_remaining(t)``: time [s]
     until the IDLE approach is complete, asked only once the delay is over)."""
     return t + 1e-9 >= episode_t0 + start_delay and approach_remaining(t) <= 0.0
+
+
+class StartGate:
+    """A start request (``/heeltoe_controller/start``) or ``autostart`` until the tick it takes
+    effect at; ``episode_t0``: the stamp [s] of the episode's first observation, from which
+    ``start_delay`` counts (None until the first tick)."""
+
+    def __init__(self, autostart: bool, start_delay: float) -> None:
+        self.autostart = autostart
+        self.start_delay = start_delay
+        self.requested = False
+        self.episode_t0: float | None = None
+
+    def new_episode(self, t0: float) -> None:
+        """A sim reset: a pending request is dropped.  The episode began with the observation
+        stamped ``t0`` (the sim's first tick after its reset): the start delay counts from it,
+        not from the first tick the node answers (held FAULT answers or a late set could make
+        that a few ticks later: the walk started 45 ms late)."""
+        self.requested = False
+        self.episode_t0 = t0
+
+    def request(self, has_plan: bool, sensors_fresh: bool, fault_reason: str, state: str,
+                now: float) -> tuple[bool, str]:
+        """A start request at ``now`` [s]: :func:`start_answer`; a success is taken by the next tick."""
+        ok, message = start_answer(has_plan, sensors_fresh, fault_reason, state, now, self.episode_t0,
+                                   self.start_delay)
+        if ok:
+            self.requested = True
+        return ok, message
+
+    def at_tick(self, t: float, ctrl: Any, target: Any, monitor: Any) -> tuple[bool, str] | None:
+        """At the tick ``t`` [s] (``ctrl``: the controller, ``target``: the plan the node wants,
+        ``monitor``: the step monitor, reset at a start): the walk starts now if due (plan time
+        0 = ``t``); (started, the log line) when it was due, else None."""
+        autostart = autostart_now(self.autostart, ctrl.state, ctrl.reference, target)
+        if self.episode_t0 is None:
+            self.episode_t0 = t
+        due = start_due(t, self.episode_t0, self.start_delay, ctrl.approach_remaining)
+        if not ((self.requested or autostart) and due):
+            return None
+        self.requested = False
+        try:
+            ctrl.start(t)  # plan time 0 = this tick
+        except ControllerError as err:
+            return False, f"start refused: {err}"
+        monitor.reset()
+        return True, f"{'autostart' if autostart else 'start'}: walking from t = {t:.3f} s"

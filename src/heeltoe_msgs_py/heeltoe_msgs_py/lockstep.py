@@ -38,13 +38,19 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 EPISODE_PREFIX = "episode:"
 RESEND_INTERVAL = 0.1  # [s] wall: default re-send interval of an unanswered observation
 LOCKSTEP_TIMEOUT = 5.0  # [s] wall: default wait before the sim steps a tick on the held command
 
 T = TypeVar("T")
+
+
+def stamp_ns(stamp: Any) -> int:
+    """A ``builtin_interfaces/Time`` (anything with ``sec``, ``nanosec``) in integer nanoseconds
+    (exact, for stamp matching)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def episode_tag(nonce: int, resets: int) -> str:
