@@ -15,11 +15,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PointStamped, Pose, PoseStamped, Quaternion, Vector3, WrenchStamped
 from nav_msgs.msg import Odometry, Path
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -481,3 +483,21 @@ def footsteps_marker_array(
         markers.append(strip("zmp", 0, np.asarray(zmp_xy), _color(0.9, 0.1, 0.1), 0.004, False, head))
     out.markers = markers
     return out
+
+
+def observation_messages(obs: Any, stamp: Time, episode: str, ft_frames: Sequence[str]) -> list[Any]:
+    """The sim's messages of one tick's observation ``obs`` (:class:`heeltoe_msgs_py.types.Observation`)
+    in publication order: ``/clock`` (``stamp``), odometry, IMU, the left and right F/T wrenches
+    (frames ``ft_frames``) and ``/joint_states`` LAST (it closes the set), its ``frame_id`` the
+    lockstep ``episode`` tag."""
+    t = obs.t
+    js = arrays_to_joint_state(t, obs.q, obs.dq, obs.tau)
+    js.header.frame_id = episode
+    return [
+        Clock(clock=stamp),
+        arrays_to_odometry(t, obs.base_position, obs.base_orientation, obs.base_linear_velocity, obs.base_angular_velocity),
+        arrays_to_imu(t, obs.imu_orientation, obs.imu_angular_velocity, obs.imu_linear_acceleration, FRAME_BASE),
+        arrays_to_wrench(t, obs.wrench_l.force, obs.wrench_l.torque, ft_frames[0]),
+        arrays_to_wrench(t, obs.wrench_r.force, obs.wrench_r.torque, ft_frames[1]),
+        js,
+    ]
