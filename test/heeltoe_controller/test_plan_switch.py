@@ -76,6 +76,17 @@ def _switch() -> tuple[PlanSwitch, NodeCounters, Log]:
     return PlanSwitch(submit_now, n, log), n, log
 
 
+def _running(robot: Any, plan: Any) -> tuple[PreviewController, PlanSwitch, NodeCounters, Log]:
+    """A controller that has taken ``plan`` (IDLE) and its plan switch."""
+    ctrl = PreviewController(robot, None, CFG)
+    sw, n, log = _switch()
+    _build(sw, robot, ctrl, CFG, _msgs(plan))
+    sw.bring(ctrl, CFG)
+    sw.bring(ctrl, CFG)
+    assert ctrl.reference is not None
+    return ctrl, sw, n, log
+
+
 def test_a_plan_is_built_and_taken_between_ticks(robot: Any, plan: Any) -> None:
     cfg = CFG
     ctrl = PreviewController(robot, None, cfg)
@@ -90,11 +101,7 @@ def test_a_plan_is_built_and_taken_between_ticks(robot: Any, plan: Any) -> None:
 
 def test_a_new_plan_is_refused_once_while_walking_and_taken_when_done(robot: Any, plan: Any) -> None:
     cfg = CFG
-    ctrl = PreviewController(robot, None, cfg)
-    sw, n, log = _switch()
-    _build(sw, robot, ctrl, cfg, _msgs(plan))
-    sw.bring(ctrl, cfg)
-    sw.bring(ctrl, cfg)
+    ctrl, sw, n, log = _running(robot, plan)
     first = ctrl.reference
     ctrl.start(0.0)
     assert ctrl.state == "WALKING"
@@ -128,11 +135,7 @@ def test_a_plan_of_another_trunk_model_waits_for_the_parameter(robot: Any, plan:
 
 def test_an_update_while_not_walking_is_refused_and_counted(robot: Any, plan: Any) -> None:
     cfg = CFG
-    ctrl = PreviewController(robot, None, cfg)
-    sw, n, log = _switch()
-    _build(sw, robot, ctrl, cfg, _msgs(plan))
-    sw.bring(ctrl, cfg)
-    sw.bring(ctrl, cfg)
+    ctrl, sw, n, log = _running(robot, plan)
     ctrl.set_fault("test", 0.0)  # not IDLE, not walking
     target = sw.target
     _build(sw, robot, ctrl, cfg, _msgs(plan, "three_mass;seq=4;splice=1.000"))
