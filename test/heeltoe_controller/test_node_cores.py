@@ -366,3 +366,18 @@ def test_step_watch_gates_the_monitor() -> None:
     ctrl.state = "IDLE"
     assert watch.update(ctrl, [0.1, 0.0, 0.0], out, 1.005) is None and watch.last_p is None
     assert mon.requests == 0
+
+
+def test_check_freshness_faults_and_recovers() -> None:
+    from heeltoe_controller.observation_intake import check_freshness
+
+    calls: list[tuple[str, object]] = []
+    ctrl = SimpleNamespace(state="WALKING")
+    ctrl.set_fault = lambda reason, t: (calls.append(("set", reason)), setattr(ctrl, "state", "FAULT"))
+    ctrl.clear_fault = lambda t: (calls.append(("clear", t)), setattr(ctrl, "state", "WALKING"))
+    n = SimpleNamespace(fault_reason="")
+    assert check_freshness(ctrl, n, [], 0.05, 1.0) == "" and calls == []
+    assert check_freshness(ctrl, n, [("/imu/data", 0.06)], 0.05, 1.0) == "stale"
+    assert ctrl.state == "FAULT" and n.fault_reason == "stale sensors: /imu/data (60 ms old) > sensor_timeout 50 ms"
+    assert check_freshness(ctrl, n, [], 0.05, 1.1) == "fresh again"
+    assert ctrl.state == "WALKING" and n.fault_reason == "" and calls[-1] == ("clear", 1.1)

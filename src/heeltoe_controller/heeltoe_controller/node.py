@@ -20,9 +20,8 @@ older than ``sensor_timeout`` -> FAULT, the held command republished;
 and grids on a worker thread (:mod:`heeltoe_controller.plan_intake`,
 :mod:`heeltoe_controller.plan_switch`, :mod:`heeltoe_controller.splice`); parameters, validated in
 the on-set callback without side effects (:mod:`heeltoe_controller.node_parameters`).  The timer
-(rate_hz, node clock, ``use_sim_time`` true by default) and the message callbacks run on the
-executor thread; plans and gains are prepared on the worker.  Malformed messages (NaN/inf, wrong
-names or lengths: :class:`heeltoe_msgs_py.conversions.MessageError`) are dropped, counted per topic.
+(rate_hz, node clock, ``use_sim_time`` true by default) and the callbacks run on the executor
+thread.  Malformed messages (:class:`heeltoe_msgs_py.conversions.MessageError`) are dropped, counted.
 """
 
 from __future__ import annotations
@@ -242,9 +241,10 @@ class ControllerNode(Node):
         """Tick due: answer the newest complete new set, else defer; check freshness."""
         now = self.get_clock().now().nanoseconds * 1e-9
         self._sync()
-        stale = check_freshness(self.ctrl, self._n, self._stale_topics(now), self._config.sensor_timeout, now)
-        self._check_state_change()
-        if stale:
+        freshness = check_freshness(self.ctrl, self._n, self._stale_topics(now), self._config.sensor_timeout, now)
+        if freshness:  # FAULT set or cleared
+            self._check_state_change()
+        if freshness == "stale":
             return
         ns = self._gate.due(self._timer_period)
         if ns is not None:  # else the tick is answered when its set completes (_store)

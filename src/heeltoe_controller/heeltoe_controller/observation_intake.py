@@ -61,16 +61,17 @@ def stale_reason(stale: Iterable[tuple[str, float]], timeout: float) -> str:
     return reason + f" > sensor_timeout {timeout * 1e3:.0f} ms"
 
 
-def check_freshness(ctrl: Any, counters: Any, stale: list[tuple[str, float]], timeout: float, now: float) -> bool:
+def check_freshness(ctrl: Any, counters: Any, stale: list[tuple[str, float]], timeout: float, now: float) -> str:
     """The freshness check at the timer (``stale``: :func:`stale_topics`' answer at ``now`` [s]):
-    stale sensors put ``ctrl`` in FAULT with the reason (kept in ``counters.fault_reason``) and
-    answer True (no tick now: the held command stays); fresh ones end a FAULT."""
+    stale sensors put ``ctrl`` in FAULT with the reason (kept in ``counters.fault_reason``):
+    "stale" (no tick now: the held command stays); fresh ones end a FAULT: "fresh again"; else ""."""
     if stale:
         reason = stale_reason(stale, timeout)
         counters.fault_reason = reason
         ctrl.set_fault(reason, now)
-        return True
+        return "stale"
     if ctrl.state == "FAULT":
         ctrl.clear_fault(now)
         counters.fault_reason = ""
-    return False
+        return "fresh again"
+    return ""
