@@ -334,6 +334,43 @@ def adjust_step(xi0: object, cop: object, omega: float, stance: Footstep, planne
     for bad inputs (naming the value) and when the limits leave no footstep within
     max_adjustment of the planned one.
     """
+    xi0_a, p = _check_adjust_inputs(xi0, cop, omega, stance, planned, t_elapsed, limits)
+    tau_nom = max(0.0, limits.nominal_swing_time - t_elapsed)
+    tau_min = min(tau_nom, max(0.0, limits.min_swing_time - t_elapsed))
+    xi_nom = capture_point_at(xi0_a, p, omega, tau_nom)
+    if is_captured(xi_nom, support_region(stance, planned, robot), margin):
+        return StepAdjustment(planned, limits.nominal_swing_time, tau_nom, xi_nom, True, False)
+
+    fwd, lat, F = _reachable_footsteps(stance, planned, limits)
+    B = sole_polygon(Footstep(0.0, 0.0, planned.yaw, planned.side), robot, margin)  # about the sole frame
+    S = sole_polygon(stance, robot, margin)
+    region = convex_hull(np.vstack((S, np.array([f + b for f in F for b in B]))))
+
+    # ray p + (xi0 - p) s against the region's half-planes: the interval of s
+    d = xi0_a - p
+    s_lo, s_hi = _ray_interval(region, p, d)
+    e_min, e_nom = math.exp(omega * tau_min), math.exp(omega * tau_nom)
+    lo, hi = max(s_lo, e_min), min(s_hi, e_nom)
+    target = np.array([planned.x, planned.y])
+    if lo <= hi + 1e-12:
+        s_star = max(lo, hi)  # the latest touchdown (hi), or lo if rounding put hi just below it
+        tau = math.log(s_star) / omega
+        xi_td = p + d * s_star
+        f = _capturing_footstep(xi_td, S, F, B, target)
+        step = _clamped(stance, f, fwd, lat, planned)
+        captured = is_captured(xi_td, support_region(stance, step, robot), margin - 1e-7)
+        return StepAdjustment(step, t_elapsed + tau, tau, xi_td, captured, True)
+    # not capturable within the limits: shortest swing, the footstep whose shrunk sole is nearest ξ
+    tau = tau_min
+    xi_td = p + d * e_min
+    f = _closest_in_polygon(F, xi_td - B.mean(axis=0))
+    step = _clamped(stance, f, fwd, lat, planned)
+    return StepAdjustment(step, t_elapsed + tau, tau, xi_td, False, True)
+
+
+def _check_adjust_inputs(xi0: object, cop: object, omega: float, stance: Footstep, planned: Footstep,
+                         t_elapsed: float, limits: StepLimits) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`adjust_step`'s input checks (:class:`CapturePointError` naming the value); (ξ0, cop)."""
     if stance.side not in (LEFT, RIGHT) or planned.side not in (LEFT, RIGHT) or stance.side == planned.side:
         raise CapturePointError(f"stance side {stance.side!r} and planned side {planned.side!r} must be the two feet")
     if not (math.isfinite(t_elapsed) and 0.0 <= t_elapsed <= limits.nominal_swing_time + _EPS):
@@ -341,14 +378,13 @@ def adjust_step(xi0: object, cop: object, omega: float, stance: Footstep, planne
                                 f"{limits.nominal_swing_time} s]")
     if not (math.isfinite(omega) and omega > 0.0):
         raise CapturePointError(f"omega = {omega} 1/s must be finite and > 0")
-    xi0_a, p = _finite_xy("xi0", xi0), _finite_xy("cop", cop)
-    tau_nom = max(0.0, limits.nominal_swing_time - t_elapsed)
-    tau_min = min(tau_nom, max(0.0, limits.min_swing_time - t_elapsed))
-    xi_nom = capture_point_at(xi0_a, p, omega, tau_nom)
-    if is_captured(xi_nom, support_region(stance, planned, robot), margin):
-        return StepAdjustment(planned, limits.nominal_swing_time, tau_nom, xi_nom, True, False)
+    return _finite_xy("xi0", xi0), _finite_xy("cop", cop)
 
-    # reachable footstep positions F: a box in the stance frame
+
+def _reachable_footsteps(stance: Footstep, planned: Footstep, limits: StepLimits
+                         ) -> tuple[tuple[float, float], tuple[float, float], np.ndarray]:
+    """The reachable footstep positions F of :func:`adjust_step` step 2, a box in the stance
+    frame: its forward and lateral ranges [m] and its corners in the world (4, 2), CCW."""
     sigma = 1.0 if planned.side == LEFT else -1.0
     pf, pl = _to_frame(stance, np.array([planned.x, planned.y]))[0]
     a = limits.max_adjustment
@@ -361,13 +397,12 @@ def adjust_step(xi0: object, cop: object, omega: float, stance: Footstep, planne
                                 f"(stance frame) is in reach: |fwd| <= {limits.max_step_length} m, "
                                 f"|lateral| in [{lat_abs[0]}, {lat_abs[1]}] m")
     box = np.array([[fwd[0], lat[0]], [fwd[1], lat[0]], [fwd[1], lat[1]], [fwd[0], lat[1]]])
-    F = stance.to_world(box)  # CCW (a rotation keeps the orientation)
-    B = sole_polygon(Footstep(0.0, 0.0, planned.yaw, planned.side), robot, margin)  # about the sole frame
-    S = sole_polygon(stance, robot, margin)
-    region = convex_hull(np.vstack((S, np.array([f + b for f in F for b in B]))))
+    return fwd, lat, stance.to_world(box)  # CCW (a rotation keeps the orientation)
 
-    # ray p + (xi0 - p) s against the region's half-planes: the interval of s
-    d = xi0_a - p
+
+def _ray_interval(region: np.ndarray, p: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """The interval [s_lo, s_hi] of s >= 1 for which p + d s lies in the convex ``region``
+    (empty: s_lo > s_hi), edge by edge."""
     s_lo, s_hi = 1.0, math.inf
     for n, off in _halfplanes(region):
         k, c0 = float(n @ d), off - float(n @ p)  # n.p + s k <= off
@@ -378,30 +413,20 @@ def adjust_step(xi0: object, cop: object, omega: float, stance: Footstep, planne
             s_hi = min(s_hi, c0 / k)
         else:
             s_lo = max(s_lo, c0 / k)
-    e_min, e_nom = math.exp(omega * tau_min), math.exp(omega * tau_nom)
-    lo, hi = max(s_lo, e_min), min(s_hi, e_nom)
-    target = np.array([planned.x, planned.y])
-    if lo <= hi + 1e-12:
-        s_star = max(lo, hi)  # the latest touchdown (hi), or lo if rounding put hi just below it
-        tau = math.log(s_star) / omega
-        xi_td = p + d * s_star
-        if is_captured(xi_td, S, 0.0):  # the stance sole holds it: any footstep does
-            f = _closest_in_polygon(F, target)
-        else:
-            far = xi_td + CONE_LENGTH * (xi_td - S)  # K = ξ_T + cone(ξ_T - S), truncated
-            K = np.vstack((xi_td[None, :], far))
-            Q = convex_hull(np.array([k - b for k in K for b in B]))
-            for n, off in _halfplanes(F):
-                Q = _clip(Q, n, off + 1e-9)
-                if len(Q) == 0:
-                    break
-            f = _closest_in_polygon(Q, target) if len(Q) else _closest_in_polygon(F, xi_td)
-        step = _clamped(stance, f, fwd, lat, planned)
-        captured = is_captured(xi_td, support_region(stance, step, robot), margin - 1e-7)
-        return StepAdjustment(step, t_elapsed + tau, tau, xi_td, captured, True)
-    # not capturable within the limits: shortest swing, the footstep whose shrunk sole is nearest ξ
-    tau = tau_min
-    xi_td = p + d * e_min
-    f = _closest_in_polygon(F, xi_td - B.mean(axis=0))
-    step = _clamped(stance, f, fwd, lat, planned)
-    return StepAdjustment(step, t_elapsed + tau, tau, xi_td, False, True)
+    return s_lo, s_hi
+
+
+def _capturing_footstep(xi_td: np.ndarray, S: np.ndarray, F: np.ndarray, B: np.ndarray, target: np.ndarray
+                        ) -> np.ndarray:
+    """:func:`adjust_step` step 3: the point of F ∩ (K - B), K = ξ_T + cone(ξ_T - S), closest to
+    ``target`` (any f ∈ F when the stance sole S holds ξ_T; F's point nearest ξ_T if empty)."""
+    if is_captured(xi_td, S, 0.0):  # the stance sole holds it: any footstep does
+        return _closest_in_polygon(F, target)
+    far = xi_td + CONE_LENGTH * (xi_td - S)  # K = ξ_T + cone(ξ_T - S), truncated
+    K = np.vstack((xi_td[None, :], far))
+    Q = convex_hull(np.array([k - b for k in K for b in B]))
+    for n, off in _halfplanes(F):
+        Q = _clip(Q, n, off + 1e-9)
+        if len(Q) == 0:
+            break
+    return _closest_in_polygon(Q, target) if len(Q) else _closest_in_polygon(F, xi_td)

@@ -53,14 +53,11 @@ def synthetic_walk(
     rest, 2 s preview), at height h, upright.  Joints: analytic IK, dq by central differences.
     This is NOT the thesis planner (ch. 3-4); it only gives the controller a realistic plan.
     """
-    from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, offset_e, output_row
-    from heeltoe_planner.inverse_kinematics import make_ik
     from heeltoe_planner.params import WalkParams
 
     p = params if params is not None else WalkParams(step_length=SYNTHETIC_STEP_LENGTH)
     dt = float(p.sample_time)  # type: ignore[attr-defined]
-    n_steps, L, ts = int(p.n_steps), float(p.step_length), float(p.step_time)  # type: ignore[attr-defined]
-    t_ds, t_ss = float(p.t_ds), float(p.t_ss)  # type: ignore[attr-defined]
+    n_steps, ts = int(p.n_steps), float(p.step_time)  # type: ignore[attr-defined]
     t_start, t_end = float(p.start_time), float(p.end_time) + settle_time  # type: ignore[attr-defined]
     h, w = float(p.trunk_height), float(p.step_width)  # type: ignore[attr-defined]
     T = pre_roll + t_start + n_steps * ts + t_end
@@ -68,11 +65,26 @@ def synthetic_walk(
     n = t.size
     feet = np.zeros((n, 2, 3))  # sole positions, left/right
     feet[:, 0, 1], feet[:, 1, 1] = 0.5 * w, -0.5 * w
-    zmp = np.zeros((n, 2))
-    # footstep x positions and phase bookkeeping
+    seg_t, seg_zmp, swings = _keyframes(p, pre_roll, (feet[0, 0, 1], feet[0, 1, 1]))
+    zmp = _zmp_reference(t, seg_t, seg_zmp)
+    _swing_feet(feet, t, swings, lift)
+    trunk_pos = _preview_trunk(robot, feet, zmp, h, dt)
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    q, dq = _joints(robot, feet, trunk_pos, t)
+    return ReferenceTrajectory(robot, t, q, dq, zmp, trunk_pos, quat, kinematics)
+
+
+def _keyframes(
+    p: object, pre_roll: float, foot_y: tuple[float, float]
+) -> tuple[list[float], list[np.ndarray], list[tuple[float, float, int, float, float]]]:
+    """The ZMP keyframes (times [s], points (2,) [m]) and the swings (t0, t1, side, x0, x1) of
+    :func:`synthetic_walk`'s walk; ``foot_y`` the feet's lateral positions (left, right) [m]."""
+    n_steps, L = int(p.n_steps), float(p.step_length)  # type: ignore[attr-defined]
+    t_ds, t_ss = float(p.t_ds), float(p.t_ss)  # type: ignore[attr-defined]
+    t_start = float(p.start_time)  # type: ignore[attr-defined]
     x_foot = [0.0, 0.0]
     seg_t = [0.0, pre_roll, pre_roll + t_start]
-    seg_zmp = [np.zeros(2), np.zeros(2), np.array([0.0, 0.5 * w])]  # start: centre -> left (support)
+    seg_zmp = [np.zeros(2), np.zeros(2), np.array([0.0, foot_y[0]])]  # start: centre -> left (support)
     swings = []  # (t0, t1, side, x0, x1)
     t_cur = pre_roll + t_start
     for i in range(n_steps):
@@ -84,21 +96,31 @@ def synthetic_walk(
         x_foot[side] = x1
         t_cur += t_ss
         seg_t.append(t_cur)
-        seg_zmp.append(np.array([x_foot[sup], feet[0, sup, 1]]))  # stay on the support foot
+        seg_zmp.append(np.array([x_foot[sup], foot_y[sup]]))  # stay on the support foot
         t_cur += t_ds
-        nxt = np.array([x1, feet[0, side, 1]]) if i < n_steps - 1 else np.array([0.5 * (x_foot[0] + x_foot[1]), 0.0])
+        nxt = np.array([x1, foot_y[side]]) if i < n_steps - 1 else np.array([0.5 * (x_foot[0] + x_foot[1]), 0.0])
         seg_t.append(t_cur)
         seg_zmp.append(nxt)
     seg_t.append(t_cur + float(p.end_time))  # type: ignore[attr-defined]
     seg_zmp.append(seg_zmp[-1])
-    # ZMP: minimum-jerk blend between the keyframes
+    return seg_t, seg_zmp, swings
+
+
+def _zmp_reference(t: np.ndarray, seg_t: list[float], seg_zmp: list[np.ndarray]) -> np.ndarray:
+    """ZMP (N, 2) [m]: a minimum-jerk blend between the keyframes, held after the last."""
+    zmp = np.zeros((t.size, 2))
     for j in range(len(seg_t) - 1):
         a, b = seg_t[j], seg_t[j + 1]
         m = (t >= a) & (t <= b)
         s = _min_jerk((t[m] - a) / max(b - a, 1e-9))[:, None]
         zmp[m] = (1.0 - s) * seg_zmp[j] + s * seg_zmp[j + 1]
     zmp[t > seg_t[-1]] = seg_zmp[-1]
-    # feet
+    return zmp
+
+
+def _swing_feet(feet: np.ndarray, t: np.ndarray, swings: list[tuple[float, float, int, float, float]],
+                lift: float) -> None:
+    """Write the swings into ``feet`` (N, 2, 3): minimum-jerk in x, ``lift · sin⁴(π s)`` in z."""
     for t0, t1, side, x0, x1 in swings:
         during = (t >= t0) & (t <= t1)
         after = t > t1
@@ -106,8 +128,15 @@ def synthetic_walk(
         feet[during, side, 0] = x0 + (x1 - x0) * _min_jerk(s)
         feet[during, side, 2] = lift * np.sin(math.pi * s) ** 4
         feet[after, side, 0] = x1
-    # trunk by preview pattern generation on p = D X + E + F[k] (feet fixed in odom); F from
-    # the exact three-mass ZMP (eq. 2.3) at the previous trunk iterate (fixed point, 3 passes)
+
+
+def _preview_trunk(robot: RobotParams, feet: np.ndarray, zmp: np.ndarray, h: float, dt: float) -> np.ndarray:
+    """Trunk positions (N, 3) [m] by preview pattern generation on p = D X + E + F[k] (feet fixed
+    in odom); F from the exact three-mass ZMP (eq. 2.3) at the previous trunk iterate (fixed
+    point, 3 passes)."""
+    from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, offset_e, output_row
+
+    n = zmp.shape[0]
     d = output_row(robot, h)
     E = offset_e(robot)
     masses = feet + np.array([0.0, 0.0, robot.ankle_height])  # foot masses at the ankles
@@ -129,8 +158,15 @@ def synthetic_walk(
             trunk[k] = law.X[0]
             trunk_acc[k] = law.X[2]
             law.step(d @ law.X - r[k], dr[k + 1 : k + 1 + N])
-    trunk_pos = np.column_stack([trunk, np.full(n, h)])
-    quat = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    return np.column_stack([trunk, np.full(n, h)])
+
+
+def _joints(robot: RobotParams, feet: np.ndarray, trunk_pos: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles (N, 12) by the analytic IK (upright trunk, flat feet) and their rates by
+    central differences (zero at both ends)."""
+    from heeltoe_planner.inverse_kinematics import make_ik
+
+    n = t.size
     ik = make_ik("analytic", robot)
     q = np.zeros((n, 12))
     R_flat = np.repeat(np.eye(3)[None], n, axis=0)
@@ -140,4 +176,4 @@ def synthetic_walk(
     dq: np.ndarray = np.gradient(q, t, axis=0)  # type: ignore[assignment]  # numpy stub: 2-D -> tuple even with axis=
     dq[0] = 0.0
     dq[-1] = 0.0
-    return ReferenceTrajectory(robot, t, q, dq, zmp, trunk_pos, quat, kinematics)
+    return q, dq

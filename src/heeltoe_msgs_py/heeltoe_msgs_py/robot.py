@@ -288,9 +288,6 @@ def generate_urdf(robot: RobotParams) -> str:
     whose heel/toe edges are at -η l_f and (1-η) l_f from the ankle).  Fixed frames (sole,
     toe, heel) carry no mass.
     """
-    lt, ls, lf, u = robot.thigh_length, robot.shank_length, robot.foot_length, robot.foot_width
-    m = robot.link_masses
-    small = 0.02  # [m] radius of the small hip/ankle connector links (inertia only)
     parts: list[str] = [f'<?xml version="1.0"?>\n<robot name="{robot.name}">\n']
     tsx, tsy, tsz = robot.trunk_size
     com = robot.trunk_com_offset
@@ -298,73 +295,83 @@ def generate_urdf(robot: RobotParams) -> str:
     parts.append(_inertial(robot.trunk_mass, com, _box_inertia(robot.trunk_mass, tsx, tsy, tsz)))
     parts.append(_box_geom((tsx, tsy, tsz), (com[0], com[1], com[2] + 0.5 * tsz), collision=False))
     parts.append("  </link>\n")
-    foot_center_x = 0.5 * (robot.heel_offset + robot.toe_offset)
-    foot_center_z = -robot.ankle_height + 0.5 * robot.foot_thickness
     for prefix in SIDES:
-        hip = robot.hip_offsets[prefix]
-
-        # joint() is called only within this iteration, so the late-bound ``prefix`` is the current one
-        def joint(name: str, parent: str, child: str, xyz: tuple[float, float, float], axis: str) -> None:
-            lim = robot.limit(prefix + name)  # noqa: B023
-            parts.append(
-                f'  <joint name="{prefix}{name}" type="revolute">'  # noqa: B023
-                f'<parent link="{parent}"/><child link="{child}"/>'
-                f'<origin xyz="{_xyz(xyz)}" rpy="0 0 0"/><axis xyz="{axis}"/>'
-                f'<limit lower="{_f(lim.lower)}" upper="{_f(lim.upper)}" '
-                f'effort="{_f(lim.effort)}" velocity="{_f(lim.velocity)}"/>'
-                f'<dynamics damping="{_f(robot.joint_damping)}" friction="{_f(robot.joint_friction)}"/>'
-                "</joint>\n"
-            )
-
-        def link(name: str, body: str) -> None:
-            parts.append(f'  <link name="{name}">\n{body}  </link>\n')
-
-        def fixed(name: str, parent: str, xyz: tuple[float, float, float]) -> None:
-            # An explicit zero inertial: without one PyBullet gives the link 1 kg.
-            parts.append(
-                f'  <link name="{name}"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0"/>'
-                '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>\n'
-            )
-            parts.append(
-                f'  <joint name="{name}_joint" type="fixed"><parent link="{parent}"/>'
-                f'<child link="{name}"/><origin xyz="{_xyz(xyz)}" rpy="0 0 0"/></joint>\n'
-            )
-
-        joint("hip_yaw", "base_link", f"{prefix}hip_yaw_link", (hip[0], hip[1], hip[2]), "0 0 1")
-        link(f"{prefix}hip_yaw_link", _inertial(m["hip_yaw"], (0, 0, 0), _cyl_inertia(m["hip_yaw"], small, 2 * small)))
-        joint("hip_roll", f"{prefix}hip_yaw_link", f"{prefix}hip_roll_link", (0, 0, 0), "1 0 0")
-        link(f"{prefix}hip_roll_link", _inertial(m["hip_roll"], (0, 0, 0), _cyl_inertia(m["hip_roll"], small, 2 * small)))
-        joint("hip_pitch", f"{prefix}hip_roll_link", f"{prefix}hip", (0, 0, 0), "0 1 0")
-        link(
-            f"{prefix}hip",
-            _inertial(m["thigh"], (0, 0, -0.5 * lt), _cyl_inertia(m["thigh"], 0.05, lt))
-            + _cyl_visual(0.045, lt, (0, 0, -0.5 * lt)),
-        )
-        joint("knee", f"{prefix}hip", f"{prefix}knee", (0, 0, -lt), "0 1 0")
-        link(
-            f"{prefix}knee",
-            _inertial(m["shank"], (0, 0, -0.5 * ls), _cyl_inertia(m["shank"], 0.04, ls))
-            + _cyl_visual(0.04, ls, (0, 0, -0.5 * ls)),
-        )
-        joint("ankle_pitch", f"{prefix}knee", f"{prefix}ankle_pitch_link", (0, 0, -ls), "0 1 0")
-        link(
-            f"{prefix}ankle_pitch_link",
-            _inertial(m["ankle_pitch"], (0, 0, 0), _cyl_inertia(m["ankle_pitch"], small, 2 * small)),
-        )
-        joint("ankle_roll", f"{prefix}ankle_pitch_link", f"{prefix}ankle", (0, 0, 0), "1 0 0")
-        foot_size = (lf, u, robot.foot_thickness)
-        foot_com = (foot_center_x, 0.0, foot_center_z)
-        link(
-            f"{prefix}ankle",
-            _inertial(m["foot"], foot_com, _box_inertia(m["foot"], *foot_size))
-            + _box_geom(foot_size, foot_com, collision=True),
-        )
-        z_sole = -robot.ankle_height
-        fixed(f"{prefix}sole", f"{prefix}ankle", (0.0, 0.0, z_sole))
-        fixed(f"{prefix}toe", f"{prefix}ankle", (robot.toe_offset, 0.0, z_sole))
-        fixed(f"{prefix}heel", f"{prefix}ankle", (robot.heel_offset, 0.0, z_sole))
+        parts.extend(_leg_urdf(robot, prefix))
     parts.append("</robot>\n")
     return "".join(parts)
+
+
+def _leg_urdf(robot: RobotParams, prefix: str) -> list[str]:
+    """The URDF elements of the leg ``prefix`` (``l_`` / ``r_``) of :func:`generate_urdf`: six
+    revolute joints hip yaw -> ankle roll with their links, and the sole, toe and heel frames."""
+    lt, ls, lf, u = robot.thigh_length, robot.shank_length, robot.foot_length, robot.foot_width
+    m = robot.link_masses
+    small = 0.02  # [m] radius of the small hip/ankle connector links (inertia only)
+    foot_center_x = 0.5 * (robot.heel_offset + robot.toe_offset)
+    foot_center_z = -robot.ankle_height + 0.5 * robot.foot_thickness
+    parts: list[str] = []
+    hip = robot.hip_offsets[prefix]
+
+    def joint(name: str, parent: str, child: str, xyz: tuple[float, float, float], axis: str) -> None:
+        lim = robot.limit(prefix + name)
+        parts.append(
+            f'  <joint name="{prefix}{name}" type="revolute">'
+            f'<parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{_xyz(xyz)}" rpy="0 0 0"/><axis xyz="{axis}"/>'
+            f'<limit lower="{_f(lim.lower)}" upper="{_f(lim.upper)}" '
+            f'effort="{_f(lim.effort)}" velocity="{_f(lim.velocity)}"/>'
+            f'<dynamics damping="{_f(robot.joint_damping)}" friction="{_f(robot.joint_friction)}"/>'
+            "</joint>\n"
+        )
+
+    def link(name: str, body: str) -> None:
+        parts.append(f'  <link name="{name}">\n{body}  </link>\n')
+
+    def fixed(name: str, parent: str, xyz: tuple[float, float, float]) -> None:
+        # An explicit zero inertial: without one PyBullet gives the link 1 kg.
+        parts.append(
+            f'  <link name="{name}"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0"/>'
+            '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>\n'
+        )
+        parts.append(
+            f'  <joint name="{name}_joint" type="fixed"><parent link="{parent}"/>'
+            f'<child link="{name}"/><origin xyz="{_xyz(xyz)}" rpy="0 0 0"/></joint>\n'
+        )
+
+    joint("hip_yaw", "base_link", f"{prefix}hip_yaw_link", (hip[0], hip[1], hip[2]), "0 0 1")
+    link(f"{prefix}hip_yaw_link", _inertial(m["hip_yaw"], (0, 0, 0), _cyl_inertia(m["hip_yaw"], small, 2 * small)))
+    joint("hip_roll", f"{prefix}hip_yaw_link", f"{prefix}hip_roll_link", (0, 0, 0), "1 0 0")
+    link(f"{prefix}hip_roll_link", _inertial(m["hip_roll"], (0, 0, 0), _cyl_inertia(m["hip_roll"], small, 2 * small)))
+    joint("hip_pitch", f"{prefix}hip_roll_link", f"{prefix}hip", (0, 0, 0), "0 1 0")
+    link(
+        f"{prefix}hip",
+        _inertial(m["thigh"], (0, 0, -0.5 * lt), _cyl_inertia(m["thigh"], 0.05, lt))
+        + _cyl_visual(0.045, lt, (0, 0, -0.5 * lt)),
+    )
+    joint("knee", f"{prefix}hip", f"{prefix}knee", (0, 0, -lt), "0 1 0")
+    link(
+        f"{prefix}knee",
+        _inertial(m["shank"], (0, 0, -0.5 * ls), _cyl_inertia(m["shank"], 0.04, ls))
+        + _cyl_visual(0.04, ls, (0, 0, -0.5 * ls)),
+    )
+    joint("ankle_pitch", f"{prefix}knee", f"{prefix}ankle_pitch_link", (0, 0, -ls), "0 1 0")
+    link(
+        f"{prefix}ankle_pitch_link",
+        _inertial(m["ankle_pitch"], (0, 0, 0), _cyl_inertia(m["ankle_pitch"], small, 2 * small)),
+    )
+    joint("ankle_roll", f"{prefix}ankle_pitch_link", f"{prefix}ankle", (0, 0, 0), "1 0 0")
+    foot_size = (lf, u, robot.foot_thickness)
+    foot_com = (foot_center_x, 0.0, foot_center_z)
+    link(
+        f"{prefix}ankle",
+        _inertial(m["foot"], foot_com, _box_inertia(m["foot"], *foot_size))
+        + _box_geom(foot_size, foot_com, collision=True),
+    )
+    z_sole = -robot.ankle_height
+    fixed(f"{prefix}sole", f"{prefix}ankle", (0.0, 0.0, z_sole))
+    fixed(f"{prefix}toe", f"{prefix}ankle", (robot.toe_offset, 0.0, z_sole))
+    fixed(f"{prefix}heel", f"{prefix}ankle", (robot.heel_offset, 0.0, z_sole))
+    return parts
 
 
 def write_urdf(robot: RobotParams, path: str | os.PathLike[str]) -> Path:

@@ -402,23 +402,8 @@ class RobotKinematics:
 
         # structure of arrays: vectors (3, N), rotations (3, 3, N), so every operation below runs
         # on contiguous rows of N samples
-        def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-        def rotate(R: np.ndarray, x: np.ndarray) -> np.ndarray:  # R x for a constant x (3,)
-            out = None
-            for k in np.flatnonzero(x):
-                term = R[:, k] * x[k]
-                out = term if out is None else out + term
-            return out if out is not None else np.zeros(R.shape[::2])
-
         n = pos.shape[0]
-        # the rotations of all bodies in one buffer kept per thread: fresh (3, 3, N) arrays that
-        # stay alive are each a new mmap and ~50 page faults (4x the arithmetic at N = 2701)
-        local = _BUFFERS.__dict__
-        buf = local.get("rotations")
-        if buf is None or buf.shape != (len(tree), 3, 3, n):
-            buf = local["rotations"] = np.empty((len(tree), 3, 3, n))
+        buf = _rotation_buffer(len(tree), n)
         Rb = buf[0]
         Rb[...] = rotation_matrices_from_quat(quat).transpose(1, 2, 0)
         qT = np.ascontiguousarray(qj.T)
@@ -435,44 +420,93 @@ class RobotKinematics:
             if b.joint == 1:  # o: relative to the base origin
                 R, o, w, v = Rb, np.zeros((3, n)), np.ascontiguousarray(omega.T), np.ascontiguousarray(vel.T)
             else:
-                Rp, op, wp, vp = frames[b.parent]
-                A = Rp if b.R0 is None else np.einsum("ijn,jk->ikn", Rp, b.R0)
-                if b.p0 is not None:
-                    d = rotate(Rp, b.p0)
-                    o, v = op + d, vp + cross(wp, d)
-                else:
-                    o, v = op, vp
-                ax, c, s = b.axis, cos[b.col], sin[b.col]
-                ia, ib = (ax + 1) % 3, (ax + 2) % 3  # e_a -> c e_a + s e_b, e_b -> -s e_a + c e_b
-                R = buf[k_body]
-                R[:, ax] = A[:, ax]
-                R[:, ia] = c * A[:, ia] + s * A[:, ib]
-                R[:, ib] = c * A[:, ib] - s * A[:, ia]
-                w = wp + A[:, ax] * dqT[b.col]
+                R, o, w, v = _child_frame(b, frames[b.parent], buf[k_body], cos, sin, dqT)
                 children[b.parent] -= 1
                 if children[b.parent] == 0:  # keep only the frames a later body still needs
                     del frames[b.parent]
             frames[b.joint] = (R, o, w, v)
             if b.mass == 0.0:
                 continue
-            if b.lever is not None:
-                r = rotate(R, b.lever)
-                ci, vi = o + r, v + cross(w, r)
-            else:
-                ci, vi = o, v
-            mvi = b.mass * vi
+            ci, mvi, spin = _body_momentum(b, R, o, w, v)
             mc += b.mass * ci
             lin += mvi
-            if b.axisymmetric:  # I = I_xx 1 + (I_zz - I_xx) e_z e_zᵀ: R I Rᵀ ω = I_xx ω + (I_zz - I_xx) (z·ω) z
-                z = R[:, 2]
-                spin = b.inertia[0, 0] * w + ((b.inertia[2, 2] - b.inertia[0, 0]) * (z[0] * w[0] + z[1] * w[1] + z[2] * w[2])) * z
-            else:
-                wl = np.einsum("jkn,jn->kn", R, w)  # R_iᵀ ω
-                Iwl = b.inertia_diag * wl if b.inertia_diag is not None else b.inertia @ wl
-                spin = np.einsum("ijn,jn->in", R, Iwl)
-            kb += cross(ci, mvi) + spin
+            kb += _cross(ci, mvi) + spin
         rel = mc / self.total_mass
-        return pos + rel.T, (kb - cross(rel, lin)).T
+        return pos + rel.T, (kb - _cross(rel, lin)).T
+
+
+# ---- the batched centroidal momentum's per-body steps (structure of arrays: (3, N), (3, 3, N)) ----
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of (3, N) vectors, row by row."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _rotate(R: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """R x for rotations R (3, 3, N) and a constant x (3,) (its zero entries skipped)."""
+    out = None
+    for k in np.flatnonzero(x):
+        term = R[:, k] * x[k]
+        out = term if out is None else out + term
+    return out if out is not None else np.zeros(R.shape[::2])
+
+
+def _rotation_buffer(n_bodies: int, n: int) -> np.ndarray:
+    """The rotations of all bodies (n_bodies, 3, 3, N) in one buffer kept per thread: fresh
+    (3, 3, N) arrays that stay alive are each a new mmap and ~50 page faults (4x the arithmetic
+    at N = 2701)."""
+    local = _BUFFERS.__dict__
+    buf = local.get("rotations")
+    if buf is None or buf.shape != (n_bodies, 3, 3, n):
+        buf = local["rotations"] = np.empty((n_bodies, 3, 3, n))
+    return buf
+
+
+def _child_frame(
+    b: _TreeBody,
+    parent: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    R: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    dqT: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Body ``b``'s (R_i, o_i, ω_i, v_i) from its parent's: ``R_i = R_p R0_i Rot_axis(q_i)`` written
+    into ``R`` (3, 3, N), ``o_i = o_p + R_p p0_i``, ``v_i = v_p + ω_p × (o_i - o_p)``, ``ω_i = ω_p +
+    R_p R0_i e_axis q̇_i``; ``cos``, ``sin``, ``dqT`` (12, N) of the joint angles / rates."""
+    Rp, op, wp, vp = parent
+    A = Rp if b.R0 is None else np.einsum("ijn,jk->ikn", Rp, b.R0)
+    if b.p0 is not None:
+        d = _rotate(Rp, b.p0)
+        o, v = op + d, vp + _cross(wp, d)
+    else:
+        o, v = op, vp
+    ax, c, s = b.axis, cos[b.col], sin[b.col]
+    ia, ib = (ax + 1) % 3, (ax + 2) % 3  # e_a -> c e_a + s e_b, e_b -> -s e_a + c e_b
+    R[:, ax] = A[:, ax]
+    R[:, ia] = c * A[:, ia] + s * A[:, ib]
+    R[:, ib] = c * A[:, ib] - s * A[:, ia]
+    w = wp + A[:, ax] * dqT[b.col]
+    return R, o, w, v
+
+
+def _body_momentum(
+    b: _TreeBody, R: np.ndarray, o: np.ndarray, w: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Body ``b``'s COM ``c_i = o_i + R_i l_i``, linear momentum ``m_i (v_i + ω_i × R_i l_i)`` and
+    spin ``R_i I_i R_iᵀ ω_i`` (3, N) from its frame (R_i, o_i, ω_i, v_i)."""
+    if b.lever is not None:
+        r = _rotate(R, b.lever)
+        ci, vi = o + r, v + _cross(w, r)
+    else:
+        ci, vi = o, v
+    mvi = b.mass * vi
+    if b.axisymmetric:  # I = I_xx 1 + (I_zz - I_xx) e_z e_zᵀ: R I Rᵀ ω = I_xx ω + (I_zz - I_xx) (z·ω) z
+        z = R[:, 2]
+        spin = b.inertia[0, 0] * w + ((b.inertia[2, 2] - b.inertia[0, 0]) * (z[0] * w[0] + z[1] * w[1] + z[2] * w[2])) * z
+    else:
+        wl = np.einsum("jkn,jn->kn", R, w)  # R_iᵀ ω
+        Iwl = b.inertia_diag * wl if b.inertia_diag is not None else b.inertia @ wl
+        spin = np.einsum("ijn,jn->in", R, Iwl)
+    return ci, mvi, spin
 
 
 def zmp_from_momentum_rate(
