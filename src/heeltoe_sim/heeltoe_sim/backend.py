@@ -107,7 +107,6 @@ its own physics client; every call passes its ``physicsClientId``).
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -117,36 +116,32 @@ import pybullet_data
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
-from heeltoe_sim.backend_base import (
+from heeltoe_sim.backend_base import (  # noqa: F401 (check_rates, CONTACT_*, SERVO_*: re-exported)
+    CONTACT_DAMPING,
+    CONTACT_STIFFNESS,
     FIXED_BASE_CLEARANCE,
-    SETTLE_HOLD,
-    SETTLE_RAMP,
+    SERVO_TIME_CONSTANT,
     BackendBase,
     SimError,
-    _vec,
-    check_rates,  # noqa: F401 (re-exported: heeltoe_sim.node imports it from here)
+    add_wrench,
+    check_rates,
     foot_corner_points,
-    pitch_of,
+    ground_shift,
     servo_references,
-    specific_force,
+    wrench_of,
 )
+from heeltoe_sim.bullet_sensors import add_feet_wrenches, contact_wrench, sole_pose_of
+from heeltoe_sim.bullet_sensors import rot as _rot
 
 log = logging.getLogger(__name__)
 
-SERVO_TIME_CONSTANT = 0.01  # T_servo [s]: positionGain k_p = Δt / T_servo
 VELOCITY_GAIN = 1.0  # k_v [-]: Bullet velocityGain (full velocity feed-forward)
-CONTACT_STIFFNESS = 1.0e6  # [N/m] per foot contact point
-CONTACT_DAMPING = 2.0e4  # [N s/m] per foot contact point
 SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change under us
 CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Joint servo")
 WRENCH_AVERAGE = True  # F/T reading averaged over the control period (see "Force-torque sensors")
 COMMAND_AT_END = True  # a command is the reference at the END of its control period (see "Joint servo")
 FAST_STEP = True  # step(): the per-physics-step F/T sums by _feet_fast (bit-identical to _foot_wrench, faster)
 GROUND_URDF = "plane.urdf"
-
-
-def _rot(q_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
-    return np.asarray(p.getMatrixFromQuaternion(q_xyzw), dtype=float).reshape(3, 3)
 
 
 class PyBulletBackend(BackendBase):
@@ -198,8 +193,7 @@ class PyBulletBackend(BackendBase):
         held command.  Returns the observation at t = 0.
         """
         self._require_open()
-        q0 = self.stand_q.copy() if q is None else _vec("reset q", q, len(JOINT_NAMES))
-        q0 = np.clip(q0, self._lower, self._upper)
+        q0 = self._reset_q(q)
         cid = self._cid
         p.resetSimulation(physicsClientId=cid)
         p.setPhysicsEngineParameter(
@@ -251,21 +245,14 @@ class PyBulletBackend(BackendBase):
                 self._body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos, childFrameOrientation=orn,
                 physicsClientId=cid,
             )
-        self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
+        n_ramp, n_hold = self._reset_hold(q0)
         self._ref_end = q0.copy()
-        self._push_force = np.zeros(3)
-        self._push_steps = 0
         self._apply_targets(self._hold.position, self._hold.velocity)
-        n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
-        n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
         for i in range(1, n_ramp + n_hold + 1):
             if i <= n_ramp:
                 p.setGravity(0.0, 0.0, -GRAVITY * i / n_ramp, physicsClientId=cid)
             p.stepSimulation(physicsClientId=cid)
-        self._tick = 0
-        self._v_prev = self._base_state()[2]
-        self._last = self._observe()
-        return self._last
+        return self._settled()
 
     def close(self) -> None:
         """Disconnect the physics client (idempotent)."""
@@ -321,9 +308,7 @@ class PyBulletBackend(BackendBase):
                     last_feet = self._feet_fast(acc_f, full=i == n - 1)
                 else:
                     for j, side in enumerate(SIDES):
-                        w = self._foot_wrench(side)[0]
-                        acc[6 * j : 6 * j + 3] += w.force
-                        acc[6 * j + 3 : 6 * j + 6] += w.torque
+                        add_wrench(acc, j, self._foot_wrench(side)[0])
         if fast:
             acc = np.array(acc_f)
         self._ref_end = end
@@ -410,18 +395,14 @@ class PyBulletBackend(BackendBase):
         """Shift the base so the lowest foot corner is at z = ``clearance`` [m] (0: on the
         ground) and the soles' midpoint at x = y = 0."""
         cid, body = self._cid, self._body
-        lowest = math.inf
-        mids = []
+        ankles, mids = [], []
         for side in SIDES:
             st = p.getLinkState(body, self._ankle_link[side], computeForwardKinematics=1, physicsClientId=cid)
-            pos, R = np.asarray(st[4]), _rot(st[5])
-            corners = pos + self._foot_corners @ R.T
-            lowest = min(lowest, float(corners[:, 2].min()))
+            ankles.append((np.asarray(st[4]), _rot(st[5])))
             sole = p.getLinkState(body, self._sole_link[side], computeForwardKinematics=1, physicsClientId=cid)
             mids.append(np.asarray(sole[4]))
-        mid = 0.5 * (mids[0] + mids[1])
         base_pos, base_orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
-        shift = np.array([-mid[0], -mid[1], clearance - lowest])
+        shift = ground_shift(ankles, mids, self._foot_corners, clearance)
         p.resetBasePositionAndOrientation(body, (np.asarray(base_pos) + shift).tolist(), base_orn, physicsClientId=cid)
 
     def _apply_targets(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> None:
@@ -459,21 +440,8 @@ class PyBulletBackend(BackendBase):
         a = np.asarray(ankle[4])
         R = _rot(ankle[5])
         contacts = p.getContactPoints(body, self._ground, self._ankle_link[side], -1, physicsClientId=cid)
-        if contacts:
-            pts = np.array([c[6] for c in contacts], dtype=float)  # on the ground [m]
-            normal = np.array([c[7] for c in contacts], dtype=float)
-            scal = np.array([(c[9], c[10], c[12]) for c in contacts], dtype=float)
-            d1 = np.array([c[11] for c in contacts], dtype=float)
-            d2 = np.array([c[13] for c in contacts], dtype=float)
-            f = scal[:, 0:1] * normal - scal[:, 1:2] * d1 - scal[:, 2:3] * d2  # ground on foot
-            force = f.sum(axis=0)
-            moment = np.cross(pts - a, f).sum(axis=0)
-        else:
-            pts = np.zeros((0, 3))
-            force = np.zeros(3)
-            moment = np.zeros(3)
-        sole_R = _rot(sole[5])
-        sole_pose = np.array([sole[4][0], sole[4][1], sole[4][2], pitch_of(sole_R)])
+        pts, force, moment = contact_wrench(contacts, a)
+        sole_pose = sole_pose_of(sole)
         return Wrench(force=R.T @ force, torque=R.T @ moment), pts, sole_pose
 
     def _feet_fast(self, acc: list[float], full: bool) -> list[tuple[np.ndarray, np.ndarray]] | None:
@@ -488,48 +456,7 @@ class PyBulletBackend(BackendBase):
         links = self._fast_links_full if full else self._fast_links
         states = p.getLinkStates(body, links, computeForwardKinematics=1, physicsClientId=cid)
         contacts = p.getContactPoints(body, self._ground, physicsClientId=cid)
-        stride = 2 if full else 1
-        extra: list[tuple[np.ndarray, np.ndarray]] | None = [] if full else None
-        for j, side in enumerate(SIDES):
-            ankle = states[stride * j]
-            link = self._ankle_link[side]
-            ax, ay, az = ankle[4]
-            mine = [c for c in contacts if c[3] == link and c[4] == -1]
-            sx = sy = sz = tx = ty = tz = 0.0
-            for n_c, c in enumerate(mine):
-                px, py, pz = c[6]
-                nx, ny, nz = c[7]
-                fn, f1, f2 = c[9], c[10], c[12]
-                d1x, d1y, d1z = c[11]
-                d2x, d2y, d2z = c[13]
-                fx = fn * nx - f1 * d1x - f2 * d2x  # ground on foot (see _foot_wrench)
-                fy = fn * ny - f1 * d1y - f2 * d2y
-                fz = fn * nz - f1 * d1z - f2 * d2z
-                rx, ry, rz = px - ax, py - ay, pz - az
-                mx, my, mz = ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx  # np.cross's order
-                if n_c == 0:  # numpy's sum over axis 0 starts from the first row
-                    sx, sy, sz, tx, ty, tz = fx, fy, fz, mx, my, mz
-                else:
-                    sx += fx
-                    sy += fy
-                    sz += fz
-                    tx += mx
-                    ty += my
-                    tz += mz
-            m = p.getMatrixFromQuaternion(ankle[5])  # R row-major; R.T @ v, numpy's order
-            o = 6 * j
-            acc[o] += m[0] * sx + m[3] * sy + m[6] * sz
-            acc[o + 1] += m[1] * sx + m[4] * sy + m[7] * sz
-            acc[o + 2] += m[2] * sx + m[5] * sy + m[8] * sz
-            acc[o + 3] += m[0] * tx + m[3] * ty + m[6] * tz
-            acc[o + 4] += m[1] * tx + m[4] * ty + m[7] * tz
-            acc[o + 5] += m[2] * tx + m[5] * ty + m[8] * tz
-            if extra is not None:
-                pts = np.array([c[6] for c in mine], dtype=float) if mine else np.zeros((0, 3))
-                sole = states[stride * j + 1]
-                sole_pose = np.array([sole[4][0], sole[4][1], sole[4][2], pitch_of(_rot(sole[5]))])
-                extra.append((pts, sole_pose))
-        return extra
+        return add_feet_wrenches(acc, states, contacts, self._ankle_link, full)
 
     def _observe(
         self,
@@ -541,10 +468,8 @@ class PyBulletBackend(BackendBase):
         q = np.array([s[0] for s in states])
         dq = np.array([s[1] for s in states])
         tau = np.array([s[3] for s in states])
-        pos, orn, v, w = self._base_state()
-        R = _rot(orn)
-        f_imu = specific_force(R, v, self._v_prev, self.control_period)
-        self._v_prev = v
+        base = self._base_state()
+        R = _rot(base[1])
         wrenches: dict[str, Wrench] = {}
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
@@ -554,22 +479,5 @@ class PyBulletBackend(BackendBase):
             else:
                 wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
             if mean_wrench is not None:
-                wrenches[side] = Wrench(force=mean_wrench[6 * j : 6 * j + 3], torque=mean_wrench[6 * j + 3 : 6 * j + 6])
-        return Observation(
-            t=self.t,
-            q=q,
-            dq=dq,
-            tau=tau,
-            wrench_l=wrenches["l_"],
-            wrench_r=wrenches["r_"],
-            imu_orientation=orn,
-            imu_angular_velocity=R.T @ w,
-            imu_linear_acceleration=f_imu,
-            base_position=pos,
-            base_orientation=orn,
-            base_linear_velocity=v,
-            base_angular_velocity=w,
-            contact_points=contacts,
-            sole_pose=soles,
-        )
-
+                wrenches[side] = wrench_of(mean_wrench, j)
+        return self._observation((q, dq, tau), base, R, wrenches, contacts, soles)

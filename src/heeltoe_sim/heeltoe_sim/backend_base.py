@@ -15,8 +15,11 @@ import numpy as np
 
 from heeltoe_msgs_py.contract import JOINT_NAMES
 from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
-from heeltoe_msgs_py.types import JointCommand, Observation
+from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
+SERVO_TIME_CONSTANT = 0.01  # T_servo [s] of the joint servos (PyBullet: positionGain k_p = Δt / T_servo)
+CONTACT_STIFFNESS = 1.0e6  # [N/m] per foot contact point (PyBullet's; MuJoCo maps it, see its docstring)
+CONTACT_DAMPING = 2.0e4  # [N s/m] per foot contact point
 SETTLE_RAMP = 0.1  # [s] gravity ramped 0 -> g after a reset (no drop impact)
 SETTLE_HOLD = 0.2  # [s] then held, before t = 0
 FIXED_BASE_CLEARANCE = 0.3  # [m] feet above the ground when fixed_base
@@ -94,11 +97,37 @@ def specific_force(R: np.ndarray, v: np.ndarray, v_prev: np.ndarray, period: flo
     return R.T @ (accel - np.array([0.0, 0.0, -GRAVITY]))
 
 
+def ground_shift(
+    ankles: Sequence[tuple[np.ndarray, np.ndarray]], soles: Sequence[np.ndarray], corners: np.ndarray, clearance: float
+) -> np.ndarray:
+    """The base shift [m] that puts the lowest foot corner at z = ``clearance`` and the soles'
+    midpoint at x = y = 0: ``ankles`` the (position, rotation) of both ankle frames in odom,
+    ``soles`` both sole origins, ``corners`` (8, 3) of :func:`foot_corner_points`."""
+    lowest = math.inf
+    for a, R in ankles:
+        pts = a + corners @ R.T
+        lowest = min(lowest, float(pts[:, 2].min()))
+    mid = 0.5 * (soles[0] + soles[1])
+    return np.array([-mid[0], -mid[1], clearance - lowest])
+
+
+def add_wrench(acc: np.ndarray, j: int, w: Wrench) -> None:
+    """Add foot ``j``'s (0: left, 1: right) wrench to the 12-vector ``acc`` (force, torque per foot)."""
+    acc[6 * j : 6 * j + 3] += w.force
+    acc[6 * j + 3 : 6 * j + 6] += w.torque
+
+
+def wrench_of(acc: np.ndarray, j: int) -> Wrench:
+    """Foot ``j``'s wrench in a 12-vector of :func:`add_wrench`'s layout."""
+    return Wrench(force=acc[6 * j : 6 * j + 3], torque=acc[6 * j + 3 : 6 * j + 6])
+
+
 class BackendBase:
     """The bookkeeping both backends share: the checked constructor arguments (the constructor
     of :class:`heeltoe_sim.backend.PyBulletBackend`), the held command, the tick clock, pushes
     (applied by the subclass's ``step``), the last observation and the context manager.
-    Subclasses set ``_closed`` and define ``reset``, ``step``, ``close``."""
+    Subclasses set ``_closed`` and define ``reset``, ``step``, ``close``, ``_base_state`` and
+    ``_observe``."""
 
     _closed: bool
 
@@ -136,6 +165,7 @@ class BackendBase:
         self._push_force = np.zeros(3)
         self._push_steps = 0
         self._last: Observation | None = None
+        self._v_prev = np.zeros(3)
 
     def stand_command(self) -> JointCommand:
         """The stand pose at ``stand_height`` with zero velocity."""
@@ -175,6 +205,59 @@ class BackendBase:
     @property
     def last_observation(self) -> Observation | None:
         return self._last
+
+    def _reset_q(self, q: Sequence[float] | np.ndarray | None) -> np.ndarray:
+        """The joint pose of a reset: ``q`` (default: the stand pose) clipped into the limits."""
+        q0 = self.stand_q.copy() if q is None else _vec("reset q", q, len(JOINT_NAMES))
+        return np.clip(q0, self._lower, self._upper)
+
+    def _reset_hold(self, q0: np.ndarray) -> tuple[int, int]:
+        """Hold ``q0``, drop any push; the (ramp, hold) physics steps of the settling
+        (``SETTLE_RAMP``, ``SETTLE_HOLD``)."""
+        self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
+        self._push_force = np.zeros(3)
+        self._push_steps = 0
+        n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
+        n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
+        return n_ramp, n_hold
+
+    def _observation(
+        self,
+        joints: tuple[np.ndarray, np.ndarray, np.ndarray],
+        base: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        R: np.ndarray,
+        wrenches: dict[str, Wrench],
+        contacts: dict[str, np.ndarray],
+        soles: dict[str, np.ndarray],
+    ) -> Observation:
+        """The observation at ``t`` from the joints' (q, dq, tau), the base state (position,
+        orientation xyzw, linear and angular velocity in odom), its rotation ``R`` and the
+        feet's readings; the IMU's specific force by the backward difference of the base
+        velocity over the control period (it updates the previous velocity)."""
+        q, dq, tau = joints
+        pos, orn, v, w = base
+        f_imu = specific_force(R, v, self._v_prev, self.control_period)
+        self._v_prev = v
+        return Observation(
+            t=self.t, q=q, dq=dq, tau=tau,
+            wrench_l=wrenches["l_"], wrench_r=wrenches["r_"],
+            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=f_imu,
+            base_position=pos, base_orientation=orn, base_linear_velocity=v, base_angular_velocity=w,
+            contact_points=contacts, sole_pose=soles,
+        )
+
+    def _settled(self) -> Observation:
+        """End a reset: t = 0, the IMU's previous velocity the base's now; the observation at t = 0."""
+        self._tick = 0
+        self._v_prev = self._base_state()[2]
+        self._last = self._observe()
+        return self._last
+
+    def _base_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+        raise NotImplementedError
+
+    def _observe(self, mean_wrench: np.ndarray | None = None) -> Observation:  # pragma: no cover - overridden
+        raise NotImplementedError
 
     def close(self) -> None:  # pragma: no cover - overridden
         raise NotImplementedError

@@ -122,18 +122,19 @@ import numpy as np
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
-from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, SERVO_TIME_CONSTANT
 from heeltoe_sim.backend_base import (
+    CONTACT_DAMPING,
+    CONTACT_STIFFNESS,
     FIXED_BASE_CLEARANCE,
-    SETTLE_HOLD,
-    SETTLE_RAMP,
+    SERVO_TIME_CONSTANT,
     BackendBase,
     SimError,
-    _vec,
+    add_wrench,
     foot_corner_points,
+    ground_shift,
     pitch_of,
     servo_references,
-    specific_force,
+    wrench_of,
 )
 
 KP = 3.0e4  # [N m/rad] position-servo stiffness
@@ -270,8 +271,7 @@ class MuJoCoBackend(BackendBase):
         lowest foot corner on z = 0 and the soles' midpoint at the origin, gravity ramped up
         over ``SETTLE_RAMP`` and held ``SETTLE_HOLD``, then t = 0 (as PyBullet's reset)."""
         self._require_open()
-        q0 = self.stand_q.copy() if q is None else _vec("reset q", q, len(JOINT_NAMES))
-        q0 = np.clip(q0, self._lower, self._upper)
+        q0 = self._reset_q(q)
         m = self._model
         d = mujoco.MjData(m)
         self._data = d
@@ -281,21 +281,14 @@ class MuJoCoBackend(BackendBase):
             d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
         mujoco.mj_kinematics(m, d)
         self._place_on_ground(FIXED_BASE_CLEARANCE if self.fixed_base else 0.0)
-        self._hold = JointCommand(q0.copy(), np.zeros(len(JOINT_NAMES)))
-        self._push_force = np.zeros(3)
-        self._push_steps = 0
+        n_ramp, n_hold = self._reset_hold(q0)
         self._saturated[:] = False
         self._tau = np.zeros(len(JOINT_NAMES))
-        n_ramp = max(1, int(round(SETTLE_RAMP * self.physics_rate_hz)))
-        n_hold = int(round(SETTLE_HOLD * self.physics_rate_hz))
         for i in range(1, n_ramp + n_hold + 1):
             m.opt.gravity[:] = [0.0, 0.0, -GRAVITY * min(1.0, i / n_ramp)]
             self._servo(q0, np.zeros(len(JOINT_NAMES)))
             self._physics_step()
-        self._tick = 0
-        self._v_prev = self._base_state()[2]
-        self._last = self._observe()
-        return self._last
+        return self._settled()
 
     def close(self) -> None:
         self._closed = True
@@ -321,9 +314,7 @@ class MuJoCoBackend(BackendBase):
                 d.xfrc_applied[self._base_id, 0:3] = 0.0
             self._physics_step()
             for j, side in enumerate(SIDES):
-                w = self._foot_wrench(side)[0]
-                acc[6 * j : 6 * j + 3] += w.force
-                acc[6 * j + 3 : 6 * j + 6] += w.torque
+                add_wrench(acc, j, self._foot_wrench(side)[0])
         d.xfrc_applied[self._base_id, 0:3] = 0.0
         self._tick += 1
         self._last = self._observe(acc / self.substeps)
@@ -415,16 +406,9 @@ class MuJoCoBackend(BackendBase):
     def _place_on_ground(self, clearance: float) -> None:
         d = self._data
         assert d is not None
-        lowest = math.inf
-        mids = []
-        corners = foot_corner_points(self.robot)
-        for side in SIDES:
-            a, R = self._ankle_pose(side)
-            pts = a + corners @ R.T
-            lowest = min(lowest, float(pts[:, 2].min()))
-            mids.append(a + R @ np.array([0.0, 0.0, -self.robot.ankle_height]))
-        mid = 0.5 * (mids[0] + mids[1])
-        shift = np.array([-mid[0], -mid[1], clearance - lowest])
+        ankles = [self._ankle_pose(side) for side in SIDES]
+        mids = [a + R @ np.array([0.0, 0.0, -self.robot.ankle_height]) for a, R in ankles]
+        shift = ground_shift(ankles, mids, foot_corner_points(self.robot), clearance)
         if self._free:
             d.qpos[0:3] += shift
         else:
@@ -493,21 +477,14 @@ class MuJoCoBackend(BackendBase):
         q = np.array(d.qpos[self._qadr])
         dq = np.array(d.qvel[self._dadr])
         tau = self._servo_torque()
-        pos, orn, v, w = self._base_state()
+        base = self._base_state()
+        orn = base[1]
         R = _rot_from_wxyz(np.array([orn[3], orn[0], orn[1], orn[2]]))
-        f_imu = specific_force(R, v, self._v_prev, self.control_period)
-        self._v_prev = v
         wrenches: dict[str, Wrench] = {}
         contacts: dict[str, np.ndarray] = {}
         soles: dict[str, np.ndarray] = {}
         for j, side in enumerate(SIDES):
             wrenches[side], contacts[side], soles[side] = self._foot_wrench(side)
             if mean_wrench is not None:
-                wrenches[side] = Wrench(force=mean_wrench[6 * j : 6 * j + 3], torque=mean_wrench[6 * j + 3 : 6 * j + 6])
-        return Observation(
-            t=self.t, q=q, dq=dq, tau=tau,
-            wrench_l=wrenches["l_"], wrench_r=wrenches["r_"],
-            imu_orientation=orn, imu_angular_velocity=R.T @ w, imu_linear_acceleration=f_imu,
-            base_position=pos, base_orientation=orn, base_linear_velocity=v, base_angular_velocity=w,
-            contact_points=contacts, sole_pose=soles,
-        )
+                wrenches[side] = wrench_of(mean_wrench, j)
+        return self._observation((q, dq, tau), base, R, wrenches, contacts, soles)
