@@ -380,14 +380,8 @@ class RobotKinematics:
         return tree
 
     def _centroidal_batched(
-        self,
-        tree: list[_TreeBody],
-        pos: np.ndarray,
-        quat: np.ndarray,
-        qj: np.ndarray,
-        vel: np.ndarray,
-        omega: np.ndarray,
-        dqj: np.ndarray,
+        self, tree: list[_TreeBody], pos: np.ndarray, quat: np.ndarray, qj: np.ndarray, vel: np.ndarray,
+        omega: np.ndarray, dqj: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """COM (N, 3) and the angular momentum about it in odom axes (N, 3) of every sample:
         the base pose (pos, quat (x, y, z, w)), its velocity ``vel`` and angular velocity
@@ -408,7 +402,7 @@ class RobotKinematics:
         Rb[...] = rotation_matrices_from_quat(quat).transpose(1, 2, 0)
         qT = np.ascontiguousarray(qj.T)
         cos, sin, dqT = np.cos(qT), np.sin(qT), np.ascontiguousarray(dqj.T)
-        frames: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        frames: dict[int, _Frame] = {}
         mc = np.zeros((3, n))  # Σ m_i (c_i - o_base)
         lin = np.zeros((3, n))  # Σ m_i ċ_i
         kb = np.zeros((3, n))  # Σ m_i (c_i - o_base) × ċ_i + R_i I_i R_iᵀ ω_i
@@ -461,14 +455,10 @@ def _rotation_buffer(n_bodies: int, n: int) -> np.ndarray:
     return buf
 
 
-def _child_frame(
-    b: _TreeBody,
-    parent: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    R: np.ndarray,
-    cos: np.ndarray,
-    sin: np.ndarray,
-    dqT: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+_Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # (R_i, o_i, ω_i, v_i) of a body
+
+
+def _child_frame(b: _TreeBody, parent: _Frame, R: np.ndarray, cos: np.ndarray, sin: np.ndarray, dqT: np.ndarray) -> _Frame:
     """Body ``b``'s (R_i, o_i, ω_i, v_i) from its parent's: ``R_i = R_p R0_i Rot_axis(q_i)`` written
     into ``R`` (3, 3, N), ``o_i = o_p + R_p p0_i``, ``v_i = v_p + ω_p × (o_i - o_p)``, ``ω_i = ω_p +
     R_p R0_i e_axis q̇_i``; ``cos``, ``sin``, ``dqT`` (12, N) of the joint angles / rates."""
@@ -488,9 +478,8 @@ def _child_frame(
     return R, o, w, v
 
 
-def _body_momentum(
-    b: _TreeBody, R: np.ndarray, o: np.ndarray, w: np.ndarray, v: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _body_momentum(b: _TreeBody, R: np.ndarray, o: np.ndarray, w: np.ndarray, v: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Body ``b``'s COM ``c_i = o_i + R_i l_i``, linear momentum ``m_i (v_i + ω_i × R_i l_i)`` and
     spin ``R_i I_i R_iᵀ ω_i`` (3, N) from its frame (R_i, o_i, ω_i, v_i)."""
     if b.lever is not None:
