@@ -231,13 +231,7 @@ def solve_trunk(
     if not (trunk_mass > 0.0 and trunk_height > 0.0):
         raise PlanningError(f"trunk_mass = {trunk_mass} kg and trunk_height = {trunk_height} m must be > 0")
     m2, h = float(trunk_mass), float(trunk_height)
-    D = np.full(n, m2 * g)
-    G = np.zeros((n, 2))
-    for f in feet:
-        fz = f.mass * (f.acc[:, 2] + g)
-        D += fz
-        G[:, 0] += fz * f.pos[:, 0] - f.mass * f.pos[:, 2] * f.acc[:, 0]
-        G[:, 1] += fz * f.pos[:, 1] - f.mass * f.pos[:, 2] * f.acc[:, 1]
+    D, G = _force_terms(n, feet, m2, g)
     if np.any(D <= 0.0):
         k = int(np.argmin(D))
         raise PlanningError(
@@ -368,6 +362,34 @@ def solve_trunk_continued(
     t = np.asarray(t, dtype=float)
     zmp_ref = np.asarray(zmp_ref, dtype=float)
     n = t.size
+    _check_continued(t, zmp_ref, trunk_mass, trunk_height, x_prev, x_splice, end_xy, bump_time, end_time)
+    rest = end_time is not None
+    m2, h = float(trunk_mass), float(trunk_height)
+    D, G = _force_terms(n, feet, m2, g)
+    if np.any(D <= 0.0):
+        k = int(np.argmin(D))
+        raise PlanningError(f"eq. (2.3): Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s")
+    beta, rho = continuation_bases(t, t[1], bump_time)
+    ref, snap, be = _continued_reference(t, zmp_ref, rho, zmp_splice, end_xy, end_time)
+    cols = np.column_stack([(D[:, None] * ref - G) / m2, D * beta / m2, D * be / m2])
+    cols[0, :] = 0.0
+    cols[-1, :] = 0.0
+    cols[0, 0:2] = x_prev
+    cols[-1, 0:2] = end_xy
+    sol = solve_banded((1, 1), _operator(t, h, g), cols)
+    base, coeffs, correction = _fit_continued(sol, ref - zmp_ref, beta, be, x_splice, rest)
+    pos = np.column_stack([base, np.full(n, h)])
+    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
+    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
+    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, 0.0, 0.0, 0.0)
+
+
+def _check_continued(
+    t: np.ndarray, zmp_ref: np.ndarray, trunk_mass: float, trunk_height: float, x_prev: Sequence[float],
+    x_splice: Sequence[float], end_xy: Sequence[float], bump_time: float, end_time: float | None,
+) -> None:
+    """The input checks of :func:`solve_trunk_continued` (raises PlanningError naming the value)."""
+    n = t.size
     if n < 5 or zmp_ref.shape != (n, 2):
         raise PlanningError(f"solve_trunk_continued needs N >= 5 samples and zmp (N, 2); got t {t.shape}, zmp {zmp_ref.shape}")
     if not np.all(np.diff(t) > 0.0):
@@ -379,13 +401,16 @@ def solve_trunk_continued(
     for name, v in (("x_prev", x_prev), ("x_splice", x_splice), ("end_xy", end_xy)):
         if len(v) != 2 or not all(math.isfinite(float(c)) for c in v):
             raise PlanningError(f"{name} = {tuple(v)} must be two finite numbers")
-    rest = end_time is not None
-    if rest and not (0.0 < float(end_time) < t[-1] - t[1] - bump_time + 1e-9):  # type: ignore[arg-type]
+    if end_time is not None and not (0.0 < float(end_time) < t[-1] - t[1] - bump_time + 1e-9):
         raise PlanningError(
             f"the continuation's bump ({bump_time} s) and end phase ({end_time} s) must fit after the splice "
             f"({t[-1] - t[1]:.3f} s of plan)"
         )
-    m2, h = float(trunk_mass), float(trunk_height)
+
+
+def _force_terms(n: int, feet: Sequence[PointMass], m2: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+    """D (N,) and G (N, 2) of (★): ``D = m2 g + Σ_f m_f (z̈_f + g)``,
+    ``G = Σ_f m_f ((z̈_f + g) x_f - z_f ẍ_f)`` (eq. 2.3 with the trunk at constant height)."""
     D = np.full(n, m2 * g)
     G = np.zeros((n, 2))
     for f in feet:
@@ -393,31 +418,41 @@ def solve_trunk_continued(
         D += fz
         G[:, 0] += fz * f.pos[:, 0] - f.mass * f.pos[:, 2] * f.acc[:, 0]
         G[:, 1] += fz * f.pos[:, 1] - f.mass * f.pos[:, 2] * f.acc[:, 1]
-    if np.any(D <= 0.0):
-        k = int(np.argmin(D))
-        raise PlanningError(f"eq. (2.3): Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s")
-    beta, rho = continuation_bases(t, t[1], bump_time)
+    return D, G
+
+
+def _continued_reference(
+    t: np.ndarray, zmp_ref: np.ndarray, rho: np.ndarray, zmp_splice: Sequence[float] | None,
+    end_xy: Sequence[float], end_time: float | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reference of :func:`solve_trunk_continued` before the bump: the splice snap blended out
+    with ρ_c and (with ``end_time``) the end snap blended in; returns (ref (N, 2), snap (2, 2):
+    rows splice and end, β_e (N,): the end rest's sin² bump, zero without ``end_time``)."""
+    n = t.size
     snap_s = np.zeros(2) if zmp_splice is None else np.asarray(zmp_splice, float) - zmp_ref[1]
     ref = zmp_ref + rho[:, None] * snap_s[None, :]
     snap = np.zeros((2, 2))
     snap[0] = snap_s
-    if rest:
+    if end_time is not None:
         snap[1] = np.asarray(end_xy, float) - zmp_ref[-1]
-        te = float(end_time)  # type: ignore[arg-type]
+        te = float(end_time)
         ue = (t - (t[-1] - te)) / te
         ref = ref + _smoothstep(ue)[:, None] * snap[1][None, :]
         be = np.where(ue >= 0.0, np.sin(np.pi * np.clip(ue, 0.0, 1.0)) ** 2, 0.0)
     else:
         be = np.zeros(n)
-    cols = np.column_stack([(D[:, None] * ref - G) / m2, D * beta / m2, D * be / m2])
-    cols[0, :] = 0.0
-    cols[-1, :] = 0.0
-    cols[0, 0:2] = x_prev
-    cols[-1, 0:2] = end_xy
-    sol = solve_banded((1, 1), _operator(t, h, g), cols)
+    return ref, snap, be
+
+
+def _fit_continued(
+    sol: np.ndarray, correction: np.ndarray, beta: np.ndarray, be: np.ndarray, x_splice: Sequence[float], rest: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(c_c, c_e) per axis of :func:`solve_trunk_continued` from the three banded solutions
+    ``sol`` (N, 4: reference x, y, β_c, β_e): x_1 = x_splice and (``rest``) x_{N-1} = x_{N-2};
+    returns (trunk x, y (N, 2), coefficients (2, 2), total reference correction (N, 2), updated
+    in place from the snap correction ``correction``)."""
     base, Xc, Xe = sol[:, 0:2].copy(), sol[:, 2], sol[:, 3]
     coeffs = np.zeros((2, 2))
-    correction = ref - zmp_ref
     target = np.asarray(x_splice, float)
     for ax in range(2):
         if rest:
@@ -429,7 +464,4 @@ def solve_trunk_continued(
         coeffs[ax] = c
         base[:, ax] += c[0] * Xc + c[1] * Xe
         correction[:, ax] += c[0] * beta + c[1] * be
-    pos = np.column_stack([base, np.full(n, h)])
-    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
-    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
-    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, 0.0, 0.0, 0.0)
+    return base, coeffs, correction
