@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -66,6 +66,7 @@ from heeltoe_planner.three_mass import (
     second_difference,
     solve_trunk_continued,
 )
+from heeltoe_planner.transition import TransitionSolution
 from heeltoe_planner.turning import (
     _ik_yawed,
     footstep_gait,
@@ -148,22 +149,12 @@ def continue_plan(
         stages[name] = 1e3 * (now - lap_t[0])
         lap_t[0] = now
 
-    gait = footstep_gait(done + steps, params, robot, start, checked_from=len(done))
-    rolling = rolling_transitions(gait, robot, params.heel_toe, max_foot_pitch)
-    gait = mark_flat_ds(gait, rolling)
-    t = gait.sample_times()
-    dt = params.sample_time
-    s = int(round(t_s / dt))
-    if s < 2 or s + 2 >= t.size or abs(t[s] - t_s) > 1e-9 or s + 1 >= old.t.size or not np.allclose(t[: s + 2], old.t[: s + 2]):
-        raise PlanningError(f"the splice time {t_s:.4f} s is not a common sample of the committed and the new plan")
+    gait, rolling, t, s = _continued_gait(old, done, steps, params, start, t_s, max_foot_pitch)
     lap("gait_transition")
     zmp_traj = footstep_zmp(gait, rolling)
     zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
     feet = footstep_trajectories(gait, t, rolling, swing_height)
-    masses = {}
-    for side, f in feet.items():
-        pos, _, acc = f.point(0.0, robot.ankle_height)
-        masses[side] = PointMass(robot.leg_mass, pos, acc)
+    masses = _foot_masses(feet, robot)
     n = t.size
     old3m = _old_three_mass(old)
     lap("zmp_feet")
@@ -176,14 +167,7 @@ def continue_plan(
     base_yaw_rate = 0.5 * (feet[LEFT].yaw_vel + feet[RIGHT].yaw_vel)
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
-    old_model = str(old.summary.get("trunk_model", TRUNK_THREE_MASS))
-    if whole_body_iterations is None:
-        whole_body_iterations = WHOLE_BODY_ITERATIONS if old_model == TRUNK_WHOLE_BODY else 0
-    if (whole_body_iterations > 0) != (old_model == TRUNK_WHOLE_BODY):
-        raise PlanningError(
-            f"whole_body_iterations = {whole_body_iterations} contradicts the committed plan's trunk model "
-            f"{old_model!r}: a continuation keeps the trunk model"
-        )
+    whole_body_iterations = _kept_trunk_model(old, whole_body_iterations)
     lap("trunk")
     base = pos3.copy()
     wb_history: list[float] = []
@@ -198,6 +182,90 @@ def continue_plan(
     j0 = s + 1
     q, dq = _continued_joints(old, j0, feet, base, vel, base_yaw, base_yaw_rate, kin, ik_solver)
     lap("ik_joint_velocities")
+    quat, sole, sole_vel, contact = _spliced_trunk_feet(old, j0, feet, base, vel, acc, base_yaw)
+    trunk, zmp3, zmp3_pub = _continued_three_mass(t, pos3, base, acc, masses, robot, zmp, zmp_interp, tr)
+    summary = _continued_summary(
+        params, gait, t, j0, zmp, trunk, tr, rolling, q, dq, acc, zmp3, zmp3_pub, wb_history,
+        footsteps=len(done) + len(steps), splice=(float(t_s), int(s), int(splice_step)),
+    )
+    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
+    lap("summary")
+    summary["timing_ms"] = stages
+    return Plan(
+        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=zmp, zmp_interpolated=zmp_interp,
+        trunk_pos=base, trunk_vel=vel, trunk_acc=acc, trunk_quat=quat, sole=sole, sole_vel=sole_vel,
+        contact=contact, q=q, dq=dq, transition=next(iter(rolling.values()), old.transition), corrected_segments=(),
+        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=pos3,
+        whole_body_zmp=None, three_mass_zmp_published=zmp3_pub,
+    )
+
+
+def _foot_masses(feet: Mapping[str, Any], robot: RobotParams) -> dict[str, PointMass]:
+    """The three-mass model's foot masses (2.2): each leg's mass at its ankle point."""
+    masses = {}
+    for side, f in feet.items():
+        pos, _, acc = f.point(0.0, robot.ankle_height)
+        masses[side] = PointMass(robot.leg_mass, pos, acc)
+    return masses
+
+
+def _continued_three_mass(
+    t: np.ndarray, pos3: np.ndarray, base: np.ndarray, acc: np.ndarray, masses: Mapping[str, PointMass],
+    robot: RobotParams, zmp: np.ndarray, zmp_interp: np.ndarray, tr: TrunkSolution,
+) -> tuple[TrunkSolution, np.ndarray, np.ndarray]:
+    """The continued plan's three-mass trunk ``pos3`` as a TrunkSolution, with the eq. (2.3) ZMP
+    of it and of the published trunk ``base`` (acceleration ``acc``)."""
+    n = t.size
+    acc3 = np.column_stack([second_difference(t, pos3[:, :2]), np.zeros(n)])
+    zmp3 = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, pos3, acc3), masses[RIGHT]])
+    zmp3_pub = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, base, acc), masses[RIGHT]])
+    trunk = TrunkSolution(
+        t, pos3, np.column_stack([first_difference(t, pos3[:, :2]), np.zeros(n)]), acc3, zmp,
+        zmp - zmp_interp, tr.coefficients, tr.snap,
+    )
+    return trunk, zmp3, zmp3_pub
+
+
+def _continued_gait(
+    old: Plan, done: list[Footstep], steps: list[Footstep], params: WalkParams, start: dict[str, Footstep],
+    t_s: float, max_foot_pitch: float | None,
+) -> tuple[Any, dict[int, TransitionSolution], np.ndarray, int]:
+    """The continued gait of :func:`continue_plan` (the committed footsteps ``done`` then
+    ``steps``), its rolling transitions (eq. 4.1-4.2), sample times and the splice index s
+    (raises PlanningError if t_s is not a common sample of both plans)."""
+    robot = old.robot
+    gait = footstep_gait(done + steps, params, robot, start, checked_from=len(done))
+    rolling = rolling_transitions(gait, robot, params.heel_toe, max_foot_pitch)
+    gait = mark_flat_ds(gait, rolling)
+    t = gait.sample_times()
+    dt = params.sample_time
+    s = int(round(t_s / dt))
+    if s < 2 or s + 2 >= t.size or abs(t[s] - t_s) > 1e-9 or s + 1 >= old.t.size or not np.allclose(t[: s + 2], old.t[: s + 2]):
+        raise PlanningError(f"the splice time {t_s:.4f} s is not a common sample of the committed and the new plan")
+    return gait, rolling, t, s
+
+
+def _kept_trunk_model(old: Plan, whole_body_iterations: int | None) -> int:
+    """The whole-body passes of a continuation (default: 3 for a ``whole_body`` committed trunk,
+    else 0); raises PlanningError if they would change the committed plan's trunk model."""
+    old_model = str(old.summary.get("trunk_model", TRUNK_THREE_MASS))
+    if whole_body_iterations is None:
+        whole_body_iterations = WHOLE_BODY_ITERATIONS if old_model == TRUNK_WHOLE_BODY else 0
+    if (whole_body_iterations > 0) != (old_model == TRUNK_WHOLE_BODY):
+        raise PlanningError(
+            f"whole_body_iterations = {whole_body_iterations} contradicts the committed plan's trunk model "
+            f"{old_model!r}: a continuation keeps the trunk model"
+        )
+    return whole_body_iterations
+
+
+def _spliced_trunk_feet(
+    old: Plan, j0: int, feet: Mapping[str, Any], base: np.ndarray, vel: np.ndarray, acc: np.ndarray,
+    base_yaw: np.ndarray,
+) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The committed samples up to t_s (indices < ``j0``) copied into the trunk ``base``, ``vel``,
+    ``acc`` (in place); returns the trunk orientation (yaw quaternions after the splice) and the
+    soles' poses, velocities and contact states, committed then continued."""
     quat = yaw_quaternions(base_yaw)
     quat[:j0] = np.asarray(old.trunk_quat)[:j0]
     base[:j0] = np.asarray(old.trunk_pos)[:j0]
@@ -205,23 +273,27 @@ def continue_plan(
     sole = {sd: np.vstack([np.asarray(old.sole[sd])[:j0], feet[sd].pose[j0:]]) for sd in SIDES}
     sole_vel = {sd: np.vstack([np.asarray(old.sole_vel[sd])[:j0], feet[sd].vel[j0:]]) for sd in SIDES}
     contact = {sd: np.concatenate([np.asarray(old.contact[sd])[:j0], feet[sd].contact[j0:]]) for sd in SIDES}
-    acc3 = np.column_stack([second_difference(t, pos3[:, :2]), np.zeros(n)])
-    zmp3 = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, pos3, acc3), masses[RIGHT]])
-    zmp3_pub = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, base, acc), masses[RIGHT]])
+    return quat, sole, sole_vel, contact
+
+
+def _continued_summary(
+    params: WalkParams, gait: Any, t: np.ndarray, j0: int, zmp: np.ndarray, trunk: TrunkSolution, tr: TrunkSolution,
+    rolling: Mapping[int, TransitionSolution], q: np.ndarray, dq: np.ndarray, acc: np.ndarray, zmp3: np.ndarray,
+    zmp3_pub: np.ndarray, wb_history: list[float], *, footsteps: int, splice: tuple[float, int, int],
+) -> dict[str, Any]:
+    """The summary of a continued plan (:func:`continue_plan`; margins and errors after the
+    splice, samples >= ``j0``); ``splice``: (t_s, its sample index, its step)."""
+    n = t.size
     mode = "thesis" if params.heel_toe else "hull"
     margin = signed_distances(gait, t[j0:], zmp[j0:], mode=mode)
-    trunk = TrunkSolution(
-        t, pos3, np.column_stack([first_difference(t, pos3[:, :2]), np.zeros(n)]), acc3, zmp,
-        zmp - zmp_interp, tr.coefficients, tr.snap,
-    )
     summary: dict[str, Any] = {
         **summary_head(params, t, n),
         "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
-        "footsteps": len(done) + len(steps),
+        "footsteps": footsteps,
         "rolling_steps": len(rolling),
-        "splice_time_s": float(t_s),
-        "splice_index": int(s),
-        "splice_step": int(splice_step),
+        "splice_time_s": splice[0],
+        "splice_index": splice[1],
+        "splice_step": splice[2],
         "continuation_bump_m": tr.coefficients[:, 0].tolist(),
         "continuation_snap_m": tr.snap[0].tolist(),
         "min_zmp_margin_m": float(np.min(margin)),
@@ -236,16 +308,7 @@ def continue_plan(
     }
     if wb_history:
         summary["whole_body_correction_rms_m"] = wb_history
-    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
-    lap("summary")
-    summary["timing_ms"] = stages
-    return Plan(
-        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=zmp, zmp_interpolated=zmp_interp,
-        trunk_pos=base, trunk_vel=vel, trunk_acc=acc, trunk_quat=quat, sole=sole, sole_vel=sole_vel,
-        contact=contact, q=q, dq=dq, transition=next(iter(rolling.values()), old.transition), corrected_segments=(),
-        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=pos3,
-        whole_body_zmp=None, three_mass_zmp_published=zmp3_pub,
-    )
+    return summary
 
 
 def _checked_continuation(
