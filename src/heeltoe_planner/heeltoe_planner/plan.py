@@ -211,21 +211,15 @@ def plan_motion(
         raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
     stages: dict[str, float] = {}
     t0 = time.perf_counter()
-
-    def lap(name: str, t0: float) -> float:
-        now = time.perf_counter()
-        stages[name] = 1e3 * (now - t0)
-        return now
-
     _check_height(params, robot)
     h = params.trunk_height
     gait = plan_gait(params, robot)
     t = gait.sample_times(dt)
     zmp_traj = interpolate_zmp(gait, robot, lateral_omega=lateral_omega)
     zmp_ref = np.asarray(zmp_traj.evaluate(t), dtype=float)
-    t0 = lap("gait_zmp", t0)
+    t0 = _lap(stages, "gait_zmp", t0)
     transition = solve_transitions(robot, params.step_length, h, max_foot_pitch) if params.heel_toe else None
-    t0 = lap("transition", t0)
+    t0 = _lap(stages, "transition", t0)
     feet = foot_trajectories(gait, t, transition, swing_height)
     masses: dict[str, PointMass] = {}
     for side, f in feet.items():
@@ -241,7 +235,7 @@ def plan_motion(
     )
     masses["trunk"] = PointMass(robot.trunk_mass, trunk.pos, trunk.acc)
     zmp3 = multi_mass_zmp([masses["l_"], masses["trunk"], masses["r_"]])
-    lap("feet_trunk", t0)
+    _lap(stages, "feet_trunk", t0)
     return Motion(params, robot, gait, zmp_traj, t, zmp_ref, transition, feet, masses, trunk, zmp3, stages)
 
 
@@ -341,7 +335,6 @@ def make_plan(
     """
     from heeltoe_planner.inverse_kinematics import make_ik
     from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.support_polygon import signed_distances
 
     tic = time.perf_counter()
     motion = plan_motion(
@@ -349,52 +342,115 @@ def make_plan(
         lateral_omega=lateral_omega, rest_correction=rest_correction,
     )
     stages: dict[str, float] = dict(motion.stages)
-
-    def lap(name: str, t0: float) -> float:
-        now = time.perf_counter()
-        stages[name] = 1e3 * (now - t0)
-        return now
-
     t0 = time.perf_counter()
-    gait, t, zmp_traj, zmp_ref = motion.gait, motion.t, motion.zmp_traj, motion.zmp_ref
-    transition, feet, trunk, zmp3 = motion.transition, motion.feet, motion.trunk, motion.zmp3
-    n = t.size
+    gait, t, feet, trunk = motion.gait, motion.t, motion.feet, motion.trunk
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
     # the three-mass model's trunk point is base_link (robot.yaml's trunk_com_offset is 0; a
     # non-zero offset is left to the whole-body correction, which sees the real URDF)
     base_three_mass = trunk.pos
-    base_pos, base_vel, base_acc = base_three_mass, trunk.vel, trunk.acc
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
+    correct = whole_body and whole_body_iterations > 0
+    base_pos, base_vel, base_acc, wb_zmp, wb_history = _plan_trunk(motion, kin, robot, whole_body_iterations if correct else 0)
+    if correct:
+        t0 = _lap(stages, "whole_body_correction", t0)
+    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params)
+    t0 = _lap(stages, "ik", t0)
+    dq = _legs_joint_velocities(kin, feet, q, base_vel)
+    t0 = _lap(stages, "joint_velocities", t0)
+
+    summary = _plan_summary(motion, rest_correction, bool(wb_history), dq, ik_err, base_acc)
+    trunk_quat = np.tile(UPRIGHT, (t.size, 1))
+    if whole_body:
+        wb_zmp = _whole_body_summary(summary, kin, t, base_pos, trunk_quat, q, trunk.zmp, wb_zmp, wb_history, base_three_mass)
+        t0 = _lap(stages, "whole_body_zmp", t0)
+    zmp3_pub = _published_three_mass(motion, base_pos, base_acc, summary)
+    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
+    summary["timing_ms"] = dict(stages)
+    plan = _assemble_plan(motion, (base_pos, base_vel, base_acc, trunk_quat), q, dq, summary, wb_zmp, zmp3_pub)
+    _log.info(plan.summary_line())
+    return plan
+
+
+def _lap(stages: dict[str, float], name: str, t0: float) -> float:
+    """Records the milliseconds since ``t0`` as ``stages[name]``; returns the time now."""
+    now = time.perf_counter()
+    stages[name] = 1e3 * (now - t0)
+    return now
+
+
+def _published_three_mass(motion: Motion, base_pos: np.ndarray, base_acc: np.ndarray, summary: dict[str, Any]) -> np.ndarray:
+    """The eq. (2.3) ZMP of the published trunk with the three-mass model's feet; adds its error
+    against the reference to ``summary``."""
+    robot, zmp = motion.robot, motion.trunk.zmp
+    zmp3_pub = multi_mass_zmp(
+        [motion.masses["l_"], PointMass(robot.trunk_mass, base_pos, base_acc), motion.masses["r_"]]
+    )
+    summary["published_three_mass_zmp_error_max_m"] = float(np.max(np.abs(zmp3_pub - zmp)))
+    summary["published_three_mass_zmp_error_rms_m"] = float(np.sqrt(np.mean(np.sum((zmp3_pub - zmp) ** 2, axis=1))))
+    return zmp3_pub
+
+
+def _assemble_plan(
+    motion: Motion, base: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], q: np.ndarray, dq: np.ndarray,
+    summary: dict[str, Any], wb_zmp: np.ndarray | None, zmp3_pub: np.ndarray,
+) -> Plan:
+    """The :class:`Plan` of ``motion`` with the published trunk ``base`` (pos, vel, acc, quat)."""
+    base_pos, base_vel, base_acc, trunk_quat = base
+    feet, trunk, zmp_traj = motion.feet, motion.trunk, motion.zmp_traj
+    return Plan(
+        params=motion.params, robot=motion.robot, gait=motion.gait, zmp_traj=zmp_traj, t=motion.t, zmp=trunk.zmp,
+        zmp_interpolated=motion.zmp_ref, trunk_pos=base_pos, trunk_vel=base_vel, trunk_acc=base_acc,
+        trunk_quat=trunk_quat, sole={s: f.pose for s, f in feet.items()}, sole_vel={s: f.vel for s, f in feet.items()},
+        contact={s: f.contact for s, f in feet.items()}, q=q, dq=dq, transition=motion.transition,
+        corrected_segments=tuple(getattr(zmp_traj, "corrected_segments", ())), three_mass_zmp=motion.zmp3, feet=feet,
+        trunk=trunk, summary=summary, trunk_pos_three_mass=trunk.pos, whole_body_zmp=wb_zmp,
+        three_mass_zmp_published=zmp3_pub,
+    )
+
+
+def _plan_trunk(
+    motion: Motion, kin: Any, robot: RobotParams, iterations: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, list[float]]:
+    """The trunk :func:`make_plan` publishes: the three-mass trunk of eq. (4.3)-(4.7)
+    (``iterations`` = 0) or its :func:`whole_body_correction` with discrete velocities and
+    accelerations; returns (pos, vel, acc (N, 3), the corrected whole-body ZMP or None, the
+    correction's RMS error per pass)."""
+    t, trunk = motion.t, motion.trunk
+    n = t.size
+    base_pos, base_vel, base_acc = trunk.pos, trunk.vel, trunk.acc
     wb_zmp = None
     wb_history: list[float] = []
-    if whole_body and whole_body_iterations > 0:
+    if iterations > 0:
         from heeltoe_planner.inverse_kinematics import AnalyticLegIK
         from heeltoe_planner.three_mass import first_difference, second_difference
 
         # intermediate passes may graze the reach limit: saturate there, check at the end
         sat = AnalyticLegIK(robot, saturate=True)
-        base_pos, _, wb_zmp, wb_history = whole_body_correction(
-            t, base_three_mass, feet, trunk.zmp, kin, sat, whole_body_iterations
-        )
+        base_pos, _, wb_zmp, wb_history = whole_body_correction(t, trunk.pos, motion.feet, trunk.zmp, kin, sat, iterations)
         base_vel = np.column_stack([first_difference(t, base_pos[:, :2]), np.zeros(n)])
         base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
-        t0 = lap("whole_body_correction", t0)
-    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params)
-    t0 = lap("ik", t0)
-    dq = _legs_joint_velocities(kin, feet, q, base_vel)
-    t0 = lap("joint_velocities", t0)
+    return base_pos, base_vel, base_acc, wb_zmp, wb_history
 
+
+def _plan_summary(
+    motion: Motion, rest_correction: bool, corrected: bool, dq: np.ndarray, ik_err: Mapping[str, float],
+    base_acc: np.ndarray,
+) -> dict[str, Any]:
+    """:func:`make_plan`'s summary before the whole-body and published-trunk keys (its docstring)."""
+    from heeltoe_planner.support_polygon import signed_distances
+
+    params, robot, t, trunk, transition = motion.params, motion.robot, motion.t, motion.trunk, motion.transition
     mode = "thesis" if params.heel_toe else "hull"
-    margin = signed_distances(gait, t, trunk.zmp, mode=mode)
+    margin = signed_distances(motion.gait, t, trunk.zmp, mode=mode)
     summary: dict[str, Any] = {
-        **summary_head(params, t, n),
-        "trunk_model": TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS,
-        "lateral_omega_rad_s": float(getattr(zmp_traj, "lateral_omega", float("nan"))),
+        **summary_head(params, t, t.size),
+        "trunk_model": TRUNK_WHOLE_BODY if corrected else TRUNK_THREE_MASS,
+        "lateral_omega_rad_s": float(getattr(motion.zmp_traj, "lateral_omega", float("nan"))),
         "rest_correction": bool(rest_correction),
         **margin_summary(t, margin),
         "max_transition_residual_m": transition.max_residual if transition is not None else 0.0,
-        **zmp_error_summary(zmp3, trunk.zmp, trunk.correction),
-        **sole_summary(robot, feet),
+        **zmp_error_summary(motion.zmp3, trunk.zmp, trunk.correction),
+        **sole_summary(robot, motion.feet),
         "max_joint_speed_rad_s": float(np.max(np.abs(dq))),
         "ik_fk_position_error_max_m": ik_err["position"],
         "ik_fk_orientation_error_max_rad": ik_err["orientation"],
@@ -402,37 +458,25 @@ def make_plan(
     }
     if transition is not None:
         summary.update({k: v for k, v in transition.summary().items() if k != "max_residual_m"})
-    trunk_quat = np.tile(UPRIGHT, (n, 1))
-    if whole_body:
-        if wb_zmp is None:
-            wb_zmp = kin.whole_body_zmp(t, base_pos, trunk_quat, q)
-        wb_err = np.linalg.norm(wb_zmp - trunk.zmp, axis=1)
-        summary["whole_body_zmp_error_rms_m"] = float(np.sqrt(np.mean(wb_err * wb_err)))
-        summary["whole_body_zmp_error_max_m"] = float(np.max(wb_err))
-        if wb_history:
-            summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
-            summary["whole_body_correction_rms_m"] = wb_history
-            summary["whole_body_trunk_shift_max_m"] = float(np.max(np.abs(base_pos - base_three_mass)))
-        t0 = lap("whole_body_zmp", t0)
-    zmp3_pub = multi_mass_zmp(
-        [motion.masses["l_"], PointMass(robot.trunk_mass, base_pos, base_acc), motion.masses["r_"]]
-    )
-    summary["published_three_mass_zmp_error_max_m"] = float(np.max(np.abs(zmp3_pub - trunk.zmp)))
-    summary["published_three_mass_zmp_error_rms_m"] = float(np.sqrt(np.mean(np.sum((zmp3_pub - trunk.zmp) ** 2, axis=1))))
-    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
-    summary["timing_ms"] = dict(stages)
+    return summary
 
-    plan = Plan(
-        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=trunk.zmp, zmp_interpolated=zmp_ref,
-        trunk_pos=base_pos, trunk_vel=base_vel, trunk_acc=base_acc, trunk_quat=trunk_quat,
-        sole={s: f.pose for s, f in feet.items()}, sole_vel={s: f.vel for s, f in feet.items()},
-        contact={s: f.contact for s, f in feet.items()}, q=q, dq=dq, transition=transition,
-        corrected_segments=tuple(getattr(zmp_traj, "corrected_segments", ())), three_mass_zmp=zmp3, feet=feet,
-        trunk=trunk, summary=summary, trunk_pos_three_mass=base_three_mass, whole_body_zmp=wb_zmp,
-        three_mass_zmp_published=zmp3_pub,
-    )
-    _log.info(plan.summary_line())
-    return plan
+
+def _whole_body_summary(
+    summary: dict[str, Any], kin: Any, t: np.ndarray, base_pos: np.ndarray, trunk_quat: np.ndarray, q: np.ndarray,
+    zmp: np.ndarray, wb_zmp: np.ndarray | None, wb_history: list[float], base_three_mass: np.ndarray,
+) -> np.ndarray:
+    """Adds the multi-body ZMP's error against the reference ``zmp`` (and the correction's
+    history, if any) to ``summary``; returns the whole-body ZMP (computed here unless given)."""
+    if wb_zmp is None:
+        wb_zmp = kin.whole_body_zmp(t, base_pos, trunk_quat, q)
+    wb_err = np.linalg.norm(wb_zmp - zmp, axis=1)
+    summary["whole_body_zmp_error_rms_m"] = float(np.sqrt(np.mean(wb_err * wb_err)))
+    summary["whole_body_zmp_error_max_m"] = float(np.max(wb_err))
+    if wb_history:
+        summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
+        summary["whole_body_correction_rms_m"] = wb_history
+        summary["whole_body_trunk_shift_max_m"] = float(np.max(np.abs(base_pos - base_three_mass)))
+    return wb_zmp
 
 
 def check_feasible(
