@@ -53,7 +53,7 @@ import numpy as np
 
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
+from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import MAX_FOOT_PITCH, TRUNK_THREE_MASS, TRUNK_WHOLE_BODY
 from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_head, zmp_error_summary
@@ -192,16 +192,51 @@ def plan_footsteps(
     timing (start, step, DSR, end), trunk height, heel-toe, IK method and the limits come from
     ``params``.  ``whole_body_iterations``: passes of :func:`whole_body_correction_yawed`
     (0: the three-mass trunk as it is).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError` with the reason."""
-    from heeltoe_planner.inverse_kinematics import IKError, make_ik
+    from heeltoe_planner.inverse_kinematics import make_ik
     from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.plan import Plan, _check_height
-    from heeltoe_planner.plan_joints import _joint_velocities
-    from heeltoe_planner.support_polygon import signed_distances
-    from heeltoe_planner.three_mass import PointMass, multi_mass_zmp, solve_trunk
+    from heeltoe_planner.plan import Plan
 
     if not isinstance(params, WalkParams):
         raise PlanningError(f"params must be a WalkParams, got {type(params).__name__}")
     tic = time.perf_counter()
+    gait, rolling, t, zmp_traj, zmp_ref, feet, masses, trunk, zmp3 = _footstep_motion(
+        steps, params, robot, start, swing_height, max_foot_pitch
+    )
+    base_yaw = 0.5 * (feet[LEFT].yaw + feet[RIGHT].yaw)
+    base_yaw_rate = 0.5 * (feet[LEFT].yaw_vel + feet[RIGHT].yaw_vel)
+    ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
+    kin = kinematics if kinematics is not None else RobotKinematics(robot)
+    base_pos, base_vel, base_acc, wb_zmp, wb_history = _yawed_trunk(t, trunk, base_yaw, feet, kin, whole_body_iterations)
+    q, dq = _yawed_joints(feet, base_pos, base_vel, base_yaw, base_yaw_rate, kin, ik_solver)
+    sol0 = next(iter(rolling.values()), None)
+    summary = _footstep_summary(params, robot, gait, t, feet, trunk, zmp3, rolling, q, dq, base_acc, len(steps))
+    summary["trunk_model"] = TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS  # as make_plan's
+    if wb_history:
+        summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
+        summary["whole_body_correction_rms_m"] = wb_history
+    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
+    summary["timing_ms"] = {}
+    return Plan(
+        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=trunk.zmp, zmp_interpolated=zmp_ref,
+        trunk_pos=base_pos, trunk_vel=base_vel, trunk_acc=base_acc, trunk_quat=yaw_quaternions(base_yaw),
+        sole={s: f.pose for s, f in feet.items()}, sole_vel={s: f.vel for s, f in feet.items()},
+        contact={s: f.contact for s, f in feet.items()}, q=q, dq=dq, transition=sol0, corrected_segments=(),
+        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=trunk.pos,
+        whole_body_zmp=wb_zmp,
+    )
+
+
+def _footstep_motion(
+    steps: Sequence[Footstep], params: WalkParams, robot: RobotParams, start: Mapping[str, Footstep] | None,
+    swing_height: float, max_foot_pitch: float | None,
+) -> tuple[Gait, dict[int, Any], np.ndarray, FootstepZmp, np.ndarray, dict[str, YawedFootTrajectory],
+           dict[str, Any], Any, np.ndarray]:
+    """Steps 1-5 of :func:`plan_footsteps` (no IK): gait, rolling transitions (eq. 4.1-4.2),
+    sample times, reference ZMP, feet, the foot masses, the three-mass trunk (eq. 4.3-4.7, at
+    rest at both ends) and its eq. (2.3) ZMP."""
+    from heeltoe_planner.plan import _check_height
+    from heeltoe_planner.three_mass import PointMass, multi_mass_zmp, solve_trunk
+
     max_pitch = max_foot_pitch
     _check_height(params, robot)
     gait = footstep_gait(list(steps), params, robot, start)
@@ -224,12 +259,18 @@ def plan_footsteps(
         start_time=params.start_time, end_time=params.end_time,
     )
     zmp3 = multi_mass_zmp([masses[LEFT], PointMass(robot.trunk_mass, trunk.pos, trunk.acc), masses[RIGHT]])
-    base_yaw = 0.5 * (feet[LEFT].yaw + feet[RIGHT].yaw)
-    base_yaw_rate = 0.5 * (feet[LEFT].yaw_vel + feet[RIGHT].yaw_vel)
+    return gait, rolling, t, zmp_traj, zmp_ref, feet, masses, trunk, zmp3
+
+
+def _yawed_trunk(
+    t: np.ndarray, trunk: Any, base_yaw: np.ndarray, feet: Mapping[str, YawedFootTrajectory], kin: Any,
+    whole_body_iterations: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, list[float]]:
+    """The trunk :func:`plan_footsteps` publishes: the three-mass ``trunk`` or (with
+    ``whole_body_iterations`` > 0) its :func:`whole_body_correction_yawed` with discrete
+    velocities and accelerations; returns (pos, vel, acc, whole-body ZMP or None, RMS per pass)."""
     base_pos, base_vel, base_acc = trunk.pos, trunk.vel, trunk.acc
     n = t.size
-    ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
-    kin = kinematics if kinematics is not None else RobotKinematics(robot)
     wb_zmp: np.ndarray | None = None
     wb_history: list[float] = []
     if whole_body_iterations > 0:
@@ -240,6 +281,19 @@ def plan_footsteps(
         )
         base_vel = np.column_stack([first_difference(t, base_pos[:, :2]), np.zeros(n)])
         base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
+    return base_pos, base_vel, base_acc, wb_zmp, wb_history
+
+
+def _yawed_joints(
+    feet: Mapping[str, YawedFootTrajectory], base_pos: np.ndarray, base_vel: np.ndarray, base_yaw: np.ndarray,
+    base_yaw_rate: np.ndarray, kin: Any, ik_solver: Any,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles (6.4) and velocities (eq. 6.12-6.13) (N, 12) of both legs for the yawed soles
+    relative to the yawed trunk; raises InfeasibleGaitError where the IK fails."""
+    from heeltoe_planner.inverse_kinematics import IKError
+    from heeltoe_planner.plan_joints import _joint_velocities
+
+    n = base_pos.shape[0]
     q = np.zeros((n, 12))
     dq = np.zeros((n, 12))
     for j, side in enumerate(SIDES):
@@ -250,12 +304,23 @@ def plan_footsteps(
             raise InfeasibleGaitError(f"inverse kinematics (6.4) fails for the {side} leg of the footstep plan: {err}") from err
         twist = relative_twist(feet[side], base_pos, base_vel, base_yaw, base_yaw_rate)
         dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist)
+    return q, dq
+
+
+def _footstep_summary(
+    params: WalkParams, robot: RobotParams, gait: Gait, t: np.ndarray, feet: Mapping[str, YawedFootTrajectory],
+    trunk: Any, zmp3: np.ndarray, rolling: Mapping[int, Any], q: np.ndarray, dq: np.ndarray, base_acc: np.ndarray,
+    footsteps: int,
+) -> dict[str, Any]:
+    """:func:`plan_footsteps`' summary before the trunk-model and timing keys."""
+    from heeltoe_planner.support_polygon import signed_distances
+
+    n = t.size
     mode = "thesis" if params.heel_toe else "hull"
     margin = signed_distances(gait, t, trunk.zmp, mode=mode)
-    sol0 = next(iter(rolling.values()), None)
-    summary: dict[str, Any] = {
+    return {
         **summary_head(params, t, n),
-        "footsteps": len(steps),
+        "footsteps": footsteps,
         "rolling_steps": len(rolling),
         **margin_summary(t, margin),
         **zmp_error_summary(zmp3, trunk.zmp, trunk.correction),
@@ -265,20 +330,6 @@ def plan_footsteps(
         "max_trunk_acc_m_s2": float(np.max(np.linalg.norm(base_acc, axis=1))),
         "max_transition_residual_m": max((s.max_residual for s in rolling.values()), default=0.0),
     }
-    summary["trunk_model"] = TRUNK_WHOLE_BODY if wb_history else TRUNK_THREE_MASS  # as make_plan's
-    if wb_history:
-        summary["three_mass_whole_body_zmp_error_rms_m"] = wb_history[0]
-        summary["whole_body_correction_rms_m"] = wb_history
-    summary["planning_time_ms"] = 1e3 * (time.perf_counter() - tic)
-    summary["timing_ms"] = {}
-    return Plan(
-        params=params, robot=robot, gait=gait, zmp_traj=zmp_traj, t=t, zmp=trunk.zmp, zmp_interpolated=zmp_ref,
-        trunk_pos=base_pos, trunk_vel=base_vel, trunk_acc=base_acc, trunk_quat=yaw_quaternions(base_yaw),
-        sole={s: f.pose for s, f in feet.items()}, sole_vel={s: f.vel for s, f in feet.items()},
-        contact={s: f.contact for s, f in feet.items()}, q=q, dq=dq, transition=sol0, corrected_segments=(),
-        three_mass_zmp=zmp3, feet=feet, trunk=trunk, summary=summary, trunk_pos_three_mass=trunk.pos,
-        whole_body_zmp=wb_zmp,
-    )
 
 
 def straight_footsteps(params: WalkParams) -> list[Footstep]:
