@@ -347,6 +347,41 @@ def interpolate_zmp(
     Raises :class:`InfeasibleGaitError` naming the quantity and its limit.
     """
     robot = gait.robot if robot is None else robot
+    _check_inputs(gait, robot, lateral_omega, margin)
+    lat = _lateral_design(gait, robot, margin, lateral_omega)
+    xs: list[ZmpSegment] = []
+    ys: list[ZmpSegment] = []
+    for ph in gait.phases:
+        if ph.kind == "start":
+            x_seg, y_seg = _start_segments(ph, robot, lat)
+        elif ph.kind == "ss":
+            x_seg, y_seg = _ss_segments(ph, robot, lat, correct, gait.params.double_support_ratio)
+        elif ph.kind == "ds" and not ph.last_step:
+            x_seg, y_seg = _ds_segments(ph, robot, lat)
+        else:  # DS_N and the end phase
+            x_seg, y_seg = _end_segments(ph, gait, lat)
+        xs.append(x_seg)
+        ys.append(y_seg)
+
+    segments = xs + ys
+    corrected = [i for i, sgm in enumerate(segments) if sgm.corrected]
+    tables = {}
+    for axis, segs in (("x", xs), ("y", ys)):
+        starts = np.array([sg.t0 for sg in segs])
+        tables[axis] = (starts, {k: np.array([sg.coeffs[k] for sg in segs]) for k in _COEFFS})
+    s, d_via = lat.s, lat.d_via
+    end_residual = abs(d_via) * math.exp(-(s / d_via) * (gait.params.t_ds + gait.params.end_time))
+    traj = ZmpTrajectory(
+        gait=gait, segments=segments, corrected_segments=corrected, margin=margin, lateral_inset=lat.m,
+        lateral_slope=s, lateral_omega=lat.omega3, end_residual=end_residual, _tables=tables,
+    )
+    if validate and correct:
+        _validate(traj)
+    return traj
+
+
+def _check_inputs(gait: Gait, robot: RobotParams, lateral_omega: float | None, margin: float) -> None:
+    """:func:`interpolate_zmp`'s input checks (raises naming the value and its limit)."""
     if robot.foot_length != gait.robot.foot_length or robot.foot_width != gait.robot.foot_width:
         raise PlanningError("robot geometry differs from the one the gait was planned with")
     p = gait.params
@@ -355,8 +390,7 @@ def interpolate_zmp(
             if f.yaw != 0.0:
                 raise PlanningError(f"footstep {f} has yaw {f.yaw}: only straight walking is interpolated (eq. 3.3)")
     u = robot.foot_width
-    t_ss, t_ds = p.t_ss, p.t_ds
-    omega_thesis = math.pi / p.step_time  # lateral sway frequency: one left-right cycle per 2 t_s
+    t_ds = p.t_ds
     if lateral_omega is not None and not (0.0 < lateral_omega < math.pi / t_ds):
         raise InfeasibleGaitError(
             f"lateral_omega = {lateral_omega} rad/s must lie in (0, π / t_ds = {math.pi / t_ds:.4f}) rad/s (eq. 3.19)"
@@ -364,6 +398,38 @@ def interpolate_zmp(
     if not (0.0 <= margin < 0.25 * u):
         raise PlanningError(f"margin = {margin} m must lie in [0, u/4 = {0.25 * u}) m")
 
+
+@dataclass(frozen=True)
+class _Lateral:
+    """The lateral design of :func:`interpolate_zmp` (module docstring's notation): mid line
+    y_c, σ per side, via-point distance d' = d + m, inset m, junction slope s (eq. 3.19), ω3,
+    φ3, the thesis' ω = π / t_s, the uncorrected excursion p0, the allowed one (via point ->
+    outer edge) and the corrected one p* (appendix A)."""
+
+    y_c: float
+    sigma: Mapping[str, float]
+    d_via: float
+    m: float
+    s: float
+    omega3: float
+    phi3: float
+    omega_thesis: float
+    p0: float
+    p_allow: float
+    p_star: float
+
+    def via(self, side: str) -> float:
+        return self.y_c + self.sigma[side] * self.d_via
+
+
+def _lateral_design(gait: Gait, robot: RobotParams, margin: float, lateral_omega: float | None) -> _Lateral:
+    """The lateral inset m and ω3 (eq. 3.19: given, or by default the ω3 ≥ π / t_s that puts the
+    single-support parabola's vertex on the foot centre line) and the quantities derived from
+    them; raises InfeasibleGaitError if the inset does not fit on the foot (eq. 3.8, 3.13)."""
+    p = gait.params
+    u = robot.foot_width
+    t_ss, t_ds = p.t_ss, p.t_ds
+    omega_thesis = math.pi / p.step_time  # lateral sway frequency: one left-right cycle per 2 t_s
     feet0 = gait.phases[0].feet
     y_c = 0.5 * (feet0[LEFT].y + feet0[RIGHT].y)
     half_w = 0.5 * abs(feet0[LEFT].y - feet0[RIGHT].y)
@@ -406,96 +472,100 @@ def interpolate_zmp(
             f"it must stay below the foot width u = {u} m (eq. 3.8, 3.13)"
         )
     d_via = d + m
-
-    def via(side: str) -> float:
-        return y_c + sigma[side] * d_via
-
-    p_allow = u - m  # via point -> outer edge [m]
-    p_star = u - m - margin  # corrected excursion [m]
     # eq. 3.19 solved for the junction slope given ω3 (monotone root ω3 t_ds = π - 2 φ3)
     s = junction_slope(omega3, d_via, t_ds)
-    phi3 = 0.5 * (math.pi - omega3 * t_ds)
-    p0 = s * t_ss / 4.0  # uncorrected parabola excursion beyond the via point [m]
-
-    xs: list[ZmpSegment] = []
-    ys: list[ZmpSegment] = []
-    for ph in gait.phases:
-        T = ph.duration
-        if ph.kind == "start":
-            x_a = 0.5 * (ph.feet[LEFT].x + ph.feet[RIGHT].x)
-            x_b = ph.feet[LEFT].heel_x(robot)
-            prm, cf = _half_cosine(x_a, x_b, T)
-            xs.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "cosine", ph.index, prm, None, cf))
-            theta = 2.0 * math.atan(d_via * omega_thesis / s)
-            t_move = theta / omega_thesis
-            if t_move <= T:
-                om, tau_d = omega_thesis, T - t_move
-            else:
-                lo, hi = omega_thesis, math.pi / T
-                residual = lambda o: d_via * o / math.tan(0.5 * o * T) - s  # noqa: E731, B023 - used at once by brentq
-                om, tau_d = brentq(residual, lo, hi * (1.0 - 1e-12), xtol=1e-14, rtol=1e-14), 0.0
-                theta = om * T
-            amp = d_via / (1.0 - math.cos(theta))
-            sg = sigma[LEFT]
-            prm = {"O": y_c, "A": amp, "omega": om, "tau_d": tau_d, "side": sg}
-            cf = _coeffs(c0=y_c + sg * amp, A=-sg * amp, omega=om, tau_d=tau_d)
-            ys.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "rest_cosine", ph.index, prm, None, cf))
-        elif ph.kind == "ss":
-            foot = ph.support_foot
-            assert foot is not None
-            x_b = foot.x if ph.last_step else foot.toe_x(robot)
-            prm, cf = _half_cosine(foot.heel_x(robot), x_b, T)
-            xs.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "cosine", ph.index, prm, None, cf))
-            sg = sigma[ph.support]
-            b0, b1, b2 = via(ph.support), sg * s, -sg * s / T
-            prm = {"b0": b0, "b1": b1, "b2": b2}
-            corr = None
-            if p0 > p_allow and correct:
-                k = _correction_k(s, T, p0, p_star)
-                if s / T * T * T / 4.0 - k * (T * T / 4.0) ** 2 < -m:
-                    raise InfeasibleGaitError(
-                        f"the single-support quadratic overshoots the foot by {p0 - p_allow:.4f} m; the appendix-A "
-                        f"correction would pull it across the inner edge (double_support_ratio = "
-                        f"{p.double_support_ratio} too small for lateral_omega = {omega3:.3f} rad/s)"
-                    )
-                corr = -sg * k
-                prm["delta_c"] = corr
-            cf = _coeffs(c0=b0, c1=b1, c2=b2, cq=corr or 0.0, T=T)
-            ys.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "quadratic", ph.index, prm, corr, cf))
-        elif ph.kind == "ds" and not ph.last_step:
-            assert ph.rear is not None and ph.front is not None
-            prm, cf = _half_cosine(ph.rear.toe_x(robot), ph.front.heel_x(robot), T)
-            xs.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "cosine", ph.index, prm, None, cf))
-            sg = sigma[ph.rear.side]
-            B = sg * d_via / math.cos(phi3)
-            prm = {"O3": y_c, "B": B, "omega3": omega3, "phi3": phi3}
-            cf = _coeffs(c0=y_c, A=B, omega=omega3, phi=phi3)
-            ys.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "cosine", ph.index, prm, None, cf))
-        else:  # DS_N and the end phase
-            x_fin = 0.5 * (ph.feet[LEFT].x + ph.feet[RIGHT].x)
-            xs.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "constant", ph.index, {"x": x_fin}, None, _coeffs(c0=x_fin)))
-            last_ds = gait.phases[-2]
-            B = sigma[RIGHT] * d_via  # SS_N: the right foot supports (N even)
-            alpha = s / d_via
-            tau_o = ph.t0 - last_ds.t0
-            prm = {"A": y_c, "B": B, "alpha": alpha, "t_ref": last_ds.t0}
-            cf = _coeffs(c0=y_c, B=B, alpha=alpha, tau_o=tau_o)
-            ys.append(ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "exponential", ph.index, prm, None, cf))
-
-    segments = xs + ys
-    corrected = [i for i, sgm in enumerate(segments) if sgm.corrected]
-    tables = {}
-    for axis, segs in (("x", xs), ("y", ys)):
-        starts = np.array([sg.t0 for sg in segs])
-        tables[axis] = (starts, {k: np.array([sg.coeffs[k] for sg in segs]) for k in _COEFFS})
-    end_residual = abs(d_via) * math.exp(-(s / d_via) * (t_ds + p.end_time))
-    traj = ZmpTrajectory(
-        gait=gait, segments=segments, corrected_segments=corrected, margin=margin, lateral_inset=m,
-        lateral_slope=s, lateral_omega=omega3, end_residual=end_residual, _tables=tables,
+    return _Lateral(
+        y_c=y_c, sigma=sigma, d_via=d_via, m=m, s=s, omega3=omega3, phi3=0.5 * (math.pi - omega3 * t_ds),
+        omega_thesis=omega_thesis, p0=s * t_ss / 4.0, p_allow=u - m, p_star=u - m - margin,
     )
-    if validate and correct:
-        _validate(traj)
-    return traj
+
+
+def _start_segments(ph: Phase, robot: RobotParams, lat: _Lateral) -> tuple[ZmpSegment, ZmpSegment]:
+    """The start phase (designed here, module docstring; the thesis gives no formula): x a half
+    cosine from the feet's midpoint to the left heel; y at rest, then a cosine onto the first via
+    point arriving with the junction slope s."""
+    T = ph.duration
+    x_a = 0.5 * (ph.feet[LEFT].x + ph.feet[RIGHT].x)
+    x_b = ph.feet[LEFT].heel_x(robot)
+    prm, cf = _half_cosine(x_a, x_b, T)
+    x_seg = ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "cosine", ph.index, prm, None, cf)
+    d_via, s, omega_thesis = lat.d_via, lat.s, lat.omega_thesis
+    theta = 2.0 * math.atan(d_via * omega_thesis / s)
+    t_move = theta / omega_thesis
+    if t_move <= T:
+        om, tau_d = omega_thesis, T - t_move
+    else:
+        lo, hi = omega_thesis, math.pi / T
+        residual = lambda o: d_via * o / math.tan(0.5 * o * T) - s  # noqa: E731 - used at once by brentq
+        om, tau_d = brentq(residual, lo, hi * (1.0 - 1e-12), xtol=1e-14, rtol=1e-14), 0.0
+        theta = om * T
+    amp = d_via / (1.0 - math.cos(theta))
+    sg = lat.sigma[LEFT]
+    y_c = lat.y_c
+    prm = {"O": y_c, "A": amp, "omega": om, "tau_d": tau_d, "side": sg}
+    cf = _coeffs(c0=y_c + sg * amp, A=-sg * amp, omega=om, tau_d=tau_d)
+    return x_seg, ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "rest_cosine", ph.index, prm, None, cf)
+
+
+def _ss_segments(
+    ph: Phase, robot: RobotParams, lat: _Lateral, correct: bool, double_support_ratio: float
+) -> tuple[ZmpSegment, ZmpSegment]:
+    """A single support: x a half cosine heel -> toe (eq. 3.15-3.16; the sole point x_N on the
+    last step); y the quadratic of eq. 3.18 through the via point, with the correction of eq.
+    3.21 / appendix A where it leaves the foot (``correct``)."""
+    T = ph.duration
+    foot = ph.support_foot
+    assert foot is not None
+    x_b = foot.x if ph.last_step else foot.toe_x(robot)
+    prm, cf = _half_cosine(foot.heel_x(robot), x_b, T)
+    x_seg = ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "cosine", ph.index, prm, None, cf)
+    s, m = lat.s, lat.m
+    sg = lat.sigma[ph.support]
+    b0, b1, b2 = lat.via(ph.support), sg * s, -sg * s / T
+    prm = {"b0": b0, "b1": b1, "b2": b2}
+    corr = None
+    if lat.p0 > lat.p_allow and correct:
+        k = _correction_k(s, T, lat.p0, lat.p_star)
+        if s / T * T * T / 4.0 - k * (T * T / 4.0) ** 2 < -m:
+            raise InfeasibleGaitError(
+                f"the single-support quadratic overshoots the foot by {lat.p0 - lat.p_allow:.4f} m; the appendix-A "
+                f"correction would pull it across the inner edge (double_support_ratio = "
+                f"{double_support_ratio} too small for lateral_omega = {lat.omega3:.3f} rad/s)"
+            )
+        corr = -sg * k
+        prm["delta_c"] = corr
+    cf = _coeffs(c0=b0, c1=b1, c2=b2, cq=corr or 0.0, T=T)
+    return x_seg, ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "quadratic", ph.index, prm, corr, cf)
+
+
+def _ds_segments(ph: Phase, robot: RobotParams, lat: _Lateral) -> tuple[ZmpSegment, ZmpSegment]:
+    """A double support DS_i, i < N: x a half cosine rear toe -> front heel (eq. 3.15, 3.17); y the
+    cosine of ω3 and φ3 between the two via points (eq. 3.19-3.20)."""
+    T = ph.duration
+    assert ph.rear is not None and ph.front is not None
+    prm, cf = _half_cosine(ph.rear.toe_x(robot), ph.front.heel_x(robot), T)
+    x_seg = ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "cosine", ph.index, prm, None, cf)
+    sg = lat.sigma[ph.rear.side]
+    B = sg * lat.d_via / math.cos(lat.phi3)
+    y_c, omega3, phi3 = lat.y_c, lat.omega3, lat.phi3
+    prm = {"O3": y_c, "B": B, "omega3": omega3, "phi3": phi3}
+    cf = _coeffs(c0=y_c, A=B, omega=omega3, phi=phi3)
+    return x_seg, ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "cosine", ph.index, prm, None, cf)
+
+
+def _end_segments(ph: Phase, gait: Gait, lat: _Lateral) -> tuple[ZmpSegment, ZmpSegment]:
+    """DS_N and the end phase: x constant at the feet's midpoint; y the exponential of eq. 3.22
+    (A.2) from the last via point to the mid line."""
+    x_fin = 0.5 * (ph.feet[LEFT].x + ph.feet[RIGHT].x)
+    x_seg = ZmpSegment(ph.t0, ph.t1, ph.kind, "x", "constant", ph.index, {"x": x_fin}, None, _coeffs(c0=x_fin))
+    last_ds = gait.phases[-2]
+    y_c, d_via = lat.y_c, lat.d_via
+    B = lat.sigma[RIGHT] * d_via  # SS_N: the right foot supports (N even)
+    alpha = lat.s / d_via
+    tau_o = ph.t0 - last_ds.t0
+    prm = {"A": y_c, "B": B, "alpha": alpha, "t_ref": last_ds.t0}
+    cf = _coeffs(c0=y_c, B=B, alpha=alpha, tau_o=tau_o)
+    return x_seg, ZmpSegment(ph.t0, ph.t1, ph.kind, "y", "exponential", ph.index, prm, None, cf)
 
 
 def _validate(traj: ZmpTrajectory) -> None:
