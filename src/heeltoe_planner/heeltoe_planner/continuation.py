@@ -167,14 +167,12 @@ def continue_plan(
     base_yaw_rate = 0.5 * (feet[LEFT].yaw_vel + feet[RIGHT].yaw_vel)
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
-    whole_body_iterations = _kept_trunk_model(old, whole_body_iterations)
+    wb_iters = _kept_trunk_model(old, whole_body_iterations)
     lap("trunk")
     base = pos3.copy()
     wb_history: list[float] = []
-    if whole_body_iterations > 0:
-        base, wb_history = _continued_whole_body(
-            old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(whole_body_iterations), T_b
-        )
+    if wb_iters > 0:
+        base, wb_history = _continued_whole_body(old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(wb_iters), T_b)
     lap("whole_body_correction")
     vel = np.column_stack([first_difference(t, base[:, :2]), np.zeros(n)])
     acc = np.column_stack([second_difference(t, base[:, :2]), np.zeros(n)])
