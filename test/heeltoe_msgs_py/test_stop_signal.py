@@ -76,9 +76,15 @@ def test_the_watcher_arms_without_the_main_thread() -> None:
 
 
 def test_uninstall_restores_the_handlers() -> None:
+    """Whatever was there before (the default handlers, or SIG_IGN inherited from a parent that
+    ignores SIGINT, as a pytest-xdist worker's children do) is back after uninstall."""
     out = run("""
         stop.uninstall()
-        print(signal.getsignal(signal.SIGINT) is signal.default_int_handler,
-              signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, signal.set_wakeup_fd(-1))
+        before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+        again = StopRequest(on_first_signal=fired.append).install()
+        installed = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+        again.uninstall()
+        after = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+        print(after == before, installed != before, signal.set_wakeup_fd(-1))
     """)
     assert out == "True True -1"
