@@ -64,6 +64,10 @@ def test_ament_index_resolves_every_package_in_the_venv() -> None:
         assert on_path.is_file() and os.access(on_path, os.X_OK), f"{on_path} (the venv console script) is missing"
 
 
+READY_LINE = {"heeltoe_planner": "planning WalkParams", "heeltoe_controller": "controller ready",
+              "heeltoe_sim": "sim ready"}  # each node's last constructor log line
+
+
 @pytest.mark.parametrize("pkg", sorted(EXECUTABLES))
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, probe, domain_id: int, tmp_path: Path) -> None:
@@ -76,7 +80,12 @@ def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, 
     # an earlier test's node of the same name may still be in the graph (make test runs this file
     # after the walks on its worker): seen there, the signal went to a process that had not even
     # installed its handlers (exit -2 / -15, an empty log)
-    probe.wait_for_node_gone(node_name)
+    try:
+        probe.wait_for_node_gone(node_name)
+    except TimeoutError:
+        # seen once (fresh-clone run, stop 24): a /heeltoe_sim stayed in this worker's graph view
+        # for > 60 s after its walk; the readiness line below then tells the new process apart
+        pass
     log = open(tmp_path / f"{exe}.log", "wb")
     proc = subprocess.Popen(
         [path, "--ros-args", "-p", "use_sim_time:=false"], env=env, stdout=log, stderr=subprocess.STDOUT,
@@ -84,6 +93,13 @@ def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, 
     )
     try:
         probe.wait_for_node(node_name, timeout=30.0)
+        # this process's own line, logged at the end of its node's constructor (its stop handlers
+        # are installed before rclpy.init): the signal then reaches a node that is up
+        deadline = time.monotonic() + 60.0
+        while READY_LINE[pkg] not in (tmp_path / f"{exe}.log").read_text(errors="replace"):
+            assert proc.poll() is None, (tmp_path / f"{exe}.log").read_text()
+            assert time.monotonic() < deadline, f"{exe} logged no '{READY_LINE[pkg]}' in 60 s"
+            time.sleep(0.1)
         t0 = time.monotonic()
         proc.send_signal(sig)
         code = proc.wait(timeout=10.0)
