@@ -36,7 +36,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from integration_support import expect_or_known, wait_diag  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
@@ -69,17 +69,6 @@ WRONG_TYPE_ISSUE = None  # fixed: heeltoe_msgs_py.base_node.enforce_parameter_ty
 PLANNER_FORCE_ISSUE = None  # fixed: the planner node prefixes the refusal with the changed parameter(s)
 
 # ---- helpers ---------------------------------------------------------------------------------
-def expect_or_known(ok: bool, issue: str | None, detail: str) -> None:
-    """Assert ``ok``; where a node is known to violate it (``issue``) xfail instead, and fail
-    once the property holds, so that the known-issue marker is removed."""
-    if issue is None:
-        assert ok, detail
-    elif ok:
-        pytest.fail(f"known issue fixed, remove its marker: {issue}")
-    else:
-        pytest.xfail(f"{issue} -- {detail}")
-
-
 def raw_parameter(name: str, value: Any) -> ParameterMsg:
     """A raw ``rcl_interfaces/Parameter`` whose wire type follows the Python type of ``value``
     (bool, int, float, str), whatever type the node declared."""
@@ -144,25 +133,6 @@ def same_value(a: Any, b: Any) -> bool:
     if isinstance(a, float) and isinstance(b, float):
         return a == b or (math.isnan(a) and math.isnan(b))
     return type(a) is type(b) and a == b
-
-
-def diag_values(msg: DiagnosticArray, node: str) -> dict[str, str] | None:
-    for st in msg.status:
-        if st.name.lstrip("/") == node:
-            return {kv.key: kv.value for kv in st.values} | {"_message": st.message}
-    return None
-
-
-def wait_diag(probe: Any, node: str, pred: Any = lambda v: True, timeout: float = DIAG_TIMEOUT) -> dict[str, str]:
-    """The first ``node`` /diagnostics status received from now on that satisfies ``pred``."""
-    col = probe.collect(C.TOPIC_DIAGNOSTICS, DiagnosticArray)
-    try:
-        msgs = col.wait_for(1, timeout, lambda m: (v := diag_values(m, node)) is not None and pred(v))
-        v = diag_values(msgs[0], node)
-        assert v is not None
-        return v
-    finally:
-        probe.node.destroy_subscription(col.subscription)
 
 
 def fresh_latched(probe: Any, topic: str, msg_type: Any, attempts: int = 3) -> Any:

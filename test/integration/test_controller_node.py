@@ -20,21 +20,20 @@ pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from integration_support import SENSOR_KEYS, standing_observation  # noqa: E402
 from nav_msgs.msg import Odometry, Path  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
-    arrays_to_imu,
     arrays_to_joint_state,
     arrays_to_joint_trajectory,
-    arrays_to_odometry,
     arrays_to_path,
-    arrays_to_wrench,
     sec_to_stamp,
 )
-from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
+from heeltoe_msgs_py.diagnostics import diag_values  # noqa: E402
+from heeltoe_msgs_py.lockstep import RESEND_INTERVAL, stamp_ns  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 NODE = C.NODE_CONTROLLER
@@ -65,7 +64,7 @@ def until_answered(cmds: Any, send: Callable[[int], int]) -> None:
     for attempt in range(ATTEMPTS):
         ns = send(attempt)
         try:
-            cmds.wait_for(1, RESEND_INTERVAL, lambda m, ns=ns: _stamp_ns(m) == ns)
+            cmds.wait_for(1, RESEND_INTERVAL, lambda m, ns=ns: stamp_ns(m.header.stamp) == ns)
             return
         except TimeoutError:
             if attempt == ATTEMPTS - 1:
@@ -102,15 +101,9 @@ class Feeder:
 
     def publish_at(self, t: float) -> int:
         stamp = sec_to_stamp(t)
-        fz = 392.4
-        self.pub["odom"].publish(arrays_to_odometry(t, [0, 0, 0.55], [0, 0, 0, 1], [0, 0, 0], [0, 0, 0]))
-        self.pub["imu"].publish(arrays_to_imu(t, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81]))
-        self.pub["wl"].publish(arrays_to_wrench(t, [0, 0, fz], [0, 0, 0], "l_ankle"))
-        self.pub["wr"].publish(arrays_to_wrench(t, [0, 0, fz], [0, 0, 0], "r_ankle"))
-        js = arrays_to_joint_state(t, self.q, np.zeros(12), np.zeros(12))
-        js.header.stamp = stamp
-        self.pub["js"].publish(js)
-        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        for key in SENSOR_KEYS:  # /joint_states last, as the sim
+            self.pub[key].publish(standing_observation(key, t, self.q))
+        ns = stamp_ns(stamp)
         self.stamps.append(ns)
         return ns
 
@@ -166,24 +159,13 @@ def controller(request, probe, domain_id, tmp_path_factory, robot):
         print(proc.tail(40))
 
 
-def _values(msg: DiagnosticArray) -> dict[str, str] | None:
-    for st in msg.status:
-        if st.name.lstrip("/") == NODE:
-            return {kv.key: kv.value for kv in st.values}
-    return None
-
-
 def _wait_diag(ctl: dict[str, Any], pred: Callable[[dict[str, str]], bool], timeout: float = 10.0) -> dict[str, str]:
     col = ctl["diag"]
     col.clear()
-    msgs = col.wait_for(1, timeout, lambda m: (v := _values(m)) is not None and pred(v))
-    v = _values(msgs[-1])
+    msgs = col.wait_for(1, timeout, lambda m: (v := diag_values(m, NODE)) is not None and pred(v))
+    v = diag_values(msgs[-1], NODE)
     assert v is not None
     return v
-
-
-def _stamp_ns(msg: JointState) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
@@ -209,13 +191,14 @@ def test_lockstep_on_sim_time_answers_each_tick_in_order(nodes, probe, robot):
         for k in range(20):
             t = t0 + k * 0.005
             until_answered(cmds, lambda attempt, t=t: send_at(t))
-    stamps = [_stamp_ns(m) for m in cmds.messages]
+    stamps = [stamp_ns(m.header.stamp) for m in cmds.messages]
     # every tick answered, in order, across the reset (a re-sent one possibly more than once)
     assert list(dict.fromkeys(stamps)) == list(dict.fromkeys(feeder.stamps))
     first: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
     for m in cmds.messages:  # ... and then always with the identical command (answered from the cache)
         key = (tuple(m.position), tuple(m.velocity))
-        assert first.setdefault(_stamp_ns(m), key) == key, f"a re-sent tick answered differently: {_stamp_ns(m)}"
+        ns = stamp_ns(m.header.stamp)
+        assert first.setdefault(ns, key) == key, f"a re-sent tick answered differently: {ns}"
     assert proc.alive()
 
 
@@ -229,7 +212,7 @@ def test_joint_commands_answer_every_observation_stamp(controller, robot):
     feeder.stamps.clear()
     for _ in range(5):
         ns = feeder.publish()
-        got = cmds.wait_for(1, 10.0, lambda m, ns=ns: _stamp_ns(m) == ns)
+        got = cmds.wait_for(1, 10.0, lambda m, ns=ns: stamp_ns(m.header.stamp) == ns)
         m = got[-1]
         assert list(m.name) == list(C.JOINT_NAMES)
         assert np.allclose(m.position, stand_pose(robot, 0.55), atol=1e-9)
@@ -239,7 +222,7 @@ def test_joint_commands_answer_every_observation_stamp(controller, robot):
     time.sleep(1.0)
     feeder.stop()
     time.sleep(0.2)
-    answered = {_stamp_ns(m) for m in cmds.messages}
+    answered = {stamp_ns(m.header.stamp) for m in cmds.messages}
     assert set(feeder.stamps) <= answered
 
 
@@ -350,14 +333,14 @@ def test_a_tick_answered_in_fault_is_not_computed_again_when_its_set_completes(c
     t = feeder.clock.now().nanoseconds * 1e-9
     js = arrays_to_joint_state(t, feeder.q, np.zeros(12), np.zeros(12))
     js.header.stamp = sec_to_stamp(t)
-    ns = _stamp_ns(js)
+    ns = stamp_ns(js.header.stamp)
     cmds.clear()
     until_answered(cmds, lambda attempt: (js_pub.publish(js), ns)[1])  # re-sent until answered
-    held = [m for m in cmds.messages if _stamp_ns(m) == ns]
+    held = [m for m in cmds.messages if stamp_ns(m.header.stamp) == ns]
     assert np.allclose(held[0].velocity, 0.0)
     n_held = len(held)
     assert feeder.publish_at(t) == ns  # the whole set, same stamp
-    again = cmds.wait_for(n_held + 1, 10.0, lambda m: _stamp_ns(m) == ns)
+    again = cmds.wait_for(n_held + 1, 10.0, lambda m: stamp_ns(m.header.stamp) == ns)
     key = lambda m: (tuple(m.position), tuple(m.velocity))  # noqa: E731
     assert all(key(m) == key(held[0]) for m in again)  # the cached held command, not a new tick
     time.sleep(0.05)

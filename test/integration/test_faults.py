@@ -47,26 +47,32 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PointStamped, WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from nav_msgs.msg import Path as PathMsg
+from integration_support import (  # noqa: E402
+    SENSOR_KEYS,
+    Diag,
+    FakeSim,
+    expect_or_known,
+    node_publishes,
+    node_subscribes,
+    plan_specs,
+    sensor_specs,
+    wait_until,
+)
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_imu,
-    arrays_to_joint_state,
     arrays_to_odometry,
-    arrays_to_wrench,
-    sec_to_stamp,
 )
+from heeltoe_msgs_py.diagnostics import MESSAGE, diag_values  # noqa: E402
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
-from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
+from heeltoe_msgs_py.lockstep import stamp_ns  # noqa: E402
 from heeltoe_walk.constants import SETTLE_S  # noqa: E402 - walk.py's settle time
+from heeltoe_walk.parameters import load_yaml_params  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -100,38 +106,7 @@ CTRL_PLAN_IN_FAULT_ISSUE: str | None = None
 CTRL_PLAN_IN_FALLEN_ISSUE: str | None = None
 
 
-def expect_or_known(ok: bool, issue: str | None, detail: str) -> None:
-    """Assert ``ok``; where a node is known to violate it (``issue``) xfail instead, and fail
-    once the property holds, so that the known-issue marker is removed."""
-    if issue is None:
-        assert ok, detail
-    elif ok:
-        pytest.fail(f"known issue fixed, remove its marker: {issue}")
-    else:
-        pytest.xfail(f"{issue} -- {detail}")
-
-
 # ---- helpers -----------------------------------------------------------------------------------
-def stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def diag_values(msg: DiagnosticArray, node: str) -> dict[str, str] | None:
-    for st in msg.status:
-        if st.name.lstrip("/") == node:
-            return {kv.key: kv.value for kv in st.values} | {"_message": st.message}
-    return None
-
-
-def wait_until(fn: Callable[[], bool], timeout: float, what: str, alive: Callable[[], None] = lambda: None) -> None:
-    deadline = time.monotonic() + timeout
-    while not fn():
-        alive()
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.01)
-
-
 def short_lease_env(directory: Path) -> dict[str, str]:
     """Environment variables that make a node's Fast DDS participant announce a ``LEASE_S``
     lease (default participant profile, written to ``directory``): once the node is killed,
@@ -148,57 +123,6 @@ def short_lease_env(directory: Path) -> dict[str, str]:
         '  </participant>\n'
         '</profiles>\n')
     return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(path), "FASTDDS_DEFAULT_PROFILES_FILE": str(path)}
-
-
-def load_yaml_params(path: Path, node_name: str) -> dict[str, Any]:
-    import yaml
-
-    data = yaml.safe_load(path.read_text()) or {}
-    return dict((data.get(node_name) or {}).get("ros__parameters") or {})
-
-
-def node_subscribes(probe: Any, topic: str, node: str) -> bool:
-    return any(i.node_name == node for i in probe.node.get_subscriptions_info_by_topic(topic))
-
-
-def node_publishes(probe: Any, topic: str, node: str) -> bool:
-    return any(i.node_name == node for i in probe.node.get_publishers_info_by_topic(topic))
-
-
-class Diag:
-    """The ``/diagnostics`` statuses of every node, one subscription."""
-
-    def __init__(self, probe: Any) -> None:
-        self.col = probe.collect(C.TOPIC_DIAGNOSTICS, DiagnosticArray, DEEP)
-
-    def all(self, node: str, since: int = 0) -> list[dict[str, str]]:
-        return [v for m in list(self.col.messages[since:]) if (v := diag_values(m, node)) is not None]
-
-    def last(self, node: str) -> dict[str, str] | None:
-        got = self.all(node)
-        return got[-1] if got else None
-
-    def wait(self, node: str, pred: Callable[[dict[str, str]], bool], timeout: float,
-             alive: Callable[[], None] = lambda: None, since: int = 0) -> dict[str, str]:
-        """The first status of ``node`` (among messages ``since`` onwards) that satisfies ``pred``."""
-        found: list[dict[str, str]] = []
-
-        def check() -> bool:
-            for m in list(self.col.messages[since:]):
-                v = diag_values(m, node)
-                if v is not None and pred(v):
-                    found.append(v)
-                    return True
-            return False
-
-        try:
-            wait_until(check, timeout, f"{node} /diagnostics", alive)
-        except TimeoutError:
-            raise TimeoutError(f"no {node} /diagnostics as expected within {timeout} s; last: {self.last(node)}") from None
-        return found[0]
-
-    def mark(self) -> int:
-        return len(self.col.messages)
 
 
 class WalkRig:
@@ -219,7 +143,7 @@ class WalkRig:
         self.duration = float(pl["start_time"]) + n_steps * float(pl["step_time"]) + float(pl["end_time"])  # [s] plan
         self.procs: dict[str, NodeProcess] = {}
         self.clock = probe.collect(C.TOPIC_CLOCK, Clock)
-        self.diag = Diag(probe)
+        self.diag = Diag(probe, qos=DEEP)
         self.commands = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState, DEEP)
         self.plans = probe.collect(C.TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory)
 
@@ -307,7 +231,8 @@ class WalkRig:
                    UP_TIMEOUT, "the controller answering the new episode", self.assert_alive)
 
     def wait_state(self, state: str, timeout: float = WALK_TIMEOUT, since: int = 0) -> dict[str, str]:
-        return self.diag.wait(C.NODE_CONTROLLER, lambda v: v["state"] in (state, "FALLEN"), timeout, self.assert_alive, since)
+        return self.diag.wait(lambda v: v["state"] in (state, "FALLEN"), timeout, node=C.NODE_CONTROLLER, alive=self.assert_alive,
+                              since=since)
 
     def wait_commands_until(self, t: float, timeout: float = WALK_TIMEOUT) -> None:
         """Until the probe has this episode's /joint_commands answering tick ``t`` [s] or later."""
@@ -437,94 +362,16 @@ def test_planner_killed_mid_walk_changes_nothing_and_comes_back_with_the_same_pl
     assert end2["plan_pending"] == "True", (
         f"the restarted planner's plan reached the controller only after the walk (the restart took longer "
         f"than the walk: {plans_at_done} plan(s) seen by the probe at DONE): {end2}")
-    v = rig.diag.wait(C.NODE_CONTROLLER, lambda v: v["plan_pending"] == "False" and v["plans_taken"] != taken_before,
-                      UP_TIMEOUT, rig.assert_alive, m2)
+    v = rig.diag.wait(lambda v: v["plan_pending"] == "False" and v["plans_taken"] != taken_before,
+                      UP_TIMEOUT, node=C.NODE_CONTROLLER, alive=rig.assert_alive, since=m2)
     assert v["state"] == "IDLE", v  # taken after the walk (DONE -> IDLE with a new plan)
 
 
 # ---- b. a stalled sensor stream (the controller alone; the test plays the sim) --------------------
-SENSOR_KEYS = ("odom", "imu", "wl", "wr", "js")  # the sim's publication order: /joint_states last
-SENSOR_SPECS = {
-    "odom": (C.TOPIC_ODOM, Odometry), "imu": (C.TOPIC_IMU, Imu), "wl": (C.TOPIC_L_ANKLE_FT, WrenchStamped),
-    "wr": (C.TOPIC_R_ANKLE_FT, WrenchStamped), "js": (C.TOPIC_JOINT_STATES, JointState),
-}
-PLAN_SPECS = {"traj": (C.TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory), "zmp": (C.TOPIC_PLAN_ZMP, PathMsg),
-              "com": (C.TOPIC_PLAN_COM, PathMsg)}
-FZ_STAND = 0.5 * 80.0 * 9.81  # [N] per foot
+PLAN_SPECS = plan_specs()
+SENSOR_SPECS = sensor_specs()
 CTRL_DT = 0.005  # [s] config/controller.yaml rate_hz 200
 STALL_S = 0.100  # [s] sim time without sensor data (config/controller.yaml sensor_timeout 0.05 s)
-
-
-class FakeSim:
-    """The test as the sim: /clock, then odom, imu, the two wrenches and /joint_states stamped t_k.
-
-    The robot stands still in the plan's first pose whatever is commanded, so that the
-    controller's commands are a function of its plan time only."""
-
-    def __init__(self, probe: Any, q: np.ndarray, plan_topics: dict[str, str]) -> None:
-        self.probe = probe
-        self.q = q
-        self.k = 0
-        self.clock = probe.publisher(C.TOPIC_CLOCK, Clock)
-        self.pub = {key: probe.publisher(spec, typ) for key, (spec, typ) in SENSOR_SPECS.items()}
-        self.plan_pub = {key: probe.publisher(plan_topics[key], typ, spec.qos) for key, (spec, typ) in PLAN_SPECS.items()}
-        for pub in (self.clock, *self.pub.values(), *self.plan_pub.values()):
-            wait_until(lambda pub=pub: pub.get_subscription_count() >= 1, UP_TIMEOUT, f"a reader of {pub.topic_name}")
-        self.commands = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState, DEEP)
-        self.zmp_ref = probe.collect(C.TOPIC_ZMP_REFERENCE, PointStamped, DEEP)
-        self.diag = Diag(probe)
-
-    def message(self, key: str, t: float) -> Any:
-        if key == "odom":
-            return arrays_to_odometry(t, [0.0, 0.0, 0.55], [0, 0, 0, 1], [0, 0, 0], [0, 0, 0])
-        if key == "imu":
-            return arrays_to_imu(t, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
-        if key in ("wl", "wr"):
-            return arrays_to_wrench(t, [0, 0, FZ_STAND], [0, 0, 0], "l_ankle" if key == "wl" else "r_ankle")
-        return arrays_to_joint_state(t, self.q, np.zeros(12), np.zeros(12))
-
-    def tick(self, skip: tuple[str, ...] = ()) -> int:
-        """Publish tick k (without the topics in ``skip``); its stamp [ns]."""
-        t = 10.0 + self.k * CTRL_DT
-        self.k += 1
-        stamp = sec_to_stamp(t)
-        msgs = [(self.clock, Clock(clock=stamp))]
-        msgs += [(self.pub[key], self.message(key, t)) for key in SENSOR_KEYS if key not in skip]
-        self.sent = (stamp_ns(stamp), msgs)
-        for pub, msg in msgs:
-            pub.publish(msg)
-        return stamp_ns(stamp)
-
-    def answer(self, ns: int, timeout: float = 5.0) -> JointState:
-        """The controller's answer to tick ``ns``; as the sim does (the lockstep protocol), the
-        tick's messages are published again every RESEND_INTERVAL until it comes."""
-        deadline = time.monotonic() + timeout
-        while True:
-            try:
-                left = deadline - time.monotonic()
-                return self.commands.wait_for(1, max(0.0, min(RESEND_INTERVAL, left)),
-                                              lambda m: stamp_ns(m.header.stamp) == ns)[-1]
-            except TimeoutError:
-                if time.monotonic() >= deadline:
-                    raise
-            if self.sent[0] == ns:
-                for pub, msg in self.sent[1]:
-                    pub.publish(msg)
-
-    def step(self) -> JointState:
-        """A complete tick and the controller's answer to it (lockstep)."""
-        return self.answer(self.tick())
-
-    def step_until(self, pred: Callable[[dict[str, str]], bool], timeout: float = UP_TIMEOUT) -> dict[str, str]:
-        deadline = time.monotonic() + timeout
-        while True:
-            mark = self.diag.mark()
-            self.step()
-            for v in self.diag.all(C.NODE_CONTROLLER, since=mark):
-                if pred(v):
-                    return v
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"no controller status as expected; last {self.diag.last(C.NODE_CONTROLLER)}")
 
 
 @dataclass
@@ -578,7 +425,7 @@ def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pyte
                        params_files=[NODES["controller"][2]], extra_args=remaps)
     probe.wait_for_node(C.NODE_CONTROLLER, timeout=UP_TIMEOUT)
     probe.wait_for_publishers(C.TOPIC_JOINT_COMMANDS.name, timeout=UP_TIMEOUT)
-    sim = FakeSim(probe, plan.q[0], plan_topics)
+    sim = FakeSim(probe, plan.q[0], plan_topics, t0=10.0, dt=CTRL_DT, qos=DEEP)
     wc = WalkingController(proc, sim, plan, (traj, zmp, com), JointState())
     wc.publish_plan()
     sim.step_until(lambda v: v["plans_taken"] == "1" and v["plan_pending"] == "False" and v["state"] == "IDLE")
@@ -608,7 +455,7 @@ def test_stalled_sensors_fault_hold_and_resume_where_they_paused(stalled: str, w
     for _ in range(int(round(STALL_S / CTRL_DT))):  # the stall, paced like a real-time sim
         sim.tick(skip)
         time.sleep(CTRL_DT)
-    fault = sim.diag.wait(C.NODE_CONTROLLER, lambda v: v["state"] != "WALKING", 10.0, since=mark)
+    fault = sim.diag.wait(lambda v: v["state"] != "WALKING", 10.0, since=mark)
     assert fault["state"] == "FAULT", fault
     stale_topic = SENSOR_SPECS["wl"][0].name if stalled == "wl" else C.TOPIC_JOINT_STATES.name
     assert "stale" in fault["reason"] and stale_topic in fault["reason"], fault["reason"]
@@ -645,7 +492,7 @@ def test_a_plan_arriving_during_a_fault_mid_walk_waits_for_the_end_of_the_walk(w
     for _ in range(int(round(STALL_S / CTRL_DT))):
         sim.tick(SENSOR_KEYS)
         time.sleep(CTRL_DT)
-    assert sim.diag.wait(C.NODE_CONTROLLER, lambda v: v["state"] != "WALKING", 10.0, since=mark)["state"] == "FAULT"
+    assert sim.diag.wait(lambda v: v["state"] != "WALKING", 10.0, since=mark)["state"] == "FAULT"
     wc.publish_plan()  # the same plan again: a new message, so a new reference
 
     def converted(v: dict[str, str]) -> bool:
@@ -710,7 +557,7 @@ def test_a_plan_arriving_while_fallen_does_not_change_the_held_command(walking_c
     wc.publish_plan()
     v = sim.step_until(lambda v: v["plan_pending"] == "True" or v["plans_taken"] != fallen["plans_taken"], timeout=10.0)
     after = [sim.step() for _ in range(5)]
-    assert sim.diag.wait(C.NODE_CONTROLLER, lambda v: True, 5.0, since=sim.diag.mark())["state"] == "FALLEN"
+    assert sim.diag.wait(lambda v: True, 5.0, since=sim.diag.mark())["state"] == "FALLEN"
     jump = max(float(np.max(np.abs(np.subtract(m.position, wc.last.position)))) for m in after)
     expect_or_known(jump == 0.0 and not any(np.any(m.velocity) for m in after), CTRL_PLAN_IN_FALLEN_ISSUE,
                     f"plans_taken {fallen['plans_taken']} -> {v['plans_taken']}, held command moved by {jump:.3f} rad")
@@ -737,9 +584,11 @@ def test_sim_holds_the_last_command_when_the_controller_is_killed(make_rig: Call
     rig.wait_sim_time(SETTLE_S + 0.2)
     mark = rig.diag.mark()
     assert rig.kill("controller") == -signal.SIGKILL
-    silent = rig.diag.wait(C.NODE_SIM, lambda v: v["_message"].startswith((SIM_SILENT, SIM_GONE)), 10.0, rig.assert_alive, mark)
+    silent = rig.diag.wait(lambda v: v[MESSAGE].startswith((SIM_SILENT, SIM_GONE)), 10.0, node=C.NODE_SIM,
+                           alive=rig.assert_alive, since=mark)
     assert silent["holding"] == "True", silent
-    gone = rig.diag.wait(C.NODE_SIM, lambda v: v["_message"].startswith(SIM_GONE), DDS_LEASE_TIMEOUT, rig.assert_alive, mark)
+    gone = rig.diag.wait(lambda v: v[MESSAGE].startswith(SIM_GONE), DDS_LEASE_TIMEOUT, node=C.NODE_SIM,
+                         alive=rig.assert_alive, since=mark)
     assert gone["holding"] == "True" and gone["controller"] == "gone", gone
     # the controller's last two commands (the probe may have missed the very last one the sim got)
     last = sorted(episode_commands(list(rig.commands.messages)), key=lambda m: stamp_ns(m.header.stamp))[-2:]
@@ -825,7 +674,7 @@ def test_walk_py_names_the_controller_when_it_is_killed(walk_proc: Callable[...,
                                                          domain_id: int, tmp_path: Path) -> None:
     """walk.py, its controller_node killed (SIGKILL) while WALKING: walk.py exits non-zero and its
     last line says that heeltoe_controller died."""
-    diag = Diag(probe)
+    diag = Diag(probe, qos=DEEP)
     walk = walk_proc("--steps", str(N_STEPS), "--no-compare", "--no-gif", "--quiet", "--no-record",
                      "--out", str(tmp_path / "runs"), domain_id=domain_id,
                      env=short_lease_env(tmp_path))  # its nodes (the controller is killed) leave the graph soon
@@ -833,7 +682,7 @@ def test_walk_py_names_the_controller_when_it_is_killed(walk_proc: Callable[...,
     def walk_alive() -> None:
         assert walk.poll() is None, f"walk.py ended before walking ({walk.returncode}): {walk.communicate()[0][-2000:]}"
 
-    diag.wait(C.NODE_CONTROLLER, lambda v: v["state"] == "WALKING", UP_TIMEOUT + WALK_TIMEOUT, walk_alive)
+    diag.wait(lambda v: v["state"] == "WALKING", UP_TIMEOUT + WALK_TIMEOUT, node=C.NODE_CONTROLLER, alive=walk_alive)
     ctrl = [pid for pid, cmd in children(walk.pid) if "controller_node" in cmd]
     assert len(ctrl) == 1, children(walk.pid)
     os.kill(ctrl[0], signal.SIGKILL)
@@ -875,7 +724,7 @@ def test_a_hard_push_is_a_detected_fall_and_walk_py_says_so(walk_proc: Callable[
     """walk.py --push SETTLE_S+0.3:600,0 (60 N s forward): the controller reports FALLEN with the reason,
     holds (every command after it is the same pose at rest), and walk.py exits non-zero with
     'fell at t = ...' after the push."""
-    diag = Diag(probe)
+    diag = Diag(probe, qos=DEEP)
     commands = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState, DEEP)
     walk = walk_proc("--push", f"{PUSH_T}:{PUSH_F:g},0", "--steps", str(N_STEPS), "--no-compare", "--no-gif",
                      "--quiet", "--no-record", "--out", str(tmp_path / "runs"), domain_id=domain_id)  # no bag, no report

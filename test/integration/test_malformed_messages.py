@@ -31,7 +31,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -40,14 +40,23 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
-from nav_msgs.msg import Odometry, Path  # noqa: E402
+from integration_support import (  # noqa: E402
+    FZ_STAND,
+    SENSOR_KEYS,
+    Diag,
+    FakeSim,
+    expect_or_known,
+    matched,
+    plan_specs,
+    sensor_specs,
+    wait_until,
+)
+from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
@@ -59,8 +68,9 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_wrench,
     sec_to_stamp,
 )
+from heeltoe_msgs_py.diagnostics import MESSAGE  # noqa: E402
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
-from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
+from heeltoe_msgs_py.lockstep import stamp_ns  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
@@ -123,64 +133,6 @@ CTRL_FUTURE_FLOOD_ISSUE = CTRL_IMU_QUAT_ISSUE = CTRL_ODOM_QUAT_ISSUE = None  # t
 SIM_STALE_ISSUE = CTRL_REFUSED_PLAN_COUNT_ISSUE = None  # type: ignore[assignment]
 
 # ---- helpers ---------------------------------------------------------------------------------
-def expect_or_known(ok: bool, issue: str | None, detail: str) -> None:
-    """Assert ``ok``; where a node is known to violate it (``issue``) xfail instead, and fail
-    once the property holds, so that the known-issue marker is removed."""
-    if issue is None:
-        assert ok, detail
-    elif ok:
-        pytest.fail(f"known issue fixed, remove its marker: {issue}")
-    else:
-        pytest.xfail(f"{issue} -- {detail}")
-
-
-def stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def diag_values(msg: DiagnosticArray, node: str) -> dict[str, str] | None:
-    for st_ in msg.status:
-        if st_.name.lstrip("/") == node:
-            return {kv.key: kv.value for kv in st_.values} | {"_message": st_.message}
-    return None
-
-
-def wait_until(fn: Callable[[], bool], timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not fn():
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.01)
-
-
-def matched(pub: Any, what: str) -> Any:
-    """``pub`` once its writer matched at least one reader (discovery, no fixed sleep)."""
-    wait_until(lambda: pub.get_subscription_count() >= 1, UP_TIMEOUT, f"a reader of {what}")
-    return pub
-
-
-class Diag:
-    """The ``/diagnostics`` statuses of one node (one persistent subscription)."""
-
-    def __init__(self, probe: Any, node: str) -> None:
-        self.node = node
-        self.col = probe.collect(C.TOPIC_DIAGNOSTICS, DiagnosticArray)
-
-    def wait(self, pred: Callable[[dict[str, str]], bool] = lambda v: True, timeout: float = DIAG_TIMEOUT,
-             fresh: bool = True) -> dict[str, str]:
-        """The first status (from now on if ``fresh``) that satisfies ``pred``."""
-        if fresh:
-            self.col.clear()
-        try:
-            msgs = self.col.wait_for(1, timeout, lambda m: (v := diag_values(m, self.node)) is not None and pred(v))
-        except TimeoutError:
-            last = next((v for m in reversed(self.col.messages) if (v := diag_values(m, self.node))), None)
-            raise TimeoutError(f"no {self.node} /diagnostics as expected within {timeout} s; last: {last}") from None
-        v = diag_values(msgs[0], self.node)
-        assert v is not None
-        return v
-
-
 # ---- malformed JointState (sim commands and controller /joint_states) --------------------------
 JS_DEFECTS = (
     "positions_short", "positions_long", "velocities_length", "efforts_length", "nonfinite",
@@ -324,7 +276,7 @@ class TestSimJointCommands:
     def test_malformed_joint_commands_are_refused_counted_and_never_applied(self, sim: SimRig, probe: Any) -> None:
         """Every malformed /joint_commands is counted once in refused_commands and never moves a
         joint: /joint_states stays at the stand pose; the sim stays alive and answering."""
-        base = int(sim.diag.wait(lambda v: "refused_commands" in v)["refused_commands"])
+        base = int(sim.diag.wait(lambda v: "refused_commands" in v, fresh=True)["refused_commands"])
         sent = [0]
         offset_pose = sim.stand + OFFSET
         sim.joint_states.clear()
@@ -360,7 +312,7 @@ class TestSimJointCommands:
         """Pushes with NaN/inf components or a frame other than odom/base_link/empty are not
         applied (the pushes counter and the trunk position stay), the sim stays alive; and
         every refused push is counted in /diagnostics."""
-        before = sim.diag.wait(lambda v: "pushes" in v)
+        before = sim.diag.wait(lambda v: "pushes" in v, fresh=True)
         sim.odom.clear()
         sent = [0]
 
@@ -381,7 +333,7 @@ class TestSimJointCommands:
             sim.clock.wait_for(len(sim.clock.messages) + 2, UP_TIMEOUT)  # two ticks: the push was handled
 
         run()
-        after = sim.diag.wait(lambda v: "pushes" in v)  # the next 1 Hz status: every push handled
+        after = sim.diag.wait(lambda v: "pushes" in v, fresh=True)  # the next 1 Hz status: every push handled
         sim.odom.wait_for(len(sim.odom.messages) + 20, UP_TIMEOUT)
         p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
                       for m in list(sim.odom.messages)])
@@ -422,18 +374,10 @@ class TestSimJointCommands:
 # =============================================================================================
 # controller: sensor and plan inputs (the test plays the sim and publishes /clock)
 # =============================================================================================
-SENSOR_KEYS = ("odom", "imu", "wl", "wr", "js")  # publication order of a tick: /joint_states last
-SENSOR_SPECS = {
-    "odom": (C.TOPIC_ODOM, Odometry), "imu": (C.TOPIC_IMU, Imu), "wl": (C.TOPIC_L_ANKLE_FT, WrenchStamped),
-    "wr": (C.TOPIC_R_ANKLE_FT, WrenchStamped), "js": (C.TOPIC_JOINT_STATES, JointState),
-}
-PLAN_SPECS = {
-    "traj": (C.TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory), "zmp": (C.TOPIC_PLAN_ZMP, Path),
-    "com": (C.TOPIC_PLAN_COM, Path),
-}
+SENSOR_SPECS = sensor_specs()
+PLAN_SPECS = plan_specs()
 DROP_KEYS = tuple(f"dropped {spec.name}" for spec, _ in (*SENSOR_SPECS.values(), *PLAN_SPECS.values()))
 PLAN_N = 151  # samples of the standing plan (3 s at 20 ms)
-FZ_STAND = 0.5 * 80.0 * 9.81  # [N] per foot
 
 
 def standing_plan(q: np.ndarray, n: int = PLAN_N) -> dict[str, Any]:
@@ -447,81 +391,26 @@ def standing_plan(q: np.ndarray, n: int = PLAN_N) -> dict[str, Any]:
     }
 
 
-class ControllerRig:
-    """One controller_node process and the test's sim stand-in (clock + the five observations)."""
+class ControllerRig(FakeSim):
+    """One controller_node process and the test as its sim (:class:`integration_support.FakeSim`:
+    the clock and the five observations of a robot standing in the stand pose, ticks DT apart
+    from t = 100 s; the plan on this class' private topics)."""
 
     def __init__(self, proc: NodeProcess, probe: Any, robot: Any, plan_topics: dict[str, str]) -> None:
+        super().__init__(probe, stand_pose(robot, STAND_H), plan_topics, t0=100.0, dt=DT, height=STAND_H)
         self.proc = proc
-        self.probe = probe
-        self.q = stand_pose(robot, STAND_H)
-        self.k = 0
-        self.t0 = 100.0  # [s] sim time of tick 0
-        self.clock = matched(probe.publisher(C.TOPIC_CLOCK, Clock), C.TOPIC_CLOCK.name)
-        self.pub = {key: matched(probe.publisher(spec, typ), spec.name) for key, (spec, typ) in SENSOR_SPECS.items()}
-        self.plan_pub = {
-            key: matched(probe.publisher(plan_topics[key], typ, spec.qos), plan_topics[key])
-            for key, (spec, typ) in PLAN_SPECS.items()
-        }
-        self.commands = probe.collect(C.TOPIC_JOINT_COMMANDS, JointState)
-        self.diag = Diag(probe, C.NODE_CONTROLLER)
         self.hold: np.ndarray | None = None
 
-    def close(self) -> None:
-        """Destroy the test's publishers (the latched plan ones above all) and subscriptions."""
-        for pub in (self.clock, *self.pub.values(), *self.plan_pub.values()):
-            self.probe.node.destroy_publisher(pub)
-        for col in (self.commands, self.diag.col):
-            self.probe.node.destroy_subscription(col.subscription)
-
-    # ---- the sim stand-in ----------------------------------------------------------------------
     def valid(self, key: str, t: float) -> Any:
-        if key == "odom":
-            return arrays_to_odometry(t, [0.0, 0.0, STAND_H], [0, 0, 0, 1], [0, 0, 0], [0, 0, 0])
-        if key == "imu":
-            return arrays_to_imu(t, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
-        if key in ("wl", "wr"):
-            return arrays_to_wrench(t, [0, 0, FZ_STAND], [0, 0, 0], "l_ankle" if key == "wl" else "r_ankle")
-        return arrays_to_joint_state(t, self.q, np.zeros(12), np.zeros(12))
-
-    def tick(self, replace: dict[str, Callable[[float], Any]] | None = None,
-             before: Sequence[tuple[str, Any]] = ()) -> tuple[float, int]:
-        """Publish tick k: /clock, then the five messages (``replace[key](t)`` instead of the
-        valid one), ``before`` ahead of them; returns (t, stamp ns)."""
-        t = self.t0 + self.k * DT
-        self.k += 1
-        stamp = sec_to_stamp(t)
-        self.clock.publish(Clock(clock=stamp))
-        for key, msg in before:
-            self.pub[key].publish(msg)
-        for key in SENSOR_KEYS:
-            msg = (replace or {}).get(key, lambda t, key=key: self.valid(key, t))(t)
-            self.pub[key].publish(msg)
-        return t, stamp_ns(stamp)
-
-    def answer(self, ns: int, timeout: float = 5.0) -> JointState:
-        return self.commands.wait_for(1, timeout, lambda m: stamp_ns(m.header.stamp) == ns)[-1]
-
-    def step(self, timeout: float = 5.0) -> JointState:
-        """A valid tick, and its answer; as the sim does (the lockstep protocol), the tick's
-        messages are published again every RESEND_INTERVAL until the answer comes."""
-        t, ns = self.tick()
-        deadline = time.monotonic() + timeout
-        while True:
-            try:
-                return self.answer(ns, max(0.0, min(RESEND_INTERVAL, deadline - time.monotonic())))
-            except TimeoutError:
-                if time.monotonic() >= deadline:
-                    raise
-            self.clock.publish(Clock(clock=sec_to_stamp(t)))
-            for key in SENSOR_KEYS:
-                self.pub[key].publish(self.valid(key, t))
+        """The valid observation ``key`` at ``t``."""
+        return self.message(key, t)
 
     def answered(self, ns: int, timeout: float) -> bool:
         """Whether tick ``ns`` is answered within ``timeout`` (False at once if the process died)."""
         deadline = time.monotonic() + timeout
         while True:
             try:
-                self.answer(ns, min(0.05, max(0.0, deadline - time.monotonic())))
+                self.answer(ns, min(0.05, max(0.0, deadline - time.monotonic())), resend=False)
                 return True
             except TimeoutError:
                 if not self.proc.alive() or time.monotonic() >= deadline:
@@ -530,23 +419,6 @@ class ControllerRig:
     def jump(self, seconds: float) -> None:
         """Move the stand-in's clock forward."""
         self.k += int(round(seconds / DT))
-
-    # ---- plan and diagnostics ----------------------------------------------------------------------
-    def publish_plan(self, msgs: dict[str, Any]) -> None:
-        for key in ("zmp", "com", "traj"):
-            self.plan_pub[key].publish(msgs[key])
-
-    def step_until(self, pred: Callable[[dict[str, str]], bool], timeout: float = UP_TIMEOUT) -> dict[str, str]:
-        """Keep ticking (answered ticks, a 50 ms wait on /diagnostics between) until a status satisfies ``pred``."""
-        deadline = time.monotonic() + timeout
-        self.diag.col.clear()
-        while True:
-            self.step()
-            try:
-                return self.diag.wait(pred, timeout=0.05, fresh=False)
-            except TimeoutError:
-                if time.monotonic() > deadline:
-                    raise
 
     def dropped(self, v: dict[str, str]) -> Counter[str]:
         return Counter({k: int(v.get(k, "0")) for k in DROP_KEYS})
@@ -738,7 +610,7 @@ class TestControllerInputs:
         unloaded wrench (F_z <= 0) is used and its tick answered; every /joint_commands is
         finite and the hold pose; the process stays alive and answering."""
         rig = controller
-        before = rig.dropped(rig.diag.wait(lambda v: DROP_KEYS[0] in v))
+        before = rig.dropped(rig.diag.wait(lambda v: DROP_KEYS[0] in v, fresh=True))
         expected: Counter[str] = Counter()
         rig.commands.clear()
 
@@ -752,7 +624,7 @@ class TestControllerInputs:
         @example(d={"key": "imu", "part": "orientation", "index": 3, "value": math.nan})
         @example(d={"key": "odom", "part": "position", "index": 2, "value": math.inf})
         def run(d: dict[str, Any]) -> None:
-            _, ns = rig.tick(replace={d["key"]: lambda t: malformed_sensor(d, t, rig)})
+            ns = rig.tick(replace={d["key"]: lambda t: malformed_sensor(d, t, rig)})
             if counted(d):
                 expected[f"dropped {SENSOR_SPECS[d['key']][0].name}"] += 1
             else:
@@ -761,7 +633,7 @@ class TestControllerInputs:
 
         run()
         want = before + expected
-        v = rig.diag.wait(lambda v: rig.dropped(v) == want, timeout=DIAG_TIMEOUT)
+        v = rig.diag.wait(lambda v: rig.dropped(v) == want, timeout=DIAG_TIMEOUT, fresh=True)
         assert rig.dropped(v) == want
         rig.assert_commands_hold(list(rig.commands.messages))
         rig.assert_alive()
@@ -772,7 +644,7 @@ class TestControllerInputs:
         'dropped <its topic>'; the plan taken before stays (plans_taken, plan_samples) and
         every /joint_commands is still the hold pose."""
         rig = controller
-        v0 = rig.diag.wait(lambda v: DROP_KEYS[0] in v)
+        v0 = rig.diag.wait(lambda v: DROP_KEYS[0] in v, fresh=True)
         before = rig.dropped(v0)
         expected: Counter[str] = Counter()
         rig.commands.clear()
@@ -806,7 +678,7 @@ class TestControllerGaps:
         """A plan whose zmp_reference covers 1 s of the 3 s trajectory is refused (the plan taken
         before stays, commands hold) and counted in /diagnostics."""
         rig = controller
-        v0 = rig.diag.wait(lambda v: "plans_taken" in v)
+        v0 = rig.diag.wait(lambda v: "plans_taken" in v, fresh=True)
         msgs = standing_plan(rig.q)
         msgs["zmp"].poses = msgs["zmp"].poses[:51]
         rig.commands.clear()
@@ -823,7 +695,7 @@ class TestControllerGaps:
         """A JointTrajectory with one point whose velocities have 5 entries for 12 joints is a
         malformed message: dropped and counted, the plan before stays."""
         rig = controller
-        v0 = rig.diag.wait(lambda v: "plans_taken" in v)
+        v0 = rig.diag.wait(lambda v: "plans_taken" in v, fresh=True)
         msgs = standing_plan(rig.q)
         msgs["traj"].points[3].velocities = [0.0] * 5
         rig.publish_plan(msgs)
@@ -831,7 +703,7 @@ class TestControllerGaps:
         try:
             v = rig.step_until(lambda v: v["plans_taken"] != v0["plans_taken"] or v[key] != v0[key], timeout=DIAG_TIMEOUT)
         except TimeoutError:
-            v = rig.diag.wait()
+            v = rig.diag.wait(fresh=True)
         rig.assert_alive()
         ok = int(v[key]) == int(v0[key]) + 1 and v["plans_taken"] == v0["plans_taken"]
         expect_or_known(ok, CTRL_VELOCITY_LENGTH_ISSUE,
@@ -844,7 +716,7 @@ class TestControllerGaps:
         lower, upper = robot.joint_position_bounds()
         q_bad = np.full(12, 10.0)
         assert np.all(q_bad > upper)
-        v0 = rig.diag.wait(lambda v: "plans_taken" in v)
+        v0 = rig.diag.wait(lambda v: "plans_taken" in v, fresh=True)
         try:
             rig.commands.clear()
             rig.publish_plan(standing_plan(q_bad))
@@ -852,7 +724,7 @@ class TestControllerGaps:
                 v = rig.step_until(lambda v: v["plans_taken"] != v0["plans_taken"] or v["plan_status"] != v0["plan_status"],
                                    timeout=DIAG_TIMEOUT)
             except TimeoutError:
-                v = rig.diag.wait()
+                v = rig.diag.wait(fresh=True)
             for _ in range(3):
                 rig.step()
             rig.assert_alive()
@@ -863,7 +735,7 @@ class TestControllerGaps:
                             f"plans_taken {v0['plans_taken']} -> {v['plans_taken']}, commands up to {worst:.2f} rad "
                             f"from the hold pose (limits {lower.min():.2f}..{upper.max():.2f} rad)")
         finally:  # the standing plan back (taken again either way: a new plan object)
-            n = int(rig.diag.wait(lambda v: "plans_taken" in v)["plans_taken"])
+            n = int(rig.diag.wait(lambda v: "plans_taken" in v, fresh=True)["plans_taken"])
             rig.publish_plan(standing_plan(rig.q))
             rig.step_until(lambda v: int(v["plans_taken"]) > n)
             assert np.allclose(rig.step().position, rig.hold, atol=1e-9)
@@ -879,11 +751,11 @@ class TestControllerGaps:
         v0 = rig.step_until(lambda v: v["state"] == "WALKING")
         for _ in range(10):
             rig.step()
-        _, ns = rig.tick(before=[("imu", rig.valid("imu", 0.0))])
+        ns = rig.tick(before=[("imu", rig.valid("imu", 0.0))])
         rig.answered(ns, 2.0)
         for _ in range(5):
             rig.step()
-        v = rig.diag.wait()
+        v = rig.diag.wait(fresh=True)
         rig.assert_alive()
         ok = v["state"] == "WALKING" and v.get("time_resets", "0") == v0.get("time_resets", "0")
         expect_or_known(ok, CTRL_STALE_STAMP_ISSUE,
@@ -897,16 +769,16 @@ class TestControllerGaps:
             t_future = rig.t0 + (rig.k + 1000) * DT
             for g in range(12):
                 ahead = [("imu", rig.valid("imu", t_future + (5 * g + i) * DT)) for i in range(5)]
-                _, ns = rig.tick(before=ahead)
+                ns = rig.tick(before=ahead)
                 rig.answered(ns, 0.5)
             for _ in range(2):
                 rig.tick()
-            _, ns = rig.tick()
+            ns = rig.tick()
             ok = rig.answered(ns, 2.0)
             rig.assert_alive()
-            v = rig.diag.wait()
+            v = rig.diag.wait(fresh=True)
             expect_or_known(ok, CTRL_FUTURE_FLOOD_ISSUE, f"the tick after the flood was not answered; state {v['state']} "
-                            f"(level message '{v['_message']}'), missed_ticks {v['missed_ticks']}")
+                            f"(level message '{v[MESSAGE]}'), missed_ticks {v['missed_ticks']}")
         finally:  # past the future stamps: the table holds older stamps again
             rig.jump(11.0)
             rig.step()
@@ -918,7 +790,7 @@ class TestControllerGaps:
         the next valid tick is answered with the hold pose."""
         rig = controller
         name = f"dropped {SENSOR_SPECS[key][0].name}"
-        n0 = int(rig.diag.wait(lambda v: name in v)[name])
+        n0 = int(rig.diag.wait(lambda v: name in v, fresh=True)[name])
 
         def zero(t: float) -> Any:
             if key == "imu":
@@ -926,7 +798,7 @@ class TestControllerGaps:
             return arrays_to_odometry(t, [0.0, 0.0, STAND_H], [0, 0, 0, 0], [0, 0, 0], [0, 0, 0])
 
         rig.tick(replace={key: zero})
-        _, ns = rig.tick()
+        ns = rig.tick()
         answered = rig.answered(ns, 3.0)
         if not rig.proc.alive():
             expect_or_known(False, issue, f"the process died (exit {rig.proc.returncode()}): "
@@ -934,5 +806,5 @@ class TestControllerGaps:
         assert answered, "the valid tick after it was not answered"
         last = rig.commands.last  # (the walk of the test before may be running: no hold-pose check)
         assert np.all(np.isfinite(last.position)) and np.all(np.isfinite(last.velocity)), last
-        v = rig.diag.wait(lambda v: name in v)
+        v = rig.diag.wait(lambda v: name in v, fresh=True)
         expect_or_known(int(v[name]) == n0 + 1, issue, f"{name} {n0} -> {v[name]}")

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import signal
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from integration_support import wait_until  # noqa: E402
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -39,6 +39,7 @@ from heeltoe_msgs_py.contract import (
     TopicSpec,
 )
 from heeltoe_msgs_py.conversions import arrays_to_joint_state, sec_to_stamp, stamp_to_sec
+from heeltoe_msgs_py.diagnostics import MESSAGE, diag_values  # noqa: E402
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup, find_executable, ros_args
 from heeltoe_msgs_py.robot import load_robot, stand_pose
 
@@ -67,22 +68,6 @@ def start_sim(group: ProcessGroup, name: str, params: dict[str, Any] | None = No
     proc = NodeProcess(name, [sim_executable(), *ros_args(params or {})], dict(group.env), group.log_dir).start()
     group.procs.append(proc)
     return proc
-
-
-def wait_until(fn: Any, timeout: float, what: str) -> None:
-    """Poll ``fn`` until true (10 ms period) or raise TimeoutError naming ``what``."""
-    deadline = time.monotonic() + timeout
-    while not fn():
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.01)
-
-
-def diag_values(msg: DiagnosticArray) -> dict[str, str] | None:
-    for st in msg.status:
-        if st.name.lstrip("/") == NODE_SIM:
-            return {kv.key: kv.value for kv in st.values} | {"_message": st.message}
-    return None
 
 
 def wait_sim_up(probe: Any) -> None:
@@ -192,8 +177,8 @@ def test_push_stamped_ahead_starts_exactly_at_its_tick(sim: NodeProcess, probe: 
         wait_until(lambda: pub.get_subscription_count() >= 1, 10.0, "sim subscribed to the push topic")
         assert probe.call_trigger(SERVICE_RESET).success  # at rest again after the earlier pushes
         odom.clear()
-        before = diag.wait_for(1, timeout=10.0, predicate=lambda m: diag_values(m) is not None)[-1]
-        late0 = int(diag_values(before)["late_pushes"])
+        before = diag.wait_for(1, timeout=10.0, predicate=lambda m: diag_values(m, NODE_SIM) is not None)[-1]
+        late0 = int(diag_values(before, NODE_SIM)["late_pushes"])
         now = stamp_to_sec(odom.wait_for(1, timeout=10.0)[-1].header.stamp)
         t_push = round(now + 2.0, 3)  # on the 5 ms tick grid; 2 s: the 1 Hz diagnostics see it pending
         push = WrenchStamped()
@@ -202,7 +187,8 @@ def test_push_stamped_ahead_starts_exactly_at_its_tick(sim: NodeProcess, probe: 
         push.wrench.force.x = 300.0
         pub.publish(push)
         ns_push = push.header.stamp.sec * 1_000_000_000 + push.header.stamp.nanosec
-        diag.wait_for(1, timeout=10.0, predicate=lambda m: (v := diag_values(m)) is not None and v["pushes_pending"] == "1")
+        diag.wait_for(1, timeout=10.0,
+                      predicate=lambda m: (v := diag_values(m, NODE_SIM)) is not None and v["pushes_pending"] == "1")
 
         def stamp(m: Odometry) -> int:
             return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
@@ -218,7 +204,7 @@ def test_push_stamped_ahead_starts_exactly_at_its_tick(sim: NodeProcess, probe: 
         push.wrench.force.x = 1.0
         pub.publish(push)
         diag.wait_for(1, timeout=10.0,
-                      predicate=lambda m: (v := diag_values(m)) is not None and int(v["late_pushes"]) == late0 + 1)
+                      predicate=lambda m: (v := diag_values(m, NODE_SIM)) is not None and int(v["late_pushes"]) == late0 + 1)
         assert probe.call_trigger(SERVICE_RESET).success  # standing for the tests after this one
     finally:
         probe.node.destroy_publisher(pub)
@@ -251,9 +237,9 @@ def test_malformed_commands_are_refused_and_counted(sim: NodeProcess, probe: Any
             pub.publish(msg)
         msgs = diag.wait_for(
             1, timeout=10.0,
-            predicate=lambda m: (v := diag_values(m)) is not None and v["refused_commands"] == "3",
+            predicate=lambda m: (v := diag_values(m, NODE_SIM)) is not None and v["refused_commands"] == "3",
         )
-        print("last refusal:", diag_values(msgs[0])["last_refusal"])
+        print("last refusal:", diag_values(msgs[0], NODE_SIM)["last_refusal"])
     finally:
         probe.node.destroy_publisher(pub)
         probe.node.destroy_subscription(diag.subscription)
@@ -270,15 +256,15 @@ def test_silent_then_gone_controller_is_held_and_reported(sim: NodeProcess, prob
         wait_until(lambda: pub.get_subscription_count() >= 1, 10.0, "sim subscribed to /joint_commands")
         silent = diag.wait_for(
             1, timeout=10.0,
-            predicate=lambda m: (v := diag_values(m)) is not None
-            and v["_message"].startswith("controller silent") and int(v["lockstep_timeouts"]) >= 1,
+            predicate=lambda m: (v := diag_values(m, NODE_SIM)) is not None
+            and v[MESSAGE].startswith("controller silent") and int(v["lockstep_timeouts"]) >= 1,
         )
-        assert diag_values(silent[0])["holding"] == "True"
+        assert diag_values(silent[0], NODE_SIM)["holding"] == "True"
         probe.node.destroy_publisher(pub)
         pub = None
         diag.wait_for(
             1, timeout=10.0,
-            predicate=lambda m: (v := diag_values(m)) is not None and v["_message"].startswith("controller gone"),
+            predicate=lambda m: (v := diag_values(m, NODE_SIM)) is not None and v[MESSAGE].startswith("controller gone"),
         )
     finally:
         if pub is not None:
@@ -350,13 +336,13 @@ def _lockstep_run(probe: Any, domain_id: int, log_dir: Path, name: str) -> list[
         wait_until(lambda: ctrl.pub.get_subscription_count() >= 1, 10.0, "sim subscribed to /joint_commands")
         diag.wait_for(
             1, timeout=10.0,
-            predicate=lambda m: (v := diag_values(m)) is not None and v["controller"] == "present",
+            predicate=lambda m: (v := diag_values(m, NODE_SIM)) is not None and v["controller"] == "present",
         )
         ctrl.armed = True
         res = probe.call_trigger(SERVICE_RESET)
         assert res.success, res.message
         wait_until(lambda: len(ctrl.stream) >= N_RECORD, 30.0, f"{N_RECORD} lockstep ticks")
-        last = [diag_values(m) for m in diag.messages if diag_values(m) is not None][-1]
+        last = [diag_values(m, NODE_SIM) for m in diag.messages if diag_values(m, NODE_SIM) is not None][-1]
         assert last["lockstep_timeouts"] == "0", last
         return list(ctrl.stream)
     finally:

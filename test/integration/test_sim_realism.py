@@ -18,7 +18,9 @@ from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup
 
 pytest.importorskip("mujoco")
 
-from test_sim_node import diag_values, start_sim, wait_sim_up  # noqa: E402
+from test_sim_node import start_sim, wait_sim_up  # noqa: E402
+
+from heeltoe_msgs_py.diagnostics import diag_values  # noqa: E402
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -37,7 +39,7 @@ def sim(probe: Any, domain_id: int, tmp_path_factory: pytest.TempPathFactory) ->
 def _diag(probe: Any, pred: Any = lambda v: True) -> dict[str, str]:
     col = probe.collect(TOPIC_DIAGNOSTICS, DiagnosticArray)
     try:
-        msgs = col.wait_for(1, 10.0, lambda m: (v := diag_values(m)) is not None and "physics_engine" in v and pred(v))
+        msgs = col.wait_for(1, 10.0, lambda m: (v := diag_values(m, NODE_SIM)) is not None and "physics_engine" in v and pred(v))
         v = diag_values(msgs[0])
         assert v is not None
         return v

@@ -59,7 +59,7 @@ from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.lockstep import parse_episode
-from heeltoe_msgs_py.parameter_names import declared_names
+from heeltoe_msgs_py.parameter_names import declared_defaults, declared_names
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand
 
@@ -341,6 +341,11 @@ class ControllerNode(Node):
 def parameter_names() -> tuple[str, ...]:
     """Every parameter name the controller node has (its declarations, rclpy's and heeltoe's)."""
     return declared_names(ControllerNode._declare_parameters)
+
+
+def parameter_defaults() -> dict[str, Any]:
+    """Each parameter the controller node declares, with its declared default (the README's table lists them)."""
+    return declared_defaults(ControllerNode._declare_parameters)
 
 
 def main() -> None:

@@ -32,7 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import apply_localhost_env
-from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, unknown_parameter_reason
+from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, STRICT_PARAMETERS_DEFAULT, unknown_parameter_reason
 
 # Local history kept for the reliable, volatile ("state") topics, by writers and readers.  The
 # contract's depth 10 is what a peer may assume; the depth is not a requested/offered policy, so a
@@ -173,7 +173,7 @@ def check_parameter_overrides(node: Node) -> None:
             node.get_logger().error(text)
             raise ParameterOverrideError(text)
         node.declare_parameter(
-            STRICT_PARAMETERS, True, bool_descriptor(
+            STRICT_PARAMETERS, STRICT_PARAMETERS_DEFAULT, bool_descriptor(
                 "true: a parameter override (-p, --params-file) of a name this node does not declare is an "
                 "error at start-up (the node exits 2); false: a warning", read_only=True))
     overrides = node._parameter_overrides  # noqa: SLF001 - the node's overrides: command line and files

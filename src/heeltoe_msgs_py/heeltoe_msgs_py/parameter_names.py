@@ -21,6 +21,7 @@ from typing import Any
 # rclpy declares these in every node (rclpy.time_source, rclpy.type_description_service)
 ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
 STRICT_PARAMETERS = "strict_parameters"  # heeltoe_msgs_py.base_node declares it in every heeltoe node
+STRICT_PARAMETERS_DEFAULT = True
 COMMON_PARAMETERS = (*ROS_PARAMETERS, STRICT_PARAMETERS)
 
 
@@ -96,3 +97,13 @@ def declared_names(declare: Callable[[Any], None]) -> tuple[str, ...]:
     rec = DeclarationRecorder()
     declare(rec)
     return rec.names + tuple(n for n in COMMON_PARAMETERS if n not in rec.defaults)
+
+
+def declared_defaults(declare: Callable[[Any], None]) -> dict[str, Any]:
+    """Each parameter ``declare(node)`` declares (run against a :class:`DeclarationRecorder`) with
+    the default the node declares it with (before any override or parameter file), and heeltoe's
+    own :data:`STRICT_PARAMETERS` (rclpy's are not included)."""
+    rec = DeclarationRecorder()
+    declare(rec)
+    return {**rec.defaults, STRICT_PARAMETERS: STRICT_PARAMETERS_DEFAULT}
+

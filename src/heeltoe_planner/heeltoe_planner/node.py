@@ -35,7 +35,7 @@ from visualization_msgs.msg import MarkerArray
 
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as ct
-from heeltoe_msgs_py.parameter_names import declared_names
+from heeltoe_msgs_py.parameter_names import declared_defaults, declared_names
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
 from heeltoe_planner.online import Intent, RecedingHorizon
 from heeltoe_planner.online_session import OnlineSession
@@ -290,6 +290,11 @@ class PlannerNode(Node):
 def parameter_names() -> tuple[str, ...]:
     """Every parameter name the planner node has (its declarations, rclpy's and heeltoe's)."""
     return declared_names(PlannerNode._declare_parameters)
+
+
+def parameter_defaults() -> dict[str, Any]:
+    """Each parameter the planner node declares, with its declared default (the README's table lists them)."""
+    return declared_defaults(PlannerNode._declare_parameters)
 
 
 def main() -> None:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -44,7 +44,7 @@ from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.lockstep import SimLockstep, parse_episode, stamp_ns
-from heeltoe_msgs_py.parameter_names import declared_names
+from heeltoe_msgs_py.parameter_names import declared_defaults, declared_names
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim import realism_params
@@ -340,6 +340,11 @@ class SimNode(Node):
 def parameter_names() -> tuple[str, ...]:
     """Every parameter name the sim node has (its declarations, rclpy's and heeltoe's)."""
     return declared_names(SimNode._declare_parameters)
+
+
+def parameter_defaults() -> dict[str, Any]:
+    """Each parameter the sim node declares, with its declared default (the README's table lists them)."""
+    return declared_defaults(SimNode._declare_parameters)
 
 
 def main() -> None:
