@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="publish this goal pose on /goal_pose at sim time T [s] of the episode, while the robot walks "
                          "(it replaces the walk from the next planned step; repeatable; no comparison walks)")
     ap.add_argument("--garbage-at", action="append", type=parse_garbage_at, metavar="T",
-                    help="publish a set of malformed /cmd_vel and /goal_pose messages (heeltoe_sim.bad_commands) at "
+                    help="publish a set of malformed /cmd_vel and /goal_pose messages (heeltoe_walk.bad_commands) at "
                          "sim time T [s] of the episode: the planner must drop and count every one (repeatable)")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall-clock limit of one walk [s]")
     ap.add_argument("--ready-timeout", type=float, default=60.0, help="wall-clock limit for the nodes to get ready [s]")

@@ -14,7 +14,7 @@
 
 **Through the nodes** (:func:`node_walks`): the issue's long walks, each one ``walk.py``
 subprocess (the three node processes, lockstep, headless, recorded; each its own ROS domain,
-two at a time), the path figures from the recorded odom (:mod:`heeltoe_sim.path_tracking`):
+two at a time), the path figures from the recorded odom (:mod:`heeltoe_walk.path_tracking`):
 
 * ``turn``: ω_z = 0.2 rad/s from t = 3 s to 16 s (the schedule that turns ~90°; yaw per step
   is limited to max_step_yaw / 2 = 0.2 rad) -> ``online.turn_heading_error_deg`` (vs π/2);
@@ -153,7 +153,7 @@ def _odom_path(bag: str) -> dict[str, Any]:
     """Trunk path (t, x, y, yaw), joint commands and the first WALKING time from a walk's bag."""
     from heeltoe_msgs_py import diagnostics as dg
     from heeltoe_msgs_py.contract import NODE_CONTROLLER
-    from heeltoe_sim.metrics import load_walk_data
+    from heeltoe_walk.metrics import load_walk_data
 
     d = load_walk_data(bag)
     q = d.base_quat
@@ -168,7 +168,7 @@ def _whole_walk_metrics(d: Any, t_walk: float | None) -> dict[str, Any]:
     window is the plan's duration from its start, which for an online walk is the last plan's."""
     from dataclasses import replace as dc_replace
 
-    from heeltoe_sim.metrics import analyse_walk
+    from heeltoe_walk.metrics import analyse_walk
 
     t0 = float(d.odom_t[0]) if t_walk is None else t_walk
     bare = dc_replace(d, plan_com_t=np.zeros(0), plan_traj_t=np.zeros(0), plan_zmp_t=np.zeros(0))
@@ -192,7 +192,7 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
     import tempfile
     from concurrent.futures import ThreadPoolExecutor
 
-    from heeltoe_sim.path_tracking import fit_circle, pose_error, swept_yaw
+    from heeltoe_walk.path_tracking import fit_circle, pose_error, swept_yaw
 
     names = tuple(NODE_WALKS) if names is None else names
     base = Path(tempfile.mkdtemp(prefix="heeltoe-bench-online-"))
@@ -227,7 +227,7 @@ def node_walks(names: tuple[str, ...] | None = None, workers: int = 2) -> dict[s
         out[f"{key}.toe_off_max_deg"] = round(float(m.get("toe_off_max_deg") or 0.0), 2)
         out[f"{key}.heel_strike_max_deg"] = round(float(m.get("heel_strike_max_deg") or 0.0), 2)
         try:  # every walk of the session against its own plan (toe-off / heel strike vs plan)
-            from heeltoe_sim.walk_segments import segment_metrics, summarise_segments
+            from heeltoe_walk.walk_segments import segment_metrics, summarise_segments
 
             ws = summarise_segments(segment_metrics(bag))
             out[f"{key}.walks"] = ws["walks"]

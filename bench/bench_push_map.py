@@ -3,7 +3,7 @@ the largest push the robot survives per direction x gait instant while walking, 
 while standing, by bisection over ``walk.py`` runs, for each configuration side by side.
 
 The cells, push times, bisection, outcome of a run, keys and aggregation are
-:mod:`heeltoe_sim.push_map` (ROS-free, unit-tested); this module runs the walks:
+:mod:`heeltoe_walk.push_map` (ROS-free, unit-tested); this module runs the walks:
 
 * a walking trial is ``walk.py --steps 4 --no-compare --no-gif --no-record --push t:FX,FY`` plus
   the configuration's ``--param`` overrides, t from the plan's timing (step 2: 25/50/75 % of SS_2,
@@ -28,7 +28,7 @@ once the controller declares ``step_adjustment`` (issue #15), the other setting 
 (``push.step_adjustment_off.*`` or ``push.step_adjustment_on.*``) in the same run; add more to
 ``EXTRA_CONFIGURATIONS``.
 
-Keys: :mod:`heeltoe_sim.push_map` (``push.walk_min_Ns``, ``push.walk_median_Ns``,
+Keys: :mod:`heeltoe_walk.push_map` (``push.walk_min_Ns``, ``push.walk_median_Ns``,
 ``push.stand_min_Ns``, ``_mps`` twins, one per cell), plus ``push.walk_runs``,
 ``push.invalid_runs``, ``push.unbounded_cells``, ``push.stand_walk_falls``,
 ``push.budget_exhausted``, ``push.wall_s`` (``push.quick.*`` for --quick).  The table goes to
@@ -155,7 +155,7 @@ class Runner:
     def trial(self, steps: int, overrides: dict[str, dict[str, Any]], push: tuple[float, float, float] | None,
               start_delay: float, watch_until: float | None, label: str) -> str:
         """'survived' / 'fell' / 'invalid' (after the retries) of one trial."""
-        from heeltoe_sim.push_map import INVALID, classify
+        from heeltoe_walk.push_map import INVALID, classify
 
         domain = self.domains.get()
         try:
@@ -189,7 +189,7 @@ def stored_guesses(quick: bool) -> dict[str, float]:
 
 def guess_for(stored: dict[str, float], prefix: str, cell: Any, quick: bool) -> float | None:
     """The stored result of ``cell`` under ``prefix``; for --quick also the full map's (and back)."""
-    from heeltoe_sim import push_map as pm
+    from heeltoe_walk import push_map as pm
 
     keys = [pm.cell_key(prefix, cell)]
     alt = prefix.replace("push.quick", "push", 1) if quick else prefix.replace("push", "push.quick", 1)
@@ -208,7 +208,7 @@ def run(quick: bool | None = None, fresh: bool = False, stand: bool = False) -> 
     from heeltoe_msgs_py.robot import load_robot
     from heeltoe_planner.gait import plan_gait
     from heeltoe_planner.params import WalkParams
-    from heeltoe_sim import push_map as pm
+    from heeltoe_walk import push_map as pm
 
     if quick is None:
         quick = os.environ.get("HEELTOE_PUSH_MAP", "") == "quick"
@@ -317,7 +317,7 @@ def _stand_overrides(ov: dict[str, dict[str, Any]], pm: Any) -> dict[str, dict[s
 
 def _write_docs(stem: str, table: str, results: dict[str, Any], mass: float, wall_s: float, stats: dict[str, int],
                 option: str) -> None:
-    from heeltoe_sim import push_map as pm
+    from heeltoe_walk import push_map as pm
 
     md = DOCS / f"{stem}.md"
     svg = DOCS / f"{stem}.svg"
@@ -329,7 +329,7 @@ def _write_docs(stem: str, table: str, results: dict[str, Any], mass: float, wal
         "Largest survived impulse of a 0.1 s push on base_link, bisection to 1.25 N s; in brackets the "
         f"trunk velocity change J / M (M = {mass:g} kg). Walking: the table 7.1 gait, 4 steps, pushed in step 2 "
         "(ds: the middle of DS_2; ssNN: NN % of SS_2, right foot in stance). Standing: pushed at t = 3.0 s in IDLE, "
-        "must stand 3 s. See `bench/bench_push_map.py` and `heeltoe_sim/push_map.py`.\n\n"
+        "must stand 3 s. See `bench/bench_push_map.py` and `heeltoe_walk/push_map.py`.\n\n"
         f"{table}\n![polar plot]({svg.name})\n")
     try:
         import matplotlib

@@ -94,7 +94,7 @@ def _backend_rates(n_ticks: int = 600) -> tuple[float, float]:
 
 def _ros_rate() -> float:
     from heeltoe_msgs_py.environment import localhost_env, reserve_domain_id
-    from heeltoe_msgs_py.harness_node import NodeProcess
+    from heeltoe_walk.processes import NodeProcess
 
     env = localhost_env(domain_id=reserve_domain_id())
     exe = Path(sys.executable).parent / "sim_node"

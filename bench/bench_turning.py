@@ -11,7 +11,7 @@ Figures per case ``turning.<case>.*``: ``plan_ms``, ``steps``, ``fell`` (0/1), `
 ``_y_mm`` (measured vs reference ZMP while walking), ``zmp_in_polygon_pct`` (measured ZMP inside
 the ACTUAL support polygon: the hull of the loaded feet's contact regions, as the sim's metrics
 compute it), ``foot_pitch_err_deg`` (largest |actual - planned| heel-strike / toe-off pitch,
-:func:`heeltoe_sim.metrics.foot_events` on both), ``final_pos_err_cm``
+:func:`heeltoe_walk.metrics.foot_events` on both), ``final_pos_err_cm``
 (base_link vs the plan's last trunk position), ``final_heading_err_deg`` (base_link yaw vs the
 footsteps' final heading).
 """
@@ -58,7 +58,7 @@ def _steps(case: str, robot: Any) -> list[Any]:
 def _feet_figures(r: dict[str, Any], plan: Any, robot: Any) -> dict[str, float]:
     """ZMP in the actual support polygon and heel-strike / toe-off pitch errors of one walk."""
     from heeltoe_msgs_py.contract import SIDES
-    from heeltoe_sim.metrics import (
+    from heeltoe_walk.metrics import (
         CONTACT_FORCE_N,
         CONTACT_HEIGHT_M,
         EVENT_WINDOW_S,

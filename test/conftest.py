@@ -3,10 +3,10 @@
 * The whole test run uses one ROS domain id that no other heeltoe run on this machine holds
   (:func:`heeltoe_msgs_py.environment.reserve_domain_id`) and keeps DDS on localhost; it is
   applied to this process before anything initialises rclpy, and to every child process.
-* ``probe``: a :class:`~heeltoe_msgs_py.harness_node.GraphProbe` (a test node spun in a
+* ``probe``: a :class:`~heeltoe_walk.ros.probe.GraphProbe` (a test node spun in a
   background thread): wait for publisher/subscriber counts, collect messages with the
   contract's QoS, call services, get/set parameters remotely as ``ros2 param set`` does.
-* ``nodes``: a :class:`~heeltoe_msgs_py.harness_node.ProcessGroup` to start node processes
+* ``nodes``: a :class:`~heeltoe_walk.processes.ProcessGroup` to start node processes
   with parameters; every process is stopped at teardown, also when the test fails (and the
   tail of each node's log is printed on failure).
 """
@@ -46,7 +46,7 @@ def domain_id() -> int:
 
 @pytest.fixture(scope="session")
 def probe() -> Iterator[object]:
-    from heeltoe_msgs_py.harness_node import GraphProbe
+    from heeltoe_walk.ros.probe import GraphProbe
 
     p = GraphProbe("heeltoe_test_probe")
     try:
@@ -75,7 +75,7 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
 
 @pytest.fixture
 def nodes(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[object]:
-    from heeltoe_msgs_py.harness_node import ProcessGroup
+    from heeltoe_walk.processes import ProcessGroup
 
     group = ProcessGroup(tmp_path / "logs", domain_id=DOMAIN_ID)
     _wait_for_previous_nodes_to_leave(request)

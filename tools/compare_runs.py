@@ -33,7 +33,7 @@ def _summary(run: Path) -> dict[str, Any]:
 
 def _samples(run: Path, t0_ns: int, t1_ns: int) -> dict[str, dict[int, tuple[float, ...]]]:
     """The last sample per stamp (the last episode wins) inside [t0, t1], per compared topic."""
-    from heeltoe_msgs_py.bag import read_bag_any
+    from heeltoe_walk.bag import read_bag_any
 
     bag = read_bag_any(run / "walk.mcap", topics=list(TOPICS))
     out: dict[str, dict[int, tuple[float, ...]]] = {}

@@ -10,7 +10,6 @@
   <buildtool_depend>ament_python</buildtool_depend>
   <depend>rclpy</depend>
   <depend>heeltoe_msgs_py</depend>
-  <depend>heeltoe_planner</depend>
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
   <depend>geometry_msgs</depend>

@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer="heeltoe developers",
     maintainer_email="heeltoe@example.com",
-    description="heeltoe walk orchestration: start the three nodes, walk, record, summarise (walk.py is its CLI)",
+    description="heeltoe walks: start the three nodes, walk, record, analyse (metrics, report, GIF); walk.py is its CLI",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -109,11 +109,11 @@ def test_walk_py_is_a_short_cli_over_the_package() -> None:
 
 
 def test_the_nodes_whose_shutdown_watchdog_fired_are_named(tmp_path: Path) -> None:
-    """run.shutdown_watchdog_nodes reads each node's log for base_node's watchdog line."""
+    """finish.shutdown_watchdog_nodes reads each node's log for base_node's watchdog line."""
     from types import SimpleNamespace
 
     from heeltoe_msgs_py.base_node import SHUTDOWN_WATCHDOG_MARK
-    from heeltoe_walk.run import shutdown_watchdog_nodes
+    from heeltoe_walk.ros.finish import shutdown_watchdog_nodes
 
     (tmp_path / "a.log").write_text("[INFO] ready\n")
     (tmp_path / "b.log").write_text(f"[b] {SHUTDOWN_WATCHDOG_MARK} 4.0 s: thread stacks follow\n")

@@ -45,7 +45,7 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import joint_trajectory_to_arrays  # noqa: E402
-from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
+from heeltoe_walk.processes import NodeProcess, ProcessGroup  # noqa: E402
 
 pytestmark = pytest.mark.timeout(180)
 

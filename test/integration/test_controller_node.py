@@ -136,7 +136,7 @@ class Feeder:
 def controller(request, probe, domain_id, tmp_path_factory, robot):
     from conftest import _wait_for_previous_nodes_to_leave
 
-    from heeltoe_msgs_py.harness_node import ProcessGroup
+    from heeltoe_walk.processes import ProcessGroup
 
     _wait_for_previous_nodes_to_leave(request)
     group = ProcessGroup(tmp_path_factory.mktemp("controller_node"), domain_id=domain_id)

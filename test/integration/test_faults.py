@@ -64,9 +64,9 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_wrench,
     sec_to_stamp,
 )
-from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
 from heeltoe_walk.constants import SETTLE_S  # noqa: E402 - walk.py's settle time
+from heeltoe_walk.processes import NodeProcess, ProcessGroup  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -51,7 +51,7 @@ def test_walk_succeeds_without_a_fall(goal_run: tuple[subprocess.CompletedProces
 
 def test_ends_at_the_goal(goal_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
     """Final base_link within 5 cm and 5° of the goal (odometry's last sample)."""
-    from heeltoe_msgs_py.bag import read_bag_any
+    from heeltoe_walk.bag import read_bag_any
 
     _, run_dir = goal_run
     m = read_bag_any(run_dir / "walk.mcap", topics=["/heeltoe_sim/odom"])["/heeltoe_sim/odom"][-1][1]

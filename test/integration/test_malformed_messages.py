@@ -59,9 +59,9 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_wrench,
     sec_to_stamp,
 )
-from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
+from heeltoe_walk.processes import NodeProcess, ProcessGroup  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -28,7 +28,7 @@ def _walk(tmp: Path, domain_id: int, cmds: list[str], *extra: str, record: bool 
 @pytest.fixture(scope="module")
 def turn(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
     """Turn in place at 0.4 rad/s from t = 3 s to 6.5 s; at 4.5 s (turning) the malformed
-    commands and goals of heeltoe_sim.bad_commands are published (walk.py --garbage-at)."""
+    commands and goals of heeltoe_walk.bad_commands are published (walk.py --garbage-at)."""
     return _walk(tmp_path_factory.mktemp("turn"), domain_id, ["3:0,0,0.4", "6.5:0,0,0"], "--garbage-at", "4.5")
 
 
@@ -64,7 +64,7 @@ def test_malformed_commands_while_walking_are_dropped_and_counted(turn: dict[str
     """Issue #14, bad input while walking: every malformed /cmd_vel and /goal_pose published while
     the robot turns is dropped and counted, none becomes a goal, and the turn goes on (the turn's
     own assertions above hold with them)."""
-    from heeltoe_sim.bad_commands import BAD_CMD_VELS, BAD_GOALS
+    from heeltoe_walk.bad_commands import BAD_CMD_VELS, BAD_GOALS
 
     assert turn["ok"], turn["reason"] + turn["_stdout"]
     o = turn["online"]
@@ -92,7 +92,7 @@ def test_stop_and_go(stop_and_go: dict[str, Any]) -> None:
 
 
 def test_every_walk_of_a_stop_and_go_meets_the_walk_criteria_against_its_own_plan(stop_and_go: dict[str, Any]) -> None:
-    """Issue #14 acceptance, per walk of the session (heeltoe_sim.walk_segments): ZMP inside the
+    """Issue #14 acceptance, per walk of the session (heeltoe_walk.walk_segments): ZMP inside the
     support polygon >= 98 % of ticks, ZMP RMS <= 25 mm per axis, toe-off and heel strike within 2°
     of the pitch the walk's own plan has (measured: 99.9 %, 9.5 / 15.0 mm, 0.26°; against the last
     plan only, the first walk's heel-toe steps counted as 34° errors)."""

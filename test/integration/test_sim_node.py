@@ -39,8 +39,8 @@ from heeltoe_msgs_py.contract import (
     TopicSpec,
 )
 from heeltoe_msgs_py.conversions import arrays_to_joint_state, sec_to_stamp, stamp_to_sec
-from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup, find_executable, ros_args
 from heeltoe_msgs_py.robot import load_robot, stand_pose
+from heeltoe_walk.processes import NodeProcess, ProcessGroup, find_executable, ros_args
 
 SIM_TOPICS: tuple[tuple[TopicSpec, Any], ...] = (
     (TOPIC_CLOCK, Clock),

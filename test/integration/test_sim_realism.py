@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 
 from heeltoe_msgs_py.contract import NODE_SIM, SERVICE_RESET, TOPIC_DIAGNOSTICS, TOPIC_L_ANKLE_FT
-from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup
+from heeltoe_walk.processes import NodeProcess, ProcessGroup
 
 pytest.importorskip("mujoco")
 

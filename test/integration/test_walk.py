@@ -73,7 +73,7 @@ def test_walk_py_stops_every_node_cleanly_and_says_why(walk_run, summary) -> Non
 def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> None:
     """report.html, walk.gif and walk.mcap are written; the bag opens and holds every contract topic."""
     _, run_dir = walk_run
-    from heeltoe_msgs_py.bag import read_bag
+    from heeltoe_walk.bag import read_bag
 
     assert (run_dir / "report.html").stat().st_size > 10_000
     assert (run_dir / "walk.gif").stat().st_size > 10_000
@@ -177,7 +177,7 @@ RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs
 def _lockstep_walk(out: Path, domain_id: int, *extra: str, prefix: tuple[str, ...] = (),
                    env: dict[str, str] | None = None) -> tuple[subprocess.CompletedProcess[str], dict, dict, Path]:
     """The determinism walk (4 steps, DETERMINISM_PUSH): its process, summary, bag and run dir."""
-    from heeltoe_msgs_py.recorder_node import read_bag_rclpy
+    from heeltoe_walk.ros.recorder import read_bag_rclpy
 
     full_env = dict(os.environ, HEELTOE_DOMAIN_ID=str(domain_id), **(env or {}))
     proc = subprocess.run(

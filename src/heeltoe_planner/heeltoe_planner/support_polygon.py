@@ -64,13 +64,23 @@ MODES = ("thesis", "hull")
 HULL_SNAP = 1e-12  # [m] coordinates are rounded to this grid before the hull (merges near-duplicates)
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
+def convex_hull(points: np.ndarray, *, snap: str = "grid", turn_tol: float = 0.0) -> np.ndarray:
     """Convex hull (Andrew's monotone chain), CCW, collinear points dropped, shape (K, 2).
 
     Points are first snapped to a 1e-12 m grid, so that corners differing only by rounding
     (e.g. two feet at x and x + 1e-15) merge instead of making spurious sliver turns.
+    ``snap="grid"`` (the planner's and the controller's): ``round(x / 1e-12) * 1e-12``;
+    ``snap="decimals"`` (the run metrics', :mod:`heeltoe_walk.metrics.support`): ``round(x, 12)``
+    (the two differ in the last bits).  A turn whose cross product is <= ``turn_tol`` [m^2] is
+    dropped (collinear).  Fewer than 3 distinct points are returned as they are (a point, a segment).
     """
-    snapped = np.round(np.asarray(points, dtype=float).reshape(-1, 2) / HULL_SNAP) * HULL_SNAP
+    raw = np.asarray(points, dtype=float).reshape(-1, 2)
+    if snap == "grid":
+        snapped = np.round(raw / HULL_SNAP) * HULL_SNAP
+    elif snap == "decimals":
+        snapped = np.round(raw, 12)
+    else:
+        raise PlanningError(f"convex_hull snap = {snap!r} must be 'grid' or 'decimals'")
     pts = np.unique(snapped, axis=0)  # sorted by x, then y
     if len(pts) <= 2:
         return pts
@@ -80,12 +90,12 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
     lower: list[np.ndarray] = []
     for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= turn_tol:
             lower.pop()
         lower.append(p)
     upper: list[np.ndarray] = []
     for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= turn_tol:
             upper.pop()
         upper.append(p)
     return np.array(lower[:-1] + upper[:-1])

@@ -85,9 +85,9 @@ def run_walks(args: argparse.Namespace, domain_id: int, run_dir: Path, params: d
               results: dict[str, WalkResult]) -> int:
     """The main walk, then the comparison walks, into ``results``; the exit code (0: the main walk
     succeeded, 130: interrupted -- every node stopped)."""
-    from heeltoe_msgs_py.harness_node import GraphProbe
-    from heeltoe_msgs_py.recorder_node import use_rclpy_decoder
-    from heeltoe_walk.run import run_walk
+    from heeltoe_walk.ros.probe import GraphProbe
+    from heeltoe_walk.ros.recorder import use_rclpy_decoder
+    from heeltoe_walk.ros.run import run_walk
 
     use_rclpy_decoder()  # the metrics and the GIF read the bags with rclpy's (faster) deserialiser
 

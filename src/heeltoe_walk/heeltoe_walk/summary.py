@@ -22,7 +22,7 @@ def path_tracking(online: dict[str, Any], t_end: float) -> dict[str, Any]:
     last goal (position [m], heading [deg]) and against the end of the integrated /cmd_vel
     schedule (from the origin; the walk starts ~1.5 s after the first command, so this is a
     comparison with the ideal, not a tracking error of the controller)."""
-    from heeltoe_sim.path_tracking import integrate_cmd_vel, pose_error
+    from heeltoe_walk.path_tracking import integrate_cmd_vel, pose_error
 
     out: dict[str, Any] = {}
     final = online.get("final_pose")
@@ -66,18 +66,18 @@ def analyse(result: WalkResult) -> tuple[dict[str, Any], Any]:
     bag is read once); ``({}, None)`` if there is no bag."""
     if result.bag is None or not result.bag.exists():
         return {}, None
-    from heeltoe_sim.metrics import analyse_walk
+    from heeltoe_walk.metrics import analyse_walk
 
     analysis = analyse_walk(result.bag, result.effective.get("planner"))
     return analysis.metrics, analysis
 
 
 def add_walk_segments(res: WalkResult) -> None:
-    """An online walk: every walk of the session against its own plan (heeltoe_sim.walk_segments)."""
+    """An online walk: every walk of the session against its own plan (heeltoe_walk.walk_segments)."""
     if res.bag is None or not res.bag.exists():
         return
     try:
-        from heeltoe_sim.walk_segments import segment_metrics, summarise_segments
+        from heeltoe_walk.walk_segments import segment_metrics, summarise_segments
 
         segs = segment_metrics(res.bag, res.effective.get("planner"))
         res.online["walks"] = summarise_segments(segs)
@@ -140,11 +140,11 @@ def write_report_files(args: argparse.Namespace, run_dir: Path, results: dict[st
     t_report = time.monotonic()
     try:
         if not args.no_gif:
-            from heeltoe_sim.render import render_gif
+            from heeltoe_walk.render import render_gif
 
             main_data = analyses[MAIN_WALK].data if analyses.get(MAIN_WALK) is not None else main_bag
             render_gif(main_data, run_dir / "walk.gif")
-        from heeltoe_sim.report import write_report
+        from heeltoe_walk.report import write_report
 
         comps = {k: v for k, v in metrics.items() if k != MAIN_WALK} or None
         report = write_report(run_dir, metrics.get(MAIN_WALK, {}), comps, main_bag, summary,
