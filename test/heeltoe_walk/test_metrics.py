@@ -251,6 +251,30 @@ def test_hull_of_two_flat_feet_is_their_bounding_rectangle() -> None:
     assert area2 > 0  # counter-clockwise
 
 
+def test_metrics_hull_rounds_to_12_decimals_and_drops_near_collinear_turns() -> None:
+    """The metrics' hull is the planner's with ``round(x, 12)`` and a 1e-15 m^2 turn tolerance:
+    corners 1e-14 m apart merge, and a corner 1e-12 m below the 0.5 mm edge of a triangle (cross
+    product 5e-16 m^2) is dropped; the planner's default tolerance 0 keeps it."""
+    from heeltoe_planner.support_polygon import convex_hull
+
+    sq = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+    hull = mt.convex_hull(np.vstack([sq, sq + 1e-14]))
+    assert len(hull) == 4 and {tuple(p) for p in hull} == {tuple(p) for p in sq}
+    tri = np.array([[0.0, 0.0], [0.0005, 0.0], [0.00025, 0.001], [0.00025, -1e-12]])
+    assert len(mt.convex_hull(tri)) == 3
+    assert len(convex_hull(tri, snap="decimals")) == 4
+    np.testing.assert_array_equal(mt.convex_hull(sq[:2]), sq[:2])  # a segment stays a segment
+
+
+def test_hull_refuses_an_unknown_snap() -> None:
+    """The hull's ``snap`` option names the value and the choices when it is wrong."""
+    from heeltoe_planner.params import PlanningError
+    from heeltoe_planner.support_polygon import convex_hull
+
+    with pytest.raises(PlanningError, match="snap = 'nearest' must be 'grid' or 'decimals'"):
+        convex_hull(np.zeros((3, 2)), snap="nearest")
+
+
 @pytest.mark.parametrize(
     "point, expected",
     [((0.0, 0.0), -0.1), ((0.3, 0.0), 0.2), ((0.0, 0.1015), 0.0015), ((0.13, 0.14), math.hypot(0.03, 0.04))],
