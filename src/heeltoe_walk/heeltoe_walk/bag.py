@@ -19,12 +19,12 @@ A walk run records every contract topic into one ``.mcap`` file that ``ros2 bag 
 Reading back: :func:`read_bag` decodes with ``mcap_ros2``'s dynamic decoder, i.e. from the schema
 text alone (what Foxglove does); :func:`heeltoe_walk.ros.recorder.read_bag_rclpy` deserialises
 into the real rclpy message classes, and :func:`read_bag_any` uses whichever decoder the ROS side
-registered (:func:`set_decoder`).  No rclpy here.
+registered (:func:`set_decoder`).  No rclpy and no message package here (the rclpy message
+classes: :func:`heeltoe_walk.ros.recorder.message_class`).
 """
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
 import json
 import os
@@ -47,7 +47,7 @@ __all__ = [
     "BagError",
     "BagWriter",
     "msg_definition",
-    "message_class",
+    "split_type",
     "offered_qos_yaml",
     "read_bag",
     "read_bag_any",
@@ -73,7 +73,7 @@ class BagError(ValueError):
 
 
 # ---- message definitions ------------------------------------------------------------------
-def _split_type(type_name: str) -> tuple[str, str, str]:
+def split_type(type_name: str) -> tuple[str, str, str]:
     """``pkg/msg/Type`` or ``pkg/Type`` -> (pkg, 'msg', Type)."""
     parts = type_name.split("/")
     if len(parts) == 2:
@@ -122,7 +122,7 @@ def _msg_text(pkg: str, name: str) -> str:
 def _resolve(token: str, package_context: str) -> tuple[str, tuple[str, str]]:
     """(name as written in the definition, canonical (pkg, Type)) of a non-primitive field type."""
     if "/" in token:
-        pkg, _, name = _split_type(token)
+        pkg, _, name = split_type(token)
         return token, (pkg, name)
     if token == "Header" and _interface_file(package_context, "msg", "Header", ".msg") is None:
         return "std_msgs/Header", ("std_msgs", "Header")
@@ -160,7 +160,7 @@ def msg_definition(type_name: str) -> str:
     dependencies visited depth first (a dependency's own dependencies follow it directly), each
     type once.
     """
-    pkg, ns, name = _split_type(type_name)
+    pkg, ns, name = split_type(type_name)
     if ns != "msg":
         raise BagError(f"'{type_name}' is not a message type (namespace '{ns}', expected 'msg')")
     seen: set[tuple[str, str]] = {(pkg, name)}
@@ -181,7 +181,7 @@ def msg_definition(type_name: str) -> str:
 @cache
 def type_hash(type_name: str) -> str | None:
     """The type's RIHS01 hash from ``share/<pkg>/msg/<Type>.json`` (what Jazzy records), if any."""
-    pkg, ns, name = _split_type(type_name)
+    pkg, ns, name = split_type(type_name)
     path = _interface_file(pkg, ns, name, ".json")
     if path is None:
         return None
@@ -260,7 +260,7 @@ class BagWriter:
         ``qos`` (default: the contract's QoS of that topic, else 'state') is stored as the
         offered QoS.  Registering the same topic again with the same type is a no-op.
         """
-        pkg, ns, name = _split_type(type_name)
+        pkg, ns, name = split_type(type_name)
         full = f"{pkg}/{ns}/{name}"
         definition = msg_definition(full)  # raises BagError before anything is written
         with self._lock:
@@ -348,25 +348,6 @@ def read_bag(path: str | os.PathLike[str], topics: Iterable[str] | None = None) 
         ):
             out.setdefault(channel.topic, []).append((message.log_time, decoded))
     return out
-
-
-@cache
-def message_class(type_name: str) -> type:
-    """The rclpy message class of ``pkg/msg/Type`` (``rosidl_runtime_py`` if present, else importlib)."""
-    pkg, ns, name = _split_type(type_name)
-    try:
-        from rosidl_runtime_py.utilities import get_message
-
-        return get_message(f"{pkg}/{ns}/{name}")
-    except ImportError:
-        pass
-    except (AttributeError, ValueError, ModuleNotFoundError) as err:
-        raise BagError(f"message type '{type_name}' is not importable: {err}") from err
-    try:
-        module = importlib.import_module(f"{pkg}.{ns}")
-        return getattr(module, name)
-    except (ImportError, AttributeError) as err:
-        raise BagError(f"message type '{type_name}' is not importable: {err}") from err
 
 
 Decoder = Callable[[str | os.PathLike[str], Iterable[str] | None], dict[str, list[tuple[int, Any]]]]

@@ -13,12 +13,14 @@ publish time its ``source_timestamp``; ``time.time_ns()`` when the middleware re
 
 from __future__ import annotations
 
+import importlib
 import logging
 import os
 import queue
 import threading
 import time
 from collections.abc import Iterable
+from functools import cache
 from pathlib import Path
 from typing import Any, Literal
 
@@ -27,7 +29,7 @@ from rclpy.node import Node
 from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import RECORDED_TOPICS, TopicSpec
 from heeltoe_walk import bag as _bag
-from heeltoe_walk.bag import BagWriter, iter_raw, message_class
+from heeltoe_walk.bag import BagError, BagWriter, iter_raw, split_type
 
 _log = logging.getLogger(__name__)
 _STOP = object()
@@ -51,6 +53,25 @@ def _cdr_stamp_ns(data: bytes) -> int | None:
     if nsec >= 1_000_000_000:
         return None
     return sec * 1_000_000_000 + nsec
+
+
+@cache
+def message_class(type_name: str) -> type:
+    """The rclpy message class of ``pkg/msg/Type`` (``rosidl_runtime_py`` if present, else importlib)."""
+    pkg, ns, name = split_type(type_name)
+    try:
+        from rosidl_runtime_py.utilities import get_message
+
+        return get_message(f"{pkg}/{ns}/{name}")
+    except ImportError:
+        pass
+    except (AttributeError, ValueError, ModuleNotFoundError) as err:
+        raise BagError(f"message type '{type_name}' is not importable: {err}") from err
+    try:
+        module = importlib.import_module(f"{pkg}.{ns}")
+        return getattr(module, name)
+    except (ImportError, AttributeError) as err:
+        raise BagError(f"message type '{type_name}' is not importable: {err}") from err
 
 
 class Recorder:
