@@ -69,10 +69,10 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_odometry,
 )
 from heeltoe_msgs_py.diagnostics import MESSAGE, diag_values  # noqa: E402
-from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
 from heeltoe_msgs_py.lockstep import stamp_ns  # noqa: E402
 from heeltoe_walk.constants import SETTLE_S  # noqa: E402 - walk.py's settle time
 from heeltoe_walk.parameters import load_yaml_params  # noqa: E402
+from heeltoe_walk.processes import NodeProcess, ProcessGroup  # noqa: E402
 
 pytestmark = pytest.mark.timeout(300)
 
