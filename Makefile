@@ -2,7 +2,7 @@
 PYTHON ?= python3.11
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
-PKGS   := heeltoe_msgs_py heeltoe_planner heeltoe_controller heeltoe_sim heeltoe_walk
+PKGS   := heeltoe_model heeltoe_msgs_py heeltoe_planner heeltoe_controller heeltoe_sim heeltoe_walk
 STAMP  := $(VENV)/.heeltoe-stamp
 SETUPS := $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
 PYTEST_ARGS ?=
@@ -33,7 +33,7 @@ test: $(STAMP)
 # the edit loop: the unit tests of every package's ROS-free core (no node processes, no DDS;
 # test_layout starts nodes and runs colcon, so it stays in `make test`; property-based tests with a
 # quarter of their examples, see test/conftest.py)
-FAST_TESTS := test/heeltoe_msgs_py test/heeltoe_planner test/heeltoe_controller test/heeltoe_sim test/heeltoe_walk
+FAST_TESTS := test/heeltoe_model test/heeltoe_msgs_py test/heeltoe_planner test/heeltoe_controller test/heeltoe_sim test/heeltoe_walk
 test-fast: $(STAMP)
 	HEELTOE_TEST_FAST=1 $(PY) -m pytest $(FAST_TESTS) --ignore=test/heeltoe_msgs_py/test_layout.py -q $(PYTEST_ARGS)
 

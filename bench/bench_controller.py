@@ -101,7 +101,7 @@ def side_by_side(rounds: int = SIDE_BY_SIDE_ROUNDS) -> dict[str, Any]:
 
 def _reference(robot: Any, kin: Any) -> tuple[Any, float]:
     from heeltoe_controller.reference import ReferenceTrajectory, synthetic_walk
-    from heeltoe_planner.params import PlanningError, WalkParams
+    from heeltoe_model.walk_params import PlanningError, WalkParams
 
     try:
         from heeltoe_planner.plan import make_plan
@@ -116,8 +116,8 @@ def run() -> dict[str, float]:
     from heeltoe_controller.controller import ControllerConfig, PreviewController
     from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
     from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, output_row
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
 
     robot = load_robot()
     kin = RobotKinematics(robot)

@@ -14,15 +14,16 @@ from typing import Any, cast
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import load_robot, stand_pose
-from heeltoe_planner.inverse_kinematics import (
+from heeltoe_model.inverse_kinematics import (
     AnalyticLegIK,
     NumericalLegIK,
     SamplingLegIK,
     clear_memory_cache,
     walking_like_targets,
 )
-from heeltoe_planner.kinematics import RobotKinematics, rotation_angle_between
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot, stand_pose
+from heeltoe_model.rotations import rotation_angle_between
 
 N_TARGETS = 200  # per leg
 

@@ -68,10 +68,10 @@ def run_in_process() -> dict[str, Any]:
 
     from heeltoe_controller.reference import ReferenceTrajectory
     from heeltoe_controller.splice import SpliceStats, offer, prepare_update
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.continuation import continuation_footsteps, continue_plan, splice_times
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     robot = load_robot()

@@ -63,10 +63,10 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import GRAVITY, load_robot
-from heeltoe_planner.inverse_kinematics import make_ik
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import WalkParams
+from heeltoe_model.inverse_kinematics import make_ik
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import GRAVITY, load_robot
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.plan import Plan, make_plan
 from heeltoe_planner.three_mass import zmp_to_com
 
@@ -121,8 +121,8 @@ def _whole_body_zmp_per_sample(kin: Any, t: np.ndarray, pos: np.ndarray, quat: n
     of ``planner.whole_body_zmp_ms_reference_path`` (bench only; the same result bit for bit)."""
     import pinocchio as pin
 
+    from heeltoe_model.centroidal import zmp_from_momentum_rate
     from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
-    from heeltoe_planner.kinematics import zmp_from_momentum_rate
 
     n = t.size
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)

@@ -205,9 +205,9 @@ def run(quick: bool | None = None, fresh: bool = False, stand: bool = False) -> 
     ``fresh``: no stored guesses)."""
     import yaml
 
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.gait import plan_gait
-    from heeltoe_planner.params import WalkParams
     from heeltoe_sim import push_map as pm
 
     if quick is None:

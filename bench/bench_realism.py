@@ -138,7 +138,7 @@ def walk_cell(cell: Cell) -> dict[str, Any]:
 
 
 def physics_rates(n_ticks: int = 400) -> dict[str, float]:
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.robot import load_robot
     from heeltoe_sim.engines import make_backend
 
     robot = load_robot()

@@ -40,7 +40,7 @@ def _physics_rates(n_ticks: int = 400, repeats: int = 3) -> dict[str, float]:
     import pybullet as p
 
     import heeltoe_sim.backend as backend
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.robot import load_robot
 
     best = {"fast": 0.0, "reference": 0.0, "bare": 0.0}
     saved = backend.FAST_STEP
@@ -68,7 +68,7 @@ def _physics_rates(n_ticks: int = 400, repeats: int = 3) -> dict[str, float]:
 
 
 def _backend_rates(n_ticks: int = 600) -> tuple[float, float]:
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.robot import load_robot
     from heeltoe_msgs_py.types import JointCommand
     from heeltoe_sim.backend import PyBulletBackend
 
@@ -123,11 +123,11 @@ def _hold_controller(window: float) -> int:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from heeltoe_model.robot import load_robot, stand_pose
     from heeltoe_msgs_py import diagnostics as dg
     from heeltoe_msgs_py.base_node import qos_profile
     from heeltoe_msgs_py.contract import TOPIC_DIAGNOSTICS, TOPIC_JOINT_COMMANDS, TOPIC_JOINT_STATES
     from heeltoe_msgs_py.conversions import arrays_to_joint_state
-    from heeltoe_msgs_py.robot import load_robot, stand_pose
 
     rclpy.init()
     node = Node("bench_hold_controller")

@@ -39,9 +39,9 @@ def _closed_loop() -> Any:
 
 
 def _steps(case: str, robot: Any) -> list[Any]:
+    from heeltoe_model.footstep import LEFT, RIGHT
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.commands import goal_footsteps, velocity_footsteps
-    from heeltoe_planner.gait import LEFT, RIGHT
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.turning import stand_feet
 
     p = WalkParams()
@@ -110,9 +110,9 @@ def _feet_figures(r: dict[str, Any], plan: Any, robot: Any) -> dict[str, float]:
 
 
 def run() -> dict[str, Any]:
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.commands import body_pose
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.turning import plan_footsteps
 
     cl = _closed_loop()

@@ -59,9 +59,9 @@ def ref_ticks(ref: Any, dt: float) -> int:
 def main() -> None:
     from heeltoe_controller.controller import ControllerConfig
     from heeltoe_controller.reference import ReferenceTrajectory
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     robot = load_robot()

@@ -106,7 +106,7 @@ def _wait_for_previous_nodes_to_leave(request: pytest.FixtureRequest, timeout: f
 
 @pytest.fixture(scope="session")
 def robot():
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.robot import load_robot
 
     return load_robot(ROOT / "config" / "robot.yaml")
 
@@ -114,7 +114,7 @@ def robot():
 @pytest.fixture(scope="session")
 def kin(robot):
     """The robot's kinematics (Pinocchio model of ``robot``); a module may define its own."""
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.kinematics import RobotKinematics
 
     return RobotKinematics(robot)
 

@@ -24,8 +24,8 @@ import numpy as np
 
 from heeltoe_controller.controller import DONE, FALLEN, IDLE, WALKING, ControllerConfig, PreviewController
 from heeltoe_controller.reference import ReferenceTrajectory
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.params import WalkParams
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.plan import make_plan
 from heeltoe_sim.backend import PyBulletBackend
 from heeltoe_walk.constants import SETTLE_S  # walk.py's settle time, one source

@@ -40,9 +40,9 @@ def run(push: tuple[float, float, float] | None, steps: int = 4, enabled: bool =
     from heeltoe_controller.splice import SpliceRefused, SpliceStats, offer, prepare_update
     from heeltoe_controller.step_adjust import MAX_ADJUSTMENT, StepAdjustConfig, StepMonitor
     from heeltoe_controller.step_request import StepWatch, request_message
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import PlanningError, WalkParams
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import PlanningError, WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.step_adjust import RECOVERY_MARGIN, recovery_update
 

@@ -9,8 +9,8 @@
 
   <buildtool_depend>ament_python</buildtool_depend>
   <depend>rclpy</depend>
+  <depend>heeltoe_model</depend>
   <depend>heeltoe_msgs_py</depend>
-  <depend>heeltoe_planner</depend>
   <depend>std_msgs</depend>
   <depend>std_srvs</depend>
   <depend>geometry_msgs</depend>

@@ -3,12 +3,13 @@
 <package format="3">
   <name>heeltoe_msgs_py</name>
   <version>0.1.0</version>
-  <description>heeltoe contract: topic names, QoS, frames, joint names, robot model, numpy to message conversions</description>
+  <description>heeltoe contract: topic names, QoS, frames, joint names, numpy to message conversions</description>
   <maintainer email="heeltoe@example.com">heeltoe developers</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_python</buildtool_depend>
   <depend>rclpy</depend>
+  <depend>heeltoe_model</depend>
   <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>

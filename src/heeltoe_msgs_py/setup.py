@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer="heeltoe developers",
     maintainer_email="heeltoe@example.com",
-    description="heeltoe contract: topic names, QoS, frames, joint names, robot model, numpy <-> message conversions",
+    description="heeltoe contract: topic names, QoS, frames, joint names, numpy <-> message conversions",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -9,6 +9,7 @@
 
   <buildtool_depend>ament_python</buildtool_depend>
   <depend>rclpy</depend>
+  <depend>heeltoe_model</depend>
   <depend>heeltoe_msgs_py</depend>
   <depend>heeltoe_planner</depend>
   <depend>heeltoe_controller</depend>

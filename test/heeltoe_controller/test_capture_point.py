@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from heeltoe_controller import capture_point as cp
-from heeltoe_msgs_py.robot import GRAVITY, load_robot
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.params import WalkParams
-from heeltoe_planner.support_polygon import convex_hull
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.polygon import convex_hull
+from heeltoe_model.robot import GRAVITY, load_robot
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.turning import check_footsteps
 
 Z_C = 0.55

@@ -17,7 +17,7 @@ from heeltoe_controller.controller import (
 from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
 from heeltoe_controller.preview_control import gain_synthesis, output_row
 from heeltoe_controller.reference import ReferenceTrajectory, ReferenceTrajectoryError, synthetic_walk
-from heeltoe_msgs_py.robot import stand_pose
+from heeltoe_model.robot import stand_pose
 
 DT = 0.005
 
@@ -25,7 +25,7 @@ DT = 0.005
 # ---- fixtures ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def kin(robot):
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.kinematics import RobotKinematics
 
     return RobotKinematics(robot)
 
@@ -53,7 +53,7 @@ def walk_ref(robot, kin):
 @pytest.fixture(scope="module")
 def table71_ref(robot, kin):
     """The planner's table 7.1 plan, or None (reason) if it cannot plan it (yet)."""
-    from heeltoe_planner.params import PlanningError, WalkParams
+    from heeltoe_model.walk_params import PlanningError, WalkParams
 
     try:
         from heeltoe_planner.plan import make_plan
@@ -536,7 +536,7 @@ def test_preview_action_corrects_a_plan_whose_trunk_does_not_fit_the_plant(robot
     plant error on top: the controller must preview and integrate.  Its RMS error is below 20 / 8 mm,
     and 1.5 times worse at least on one axis with the preview gains zeroed or without the integral
     (measured: 14 / 5 mm; zero G 77 / 31 mm; K_s = 0 20 / 11 mm)."""
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     plan = make_plan(WalkParams(n_steps=4), robot, kinematics=kin)

@@ -7,9 +7,9 @@ import pytest
 
 from heeltoe_controller.controller import PreviewController
 from heeltoe_controller.reference import synthetic_walk
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.kinematics import RobotKinematics
 
 
 @pytest.fixture(scope="module")

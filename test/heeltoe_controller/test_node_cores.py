@@ -18,8 +18,8 @@ from heeltoe_controller.splice import SpliceStats
 from heeltoe_controller.stamp_sets import MAX_PENDING_STAMPS, OLD_EPISODE_LEAD_TICKS, StampSets
 from heeltoe_controller.step_adjust import MAX_ADJUSTMENT, StepAdjustConfig, StepMonitor, StepRequest
 from heeltoe_controller.step_request import request_message, trunk_velocity
+from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py.lockstep import ControllerLockstep
-from heeltoe_msgs_py.robot import load_robot
 
 # ---- parameters ------------------------------------------------------------------------------------
 
@@ -300,9 +300,9 @@ def test_update_refusal() -> None:
 
 def test_reference_from_messages_counts_a_malformed_topic() -> None:
     from heeltoe_controller.plan_intake import reference_from_messages
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_msgs_py.conversions import MessageError
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.plan_topics import plan_messages
 

@@ -26,8 +26,8 @@ def test_one_plan_is_not_mixed_and_two_plans_are() -> None:
 @pytest.mark.parametrize("stamp_ns", [0, 1_797_607_333_491_896_022])
 def test_plan_messages_share_one_stamp(stamp_ns: int) -> None:
     """plan_messages gives the trajectory and both paths the stamp it is given."""
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.plan_topics import plan_messages
 

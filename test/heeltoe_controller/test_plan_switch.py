@@ -15,8 +15,8 @@ import pytest
 from heeltoe_controller.controller import ControllerConfig, ControllerError, PreviewController
 from heeltoe_controller.node_diagnostics import NodeCounters
 from heeltoe_controller.plan_switch import PlanSwitch
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.params import WalkParams
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.plan import make_plan
 from heeltoe_planner.plan_topics import plan_messages
 

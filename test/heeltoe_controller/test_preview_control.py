@@ -19,7 +19,7 @@ from heeltoe_controller.preview_control import (
     symplectic_matrix,
     three_mass_zmp,
 )
-from heeltoe_msgs_py.robot import GRAVITY
+from heeltoe_model.robot import GRAVITY
 
 
 def _problem(robot, dt: float, h: float, q: float, r: float):

@@ -22,8 +22,8 @@ from heeltoe_controller.splice import (
     offer,
     prepare_update,
 )
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.continuation import continuation_footsteps, continue_plan, splice_times
-from heeltoe_planner.params import WalkParams
 from heeltoe_planner.turning import plan_footsteps, straight_footsteps
 
 DT = 0.005

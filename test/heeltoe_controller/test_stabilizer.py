@@ -16,7 +16,7 @@ from heeltoe_controller.stabilizer.contact_geometry import SWING_TOLERANCE, Cont
 from heeltoe_controller.stabilizer.force_difference import ForceDifferenceConfig, ForceDifferenceControl
 from heeltoe_controller.stabilizer.swing_feedback import SwingFeedbackConfig, SwingFootFeedback
 from heeltoe_controller.stabilizer.touchdown import TOUCHDOWN_LEAK, TouchdownAdaptation, TouchdownConfig
-from heeltoe_msgs_py.rotations import rotate
+from heeltoe_model.rotations import rotate
 
 DT = 0.005
 K = 6

@@ -10,11 +10,11 @@ import pytest
 
 from heeltoe_controller import step_adjust as sa
 from heeltoe_controller.reference import ReferenceTrajectory
-from heeltoe_msgs_py.robot import GRAVITY, load_robot
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import WalkParams
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.polygon import convex_hull
+from heeltoe_model.robot import GRAVITY, load_robot
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.plan import make_plan
-from heeltoe_planner.support_polygon import convex_hull
 
 DT = 0.005
 

@@ -12,8 +12,8 @@ import pytest
 from heeltoe_controller.controller import ControllerConfig, ControllerError, PreviewController
 from heeltoe_controller.ideal_model import IdealThreeMassWorld
 from heeltoe_controller.reference import ReferenceTrajectory
+from heeltoe_model.robot import stand_pose
 from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
-from heeltoe_msgs_py.robot import stand_pose
 from heeltoe_msgs_py.types import Wrench
 
 DT = 0.005
@@ -21,14 +21,14 @@ DT = 0.005
 
 @pytest.fixture(scope="module")
 def kin(robot):
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.kinematics import RobotKinematics
 
     return RobotKinematics(robot)
 
 
 @pytest.fixture(scope="module")
 def plan(robot, kin):
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     return make_plan(replace(WalkParams(), n_steps=2), robot, kinematics=kin)

@@ -163,8 +163,8 @@ def test_cop_does_not_depend_on_the_frame_the_sensor_reports_in(yaw, pitch):
 
 def test_ankle_poses_from_leg_kinematics_in_the_stand_pose(robot):
     """Stand pose at h = 0.55 m with the base at (1, 0, 0.55): ankles at (1, ±0.115, 0), flat."""
-    from heeltoe_msgs_py.robot import stand_pose
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import stand_pose
 
     poses = ankle_poses_from_kinematics(
         RobotKinematics(robot), stand_pose(robot, 0.55), I3, np.array([1.0, 0.0, 0.55]), robot.ankle_height

@@ -33,9 +33,9 @@ def record(source: str) -> dict[str, np.ndarray]:
     from heeltoe_controller.controller import ControllerConfig, PreviewController
     from heeltoe_controller.ideal_model import IdealThreeMassWorld
     from heeltoe_controller.reference import ReferenceTrajectory
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     robot = load_robot()

@@ -17,7 +17,7 @@ from heeltoe_msgs_py.environment import localhost_env
 
 ROOT = Path(__file__).resolve().parents[2]
 VENV = Path(sys.prefix)
-PACKAGES = ("heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim", "heeltoe_walk")
+PACKAGES = ("heeltoe_model", "heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim", "heeltoe_walk")
 EXECUTABLES = {
     "heeltoe_planner": ("planner_node", NODE_PLANNER),
     "heeltoe_controller": ("controller_node", NODE_CONTROLLER),

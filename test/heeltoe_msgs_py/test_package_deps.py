@@ -24,5 +24,6 @@ def test_imported_heeltoe_packages_are_declared(pkg: str) -> None:
 
 
 def test_every_package_is_checked() -> None:
-    """The five packages are found (the parametrised test above is not vacuous)."""
-    assert {"heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim", "heeltoe_walk"} <= set(PACKAGES)
+    """The six packages are found (the parametrised test above is not vacuous)."""
+    expected = {"heeltoe_model", "heeltoe_msgs_py", "heeltoe_planner", "heeltoe_controller", "heeltoe_sim", "heeltoe_walk"}
+    assert expected <= set(PACKAGES)

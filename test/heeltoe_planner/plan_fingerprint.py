@@ -67,12 +67,12 @@ def fingerprint(plan: Any) -> dict[str, Any]:
 
 def scenarios() -> dict[str, Any]:
     """name -> Plan (built with the installed planner)."""
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.footstep import LEFT
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.commands import velocity_footsteps
     from heeltoe_planner.continuation import continuation_footsteps, continue_plan
-    from heeltoe_planner.gait import LEFT
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.turning import plan_footsteps, stand_feet
 

@@ -8,15 +8,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner.commands import (
     body_pose,
     clip_displacement,
     goal_footsteps,
     velocity_footsteps,
 )
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.turning import check_footsteps, relative_pose, stand_feet
 
 ROBOT = load_robot()

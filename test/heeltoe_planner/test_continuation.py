@@ -9,7 +9,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.finite_difference import second_difference
+from heeltoe_model.footstep import LEFT, RIGHT
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.continuation import (
     committed_footsteps,
     continuation_footsteps,
@@ -18,18 +22,8 @@ from heeltoe_planner.continuation import (
     splice_step_at,
     splice_times,
 )
-from heeltoe_planner.gait import LEFT, RIGHT
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import make_plan
-from heeltoe_planner.three_mass import (
-    PointMass,
-    continuation_bases,
-    multi_mass_zmp,
-    second_difference,
-    solve_trunk,
-    solve_trunk_continued,
-)
+from heeltoe_planner.three_mass import PointMass, continuation_bases, multi_mass_zmp, solve_trunk, solve_trunk_continued
 from heeltoe_planner.turning import plan_footsteps, straight_footsteps
 
 ROBOT = load_robot()

@@ -9,9 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.gait import LEFT, RIGHT, Gait, plan_gait
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_model.footstep import LEFT, RIGHT
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_planner.gait import Gait, plan_gait
 
 ROBOT = load_robot()
 

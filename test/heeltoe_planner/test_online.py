@@ -8,12 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.footstep import LEFT, RIGHT
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner.continuation import committed_footsteps, feet_after
-from heeltoe_planner.gait import LEFT, RIGHT
-from heeltoe_planner.kinematics import RobotKinematics
 from heeltoe_planner.online import Intent, RecedingHorizon, is_zero, straight_continuation
-from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.turning import plan_footsteps, straight_footsteps
 
 ROBOT = load_robot()

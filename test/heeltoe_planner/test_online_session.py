@@ -16,9 +16,9 @@ from typing import Any
 
 import pytest
 
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_planner.online import Intent, RecedingHorizon
 from heeltoe_planner.online_session import PLANS_KEPT, OnlineSession, controller_view
-from heeltoe_planner.params import WalkParams
 from heeltoe_planner.plan_summary import plan_values
 from heeltoe_planner.planner_parameters import PLAN_FIELDS, parameter_specs, refusal_reason, walk_config
 

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from heeltoe_model.inverse_kinematics import make_ik
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot, stand_pose
+from heeltoe_model.walk_params import InfeasibleGaitError, WalkParams
 from heeltoe_msgs_py.contract import JOINT_NAMES
-from heeltoe_msgs_py.robot import load_robot, stand_pose
-from heeltoe_planner.inverse_kinematics import make_ik
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import InfeasibleGaitError, WalkParams
 from heeltoe_planner.plan import Plan, make_plan
 from heeltoe_planner.plan_joints import _sole_targets
 from heeltoe_planner.swing import CONTACT_FLAT, CONTACT_HEEL, CONTACT_SWING, CONTACT_TOE, foot_trajectories

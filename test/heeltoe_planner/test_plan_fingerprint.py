@@ -43,7 +43,7 @@ class PerSampleKinematics:
 
 def test_whole_body_zmp_equals_pinocchio_per_sample(plans):
     """The batched centroidal momentum equals Pinocchio's per sample (upright, yawed, tilted)."""
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.kinematics import RobotKinematics
 
     p = plans["table71"]
     kin = RobotKinematics(p.robot)
@@ -62,10 +62,10 @@ def test_whole_body_zmp_equals_pinocchio_per_sample(plans):
 def test_plan_equals_the_per_sample_whole_body_path(plans, name):
     """Every array of the plan (full length) equals the plan made with Pinocchio's per-sample
     whole-body ZMP within the tolerances of plan_fingerprint.tolerance."""
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.continuation import continuation_footsteps, continue_plan
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     robot = load_robot()

@@ -12,8 +12,8 @@ from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_pa
 
 @pytest.fixture(scope="module")
 def plans(robot, kin):
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.continuation import continuation_footsteps, continue_plan, splice_times
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     plan = make_plan(WalkParams(n_steps=4), robot, kinematics=kin)

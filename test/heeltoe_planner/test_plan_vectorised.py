@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.kinematics import RobotKinematics
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
 from heeltoe_planner.plan_joints import KNEE_SINGULAR, _fk_errors, _joint_velocities
 from heeltoe_planner.swing import phase_selections
 
@@ -28,7 +28,7 @@ def test_decoupled_joint_velocities_equal_the_lu_solve(side):
     assert np.max(np.abs(got - ref) / (1.0 + np.abs(ref))) < 1e-11
     # near the straight knee: the damped inverse, as before
     q[:10, 3] = 0.5 * KNEE_SINGULAR
-    from heeltoe_planner.joint_velocities import damped_inverse_solve
+    from heeltoe_model.joint_velocities import damped_inverse_solve
 
     near = _joint_velocities(KIN, side, q[:10], twist[:10])
     assert np.array_equal(near, damped_inverse_solve(KIN.leg_jacobian_many(side, q[:10]), twist[:10]))

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner import step_adjust as sa
 from heeltoe_planner.continuation import committed_footsteps
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import make_plan
 
 P = WalkParams(n_steps=4)

@@ -7,8 +7,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from heeltoe_msgs_py.robot import GRAVITY, load_robot
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_model.finite_difference import second_difference
+from heeltoe_model.robot import GRAVITY, load_robot
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import Motion, plan_motion
 from heeltoe_planner.swing import (
     CONTACT_FLAT,
@@ -19,13 +20,7 @@ from heeltoe_planner.swing import (
     foot_trajectories,
     lowest_sole_height,
 )
-from heeltoe_planner.three_mass import (
-    PointMass,
-    multi_mass_zmp,
-    second_difference,
-    solve_trunk,
-    zmp_to_com,
-)
+from heeltoe_planner.three_mass import PointMass, multi_mass_zmp, solve_trunk, zmp_to_com
 
 ROBOT = load_robot()
 MM = 1e-3

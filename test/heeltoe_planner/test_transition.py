@@ -10,9 +10,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from heeltoe_msgs_py.robot import load_robot, thesis_sagittal_fk
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import InfeasibleGaitError
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot, thesis_sagittal_fk
+from heeltoe_model.walk_params import InfeasibleGaitError
 from heeltoe_planner.transition import (
     TransitionConfig,
     solve_transitions,

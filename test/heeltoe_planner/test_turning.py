@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.inverse_kinematics import make_ik
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.commands import goal_footsteps, velocity_footsteps
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.inverse_kinematics import make_ik
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import Plan, make_plan
 from heeltoe_planner.support_polygon import signed_distances
 from heeltoe_planner.turning import (

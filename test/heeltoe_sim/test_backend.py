@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from heeltoe_msgs_py.robot import GRAVITY, load_robot, stand_pose
+from heeltoe_model.robot import GRAVITY, load_robot, stand_pose
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim.backend import PyBulletBackend, SimError
 

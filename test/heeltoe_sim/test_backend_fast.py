@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import heeltoe_sim.backend as backend
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation
 
 ARRAYS = (

@@ -20,10 +20,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
+from heeltoe_model.robot import GRAVITY, RobotParams, load_robot
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.bag import BagWriter
 from heeltoe_msgs_py.contract import ALL_TOPICS, JOINT_NAMES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams, load_robot
 from heeltoe_sim import metrics as mt
 
 WALL0_NS = 1_700_000_000_000_000_000

@@ -15,8 +15,8 @@ import pytest
 pytest.importorskip("mujoco")
 
 import heeltoe_sim.mujoco_backend as MB  # noqa: E402
+from heeltoe_model.robot import GRAVITY, load_robot  # noqa: E402
 from heeltoe_msgs_py.contract import JOINT_NAMES  # noqa: E402
-from heeltoe_msgs_py.robot import GRAVITY, load_robot  # noqa: E402
 from heeltoe_msgs_py.types import JointCommand  # noqa: E402
 from heeltoe_sim.backend import CONTACT_STIFFNESS, PyBulletBackend, SimError  # noqa: E402
 from heeltoe_sim.engines import check_engine, make_backend  # noqa: E402

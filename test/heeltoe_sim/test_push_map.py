@@ -8,9 +8,10 @@ import math
 
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.gait import RIGHT, plan_gait
-from heeltoe_planner.params import WalkParams
+from heeltoe_model.footstep import RIGHT
+from heeltoe_model.robot import load_robot
+from heeltoe_model.walk_params import WalkParams
+from heeltoe_planner.gait import plan_gait
 from heeltoe_sim import push_map as pm
 
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.robot import load_robot
 from heeltoe_sim.backend import PyBulletBackend
 from heeltoe_sim.realism import NOMINAL, ModelMismatch, RealismError, SensorModel, SensorPipeline, true_robot
 

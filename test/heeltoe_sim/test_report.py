@@ -12,8 +12,8 @@ import pytest
 from PIL import Image
 from test_metrics import synthetic_walk, write_synthetic_walk
 
+from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py.bag import BagWriter
-from heeltoe_msgs_py.robot import load_robot
 from heeltoe_sim import metrics as mt
 from heeltoe_sim import render, report
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.robot import load_robot
 from heeltoe_sim.sim_parameters import SimSettings, check_settings, needs_rebuild, refusal
 
 S = SimSettings(physics_rate_hz=1000.0, control_rate_hz=200.0, lockstep=True, real_time_factor=1.0,

@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry, Path  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from heeltoe_model.robot import stand_pose  # noqa: E402
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_imu,
@@ -35,7 +36,6 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
     sec_to_stamp,
 )
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
-from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 NODE = C.NODE_CONTROLLER
 RATE = 50.0

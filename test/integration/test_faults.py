@@ -552,8 +552,8 @@ class WalkingController:
 
 @pytest.fixture
 def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pytest.FixtureRequest) -> WalkingController:
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.plan_topics import plan_messages
 

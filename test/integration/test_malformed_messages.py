@@ -49,6 +49,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from heeltoe_model.robot import stand_pose  # noqa: E402
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_imu,
@@ -61,7 +62,6 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
 )
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
-from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -20,6 +20,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from heeltoe_model.robot import load_robot, stand_pose
 from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import (
     FRAME_BASE,
@@ -40,7 +41,6 @@ from heeltoe_msgs_py.contract import (
 )
 from heeltoe_msgs_py.conversions import arrays_to_joint_state, sec_to_stamp, stamp_to_sec
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup, find_executable, ros_args
-from heeltoe_msgs_py.robot import load_robot, stand_pose
 
 SIM_TOPICS: tuple[tuple[TopicSpec, Any], ...] = (
     (TOPIC_CLOCK, Clock),

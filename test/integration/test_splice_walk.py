@@ -27,10 +27,10 @@ OFFER_LEAD = 0.5  # [s] the update is offered this long before the splice
 
 @pytest.fixture(scope="module")
 def setup() -> dict[str, Any]:
-    from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_model.kinematics import RobotKinematics
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.continuation import splice_times
-    from heeltoe_planner.kinematics import RobotKinematics
-    from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
 
     robot = load_robot()

@@ -104,7 +104,7 @@ def test_summary_parameters_are_read_back_from_the_nodes(summary) -> None:
     (rclpy's own included, which neither a yaml nor walk.py sets), with the values the yaml,
     --steps and walk.py's couplings asked for; a comparison walk that ran has its variant's value."""
     from heeltoe_controller.node import parameter_names as controller_names
-    from heeltoe_msgs_py.robot import default_robot_config_path
+    from heeltoe_model.robot import default_robot_config_path
     from heeltoe_planner.node import parameter_names as planner_names
     from heeltoe_sim.node import parameter_names as sim_names
 

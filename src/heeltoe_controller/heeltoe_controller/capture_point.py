@@ -38,7 +38,7 @@ API
   ones :func:`heeltoe_planner.turning.check_footsteps` enforces);
 * :func:`adjust_step`: the next footstep and the swing's remaining time -- see its docstring.
 
-Frames: every point is (x, y) in odom [m]; footsteps are :class:`heeltoe_planner.gait.Footstep`
+Frames: every point is (x, y) in odom [m]; footsteps are :class:`heeltoe_model.footstep.Footstep`
 (sole frame at the ankle point on the ground, yaw about +z).  Times in [s].
 
 Which CoP to predict with (measured on the table 7.1 plan)
@@ -71,10 +71,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.params import WalkParams
-from heeltoe_planner.support_polygon import convex_hull, polygon_signed_distance
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.polygon import convex_hull, polygon_signed_distance
+from heeltoe_model.robot import GRAVITY, RobotParams
+from heeltoe_model.walk_params import WalkParams
 
 FOOT_CLEARANCE = 0.01  # [m] smallest gap between the soles (= heeltoe_planner.turning.FOOT_CLEARANCE)
 CONE_LENGTH = 50.0  # the cone behind ξ (adjust_step) is truncated at 50 x its distance to the stance sole

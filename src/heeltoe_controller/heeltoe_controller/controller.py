@@ -112,9 +112,9 @@ from heeltoe_controller.stabilizer import (
 )
 from heeltoe_controller.zmp_feedback import propagate_missed, saturating_step, zmp_error
 from heeltoe_controller.zmp_measurement import measure_zmp
+from heeltoe_model.robot import RobotParams, stand_pose
+from heeltoe_model.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams, stand_pose
-from heeltoe_msgs_py.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.types import JointCommand, Observation
 
 _log = logging.getLogger(__name__)
@@ -132,7 +132,7 @@ class PreviewController:
         config: ControllerConfig | None = None,
         kinematics: object | None = None,
     ) -> None:
-        from heeltoe_planner.kinematics import RobotKinematics
+        from heeltoe_model.kinematics import RobotKinematics
 
         self.robot = robot
         self.kinematics = kinematics if kinematics is not None else (
@@ -212,7 +212,7 @@ class PreviewController:
 
         ``three_mass``: eq. (2.3)-(2.4) of the plan's three masses (the thesis' controller);
         ``whole_body``: the multi-body ZMP of the planned joint motion on the URDF
-        (:meth:`heeltoe_planner.kinematics.RobotKinematics.whole_body_zmp`).  The planner's
+        (:meth:`heeltoe_model.kinematics.RobotKinematics.whole_body_zmp`).  The planner's
         whole-body correction already made the latter equal the reference (3.9 mm RMS at
         table 7.1) while the three-mass ZMP of that corrected trunk differs from it by the
         correction itself (~8 cm): with ``three_mass`` the controller would "correct" the plan

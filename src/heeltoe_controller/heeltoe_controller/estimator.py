@@ -13,7 +13,7 @@ edge centres (``heel_offset`` / ``toe_offset`` along the sole x axis at the sole
 edge it rolls over at heel strike and toe-off, and for a flat foot either (both are still). Each
 tick the base moves by what each loaded foot's pivot says, ``Δp_i = R⁻ p_piv,i^base(q⁻) - R
 p_piv,i^base(q)`` (the pivot seen from the base at the previous and this tick, leg FK of the
-measured joints, thesis eq. (2.5)-(2.7) generalised by :mod:`heeltoe_planner.kinematics`),
+measured joints, thesis eq. (2.5)-(2.7) generalised by :mod:`heeltoe_model.kinematics`),
 averaged with the weights ``F_z,i`` over the feet loaded at both ticks; a pivot that switches
 edge is used once more for the tick of the switch (it was still one tick ago). With no foot
 loaded the position is held. (``INCREMENTAL = False``: absolute anchors, the pivots' positions
@@ -46,8 +46,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_msgs_py.types import Observation
 
 INCREMENTAL = True  # position from the per-tick motion of each loaded pivot (else: absolute anchors)
@@ -154,7 +154,7 @@ def _log9(R: M9) -> V3:
 
 def _quat9(q_xyzw: np.ndarray) -> M9:
     """The rotation matrix of a quaternion (x, y, z, w), normalised (as
-    :func:`heeltoe_msgs_py.rotations.rotation_matrix_from_quat`)."""
+    :func:`heeltoe_model.rotations.rotation_matrix_from_quat`)."""
     x, y, z, w = q_xyzw.tolist() if isinstance(q_xyzw, np.ndarray) else (float(v) for v in q_xyzw)
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if n == 0.0 or not math.isfinite(n):

@@ -40,9 +40,9 @@ import numpy as np
 
 from heeltoe_controller.preview_control import three_mass_zmp
 from heeltoe_controller.reference import ReferenceTrajectory
+from heeltoe_model.robot import GRAVITY, RobotParams
+from heeltoe_model.rotations import quat_from_matrix
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
-from heeltoe_msgs_py.rotations import quat_from_matrix
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
 

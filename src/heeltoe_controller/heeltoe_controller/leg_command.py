@@ -19,8 +19,8 @@ import numpy as np
 from heeltoe_controller.controller_output import ControllerStats, TrunkCommand
 from heeltoe_controller.reference import ReferenceGrid
 from heeltoe_controller.stabilizer import AnkleDamping, ForceDifferenceControl, SwingFootFeedback, TouchdownAdaptation
+from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_msgs_py.types import JointCommand
 
 
@@ -35,7 +35,7 @@ class LegCommand:
         ankle_damping: AnkleDamping,
         swing_feedback: SwingFootFeedback,
     ) -> None:
-        from heeltoe_planner.inverse_kinematics import make_ik
+        from heeltoe_model.inverse_kinematics import make_ik
 
         self._ik = make_ik("analytic", robot)
         self._ik_saturating = make_ik("analytic", robot, saturate=True)

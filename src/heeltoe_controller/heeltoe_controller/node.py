@@ -55,12 +55,12 @@ from heeltoe_controller.stamp_sets import Admit, Next, ObservationGate
 from heeltoe_controller.start_gate import StartGate
 from heeltoe_controller.step_adjust import StepMonitor
 from heeltoe_controller.step_request import StepWatch, request_message
+from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.lockstep import parse_episode
 from heeltoe_msgs_py.parameter_names import declared_names
-from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand
 
 SENSOR_TOPICS = (c.TOPIC_JOINT_STATES, c.TOPIC_L_ANKLE_FT, c.TOPIC_R_ANKLE_FT, c.TOPIC_IMU, c.TOPIC_ODOM)

@@ -18,7 +18,7 @@ from heeltoe_controller.controller_config import DEFAULT_STAND_HEIGHT, Controlle
 from heeltoe_controller.preview_control import PreviewGains, gain_synthesis, offset_e, output_row
 from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
 from heeltoe_controller.stabilizer import ContactGeometry, edge_margin
-from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_model.robot import RobotParams
 
 PlanZmp = Callable[[ReferenceTrajectory, ReferenceGrid, str], np.ndarray]
 

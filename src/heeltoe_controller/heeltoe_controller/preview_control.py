@@ -115,7 +115,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
+from heeltoe_model.robot import GRAVITY, RobotParams
 
 RICCATI_METHODS = ("dare", "eigen")
 

@@ -10,7 +10,7 @@ From these :class:`ReferenceTrajectory` derives everything else by kinematics:
 * the foot masses of the three-mass model (the thesis' centre of foot, eq. 2.7: the ankle
   point, ``ankle_height`` above the sole) and their accelerations;
 * trunk velocity and acceleration: the planner's own discrete derivatives at the samples
-  (:func:`heeltoe_planner.three_mass.first_difference` / ``second_difference``, the operators
+  (:func:`heeltoe_model.finite_difference.first_difference` / ``second_difference``, the operators
   its trunk boundary-value problem is exact for; a smoothing spline would blur the
   acceleration jumps the three-mass trunk has wherever the ZMP reference has a kink);
 * contact (a foot touches when its lowest sole edge -- heel or toe -- is within
@@ -35,8 +35,8 @@ from scipy.interpolate import CubicHermiteSpline
 
 from heeltoe_controller.preview_control import three_mass_zmp
 from heeltoe_controller.reference_grid import ReferenceGrid, ReferenceSample
+from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 
 CONTACT_TOLERANCE = 2e-3  # [m] a sole edge this close to z = 0 touches the ground
 
@@ -88,7 +88,7 @@ class ReferenceTrajectory:
         trunk_pos: (N, 3) base_link position in odom [m].
         trunk_quat: (N, 4) base_link orientation (x, y, z, w).
         kinematics: an object with ``leg_fk_many(side, q6 (N,6)) -> (R, p)`` (default: a new
-            :class:`heeltoe_planner.kinematics.RobotKinematics`).
+            :class:`heeltoe_model.kinematics.RobotKinematics`).
     """
 
     trunk_model: str = ""
@@ -143,12 +143,12 @@ class ReferenceTrajectory:
         self.trunk_quat = quat
         self.robot = robot
         if kinematics is None:
-            from heeltoe_planner.kinematics import RobotKinematics
+            from heeltoe_model.kinematics import RobotKinematics
 
             kinematics = RobotKinematics(robot)
         self.kinematics = kinematics
         if n > 1:
-            from heeltoe_planner.three_mass import first_difference, second_difference
+            from heeltoe_model.finite_difference import first_difference, second_difference
 
             self.trunk_vel = first_difference(t, self.trunk_pos)
             self.trunk_acc = second_difference(t, self.trunk_pos)

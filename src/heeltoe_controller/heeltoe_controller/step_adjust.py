@@ -43,8 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from heeltoe_controller.capture_point import lipm_omega
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.support_polygon import convex_hull, polygon_signed_distance
+from heeltoe_model.polygon import convex_hull, polygon_signed_distance
+from heeltoe_model.robot import RobotParams
 
 MAX_ADJUSTMENT = 0.2  # [m] default largest footstep move per axis
 MAX_ADJUSTMENT_RANGE = (0.0, 0.5)  # [m] allowed values of max_adjustment

@@ -14,8 +14,8 @@ import numpy as np
 
 from heeltoe_controller.preview_control import three_mass_zmp
 from heeltoe_controller.reference_trajectory import ReferenceTrajectory
+from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 
 SYNTHETIC_STEP_LENGTH = 0.35  # [m] default step of :func:`synthetic_walk` (flat feet)
 GENERATOR_JERK_WEIGHT = 1e-9  # R of the synthetic pattern generator (tight ZMP tracking)
@@ -37,7 +37,7 @@ def synthetic_walk(
 ) -> ReferenceTrajectory:
     """A flat-foot walk with the table 7.1 timing, consistent with the three-mass model.
 
-    ``params``: a :class:`heeltoe_planner.params.WalkParams` (default: table 7.1 with
+    ``params``: a :class:`heeltoe_model.walk_params.WalkParams` (default: table 7.1 with
     ``step_length = 0.35`` m -- the thesis' 0.6 m step at h = 0.55 m needs the heel-toe roll
     to stay within leg reach; flat-footed the trailing leg would be out of reach).  Feet start
     side by side at y = ±step_width/2; the right foot moves first, every step puts the swing
@@ -53,7 +53,7 @@ def synthetic_walk(
     rest, 2 s preview), at height h, upright.  Joints: analytic IK, dq by central differences.
     This is NOT the thesis planner (ch. 3-4); it only gives the controller a realistic plan.
     """
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.walk_params import WalkParams
 
     p = params if params is not None else WalkParams(step_length=SYNTHETIC_STEP_LENGTH)
     dt = float(p.sample_time)  # type: ignore[attr-defined]
@@ -164,7 +164,7 @@ def _preview_trunk(robot: RobotParams, feet: np.ndarray, zmp: np.ndarray, h: flo
 def _joints(robot: RobotParams, feet: np.ndarray, trunk_pos: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles (N, 12) by the analytic IK (upright trunk, flat feet) and their rates by
     central differences (zero at both ends)."""
-    from heeltoe_planner.inverse_kinematics import make_ik
+    from heeltoe_model.inverse_kinematics import make_ik
 
     n = t.size
     ik = make_ik("analytic", robot)

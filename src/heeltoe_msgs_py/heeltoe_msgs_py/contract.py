@@ -1,7 +1,8 @@
 """The product contract (``shared/design/interfaces.md``) as code: names every node uses.
 
-Pure Python (no rclpy): topic names, message types, QoS descriptions, frames, joint names,
-node names.  :mod:`heeltoe_msgs_py.base_node` turns the QoS descriptions into rclpy profiles.
+Pure Python (no rclpy): topic names, message types, QoS descriptions, frames, joint names
+(the robot model's, :mod:`heeltoe_model.joints`, part of the contract), node names.
+:mod:`heeltoe_msgs_py.base_node` turns the QoS descriptions into rclpy profiles.
 """
 
 from __future__ import annotations
@@ -9,17 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Final
 
-# ---- joints and frames ----------------------------------------------------------------
-SIDES: Final = ("l_", "r_")
-LEG_JOINTS: Final = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
-JOINT_NAMES: Final[tuple[str, ...]] = tuple(s + j for s in SIDES for j in LEG_JOINTS)
-"""The 12 joints, left leg then right leg, each from the trunk down."""
-LEFT_JOINT_SLICE: Final = slice(0, 6)
-RIGHT_JOINT_SLICE: Final = slice(6, 12)
+from heeltoe_model.joints import (  # noqa: F401 - the contract's joint and frame names are the model's
+    JOINT_NAMES,
+    LEFT_JOINT_SLICE,
+    LEG_FRAMES,
+    LEG_JOINTS,
+    RIGHT_JOINT_SLICE,
+    SIDES,
+)
 
+# ---- joints and frames (the joint and leg frame names are the robot model's) -----------
 FRAME_ODOM: Final = "odom"
 FRAME_BASE: Final = "base_link"
-LEG_FRAMES: Final = ("hip", "knee", "ankle", "sole", "toe", "heel")
 FRAMES: Final[tuple[str, ...]] = (FRAME_ODOM, FRAME_BASE) + tuple(
     s + f for s in SIDES for f in LEG_FRAMES
 )

@@ -27,8 +27,8 @@ from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
+from heeltoe_model.rotations import rotation_matrix_from_quat  # noqa: F401 - re-exported for the nodes
 from heeltoe_msgs_py.contract import FRAME_BASE, FRAME_ODOM, JOINT_NAMES
-from heeltoe_msgs_py.rotations import rotation_matrix_from_quat  # noqa: F401 - re-exported for the nodes
 
 
 class MessageError(ValueError):

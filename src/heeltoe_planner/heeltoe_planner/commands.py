@@ -25,7 +25,7 @@ two steps) and then stops (the thesis' end phase follows).
 :func:`goal_from_pose` and :func:`command_velocity` validate what ``/goal_pose`` and ``/cmd_vel``
 would bring (frame, NaN, non-unit quaternion, stale or huge commands) before it gets here.
 
-The output is a list of :class:`~heeltoe_planner.gait.Footstep` for
+The output is a list of :class:`~heeltoe_model.footstep.Footstep` for
 :func:`heeltoe_planner.turning.plan_footsteps` (which checks them again).
 """
 
@@ -34,9 +34,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.params import PlanningError, WalkParams
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import PlanningError, WalkParams
 
 TURN_THRESHOLD = 0.1  # [rad] heading error above which the walk to a goal starts by turning in place
 NEAR_GOAL = 0.3  # [m] final approach to a goal: holonomic (forward, sideways and turning together)

@@ -39,13 +39,14 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.finite_difference import first_difference, second_difference
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.inverse_kinematics import AnalyticLegIK, IKError, make_ik
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.commands import goal_footsteps, rest_footsteps, velocity_footsteps
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.inverse_kinematics import AnalyticLegIK, IKError, make_ik
-from heeltoe_planner.kinematics import RobotKinematics
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan import (
     MAX_FOOT_PITCH,
     TRUNK_THREE_MASS,
@@ -58,14 +59,7 @@ from heeltoe_planner.plan_joints import _joint_velocities
 from heeltoe_planner.plan_summary import summary_head
 from heeltoe_planner.support_polygon import signed_distances
 from heeltoe_planner.swing import SWING_HEIGHT
-from heeltoe_planner.three_mass import (
-    PointMass,
-    TrunkSolution,
-    first_difference,
-    multi_mass_zmp,
-    second_difference,
-    solve_trunk_continued,
-)
+from heeltoe_planner.three_mass import PointMass, TrunkSolution, multi_mass_zmp, solve_trunk_continued
 from heeltoe_planner.transition import TransitionSolution
 from heeltoe_planner.turning import (
     _ik_yawed,

@@ -29,9 +29,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from heeltoe_msgs_py.robot import RobotParams, load_robot  # noqa: E402
-from heeltoe_planner.gait import LEFT, RIGHT, Gait, plan_gait  # noqa: E402
-from heeltoe_planner.params import WalkParams  # noqa: E402
+from heeltoe_model.footstep import LEFT, RIGHT  # noqa: E402
+from heeltoe_model.robot import RobotParams, load_robot  # noqa: E402
+from heeltoe_model.walk_params import WalkParams  # noqa: E402
+from heeltoe_planner.gait import Gait, plan_gait  # noqa: E402
 from heeltoe_planner.support_polygon import phase_polygons, signed_distances, zmp_bounds_array  # noqa: E402
 from heeltoe_planner.zmp_interpolation import ZmpTrajectory, interpolate_zmp  # noqa: E402
 

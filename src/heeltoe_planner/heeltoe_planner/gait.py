@@ -59,56 +59,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 
-LEFT = "l_"
-RIGHT = "r_"
 BOTH = "both"
 PHASE_KINDS = ("start", "ss", "ds", "end")
-
-
-@dataclass(frozen=True)
-class Footstep:
-    """Planar pose of a sole frame (``<side>sole``) in ``odom``.
-
-    x, y [m]; yaw [rad] about +z (0 for straight walking, kept so turning can come later);
-    side 'l_' or 'r_'.
-    """
-
-    x: float
-    y: float
-    yaw: float
-    side: str
-
-    def to_world(self, local_xy: np.ndarray) -> np.ndarray:
-        """Points given in the sole frame (x forward along the foot, y left) -> odom, shape (K, 2)."""
-        pts = np.atleast_2d(np.asarray(local_xy, dtype=float))
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return np.column_stack((self.x + c * pts[:, 0] - s * pts[:, 1], self.y + s * pts[:, 0] + c * pts[:, 1]))
-
-    def corners(self, robot: RobotParams) -> np.ndarray:
-        """The sole rectangle l_f x u in odom, CCW from the heel-right corner, shape (4, 2) [m]."""
-        h, t, hw = robot.heel_offset, robot.toe_offset, 0.5 * robot.foot_width
-        return self.to_world(np.array([[h, -hw], [t, -hw], [t, hw], [h, hw]]))
-
-    def heel_edge(self, robot: RobotParams) -> np.ndarray:
-        """The heel edge segment (right end, left end), shape (2, 2) [m]."""
-        hw = 0.5 * robot.foot_width
-        return self.to_world(np.array([[robot.heel_offset, -hw], [robot.heel_offset, hw]]))
-
-    def toe_edge(self, robot: RobotParams) -> np.ndarray:
-        """The toe edge segment (right end, left end), shape (2, 2) [m]."""
-        hw = 0.5 * robot.foot_width
-        return self.to_world(np.array([[robot.toe_offset, -hw], [robot.toe_offset, hw]]))
-
-    def heel_x(self, robot: RobotParams) -> float:
-        """x of the heel edge centre [m] (straight walking: x - η l_f)."""
-        return self.x + math.cos(self.yaw) * robot.heel_offset
-
-    def toe_x(self, robot: RobotParams) -> float:
-        """x of the toe edge centre [m] (straight walking: x + (1 - η) l_f)."""
-        return self.x + math.cos(self.yaw) * robot.toe_offset
 
 
 @dataclass(frozen=True)

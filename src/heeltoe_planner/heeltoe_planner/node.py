@@ -33,13 +33,13 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from heeltoe_model.robot import default_robot_config_path, load_robot
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as ct
 from heeltoe_msgs_py.parameter_names import declared_names
-from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
 from heeltoe_planner.online import Intent, RecedingHorizon
 from heeltoe_planner.online_session import OnlineSession
-from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
 from heeltoe_planner.plan_topics import plan_messages
 from heeltoe_planner.planner_jobs import check_change, checked_goal, online_line, online_plan, recovery_line, walk_plan
@@ -76,8 +76,8 @@ class PlannerNode(Node):
         self._declare_parameters()
         bn.check_parameter_overrides(self)  # an undeclared name: the node exits 2 before it plans
         self.robot = load_robot(self.get_parameter("robot_config").value or None)
-        from heeltoe_planner.inverse_kinematics import make_ik
-        from heeltoe_planner.kinematics import RobotKinematics
+        from heeltoe_model.inverse_kinematics import make_ik
+        from heeltoe_model.kinematics import RobotKinematics
 
         self.kin = RobotKinematics(self.robot)
         self.analytic_ik = make_ik("analytic", self.robot)

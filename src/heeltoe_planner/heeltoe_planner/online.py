@@ -33,9 +33,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import RIGHT
-from heeltoe_planner.params import PlanningError, WalkParams
+from heeltoe_model.footstep import RIGHT
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
 
 HORIZON_STEPS = 3  # default footsteps of the command planned ahead (then the steps to rest)
@@ -71,8 +71,8 @@ def straight_continuation(committed: Plan, k: int, params: WalkParams) -> list[A
     """The rest of the fixed walk (eq. 3.1-3.3) after step k with the new parameters: each step
     ``step_length`` ahead of the other foot, along the committed walk's heading, until ``n_steps``
     steps are taken in all (at least one more), the last one closing beside the other foot."""
+    from heeltoe_model.footstep import LEFT, Footstep
     from heeltoe_planner.continuation import feet_after
-    from heeltoe_planner.gait import LEFT, Footstep
 
     feet, side = feet_after(committed, k)
     other = LEFT if side == RIGHT else RIGHT

@@ -41,9 +41,9 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_planner.online import SPLICE_MARGIN, Intent, RecedingHorizon, is_zero
-from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
 from heeltoe_planner.plan_summary import plan_values
 

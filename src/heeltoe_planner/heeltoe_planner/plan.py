@@ -18,13 +18,13 @@ time, see :meth:`~heeltoe_planner.gait.Gait.sample_times`):
    is checked against every target and a plan that misses one by more than
    :data:`IK_POSITION_TOLERANCE` (1 mm) / :data:`IK_ORIENTATION_TOLERANCE` (0.01 rad) is refused;
 7. joint velocities, eq. (6.12)-(6.13): ``q̇ = J(q)⁻¹ [v_sole - v_trunk; (0, φ̇, 0)]`` with the
-   6x6 leg Jacobian relative to base_link (:mod:`heeltoe_planner.joint_velocities`), from the
+   6x6 leg Jacobian relative to base_link (:mod:`heeltoe_model.joint_velocities`), from the
    feet's analytic velocities and the trunk's discrete ones.
 
 Steps 6-7 (sole targets, IK, FK check, joint velocities) are :mod:`heeltoe_planner.plan_joints`.
 
 The plan's first and last samples are the stand pose (feet flat under the hips, base_link at
-``trunk_height``, knees bent; :func:`heeltoe_msgs_py.robot.stand_pose`), at rest.
+``trunk_height``, knees bent; :func:`heeltoe_model.robot.stand_pose`), at rest.
 
 The summary reports (and never asserts) the multi-body ZMP of the planned joint motion on the
 real URDF mass distribution (Pinocchio, :meth:`RobotKinematics.whole_body_zmp`) against the
@@ -42,10 +42,10 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.gait import Gait, plan_gait
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan_joints import (
     IK_ORIENTATION_TOLERANCE,
     IK_POSITION_TOLERANCE,
@@ -333,8 +333,8 @@ def make_plan(
     IK's worst miss, checked against the tolerances), whole_body_zmp_error_rms_m / _max_m, planning_time_ms (and per stage
     in timing_ms).
     """
-    from heeltoe_planner.inverse_kinematics import make_ik
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.inverse_kinematics import make_ik
+    from heeltoe_model.kinematics import RobotKinematics
 
     tic = time.perf_counter()
     motion = plan_motion(
@@ -421,8 +421,8 @@ def _plan_trunk(
     wb_zmp = None
     wb_history: list[float] = []
     if iterations > 0:
-        from heeltoe_planner.inverse_kinematics import AnalyticLegIK
-        from heeltoe_planner.three_mass import first_difference, second_difference
+        from heeltoe_model.finite_difference import first_difference, second_difference
+        from heeltoe_model.inverse_kinematics import AnalyticLegIK
 
         # intermediate passes may graze the reach limit: saturate there, check at the end
         sat = AnalyticLegIK(robot, saturate=True)

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, WalkParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.gait import Gait
-from heeltoe_planner.params import InfeasibleGaitError, WalkParams
 from heeltoe_planner.swing import (
     FootTrajectory,
 )
@@ -38,9 +38,9 @@ KNEE_SINGULAR = 0.02  # [rad] below this knee bend the damped inverse of joint_v
 
 def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) -> np.ndarray:
     """Eq. (6.13) ``q̇ = J⁻¹ ẋ`` for all samples, and the damped inverse of
-    :func:`heeltoe_planner.joint_velocities.damped_inverse_solve` where the knee is nearly
+    :func:`heeltoe_model.joint_velocities.damped_inverse_solve` where the knee is nearly
     straight (the leg's only singularity).  Same result as
-    :func:`~heeltoe_planner.joint_velocities.leg_joint_velocities_many` (to rounding).
+    :func:`~heeltoe_model.joint_velocities.leg_joint_velocities_many` (to rounding).
 
     ``J q̇ = ẋ`` is solved in closed form, decoupled at the hip point h (the three hip axes meet
     there): in the hip-pitch frame A = Rz(q1) Rx(q2), the foot-fixed point at h moves with
@@ -49,7 +49,7 @@ def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) ->
     ankle pitch in x, z (a 2x2 system with determinant ``-l_t l_s sin q4``); the hip rates
     then follow from ``ω`` minus the lower joints' share (``z1 = (0, sin q2, cos q2)``,
     ``z2 = e_x``, ``z3 = e_y`` in that frame)."""
-    from heeltoe_planner.joint_velocities import damped_inverse_solve
+    from heeltoe_model.joint_velocities import damped_inverse_solve
 
     g = kin.geometry
     lt, ls, ah = g.thigh_length, g.shank_length, g.ankle_height
@@ -93,8 +93,8 @@ IK_ORIENTATION_TOLERANCE = 0.01  # [rad] the same for the sole orientation (geod
 def _fk_errors(kin: Any, side: str, q6: np.ndarray, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """|FK(q)_p - p| [m] and the geodesic angle between FK(q)_R and R [rad], per sample (N,).
 
-    FK is :meth:`heeltoe_planner.kinematics.LegGeometry.fk_many`'s closed form (module
-    docstring of :mod:`heeltoe_planner.kinematics`: ``R = A B``, ``p = h + A u`` with
+    FK is :meth:`heeltoe_model.leg_geometry.LegGeometry.fk_many`'s closed form (module
+    docstring of :mod:`heeltoe_model.kinematics`: ``R = A B``, ``p = h + A u`` with
     ``A = Rz(q1) Rx(q2)``, ``B = Ry(φ) Rx(q6)``), written on (N,) columns; the angle from
     ``M = R_fkᵀ R = Bᵀ (Aᵀ R)``: ``atan2(|vee(M - Mᵀ)| / 2, (tr M - 1) / 2)``, accurate near 0."""
     g = kin.geometry
@@ -172,7 +172,7 @@ def _legs_ik(
     each checked by FK against :data:`IK_POSITION_TOLERANCE` / :data:`IK_ORIENTATION_TOLERANCE`,
     and the worst miss {"position" [m], "orientation" [rad]}; raises InfeasibleGaitError naming
     the sample, the leg and the miss."""
-    from heeltoe_planner.inverse_kinematics import IKError
+    from heeltoe_model.inverse_kinematics import IKError
 
     n = t.size
     q = np.zeros((n, 12))

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import WalkParams
 from heeltoe_msgs_py.diagnostics import DURATION_S
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.params import WalkParams
 from heeltoe_planner.swing import contact_edge_height, lowest_sole_height
 
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import RIGHT
+from heeltoe_model.footstep import RIGHT
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner.online import Intent, RecedingHorizon
-from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import WHOLE_BODY_ITERATIONS, Plan
 
 

@@ -2,7 +2,7 @@
 order the node declares them (:func:`parameter_specs`), and the walk they configure
 (:func:`walk_config`: :class:`WalkParams` plus the planner options).
 
-The walking parameters are :class:`WalkParams`' with its ranges (:data:`heeltoe_planner.params.
+The walking parameters are :class:`WalkParams`' with its ranges (:data:`heeltoe_model.walk_params.
 RANGES`), then ``heel_toe`` and ``ik_method``; the plan options (:data:`EXTRA_RANGES`, the
 trunk model :data:`MODEL_OPTIONS`); ``robot_config`` (read-only); the online walk's
 (``cmd_vel_stamped`` and ``initial_plan`` read-only).  A change of one of :data:`PLAN_FIELDS`
@@ -15,9 +15,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from heeltoe_model.ik_common import IK_METHODS
+from heeltoe_model.walk_params import RANGES, WalkParams
 from heeltoe_planner.commands import CMD_VEL_TIMEOUT
 from heeltoe_planner.online import HORIZON_STEPS, LEAD_TIME
-from heeltoe_planner.params import IK_METHODS, RANGES, WalkParams
 from heeltoe_planner.plan import MAX_FOOT_PITCH, WHOLE_BODY_ITERATIONS
 from heeltoe_planner.swing import SWING_HEIGHT
 

@@ -40,10 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep
-from heeltoe_planner.kinematics import KinematicsError
-from heeltoe_planner.params import PlanningError, WalkParams
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.leg_geometry import KinematicsError
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
 
 FOOT_CLEARANCE = 0.01  # [m] = heeltoe_planner.turning.FOOT_CLEARANCE

@@ -55,40 +55,12 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_planner.gait import Footstep, Gait, Phase
-from heeltoe_planner.params import PlanningError
+from heeltoe_model.footstep import Footstep
+from heeltoe_model.polygon import convex_hull
+from heeltoe_model.walk_params import PlanningError
+from heeltoe_planner.gait import Gait, Phase
 
 MODES = ("thesis", "hull")
-
-
-HULL_SNAP = 1e-12  # [m] coordinates are rounded to this grid before the hull (merges near-duplicates)
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (Andrew's monotone chain), CCW, collinear points dropped, shape (K, 2).
-
-    Points are first snapped to a 1e-12 m grid, so that corners differing only by rounding
-    (e.g. two feet at x and x + 1e-15) merge instead of making spurious sliver turns.
-    """
-    snapped = np.round(np.asarray(points, dtype=float).reshape(-1, 2) / HULL_SNAP) * HULL_SNAP
-    pts = np.unique(snapped, axis=0)  # sorted by x, then y
-    if len(pts) <= 2:
-        return pts
-
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
-
-    lower: list[np.ndarray] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
 
 
 def _check_mode(mode: str) -> None:
@@ -147,41 +119,6 @@ def support_polygon(gait: Gait, t: float, mode: str = "thesis") -> np.ndarray:
     return _cached_polygons(gait, mode)[int(gait.phase_index(float(t)))]
 
 
-def polygon_signed_distance(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Signed Euclidean distance of points (N, 2) to a convex CCW polygon (K, 2) [m].
-
-    > 0 inside (the distance to the nearest edge), 0 on the boundary, < 0 outside (minus the
-    distance to the polygon).  A degenerate polygon (a segment or a point, zero area) has no
-    inside: the result is minus the distance to it.
-    """
-    poly = np.asarray(polygon, dtype=float)
-    pts = np.atleast_2d(np.asarray(points, dtype=float))
-    if len(poly) == 1:
-        return -np.hypot(pts[:, 0] - poly[0, 0], pts[:, 1] - poly[0, 1])
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    if len(poly) == 2:
-        a, b = poly[:1], poly[1:]
-    e = b - a  # (K, 2) edges
-    length = np.hypot(e[:, 0], e[:, 1])
-    rel_x = pts[:, 0:1] - a[None, :, 0]  # (N, K)
-    rel_y = pts[:, 1:2] - a[None, :, 1]
-    if len(poly) >= 3:
-        # left normal of a CCW edge points inside
-        d_line = (e[None, :, 0] * rel_y - e[None, :, 1] * rel_x) / length[None, :]
-        inside_d = d_line.min(axis=1)
-        if np.all(inside_d >= 0.0):
-            return inside_d
-    else:
-        inside_d = np.full(len(pts), -np.inf)
-    # distance to each edge segment for the points outside
-    s = np.clip((rel_x * e[None, :, 0] + rel_y * e[None, :, 1]) / (length**2)[None, :], 0.0, 1.0)
-    dx = rel_x - s * e[None, :, 0]
-    dy = rel_y - s * e[None, :, 1]
-    out_d = -np.sqrt(dx * dx + dy * dy).min(axis=1)
-    return np.where(inside_d >= 0.0, inside_d, out_d)
-
-
 @lru_cache(maxsize=32)
 def _edge_tables(
     gait: Gait, mode: str, phases: tuple[int, ...] | None = None
@@ -219,7 +156,7 @@ def _edge_tables(
 def signed_distances(gait: Gait, t: np.ndarray, points: np.ndarray, mode: str = "thesis") -> np.ndarray:
     """Vectorised :func:`signed_distance`: t (N,), points (N, 2) -> (N,) [m], > 0 inside.
 
-    Same definition as :func:`polygon_signed_distance` with each point's phase polygon.
+    Same definition as :func:`heeltoe_model.polygon.polygon_signed_distance` with each point's phase polygon.
     """
     _check_mode(mode)
     t_arr = np.atleast_1d(np.asarray(t, dtype=float))

@@ -57,9 +57,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Gait
-from heeltoe_planner.params import PlanningError
+from heeltoe_model.footstep import LEFT, RIGHT
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import PlanningError
+from heeltoe_planner.gait import Gait
 from heeltoe_planner.transition import TransitionSolution
 
 SWING_HEIGHT = 0.05  # H: lift of the swing foot above the line between its end poses [m]

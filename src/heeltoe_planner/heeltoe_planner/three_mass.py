@@ -63,8 +63,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_banded
 
-from heeltoe_msgs_py.robot import GRAVITY
-from heeltoe_planner.params import PlanningError
+from heeltoe_model.finite_difference import first_difference, second_difference
+from heeltoe_model.robot import GRAVITY
+from heeltoe_model.walk_params import PlanningError
 
 
 @dataclass(frozen=True)
@@ -103,36 +104,6 @@ class TrunkSolution:
         if self.duration == 0.0:
             return np.zeros((np.size(t), 2))
         return rest_correction(t, self.start_time, self.end_time, self.duration, self.coefficients, self.snap)
-
-
-def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The exact discrete second derivative used by the BVP (interior samples), zero-velocity
-    ghost samples at both ends (``x_{-1} = x_0``, ``x_N = x_{N-1}``) [unit/s²].  x: (N,) or (N, K)."""
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    h1 = np.diff(t)
-    out = np.empty_like(x)
-    hl = h1[:-1].reshape((-1,) + (1,) * (x.ndim - 1))
-    hr = h1[1:].reshape((-1,) + (1,) * (x.ndim - 1))
-    out[1:-1] = 2.0 * ((x[2:] - x[1:-1]) / hr - (x[1:-1] - x[:-2]) / hl) / (hl + hr)
-    out[0] = (x[1] - x[0]) / h1[0] ** 2
-    out[-1] = (x[-2] - x[-1]) / h1[-1] ** 2
-    return out
-
-
-def first_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Second-order central first derivative on a (possibly non-uniform) grid; the end samples
-    use the resting ghost samples (so they are ``(x_1 - x_0)/(2 h)``-like, zero at rest)."""
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    h1 = np.diff(t)
-    out = np.empty_like(x)
-    hl = h1[:-1].reshape((-1,) + (1,) * (x.ndim - 1))
-    hr = h1[1:].reshape((-1,) + (1,) * (x.ndim - 1))
-    out[1:-1] = (hl * hl * x[2:] + (hr * hr - hl * hl) * x[1:-1] - hr * hr * x[:-2]) / (hl * hr * (hl + hr))
-    out[0] = (x[1] - x[0]) / (2.0 * h1[0])
-    out[-1] = (x[-1] - x[-2]) / (2.0 * h1[-1])
-    return out
 
 
 def _operator(t: np.ndarray, h: float, g: float) -> np.ndarray:
@@ -354,7 +325,7 @@ def solve_trunk_continued(
     window first, so the corrected reference equals the committed one at t_s (its rate may
     differ: a C⁰ reference, the trunk stays C¹).  Then (★) holds at
     row 1 with the committed ZMP and feet, so x_2 -- and with it the discrete velocity
-    (:func:`first_difference`) and acceleration at t_s -- is the committed plan's as well: the
+    (:func:`heeltoe_model.finite_difference.first_difference`) and acceleration at t_s -- is the committed plan's as well: the
     concatenation satisfies (★) at every interior sample.  ``bump_time`` T_b [s]; the returned
     ``correction`` is the total reference correction (snap, bump, end), ``coefficients`` rows x,
     y of (c_c, c_e).

@@ -82,7 +82,7 @@ limit and the 0.1 s double support would need ~20 rad/s.
 The equations are solved with ``scipy.optimize.least_squares`` (analytic Jacobian, the knee
 bounded to the bent branch) to a residual far below the thesis' 1 mm IPOPT tolerance (6.3);
 the residuals are part of the result.  A parameter set with no solution raises
-:class:`~heeltoe_planner.params.InfeasibleGaitError` naming the equation, the parameters and
+:class:`~heeltoe_model.walk_params.InfeasibleGaitError` naming the equation, the parameters and
 the geometric reason.
 """
 
@@ -95,8 +95,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.params import InfeasibleGaitError
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError
 
 RESIDUAL_TOL = 1e-9  # [m] a solution with a larger residual is "no solution"
 _KNEE_MAX = math.pi - 1e-3  # [rad] the knee stays on the bent (q_knee > 0) branch

@@ -51,10 +51,11 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_planner.gait import Gait
 from heeltoe_planner.plan import MAX_FOOT_PITCH, TRUNK_THREE_MASS, TRUNK_WHOLE_BODY
 from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_head, zmp_error_summary
 from heeltoe_planner.swing import SWING_HEIGHT
@@ -149,7 +150,7 @@ def whole_body_correction_yawed(
     the trunk so the multi-body ZMP of the joint motion (Pinocchio, the URDF's masses) tracks the
     reference (the same cart-table BVP per pass).  Returns (base_pos, whole-body ZMP, RMS error
     per pass)."""
-    from heeltoe_planner.inverse_kinematics import AnalyticLegIK
+    from heeltoe_model.inverse_kinematics import AnalyticLegIK
     from heeltoe_planner.plan import WHOLE_BODY_SENSITIVITY
     from heeltoe_planner.three_mass import solve_trunk
 
@@ -192,8 +193,8 @@ def plan_footsteps(
     timing (start, step, DSR, end), trunk height, heel-toe, IK method and the limits come from
     ``params``.  ``whole_body_iterations``: passes of :func:`whole_body_correction_yawed`
     (0: the three-mass trunk as it is).  Raises :class:`PlanningError` / :class:`InfeasibleGaitError` with the reason."""
-    from heeltoe_planner.inverse_kinematics import make_ik
-    from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_model.inverse_kinematics import make_ik
+    from heeltoe_model.kinematics import RobotKinematics
     from heeltoe_planner.plan import Plan
 
     if not isinstance(params, WalkParams):
@@ -274,7 +275,7 @@ def _yawed_trunk(
     wb_zmp: np.ndarray | None = None
     wb_history: list[float] = []
     if whole_body_iterations > 0:
-        from heeltoe_planner.three_mass import first_difference, second_difference
+        from heeltoe_model.finite_difference import first_difference, second_difference
 
         base_pos, wb_zmp, wb_history = whole_body_correction_yawed(
             t, trunk.pos, base_yaw, feet, trunk.zmp, kin, whole_body_iterations
@@ -290,7 +291,7 @@ def _yawed_joints(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles (6.4) and velocities (eq. 6.12-6.13) (N, 12) of both legs for the yawed soles
     relative to the yawed trunk; raises InfeasibleGaitError where the IK fails."""
-    from heeltoe_planner.inverse_kinematics import IKError
+    from heeltoe_model.inverse_kinematics import IKError
     from heeltoe_planner.plan_joints import _joint_velocities
 
     n = base_pos.shape[0]

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait
-from heeltoe_planner.params import PlanningError
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.walk_params import PlanningError
+from heeltoe_planner.gait import Gait
 from heeltoe_planner.swing import (
     CONTACT_FLAT,
     CONTACT_HEEL,

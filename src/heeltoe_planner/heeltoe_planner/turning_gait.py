@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import BOTH, LEFT, RIGHT, Footstep, Gait, Phase
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
+from heeltoe_planner.gait import BOTH, Gait, Phase
 from heeltoe_planner.swing import (
     cycloid,
 )

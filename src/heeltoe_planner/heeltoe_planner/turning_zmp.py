@@ -15,8 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait
+from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.robot import RobotParams
+from heeltoe_planner.gait import Gait
 from heeltoe_planner.transition import TransitionSolution
 from heeltoe_planner.turning_gait import _sigma
 

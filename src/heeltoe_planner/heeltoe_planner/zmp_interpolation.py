@@ -146,9 +146,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Gait, Phase
-from heeltoe_planner.params import InfeasibleGaitError, PlanningError
+from heeltoe_model.footstep import LEFT, RIGHT
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError
+from heeltoe_planner.gait import Gait, Phase
 
 ZMP_MARGIN = 0.005  # lateral inset of the via points / clearance the correction restores [m]
 CONTAINMENT_TOL = 1e-9  # allowed negative signed distance of a sample (rounding) [m]

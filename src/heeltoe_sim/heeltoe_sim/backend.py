@@ -113,8 +113,8 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from heeltoe_model.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 from heeltoe_sim.backend_base import (  # noqa: F401 (check_rates, CONTACT_*, SERVO_*: re-exported)
     CONTACT_DAMPING,

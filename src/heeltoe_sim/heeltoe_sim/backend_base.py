@@ -13,8 +13,8 @@ from typing import Self
 
 import numpy as np
 
+from heeltoe_model.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
 from heeltoe_msgs_py.contract import JOINT_NAMES
-from heeltoe_msgs_py.robot import GRAVITY, RobotModelError, RobotParams, stand_pose, urdf_path_for
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 
 SERVO_TIME_CONSTANT = 0.01  # T_servo [s] of the joint servos (PyBullet: positionGain k_p = Δt / T_servo)

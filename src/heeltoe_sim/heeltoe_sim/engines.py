@@ -2,14 +2,14 @@
 
 Both engines speak the backend interface of :mod:`heeltoe_sim.backend` (``reset() /
 step(command) -> Observation / push / close`` and the ground-truth helpers) and read the same
-generated URDF of :mod:`heeltoe_msgs_py.robot`.  No rclpy here.
+generated URDF of :mod:`heeltoe_model.robot`.  No rclpy here.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_model.robot import RobotParams
 from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, PyBulletBackend, SimError
 
 ENGINES = ("pybullet", "mujoco")

@@ -3,7 +3,7 @@
 
 Same seam: ``reset() / step(command) -> Observation / push / close`` and the ground-truth
 helpers (the shared bookkeeping in :class:`heeltoe_sim.backend_base.BackendBase`), the same
-generated URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`), the same
+generated URDF (:func:`heeltoe_model.robot.urdf_path_for`), the same
 conventions (read the PyBullet module's docstring for the frames, the sensor conventions and the
 servo timing; only what differs is written here).  No rclpy here.
 
@@ -119,8 +119,8 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from heeltoe_model.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 from heeltoe_sim.backend_base import (
     CONTACT_DAMPING,

@@ -40,12 +40,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
+from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.lockstep import SimLockstep, parse_episode, stamp_ns
 from heeltoe_msgs_py.parameter_names import declared_names
-from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim import realism_params
 from heeltoe_sim import sim_parameters as sp

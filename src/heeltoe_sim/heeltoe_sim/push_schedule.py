@@ -18,8 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from heeltoe_model.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.contract import FRAME_BASE, FRAME_ODOM
-from heeltoe_msgs_py.rotations import rotation_matrix_from_quat
 
 MAX_PUSH_LEAD = 3600.0  # [s] a push stamped further ahead of sim time is taken as wall-clock stamped: now
 Push = tuple[int, np.ndarray, str]  # (due stamp [ns], force [N], frame)

@@ -40,7 +40,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.types import Observation, Wrench
 
 # "nominal" sensor levels (README, "Sensor models"): a six-axis ankle sensor of the ATI Mini58

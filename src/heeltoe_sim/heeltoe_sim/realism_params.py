@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.base_node import float_descriptor, int_descriptor, string_descriptor
-from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, SimError
 from heeltoe_sim.engines import ENGINES, check_engine
 from heeltoe_sim.realism import MAX_DELAY_TICKS, MAX_SEED, ModelMismatch, RealismError, SensorModel

@@ -1,7 +1,7 @@
 """Kinematic replay of a recorded walk as an animated GIF (PyBullet, headless).
 
 A private PyBullet ``DIRECT`` instance (its own client id, no physics stepping) loads the robot's
-URDF (:func:`heeltoe_msgs_py.robot.urdf_path_for`) and a ground plane; for every frame time (sim
+URDF (:func:`heeltoe_model.robot.urdf_path_for`) and a ground plane; for every frame time (sim
 time, ``1/fps`` apart) the base pose is set from ``/heeltoe_sim/odom`` and the 12 joints from
 ``/joint_states`` (nearest sample), the planned footprints (``/heeltoe_planner/footsteps``) are
 drawn as flat plates, and ``getCameraImage(ER_TINY_RENDERER)`` renders the view of a camera that
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams, load_robot, urdf_path_for
 from heeltoe_msgs_py.contract import JOINT_NAMES, TOPIC_JOINT_STATES, TOPIC_ODOM, TOPIC_PLAN_FOOTSTEPS
-from heeltoe_msgs_py.robot import RobotParams, load_robot, urdf_path_for
 from heeltoe_sim.metrics import WalkData, load_walk_data
 
 _log = logging.getLogger(__name__)

@@ -10,9 +10,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from typing import Any
 
+from heeltoe_model.robot import RobotParams, default_robot_config_path, stand_pose
 from heeltoe_msgs_py.base_node import bool_descriptor, check_range, float_descriptor, string_descriptor
 from heeltoe_msgs_py.lockstep import LOCKSTEP_TIMEOUT, RESEND_INTERVAL
-from heeltoe_msgs_py.robot import RobotParams, default_robot_config_path, stand_pose
 from heeltoe_sim.backend import SimError, check_rates
 
 # parameter ranges

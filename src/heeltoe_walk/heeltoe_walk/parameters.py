@@ -100,8 +100,8 @@ def walk_length(eff: dict[str, dict[str, Any]], goal: tuple[float, float, float]
     ``goal`` the footsteps to it (``eff["planner"]["n_steps"]`` is then set to their count, for the
     metrics; the nodes keep theirs).  Raises ValueError with the planner's own reason when it would
     refuse the goal or the parameters (the node would publish no plan)."""
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.params import PlanningError, WalkParams
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import PlanningError, WalkParams
     from heeltoe_planner.plan import make_plan
 
     pl = eff["planner"]
@@ -111,8 +111,8 @@ def walk_length(eff: dict[str, dict[str, Any]], goal: tuple[float, float, float]
         raise ValueError(f"planner refuses the parameters: {err}") from None
     n_steps = wp.n_steps
     if goal is not None:  # --goal: the planner plans the footsteps to it (issue #14); count them here
+        from heeltoe_model.footstep import RIGHT
         from heeltoe_planner.commands import goal_footsteps
-        from heeltoe_planner.gait import RIGHT
         from heeltoe_planner.turning import stand_feet
 
         try:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from heeltoe_controller.reference import ReferenceGrid
-from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_model.robot import RobotParams
 
 SWING_TOLERANCE = 3e-4  # [m] a planned sole whose lowest edge is higher than this is in the air
 FLAT_PITCH = 0.01  # [-] |z of the sole's x axis| up to which a foot counts as flat (~0.57 deg)

@@ -17,7 +17,7 @@ import numpy as np
 
 from heeltoe_controller.reference import ReferenceGrid
 from heeltoe_controller.stabilizer.contact_geometry import SWING_TOLERANCE, lowest_edge
-from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_model.robot import RobotParams
 
 SINGLE_SUPPORT_FLAT = 1e-3  # [-] |z of the stance sole's x axis| up to which it counts as flat here
 

@@ -55,7 +55,7 @@ import numpy as np
 
 from heeltoe_controller.stabilizer.contact_geometry import ContactGeometry
 from heeltoe_controller.stabilizer.limits import check_range
-from heeltoe_msgs_py.rotations import rotate
+from heeltoe_model.rotations import rotate
 
 ROLL_RATE_SCALE = 0.5  # the roll part of a frozen rotation fades at most at this fraction of ω_f (issue #15, lateral pushes)
 

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams, load_robot
 from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_msgs_py.contract import NODE_CONTROLLER, SIDES, TOPIC_JOINT_STATES, TOPIC_ODOM, TOPIC_ZMP_REFERENCE
-from heeltoe_msgs_py.robot import RobotParams, load_robot
 from heeltoe_sim.metrics.acceptance import acceptance
 from heeltoe_sim.metrics.effort import effort
 from heeltoe_sim.metrics.estimation import estimation_error
@@ -40,7 +40,7 @@ from heeltoe_sim.metrics.timing import timing
 from heeltoe_sim.metrics.walk_data import Decoded, WalkData, load_walk_data
 from heeltoe_sim.metrics.zmp import tracking_error, zmp_metrics
 
-# thesis table 7.1 (heeltoe_planner.params.WalkParams defaults), used when no plan_params
+# thesis table 7.1 (heeltoe_model.walk_params.WalkParams defaults), used when no plan_params
 DEFAULT_PLAN = {
     "n_steps": 12,
     "step_length": 0.6,
@@ -88,7 +88,7 @@ class WalkAnalysis:
 def _plan_params(plan_params: Mapping[str, Any] | None) -> dict[str, Any]:
     plan = dict(DEFAULT_PLAN)
     try:
-        from heeltoe_planner.params import WalkParams
+        from heeltoe_model.walk_params import WalkParams
 
         plan.update({k: v for k, v in WalkParams().as_dict().items() if k in plan})
     except ImportError:

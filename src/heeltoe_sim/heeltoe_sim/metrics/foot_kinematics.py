@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from heeltoe_model.robot import RobotParams, urdf_path_for
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import RobotParams, urdf_path_for
 from heeltoe_sim.metrics.thresholds import MetricsError
 
 

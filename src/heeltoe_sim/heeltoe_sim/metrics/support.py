@@ -19,7 +19,7 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
     Degenerate inputs give 1 vertex (a point) or 2 (a segment).
 
-    Not :func:`heeltoe_planner.support_polygon.convex_hull`: that one snaps to a 1e-12 m grid by
+    Not :func:`heeltoe_model.polygon.convex_hull`: that one snaps to a 1e-12 m grid by
     ``round(x / 1e-12) * 1e-12`` (here ``round(x, 12)``), drops turns with cross product <= 0
     (here <= 1e-15) and returns no single-vertex fallback; sharing one would move the metrics
     in the last bits, so the two stay until a change of the recorded figures is accepted."""

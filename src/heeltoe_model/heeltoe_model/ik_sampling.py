@@ -21,23 +21,22 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import cKDTree
 
-from heeltoe_msgs_py.contract import LEG_JOINTS
-from heeltoe_msgs_py.robot import RobotParams, generate_urdf
-from heeltoe_msgs_py.rotations import quat_from_matrix, quat_from_matrix_many
-from heeltoe_planner.ik_common import (
+from heeltoe_model.ik_common import (
     _CACHE_VERSION,
     IKError,
     LegIK,
     _as_target,
     _as_targets,
-    _check_side,
     _fmt_target,
     _mirror_joints,
     _mirror_pose,
 )
-from heeltoe_planner.ik_numerical import NumericalLegIK
-from heeltoe_planner.ik_orientation import mrp_from_quat, se3_distance
-from heeltoe_planner.kinematics import RobotKinematics
+from heeltoe_model.ik_numerical import NumericalLegIK
+from heeltoe_model.ik_orientation import mrp_from_quat, se3_distance
+from heeltoe_model.joints import LEG_JOINTS
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import RobotParams, generate_urdf
+from heeltoe_model.rotations import quat_from_matrix, quat_from_matrix_many
 
 _log = logging.getLogger(__name__)
 
@@ -303,8 +302,7 @@ class SamplingLegIK(LegIK):
         )
 
     def solve(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
-        _check_side(side)
-        R, p = _as_target(R, p)
+        R, p = _as_target(side, R, p)
         Rl, pl = self._to_left(side, R, p)
         key = tuple(int(v) for v in self._cell_index(pl))
         cell = self._cells.get(key)  # type: ignore[arg-type]
@@ -353,8 +351,7 @@ class SamplingLegIK(LegIK):
         return qs[int(i)].copy()
 
     def solve_many(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
-        _check_side(side)
-        R, p = _as_targets(R, p)
+        R, p = _as_targets(side, R, p)
         Rl, pl = self._to_left(side, R, p)
         quat = quat_from_matrix_many(Rl)
         idx = self._cell_index(pl)

@@ -1,15 +1,15 @@
 """Closed-form forward kinematics and Jacobian of one 6-DoF leg (no Pinocchio).
 
-The chain :func:`heeltoe_msgs_py.robot.generate_urdf` writes::
+The chain :func:`heeltoe_model.robot.generate_urdf` writes::
 
     T_base_sole(q) = Trans(h_s) Rz(q1) Rx(q2) Ry(q3) Trans(0, 0, -l_t) Ry(q4)
                      Trans(0, 0, -l_s) Ry(q5) Rx(q6) Trans(0, 0, -a_h)
 
 with ``q = [hip_yaw, hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll]`` [rad]; for
 ``q1 = q2 = q6 = 0`` and ``a_h = 0`` it is the thesis' centre-of-foot eq. (2.7) with ``θ = -q``
-(see :mod:`heeltoe_planner.kinematics` for the sole pose in closed form).  :class:`LegGeometry`
+(see :mod:`heeltoe_model.kinematics` for the sole pose in closed form).  :class:`LegGeometry`
 serves the controller's hot path and the vectorised planner; :class:`KinematicsError` and the
-input checks are shared with :class:`heeltoe_planner.kinematics.RobotKinematics`.
+input checks are shared with :class:`heeltoe_model.kinematics.RobotKinematics`.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_model.joints import SIDES
+from heeltoe_model.robot import RobotParams
 
 ArrayLike = Sequence[float] | np.ndarray
 

@@ -12,7 +12,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-IK_METHODS = ("analytic", "numerical", "sampling")
+from heeltoe_model.ik_common import IK_METHODS
 
 
 class PlanningError(ValueError):

@@ -32,16 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.ik_analytic import AnalyticLegIK
-from heeltoe_planner.ik_common import (
-    IK_METHODS,
-    IKError,
-    LegIK,
-    _check_side,
-)
-from heeltoe_planner.ik_numerical import NumericalLegIK
-from heeltoe_planner.ik_orientation import (
+from heeltoe_model.ik_analytic import AnalyticLegIK
+from heeltoe_model.ik_common import IK_METHODS, IKError, LegIK, _check_side
+from heeltoe_model.ik_numerical import NumericalLegIK
+from heeltoe_model.ik_orientation import (
     mrp_from_quat,
     quat_from_mrp,
     quaternion_chordal_distance,
@@ -49,12 +43,9 @@ from heeltoe_planner.ik_orientation import (
     quaternion_log_distance,
     se3_distance,
 )
-from heeltoe_planner.ik_sampling import (
-    SamplingLegIK,
-    SamplingSettings,
-    clear_memory_cache,
-)
-from heeltoe_planner.kinematics import rot_y_many
+from heeltoe_model.ik_sampling import SamplingLegIK, SamplingSettings, clear_memory_cache
+from heeltoe_model.robot import RobotParams
+from heeltoe_model.rotations import rot_y_many
 
 
 def make_ik(method: str, robot: RobotParams, **options: Any) -> LegIK:

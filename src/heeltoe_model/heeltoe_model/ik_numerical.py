@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from heeltoe_msgs_py.contract import LEG_JOINTS, SIDES
-from heeltoe_msgs_py.robot import RobotParams, stand_pose
-from heeltoe_planner.ik_common import IKError, LegIK, _as_target, _as_targets, _check_side, _fmt_target
-from heeltoe_planner.kinematics import RobotKinematics
+from heeltoe_model.ik_common import IKError, LegIK, _as_target, _as_targets, _fmt_target
+from heeltoe_model.joints import LEG_JOINTS, SIDES
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import RobotParams, stand_pose
 
 
 class NumericalLegIK(LegIK):
@@ -106,8 +106,7 @@ class NumericalLegIK(LegIK):
         return q, math.sqrt(err2), self.max_iterations
 
     def solve(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
-        _check_side(side)
-        R, p = _as_target(R, p)
+        R, p = _as_target(side, R, p)
         self._reach_check(side, R, p)
         target = pin.SE3(R, p)
         lo, hi = self.lower[side], self.upper[side]
@@ -144,8 +143,7 @@ class NumericalLegIK(LegIK):
 
     def solve_many(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
         """Sequential solves, each warm-started from the previous solution (trajectories)."""
-        _check_side(side)
-        R, p = _as_targets(R, p)
+        R, p = _as_targets(side, R, p)
         out = np.empty((len(p), 6))
         seed = q_seed
         for k in range(len(p)):

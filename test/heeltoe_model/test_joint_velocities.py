@@ -1,4 +1,4 @@
-"""Tests of heeltoe_planner.joint_velocities (thesis 6.5, eq. 6.12-6.13)."""
+"""Tests of heeltoe_model.joint_velocities (thesis 6.5, eq. 6.12-6.13)."""
 
 from __future__ import annotations
 
@@ -7,15 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.inverse_kinematics import AnalyticLegIK
-from heeltoe_planner.joint_velocities import (
+from heeltoe_model.inverse_kinematics import AnalyticLegIK
+from heeltoe_model.joint_velocities import (
     damped_inverse_solve,
     leg_joint_velocities,
     leg_joint_velocities_many,
     sole_twist_from_poses,
 )
-from heeltoe_planner.kinematics import KinematicsError, RobotKinematics, rot_y_many
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.leg_geometry import KinematicsError
+from heeltoe_model.robot import load_robot
+from heeltoe_model.rotations import rot_y_many
 
 SIDES = ("l_", "r_")
 

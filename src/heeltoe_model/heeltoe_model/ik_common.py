@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.contract import SIDES
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.kinematics import LegGeometry
+from heeltoe_model.joints import SIDES
+from heeltoe_model.leg_geometry import LegGeometry
+from heeltoe_model.robot import RobotParams
 
 IK_METHODS = ("analytic", "numerical", "sampling")
 _CACHE_VERSION = "sampling-ik-v2"
@@ -38,8 +38,10 @@ def _fmt_target(side: str, p: Sequence[float] | np.ndarray) -> str:
     return f"{side}sole target p = ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m"
 
 
-def _as_target(R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
-    """One target (R (3, 3), p (3,)) as float arrays; IKError naming the shapes otherwise."""
+def _as_target(side: str, R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
+    """One target (R (3, 3), p (3,)) of ``side``'s sole as float arrays; IKError naming the side
+    or the shapes otherwise."""
+    _check_side(side)
     R = np.asarray(R, dtype=float)
     p = np.asarray(p, dtype=float)
     if R.shape != (3, 3) or p.shape != (3,):
@@ -47,7 +49,10 @@ def _as_target(R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
     return R, p
 
 
-def _as_targets(R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
+def _as_targets(side: str, R: Any, p: Any) -> tuple[np.ndarray, np.ndarray]:
+    """N targets (R (N, 3, 3), p (N, 3)) of ``side``'s sole as float arrays; IKError naming the
+    side, the shapes or non-finite values otherwise."""
+    _check_side(side)
     R = np.asarray(R, dtype=float)
     p = np.asarray(p, dtype=float)
     if R.ndim != 3 or R.shape[1:] != (3, 3) or p.shape != (R.shape[0], 3):

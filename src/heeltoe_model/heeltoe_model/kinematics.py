@@ -4,7 +4,7 @@ Two layers, one robot:
 
 * :class:`LegGeometry` -- the closed-form forward kinematics and Jacobian of one 6-DoF leg in
   plain ``math``/numpy (no Pinocchio), for the controller's hot path and the vectorised planner.
-  The chain is the one :func:`heeltoe_msgs_py.robot.generate_urdf` writes::
+  The chain is the one :func:`heeltoe_model.robot.generate_urdf` writes::
 
       T_base_sole(q) = Trans(h_s) Rz(q1) Rx(q2) Ry(q3) Trans(0, 0, -l_t) Ry(q4)
                        Trans(0, 0, -l_s) Ry(q5) Rx(q6) Trans(0, 0, -a_h)
@@ -19,7 +19,7 @@ Two layers, one robot:
                                 -l_t cos q3 - l_s cos(q3 + q4) - a_h cos φ cos q6 ]
 
   which, for ``q1 = q2 = q6 = 0`` and ``a_h = 0``, is the thesis' centre-of-foot eq. (2.7) with
-  ``θ = -q`` (REP-103 pitch sign) -- see :func:`heeltoe_msgs_py.robot.thesis_sagittal_fk`.
+  ``θ = -q`` (REP-103 pitch sign) -- see :func:`heeltoe_model.robot.thesis_sagittal_fk`.
 * :class:`RobotKinematics` -- a Pinocchio model of the URDF with a free-flyer base, for frame
   poses in ``odom``, frame Jacobians, the total COM and the multi-body ZMP of a planned motion
   (:meth:`RobotKinematics.whole_body_zmp`), which the planner uses to report the three-mass
@@ -28,54 +28,27 @@ Two layers, one robot:
 Quaternions are (x, y, z, w) everywhere (heeltoe's convention).  Pinocchio's free-flyer
 configuration is ``[x, y, z, qx, qy, qz, qw, joints...]`` -- the same order -- so no conversion is
 needed there; rotation matrices of (x, y, z, w) quaternions come from
-:func:`heeltoe_msgs_py.rotations.rotation_matrix_from_quat`, and anything that needs
+:func:`heeltoe_model.rotations.rotation_matrix_from_quat`, and anything that needs
 ``pin.Quaternion(w, x, y, z)`` (w first) must go through
 :func:`heeltoe_msgs_py.conversions.quat_xyzw_to_wxyz`.
 
 This module holds :class:`RobotKinematics`; :class:`LegGeometry` and :class:`KinematicsError` live in
-:mod:`heeltoe_planner.leg_geometry`, the rotation helpers in :mod:`heeltoe_planner.elementary_rotations`
-(both re-exported here).
+:mod:`heeltoe_model.leg_geometry`, the rotation helpers in :mod:`heeltoe_model.rotations`, the
+batched centroidal momentum and the ZMP from its rate in :mod:`heeltoe_model.centroidal`.
 """
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from heeltoe_msgs_py.contract import JOINT_NAMES, LEG_FRAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams, urdf_path_for
-from heeltoe_msgs_py.rotations import quat_from_matrix_many, rotation_matrices_from_quat
-from heeltoe_planner.elementary_rotations import rot_x, rot_y, rot_y_many, rot_z, rotation_angle_between
-from heeltoe_planner.leg_geometry import ArrayLike, KinematicsError, LegGeometry, _as_array, _as_batch, _check_side
-
-# ---------------------------------------------------------------------------------------
-# Pinocchio model
-# ---------------------------------------------------------------------------------------
-_BUFFERS = threading.local()  # per-thread scratch of RobotKinematics._centroidal_batched
-
-
-@dataclass(frozen=True)
-class _TreeBody:
-    """One joint of the URDF tree and the body it moves (:meth:`RobotKinematics._centroidal_tree`):
-    joint / parent ids, its axis (0, 1, 2: x, y, z; -1 for the free flyer), its column in
-    JOINT_NAMES, the placement in the parent (R0 None: identity; p0 None: zero) and the body's
-    mass, COM lever (None: zero) and inertia about the COM (inertia_diag (3, 1) when diagonal)."""
-
-    joint: int
-    parent: int
-    axis: int
-    col: int
-    R0: np.ndarray | None
-    p0: np.ndarray | None
-    mass: float
-    lever: np.ndarray | None
-    inertia_diag: np.ndarray | None
-    inertia: np.ndarray
-    axisymmetric: bool = False  # diagonal with I_xx == I_yy (a cylinder or a square box about z)
+from heeltoe_model.centroidal import TreeBody, build_centroidal_tree, centroidal_batched, zmp_from_momentum_rate
+from heeltoe_model.joints import JOINT_NAMES, LEG_FRAMES, SIDES
+from heeltoe_model.leg_geometry import ArrayLike, KinematicsError, LegGeometry, _as_array, _as_batch, _check_side
+from heeltoe_model.robot import RobotParams, urdf_path_for
+from heeltoe_model.rotations import rotation_matrices_from_quat
 
 
 class RobotKinematics:
@@ -304,7 +277,7 @@ class RobotKinematics:
         omega_odom = 2.0 * (qw * dv - dw * qv - np.cross(dv, qv))
         tree = None if per_sample else self._centroidal_tree()
         if tree is not None:
-            com_b, ang_b = self._centroidal_batched(tree, pos, quat, qj, dpos, omega_odom, dqj)
+            com_b, ang_b = centroidal_batched(tree, self.total_mass, pos, quat, qj, dpos, omega_odom, dqj)
             d1 = np.gradient(np.concatenate([com_b, ang_b], axis=1), t, axis=0, edge_order=2)
             ddc_b = np.gradient(d1[:, :3], t, axis=0, edge_order=2)
             return zmp_from_momentum_rate(self.total_mass, com_b, ddc_b, d1[:, 3:])
@@ -341,191 +314,13 @@ class RobotKinematics:
             com[k] = com0[0]
         return com, ang
 
-    # ---- batched centroidal momentum -----------------------------------------------------
-    _AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
-
-    def _centroidal_tree(self) -> list[_TreeBody] | None:
-        """The model's bodies in tree order for :meth:`_centroidal_batched` (cached), or None
+    def _centroidal_tree(self) -> list[TreeBody] | None:
+        """The model's bodies in tree order for :func:`heeltoe_model.centroidal.centroidal_batched` (cached), or None
         if a joint is not a revolute joint about a frame axis named in JOINT_NAMES (nor the free
         flyer at the root): :meth:`whole_body_zmp` then calls Pinocchio per sample."""
         if not hasattr(self, "_tree_cache"):
-            self._tree_cache = self._build_centroidal_tree()
+            self._tree_cache = build_centroidal_tree(self.model)
         return self._tree_cache
 
-    def _build_centroidal_tree(self) -> list[_TreeBody] | None:
-        model = self.model
-        tree: list[_TreeBody] = []
-        for i in range(1, model.njoints):
-            M, Y = model.jointPlacements[i], model.inertias[i]
-            R0, p0, inertia = np.array(M.rotation), np.array(M.translation), np.array(Y.inertia)
-            diagonal = np.array_equal(inertia, np.diag(np.diag(inertia)))
-            if i == 1:
-                if model.joints[1].shortname() != "JointModelFreeFlyer" or not np.array_equal(R0, np.eye(3)) or np.any(p0):
-                    return None
-                axis, col = -1, -1
-            else:
-                axis = self._AXES.get(model.joints[i].shortname(), -1)
-                if axis < 0 or model.names[i] not in JOINT_NAMES or model.parents[i] < 1:
-                    return None
-                col = JOINT_NAMES.index(model.names[i])
-            tree.append(
-                _TreeBody(
-                    joint=i, parent=int(model.parents[i]), axis=axis, col=col,
-                    R0=None if np.array_equal(R0, np.eye(3)) else R0, p0=p0 if np.any(p0) else None,
-                    mass=float(Y.mass), lever=np.array(Y.lever) if np.any(Y.lever) else None,
-                    inertia_diag=np.diag(inertia).copy()[:, None] if diagonal else None, inertia=inertia,
-                    axisymmetric=diagonal and inertia[0, 0] == inertia[1, 1],
-                )
-            )
-        return tree
 
-    def _centroidal_batched(
-        self, tree: list[_TreeBody], pos: np.ndarray, quat: np.ndarray, qj: np.ndarray, vel: np.ndarray,
-        omega: np.ndarray, dqj: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """COM (N, 3) and the angular momentum about it in odom axes (N, 3) of every sample:
-        the base pose (pos, quat (x, y, z, w)), its velocity ``vel`` and angular velocity
-        ``omega`` in odom, joint angles qj / rates dqj (N, 12) -- Pinocchio's
-        ``computeCentroidalMomentum`` for all samples at once.
-
-        A forward pass over the tree: ``R_i = R_parent R0_i Rot_axis(q_i)``, ``o_i = o_parent +
-        R_parent p0_i``, ``ω_i = ω_parent + R_parent R0_i e_axis q̇_i``, ``v_i = v_parent + ω_parent ×
-        (o_i - o_parent)``; each body's COM ``c_i = o_i + R_i l_i`` moves with ``v_i + ω_i × R_i l_i``;
-        ``c = Σ m_i c_i / M`` and ``L = Σ m_i (c_i - c) × ċ_i + R_i I_i R_iᵀ ω_i``, summed about the
-        base origin and then moved to the COM."""
-
-        # structure of arrays: vectors (3, N), rotations (3, 3, N), so every operation below runs
-        # on contiguous rows of N samples
-        n = pos.shape[0]
-        buf = _rotation_buffer(len(tree), n)
-        Rb = buf[0]
-        Rb[...] = rotation_matrices_from_quat(quat).transpose(1, 2, 0)
-        qT = np.ascontiguousarray(qj.T)
-        cos, sin, dqT = np.cos(qT), np.sin(qT), np.ascontiguousarray(dqj.T)
-        frames: dict[int, _Frame] = {}
-        mc = np.zeros((3, n))  # Σ m_i (c_i - o_base)
-        lin = np.zeros((3, n))  # Σ m_i ċ_i
-        kb = np.zeros((3, n))  # Σ m_i (c_i - o_base) × ċ_i + R_i I_i R_iᵀ ω_i
-        children = {b.joint: 0 for b in tree}
-        for b in tree:
-            if b.parent in children:
-                children[b.parent] += 1
-        for k_body, b in enumerate(tree):
-            if b.joint == 1:  # o: relative to the base origin
-                R, o, w, v = Rb, np.zeros((3, n)), np.ascontiguousarray(omega.T), np.ascontiguousarray(vel.T)
-            else:
-                R, o, w, v = _child_frame(b, frames[b.parent], buf[k_body], cos, sin, dqT)
-                children[b.parent] -= 1
-                if children[b.parent] == 0:  # keep only the frames a later body still needs
-                    del frames[b.parent]
-            frames[b.joint] = (R, o, w, v)
-            if b.mass == 0.0:
-                continue
-            ci, mvi, spin = _body_momentum(b, R, o, w, v)
-            mc += b.mass * ci
-            lin += mvi
-            kb += _cross(ci, mvi) + spin
-        rel = mc / self.total_mass
-        return pos + rel.T, (kb - _cross(rel, lin)).T
-
-
-# ---- the batched centroidal momentum's per-body steps (structure of arrays: (3, N), (3, 3, N)) ----
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b of (3, N) vectors, row by row."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-def _rotate(R: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """R x for rotations R (3, 3, N) and a constant x (3,) (its zero entries skipped)."""
-    out = None
-    for k in np.flatnonzero(x):
-        term = R[:, k] * x[k]
-        out = term if out is None else out + term
-    return out if out is not None else np.zeros(R.shape[::2])
-
-
-def _rotation_buffer(n_bodies: int, n: int) -> np.ndarray:
-    """The rotations of all bodies (n_bodies, 3, 3, N) in one buffer kept per thread: fresh
-    (3, 3, N) arrays that stay alive are each a new mmap and ~50 page faults (4x the arithmetic
-    at N = 2701)."""
-    local = _BUFFERS.__dict__
-    buf = local.get("rotations")
-    if buf is None or buf.shape != (n_bodies, 3, 3, n):
-        buf = local["rotations"] = np.empty((n_bodies, 3, 3, n))
-    return buf
-
-
-_Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # (R_i, o_i, ω_i, v_i) of a body
-
-
-def _child_frame(b: _TreeBody, parent: _Frame, R: np.ndarray, cos: np.ndarray, sin: np.ndarray, dqT: np.ndarray) -> _Frame:
-    """Body ``b``'s (R_i, o_i, ω_i, v_i) from its parent's: ``R_i = R_p R0_i Rot_axis(q_i)`` written
-    into ``R`` (3, 3, N), ``o_i = o_p + R_p p0_i``, ``v_i = v_p + ω_p × (o_i - o_p)``, ``ω_i = ω_p +
-    R_p R0_i e_axis q̇_i``; ``cos``, ``sin``, ``dqT`` (12, N) of the joint angles / rates."""
-    Rp, op, wp, vp = parent
-    A = Rp if b.R0 is None else np.einsum("ijn,jk->ikn", Rp, b.R0)
-    if b.p0 is not None:
-        d = _rotate(Rp, b.p0)
-        o, v = op + d, vp + _cross(wp, d)
-    else:
-        o, v = op, vp
-    ax, c, s = b.axis, cos[b.col], sin[b.col]
-    ia, ib = (ax + 1) % 3, (ax + 2) % 3  # e_a -> c e_a + s e_b, e_b -> -s e_a + c e_b
-    R[:, ax] = A[:, ax]
-    R[:, ia] = c * A[:, ia] + s * A[:, ib]
-    R[:, ib] = c * A[:, ib] - s * A[:, ia]
-    w = wp + A[:, ax] * dqT[b.col]
-    return R, o, w, v
-
-
-def _body_momentum(b: _TreeBody, R: np.ndarray, o: np.ndarray, w: np.ndarray, v: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Body ``b``'s COM ``c_i = o_i + R_i l_i``, linear momentum ``m_i (v_i + ω_i × R_i l_i)`` and
-    spin ``R_i I_i R_iᵀ ω_i`` (3, N) from its frame (R_i, o_i, ω_i, v_i)."""
-    if b.lever is not None:
-        r = _rotate(R, b.lever)
-        ci, vi = o + r, v + _cross(w, r)
-    else:
-        ci, vi = o, v
-    mvi = b.mass * vi
-    if b.axisymmetric:  # I = I_xx 1 + (I_zz - I_xx) e_z e_zᵀ: R I Rᵀ ω = I_xx ω + (I_zz - I_xx) (z·ω) z
-        z = R[:, 2]
-        spin = b.inertia[0, 0] * w + ((b.inertia[2, 2] - b.inertia[0, 0]) * (z[0] * w[0] + z[1] * w[1] + z[2] * w[2])) * z
-    else:
-        wl = np.einsum("jkn,jn->kn", R, w)  # R_iᵀ ω
-        Iwl = b.inertia_diag * wl if b.inertia_diag is not None else b.inertia @ wl
-        spin = np.einsum("ijn,jn->in", R, Iwl)
-    return ci, mvi, spin
-
-
-def zmp_from_momentum_rate(
-    mass: float, com: np.ndarray, com_acc: np.ndarray, ang_momentum_rate: np.ndarray
-) -> np.ndarray:
-    """ZMP (N, 2) [m] on z = 0 from COM (N,3) [m], c̈ (N,3) [m/s²] and L̇ about the COM (N,3) [N m].
-
-    See :meth:`RobotKinematics.whole_body_zmp` for the derivation.
-    """
-    c, a, dL = np.atleast_2d(com), np.atleast_2d(com_acc), np.atleast_2d(ang_momentum_rate)
-    fz = mass * (a[:, 2] + GRAVITY)
-    if np.any(fz <= 0.0):
-        k = int(np.flatnonzero(fz <= 0.0)[0])
-        raise KinematicsError(
-            f"vertical COM acceleration {a[k, 2]:.3f} m/s² <= -g at sample {k}: the robot would leave the ground"
-        )
-    x = (fz * c[:, 0] - mass * c[:, 2] * a[:, 0] - dL[:, 1]) / fz
-    y = (fz * c[:, 1] - mass * c[:, 2] * a[:, 1] + dL[:, 0]) / fz
-    return np.stack([x, y], axis=1)
-
-
-__all__ = [
-    "KinematicsError",
-    "LegGeometry",
-    "RobotKinematics",
-    "quat_from_matrix_many",
-    "rot_x",
-    "rot_y",
-    "rot_z",
-    "rot_y_many",
-    "rotation_angle_between",
-    "zmp_from_momentum_rate",
-]
+__all__ = ["RobotKinematics"]

@@ -11,9 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
-from heeltoe_msgs_py.robot import load_robot
-from heeltoe_planner.inverse_kinematics import (
+from heeltoe_model.inverse_kinematics import (
     AnalyticLegIK,
     IKError,
     NumericalLegIK,
@@ -29,7 +27,10 @@ from heeltoe_planner.inverse_kinematics import (
     se3_distance,
     walking_like_targets,
 )
-from heeltoe_planner.kinematics import RobotKinematics, quat_from_matrix_many, rot_y, rot_z, rotation_angle_between
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.robot import load_robot
+from heeltoe_model.rotations import quat_from_matrix_many, rot_y, rot_z, rotation_angle_between
+from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
 
 SIDES = ("l_", "r_")
 

@@ -10,14 +10,8 @@ import pinocchio as pin
 import pybullet
 import pytest
 
+from heeltoe_model.robot import RobotModelError, load_robot, stand_pose, thesis_sagittal_fk, urdf_path_for
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import (
-    RobotModelError,
-    load_robot,
-    stand_pose,
-    thesis_sagittal_fk,
-    urdf_path_for,
-)
 
 LINKS = ("hip_yaw_link", "hip_roll_link", "hip", "knee", "ankle_pitch_link", "ankle", "sole", "toe", "heel")
 

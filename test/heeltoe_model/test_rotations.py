@@ -1,4 +1,4 @@
-"""heeltoe_msgs_py.rotations: the one quaternion / rotation-matrix conversion, against closed
+"""heeltoe_model.rotations: the one quaternion / rotation-matrix conversion, against closed
 forms and each other (scalar vs vectorised paths bit for bit)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from heeltoe_msgs_py.rotations import (
+from heeltoe_model.rotations import (
     RotationError,
     quat_from_matrix,
     quat_from_matrix_many,

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_planner.kinematics import KinematicsError, RobotKinematics
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.leg_geometry import KinematicsError
 
 SINGULAR_THRESHOLD = 1e-3  # ε: smallest singular value [m or -] below which damping starts
 MAX_DAMPING = 1e-2  # λ_max

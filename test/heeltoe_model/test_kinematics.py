@@ -1,4 +1,4 @@
-"""Tests of heeltoe_planner.kinematics: closed-form leg FK/Jacobian vs Pinocchio, frames in
+"""Tests of heeltoe_model.kinematics: closed-form leg FK/Jacobian vs Pinocchio, frames in
 odom, COM, and the whole-body ZMP (eq. 2.1-2.2 on the URDF's mass distribution)."""
 
 from __future__ import annotations
@@ -12,15 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.leg_geometry import KinematicsError, LegGeometry
+from heeltoe_model.robot import GRAVITY, load_robot, stand_pose
+from heeltoe_model.rotations import quat_from_matrix_many, rotation_angle_between
 from heeltoe_msgs_py.conversions import quat_xyzw_to_wxyz, rotation_matrix_from_quat
-from heeltoe_msgs_py.robot import GRAVITY, load_robot, stand_pose
-from heeltoe_planner.kinematics import (
-    KinematicsError,
-    LegGeometry,
-    RobotKinematics,
-    quat_from_matrix_many,
-    rotation_angle_between,
-)
 
 
 @pytest.fixture(scope="module")

@@ -14,15 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.contract import LEG_JOINTS, SIDES
-from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.ik_common import _LIMIT_EPS, _REACH_EPS, IKError, LegIK, _as_targets, _check_side, _fmt_target
+from heeltoe_model.ik_common import _LIMIT_EPS, _REACH_EPS, IKError, LegIK, _as_targets, _fmt_target
+from heeltoe_model.joints import LEG_JOINTS, SIDES
+from heeltoe_model.robot import RobotParams
 
 
 class AnalyticLegIK(LegIK):
     """Closed-form leg IK (thesis 6.4.2, derived here in full).
 
-    Chain (see :mod:`heeltoe_planner.kinematics`): ``R = Rz(q1) Rx(q2) Ry(q3 + q4 + q5) Rx(q6)``,
+    Chain (see :mod:`heeltoe_model.kinematics`): ``R = Rz(q1) Rx(q2) Ry(q3 + q4 + q5) Rx(q6)``,
     hip point ``h``, ankle point ``a = p + a_h R e_z`` (``a_h`` = ankle_height; ``a = p`` for
     the thesis' robot).  Instead of equating DH products (eq. 6.4-6.6) symbol by symbol, use the
     intersecting axes (Kajita et al., *Introduction to Humanoid Robotics*, 2.5):
@@ -178,8 +178,7 @@ class AnalyticLegIK(LegIK):
         )
 
     def solve_many(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
-        _check_side(side)
-        R, p = _as_targets(R, p)
+        R, p = _as_targets(side, R, p)
         ah = self._ah
         hip = self.geometry.hip_point(side)
         r = np.einsum("nji,nj->ni", R, hip - p)  # Rᵀ (h - p)

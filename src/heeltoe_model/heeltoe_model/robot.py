@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from heeltoe_msgs_py.contract import JOINT_NAMES, LEG_JOINTS, SIDES
+from heeltoe_model.joints import JOINT_NAMES, LEG_JOINTS, SIDES
 
 GRAVITY = 9.81  # g [m/s^2]
 
@@ -176,7 +176,7 @@ def default_robot_config_path() -> Path:
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        share = Path(get_package_share_directory("heeltoe_msgs_py"))
+        share = Path(get_package_share_directory("heeltoe_model"))
         candidate = share / "config" / "robot.yaml"
         if candidate.is_file():
             return candidate
