@@ -122,7 +122,7 @@ def _whole_body_zmp_per_sample(kin: Any, t: np.ndarray, pos: np.ndarray, quat: n
     import pinocchio as pin
 
     from heeltoe_model.centroidal import zmp_from_momentum_rate
-    from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+    from heeltoe_model.rotations import rotation_matrix_from_quat
 
     n = t.size
     quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)

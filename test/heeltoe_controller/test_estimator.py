@@ -15,7 +15,7 @@ import heeltoe_controller.estimator as estimator_module
 from heeltoe_controller.estimator import TrunkEstimator, quat_from_rotation, so3_exp, so3_log
 from heeltoe_model.kinematics import RobotKinematics
 from heeltoe_model.robot import GRAVITY, load_robot, stand_pose
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+from heeltoe_model.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.types import Observation, Wrench
 from heeltoe_sim.backend import PyBulletBackend
 from heeltoe_sim.realism import SensorModel, SensorPipeline

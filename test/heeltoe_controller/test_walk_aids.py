@@ -13,7 +13,7 @@ from heeltoe_controller.controller import ControllerConfig, ControllerError, Pre
 from heeltoe_controller.ideal_model import IdealThreeMassWorld
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_model.robot import stand_pose
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+from heeltoe_model.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.types import Wrench
 
 DT = 0.005

@@ -29,8 +29,7 @@ from heeltoe_model.inverse_kinematics import (
 )
 from heeltoe_model.kinematics import RobotKinematics
 from heeltoe_model.robot import load_robot
-from heeltoe_model.rotations import quat_from_matrix_many, rot_y, rot_z, rotation_angle_between
-from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
+from heeltoe_model.rotations import quat_from_matrix_many, rot_y, rot_z, rotation_angle_between, rotation_matrix_from_quat
 
 SIDES = ("l_", "r_")
 

@@ -15,8 +15,7 @@ from hypothesis import strategies as st
 from heeltoe_model.kinematics import RobotKinematics
 from heeltoe_model.leg_geometry import KinematicsError, LegGeometry
 from heeltoe_model.robot import GRAVITY, load_robot, stand_pose
-from heeltoe_model.rotations import quat_from_matrix_many, rotation_angle_between
-from heeltoe_msgs_py.conversions import quat_xyzw_to_wxyz, rotation_matrix_from_quat
+from heeltoe_model.rotations import quat_from_matrix_many, quat_xyzw_to_wxyz, rotation_angle_between, rotation_matrix_from_quat
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,9 @@ from heeltoe_model.rotations import (
     RotationError,
     quat_from_matrix,
     quat_from_matrix_many,
+    quat_from_pitch,
+    quat_wxyz_to_xyzw,
+    quat_xyzw_to_wxyz,
     rotate,
     rotation_matrices_from_quat,
     rotation_matrix_from_quat,
@@ -67,3 +70,17 @@ def test_a_quaternion_without_rotation_is_refused_naming_it(bad):
         rotation_matrix_from_quat(bad)
     with pytest.raises(RotationError, match="has no rotation"):
         rotation_matrices_from_quat(np.array([[0.0, 0.0, 0.0, 1.0], bad]))
+
+
+def test_quaternion_order_conversions_agree_with_pinocchio() -> None:
+    """Arrays are xyzw; wxyz conversion feeds pinocchio.Quaternion(w, x, y, z) the same rotation."""
+    import pinocchio as pin
+
+    q = quat_from_pitch(0.7)
+    R = rotation_matrix_from_quat(q)
+    w, x, y, z = quat_xyzw_to_wxyz(q)
+    np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), R, atol=1e-12)
+    np.testing.assert_allclose(pin.XYZQUATToSE3(np.r_[0, 0, 0, q]).rotation, R, atol=1e-12)
+    np.testing.assert_allclose(quat_wxyz_to_xyzw(quat_xyzw_to_wxyz(q)), q)
+    # a pitch about +y turns +x towards -z (REP-103)
+    np.testing.assert_allclose(R @ [1, 0, 0], [math.cos(0.7), 0, -math.sin(0.7)], atol=1e-12)

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
+from heeltoe_model.rotations import quat_from_pitch
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.contract import JOINT_NAMES
 
@@ -80,7 +81,7 @@ def test_path_round_trip_keeps_stamps_positions_orientations() -> None:
     """Path stamps each pose with its sample time; positions and xyzw orientations round-trip."""
     t = 0.1 + np.arange(20) * 0.01
     p = np.random.default_rng(1).normal(size=(20, 3))
-    quat = np.tile(cv.quat_from_pitch(0.3), (20, 1))
+    quat = np.tile(quat_from_pitch(0.3), (20, 1))
     t2, p2, q2 = cv.path_to_arrays(cv.arrays_to_path(t, p, quat))
     np.testing.assert_allclose(t2, t, atol=1e-9)
     np.testing.assert_array_equal(p2, p)
@@ -106,20 +107,6 @@ def test_wrench_imu_odometry_point_round_trip() -> None:
     t, p = cv.point_stamped_to_array(cv.point_stamped(4.0, [0.1, 0.2]))
     assert t == 4.0
     np.testing.assert_array_equal(p, [0.1, 0.2, 0.0])
-
-
-def test_quaternion_order_conversions_agree_with_pinocchio() -> None:
-    """Arrays are xyzw; wxyz conversion feeds pinocchio.Quaternion(w, x, y, z) the same rotation."""
-    import pinocchio as pin
-
-    q = cv.quat_from_pitch(0.7)
-    R = cv.rotation_matrix_from_quat(q)
-    w, x, y, z = cv.quat_xyzw_to_wxyz(q)
-    np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), R, atol=1e-12)
-    np.testing.assert_allclose(pin.XYZQUATToSE3(np.r_[0, 0, 0, q]).rotation, R, atol=1e-12)
-    np.testing.assert_allclose(cv.quat_wxyz_to_xyzw(cv.quat_xyzw_to_wxyz(q)), q)
-    # a pitch about +y turns +x towards -z (REP-103)
-    np.testing.assert_allclose(R @ [1, 0, 0], [math.cos(0.7), 0, -math.sin(0.7)], atol=1e-12)
 
 
 def test_footsteps_marker_array_has_one_marker_per_shape() -> None:

@@ -683,7 +683,7 @@ def test_a_plan_arriving_while_fallen_does_not_change_the_held_command(walking_c
     with the gyro and is pulled to the IMU's orientation output with tau = 0.1 s, so a
     jump the gyro never saw crossed 15 deg only ~28 ticks later, and the held command was that
     later one, not the last before the fall.)"""
-    from heeltoe_msgs_py.conversions import quat_from_pitch
+    from heeltoe_model.rotations import quat_from_pitch
 
     wc = walking_controller
     sim = wc.sim

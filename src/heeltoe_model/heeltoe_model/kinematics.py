@@ -30,7 +30,7 @@ configuration is ``[x, y, z, qx, qy, qz, qw, joints...]`` -- the same order -- s
 needed there; rotation matrices of (x, y, z, w) quaternions come from
 :func:`heeltoe_model.rotations.rotation_matrix_from_quat`, and anything that needs
 ``pin.Quaternion(w, x, y, z)`` (w first) must go through
-:func:`heeltoe_msgs_py.conversions.quat_xyzw_to_wxyz`.
+:func:`heeltoe_model.rotations.quat_xyzw_to_wxyz`.
 
 This module holds :class:`RobotKinematics`; :class:`LegGeometry` and :class:`KinematicsError` live in
 :mod:`heeltoe_model.leg_geometry`, the rotation helpers in :mod:`heeltoe_model.rotations`, the

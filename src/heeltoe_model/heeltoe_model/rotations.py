@@ -1,7 +1,7 @@
 """Rotations, ROS-free: the one place rotations are built and quaternions and matrices converted.
 
 Quaternions are (x, y, z, w) everywhere in heeltoe (ROS and PyBullet order); Pinocchio's
-``Quaternion(w, x, y, z)`` takes w first (:func:`heeltoe_msgs_py.conversions.quat_xyzw_to_wxyz`).
+``Quaternion(w, x, y, z)`` takes w first (:func:`quat_xyzw_to_wxyz`, :func:`quat_wxyz_to_xyzw`).
 
 - :func:`rot_x`, :func:`rot_y` (REP-103 pitch sign), :func:`rot_z`: elementary rotations by an
   angle [rad] -- the factors of the chain ``R = Rz(q1) Rx(q2) Ry(φ) Rx(q6)`` of
@@ -36,6 +36,21 @@ import numpy as np
 
 class RotationError(ValueError):
     """A quaternion that is no rotation (zero or non-finite norm); the message names it."""
+
+
+def quat_xyzw_to_wxyz(q: Sequence[float] | np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([w, x, y, z], dtype=float)
+
+
+def quat_wxyz_to_xyzw(q: Sequence[float] | np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array([x, y, z, w], dtype=float)
+
+
+def quat_from_pitch(pitch: float) -> np.ndarray:
+    """(x, y, z, w) of a rotation by ``pitch`` [rad] about +y."""
+    return np.array([0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)])
 
 
 def rotation_matrix_from_quat(q_xyzw: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -195,6 +210,9 @@ __all__ = [
     "RotationError",
     "quat_from_matrix",
     "quat_from_matrix_many",
+    "quat_from_pitch",
+    "quat_wxyz_to_xyzw",
+    "quat_xyzw_to_wxyz",
     "rot_x",
     "rot_y",
     "rot_y_many",

@@ -7,7 +7,8 @@ message and count it.
 
 Quaternions: ROS and PyBullet store (x, y, z, w); Pinocchio's ``Quaternion(w, x, y, z)``
 constructor takes w first.  Arrays in heeltoe are always **(x, y, z, w)**; convert with
-:func:`quat_xyzw_to_wxyz` / :func:`quat_wxyz_to_xyzw` at the one place that needs w first.
+:func:`heeltoe_model.rotations.quat_xyzw_to_wxyz` / ``quat_wxyz_to_xyzw`` at the one place that
+needs w first.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from heeltoe_model.rotations import rotation_matrix_from_quat  # noqa: F401 - re-exported for the nodes
 from heeltoe_msgs_py.contract import FRAME_BASE, FRAME_ODOM, JOINT_NAMES
 
 
@@ -58,16 +58,6 @@ def header(t: float, frame_id: str = "") -> Header:
 
 
 # ---- quaternions -----------------------------------------------------------------------------
-def quat_xyzw_to_wxyz(q: Sequence[float] | np.ndarray) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([w, x, y, z], dtype=float)
-
-
-def quat_wxyz_to_xyzw(q: Sequence[float] | np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([x, y, z, w], dtype=float)
-
-
 def quat_to_msg(q_xyzw: Sequence[float] | np.ndarray) -> Quaternion:
     x, y, z, w = (float(v) for v in q_xyzw)
     return Quaternion(x=x, y=y, z=z, w=w)
@@ -75,11 +65,6 @@ def quat_to_msg(q_xyzw: Sequence[float] | np.ndarray) -> Quaternion:
 
 def quat_from_msg(q: Quaternion) -> np.ndarray:
     return np.array([q.x, q.y, q.z, q.w], dtype=float)
-
-
-def quat_from_pitch(pitch: float) -> np.ndarray:
-    """(x, y, z, w) of a rotation by ``pitch`` [rad] about +y."""
-    return np.array([0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch)])
 
 
 def _finite(name: str, values: np.ndarray) -> np.ndarray:
