@@ -141,7 +141,8 @@ def test_colcon_build_gives_the_same_layout(tmp_path: Path) -> None:
 
 
 def test_package_xml_declares_real_dependencies() -> None:
-    """Each package.xml is format 3, ament_python, and depends on rclpy (nodes) and the message packages it imports."""
+    """Each package.xml is format 3, ament_python, and depends on rclpy (nodes) and the message packages it imports;
+    the ROS-free model layer (heeltoe_model) does not depend on rclpy."""
     import re
     import xml.etree.ElementTree as ET
 
@@ -150,7 +151,7 @@ def test_package_xml_declares_real_dependencies() -> None:
         assert root.get("format") == "3"
         assert root.findtext("export/build_type") == "ament_python"
         deps = {e.text for e in root if e.tag in ("depend", "exec_depend")}
-        assert "rclpy" in deps
+        assert ("rclpy" in deps) == (pkg != "heeltoe_model"), f"{pkg}: rclpy dependency"
         assert root.findtext("license")
         assert root.find("maintainer") is not None
         imported: set[str] = set()

@@ -82,6 +82,10 @@ class RobotKinematics:
         self.frame_names: tuple[str, ...] = ("base_link",) + tuple(s + f for s in SIDES for f in LEG_FRAMES)
         self._frame_ids = {name: self._body_frame_id(self.model, name) for name in self.frame_names}
         self._fixed_sole_ids = {s: self._body_frame_id(self.fixed_model, s + "sole") for s in SIDES}
+        # the bodies in tree order for heeltoe_model.centroidal.centroidal_batched, or None if a joint is
+        # not a revolute joint about a frame axis named in JOINT_NAMES (nor the free flyer at the
+        # root): whole_body_zmp then calls Pinocchio per sample
+        self._tree: list[TreeBody] | None = build_centroidal_tree(self.model)
 
     @staticmethod
     def _body_frame_id(model: pin.Model, name: str) -> int:
@@ -275,7 +279,7 @@ class RobotKinematics:
         qv, qw = quat[:, :3], quat[:, 3:]
         dv, dw = dquat[:, :3], dquat[:, 3:]
         omega_odom = 2.0 * (qw * dv - dw * qv - np.cross(dv, qv))
-        tree = None if per_sample else self._centroidal_tree()
+        tree = None if per_sample else self._tree
         if tree is not None:
             com_b, ang_b = centroidal_batched(tree, self.total_mass, pos, quat, qj, dpos, omega_odom, dqj)
             d1 = np.gradient(np.concatenate([com_b, ang_b], axis=1), t, axis=0, edge_order=2)
@@ -313,14 +317,6 @@ class RobotKinematics:
             ang[k] = centroidal(model, data, qfull[k], vfull[k]).angular
             com[k] = com0[0]
         return com, ang
-
-    def _centroidal_tree(self) -> list[TreeBody] | None:
-        """The model's bodies in tree order for :func:`heeltoe_model.centroidal.centroidal_batched` (cached), or None
-        if a joint is not a revolute joint about a frame axis named in JOINT_NAMES (nor the free
-        flyer at the root): :meth:`whole_body_zmp` then calls Pinocchio per sample."""
-        if not hasattr(self, "_tree_cache"):
-            self._tree_cache = build_centroidal_tree(self.model)
-        return self._tree_cache
 
 
 __all__ = ["RobotKinematics"]
