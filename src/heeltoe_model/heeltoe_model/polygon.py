@@ -23,20 +23,25 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     if len(pts) <= 2:
         return pts
 
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
-
-    lower: list[np.ndarray] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
+    lower = _monotone_chain(pts)
+    upper = _monotone_chain(pts[::-1])
     return np.array(lower[:-1] + upper[:-1])
+
+
+def _monotone_chain(pts: np.ndarray) -> list[np.ndarray]:
+    """One half of Andrew's monotone chain over sorted points: each point is appended after
+    dropping the last ones that would not make a strict left turn (cross product <= 0)."""
+    chain: list[np.ndarray] = []
+    for p in pts:
+        while len(chain) >= 2 and _cross(chain[-2], chain[-1], p) <= 0.0:
+            chain.pop()
+        chain.append(p)
+    return chain
+
+
+def _cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """z of (a - o) × (b - o): > 0 for a left turn o -> a -> b."""
+    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
 
 
 def polygon_signed_distance(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
