@@ -20,9 +20,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
+from heeltoe_model.robot import GRAVITY, RobotParams, load_robot
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.contract import ALL_TOPICS, JOINT_NAMES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams, load_robot
+from heeltoe_model.robot import GRAVITY, RobotParams, load_robot
 from heeltoe_walk import metrics as mt
 from heeltoe_walk.bag import BagWriter
 
@@ -255,7 +256,7 @@ def test_metrics_hull_rounds_to_12_decimals_and_drops_near_collinear_turns() -> 
     """The metrics' hull is the planner's with ``round(x, 12)`` and a 1e-15 m^2 turn tolerance:
     corners 1e-14 m apart merge, and a corner 1e-12 m below the 0.5 mm edge of a triangle (cross
     product 5e-16 m^2) is dropped; the planner's default tolerance 0 keeps it."""
-    from heeltoe_planner.support_polygon import convex_hull
+    from heeltoe_model.polygon import convex_hull
 
     sq = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
     hull = mt.convex_hull(np.vstack([sq, sq + 1e-14]))
@@ -268,8 +269,8 @@ def test_metrics_hull_rounds_to_12_decimals_and_drops_near_collinear_turns() -> 
 
 def test_hull_refuses_an_unknown_snap() -> None:
     """The hull's ``snap`` option names the value and the choices when it is wrong."""
-    from heeltoe_planner.params import PlanningError
-    from heeltoe_planner.support_polygon import convex_hull
+    from heeltoe_model.walk_params import PlanningError
+    from heeltoe_model.polygon import convex_hull
 
     with pytest.raises(PlanningError, match="snap = 'nearest' must be 'grid' or 'decimals'"):
         convex_hull(np.zeros((3, 2)), snap="nearest")

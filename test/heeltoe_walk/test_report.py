@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 from test_metrics import synthetic_walk, write_synthetic_walk
 
-from heeltoe_msgs_py.robot import load_robot
+from heeltoe_model.robot import load_robot
 from heeltoe_walk import metrics as mt
 from heeltoe_walk import render, report
 from heeltoe_walk.bag import BagWriter

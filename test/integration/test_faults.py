@@ -399,8 +399,8 @@ class WalkingController:
 
 @pytest.fixture
 def walking_controller(probe: Any, domain_id: int, tmp_path: Path, request: pytest.FixtureRequest) -> WalkingController:
-    from heeltoe_msgs_py.robot import load_robot
-    from heeltoe_planner.params import WalkParams
+    from heeltoe_model.robot import load_robot
+    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.plan_topics import plan_messages
 
@@ -530,7 +530,7 @@ def test_a_plan_arriving_while_fallen_does_not_change_the_held_command(walking_c
     with the gyro and is pulled to the IMU's orientation output with tau = 0.1 s, so a
     jump the gyro never saw crossed 15 deg only ~28 ticks later, and the held command was that
     later one, not the last before the fall.)"""
-    from heeltoe_msgs_py.conversions import quat_from_pitch
+    from heeltoe_model.rotations import quat_from_pitch
 
     wc = walking_controller
     sim = wc.sim

@@ -58,6 +58,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from heeltoe_model.robot import stand_pose  # noqa: E402
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_imu,
@@ -70,7 +71,7 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
 )
 from heeltoe_msgs_py.diagnostics import MESSAGE  # noqa: E402
 from heeltoe_msgs_py.lockstep import stamp_ns  # noqa: E402
-from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
+from heeltoe_model.robot import stand_pose  # noqa: E402
 from heeltoe_walk.processes import NodeProcess, ProcessGroup  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)

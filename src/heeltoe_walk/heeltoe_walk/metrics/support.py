@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from heeltoe_msgs_py.contract import SIDES
-from heeltoe_planner import support_polygon
+from heeltoe_model import polygon
 from heeltoe_walk.metrics.sampling import nearest_index
 from heeltoe_walk.metrics.thresholds import CONTACT_HEIGHT_M
 
@@ -19,10 +19,10 @@ HULL_TURN_TOL = 1e-15  # [m^2] a hull turn with a smaller cross product is colli
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Convex hull (K, 2), counter-clockwise, of (M, 2) points (Andrew's monotone chain):
-    :func:`heeltoe_planner.support_polygon.convex_hull` with the metrics' options, coordinates
+    `heeltoe_model.polygon.convex_hull` with the metrics' options, coordinates
     rounded by ``round(x, 12)`` and turns with cross product <= 1e-15 dropped (what the recorded
     figures were computed with).  Degenerate inputs give 1 vertex (a point) or 2 (a segment)."""
-    return support_polygon.convex_hull(points, snap="decimals", turn_tol=HULL_TURN_TOL)
+    return polygon.convex_hull(points, snap="decimals", turn_tol=HULL_TURN_TOL)
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
