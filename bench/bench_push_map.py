@@ -208,7 +208,6 @@ def run(quick: bool | None = None, fresh: bool = False, stand: bool = False) -> 
     from heeltoe_model.robot import load_robot
     from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.gait import plan_gait
-    from heeltoe_model.walk_params import WalkParams
     from heeltoe_walk import push_map as pm
 
     if quick is None:

@@ -23,7 +23,6 @@ from rosgraph_msgs.msg import Clock
 from heeltoe_model.robot import GRAVITY, RobotParams, load_robot
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.contract import ALL_TOPICS, JOINT_NAMES
-from heeltoe_model.robot import GRAVITY, RobotParams, load_robot
 from heeltoe_walk import metrics as mt
 from heeltoe_walk.bag import BagWriter
 
@@ -269,8 +268,8 @@ def test_metrics_hull_rounds_to_12_decimals_and_drops_near_collinear_turns() -> 
 
 def test_hull_refuses_an_unknown_snap() -> None:
     """The hull's ``snap`` option names the value and the choices when it is wrong."""
-    from heeltoe_model.walk_params import PlanningError
     from heeltoe_model.polygon import convex_hull
+    from heeltoe_model.walk_params import PlanningError
 
     with pytest.raises(PlanningError, match="snap = 'nearest' must be 'grid' or 'decimals'"):
         convex_hull(np.zeros((3, 2)), snap="nearest")

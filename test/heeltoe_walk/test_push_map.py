@@ -8,10 +8,10 @@ import math
 
 import pytest
 
-from heeltoe_model.robot import load_robot
 from heeltoe_model.footstep import RIGHT
-from heeltoe_planner.gait import plan_gait
+from heeltoe_model.robot import load_robot
 from heeltoe_model.walk_params import WalkParams
+from heeltoe_planner.gait import plan_gait
 from heeltoe_walk import push_map as pm
 
 

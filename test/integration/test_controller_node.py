@@ -35,7 +35,6 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
 )
 from heeltoe_msgs_py.diagnostics import diag_values  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL, stamp_ns  # noqa: E402
-from heeltoe_model.robot import stand_pose  # noqa: E402
 
 NODE = C.NODE_CONTROLLER
 RATE = 50.0

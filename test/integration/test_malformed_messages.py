@@ -71,7 +71,6 @@ from heeltoe_msgs_py.conversions import (  # noqa: E402
 )
 from heeltoe_msgs_py.diagnostics import MESSAGE  # noqa: E402
 from heeltoe_msgs_py.lockstep import stamp_ns  # noqa: E402
-from heeltoe_model.robot import stand_pose  # noqa: E402
 from heeltoe_walk.processes import NodeProcess, ProcessGroup  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)

@@ -41,7 +41,6 @@ from heeltoe_msgs_py.contract import (
 )
 from heeltoe_msgs_py.conversions import arrays_to_joint_state, sec_to_stamp, stamp_to_sec
 from heeltoe_msgs_py.diagnostics import MESSAGE, diag_values  # noqa: E402
-from heeltoe_model.robot import load_robot, stand_pose
 from heeltoe_walk.processes import NodeProcess, ProcessGroup, find_executable, ros_args
 
 SIM_TOPICS: tuple[tuple[TopicSpec, Any], ...] = (

@@ -61,7 +61,6 @@ from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.lockstep import parse_episode
 from heeltoe_msgs_py.parameter_names import declared_defaults, declared_names
-from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand
 
 SENSOR_TOPICS = (c.TOPIC_JOINT_STATES, c.TOPIC_L_ANKLE_FT, c.TOPIC_R_ANKLE_FT, c.TOPIC_IMU, c.TOPIC_ODOM)

@@ -38,7 +38,6 @@ from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as ct
 from heeltoe_msgs_py.parameter_names import declared_defaults, declared_names
-from heeltoe_model.robot import default_robot_config_path, load_robot
 from heeltoe_planner.online import Intent, RecedingHorizon
 from heeltoe_planner.online_session import OnlineSession
 from heeltoe_planner.plan import Plan

@@ -46,7 +46,6 @@ from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py.lockstep import SimLockstep, parse_episode, stamp_ns
 from heeltoe_msgs_py.parameter_names import declared_defaults, declared_names
-from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim import realism_params
 from heeltoe_sim import sim_parameters as sp

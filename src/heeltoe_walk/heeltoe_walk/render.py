@@ -23,7 +23,6 @@ import numpy as np
 
 from heeltoe_model.robot import RobotParams, load_robot, urdf_path_for
 from heeltoe_msgs_py.contract import JOINT_NAMES, TOPIC_JOINT_STATES, TOPIC_ODOM, TOPIC_PLAN_FOOTSTEPS
-from heeltoe_model.robot import RobotParams, load_robot, urdf_path_for
 from heeltoe_walk.metrics import WalkData, load_walk_data
 
 _log = logging.getLogger(__name__)

@@ -18,7 +18,6 @@ import numpy as np
 from heeltoe_model.robot import RobotParams, load_robot
 from heeltoe_msgs_py import diagnostics as dg
 from heeltoe_msgs_py.contract import NODE_CONTROLLER, SIDES, TOPIC_JOINT_STATES, TOPIC_ODOM, TOPIC_ZMP_REFERENCE
-from heeltoe_model.robot import RobotParams, load_robot
 from heeltoe_walk.metrics.acceptance import acceptance
 from heeltoe_walk.metrics.effort import effort
 from heeltoe_walk.metrics.estimation import estimation_error

@@ -10,7 +10,6 @@ import numpy as np
 
 from heeltoe_model.robot import RobotParams, urdf_path_for
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_model.robot import RobotParams, urdf_path_for
 from heeltoe_walk.metrics.thresholds import MetricsError
 
 

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heeltoe_msgs_py.contract import SIDES
 from heeltoe_model import polygon
+from heeltoe_msgs_py.contract import SIDES
 from heeltoe_walk.metrics.sampling import nearest_index
 from heeltoe_walk.metrics.thresholds import CONTACT_HEIGHT_M
 
