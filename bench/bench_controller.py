@@ -113,7 +113,8 @@ def _reference(robot: Any, kin: Any) -> tuple[Any, float]:
 
 
 def run() -> dict[str, float]:
-    from heeltoe_controller.controller import ControllerConfig, PreviewController
+    from heeltoe_controller.controller import PreviewController
+    from heeltoe_controller.controller_config import ControllerConfig
     from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
     from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, output_row
     from heeltoe_msgs_py.robot import load_robot

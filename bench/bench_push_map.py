@@ -89,7 +89,7 @@ def configurations() -> list[tuple[str, dict[str, dict[str, Any]]]]:
         if "step_adjustment" in yaml_ctrl:
             on = bool(yaml_ctrl["step_adjustment"])
         else:
-            from heeltoe_controller import controller as ctrl_core
+            from heeltoe_controller import controller_config as ctrl_core
 
             on = bool(getattr(ctrl_core.ControllerConfig(), "step_adjustment", True))
         configs.append((f"step_adjustment_{'off' if on else 'on'}", {"controller": {"step_adjustment": not on}}))

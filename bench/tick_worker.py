@@ -57,7 +57,7 @@ def ref_ticks(ref: Any, dt: float) -> int:
 
 
 def main() -> None:
-    from heeltoe_controller.controller import ControllerConfig
+    from heeltoe_controller.controller_config import ControllerConfig
     from heeltoe_controller.reference import ReferenceTrajectory
     from heeltoe_msgs_py.robot import load_robot
     from heeltoe_planner.kinematics import RobotKinematics

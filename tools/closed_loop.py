@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_controller.controller import DONE, FALLEN, IDLE, WALKING, ControllerConfig, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import DONE, FALLEN, IDLE, WALKING, ControllerConfig
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_planner.params import WalkParams

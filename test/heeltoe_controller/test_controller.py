@@ -8,12 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from heeltoe_controller.controller import (
-    ControllerConfig,
-    ControllerConfigError,
-    ControllerError,
-    PreviewController,
-)
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import ControllerConfig, ControllerConfigError, ControllerError
 from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
 from heeltoe_controller.preview_control import gain_synthesis, output_row
 from heeltoe_controller.reference import ReferenceTrajectory, ReferenceTrajectoryError, synthetic_walk

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from heeltoe_controller import node_parameters as np_
-from heeltoe_controller.controller import RANGES, ControllerConfig, ControllerConfigError, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import RANGES, ControllerConfig, ControllerConfigError
 from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values, plan_status
 from heeltoe_controller.observation_intake import observation_from, stale_reason, stale_topics, stamp_ns
 from heeltoe_controller.plan_intake import PlanIntake, plan_id, refused_until, trunk_model

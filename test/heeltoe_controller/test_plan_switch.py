@@ -12,7 +12,8 @@ from typing import Any
 
 import pytest
 
-from heeltoe_controller.controller import ControllerConfig, ControllerError, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import ControllerConfig, ControllerError
 from heeltoe_controller.node_diagnostics import NodeCounters
 from heeltoe_controller.plan_switch import PlanSwitch
 from heeltoe_msgs_py.robot import load_robot

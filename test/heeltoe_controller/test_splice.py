@@ -9,7 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from heeltoe_controller.controller import ControllerConfig, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import ControllerConfig
 from heeltoe_controller.ideal_model import IdealThreeMassWorld
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import (

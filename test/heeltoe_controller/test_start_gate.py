@@ -6,7 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 from typing import Any
 
-from heeltoe_controller.controller import ControllerError
+from heeltoe_controller.controller_config import ControllerError
 from heeltoe_controller.start_gate import StartGate
 
 

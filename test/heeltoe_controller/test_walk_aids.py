@@ -9,7 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from heeltoe_controller.controller import ControllerConfig, ControllerError, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import ControllerConfig, ControllerError
 from heeltoe_controller.ideal_model import IdealThreeMassWorld
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_msgs_py.conversions import rotation_matrix_from_quat
@@ -162,12 +163,12 @@ def test_force_control_lifts_a_swing_foot_that_carries_load(robot, kin, ref):
         w[sw] = Wrench(force=np.array([0.0, 0.0, load]), torque=np.zeros(3))
         w[st] = Wrench(force=np.array([0.0, 0.0, robot.total_mass * 9.81 - load]), torque=np.zeros(3))
         obs2 = replace(obs, wrench_l=w[0], wrench_r=w[1])
-        dz0 = c.force_difference.dz
+        dz0 = c.aids.force_difference.dz
         out = c.update(obs2, obs2.t)
         g = c.prepared.grid
         k1 = out.tick + 1
         q = out.command.position
-        results[load] = (c.force_difference.dz - dz0 * (1.0 - DT / 10.0),
+        results[load] = (c.aids.force_difference.dz - dz0 * (1.0 - DT / 10.0),
                          _sole_z_in_base(kin, sw, q) - g.sole_p_in_base[k1, sw][2],
                          _sole_z_in_base(kin, st, q) - g.sole_p_in_base[k1, st][2])
     assert abs(results[0.0][0]) < 1e-9
@@ -373,19 +374,19 @@ def test_ankle_damping_turns_a_foot_toe_up_about_its_cop_target_when_its_cop_is_
     res = {}
     for d_cop in (0.0, delta):
         c, obs = _walk_to(robot, kin, ref, _cfg(ankle_damping=D, ankle_damping_time=T_a), k_ss)
-        th_before = float(c.ankle_damping.pitch[st])
+        th_before = float(c.aids.ankle_damping.pitch[st])
         s_d = float(c.prepared.contact.cop_s[k_ss, st])
         w = [obs.wrench_l, obs.wrench_r]
         w[st] = Wrench(force=np.array([0.0, 0.0, fz]), torque=np.array([0.0, -fz * (s_d + d_cop), 0.0]))
         w[sw] = Wrench(force=np.zeros(3), torque=np.zeros(3))
         out = c.update(replace(obs, wrench_l=w[0], wrench_r=w[1]), obs.t)
-        res[d_cop] = (float(c.ankle_damping.pitch[st]) - th_before * (1 - DT / T_a), out, c)
+        res[d_cop] = (float(c.aids.ankle_damping.pitch[st]) - th_before * (1 - DT / T_a), out, c)
     dth = res[delta][0] - res[0.0][0]
     assert dth == pytest.approx(-DT * fz * delta / D * (1 - DT / T_a), rel=0.02)
     assert dth < 0.0  # toe up
     # the commanded stance sole is turned by θ about its CoP target
     th, out, c = res[delta]
-    th_total = float(c.ankle_damping.pitch[st])
+    th_total = float(c.aids.ankle_damping.pitch[st])
     k1 = out.tick + 1
     g = c.prepared.grid
     side = ("l_", "r_")[st]
@@ -420,15 +421,15 @@ def test_ankle_roll_damping_raises_the_edge_a_foot_carries_too_much_on(robot, ki
         zc = c.prepared.zmp_ctrl
         hw = 0.5 * robot.foot_width - 0.01
         t_d = min(hw, max(-hw, float((zc[k_ss] - g.sole_p[k_ss, st, :2]) @ yf)))
-        ph_before = float(c.ankle_damping.roll[st])
+        ph_before = float(c.aids.ankle_damping.roll[st])
         s_d = float(c.prepared.contact.cop_s[k_ss, st])
         # CoP (s_d, t_d + d_cop) in the ankle frame: τ_x = F_z t, τ_y = -F_z s
         w = [obs.wrench_l, obs.wrench_r]
         w[st] = Wrench(force=np.array([0.0, 0.0, fz]), torque=np.array([fz * (t_d + d_cop), -fz * s_d, 0.0]))
         w[sw] = Wrench(force=np.zeros(3), torque=np.zeros(3))
         out = c.update(replace(obs, wrench_l=w[0], wrench_r=w[1]), obs.t)
-        res[d_cop] = (float(c.ankle_damping.roll[st]) - ph_before * (1 - DT / T_a), out, c)
-        assert float(c.ankle_damping.pitch[st]) == 0.0
+        res[d_cop] = (float(c.aids.ankle_damping.roll[st]) - ph_before * (1 - DT / T_a), out, c)
+        assert float(c.aids.ankle_damping.pitch[st]) == 0.0
     dph = res[delta][0] - res[0.0][0]
     assert dph == pytest.approx(DT * fz * delta / D_r * (1 - DT / T_a), rel=0.05)
     _, out, c = res[delta]
@@ -436,7 +437,7 @@ def test_ankle_roll_damping_raises_the_edge_a_foot_carries_too_much_on(robot, ki
     side = ("l_", "r_")[st]
     Rs, _ = kin.geometry.fk(side, out.command.position[6 * st : 6 * st + 6])
     dR = c.prepared.grid.sole_R_in_base[k1, st].T @ Rs
-    assert math.atan2(dR[2, 1], dR[1, 1]) == pytest.approx(float(c.ankle_damping.roll[st]), abs=2e-5)
+    assert math.atan2(dR[2, 1], dR[1, 1]) == pytest.approx(float(c.aids.ankle_damping.roll[st]), abs=2e-5)
 
 
 def test_prepare_builds_the_contact_tables_off_the_tick_and_apply_hands_them_to_every_aid(robot, kin, ref, plan):
@@ -449,9 +450,9 @@ def test_prepare_builds_the_contact_tables_off_the_tick_and_apply_hands_them_to_
     p = c.prepare(_cfg(force_control_gain=2e-5, zmp_edge_margin=0.01), ref)
     assert isinstance(p.contact, ContactGeometry) and p.contact.grid is p.grid
     assert p.contact.cop_s.shape == (p.grid.size, 2) and p.contact is not c.prepared.contact
-    c.force_difference.dz = 1e-3
+    c.aids.force_difference.dz = 1e-3
     c.apply(p)
-    aids = (c.force_difference, c.touchdown, c.ankle_damping, c.swing_feedback)
+    aids = (c.aids.force_difference, c.aids.touchdown, c.aids.ankle_damping, c.aids.swing_feedback)
     assert all(a.geometry is p.contact for a in aids)
-    assert c.force_difference.config.gain == 2e-5 and c.force_difference.dz == 1e-3
+    assert c.aids.force_difference.config.gain == 2e-5 and c.aids.force_difference.dz == 1e-3
     assert c.prepare(ControllerConfig(), None).contact is None

@@ -30,7 +30,8 @@ WALK_CONFIG: dict[str, Any] = dict(
 
 
 def record(source: str) -> dict[str, np.ndarray]:
-    from heeltoe_controller.controller import ControllerConfig, PreviewController
+    from heeltoe_controller.controller import PreviewController
+    from heeltoe_controller.controller_config import ControllerConfig
     from heeltoe_controller.ideal_model import IdealThreeMassWorld
     from heeltoe_controller.reference import ReferenceTrajectory
     from heeltoe_msgs_py.robot import load_robot
@@ -72,7 +73,7 @@ def record(source: str) -> dict[str, np.ndarray]:
         cols["p_est"].append(np.full(3, np.nan) if pe is None else np.asarray(pe, dtype=float).copy())
         cols["X"].append(np.asarray(ctrl.law.X, dtype=float).copy())
         cols["u"].append(np.asarray(ctrl.law.u, dtype=float).copy())
-        cols["fz"].append(ctrl._fz.copy())  # noqa: SLF001
+        cols["fz"].append(ctrl.foot_forces)
         s = ctrl.stats
         cols["stats"].append((s.ticks, s.invalid_observations, s.missed_ticks, s.ik_saturations,
                               s.zmp_undefined, s.saturated_corrections))

@@ -62,59 +62,35 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
 from heeltoe_controller.approach import MinimumJerkApproach
 from heeltoe_controller.controller_config import (
-    CONTROLLER_STATES,
     DEFAULT_STAND_HEIGHT,
     DONE,
     FALLEN,
     FAULT,
     IDLE,
-    MAX_CATCH_UP_STEPS,
     MAX_ZMP_DELAY_TICKS,
-    OUTPUT_ROWS,
-    PLAN_ZMP_MODELS,
-    RANGES,
-    TRUNK_STATE_SOURCES,
     WALKING,
     ControllerConfig,
-    ControllerConfigError,
     ControllerError,
-    plan_model_conflict,
 )
-from heeltoe_controller.controller_output import ControllerOutput, ControllerStats, TrunkCommand
+from heeltoe_controller.controller_output import ControllerOutput, ControllerStats, TrunkCommand, held_output, tick_output
 from heeltoe_controller.estimator import TrunkEstimator
 from heeltoe_controller.fk_cache import LastFk
 from heeltoe_controller.leg_command import LegCommand
-from heeltoe_controller.observation_check import _invalid_field, observation_is_finite
+from heeltoe_controller.observation_check import _invalid_field, command_is_finite, fall_reason
 from heeltoe_controller.plan_preparation import Prepared, prepare_plan
-from heeltoe_controller.preview_control import (
-    RICCATI_METHODS,
-    PreviewGains,
-    PreviewLaw,
-)
+from heeltoe_controller.plan_zmp import PlanZmp
+from heeltoe_controller.preview_control import PreviewGains, PreviewLaw
 from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
-from heeltoe_controller.stabilizer import (
-    AnkleDamping,
-    AnkleDampingConfig,
-    ContactGeometry,
-    ForceDifferenceConfig,
-    ForceDifferenceControl,
-    SwingFeedbackConfig,
-    SwingFootFeedback,
-    TouchdownAdaptation,
-    TouchdownConfig,
-    WalkAid,
-)
+from heeltoe_controller.stabilizer.walk_aids import WalkAids
+from heeltoe_controller.trunk_pose import trunk_pose
 from heeltoe_controller.zmp_feedback import propagate_missed, saturating_step, zmp_error
-from heeltoe_controller.zmp_measurement import measure_zmp
-from heeltoe_msgs_py.contract import SIDES
+from heeltoe_controller.zmp_measurement import ankle_poses, measure_zmp
 from heeltoe_msgs_py.robot import RobotParams, stand_pose
-from heeltoe_msgs_py.rotations import rotation_matrix_from_quat
 from heeltoe_msgs_py.types import JointCommand, Observation
 
 _log = logging.getLogger(__name__)
@@ -147,23 +123,18 @@ class PreviewController:
         self.state = IDLE
         self._meas_filt = np.zeros(2)
         self._state_before_fault = IDLE
-        self._fault_since: float | None = None
         self._resume_pending = False  # a walk paused by FAULT: re-anchor t0 at the next tick
         self._t0: float | None = None
         self._k_prev = -1
         self._zmp_model_hist = np.zeros((MAX_ZMP_DELAY_TICKS + 1, 2))  # ring buffer by tick
         self._last_output: ControllerOutput | None = None
         self._last_safe: JointCommand | None = None
-        self._prev_base: tuple[float, np.ndarray] | None = None
-        self._plan_zmp_cache: dict[tuple[int, str], tuple[ReferenceGrid, np.ndarray]] = {}
+        self.plan_zmp = PlanZmp()  # p_plan of a grid (the whole-body one kept per grid)
         self.approach = MinimumJerkApproach()  # IDLE: to the plan's first sample
         # the walk aids (heeltoe_controller.stabilizer), configured and given the plan by _install
-        self.force_difference = ForceDifferenceControl()
-        self.touchdown = TouchdownAdaptation()
-        self.ankle_damping = AnkleDamping()
-        self.swing_feedback = SwingFootFeedback()
+        self.aids = a = WalkAids()
         # step 5: the IK command of the corrected sole targets (it applies the aids' sole offsets)
-        self.legs = LegCommand(robot, self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback)
+        self.legs = LegCommand(robot, a.force_difference, a.touchdown, a.ankle_damping, a.swing_feedback)
         self._base_meas: tuple[np.ndarray, np.ndarray] | None = None  # measured (R, p) of base_link at t_k
         self._fz = np.zeros(2)  # vertical ground forces of the feet (l, r) this tick [N]
         self._q_obs: np.ndarray | None = None
@@ -194,6 +165,11 @@ class PreviewController:
         return self._p
 
     @property
+    def foot_forces(self) -> np.ndarray:
+        """(2,) [N]: the vertical ground forces of the feet (l, r) of the last tick (a copy)."""
+        return self._fz.copy()
+
+    @property
     def zmp_model_history(self) -> np.ndarray:
         """(MAX_ZMP_DELAY_TICKS + 1, 2) [m]: the model ZMP of the last ticks, a ring buffer by
         plan tick (row k mod its length), which a delayed measurement is compared with (a copy)."""
@@ -206,31 +182,6 @@ class PreviewController:
         """
         ref = self._p.reference if reference is _CURRENT else reference
         return prepare_plan(self.robot, config, ref, self.plan_zmp)
-
-    def plan_zmp(self, ref: ReferenceTrajectory, grid: ReferenceGrid, model: str) -> np.ndarray:
-        """p_plan (K, 2): the ZMP the planned motion itself produces, on the grid [m].
-
-        ``three_mass``: eq. (2.3)-(2.4) of the plan's three masses (the thesis' controller);
-        ``whole_body``: the multi-body ZMP of the planned joint motion on the URDF
-        (:meth:`heeltoe_planner.kinematics.RobotKinematics.whole_body_zmp`).  The planner's
-        whole-body correction already made the latter equal the reference (3.9 mm RMS at
-        table 7.1) while the three-mass ZMP of that corrected trunk differs from it by the
-        correction itself (~8 cm): with ``three_mass`` the controller would "correct" the plan
-        back by that much.  ε = p_ref - p_plan is then only what is left of the modelling error.
-        """
-        if model == "three_mass":
-            return grid.zmp_model
-        key = (id(grid), model)
-        cached = self._plan_zmp_cache.get(key)
-        if cached is not None and cached[0] is grid:
-            return cached[1]
-        kin: Any = ref.kinematics
-        zmp = np.asarray(kin.whole_body_zmp(grid.t, grid.trunk_pos, grid.trunk_quat, grid.q), dtype=float)
-        n = grid.n_plan
-        if n < zmp.shape[0]:
-            zmp[n:] = zmp[n - 1]  # held after the end (the motion is at rest there)
-        self._plan_zmp_cache = {key: (grid, zmp)}
-        return zmp
 
     def reference_refusal(self) -> str | None:
         """Why a new reference cannot be taken now ("while WALKING", "while FAULT (walk paused)",
@@ -270,7 +221,7 @@ class PreviewController:
             self.estimator = TrunkEstimator(self.robot, self._fk, p.config.dt, contact_force=self._thr)
         else:
             self.estimator.configure(p.config.dt, self._thr)
-        self._prepare_aids(p.config, p.contact)
+        self.aids.prepare(p.config, p.contact)
         if p.grid is not None:
             g = p.grid
             self._grid = g
@@ -282,26 +233,6 @@ class PreviewController:
             self._grid = None  # type: ignore[assignment]
             self._q_first = self._stand.copy()
             self._zmp_first = np.zeros(2)
-
-    def _prepare_aids(self, cfg: ControllerConfig, contact: ContactGeometry | None) -> None:
-        """Each walk aid's config from ``cfg`` and the plan's contact tables (their state carries over)."""
-        dt, thr = cfg.dt, cfg.contact_force_threshold
-        self.force_difference.prepare(
-            ForceDifferenceConfig(cfg.force_control_gain, cfg.force_control_time, cfg.force_control_limit, thr, dt),
-            contact,
-        )
-        self.touchdown.prepare(TouchdownConfig(cfg.touchdown_adaptation, thr, dt), contact)
-        self.ankle_damping.prepare(
-            AnkleDampingConfig(cfg.ankle_damping, cfg.ankle_roll_damping, cfg.ankle_damping_time, thr, dt), contact
-        )
-        self.swing_feedback.prepare(
-            SwingFeedbackConfig(cfg.swing_foot_feedback, cfg.swing_fade_time, dt, cfg.swing_fade_max_rate), contact
-        )
-
-    def _reset_aids(self) -> None:
-        aids: tuple[WalkAid, ...] = (self.force_difference, self.touchdown, self.ankle_damping, self.swing_feedback)
-        for aid in aids:
-            aid.reset()
 
     @property
     def next_tick(self) -> int:
@@ -382,7 +313,7 @@ class PreviewController:
         else:
             self._zmp_model_hist[:] = g.zmp_model[0] if g is not None else 0.0
         self.legs.reset()
-        self._reset_aids()
+        self.aids.reset()
         self._set_state(WALKING, f"start at t = {t:.3f} s")
 
     def approach_remaining(self, t: float) -> float:
@@ -399,7 +330,6 @@ class PreviewController:
         if self.state in (FAULT, FALLEN):
             return
         self._state_before_fault = self.state
-        self._fault_since = t
         self._set_state(FAULT, reason)
 
     def clear_fault(self, t: float | None = None) -> None:
@@ -411,7 +341,6 @@ class PreviewController:
             return
         if self._state_before_fault == WALKING:
             self._resume_pending = True
-        self._fault_since = None
         self._set_state(self._state_before_fault, "sensors fresh again")
 
     def reset(self) -> None:
@@ -425,7 +354,7 @@ class PreviewController:
         self._state_before_fault = IDLE
         self.approach.clear()  # a new episode: approach the plan again from the measured pose
         self._last_safe = None
-        self._reset_aids()
+        self.aids.reset()
         if self.estimator is not None:
             self.estimator.reset()
         self.estimate = None
@@ -458,29 +387,14 @@ class PreviewController:
         # 2. trunk state estimate
         R_base, p_base = self._trunk_estimate(obs, max(k, 0))
         self._base_meas = (R_base, p_base)
-        tilt = math.acos(max(-1.0, min(1.0, R_base[2, 2])))
-        cfg = self._p.config
-        if tilt > cfg.fall_tilt or p_base[2] < cfg.fall_height:
-            why = (
-                f"trunk tilt {math.degrees(tilt):.1f} deg > {math.degrees(cfg.fall_tilt):.1f} deg"
-                if tilt > cfg.fall_tilt
-                else f"trunk height {p_base[2]:.3f} m < {cfg.fall_height} m"
-            )
+        why = fall_reason(R_base, p_base, self._p.config.fall_tilt, self._p.config.fall_height)
+        if why is not None:
             self.stats.last_reason = why
             self._set_state(FALLEN, why)
             return self._hold(why, t)
         # 3. measured ZMP
-        poses = {}
-        q = obs.q
-        ah = self.robot.ankle_height
-        for i, side in enumerate(SIDES):
-            Rs, ps = self._fk(side, q[6 * i : 6 * i + 6])
-            Ra = R_base @ Rs
-            pa = R_base @ ps + p_base
-            if ah:
-                pa = pa + ah * Ra[:, 2]
-            poses[side] = (Ra, pa)
-        self._q_obs = q
+        poses = ankle_poses(self._fk, obs.q, R_base, p_base, self.robot.ankle_height)
+        self._q_obs = obs.q
         self._fz[0] = float(poses["l_"][0][2] @ obs.wrench_l.force)
         self._fz[1] = float(poses["r_"][0][2] @ obs.wrench_r.force)
         meas = measure_zmp({"l_": obs.wrench_l, "r_": obs.wrench_r}, poses, self._thr)
@@ -492,16 +406,10 @@ class PreviewController:
             out = self._walk_tick(k, zmp_meas, p_base, {} if meas is None else meas.cop, poses)
         else:
             out = self._static_output(zmp_meas, t, p_base)
-        cmd = out.command
-        # a finite sum means every element is finite (a NaN or ±inf makes it non-finite); only a
-        # non-finite sum (or an overflow of huge finite values) needs the element-wise check
-        pos, vel = np.asarray(cmd.position), np.asarray(cmd.velocity)
-        if not (math.isfinite(pos.sum()) and math.isfinite(vel.sum())) and not (
-            np.isfinite(pos).all() and np.isfinite(vel).all()
-        ):
+        if not command_is_finite(out.command):
             self.stats.invalid_observations += 1
             return self._hold("command not finite", t)
-        self._last_safe = cmd
+        self._last_safe = out.command
         self._last_output = out
         return out
 
@@ -511,7 +419,7 @@ class PreviewController:
         zmp_meas: np.ndarray | None,
         p_base: np.ndarray,
         cop: Mapping[str, np.ndarray],
-        ankle_poses: Mapping[str, tuple[np.ndarray, np.ndarray]],
+        poses: Mapping[str, tuple[np.ndarray, np.ndarray]],
     ) -> ControllerOutput:
         g, law, d = self._grid, self.law, self._d
         eps, deps, zc = self._p.eps, self._p.deps, self._p.zmp_ctrl
@@ -531,24 +439,11 @@ class PreviewController:
             self.stats.saturated_corrections += 1
         X = law.X
         k1 = min(k + 1, self._kmax)
-        # the walk aids (each does nothing when off)
-        self.touchdown.update(k, self._fz)
-        self.force_difference.update(k1, self._fz)
-        self.ankle_damping.update(k, self._fz, cop, ankle_poses)
+        self.aids.update(k, k1, self._fz, cop, poses)  # the walk aids (each does nothing when off)
         cmd, trunk = self._command(k1, X[0], X[1])
         if k1 >= self._last_k:
             self._set_state(DONE, "end of the plan")
-        return ControllerOutput(
-            command=cmd,
-            zmp_measured=zmp_meas,
-            zmp_reference=g.zmp[k].copy(),
-            zmp_error=None if zmp_meas is None else zmp_meas - g.zmp[k],
-            zmp_model=zmp_model,
-            state=self.state,
-            trunk_command=trunk,
-            tick=k,
-            trunk_position_estimate=p_base,
-        )
+        return tick_output(cmd, zmp_meas, g.zmp[k].copy(), zmp_model, self.state, trunk, k, p_base)
 
     def _command(self, k1: int, delta: np.ndarray, delta_vel: np.ndarray) -> tuple[JointCommand, TrunkCommand]:
         base_meas = self._base_meas if self.state == WALKING else None
@@ -577,17 +472,7 @@ class PreviewController:
             zref = self._zmp_first.copy()
             zmodel = zref.copy()
             tick = -1
-        return ControllerOutput(
-            command=cmd,
-            zmp_measured=zmp_meas,
-            zmp_reference=zref,
-            zmp_error=None if zmp_meas is None else zmp_meas - zref,
-            zmp_model=zmodel,
-            state=self.state,
-            trunk_command=trunk,
-            tick=tick,
-            trunk_position_estimate=p_base,
-        )
+        return tick_output(cmd, zmp_meas, zref, zmodel, self.state, trunk, tick, p_base)
 
     def held_command(self) -> JointCommand:
         """The command FAULT/FALLEN hold: the last safe one at rest (the first sample before any)."""
@@ -598,65 +483,12 @@ class PreviewController:
 
     def _hold(self, why: str, t: float) -> ControllerOutput:
         """The last safe command (or the stand pose before any) with the reason."""
-        cmd = self.held_command()
-        last = self._last_output
-        zref = last.zmp_reference if last is not None else self._zmp_first.copy()
-        trunk = last.trunk_command if last is not None else TrunkCommand(np.zeros(3), np.zeros(3), np.zeros(2))
-        return ControllerOutput(
-            command=cmd,
-            zmp_measured=None,
-            zmp_reference=zref,
-            zmp_error=None,
-            zmp_model=zref,
-            state=self.state,
-            trunk_command=trunk,
-            tick=last.tick if last is not None else -1,
-            note=why,
-        )
+        return held_output(self.held_command(), self._last_output, self._zmp_first, self.state, why)
 
     def _trunk_estimate(self, obs: Observation, k: int) -> tuple[np.ndarray, np.ndarray]:
         if self.estimator is not None:
             self.estimate = self.estimator.update(obs)
             if self._p.config.trunk_state_source == "estimator":
                 return self.estimate
-        if self._p.config.trunk_state_source == "odom":
-            return rotation_matrix_from_quat(obs.base_orientation), np.asarray(obs.base_position, dtype=float)
-        R_imu = rotation_matrix_from_quat(obs.imu_orientation)
-        g = self._grid
-        if g is None:
-            sup, p_sole = 0, np.array([0.0, 0.5 * self.robot.hip_width, 0.0])
-        else:
-            kk = min(k, self._kmax)
-            sup = int(g.support[kk])
-            p_sole = g.sole_p[kk, sup]
-        side = SIDES[sup]
-        _, p_fk = self._fk(side, obs.q[6 * sup : 6 * sup + 6])
-        return R_imu, p_sole - R_imu @ p_fk
+        return trunk_pose(obs, self._p.config.trunk_state_source, self._fk, self._grid, k, self.robot.hip_width)
 
-
-__all__ = [
-    "CONTROLLER_STATES",
-    "DEFAULT_STAND_HEIGHT",
-    "DONE",
-    "FALLEN",
-    "FAULT",
-    "IDLE",
-    "MAX_CATCH_UP_STEPS",
-    "MAX_ZMP_DELAY_TICKS",
-    "OUTPUT_ROWS",
-    "PLAN_ZMP_MODELS",
-    "RANGES",
-    "RICCATI_METHODS",
-    "TRUNK_STATE_SOURCES",
-    "WALKING",
-    "ControllerConfig",
-    "ControllerConfigError",
-    "ControllerError",
-    "ControllerOutput",
-    "ControllerStats",
-    "PreviewController",
-    "Prepared",
-    "TrunkCommand",
-    "observation_is_finite",
-    "plan_model_conflict",
-]

@@ -3,7 +3,8 @@
 :class:`ControllerOutput` -- the joint command (the desired state at t_{k+1}), the measured,
 reference and model ZMP at t_k, the state, the trunk command (planned trunk + the correction
 δ of eq. 5.16) and the plan tick; :class:`TrunkCommand`; :class:`ControllerStats` -- the
-diagnostics counters (invalid observations, missed ticks, IK saturations, ...).
+diagnostics counters (invalid observations, missed ticks, IK saturations, ...); :func:`held_output` --
+what a tick that holds the last safe command answers.
 """
 
 from __future__ import annotations
@@ -47,3 +48,49 @@ class ControllerStats:
     zmp_undefined: int = 0
     saturated_corrections: int = 0
     last_reason: str = ""
+
+
+def held_output(
+    command: JointCommand, last: ControllerOutput | None, zmp_first: np.ndarray, state: str, why: str
+) -> ControllerOutput:
+    """What a tick that holds ``command`` (FAULT, FALLEN, an invalid observation or command)
+    answers: the last output's reference, trunk command and tick (before any: ``zmp_first``, a
+    zero trunk command, tick -1), no measurement, and the reason ``why``."""
+    zref = last.zmp_reference if last is not None else zmp_first.copy()
+    trunk = last.trunk_command if last is not None else TrunkCommand(np.zeros(3), np.zeros(3), np.zeros(2))
+    return ControllerOutput(
+        command=command,
+        zmp_measured=None,
+        zmp_reference=zref,
+        zmp_error=None,
+        zmp_model=zref,
+        state=state,
+        trunk_command=trunk,
+        tick=last.tick if last is not None else -1,
+        note=why,
+    )
+
+
+def tick_output(
+    command: JointCommand,
+    zmp_measured: np.ndarray | None,
+    zmp_reference: np.ndarray,
+    zmp_model: np.ndarray,
+    state: str,
+    trunk: TrunkCommand,
+    tick: int,
+    trunk_position_estimate: np.ndarray,
+) -> ControllerOutput:
+    """What a tick that computed ``command`` answers; the ZMP error is measured - reference
+    (None while the measured ZMP is undefined)."""
+    return ControllerOutput(
+        command=command,
+        zmp_measured=zmp_measured,
+        zmp_reference=zmp_reference,
+        zmp_error=None if zmp_measured is None else zmp_measured - zmp_reference,
+        zmp_model=zmp_model,
+        state=state,
+        trunk_command=trunk,
+        tick=tick,
+        trunk_position_estimate=trunk_position_estimate,
+    )

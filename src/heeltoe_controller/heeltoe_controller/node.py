@@ -44,7 +44,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from heeltoe_controller import node_parameters as params
-from heeltoe_controller.controller import ControllerConfig, ControllerConfigError, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import ControllerConfig, ControllerConfigError
 from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values
 from heeltoe_controller.node_parameters import NODE_APPROACH_TIME  # noqa: F401 - re-exported (tools/closed_loop.py)

@@ -11,16 +11,16 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-from heeltoe_controller.controller import (
+from heeltoe_controller.controller_config import (
     OUTPUT_ROWS,
     PLAN_ZMP_MODELS,
     RANGES,
-    RICCATI_METHODS,
     TRUNK_STATE_SOURCES,
     ControllerConfig,
     ControllerConfigError,
     plan_model_conflict,
 )
+from heeltoe_controller.preview_control import RICCATI_METHODS
 from heeltoe_controller.step_adjust import MAX_ADJUSTMENT, MAX_ADJUSTMENT_RANGE, StepAdjustConfig, StepAdjustError
 
 NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from heeltoe_controller.controller import PLAN_ZMP_MODELS
+from heeltoe_controller.controller_config import PLAN_ZMP_MODELS
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import SpliceRefused
 from heeltoe_msgs_py.contract import JOINT_NAMES

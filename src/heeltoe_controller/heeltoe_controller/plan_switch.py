@@ -16,7 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future
 from typing import Any, Protocol
 
-from heeltoe_controller.controller import ControllerConfig, ControllerError, plan_model_conflict
+from heeltoe_controller.controller_config import ControllerConfig, ControllerError, plan_model_conflict
 from heeltoe_controller.node_diagnostics import NodeCounters
 from heeltoe_controller.plan_intake import reference_from_messages, refused_until, update_refusal
 from heeltoe_controller.reference import ReferenceTrajectory

@@ -31,7 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from heeltoe_controller.controller import WALKING, ControllerError, Prepared, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import WALKING, ControllerError
+from heeltoe_controller.plan_preparation import Prepared
 from heeltoe_controller.reference import ReferenceGrid, ReferenceTrajectory
 
 SPLICE_TOLERANCE = 1e-6  # [rad, m] largest disagreement of an update with the running plan up to the splice

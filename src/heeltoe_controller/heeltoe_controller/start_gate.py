@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from heeltoe_controller.controller import ControllerError
+from heeltoe_controller.controller_config import ControllerError
 
 
 def start_answer(has_plan: bool, sensors_fresh: bool, fault_reason: str, state: str, now: float,

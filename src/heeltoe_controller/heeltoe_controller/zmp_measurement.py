@@ -40,7 +40,7 @@ never the result of a division by ~0.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,6 +123,29 @@ def measure_zmp(
     return ZmpMeasurement(zmp=np.array([nx / den, ny / den]), total_force_z=den, cop=cops, force_z=fzs)
 
 
+def ankle_poses(
+    fk: Callable[[str, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    q: np.ndarray,
+    R_base_in_odom: np.ndarray,
+    p_base_in_odom: np.ndarray,
+    ankle_height: float,
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Ankle poses (R, p) in odom from leg FK of the 12 joints and the base pose.
+
+    ``fk(side, q6)`` gives the sole frame in base_link; the ankle point lies ``ankle_height``
+    above it along the sole's z axis (the same orientation).
+    """
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for i, side in enumerate(SIDES):
+        R_s, p_s = fk(side, q[6 * i : 6 * i + 6])
+        R = R_base_in_odom @ R_s
+        p = R_base_in_odom @ p_s + p_base_in_odom
+        if ankle_height:
+            p = p + ankle_height * R[:, 2]
+        out[side] = (R, p)
+    return out
+
+
 def ankle_poses_from_kinematics(
     kinematics: object,
     q: np.ndarray,
@@ -130,15 +153,5 @@ def ankle_poses_from_kinematics(
     p_base_in_odom: np.ndarray,
     ankle_height: float,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Ankle poses in odom from leg FK of the 12 joints and the base pose.
-
-    ``kinematics.leg_fk(side, q6)`` gives the sole frame in base_link; the ankle point lies
-    ``ankle_height`` above it along the sole's z axis (the same orientation).
-    """
-    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for i, side in enumerate(SIDES):
-        R_s, p_s = kinematics.leg_fk(side, q[6 * i : 6 * i + 6])  # type: ignore[attr-defined]
-        R = R_base_in_odom @ R_s
-        p = R_base_in_odom @ p_s + p_base_in_odom + ankle_height * R[:, 2]
-        out[side] = (R, p)
-    return out
+    """:func:`ankle_poses` with ``kinematics.leg_fk(side, q6)`` as the leg FK."""
+    return ankle_poses(kinematics.leg_fk, q, R_base_in_odom, p_base_in_odom, ankle_height)  # type: ignore[attr-defined]
