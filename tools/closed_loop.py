@@ -60,7 +60,7 @@ def yaml_controller_config() -> ControllerConfig:
 
     import yaml
 
-    from heeltoe_controller.node import NODE_APPROACH_TIME
+    from heeltoe_controller.node_parameters import NODE_APPROACH_TIME
 
     data = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "controller.yaml").read_text())
     params = dict(data["heeltoe_controller"]["ros__parameters"])

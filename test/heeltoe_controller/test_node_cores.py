@@ -301,8 +301,8 @@ def test_update_refusal() -> None:
 
 def test_reference_from_messages_counts_a_malformed_topic() -> None:
     from heeltoe_controller.plan_intake import reference_from_messages
-    from heeltoe_msgs_py.conversions import MessageError
     from heeltoe_msgs_py.robot import load_robot
+    from heeltoe_msgs_py.types import MessageError
     from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.plan_topics import plan_messages

@@ -18,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 
 from heeltoe_msgs_py import bag as bg
 from heeltoe_msgs_py import conversions as cv
+from heeltoe_msgs_py import plan_messages as pm
 from heeltoe_msgs_py.contract import ALL_TOPICS, JOINT_NAMES, TOPIC_CLOCK, TOPIC_PLAN_JOINT_TRAJECTORY
 from heeltoe_msgs_py.recorder_node import read_bag_rclpy
 
@@ -27,10 +28,10 @@ def _sample_messages() -> dict[str, Any]:
     rng = np.random.default_rng(7)
     t = 12.345678901
     q, dq, tau = rng.normal(size=(3, 12))
-    traj = cv.arrays_to_joint_trajectory(np.array([0.0, 0.005, 0.01]), rng.normal(size=(3, 12)), rng.normal(size=(3, 12)))
-    path = cv.arrays_to_path(np.array([0.0, 0.1, 0.2]), rng.normal(size=(3, 3)), np.tile([0.0, 0.1, 0.0, 0.995], (3, 1)))
+    traj = pm.arrays_to_joint_trajectory(np.array([0.0, 0.005, 0.01]), rng.normal(size=(3, 12)), rng.normal(size=(3, 12)))
+    path = pm.arrays_to_path(np.array([0.0, 0.1, 0.2]), rng.normal(size=(3, 3)), np.tile([0.0, 0.1, 0.0, 0.995], (3, 1)))
     fps = [np.array([[0, 0], [0.2, 0], [0.2, 0.1], [0, 0.1]]) + i for i in range(2)]
-    markers = cv.footsteps_marker_array(fps, fps[:1], rng.normal(size=(5, 2)))
+    markers = pm.footsteps_marker_array(fps, fps[:1], rng.normal(size=(5, 2)))
     markers.markers[1].text = "left 1"
     imu = cv.arrays_to_imu(t, [0.0, 0.0, 0.1, 0.995], [0.1, -0.2, 0.3], [0.0, 0.1, 9.81])
     imu.orientation_covariance = list(rng.normal(size=9))
@@ -290,7 +291,7 @@ def test_recorder_records_a_plan_latched_before_it_started(probe, tmp_path: Path
     from heeltoe_msgs_py.recorder_node import Recorder
 
     plan_pub = probe.publisher(TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory)
-    plan = cv.arrays_to_joint_trajectory(np.array([0.0, 0.5]), np.ones((2, 12)))
+    plan = pm.arrays_to_joint_trajectory(np.array([0.0, 0.5]), np.ones((2, 12)))
     plan_pub.publish(plan)
     js_pub = probe.publisher(TOPIC_JOINT_STATES, JointState)
     rec = Recorder(probe.node, tmp_path / "rec.mcap").start()

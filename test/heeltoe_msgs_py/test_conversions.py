@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
 from heeltoe_msgs_py import conversions as cv
+from heeltoe_msgs_py import plan_messages as pm
 from heeltoe_msgs_py.contract import JOINT_NAMES
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
@@ -64,16 +65,16 @@ def test_joint_trajectory_round_trip_and_bad_time() -> None:
     rng = np.random.default_rng(0)
     t = np.arange(50) * 0.005
     q, dq = rng.normal(size=(50, 12)), rng.normal(size=(50, 12))
-    t2, q2, dq2 = cv.joint_trajectory_to_arrays(cv.arrays_to_joint_trajectory(t, q, dq))
+    t2, q2, dq2 = pm.joint_trajectory_to_arrays(pm.arrays_to_joint_trajectory(t, q, dq))
     np.testing.assert_allclose(t2, t, atol=1e-9)
     np.testing.assert_array_equal(q2, q)
     np.testing.assert_array_equal(dq2, dq)
-    bad = cv.arrays_to_joint_trajectory(t[::-1].copy(), q, dq)
+    bad = pm.arrays_to_joint_trajectory(t[::-1].copy(), q, dq)
     with pytest.raises(cv.MessageError, match="not increasing"):
-        cv.joint_trajectory_to_arrays(bad)
-    empty = cv.arrays_to_joint_trajectory(t[:0], q[:0], dq[:0])
+        pm.joint_trajectory_to_arrays(bad)
+    empty = pm.arrays_to_joint_trajectory(t[:0], q[:0], dq[:0])
     with pytest.raises(cv.MessageError, match="no points"):
-        cv.joint_trajectory_to_arrays(empty)
+        pm.joint_trajectory_to_arrays(empty)
 
 
 def test_path_round_trip_keeps_stamps_positions_orientations() -> None:
@@ -81,7 +82,7 @@ def test_path_round_trip_keeps_stamps_positions_orientations() -> None:
     t = 0.1 + np.arange(20) * 0.01
     p = np.random.default_rng(1).normal(size=(20, 3))
     quat = np.tile(cv.quat_from_pitch(0.3), (20, 1))
-    t2, p2, q2 = cv.path_to_arrays(cv.arrays_to_path(t, p, quat))
+    t2, p2, q2 = pm.path_to_arrays(pm.arrays_to_path(t, p, quat))
     np.testing.assert_allclose(t2, t, atol=1e-9)
     np.testing.assert_array_equal(p2, p)
     np.testing.assert_allclose(q2, quat)
@@ -125,7 +126,7 @@ def test_quaternion_order_conversions_agree_with_pinocchio() -> None:
 def test_footsteps_marker_array_has_one_marker_per_shape() -> None:
     """Footprints, support polygons and the ZMP line each become a marker in their namespace."""
     rect = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=float)
-    arr = cv.footsteps_marker_array([rect, rect], [rect], np.zeros((5, 2)))
+    arr = pm.footsteps_marker_array([rect, rect], [rect], np.zeros((5, 2)))
     ns = [m.ns for m in arr.markers[1:]]
     assert ns == ["footprints", "footprints", "support_polygons", "zmp"]
     assert len(arr.markers[1].points) == 5  # closed

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from heeltoe_msgs_py.conversions import MessageError
 from heeltoe_msgs_py.plan_id import PlanId, format_plan_id, parse_plan_id
+from heeltoe_msgs_py.types import MessageError
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, common_prefix, sec_to_duration
+from heeltoe_msgs_py.conversions import sec_to_duration
+from heeltoe_msgs_py.plan_messages import arrays_to_joint_trajectory, arrays_to_path, common_prefix
 
 
 @pytest.fixture(scope="module")

@@ -21,6 +21,7 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
 from heeltoe_msgs_py import conversions as cv
+from heeltoe_msgs_py import plan_messages as pm
 from heeltoe_msgs_py.bag import BagWriter
 from heeltoe_msgs_py.contract import ALL_TOPICS, JOINT_NAMES
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams, load_robot
@@ -193,10 +194,10 @@ def write_synthetic_walk(
         # the plan (latched, relative stamps), recorded first
         quat_plan = np.tile([0.0, 0.0, 0.0, 1.0], (len(walk.t), 1))
         plan = {
-            "/heeltoe_planner/joint_trajectory": cv.arrays_to_joint_trajectory(walk.t, walk.q),
-            "/heeltoe_planner/com_reference": cv.arrays_to_path(walk.t, walk.base, quat_plan),
-            "/heeltoe_planner/zmp_reference": cv.arrays_to_path(walk.t, np.c_[walk.zmp, np.zeros(len(walk.t))]),
-            "/heeltoe_planner/footsteps": cv.footsteps_marker_array(walk.footprints, [], walk.zmp),
+            "/heeltoe_planner/joint_trajectory": pm.arrays_to_joint_trajectory(walk.t, walk.q),
+            "/heeltoe_planner/com_reference": pm.arrays_to_path(walk.t, walk.base, quat_plan),
+            "/heeltoe_planner/zmp_reference": pm.arrays_to_path(walk.t, np.c_[walk.zmp, np.zeros(len(walk.t))]),
+            "/heeltoe_planner/footsteps": pm.footsteps_marker_array(walk.footprints, [], walk.zmp),
         }
         for topic, msg in plan.items():
             w.write(topic, serialize_message(msg), wall(0.0))

@@ -44,8 +44,8 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from heeltoe_msgs_py import contract as C  # noqa: E402
-from heeltoe_msgs_py.conversions import joint_trajectory_to_arrays  # noqa: E402
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
+from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays  # noqa: E402
 
 pytestmark = pytest.mark.timeout(180)
 

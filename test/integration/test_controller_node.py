@@ -28,13 +28,12 @@ from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_imu,
     arrays_to_joint_state,
-    arrays_to_joint_trajectory,
     arrays_to_odometry,
-    arrays_to_path,
     arrays_to_wrench,
     sec_to_stamp,
 )
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
+from heeltoe_msgs_py.plan_messages import arrays_to_joint_trajectory, arrays_to_path  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 NODE = C.NODE_CONTROLLER

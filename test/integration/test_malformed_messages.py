@@ -53,14 +53,13 @@ from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_imu,
     arrays_to_joint_state,
-    arrays_to_joint_trajectory,
     arrays_to_odometry,
-    arrays_to_path,
     arrays_to_wrench,
     sec_to_stamp,
 )
 from heeltoe_msgs_py.harness_node import NodeProcess, ProcessGroup  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL  # noqa: E402
+from heeltoe_msgs_py.plan_messages import arrays_to_joint_trajectory, arrays_to_path  # noqa: E402
 from heeltoe_msgs_py.robot import stand_pose  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
@@ -113,7 +112,7 @@ CTRL_ODOM_QUAT_ISSUE = (
 
 
 # Fixed (these tests now assert the behaviour outright): velocity-length check in
-# conversions.joint_trajectory_to_arrays, joint-limit check in ReferenceTrajectory, only a
+# plan_messages.joint_trajectory_to_arrays, joint-limit check in ReferenceTrajectory, only a
 # /joint_states message starts a new episode, far-future stamps are dropped, unit-quaternion
 # check in conversions.imu_to_arrays / odometry_to_arrays.
 CTRL_VELOCITY_LENGTH_ISSUE = CTRL_JOINT_LIMIT_ISSUE = CTRL_STALE_STAMP_ISSUE = None  # type: ignore[assignment]

@@ -18,8 +18,8 @@ from heeltoe_msgs_py.contract import (
     TOPIC_PLAN_JOINT_TRAJECTORY,
     TOPIC_PLAN_ZMP,
 )
-from heeltoe_msgs_py.conversions import joint_trajectory_to_arrays, path_to_arrays
 from heeltoe_msgs_py.plan_id import parse_plan_id
+from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
 
 TOPICS = (
     (TOPIC_PLAN_JOINT_TRAJECTORY, JointTrajectory),

@@ -18,8 +18,9 @@ from heeltoe_controller.controller_config import PLAN_ZMP_MODELS
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import SpliceRefused
 from heeltoe_msgs_py.contract import JOINT_NAMES
-from heeltoe_msgs_py.conversions import MessageError, joint_trajectory_to_arrays, path_to_arrays
 from heeltoe_msgs_py.plan_id import PlanId, parse_plan_id
+from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
+from heeltoe_msgs_py.types import MessageError
 
 
 def plan_id(frame_id: str) -> PlanId:

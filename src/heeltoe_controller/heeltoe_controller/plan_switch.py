@@ -21,7 +21,7 @@ from heeltoe_controller.node_diagnostics import NodeCounters
 from heeltoe_controller.plan_intake import reference_from_messages, refused_until, update_refusal
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import PlanUpdate, SpliceRefused, SpliceStats, offer, prepare_update
-from heeltoe_msgs_py.conversions import MessageError
+from heeltoe_msgs_py.types import MessageError
 
 
 def wanted_reference(ctrl: Any, target: Any) -> tuple[Any, str | None]:

@@ -15,7 +15,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterable, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,7 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_msgs_py.environment import apply_localhost_env
-from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, unknown_parameter_reason
+from heeltoe_msgs_py.parameter_names import STRICT_PARAMETERS, declared_names, unknown_parameter_reason
 
 # Local history kept for the reliable, volatile ("state") topics, by writers and readers.  The
 # contract's depth 10 is what a peer may assume; the depth is not a requested/offered policy, so a
@@ -91,6 +91,53 @@ def string_descriptor(
         read_only=read_only,
         additional_constraints=extra.strip(),
     )
+
+
+class ParameterSpecLike(Protocol):
+    """A parameter declaration (the nodes' ``ParameterSpec``): its type is its default's."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def default(self) -> Any: ...
+    @property
+    def description(self) -> str: ...
+    @property
+    def lo(self) -> float: ...
+    @property
+    def hi(self) -> float: ...
+    @property
+    def read_only(self) -> bool: ...
+    @property
+    def choices(self) -> tuple[str, ...] | None: ...
+
+
+def spec_descriptor(p: ParameterSpecLike) -> ParameterDescriptor:
+    """The descriptor of ``p`` by its default's type: bool, str (``choices``), int or float (``[lo, hi]``)."""
+    if isinstance(p.default, bool):
+        return bool_descriptor(p.description, read_only=p.read_only)
+    if isinstance(p.default, str):
+        return string_descriptor(p.description, read_only=p.read_only, choices=p.choices)
+    if isinstance(p.default, int):
+        return int_descriptor(p.description, int(p.lo), int(p.hi), read_only=p.read_only)
+    return float_descriptor(p.description, p.lo, p.hi, read_only=p.read_only)
+
+
+def declare_specs(node: Any, specs: Iterable[ParameterSpecLike]) -> None:
+    """Declare every parameter of ``specs`` on ``node`` (a node or a declaration recorder), in order."""
+    for p in specs:
+        node.declare_parameter(p.name, p.default, spec_descriptor(p))
+
+
+def publish(node: Node, publisher: Any, msg: Any) -> None:
+    """``publisher.publish(msg)`` unless the process is shutting down (SIGINT races the executor)."""
+    try:
+        publisher.publish(msg)
+    except Exception as err:  # noqa: BLE001 - only tolerated once the context is gone
+        # CI (stop 23): "publisher's context is invalid" while context.ok() still said True
+        # (the signal handler was shutting the context down at that moment)
+        if node.context.ok() and "context is invalid" not in str(err):
+            raise
 
 
 _TYPE_NAMES = {
@@ -412,3 +459,21 @@ def main_wrapper(factory: Callable[[], Node]) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code) if os.environ.get("HEELTOE_FAST_EXIT") else sys.exit(code)
+
+
+class NodeEntry:
+    """A node module's entry points for its node class: ``main`` (the console script: run the
+    node, exit with its code) and ``parameter_names`` (every parameter name the node has: its
+    declarations -- ``node_class._declare_parameters`` run on a recorder -- rclpy's and heeltoe's)."""
+
+    def __init__(self, node_class: type[Node], *, unbuffered: bool = False) -> None:
+        self.node_class = node_class
+        self.unbuffered = unbuffered  # PYTHONUNBUFFERED=1 for the node's children (default: unchanged)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        return declared_names(self.node_class._declare_parameters)  # type: ignore[attr-defined]
+
+    def main(self) -> None:
+        if self.unbuffered:
+            os.environ.setdefault("PYTHONUNBUFFERED", "1")
+        main_wrapper(self.node_class)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from heeltoe_msgs_py.conversions import MessageError
+from heeltoe_msgs_py.types import MessageError
 
 PLAN_MODELS = ("whole_body", "three_mass", "")
 MAX_SEQ = 2**53  # beyond this a float-parsed sequence number would not be exact

@@ -2,7 +2,7 @@
 
 These are what the backend seam ``reset() / step(command) -> observation`` speaks, so the
 controller core runs against PyBullet or an ideal model with the same code, and the nodes only
-convert them to and from messages.  All arrays are numpy, SI units, joints in
+convert them to and from messages (a malformed one: :class:`MessageError`).  All arrays are numpy, SI units, joints in
 :data:`heeltoe_msgs_py.contract.JOINT_NAMES` order, quaternions (x, y, z, w).
 """
 
@@ -11,6 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+class MessageError(ValueError):
+    """A message is malformed; the text says which field and why (raised by the conversions,
+    :mod:`heeltoe_msgs_py.conversions` and :mod:`heeltoe_msgs_py.plan_messages`)."""
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from heeltoe_msgs_py.contract import JOINT_NAMES
-from heeltoe_msgs_py.conversions import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
+from heeltoe_msgs_py.plan_messages import arrays_to_joint_trajectory, arrays_to_path, footsteps_marker_array
 from heeltoe_planner.plan import Plan
 
 
@@ -26,12 +26,12 @@ def plan_messages(
     model, the sequence number ``seq`` and, for a continuation, its splice time.
 
     ``base = (plan, messages)``: a plan this one continues, and its messages.  The samples both
-    plans share from the start (exactly equal: :func:`heeltoe_msgs_py.conversions.common_prefix`;
+    plans share from the start (exactly equal: :func:`heeltoe_msgs_py.plan_messages.common_prefix`;
     a continuation's samples up to its splice are the running plan's) take ``base``'s point
     objects instead of being built again, so that an update costs what its new samples cost, not
     what the whole walk so far does (issue #14's replan latency).  The messages are the same."""
-    from heeltoe_msgs_py.conversions import common_prefix
     from heeltoe_msgs_py.plan_id import format_plan_id
+    from heeltoe_msgs_py.plan_messages import common_prefix
     from heeltoe_planner.support_polygon import phase_polygons
 
     n_traj = n_zmp = n_com = 0
