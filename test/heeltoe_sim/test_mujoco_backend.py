@@ -18,7 +18,8 @@ import heeltoe_sim.mujoco_backend as MB  # noqa: E402
 from heeltoe_msgs_py.contract import JOINT_NAMES  # noqa: E402
 from heeltoe_msgs_py.robot import GRAVITY, load_robot  # noqa: E402
 from heeltoe_msgs_py.types import JointCommand  # noqa: E402
-from heeltoe_sim.backend import CONTACT_STIFFNESS, PyBulletBackend, SimError  # noqa: E402
+from heeltoe_sim.backend import PyBulletBackend, SimError  # noqa: E402
+from heeltoe_sim.backend_base import CONTACT_STIFFNESS  # noqa: E402
 from heeltoe_sim.engines import check_engine, make_backend  # noqa: E402
 from heeltoe_sim.mujoco_backend import MuJoCoBackend  # noqa: E402
 

@@ -58,39 +58,15 @@ def held_output(
     zero trunk command, tick -1), no measurement, and the reason ``why``."""
     zref = last.zmp_reference if last is not None else zmp_first.copy()
     trunk = last.trunk_command if last is not None else TrunkCommand(np.zeros(3), np.zeros(3), np.zeros(2))
-    return ControllerOutput(
-        command=command,
-        zmp_measured=None,
-        zmp_reference=zref,
-        zmp_error=None,
-        zmp_model=zref,
-        state=state,
-        trunk_command=trunk,
-        tick=last.tick if last is not None else -1,
-        note=why,
-    )
+    tick = last.tick if last is not None else -1
+    return ControllerOutput(command, None, zref, None, zref, state, trunk, tick, note=why)
 
 
-def tick_output(
-    command: JointCommand,
-    zmp_measured: np.ndarray | None,
-    zmp_reference: np.ndarray,
-    zmp_model: np.ndarray,
-    state: str,
-    trunk: TrunkCommand,
-    tick: int,
-    trunk_position_estimate: np.ndarray,
-) -> ControllerOutput:
+def tick_output(command: JointCommand, zmp_measured: np.ndarray | None, zmp_reference: np.ndarray,
+                zmp_model: np.ndarray, state: str, trunk: TrunkCommand, tick: int,
+                trunk_position_estimate: np.ndarray) -> ControllerOutput:
     """What a tick that computed ``command`` answers; the ZMP error is measured - reference
     (None while the measured ZMP is undefined)."""
-    return ControllerOutput(
-        command=command,
-        zmp_measured=zmp_measured,
-        zmp_reference=zmp_reference,
-        zmp_error=None if zmp_measured is None else zmp_measured - zmp_reference,
-        zmp_model=zmp_model,
-        state=state,
-        trunk_command=trunk,
-        tick=tick,
-        trunk_position_estimate=trunk_position_estimate,
-    )
+    zmp_error = None if zmp_measured is None else zmp_measured - zmp_reference
+    return ControllerOutput(command, zmp_measured, zmp_reference, zmp_error, zmp_model, state, trunk, tick,
+                            trunk_position_estimate)

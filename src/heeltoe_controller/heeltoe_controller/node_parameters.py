@@ -25,7 +25,7 @@ from heeltoe_controller.step_adjust import MAX_ADJUSTMENT, MAX_ADJUSTMENT_RANGE,
 
 NODE_APPROACH_TIME = 1.0  # [s] the node moves to the plan's first pose smoothly (the core's default is 0)
 
-# the float fields of ControllerConfig that are node parameters (ranges and units: controller.RANGES)
+# the float fields of ControllerConfig that are node parameters (ranges and units: controller_config.RANGES)
 FLOAT_FIELDS = (
     "rate_hz",
     "preview_time",
@@ -48,34 +48,14 @@ FLOAT_FIELDS = (
     "ankle_damping_time",
     "ankle_roll_damping",
 )
-# parameters that change the controller's config (new gains on the worker)
-TUNABLE = (
-    "rate_hz",
-    "preview_time",
-    "zmp_weight",
-    "jerk_weight",
+# parameters that change the controller's config (new gains on the worker): the float ones and these
+TUNABLE = FLOAT_FIELDS + (
     "zmp_feedback",
-    "sensor_timeout",
-    "contact_force_threshold",
-    "max_correction",
-    "zmp_error_limit",
-    "zmp_filter_time",
-    "zmp_feedback_gain",
     "zmp_delay_ticks",
-    "approach_time",
     "plan_zmp_model",
     "output_row",
     "riccati",
-    "force_control_gain",
-    "force_control_time",
-    "force_control_limit",
     "swing_foot_feedback",
-    "swing_fade_time",
-    "swing_fade_max_rate",
-    "zmp_edge_margin",
-    "ankle_damping",
-    "ankle_damping_time",
-    "ankle_roll_damping",
     "touchdown_adaptation",
 )
 STEP_PARAMETERS = ("step_adjustment", "step_adjustment_max")

@@ -358,28 +358,8 @@ class ReferenceTrajectory:
         r = self.robot
         trunk_mass_p = e["trunk_pos"] + np.einsum("kij,j->ki", e["trunk_R"], np.asarray(r.trunk_com_offset))
         zmp_model = three_mass_zmp(r.trunk_mass, r.leg_mass, trunk_mass_p, e["trunk_acc"], foot_p, foot_acc)
-        g = ReferenceGrid(
-            dt=float(dt),
-            t=times,
-            q=e["q"],
-            dq=e["dq"],
-            zmp=e["zmp"],
-            trunk_pos=e["trunk_pos"],
-            trunk_vel=e["trunk_vel"],
-            trunk_acc=e["trunk_acc"],
-            trunk_quat=e["trunk_quat"],
-            trunk_R=e["trunk_R"],
-            sole_R=e["sole_R"],
-            sole_p=e["sole_p"],
-            sole_R_in_base=e["sole_R_in_base"],
-            sole_p_in_base=e["sole_p_in_base"],
-            foot_p=foot_p,
-            foot_acc=foot_acc,
-            zmp_model=zmp_model,
-            contact=e["contact"],
-            support=e["support"],
-            n_plan=n_plan,
-        )
+        # e holds the sampled fields under their ReferenceGrid names (t, q, dq, zmp, trunk_*, sole_*, contact, support)
+        g = ReferenceGrid(dt=float(dt), foot_p=foot_p, foot_acc=foot_acc, zmp_model=zmp_model, n_plan=n_plan, **e)
         self._grid_cache[key] = g  # type: ignore[index]
         return g
 

@@ -114,7 +114,7 @@ import pybullet as p
 import pybullet_data
 
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
+from heeltoe_msgs_py.robot import GRAVITY
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 from heeltoe_sim.backend_base import (  # noqa: F401 (check_rates, CONTACT_*, SERVO_*: re-exported)
     CONTACT_DAMPING,
@@ -153,28 +153,14 @@ class PyBulletBackend(BackendBase):
     feet ``FIXED_BASE_CLEARANCE`` above the ground (joint-tracking tests with the legs in the air).
     """
 
-    def __init__(
-        self,
-        robot: RobotParams,
-        physics_rate_hz: float = 1000.0,
-        control_rate_hz: float = 200.0,
-        gui: bool = False,
-        stand_height: float = 0.55,
-        push_duration: float = 0.1,
-        seed: int = 0,
-        *,
-        fixed_base: bool = False,
-        contact_stiffness: float = CONTACT_STIFFNESS,
-        contact_damping: float = CONTACT_DAMPING,
-    ) -> None:
-        super().__init__(robot, physics_rate_hz, control_rate_hz, stand_height, push_duration, seed,
-                         fixed_base, contact_stiffness, contact_damping)
-        self._gui = bool(gui)
+    def _open(self, gui: bool) -> None:
+        """Connect to a PyBullet physics server (the GUI or DIRECT); the servo gains."""
+        self._gui = gui
         self._cid = p.connect(p.GUI if gui else p.DIRECT)
         if self._cid < 0:
             raise SimError("cannot connect to a PyBullet physics server")
         self._closed = False
-        self._effort = [robot.limit(n).effort for n in JOINT_NAMES]
+        self._effort = [self.robot.limit(n).effort for n in JOINT_NAMES]
         self._kp = [self.physics_dt / SERVO_TIME_CONSTANT] * len(JOINT_NAMES)
         self._kv = [VELOCITY_GAIN] * len(JOINT_NAMES)
 

@@ -123,8 +123,9 @@ def wrench_of(acc: np.ndarray, j: int) -> Wrench:
 
 
 class BackendBase:
-    """The bookkeeping both backends share: the checked constructor arguments (the constructor
-    of :class:`heeltoe_sim.backend.PyBulletBackend`), the held command, the tick clock, pushes
+    """The bookkeeping both backends share: the constructor and its checked arguments (those of
+    :class:`heeltoe_sim.backend.PyBulletBackend`; a subclass refuses what its engine does not
+    support in ``_check_options`` and builds its world in ``_open``), the held command, the tick clock, pushes
     (applied by the subclass's ``step``), the last observation and the context manager.
     Subclasses set ``_closed`` and define ``reset``, ``step``, ``close``, ``_base_state`` and
     ``_observe``."""
@@ -134,15 +135,18 @@ class BackendBase:
     def __init__(
         self,
         robot: RobotParams,
-        physics_rate_hz: float,
-        control_rate_hz: float,
-        stand_height: float,
-        push_duration: float,
-        seed: int,
-        fixed_base: bool,
-        contact_stiffness: float,
-        contact_damping: float,
+        physics_rate_hz: float = 1000.0,
+        control_rate_hz: float = 200.0,
+        gui: bool = False,
+        stand_height: float = 0.55,
+        push_duration: float = 0.1,
+        seed: int = 0,
+        *,
+        fixed_base: bool = False,
+        contact_stiffness: float = CONTACT_STIFFNESS,
+        contact_damping: float = CONTACT_DAMPING,
     ) -> None:
+        self._check_options(gui, fixed_base)
         self.robot = robot
         self.physics_rate_hz, self.control_rate_hz, self.substeps = check_rates(physics_rate_hz, control_rate_hz)
         self.physics_dt = 1.0 / self.physics_rate_hz  # Δt [s]
@@ -166,6 +170,14 @@ class BackendBase:
         self._push_steps = 0
         self._last: Observation | None = None
         self._v_prev = np.zeros(3)
+        self._open(bool(gui))
+
+    def _check_options(self, gui: bool, fixed_base: bool) -> None:
+        """Refuse (:class:`SimError`) an option the engine does not support, before anything is checked or built."""
+
+    def _open(self, gui: bool) -> None:  # pragma: no cover - overridden
+        """Build the engine's world (the arguments are checked and stored by now)."""
+        raise NotImplementedError
 
     def stand_command(self) -> JointCommand:
         """The stand pose at ``stand_height`` with zero velocity."""

@@ -10,7 +10,8 @@ from __future__ import annotations
 from typing import Any
 
 from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, PyBulletBackend, SimError
+from heeltoe_sim.backend import PyBulletBackend
+from heeltoe_sim.backend_base import CONTACT_DAMPING, CONTACT_STIFFNESS, SimError
 
 ENGINES = ("pybullet", "mujoco")
 

@@ -120,11 +120,9 @@ import mujoco
 import numpy as np
 
 from heeltoe_msgs_py.contract import JOINT_NAMES, SIDES
-from heeltoe_msgs_py.robot import GRAVITY, RobotParams
+from heeltoe_msgs_py.robot import GRAVITY
 from heeltoe_msgs_py.types import JointCommand, Observation, Wrench
 from heeltoe_sim.backend_base import (
-    CONTACT_DAMPING,
-    CONTACT_STIFFNESS,
     FIXED_BASE_CLEARANCE,
     SERVO_TIME_CONSTANT,
     BackendBase,
@@ -165,27 +163,15 @@ class MuJoCoBackend(BackendBase):
     """MuJoCo simulation of the heeltoe biped (see the module docstring); the constructor
     arguments are :class:`heeltoe_sim.backend.PyBulletBackend`'s (``gui`` is not supported)."""
 
-    def __init__(
-        self,
-        robot: RobotParams,
-        physics_rate_hz: float = 1000.0,
-        control_rate_hz: float = 200.0,
-        gui: bool = False,
-        stand_height: float = 0.55,
-        push_duration: float = 0.1,
-        seed: int = 0,
-        *,
-        fixed_base: bool = False,
-        contact_stiffness: float = CONTACT_STIFFNESS,
-        contact_damping: float = CONTACT_DAMPING,
-    ) -> None:
+    def _check_options(self, gui: bool, fixed_base: bool) -> None:
         if gui:
             raise SimError("gui = true: the MuJoCo backend runs headless only")
         if fixed_base:
             raise SimError("fixed_base: not supported by the MuJoCo backend")
-        super().__init__(robot, physics_rate_hz, control_rate_hz, stand_height, push_duration, seed,
-                         fixed_base, contact_stiffness, contact_damping)
-        self._effort = np.array([robot.limit(n).effort for n in JOINT_NAMES])
+
+    def _open(self, gui: bool) -> None:
+        """The MuJoCo model of the robot (the data is made at :meth:`reset`)."""
+        self._effort = np.array([self.robot.limit(n).effort for n in JOINT_NAMES])
         self._model = self._build_model()
         self._data: mujoco.MjData | None = None
         self._closed = False

@@ -14,7 +14,7 @@ from typing import Any
 
 from heeltoe_msgs_py.base_node import float_descriptor, int_descriptor, string_descriptor
 from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_sim.backend import CONTACT_DAMPING, CONTACT_STIFFNESS, SimError
+from heeltoe_sim.backend_base import CONTACT_DAMPING, CONTACT_STIFFNESS, SimError
 from heeltoe_sim.engines import ENGINES, check_engine
 from heeltoe_sim.realism import MAX_DELAY_TICKS, MAX_SEED, ModelMismatch, RealismError, SensorModel
 
