@@ -27,8 +27,8 @@ class _World:
     def __init__(self, answer: bool = True) -> None:
         self.robot = load_robot()
         rec = DeclarationRecorder()
-        sp.declare(rec)
-        realism_params.declare(rec, self.robot)
+        for spec in (*sp.parameter_specs(), *realism_params.parameter_specs(self.robot)):
+            rec.declare_parameter(spec.name, spec.default)
         self.rec = rec
         self.answer = answer
         self.published: list[tuple[Observation, str]] = []

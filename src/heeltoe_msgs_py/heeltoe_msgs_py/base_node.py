@@ -9,7 +9,6 @@ SIGTERM, destroy it and exit 0.  A node given an override of a parameter it does
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import sys
@@ -236,17 +235,6 @@ def check_parameter_overrides(node: Node) -> None:
         raise ParameterOverrideError(text)
     warned.update(unknown)
     node.get_logger().warning(f"{text} (ignored: {STRICT_PARAMETERS} is false)")
-
-
-def check_range(name: str, value: float, lo: float, hi: float) -> str | None:
-    """``None`` if ``lo <= value <= hi`` and finite, else a reason naming the parameter and limit."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{name} = {value!r} must be a number"
-    if not math.isfinite(value):
-        return f"{name} = {value} must be finite (allowed range [{lo}, {hi}])"
-    if value < lo or value > hi:
-        return f"{name} = {value} is outside the allowed range [{lo}, {hi}]"
-    return None
 
 
 def make_diagnostics(

@@ -15,13 +15,41 @@ against a node, so no list is written twice.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any
 
 # rclpy declares these in every node (rclpy.time_source, rclpy.type_description_service)
 ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
 STRICT_PARAMETERS = "strict_parameters"  # heeltoe_msgs_py.base_node declares it in every heeltoe node
 COMMON_PARAMETERS = (*ROS_PARAMETERS, STRICT_PARAMETERS)
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter declaration, ROS-free: its type is its default's (bool, int, float, str);
+    ``lo``/``hi`` bound a number, ``choices`` a string (declared on a node by
+    :func:`heeltoe_msgs_py.base_node.declare_specs`)."""
+
+    name: str
+    default: bool | int | float | str
+    description: str
+    lo: float = 0.0
+    hi: float = 0.0
+    read_only: bool = False
+    choices: tuple[str, ...] | None = None
+
+
+def check_range(name: str, value: float, lo: float, hi: float) -> str | None:
+    """``None`` if ``lo <= value <= hi`` and finite, else a reason naming the parameter and limit."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{name} = {value!r} must be a number"
+    if not math.isfinite(value):
+        return f"{name} = {value} must be finite (allowed range [{lo}, {hi}])"
+    if value < lo or value > hi:
+        return f"{name} = {value} is outside the allowed range [{lo}, {hi}]"
+    return None
 
 
 def closest_names(name: str, declared: Iterable[str], n: int = 3, cutoff: float = 0.6, spread: float = 0.1) -> list[str]:

@@ -67,9 +67,9 @@ class SimNode(Node):
 
     def _declare_parameters(self) -> None:
         """Declare every sim parameter (also run by :func:`parameter_names`, on a recorder)."""
-        sp.declare(self)
+        bn.declare_specs(self, sp.parameter_specs())
         # sensor models, model mismatch, engine (their defaults depend on the robot: its friction)
-        realism_params.declare(self, load_robot(self.get_parameter("robot_config").value))
+        bn.declare_specs(self, realism_params.parameter_specs(load_robot(self.get_parameter("robot_config").value)))
 
     def _set_up(self) -> None:
         """The rest of the start-up: the robot, the world, topics, the stepping thread."""

@@ -1,7 +1,8 @@
 """The sim node's realism parameters (issue #16): engine, sensor models, model mismatch.
 
-Declared, read and validated here so that :mod:`heeltoe_sim.node` only calls three functions
-(``node`` is that rclpy node; this module itself imports no rclpy).
+Their declarations (:func:`parameter_specs`, ROS-free), reading and validation are here so that
+:mod:`heeltoe_sim.node` only calls three functions (``node`` is that rclpy node; this module
+imports no rclpy).
 Every one of them takes effect at the next ``/heeltoe_sim/reset`` (never mid-episode); a
 refused value leaves the node as it was.  The models themselves are ROS-free
 (:mod:`heeltoe_sim.realism`, :mod:`heeltoe_sim.engines`).
@@ -12,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from heeltoe_msgs_py.base_node import float_descriptor, int_descriptor, string_descriptor
+from heeltoe_msgs_py.parameter_names import ParameterSpec
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_sim.backend_base import CONTACT_DAMPING, CONTACT_STIFFNESS, SimError
 from heeltoe_sim.engines import ENGINES, check_engine
@@ -55,27 +56,30 @@ class Realism:
     mismatch: ModelMismatch
 
 
-def declare(node: Any, robot: RobotParams) -> None:
-    d = node.declare_parameter
-    d("physics_engine", "pybullet", string_descriptor(
-        "physics engine; applied at the next reset", choices=ENGINES))
-    d("sensor_profile", "custom", string_descriptor(
-        "custom: the sensor parameters below (all 0 = ideal); nominal: the README's nominal levels "
-        "(then the individual levels are ignored); applied at the next reset", choices=PROFILES))
-    d("sensor_noise_scale", 1.0, float_descriptor(
-        "every sensor noise and bias level times this; applied at the next reset", 0.0, 100.0))
-    d("sensor_delay_ticks", 0, int_descriptor(
-        "sensor readings are this many control ticks old; applied at the next reset", 0, MAX_DELAY_TICKS))
-    d("sensor_seed", 0, int_descriptor("seed of the sensor noise (re-seeded every reset)", 0, MAX_SEED))
+def parameter_specs(robot: RobotParams) -> tuple[ParameterSpec, ...]:
+    """The realism parameters in declaration order: engine, sensor models, model mismatch (their
+    defaults depend on ``robot``: its friction)."""
+    P = ParameterSpec
+    specs = [
+        P("physics_engine", "pybullet", "physics engine; applied at the next reset", choices=ENGINES),
+        P("sensor_profile", "custom", "custom: the sensor parameters below (all 0 = ideal); nominal: the README's "
+          "nominal levels (then the individual levels are ignored); applied at the next reset", choices=PROFILES),
+        P("sensor_noise_scale", 1.0, "every sensor noise and bias level times this; applied at the next reset",
+          0.0, 100.0),
+        P("sensor_delay_ticks", 0, "sensor readings are this many control ticks old; applied at the next reset",
+          0, MAX_DELAY_TICKS),
+        P("sensor_seed", 0, "seed of the sensor noise (re-seeded every reset)", 0, MAX_SEED),
+    ]
     for name, text in SENSOR_LEVELS.items():
-        d(name, 0.0, float_descriptor(text + "; applied at the next reset", 0.0, SensorModel.LIMITS[name]))
+        specs.append(P(name, 0.0, text + "; applied at the next reset", 0.0, SensorModel.LIMITS[name]))
     defaults = {
         "trunk_mass_scale": 1.0, "link_mass_scale": 1.0, "trunk_com_shift_x": 0.0, "trunk_com_shift_y": 0.0,
         "trunk_com_shift_z": 0.0, "ground_friction": float(robot.foot_lateral_friction),
         "contact_stiffness": CONTACT_STIFFNESS, "contact_damping": CONTACT_DAMPING,
     }
     for name, (lo, hi, text) in MISMATCH_RANGES.items():
-        d(name, defaults[name], float_descriptor(text + "; applied at the next reset", lo, hi))
+        specs.append(P(name, defaults[name], text + "; applied at the next reset", lo, hi))
+    return tuple(specs)
 
 
 def build(values: dict[str, object], robot: RobotParams) -> Realism:

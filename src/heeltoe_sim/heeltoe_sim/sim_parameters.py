@@ -1,8 +1,10 @@
-"""The sim node's own parameters (rates, lockstep, pushes, stand height): declared, read and
-validated here, as :mod:`heeltoe_sim.realism_params` does for the realism ones, so that
-:mod:`heeltoe_sim.node` only calls these functions (``node`` is that rclpy node; this module
-imports no rclpy itself).  A refused value leaves the node as it was; the rates and the stand
-height take effect at the next ``/heeltoe_sim/reset`` (``REBUILD_PARAMS``)."""
+"""The sim node's own parameters (rates, lockstep, pushes, stand height): their declarations
+(:func:`parameter_specs`, ROS-free; the node declares them with
+:func:`heeltoe_msgs_py.base_node.declare_specs`), read and validated here, as
+:mod:`heeltoe_sim.realism_params` does for the realism ones, so that :mod:`heeltoe_sim.node` only
+calls these functions (``node`` is that rclpy node; this module imports no rclpy).  A refused
+value leaves the node as it was; the rates and the stand height take effect at the next
+``/heeltoe_sim/reset`` (``REBUILD_PARAMS``)."""
 
 from __future__ import annotations
 
@@ -10,8 +12,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from heeltoe_msgs_py.base_node import bool_descriptor, check_range, float_descriptor, string_descriptor
 from heeltoe_msgs_py.lockstep import LOCKSTEP_TIMEOUT, RESEND_INTERVAL
+from heeltoe_msgs_py.parameter_names import ParameterSpec, check_range
 from heeltoe_msgs_py.robot import RobotParams, default_robot_config_path, stand_pose
 from heeltoe_sim.backend import SimError, check_rates
 
@@ -40,33 +42,30 @@ class SimSettings:
     lockstep_resend_interval: float = RESEND_INTERVAL
 
 
-def declare(node: Any) -> None:
-    """Declare the sim's own parameters (the realism ones: :func:`heeltoe_sim.realism_params.declare`)."""
-    d = node.declare_parameter
-    d("physics_rate_hz", 1000.0, float_descriptor(
-        "physics rate [Hz]; physics_rate_hz / control_rate_hz must be an integer; applied at the next reset",
-        *RANGES["physics_rate_hz"]))
-    d("control_rate_hz", 200.0, float_descriptor(
-        "control tick rate [Hz] (set it to the controller's rate_hz); applied at the next reset",
-        *RANGES["control_rate_hz"]))
-    d("lockstep", True, bool_descriptor(
-        "true: step each tick only after the controller's command for it arrived (deterministic); "
-        "false: real time"))
-    d("real_time_factor", 1.0, float_descriptor(
-        "sim seconds per wall second in real-time mode (and while no controller is there)",
-        *RANGES["real_time_factor"]))
-    d("gui", False, bool_descriptor("open the PyBullet GUI (needs a display)", read_only=True))
-    d("push_duration", 0.1, float_descriptor("duration of a /heeltoe_sim/push [s]", *RANGES["push_duration"]))
-    d("stand_height", 0.55, float_descriptor(
-        "base_link height of the stand pose at reset [m]; applied at the next reset", *RANGES["stand_height"]))
-    d("lockstep_timeout", LOCKSTEP_TIMEOUT, float_descriptor(
-        "lockstep: wall time to wait for the tick's command before holding the last one [s]",
-        *RANGES["lockstep_timeout"]))
-    d("lockstep_resend_interval", RESEND_INTERVAL, float_descriptor(
-        "lockstep: wall time after which an unanswered tick's observation is published again [s]",
-        *RANGES["lockstep_resend_interval"]))
-    d("robot_config", str(default_robot_config_path()), string_descriptor(
-        "robot description YAML (config/robot.yaml)", read_only=True))
+def parameter_specs() -> tuple[ParameterSpec, ...]:
+    """The sim's own parameters in declaration order (the realism ones:
+    :func:`heeltoe_sim.realism_params.parameter_specs`)."""
+    P, R = ParameterSpec, RANGES
+    return (
+        P("physics_rate_hz", 1000.0, "physics rate [Hz]; physics_rate_hz / control_rate_hz must be an integer; "
+          "applied at the next reset", *R["physics_rate_hz"]),
+        P("control_rate_hz", 200.0, "control tick rate [Hz] (set it to the controller's rate_hz); applied at the "
+          "next reset", *R["control_rate_hz"]),
+        P("lockstep", True, "true: step each tick only after the controller's command for it arrived "
+          "(deterministic); false: real time"),
+        P("real_time_factor", 1.0, "sim seconds per wall second in real-time mode (and while no controller is "
+          "there)", *R["real_time_factor"]),
+        P("gui", False, "open the PyBullet GUI (needs a display)", read_only=True),
+        P("push_duration", 0.1, "duration of a /heeltoe_sim/push [s]", *R["push_duration"]),
+        P("stand_height", 0.55, "base_link height of the stand pose at reset [m]; applied at the next reset",
+          *R["stand_height"]),
+        P("lockstep_timeout", LOCKSTEP_TIMEOUT, "lockstep: wall time to wait for the tick's command before "
+          "holding the last one [s]", *R["lockstep_timeout"]),
+        P("lockstep_resend_interval", RESEND_INTERVAL, "lockstep: wall time after which an unanswered tick's "
+          "observation is published again [s]", *R["lockstep_resend_interval"]),
+        P("robot_config", str(default_robot_config_path()), "robot description YAML (config/robot.yaml)",
+          read_only=True),
+    )
 
 
 def read(node: Any) -> SimSettings:
