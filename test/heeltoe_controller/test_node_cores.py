@@ -300,7 +300,8 @@ def test_update_refusal() -> None:
 
 
 def test_reference_from_messages_counts_a_malformed_topic() -> None:
-    from heeltoe_controller.plan_intake import reference_from_messages
+    from heeltoe_controller.plan_intake import PlanReaders, reference_from_messages
+    from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
     from heeltoe_msgs_py.robot import load_robot
     from heeltoe_msgs_py.types import MessageError
     from heeltoe_planner.params import WalkParams
@@ -310,11 +311,12 @@ def test_reference_from_messages_counts_a_malformed_topic() -> None:
     robot = load_robot()
     traj, zmp, com, _ = plan_messages(make_plan(WalkParams(n_steps=2), robot, whole_body=False), 5)
     dropped = {"t": 0, "z": 0, "c": 0}
-    ref = reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
+    read = PlanReaders(joint_trajectory_to_arrays, path_to_arrays)
+    ref = reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped, read)
     assert ref.t.size > 0 and dropped == {"t": 0, "z": 0, "c": 0}
     zmp.poses[0].pose.position.x = float("nan")
     with pytest.raises(MessageError, match="^z: "):
-        reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
+        reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped, read)
     assert dropped == {"t": 0, "z": 1, "c": 0}
 
 

@@ -13,7 +13,9 @@ import pytest
 
 from heeltoe_controller import node_parameters as np_
 from heeltoe_controller.node_session import NodeSession
+from heeltoe_controller.plan_intake import PlanReaders
 from heeltoe_controller.stamp_sets import Admit, Next
+from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
 from heeltoe_msgs_py.robot import load_robot, stand_pose
 
 SENSORS = ("js", "ft_l", "ft_r", "imu", "odom")
@@ -39,7 +41,8 @@ class _Log:
 def session() -> Iterator[tuple[NodeSession, _Log]]:
     values = {p.name: p.default for p in np_.parameter_specs()}
     log = _Log()
-    s = NodeSession(load_robot(), np_.config_from(values.__getitem__, {}), values.__getitem__, SENSORS, PLANS, log)
+    read = PlanReaders(joint_trajectory_to_arrays, path_to_arrays)
+    s = NodeSession(load_robot(), np_.config_from(values.__getitem__, {}), values.__getitem__, SENSORS, PLANS, log, read)
     yield s, log
     s.close()
 

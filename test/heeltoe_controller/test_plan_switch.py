@@ -15,7 +15,9 @@ import pytest
 from heeltoe_controller.controller import PreviewController
 from heeltoe_controller.controller_config import ControllerConfig, ControllerError
 from heeltoe_controller.node_diagnostics import NodeCounters
+from heeltoe_controller.plan_intake import PlanReaders
 from heeltoe_controller.plan_switch import PlanSwitch
+from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_planner.params import WalkParams
 from heeltoe_planner.plan import make_plan
@@ -74,7 +76,7 @@ def _build(sw: PlanSwitch, robot: Any, ctrl: PreviewController, config: Controll
 
 def _switch() -> tuple[PlanSwitch, NodeCounters, Log]:
     n, log = NodeCounters(topics=TOPICS), Log()
-    return PlanSwitch(submit_now, n, log), n, log
+    return PlanSwitch(submit_now, n, log, PlanReaders(joint_trajectory_to_arrays, path_to_arrays)), n, log
 
 
 def _running(robot: Any, plan: Any) -> tuple[PreviewController, PlanSwitch, NodeCounters, Log]:

@@ -19,9 +19,9 @@ stamp, episodes (a sim reset: back to IDLE), lockstep re-sends and tick timing
 than ``sensor_timeout`` -> FAULT, the held command republished; :mod:`heeltoe_controller.observation_intake`);
 plans, plan updates and gains prepared on a worker thread (:mod:`heeltoe_controller.plan_intake`,
 :mod:`heeltoe_controller.plan_switch`, :mod:`heeltoe_controller.splice`); parameters, validated
-on-set without side effects (:mod:`heeltoe_controller.node_parameters`).  The timer (rate_hz, node
-clock, ``use_sim_time`` true by default) and the callbacks run on the executor thread.
-Malformed messages (:class:`heeltoe_msgs_py.types.MessageError`) are dropped, counted.
+on-set without side effects (:mod:`heeltoe_controller.node_parameters`).  Timer (rate_hz, node clock,
+``use_sim_time`` true by default) and callbacks run on the executor thread; malformed messages
+(:class:`heeltoe_msgs_py.types.MessageError`) are dropped, counted.
 """
 
 from __future__ import annotations
@@ -45,11 +45,13 @@ from heeltoe_controller.controller_config import ControllerConfig, ControllerCon
 from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.node_session import NodeSession, Tick
 from heeltoe_controller.observation_intake import stamp_ns
+from heeltoe_controller.plan_intake import PlanReaders
 from heeltoe_controller.stamp_sets import Admit, Next
 from heeltoe_controller.step_request import request_message
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
+from heeltoe_msgs_py import plan_messages as pm
 from heeltoe_msgs_py.lockstep import parse_episode
 from heeltoe_msgs_py.robot import load_robot
 from heeltoe_msgs_py.types import JointCommand, MessageError
@@ -84,14 +86,16 @@ class ControllerNode(Node):
         except ControllerConfigError as err:
             raise SystemExit(f"invalid controller parameters: {err}") from err
         robot = load_robot(str(self._get("robot_config")) or None)
-        self.s = NodeSession(robot, config, self._get, SENSOR_NAMES, PLAN_NAMES, self.get_logger())
+        self.s = NodeSession(robot, config, self._get, SENSOR_NAMES, PLAN_NAMES, self.get_logger(),
+                             PlanReaders(pm.joint_trajectory_to_arrays, pm.path_to_arrays))
         pub = lambda typ, spec: self.create_publisher(typ, spec.name, bn.qos_profile(spec))  # noqa: E731
         self._pub_cmd, self._pub_zmp, self._pub_est, self._pub_ref, self._pub_diag, self._pub_step = (
             pub(JointState, c.TOPIC_JOINT_COMMANDS), pub(PointStamped, c.TOPIC_ZMP_MEASURED),
             pub(Odometry, c.TOPIC_CONTROLLER_ODOM), pub(PointStamped, c.TOPIC_ZMP_REFERENCE),
             pub(DiagnosticArray, c.TOPIC_DIAGNOSTICS), pub(PointStamped, c.TOPIC_STEP_REQUEST))
         sub = lambda typ, spec, cb: self.create_subscription(typ, spec.name, cb, bn.qos_profile(spec))  # noqa: E731
-        sub(JointState, c.TOPIC_JOINT_STATES, self._on_joint_states)
+        sub(JointState, c.TOPIC_JOINT_STATES, lambda m: self._on_sensor(  # the episode tag: its frame_id
+            c.TOPIC_JOINT_STATES.name, m, cv.joint_state_to_arrays, c.JOINT_NAMES, tag=parse_episode(m.header.frame_id)))
         for ft in (c.TOPIC_L_ANKLE_FT, c.TOPIC_R_ANKLE_FT):
             sub(WrenchStamped, ft, functools.partial(self._on_sensor, ft.name, convert=cv.wrench_to_arrays, arg=ft.frame_id))
         sub(Imu, c.TOPIC_IMU, lambda m: self._on_sensor(c.TOPIC_IMU.name, m, cv.imu_to_arrays))
@@ -104,22 +108,21 @@ class ControllerNode(Node):
         bn.enforce_parameter_types(self)
         self._timer = self.create_timer(config.dt, self._on_timer)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        ms = self.s.ctrl.prepared.synthesis_ms
-        self.get_logger().info(f"controller ready: {config.rate_hz:g} Hz, preview {config.preview_time:g} s "
-                               f"({config.preview_steps} steps), gains in {ms:.2f} ms, "
-                               f"use_sim_time={self._get('use_sim_time')}")
+        cfg, ms = config, self.s.ctrl.prepared.synthesis_ms  # ms: the gains' synthesis time
+        self.get_logger().info(f"controller ready: {cfg.rate_hz:g} Hz, preview {cfg.preview_time:g} s ({cfg.preview_steps} "
+                               f"steps), gains in {ms:.2f} ms, use_sim_time={self._get('use_sim_time')}")
 
     def close(self) -> None:
-        self.s.close()
+        self.s.close()  # the preparation worker
 
     # ---- parameters ------------------------------------------------------------------------------
-    def _get(self, name: str) -> Any:
+    def _get(self, name: str) -> Any:  # a parameter's current value
         return self.get_parameter(name).value
 
     def _validate_parameters(self, changes: list[Parameter]) -> SetParametersResult:
         """On-set: build the would-be config; refuse with the reason (no side effects)."""
         why = self.s.refusal([(p.name, p.value) for p in changes], self._get)
-        return SetParametersResult(successful=True) if why is None else SetParametersResult(successful=False, reason=why)
+        return SetParametersResult(successful=why is None, reason=why or "")
 
     def _parameters_set(self, changed: list[Parameter]) -> None:
         """Post-set: remember the new config; gains are prepared on the worker (see _sync)."""
@@ -168,10 +171,6 @@ class ControllerNode(Node):
             self.get_logger().warning(f"dropped a {topic} message: {err}", throttle_duration_sec=1.0)
             return
         self._store(topic, msg.header.stamp, sample, tag)
-
-    def _on_joint_states(self, msg: JointState) -> None:
-        self._on_sensor(c.TOPIC_JOINT_STATES.name, msg, cv.joint_state_to_arrays, c.JOINT_NAMES,
-                        tag=parse_episode(msg.header.frame_id))
 
     # ---- ticks ---------------------------------------------------------------------------------------
     def _on_timer(self) -> None:

@@ -34,7 +34,7 @@ from heeltoe_controller.controller_config import ControllerConfig
 from heeltoe_controller.controller_output import ControllerOutput
 from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values
 from heeltoe_controller.observation_intake import check_freshness, observation_from, stale_topics
-from heeltoe_controller.plan_intake import PlanIntake
+from heeltoe_controller.plan_intake import PlanIntake, PlanReaders
 from heeltoe_controller.plan_switch import Log, PlanSwitch
 from heeltoe_controller.stamp_sets import Admission, Admit, Next, ObservationGate
 from heeltoe_controller.start_gate import StartGate
@@ -58,10 +58,11 @@ class NodeSession:
     """See the module docstring.  ``sensors``: the sensor topics in :func:`observation_from`'s
     order (joint states, left and right wrench, IMU, odometry), the first closing a tick's set;
     ``plans``: the plan topics (joint trajectory first); ``get(name)``: a parameter's value
-    (``config``: :func:`heeltoe_controller.node_parameters.config_from` of them)."""
+    (``config``: :func:`heeltoe_controller.node_parameters.config_from` of them); ``read``: the plan
+    messages' readers."""
 
     def __init__(self, robot: RobotParams, config: ControllerConfig, get: Callable[[str], Any],
-                 sensors: tuple[str, ...], plans: tuple[str, ...], log: Log) -> None:
+                 sensors: tuple[str, ...], plans: tuple[str, ...], log: Log, read: PlanReaders) -> None:
         self.config = config
         self.robot = robot
         self.sensors, self.plan_topics, self.log = sensors, plans, log
@@ -71,7 +72,7 @@ class NodeSession:
         self.counters = NodeCounters(topics=sensors + plans)  # for /diagnostics
         self.plans = PlanIntake(plans, plans[0])
         self.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="controller-prepare")
-        self.switch = PlanSwitch(self.worker.submit, self.counters, log)
+        self.switch = PlanSwitch(self.worker.submit, self.counters, log, read)
         self.step_watch = StepWatch(StepMonitor(robot, params.step_config(get, {})))
         self.period = self.config.dt  # the tick timer's period [s]
         self.last_state = self.ctrl.state

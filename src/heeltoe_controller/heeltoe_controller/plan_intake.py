@@ -11,16 +11,24 @@ running plan, arrives late for its splice point or while not walking is dropped 
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 from heeltoe_controller.controller_config import PLAN_ZMP_MODELS
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import SpliceRefused
 from heeltoe_msgs_py.contract import JOINT_NAMES
 from heeltoe_msgs_py.plan_id import PlanId, parse_plan_id
-from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
 from heeltoe_msgs_py.types import MessageError
+
+
+class PlanReaders(NamedTuple):
+    """How a plan's messages are read (the node gives :mod:`heeltoe_msgs_py.plan_messages`'
+    readers; this module reads no message type itself): ``trajectory(msg, joint_names)`` ->
+    (t, q, dq), ``path(msg)`` -> (t, positions, orientations); both raise :class:`MessageError`."""
+
+    trajectory: Callable[..., tuple[Any, Any, Any]]
+    path: Callable[..., tuple[Any, Any, Any]]
 
 
 def plan_id(frame_id: str) -> PlanId:
@@ -79,9 +87,9 @@ def refused_until(state: str, why: str) -> str:
 
 
 def reference_from_messages(robot: Any, kinematics: Any, msgs: Mapping[str, Any], topics: Sequence[str],
-                            dropped: dict[str, int]) -> ReferenceTrajectory:
+                            dropped: dict[str, int], read: PlanReaders) -> ReferenceTrajectory:
     """The reference of one plan's messages ``msgs`` (topic -> message; ``topics``: the joint
-    trajectory's, the ZMP path's and the CoM path's names), with the plan identity of the
+    trajectory's, the ZMP path's and the CoM path's names; ``read``: their readers), with the plan identity of the
     trajectory's frame_id (trunk model, sequence number, splice time).  A malformed message is
     counted in ``dropped`` and raises :class:`MessageError` naming its topic."""
     traj, zmp, com = topics
@@ -93,9 +101,9 @@ def reference_from_messages(robot: Any, kinematics: Any, msgs: Mapping[str, Any]
             dropped[topic] += 1
             raise MessageError(f"{topic}: {err}") from err
 
-    t, q, dq = convert(traj, joint_trajectory_to_arrays, JOINT_NAMES)
-    tz, pz, _ = convert(zmp, path_to_arrays)
-    tc, pc, qc = convert(com, path_to_arrays)
+    t, q, dq = convert(traj, read.trajectory, JOINT_NAMES)
+    tz, pz, _ = convert(zmp, read.path)
+    tc, pc, qc = convert(com, read.path)
     ref = ReferenceTrajectory.from_topics(robot, t, q, dq, tz, pz, tc, pc, qc, kinematics)
     pid = plan_id(str(msgs[traj].header.frame_id or ""))
     ref.trunk_model = trunk_model(pid)  # which trunk model planned it

@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 from heeltoe_controller.controller_config import ControllerConfig, ControllerError, plan_model_conflict
 from heeltoe_controller.node_diagnostics import NodeCounters
-from heeltoe_controller.plan_intake import reference_from_messages, refused_until, update_refusal
+from heeltoe_controller.plan_intake import PlanReaders, reference_from_messages, refused_until, update_refusal
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_controller.splice import PlanUpdate, SpliceRefused, SpliceStats, offer, prepare_update
 from heeltoe_msgs_py.types import MessageError
@@ -73,7 +73,8 @@ class PlanSwitch:
     docstring).  :meth:`build` and :meth:`built` run on the node's worker thread, the rest on the
     executor thread between ticks; each field is written by one assignment."""
 
-    def __init__(self, submit: Callable[..., Future[Any]], counters: NodeCounters, log: Log) -> None:
+    def __init__(self, submit: Callable[..., Future[Any]], counters: NodeCounters, log: Log, read: PlanReaders) -> None:
+        self.read = read  # the plan messages' readers (heeltoe_controller.plan_intake.PlanReaders)
         self.target: ReferenceTrajectory | None = None
         self.conflicting: ReferenceTrajectory | None = None  # newest plan refused for its trunk model
         self.refused: ReferenceTrajectory | None = None  # the target plan last refused (logged once)
@@ -96,7 +97,7 @@ class PlanSwitch:
         """Worker thread: one plan's messages -> its reference (and its control grid); a plan
         update is checked here and kept for :meth:`offer_pending` (or refused and counted).
         ``config()``: the node's current config."""
-        ref = reference_from_messages(robot, ctrl.kinematics, msgs, topics, self.n.dropped)
+        ref = reference_from_messages(robot, ctrl.kinematics, msgs, topics, self.n.dropped, self.read)
         why = plan_model_conflict(config(), ref)
         if why:
             self.conflicting = ref  # taken if plan_zmp_model is changed to fit it
