@@ -36,7 +36,7 @@ One tick (:meth:`PreviewController.update`, observation at t_k, plan tick k):
 
 Beyond the thesis, on in ``config/controller.yaml`` and, except the first, off by default in
 the core (docs/experiments.md has what each did to the PyBullet walk's ZMP error): the plan's own ZMP
-from the multi-body model (``plan_zmp_model``, :meth:`PreviewController.plan_zmp`), the IDLE
+from the multi-body model (``plan_zmp_model``, :class:`~heeltoe_controller.plan_zmp.PlanZmp`), the IDLE
 approach (``approach_time``, :mod:`heeltoe_controller.approach`) and the walk aids of :mod:`heeltoe_controller.stabilizer`, each a
 class the controller composes: the single-support ZMP edge margin (``zmp_edge_margin``, a
 per-plan shift of the law's aim), foot force difference control (``force_control_*``), touchdown
@@ -45,7 +45,7 @@ adaptation (``touchdown_adaptation``), ankle damping control (``ankle_damping``,
 determines for them (contact segments, lowest sole edges, in-swing, load share, CoP targets) is
 computed once per plan in :meth:`PreviewController.prepare` into a
 :class:`~heeltoe_controller.stabilizer.ContactGeometry`; each tick updates the aids' state after
-the preview law, and the command's sole poses take their offsets.
+the preview law (:class:`~heeltoe_controller.stabilizer.walk_aids.WalkAids`), and the command's sole poses take their offsets.
 
 States: IDLE (hold the plan's first sample; with no plan ``stand_pose(robot, 0.55)``), WALKING,
 DONE (hold the final sample with the last correction frozen, so that nothing jumps), FAULT (set
