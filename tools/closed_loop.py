@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_controller.controller import DONE, FALLEN, IDLE, WALKING, ControllerConfig, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import DONE, FALLEN, IDLE, WALKING, ControllerConfig
 from heeltoe_controller.reference import ReferenceTrajectory
 from heeltoe_model.robot import load_robot
 from heeltoe_model.walk_params import WalkParams
@@ -59,7 +60,7 @@ def yaml_controller_config() -> ControllerConfig:
 
     import yaml
 
-    from heeltoe_controller.node import NODE_APPROACH_TIME
+    from heeltoe_controller.node_parameters import NODE_APPROACH_TIME
 
     data = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "controller.yaml").read_text())
     params = dict(data["heeltoe_controller"]["ros__parameters"])

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from heeltoe_controller import node_parameters as np_
-from heeltoe_controller.controller import RANGES, ControllerConfig, ControllerConfigError, PreviewController
+from heeltoe_controller.controller import PreviewController
+from heeltoe_controller.controller_config import RANGES, ControllerConfig, ControllerConfigError
 from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values, plan_status
 from heeltoe_controller.observation_intake import observation_from, stale_reason, stale_topics, stamp_ns
 from heeltoe_controller.plan_intake import PlanIntake, plan_id, refused_until, trunk_model
@@ -299,21 +300,23 @@ def test_update_refusal() -> None:
 
 
 def test_reference_from_messages_counts_a_malformed_topic() -> None:
-    from heeltoe_controller.plan_intake import reference_from_messages
+    from heeltoe_controller.plan_intake import PlanReaders, reference_from_messages
     from heeltoe_model.robot import load_robot
     from heeltoe_model.walk_params import WalkParams
-    from heeltoe_msgs_py.conversions import MessageError
+    from heeltoe_msgs_py.plan_messages import joint_trajectory_to_arrays, path_to_arrays
+    from heeltoe_msgs_py.types import MessageError
     from heeltoe_planner.plan import make_plan
     from heeltoe_planner.plan_topics import plan_messages
 
     robot = load_robot()
     traj, zmp, com, _ = plan_messages(make_plan(WalkParams(n_steps=2), robot, whole_body=False), 5)
     dropped = {"t": 0, "z": 0, "c": 0}
-    ref = reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
+    read = PlanReaders(joint_trajectory_to_arrays, path_to_arrays)
+    ref = reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped, read)
     assert ref.t.size > 0 and dropped == {"t": 0, "z": 0, "c": 0}
     zmp.poses[0].pose.position.x = float("nan")
     with pytest.raises(MessageError, match="^z: "):
-        reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped)
+        reference_from_messages(robot, None, {"t": traj, "z": zmp, "c": com}, ("t", "z", "c"), dropped, read)
     assert dropped == {"t": 0, "z": 1, "c": 0}
 
 

@@ -29,12 +29,11 @@ from heeltoe_model.robot import stand_pose  # noqa: E402
 from heeltoe_msgs_py import contract as C  # noqa: E402
 from heeltoe_msgs_py.conversions import (  # noqa: E402
     arrays_to_joint_state,
-    arrays_to_joint_trajectory,
-    arrays_to_path,
     sec_to_stamp,
 )
 from heeltoe_msgs_py.diagnostics import diag_values  # noqa: E402
 from heeltoe_msgs_py.lockstep import RESEND_INTERVAL, stamp_ns  # noqa: E402
+from heeltoe_msgs_py.plan_messages import arrays_to_joint_trajectory, arrays_to_path  # noqa: E402
 
 NODE = C.NODE_CONTROLLER
 RATE = 50.0
