@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
+from heeltoe_model.rotations import quat_from_pitch
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py import plan_messages as pm
 from heeltoe_msgs_py.contract import JOINT_NAMES
@@ -81,7 +82,7 @@ def test_path_round_trip_keeps_stamps_positions_orientations() -> None:
     """Path stamps each pose with its sample time; positions and xyzw orientations round-trip."""
     t = 0.1 + np.arange(20) * 0.01
     p = np.random.default_rng(1).normal(size=(20, 3))
-    quat = np.tile(cv.quat_from_pitch(0.3), (20, 1))
+    quat = np.tile(quat_from_pitch(0.3), (20, 1))
     t2, p2, q2 = pm.path_to_arrays(pm.arrays_to_path(t, p, quat))
     np.testing.assert_allclose(t2, t, atol=1e-9)
     np.testing.assert_array_equal(p2, p)
