@@ -15,10 +15,10 @@ from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParam
 from heeltoe_planner.support_polygon import signed_distances
 from heeltoe_planner.zmp_interpolation import (
     ZMP_MARGIN,
-    ZmpTrajectory,
     cosine_equation_residual,
     interpolate_zmp,
 )
+from heeltoe_planner.zmp_trajectory import ZmpTrajectory
 
 ROBOT = load_robot()
 U = ROBOT.foot_width

@@ -33,7 +33,8 @@ from heeltoe_msgs_py.robot import RobotParams, load_robot  # noqa: E402
 from heeltoe_planner.gait import LEFT, RIGHT, Gait, plan_gait  # noqa: E402
 from heeltoe_planner.params import WalkParams  # noqa: E402
 from heeltoe_planner.support_polygon import phase_polygons, signed_distances, zmp_bounds_array  # noqa: E402
-from heeltoe_planner.zmp_interpolation import ZmpTrajectory, interpolate_zmp  # noqa: E402
+from heeltoe_planner.zmp_interpolation import interpolate_zmp  # noqa: E402
+from heeltoe_planner.zmp_trajectory import ZmpTrajectory  # noqa: E402
 
 COLORS = {LEFT: "tab:blue", RIGHT: "tab:red"}
 NAMES = {LEFT: "left", RIGHT: "right"}

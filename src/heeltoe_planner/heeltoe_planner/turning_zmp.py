@@ -36,7 +36,7 @@ class FootstepZmp:
     """Piecewise half-cosine reference ZMP (eq. 3.15-3.17 with ẋ_a = 0, in 2-D) of a footstep gait.
 
     ends (P, 2, 2): per phase its start and end point [m]; evaluate / derivative /
-    second_derivative like :class:`heeltoe_planner.zmp_interpolation.ZmpTrajectory`."""
+    second_derivative like :class:`heeltoe_planner.zmp_trajectory.ZmpTrajectory`."""
 
     gait: Gait
     ends: np.ndarray
