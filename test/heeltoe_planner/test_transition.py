@@ -13,11 +13,9 @@ from hypothesis import strategies as st
 from heeltoe_msgs_py.robot import load_robot, thesis_sagittal_fk
 from heeltoe_planner.kinematics import RobotKinematics
 from heeltoe_planner.params import InfeasibleGaitError
-from heeltoe_planner.transition import (
-    TransitionConfig,
-    solve_transitions,
-    toe_off_residual,
-)
+from heeltoe_planner.transition import solve_transitions
+from heeltoe_planner.transition_common import TransitionConfig
+from heeltoe_planner.transition_toe_off import toe_off_residual
 
 ROBOT = load_robot()
 KIN = RobotKinematics(ROBOT)
