@@ -15,7 +15,7 @@ from heeltoe_planner.kinematics import RobotKinematics
 from heeltoe_planner.params import InfeasibleGaitError
 from heeltoe_planner.transition import solve_transitions
 from heeltoe_planner.transition_common import TransitionConfig
-from heeltoe_planner.transition_toe_off import toe_off_residual
+from heeltoe_planner.transition_equations import toe_off_residual
 
 ROBOT = load_robot()
 KIN = RobotKinematics(ROBOT)

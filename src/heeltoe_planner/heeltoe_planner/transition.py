@@ -12,9 +12,9 @@ In DS the rear foot rotates about its toe edge from flat to ``theta_i`` and the 
 its heel edge from ``theta_e`` to flat (eq. 4.8); in single support the swing foot goes from the
 toe-off pose to the next heel-strike pose (:mod:`heeltoe_planner.swing`).
 
-The two configurations: :mod:`heeltoe_planner.transition_toe_off` (eq. 4.1, with the geometry of
-the thesis' fixes and what it gives at table 7.1) and :mod:`heeltoe_planner.transition_heel_strike`
-(eq. 4.2); their shared geometry, result types and solver: :mod:`heeltoe_planner.transition_common`.
+The two configurations, eq. (4.1) and (4.2) with the fixes to the thesis' equations and what
+they give at table 7.1: :mod:`heeltoe_planner.transition_equations`; the geometry, the result
+types and the solver they share: :mod:`heeltoe_planner.transition_common`.
 :func:`solve_transitions` solves both for one step length and trunk height (toe-off first: the
 heel strike needs its z_i) and keeps the solutions.
 
@@ -39,8 +39,7 @@ from dataclasses import dataclass
 from heeltoe_msgs_py.robot import RobotParams
 from heeltoe_planner.params import InfeasibleGaitError
 from heeltoe_planner.transition_common import TransitionConfig
-from heeltoe_planner.transition_heel_strike import solve_heel_strike
-from heeltoe_planner.transition_toe_off import limit_toe_off, solve_toe_off
+from heeltoe_planner.transition_equations import limit_toe_off, solve_heel_strike, solve_toe_off
 
 
 @dataclass(frozen=True)

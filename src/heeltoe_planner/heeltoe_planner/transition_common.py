@@ -13,8 +13,8 @@ pitch ``α1 = q_hip`` and shank pitch ``α2 = q_hip + q_knee`` puts its ankle at
 of a foot with pitch ``φ`` at ``ankle + (ξ cos φ - a sin φ, -ξ sin φ - a cos φ)`` -- eq. (2.5)-
 (2.7) with ``θ = -q``.
 
-:func:`heeltoe_planner.transition_toe_off.solve_toe_off` (eq. 4.1) and
-:func:`heeltoe_planner.transition_heel_strike.solve_heel_strike` (eq. 4.2) each return a
+:func:`heeltoe_planner.transition_equations.solve_toe_off` (eq. 4.1) and
+:func:`~heeltoe_planner.transition_equations.solve_heel_strike` (eq. 4.2) each return a
 :class:`TransitionConfig`; :func:`heeltoe_planner.transition.solve_transitions` pairs them.
 The equations are solved with ``scipy.optimize.least_squares`` (analytic Jacobian, the knee
 bounded to the bent branch, :func:`solve_least_squares`) to a residual far below the thesis' 1 mm
