@@ -52,13 +52,13 @@ Every trajectory is evaluated in closed form with its first and second time deri
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import LEFT, RIGHT, Gait
+from heeltoe_planner.gait import LEFT, RIGHT, Gait, Phase
 from heeltoe_planner.params import PlanningError
 from heeltoe_planner.transition import TransitionSolution
 
@@ -149,26 +149,28 @@ def heel_strike_pose(robot: RobotParams, x_foot: float, pitch: float) -> EdgePos
     return EdgePose(x_foot - e * (1.0 - math.cos(pitch)), -e * math.sin(pitch), pitch)
 
 
-def _rotation(
-    robot: RobotParams, x_foot: float, phi0: float, phi1: float, about: str, tau: np.ndarray, dur: float
+def edge_rotation(
+    robot: RobotParams, phi0: float, phi1: float, about: str, tau: np.ndarray, dur: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pose (x, z, φ), derivatives for a rotation about the toe ('toe') or heel ('heel') edge."""
+    """A foot rotating about its toe ('toe') or heel ('heel') edge with the pitch φ0 -> φ1 on the
+    quintic σ(τ) (eq. 4.8): rows (s, z, φ) and their first and second time derivatives, s the
+    sole frame's shift along the foot from where it stands flat and z its height [m, rad]."""
     s, ds, dds = quintic(tau)
     phi = phi0 + (phi1 - phi0) * s
     dphi = (phi1 - phi0) * ds / dur
     ddphi = (phi1 - phi0) * dds / (dur * dur)
     c, sn = np.cos(phi), np.sin(phi)
     if about == "toe":
-        arm = robot.toe_offset  # x = x_F + t (1 - cos φ), z = t sin φ
-        x = x_foot + arm * (1.0 - c)
+        arm = robot.toe_offset  # s = t (1 - cos φ), z = t sin φ
+        x = arm * (1.0 - c)
         dx = arm * sn * dphi
         ddx = arm * (c * dphi**2 + sn * ddphi)
         z = arm * sn
         dz = arm * c * dphi
         ddz = arm * (-sn * dphi**2 + c * ddphi)
     else:
-        arm = -robot.heel_offset  # x = x_G - e (1 - cos φ), z = -e sin φ
-        x = x_foot - arm * (1.0 - c)
+        arm = -robot.heel_offset  # s = -e (1 - cos φ), z = -e sin φ
+        x = -arm * (1.0 - c)
         dx = -arm * sn * dphi
         ddx = -arm * (c * dphi**2 + sn * ddphi)
         z = -arm * sn
@@ -177,17 +179,36 @@ def _rotation(
     return np.stack([x, z, phi]), np.stack([dx, dz, dphi]), np.stack([ddx, ddz, ddphi])
 
 
-def _swing(
-    a: EdgePose, b: EdgePose, height: float, tau: np.ndarray, dur: float
+def _rotation(
+    robot: RobotParams, x_foot: float, phi0: float, phi1: float, about: str, tau: np.ndarray, dur: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pose (x, z, φ), derivatives for a rotation about the toe ('toe') or heel ('heel') edge:
+    x = x_F + t (1 - cos φ) about the toe, x = x_G - e (1 - cos φ) about the heel."""
+    v, d1, d2 = edge_rotation(robot, phi0, phi1, about, tau, dur)
+    v[0] = x_foot + v[0]
+    return v, d1, d2
+
+
+def cycloid_blend(
+    ends: Sequence[tuple[float, float, float]], tau: np.ndarray, dur: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per coordinate ``(v0, v1, lift)`` of ``ends``: ``v0 + (v1 - v0) c(τ) + lift b(τ)`` (the
+    swing of eq. 4.5 with the cycloid and the lift bump) and its first and second time
+    derivatives; rows in the order of ``ends``."""
     c, dc, ddc = cycloid(tau)
     bb, db, ddb = bump(tau)
     vals, d1, d2 = [], [], []
-    for v0, v1, lift in ((a.x, b.x, 0.0), (a.z, b.z, height), (a.pitch, b.pitch, 0.0)):
+    for v0, v1, lift in ends:
         vals.append(v0 + (v1 - v0) * c + lift * bb)
         d1.append(((v1 - v0) * dc + lift * db) / dur)
         d2.append(((v1 - v0) * ddc + lift * ddb) / (dur * dur))
     return np.stack(vals), np.stack(d1), np.stack(d2)
+
+
+def _swing(
+    a: EdgePose, b: EdgePose, height: float, tau: np.ndarray, dur: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return cycloid_blend(((a.x, b.x, 0.0), (a.z, b.z, height), (a.pitch, b.pitch, 0.0)), tau, dur)
 
 
 def phase_selections(idx: np.ndarray, n_phases: int) -> list[slice | np.ndarray | None]:
@@ -201,6 +222,21 @@ def phase_selections(idx: np.ndarray, n_phases: int) -> list[slice | np.ndarray 
     for k in range(n_phases):
         sel = np.flatnonzero(idx == k)
         out.append(sel if sel.size else None)
+    return out
+
+
+def phase_samples(gait: Gait, t: np.ndarray) -> list[tuple[int, Phase, slice | np.ndarray, float, np.ndarray]]:
+    """Per phase k of ``gait`` that has samples among ``t`` (N,) [s]: ``(k, phase, its samples
+    (:func:`phase_selections`), duration t1 - t0 [s], τ = (t - t0) / (t1 - t0) clipped to [0, 1])``."""
+    idx = np.atleast_1d(gait.phase_index(t))
+    selections = phase_selections(idx, len(gait.phases))
+    out = []
+    for k, ph in enumerate(gait.phases):
+        sel = selections[k]
+        if sel is None:
+            continue
+        dur = ph.t1 - ph.t0
+        out.append((k, ph, sel, dur, np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)))
     return out
 
 
@@ -220,8 +256,6 @@ def foot_trajectories(
         raise PlanningError(f"swing_height = {swing_height} m must be >= 0")
     robot = gait.robot
     t = np.asarray(t, dtype=float)
-    idx = gait.phase_index(t)
-    idx = np.atleast_1d(idx)
     n = t.size
     y_of = {s: gait.footsteps[s][0].y for s in (LEFT, RIGHT)}
     out: dict[str, FootTrajectory] = {}
@@ -233,19 +267,14 @@ def foot_trajectories(
         ph = gait.phases[ph_index]
         return heel_toe and ph.kind == "ds" and not ph.last_step
 
-    selections = phase_selections(idx, len(gait.phases))
+    samples = phase_samples(gait, t)
     for side in (LEFT, RIGHT):
         pose = np.zeros((n, 4))
         vel = np.zeros((n, 4))
         acc = np.zeros((n, 4))
         contact = np.full(n, CONTACT_FLAT, dtype=int)
         pose[:, 1] = y_of[side]
-        for k, ph in enumerate(gait.phases):
-            sel = selections[k]
-            if sel is None:
-                continue
-            dur = ph.t1 - ph.t0
-            tau = np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)
+        for k, ph, sel, dur, tau in samples:
             if ph.kind == "ss" and ph.swing == side:
                 assert ph.swing_from is not None and ph.swing_to is not None
                 prev_rot = k > 0 and rotating_ds(k - 1)

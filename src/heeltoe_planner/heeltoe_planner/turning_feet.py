@@ -22,10 +22,9 @@ from heeltoe_planner.swing import (
     CONTACT_TOE,
     SWING_HEIGHT,
     FootTrajectory,
-    bump,
-    cycloid,
-    phase_selections,
-    quintic,
+    cycloid_blend,
+    edge_rotation,
+    phase_samples,
 )
 from heeltoe_planner.transition import TransitionSolution
 
@@ -79,21 +78,15 @@ def footstep_trajectories(
     robot = gait.robot
     toe, heel = robot.toe_offset, -robot.heel_offset
     t = np.asarray(t, dtype=float)
-    idx = np.atleast_1d(gait.phase_index(t))
     n = t.size
     out: dict[str, YawedFootTrajectory] = {}
-    selections = phase_selections(idx, len(gait.phases))
+    samples = phase_samples(gait, t)
     for side in (LEFT, RIGHT):
         P = np.zeros((n, 6))  # x, y, z, pitch, yaw  (+ spare)
         V = np.zeros((n, 6))
         A = np.zeros((n, 6))
         contact = np.full(n, CONTACT_FLAT, dtype=int)
-        for k, ph in enumerate(gait.phases):
-            sel = selections[k]
-            if sel is None:
-                continue
-            dur = ph.t1 - ph.t0
-            tau = np.clip((t[sel] - ph.t0) / dur, 0.0, 1.0)
+        for k, ph, sel, dur, tau in samples:
             if ph.kind == "ss" and ph.swing == side:
                 fa, fb = ph.swing_from, ph.swing_to
                 assert fa is not None and fb is not None
@@ -104,13 +97,9 @@ def footstep_trajectories(
                 sb, zb = (-heel * (1.0 - math.cos(pb)), -heel * math.sin(pb)) if nxt is not None else (0.0, 0.0)
                 xa, ya = fa.x + math.cos(fa.yaw) * sa, fa.y + math.sin(fa.yaw) * sa
                 xb, yb = fb.x + math.cos(fb.yaw) * sb, fb.y + math.sin(fb.yaw) * sb
-                c, dc, ddc = cycloid(tau)
-                bb, db, ddb = bump(tau)
                 ends = ((xa, xb, 0.0), (ya, yb, 0.0), (za, zb, swing_height), (pa, pb, 0.0), (fa.yaw, fb.yaw, 0.0))
-                for j, (v0, v1, lift) in enumerate(ends):
-                    P[sel, j] = v0 + (v1 - v0) * c + lift * bb
-                    V[sel, j] = ((v1 - v0) * dc + lift * db) / dur
-                    A[sel, j] = ((v1 - v0) * ddc + lift * ddb) / (dur * dur)
+                v, d1, d2 = cycloid_blend(ends, tau, dur)
+                P[sel, 0:5], V[sel, 0:5], A[sel, 0:5] = v.T, d1.T, d2.T
                 contact[sel] = CONTACT_SWING
             elif ph.kind == "ds" and k in rolling and ph.rear is not None and ph.front is not None and (
                 ph.rear.side == side or ph.front.side == side
@@ -119,19 +108,10 @@ def footstep_trajectories(
                 rear = ph.rear.side == side
                 foot = ph.rear if rear else ph.front
                 phi0, phi1 = (0.0, sol.theta_i) if rear else (sol.theta_e, 0.0)
-                q, dq, ddq = quintic(tau)
-                phi = phi0 + (phi1 - phi0) * q
-                dphi = (phi1 - phi0) * dq / dur
-                ddphi = (phi1 - phi0) * ddq / (dur * dur)
-                cp, sp = np.cos(phi), np.sin(phi)
-                if rear:  # about the toe edge: s = t (1 - cos φ), z = t sin φ
-                    s, ds, dds = toe * (1.0 - cp), toe * sp * dphi, toe * (cp * dphi**2 + sp * ddphi)
-                    z, dz, ddz = toe * sp, toe * cp * dphi, toe * (-sp * dphi**2 + cp * ddphi)
-                    contact[sel] = CONTACT_TOE
-                else:  # about the heel edge: s = -e (1 - cos φ), z = -e sin φ
-                    s, ds, dds = -heel * (1.0 - cp), -heel * sp * dphi, -heel * (cp * dphi**2 + sp * ddphi)
-                    z, dz, ddz = -heel * sp, -heel * cp * dphi, -heel * (-sp * dphi**2 + cp * ddphi)
-                    contact[sel] = CONTACT_HEEL
+                (s, z, phi), (ds, dz, dphi), (dds, ddz, ddphi) = edge_rotation(
+                    robot, phi0, phi1, "toe" if rear else "heel", tau, dur
+                )
+                contact[sel] = CONTACT_TOE if rear else CONTACT_HEEL
                 cy, sy = math.cos(foot.yaw), math.sin(foot.yaw)
                 P[sel, 0], P[sel, 1] = _along(foot, s)
                 V[sel, 0], V[sel, 1], A[sel, 0], A[sel, 1] = cy * ds, sy * ds, cy * dds, sy * dds
