@@ -244,10 +244,24 @@ def plan_gait(params: WalkParams, robot: RobotParams) -> Gait:
         )
     n = int(params.n_steps)
     l_step = params.step_length
-    t_s, t_ss = params.step_time, params.t_ss
     y0 = _stance_y(params)
+    start = {s: Footstep(0.0, y0[s], 0.0, s) for s in (LEFT, RIGHT)}
+    steps = []
+    for k in range(1, n + 1):
+        swing = RIGHT if k % 2 == 1 else LEFT
+        # step k moves the foot by l_step (k = 1, N) or 2 l_step and lands it at min(k, N-1) l_step
+        # (computed directly, so both feet end at exactly the same x)
+        steps.append(Footstep(min(k, n - 1) * l_step, y0[swing], 0.0, swing))
+    return step_timeline(steps, start, params, robot)
 
-    footsteps: dict[str, list[Footstep]] = {s: [Footstep(0.0, y0[s], 0.0, s)] for s in (LEFT, RIGHT)}
+
+def step_timeline(steps: Sequence[Footstep], start: Mapping[str, Footstep], params: WalkParams, robot: RobotParams) -> Gait:
+    """The phase timeline (section 2.3) of the footsteps ``steps`` from the stance ``start``:
+    the start phase, SS_k / DS_k per step (the swing foot is ``steps[k-1].side``, landing on
+    that footstep; ``last_step`` marks the final SS / DS, the closing step) and the end phase.
+    Not checked (see :func:`plan_gait`, :func:`heeltoe_planner.turning_gait.footstep_gait`)."""
+    t_s, t_ss = params.step_time, params.t_ss
+    footsteps: dict[str, list[Footstep]] = {s: [start[s]] for s in (LEFT, RIGHT)}
     phases: list[Phase] = []
     bounds = [0.0]
 
@@ -257,15 +271,13 @@ def plan_gait(params: WalkParams, robot: RobotParams) -> Gait:
         bounds.append(ph.t1)
         return ph
 
-    cur = {s: footsteps[s][0] for s in (LEFT, RIGHT)}
+    n = len(steps)
+    cur = {s: start[s] for s in (LEFT, RIGHT)}
     add(kind="start", t0=0.0, t1=params.start_time, support=BOTH, swing=None, step_index=0, feet=dict(cur))
-    for k in range(1, n + 1):
-        swing = RIGHT if k % 2 == 1 else LEFT
-        support = LEFT if swing == RIGHT else RIGHT
+    for k, new in enumerate(steps, start=1):
+        swing = new.side
+        support = RIGHT if swing == LEFT else LEFT
         t_k = params.start_time + (k - 1) * t_s
-        # step k moves the foot by l_step (k = 1, N) or 2 l_step and lands it at min(k, N-1) l_step
-        # (computed directly, so both feet end at exactly the same x)
-        new = Footstep(min(k, n - 1) * l_step, y0[swing], 0.0, swing)
         footsteps[swing].append(new)
         ss = add(
             kind="ss", t0=t_k, t1=t_k + t_ss, support=support, swing=swing, step_index=k,

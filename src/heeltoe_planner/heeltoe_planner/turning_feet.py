@@ -13,19 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from heeltoe_planner import swing
 from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait
 from heeltoe_planner.params import PlanningError
-from heeltoe_planner.swing import (
-    CONTACT_FLAT,
-    CONTACT_HEEL,
-    CONTACT_SWING,
-    CONTACT_TOE,
-    SWING_HEIGHT,
-    FootTrajectory,
-    cycloid_blend,
-    edge_rotation,
-    phase_samples,
-)
+from heeltoe_planner.swing import SWING_HEIGHT, FootTrajectory, cycloid_blend, edge_rotation, phase_samples
 from heeltoe_planner.transition import TransitionSolution
 
 
@@ -85,7 +76,7 @@ def footstep_trajectories(
         P = np.zeros((n, 6))  # x, y, z, pitch, yaw  (+ spare)
         V = np.zeros((n, 6))
         A = np.zeros((n, 6))
-        contact = np.full(n, CONTACT_FLAT, dtype=int)
+        contact = np.full(n, swing.CONTACT_FLAT, dtype=int)
         for k, ph, sel, dur, tau in samples:
             if ph.kind == "ss" and ph.swing == side:
                 fa, fb = ph.swing_from, ph.swing_to
@@ -100,7 +91,7 @@ def footstep_trajectories(
                 ends = ((xa, xb, 0.0), (ya, yb, 0.0), (za, zb, swing_height), (pa, pb, 0.0), (fa.yaw, fb.yaw, 0.0))
                 v, d1, d2 = cycloid_blend(ends, tau, dur)
                 P[sel, 0:5], V[sel, 0:5], A[sel, 0:5] = v.T, d1.T, d2.T
-                contact[sel] = CONTACT_SWING
+                contact[sel] = swing.CONTACT_SWING
             elif ph.kind == "ds" and k in rolling and ph.rear is not None and ph.front is not None and (
                 ph.rear.side == side or ph.front.side == side
             ):
@@ -111,7 +102,7 @@ def footstep_trajectories(
                 (s, z, phi), (ds, dz, dphi), (dds, ddz, ddphi) = edge_rotation(
                     robot, phi0, phi1, "toe" if rear else "heel", tau, dur
                 )
-                contact[sel] = CONTACT_TOE if rear else CONTACT_HEEL
+                contact[sel] = swing.CONTACT_TOE if rear else swing.CONTACT_HEEL
                 cy, sy = math.cos(foot.yaw), math.sin(foot.yaw)
                 P[sel, 0], P[sel, 1] = _along(foot, s)
                 V[sel, 0], V[sel, 1], A[sel, 0], A[sel, 1] = cy * ds, sy * ds, cy * dds, sy * dds

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 
 from heeltoe_msgs_py.robot import RobotParams
-from heeltoe_planner.gait import BOTH, LEFT, RIGHT, Footstep, Gait, Phase
+from heeltoe_planner.gait import LEFT, RIGHT, Footstep, Gait, step_timeline
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.swing import (
     cycloid,
@@ -172,39 +171,7 @@ def footstep_gait(
     check_footsteps(list(steps)[checked_from:], cur0, params, robot)
     if not steps:
         raise PlanningError("a footstep plan needs at least one step")
-    t_s, t_ss = params.step_time, params.t_ss
-    footsteps: dict[str, list[Footstep]] = {s: [start[s]] for s in (LEFT, RIGHT)}
-    phases: list[Phase] = []
-    bounds = [0.0]
-
-    def add(**kw: Any) -> Phase:
-        ph = Phase(index=len(phases), **kw)
-        phases.append(ph)
-        bounds.append(ph.t1)
-        return ph
-
-    n = len(steps)
-    cur = {s: start[s] for s in (LEFT, RIGHT)}
-    add(kind="start", t0=0.0, t1=params.start_time, support=BOTH, swing=None, step_index=0, feet=dict(cur))
-    for k, new in enumerate(steps, start=1):
-        swing = new.side
-        support = RIGHT if swing == LEFT else LEFT
-        t_k = params.start_time + (k - 1) * t_s
-        footsteps[swing].append(new)
-        ss = add(
-            kind="ss", t0=t_k, t1=t_k + t_ss, support=support, swing=swing, step_index=k,
-            feet=dict(cur), swing_from=cur[swing], swing_to=new, last_step=(k == n),
-        )
-        rear = cur[support]
-        cur = dict(cur)
-        cur[swing] = new
-        add(
-            kind="ds", t0=ss.t1, t1=params.start_time + k * t_s, support=BOTH, swing=None, step_index=k,
-            feet=dict(cur), rear=rear, front=new, last_step=(k == n),
-        )
-    t_end0 = params.start_time + n * t_s
-    add(kind="end", t0=t_end0, t1=t_end0 + params.end_time, support=BOTH, swing=None, step_index=n + 1, feet=dict(cur))
-    return Gait(params=params, robot=robot, footsteps=footsteps, phases=phases, boundaries=np.array(bounds))
+    return step_timeline(steps, start, params, robot)
 
 
 def forward_distance(rear: Footstep, front: Footstep) -> float:
