@@ -59,6 +59,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypedDict, Unpack
 
 import numpy as np
 from scipy.linalg import solve_banded
@@ -105,15 +106,21 @@ class TrunkSolution:
         return rest_correction(t, self.start_time, self.end_time, self.duration, self.coefficients, self.snap)
 
 
-def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """The exact discrete second derivative used by the BVP (interior samples), zero-velocity
-    ghost samples at both ends (``x_{-1} = x_0``, ``x_N = x_{N-1}``) [unit/s²].  x: (N,) or (N, K)."""
+def _grid_spacings(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """x as a float array, the spacings h_k = t_{k+1} - t_k (N-1,), their left / right ones at the
+    interior samples (N-2, 1, ...: broadcast over x's trailing axes) and an empty array like x."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     h1 = np.diff(t)
-    out = np.empty_like(x)
     hl = h1[:-1].reshape((-1,) + (1,) * (x.ndim - 1))
     hr = h1[1:].reshape((-1,) + (1,) * (x.ndim - 1))
+    return x, h1, hl, hr, np.empty_like(x)
+
+
+def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The exact discrete second derivative used by the BVP (interior samples), zero-velocity
+    ghost samples at both ends (``x_{-1} = x_0``, ``x_N = x_{N-1}``) [unit/s²].  x: (N,) or (N, K)."""
+    x, h1, hl, hr, out = _grid_spacings(t, x)
     out[1:-1] = 2.0 * ((x[2:] - x[1:-1]) / hr - (x[1:-1] - x[:-2]) / hl) / (hl + hr)
     out[0] = (x[1] - x[0]) / h1[0] ** 2
     out[-1] = (x[-2] - x[-1]) / h1[-1] ** 2
@@ -123,12 +130,7 @@ def second_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
 def first_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Second-order central first derivative on a (possibly non-uniform) grid; the end samples
     use the resting ghost samples (so they are ``(x_1 - x_0)/(2 h)``-like, zero at rest)."""
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    h1 = np.diff(t)
-    out = np.empty_like(x)
-    hl = h1[:-1].reshape((-1,) + (1,) * (x.ndim - 1))
-    hr = h1[1:].reshape((-1,) + (1,) * (x.ndim - 1))
+    x, h1, hl, hr, out = _grid_spacings(t, x)
     out[1:-1] = (hl * hl * x[2:] + (hr * hr - hl * hl) * x[1:-1] - hr * hr * x[:-2]) / (hl * hr * (hl + hr))
     out[0] = (x[1] - x[0]) / (2.0 * h1[0])
     out[-1] = (x[-1] - x[-2]) / (2.0 * h1[-1])
@@ -223,21 +225,9 @@ def solve_trunk(
     """
     t = np.asarray(t, dtype=float)
     zmp_ref = np.asarray(zmp_ref, dtype=float)
-    n = t.size
-    if n < 4 or zmp_ref.shape != (n, 2):
-        raise PlanningError(f"solve_trunk needs N >= 4 samples and zmp (N, 2); got t {t.shape}, zmp {zmp_ref.shape}")
-    if not np.all(np.diff(t) > 0.0):
-        raise PlanningError("solve_trunk: sample times must be strictly increasing")
-    if not (trunk_mass > 0.0 and trunk_height > 0.0):
-        raise PlanningError(f"trunk_mass = {trunk_mass} kg and trunk_height = {trunk_height} m must be > 0")
+    _check_bvp("solve_trunk", 4, t, zmp_ref, trunk_mass, trunk_height)
     m2, h = float(trunk_mass), float(trunk_height)
-    D, G = _force_terms(n, feet, m2, g)
-    if np.any(D <= 0.0):
-        k = int(np.argmin(D))
-        raise PlanningError(
-            f"eq. (2.3): the three-mass vertical force Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s "
-            "(the feet accelerate down faster than gravity)"
-        )
+    D, G = _force_terms(t, feet, m2, g)
     rest = start_time is not None and end_time is not None
     snap = np.zeros((2, 2))
     ref = zmp_ref
@@ -249,12 +239,7 @@ def solve_trunk(
     if rest:
         B = rest_bases(t, float(start_time), float(end_time))  # type: ignore[arg-type]
         cols.append(D[:, None] * B / m2)
-    rhs = np.concatenate(cols, axis=1)
-    rhs[0, :] = 0.0
-    rhs[-1, :] = 0.0
-    rhs[0, 0:2] = start_xy
-    rhs[-1, 0:2] = end_xy
-    sol = solve_banded((1, 1), _operator(t, h, g), rhs)
+    sol = _solve_bvp(t, h, g, np.concatenate(cols, axis=1), start_xy, end_xy)
     base = sol[:, 0:2]
     correction = ref - zmp_ref
     coeffs = np.zeros((2, 2))
@@ -267,11 +252,8 @@ def solve_trunk(
             coeffs[ax] = c
             base[:, ax] = base[:, ax] + c[0] * Xs + c[1] * Xe
             correction[:, ax] += c[0] * B[:, 0] + c[1] * B[:, 1]
-    pos = np.column_stack([base, np.full(n, h)])
-    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
-    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
     times = (float(start_time), float(end_time), float(t[-1])) if rest else (0.0, 0.0, 0.0)  # type: ignore[arg-type]
-    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, *times)
+    return _trunk_solution(t, base, h, zmp_ref, correction, coeffs, snap, times)
 
 
 def multi_mass_zmp(masses: Sequence[PointMass], g: float = GRAVITY) -> np.ndarray:
@@ -288,21 +270,21 @@ def multi_mass_zmp(masses: Sequence[PointMass], g: float = GRAVITY) -> np.ndarra
     return num / np.asarray(den)[:, None]
 
 
+class RestOptions(TypedDict, total=False):
+    """The keyword options of :func:`solve_trunk` that :func:`zmp_to_com` passes on."""
+
+    start_time: float | None
+    end_time: float | None
+    g: float
+
+
 def zmp_to_com(
-    t: np.ndarray,
-    zmp_ref: np.ndarray,
-    height: float,
-    start_xy: Sequence[float],
-    end_xy: Sequence[float],
-    *,
-    start_time: float | None = None,
-    end_time: float | None = None,
-    g: float = GRAVITY,
+    t: np.ndarray, zmp_ref: np.ndarray, height: float, start_xy: Sequence[float], end_xy: Sequence[float],
+    **options: Unpack[RestOptions],
 ) -> TrunkSolution:
-    """Single-mass variant (foot masses zero): the cart-table COM ``x - (h/g) ẍ = p`` as a BVP."""
-    return solve_trunk(
-        t, zmp_ref, (), 1.0, height, start_xy, end_xy, start_time=start_time, end_time=end_time, g=g
-    )
+    """Single-mass variant (foot masses zero): the cart-table COM ``x - (h/g) ẍ = p`` as a BVP;
+    ``options``: ``start_time``, ``end_time`` and ``g`` as for :func:`solve_trunk`."""
+    return solve_trunk(t, zmp_ref, (), 1.0, height, start_xy, end_xy, **options)
 
 
 def omega(height: float, g: float = GRAVITY) -> float:
@@ -361,27 +343,16 @@ def solve_trunk_continued(
     """
     t = np.asarray(t, dtype=float)
     zmp_ref = np.asarray(zmp_ref, dtype=float)
-    n = t.size
     _check_continued(t, zmp_ref, trunk_mass, trunk_height, x_prev, x_splice, end_xy, bump_time, end_time)
     rest = end_time is not None
     m2, h = float(trunk_mass), float(trunk_height)
-    D, G = _force_terms(n, feet, m2, g)
-    if np.any(D <= 0.0):
-        k = int(np.argmin(D))
-        raise PlanningError(f"eq. (2.3): Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s")
+    D, G = _force_terms(t, feet, m2, g)
     beta, rho = continuation_bases(t, t[1], bump_time)
     ref, snap, be = _continued_reference(t, zmp_ref, rho, zmp_splice, end_xy, end_time)
     cols = np.column_stack([(D[:, None] * ref - G) / m2, D * beta / m2, D * be / m2])
-    cols[0, :] = 0.0
-    cols[-1, :] = 0.0
-    cols[0, 0:2] = x_prev
-    cols[-1, 0:2] = end_xy
-    sol = solve_banded((1, 1), _operator(t, h, g), cols)
+    sol = _solve_bvp(t, h, g, cols, x_prev, end_xy)
     base, coeffs, correction = _fit_continued(sol, ref - zmp_ref, beta, be, x_splice, rest)
-    pos = np.column_stack([base, np.full(n, h)])
-    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
-    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
-    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, 0.0, 0.0, 0.0)
+    return _trunk_solution(t, base, h, zmp_ref, correction, coeffs, snap, (0.0, 0.0, 0.0))
 
 
 def _check_continued(
@@ -389,13 +360,7 @@ def _check_continued(
     x_splice: Sequence[float], end_xy: Sequence[float], bump_time: float, end_time: float | None,
 ) -> None:
     """The input checks of :func:`solve_trunk_continued` (raises PlanningError naming the value)."""
-    n = t.size
-    if n < 5 or zmp_ref.shape != (n, 2):
-        raise PlanningError(f"solve_trunk_continued needs N >= 5 samples and zmp (N, 2); got t {t.shape}, zmp {zmp_ref.shape}")
-    if not np.all(np.diff(t) > 0.0):
-        raise PlanningError("solve_trunk_continued: sample times must be strictly increasing")
-    if not (trunk_mass > 0.0 and trunk_height > 0.0):
-        raise PlanningError(f"trunk_mass = {trunk_mass} kg and trunk_height = {trunk_height} m must be > 0")
+    _check_bvp("solve_trunk_continued", 5, t, zmp_ref, trunk_mass, trunk_height)
     if not (math.isfinite(bump_time) and bump_time > 0.0):
         raise PlanningError(f"bump_time = {bump_time} s must be > 0")
     for name, v in (("x_prev", x_prev), ("x_splice", x_splice), ("end_xy", end_xy)):
@@ -408,9 +373,23 @@ def _check_continued(
         )
 
 
-def _force_terms(n: int, feet: Sequence[PointMass], m2: float, g: float) -> tuple[np.ndarray, np.ndarray]:
-    """D (N,) and G (N, 2) of (★): ``D = m2 g + Σ_f m_f (z̈_f + g)``,
-    ``G = Σ_f m_f ((z̈_f + g) x_f - z_f ẍ_f)`` (eq. 2.3 with the trunk at constant height)."""
+def _check_bvp(name: str, n_min: int, t: np.ndarray, zmp_ref: np.ndarray, trunk_mass: float, trunk_height: float) -> None:
+    """The grid and mass checks of the BVP solvers (``name`` needs ``n_min`` samples or more;
+    raises PlanningError naming the value)."""
+    n = t.size
+    if n < n_min or zmp_ref.shape != (n, 2):
+        raise PlanningError(f"{name} needs N >= {n_min} samples and zmp (N, 2); got t {t.shape}, zmp {zmp_ref.shape}")
+    if not np.all(np.diff(t) > 0.0):
+        raise PlanningError(f"{name}: sample times must be strictly increasing")
+    if not (trunk_mass > 0.0 and trunk_height > 0.0):
+        raise PlanningError(f"trunk_mass = {trunk_mass} kg and trunk_height = {trunk_height} m must be > 0")
+
+
+def _force_terms(t: np.ndarray, feet: Sequence[PointMass], m2: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+    """D (N,) and G (N, 2) of (★) on the grid ``t`` (N,): ``D = m2 g + Σ_f m_f (z̈_f + g)``,
+    ``G = Σ_f m_f ((z̈_f + g) x_f - z_f ẍ_f)`` (eq. 2.3 with the trunk at constant height);
+    raises PlanningError where D <= 0 (the feet accelerate down faster than gravity)."""
+    n = t.size
     D = np.full(n, m2 * g)
     G = np.zeros((n, 2))
     for f in feet:
@@ -418,7 +397,39 @@ def _force_terms(n: int, feet: Sequence[PointMass], m2: float, g: float) -> tupl
         D += fz
         G[:, 0] += fz * f.pos[:, 0] - f.mass * f.pos[:, 2] * f.acc[:, 0]
         G[:, 1] += fz * f.pos[:, 1] - f.mass * f.pos[:, 2] * f.acc[:, 1]
+    if np.any(D <= 0.0):
+        k = int(np.argmin(D))
+        raise PlanningError(
+            f"eq. (2.3): the three-mass vertical force Σ m_i (z̈_i + g) = {D[k]:.1f} N <= 0 at t = {t[k]:.3f} s "
+            "(the feet accelerate down faster than gravity)"
+        )
     return D, G
+
+
+def _solve_bvp(
+    t: np.ndarray, h: float, g: float, rhs: np.ndarray, first_xy: Sequence[float], last_xy: Sequence[float]
+) -> np.ndarray:
+    """The banded solves of (★): ``g x - h ẍ = rhs`` (N, K) at the interior samples, each column
+    zero at both end rows except the trunk's x, y (columns 0, 1): ``first_xy`` at t[0] and
+    ``last_xy`` at t[-1] (Dirichlet conditions).  ``rhs`` is overwritten at its end rows."""
+    rhs[0, :] = 0.0
+    rhs[-1, :] = 0.0
+    rhs[0, 0:2] = first_xy
+    rhs[-1, 0:2] = last_xy
+    return solve_banded((1, 1), _operator(t, h, g), rhs)
+
+
+def _trunk_solution(
+    t: np.ndarray, base: np.ndarray, h: float, zmp_ref: np.ndarray, correction: np.ndarray, coeffs: np.ndarray,
+    snap: np.ndarray, times: tuple[float, float, float],
+) -> TrunkSolution:
+    """The :class:`TrunkSolution` of the trunk's x, y ``base`` (N, 2) at the height h, with the
+    discrete velocity and acceleration of the BVP (:func:`first_difference`, :func:`second_difference`)."""
+    n = t.size
+    pos = np.column_stack([base, np.full(n, h)])
+    acc = np.column_stack([second_difference(t, base), np.zeros(n)])
+    vel = np.column_stack([first_difference(t, base), np.zeros(n)])
+    return TrunkSolution(t, pos, vel, acc, zmp_ref + correction, correction, coeffs, snap, *times)
 
 
 def _continued_reference(
