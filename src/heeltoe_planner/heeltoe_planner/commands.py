@@ -150,6 +150,31 @@ def rest_footsteps(
     return out
 
 
+class _Stepper:
+    """The steps of one generator: the feet ``cur``, the next swing ``side``, the body reference
+    ``body`` (start: the feet's) and the footsteps so far ``out``."""
+
+    def __init__(
+        self, feet: Mapping[str, Footstep], next_swing: str, params: WalkParams, robot: RobotParams | None
+    ) -> None:
+        self.cur, self.side, self.body = dict(feet), next_swing, body_pose(feet)
+        self.params, self.robot = params, robot
+        self.out: list[Footstep] = []
+
+    def step(self, d: tuple[float, float, float]) -> None:
+        """Move the body by ``d`` and land the swing foot at its target (:func:`_limited`)."""
+        self.body = compose(self.body, d)
+        f = _limited(self.cur, _target(self.body, self.side, d, self.params), self.params, self.robot)
+        self.out.append(f)
+        self.cur[self.side] = f
+        self.side = _other(self.side)
+
+    def closed(self, body: tuple[float, float, float] | None) -> list[Footstep]:
+        """The footsteps so far and then the steps to rest around ``body`` (:func:`rest_footsteps`)."""
+        self.out.extend(rest_footsteps(self.cur, self.side, self.params, body=body, alternate=bool(self.out)))
+        return self.out
+
+
 def velocity_footsteps(
     feet: Mapping[str, Footstep],
     next_swing: str,
@@ -171,19 +196,10 @@ def velocity_footsteps(
     d = clip_displacement([float(v) * params.step_time for v in cmd], params)
     if d == (0.0, 0.0, 0.0):
         return rest_footsteps(feet, next_swing, params)
-    body = body_pose(feet)
-    side = next_swing
-    cur = dict(feet)
-    out: list[Footstep] = []
+    walk = _Stepper(feet, next_swing, params, robot)
     for _ in range(int(n_steps)):
-        body = compose(body, d)
-        f = _limited(cur, _target(body, side, d, params), params, robot)
-        out.append(f)
-        cur[side] = f
-        side = _other(side)
-    if then_rest:
-        out.extend(rest_footsteps(cur, side, params, body=body, alternate=bool(out)))
-    return out
+        walk.step(d)
+    return walk.closed(walk.body) if then_rest else walk.out
 
 
 def goal_footsteps(
@@ -201,12 +217,11 @@ def goal_footsteps(
     if len(goal) != 3 or not all(math.isfinite(float(v)) for v in goal):
         raise PlanningError(f"goal {tuple(goal)} must be three finite numbers (x, y, yaw)")
     gx, gy = float(goal[0]), float(goal[1])
-    body = body_pose(feet)
+    walk = _Stepper(feet, next_swing, params, robot)
+    body = walk.body
     g_psi = body[2] + wrap(float(goal[2]) - body[2])  # the goal yaw nearest to the current yaw (no extra turns)
-    side = next_swing
-    out: list[Footstep] = []
-    cur = dict(feet)
     for _ in range(MAX_GOAL_STEPS):
+        body = walk.body
         ex, ey = gx - body[0], gy - body[1]
         dist = math.hypot(ex, ey)
         c, s = math.cos(body[2]), math.sin(body[2])
@@ -220,15 +235,10 @@ def goal_footsteps(
             d = clip_displacement((c * ex + s * ey, -s * ex + c * ey, g_psi - body[2]), params)
         if max(abs(d[0]), abs(d[1]), abs(d[2])) <= REST_TOL:
             break
-        body = compose(body, d)
-        f = _limited(cur, _target(body, side, d, params), params, robot)
-        out.append(f)
-        cur[side] = f
-        side = _other(side)
+        walk.step(d)
     else:
         raise PlanningError(f"goal ({gx}, {gy}, {goal[2]}) needs more than {MAX_GOAL_STEPS} steps")
-    out.extend(rest_footsteps(cur, side, params, body=(gx, gy, g_psi) if out else None, alternate=bool(out)))
-    return out
+    return walk.closed((gx, gy, g_psi) if walk.out else None)
 
 
 GOAL_FRAME = "odom"
