@@ -66,13 +66,8 @@ def fig_gait(gait: Gait, path: Path) -> None:
             ax2.fill(c[:, 0], c[:, 1], facecolor=COLORS[side], alpha=0.25, edgecolor=COLORS[side])
             ax2.plot(fs.x, fs.y, "+", color=COLORS[side])
             ax2.annotate(str(k), (fs.x, fs.y), textcoords="offset points", xytext=(0, 5), fontsize=7, ha="center")
-    ax2.set_aspect("equal")
-    ax2.set_xlabel("x [m]")
-    ax2.set_ylabel("y [m] (left)")
-    ax2.set_title("footprints in odom (blue left, red right; numbers: footstep index)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _plan_view(ax2, "footprints in odom (blue left, red right; numbers: footstep index)")
+    _save(fig, path)
 
 
 def fig_bounds(gait: Gait, path: Path) -> None:
@@ -88,25 +83,31 @@ def fig_bounds(gait: Gait, path: Path) -> None:
         ax.legend(loc="upper left", fontsize=8)
     ax1.set_title("Fig. 7.2a ZMP bounds vs time (eq. 3.4-3.12)")
     ax2.set_xlabel("t [s]")
-    polys = phase_polygons(gait, "thesis")
-    for ph, poly in zip(gait.phases, polys):
-        closed = np.vstack([poly, poly[:1]])
-        color = "b" if ph.kind == "ss" else "r"
-        ax3.plot(closed[:, 0], closed[:, 1], color=color, lw=0.8)
-    ax3.set_aspect("equal")
+    _polys(ax3, gait, lw=0.8)
+    _plan_view(ax3, "Fig. 7.2b support polygons (blue SS, red DS / start)")
     ax3.set_xlim(-0.3, min(3.4, gait.footsteps[LEFT][-1].x + 0.3))
-    ax3.set_xlabel("x [m]")
-    ax3.set_ylabel("y [m] (left)")
-    ax3.set_title("Fig. 7.2b support polygons (blue SS, red DS / start)")
+    _save(fig, path)
+
+
+def _polys(ax: Any, gait: Gait, lw: float = 0.6) -> None:
+    """The "thesis" support polygon of every phase (blue SS, red the others)."""
+    for ph, poly in zip(gait.phases, phase_polygons(gait, "thesis")):
+        closed = np.vstack([poly, poly[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], color="b" if ph.kind == "ss" else "r", lw=lw)
+
+
+def _plan_view(ax: Any, title: str) -> None:
+    """An x-y axes in odom at equal scale."""
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m] (left)")
+    ax.set_title(title)
+
+
+def _save(fig: Any, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def _polys(ax: Any, gait: Gait) -> None:
-    for ph, poly in zip(gait.phases, phase_polygons(gait, "thesis")):
-        closed = np.vstack([poly, poly[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], color="b" if ph.kind == "ss" else "r", lw=0.6)
 
 
 def fig_zmp_xy(gait: Gait, traj: ZmpTrajectory, path: Path, default: ZmpTrajectory | None = None) -> None:
@@ -135,9 +136,7 @@ def fig_zmp_xy(gait: Gait, traj: ZmpTrajectory, path: Path, default: ZmpTrajecto
         )
     axes[1].set_xlim(-0.3, min(3.0, gait.footsteps[LEFT][-1].x + 0.3))
     axes[1].set_xlabel("x [m]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def fig_zmp_time(gait: Gait, traj: ZmpTrajectory, path: Path, default: ZmpTrajectory | None = None) -> None:
@@ -160,9 +159,7 @@ def fig_zmp_time(gait: Gait, traj: ZmpTrajectory, path: Path, default: ZmpTrajec
             if row == 0:
                 ax.set_title(f"Fig. 7.4{'b' if corrected else 'a'} ZMP {'after' if corrected else 'before'} correction")
         axes[1, col].set_xlabel("t [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def fig_com(plan: Any, path: Path) -> None:
@@ -187,9 +184,7 @@ def fig_com(plan: Any, path: Path) -> None:
     axes[2].set_xlabel("t [s]")
     axes[2].legend(loc="upper left", fontsize=8)
     axes[2].set_title("Fig. 7.5b feet z")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 # figures drawn from a full plan: name -> function(plan, path); other modules may add entries
