@@ -10,16 +10,16 @@ time; frame_id: sequence number, splice time, trunk model, :mod:`heeltoe_msgs_py
 
 The ROS wiring only (issue #12): the walking state and every decision (which walk or online job
 to plan, validation, counters, /diagnostics values) are :class:`heeltoe_planner.online_session.
-OnlineSession`'s, the planning :mod:`heeltoe_planner.planner_jobs`', the parameters (validated in
-the on-set callback by a ~20 ms analytic-IK plan) :mod:`heeltoe_planner.planner_parameters`'.
-Threads: the executor runs the callbacks and timers (the online check every ``ONLINE_PERIOD`` of
-the node clock); the worker plans and publishes the plans under the lock; both publish diagnostics.
+OnlineSession`'s, the planning :mod:`heeltoe_planner.planner_jobs`', the worker thread
+:mod:`heeltoe_planner.plan_worker`'s, the parameters (validated in the on-set callback by a ~20 ms
+analytic-IK plan) :mod:`heeltoe_planner.planner_parameters`'.  Threads: the executor runs the
+callbacks and timers (the online check every ``ONLINE_PERIOD`` of the node clock); the worker
+plans and publishes the plans under the lock; both publish diagnostics.
 """
 
 from __future__ import annotations
 
 import threading
-import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -37,12 +37,12 @@ from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as ct
 from heeltoe_msgs_py.parameter_names import declared_names
 from heeltoe_msgs_py.robot import default_robot_config_path, load_robot
-from heeltoe_planner.online import Intent, RecedingHorizon
+from heeltoe_planner.online import RecedingHorizon
 from heeltoe_planner.online_session import OnlineSession
 from heeltoe_planner.params import PlanningError, WalkParams
-from heeltoe_planner.plan import Plan
 from heeltoe_planner.plan_topics import plan_messages
-from heeltoe_planner.planner_jobs import check_change, checked_goal, online_line, online_plan, recovery_line, walk_plan
+from heeltoe_planner.plan_worker import PlanOutlet, PlanWorker
+from heeltoe_planner.planner_jobs import check_change, checked_goal
 from heeltoe_planner.planner_parameters import (
     ONLINE_FIELDS,
     PLAN_FIELDS,
@@ -86,16 +86,15 @@ class PlannerNode(Node):
                 (JointTrajectory, ct.TOPIC_PLAN_JOINT_TRAJECTORY), (Path, ct.TOPIC_PLAN_ZMP), (Path, ct.TOPIC_PLAN_COM),
                 (MarkerArray, ct.TOPIC_PLAN_FOOTSTEPS), (DiagnosticArray, ct.TOPIC_DIAGNOSTICS)))
 
-        self._lock = threading.Lock()
-        self._wake = threading.Condition(self._lock)
-        self._stop = False
+        lock = threading.Lock()
         params, extra = self._current({})  # raises (node exits with the reason) if the start values are bad
         rh = RecedingHorizon(self.robot, horizon_steps=int(self.get_parameter("horizon_steps").value),
                              lead_time=float(self.get_parameter("replan_lead_time").value), kinematics=self.kin)
-        self.s = OnlineSession(self._lock, self._wake, rh,
+        self.s = OnlineSession(lock, threading.Condition(lock), rh,
                                (params, extra) if self.get_parameter("initial_plan").value else None)
         self._start_client = self.create_client(Trigger, ct.SERVICE_START)
-        self._worker = threading.Thread(target=self._run_worker, name="heeltoe-planner-worker", daemon=True)
+        self._worker = PlanWorker(self.s, self.robot, self.kin, PlanOutlet(
+            plan_messages, self._publish, self._log, self._publish_diagnostics, self._now, lambda: self._current({})))
         self._worker.start()
         cmd_type = TwistStamped if self.get_parameter("cmd_vel_stamped").value else Twist
         for kind, topic, callback in ((PoseStamped, ct.TOPIC_GOAL_POSE, self._on_goal),
@@ -159,7 +158,7 @@ class PlannerNode(Node):
 
     def _on_cmd_vel(self, msg: Any) -> None:
         """/cmd_vel: validated (NaN, huge: dropped and counted; stale on arrival: counted, taken as zero)."""
-        now = self.get_clock().now().nanoseconds * 1e-9
+        now = self._now()
         twist, h = (msg.twist, msg.header) if hasattr(msg, "header") else (msg, None)
         stamp = h.stamp.sec + 1e-9 * h.stamp.nanosec if h is not None and (h.stamp.sec or h.stamp.nanosec) else now
         raw = (twist.linear.x, twist.linear.y, twist.angular.z)
@@ -189,88 +188,24 @@ class PlannerNode(Node):
 
     def _online_check(self) -> None:
         """Timer (node clock): :meth:`OnlineSession.check`; the planning runs on the worker thread."""
-        now = self.get_clock().now().nanoseconds * 1e-9
         params, extra = self._current({})
-        self.s.check(now, params, extra, float(self.get_parameter("cmd_vel_timeout").value),
+        self.s.check(self._now(), params, extra, float(self.get_parameter("cmd_vel_timeout").value),
                      self._start_client.service_is_ready, self._ask_start)
 
     def _ask_start(self, line: str) -> None:
         self._start_client.call_async(Trigger.Request())
         self.get_logger().info(line)
 
-    # ---- worker -------------------------------------------------------------------------------
-    def _run_worker(self) -> None:
-        while True:
-            with self._wake:
-                while not self.s.has_work() and not self._stop:
-                    self._wake.wait()
-                if self._stop:
-                    return
-                online, walk, goal, cmd_time = self.s.take_work()
-            if online is not None:
-                self._run_online(online, cmd_time)
-                continue
-            assert walk is not None
-            params, extra = walk
-            try:
-                feet = None if goal is None else self.s.rest_feet()  # after a walk: from where it ended
-                plan = walk_plan(goal, params, extra, self.robot, self.kin, feet)
-                seq = self.s.next_seq()
-                msgs = plan_messages(plan, time.time_ns(), seq)
-            except Exception as err:  # noqa: BLE001 - report, keep the old plan
-                self.s.walk_failed(err)
-                self.get_logger().error(f"replanning failed, the old plan stays published: {err}")
-                self._publish_diagnostics()
-                continue
-            intent = Intent("goal", goal, params) if goal is not None else Intent("params", None, params)
-            with self._lock:
-                if self._stop:
-                    return
-                self._publish_plan(plan, msgs, seq, intent)
-                self.s.walk_published(seq if goal is not None and feet is not None else None)
-            self.get_logger().info(plan.summary_line())
-            self._publish_diagnostics()
-
-    def _publish_plan(self, plan: Plan, msgs: Any, seq: int, intent: Any) -> None:
-        """Publish one plan's four messages (caller holds the lock) and remember it by ``seq``."""
+    # ---- the worker's outlet (heeltoe_planner.plan_worker) -----------------------------------------
+    def _publish(self, msgs: Any) -> None:
         for pub, msg in zip((self.pub_traj, self.pub_zmp, self.pub_com, self.pub_markers), msgs):
             pub.publish(msg)
-        self.s.record(plan, msgs, seq, intent)
 
-    def _run_online(self, job: tuple[Any, ...], cmd_time: float | None) -> None:
-        """Worker: plan an online job and publish it (an update names its splice time)."""
-        try:
-            tic = time.perf_counter()
-            plan, intent = online_plan(job, self.s.rh, self.robot, self.kin)
-            planned = time.perf_counter()
-            if plan is None:
-                self.s.online_unchanged(job)
-                return
-            late = self.s.late_update(job, plan, self.get_clock().now().nanoseconds * 1e-9)  # None: in time
-            if late is not None:  # dropped (with the warning, if any)
-                if late:
-                    self.get_logger().warning(late)
-                return
-            seq, base = self.s.base_messages(job)
-            msgs = plan_messages(plan, time.time_ns(), seq, base)
-            built = time.perf_counter()
-        except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
-            retry = self.s.online_failed(job, err)
-            what = "recovery step" if job[0] == "step" else "online plan"
-            self.get_logger().error(f"{what} failed, the robot keeps its plan: {err}")
-            if retry:
-                with self._wake:  # a change the walk can't continue with (e.g. its timing): a new walk
-                    self.s.pending = self._current({})
-                    self._wake.notify_all()
-            return
-        with self._lock:
-            self._publish_plan(plan, msgs, seq, intent)
-            published = time.perf_counter()
-            self.s.online_published(plan, seq, job, cmd_time)
-        if job[0] == "step":
-            self.get_logger().info(recovery_line(plan, seq))
-        self.get_logger().info(online_line(plan, seq, intent, tic, planned, built, published, cmd_time))
-        self._publish_diagnostics()
+    def _log(self, level: str, line: str) -> None:
+        getattr(self.get_logger(), level)(line)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
 
     def _publish_diagnostics(self) -> None:
         level, message, values = self.s.diagnostics()
@@ -281,10 +216,7 @@ class PlannerNode(Node):
 
     def close(self) -> None:
         """Stop the worker thread (called by heeltoe_msgs_py.base_node before destroy_node)."""
-        with self._wake:
-            self._stop = True
-            self._wake.notify_all()
-        self._worker.join(timeout=5.0)
+        self._worker.close(timeout=5.0)
 
 
 def parameter_names() -> tuple[str, ...]:
