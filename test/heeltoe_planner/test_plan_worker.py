@@ -4,7 +4,9 @@ recording :class:`PlanOutlet`.  No DDS; the one threaded test waits on an event,
 
 from __future__ import annotations
 
+import sys
 import threading
+from collections.abc import Callable
 from typing import Any
 
 import pytest
@@ -29,6 +31,7 @@ class Node:
     def __init__(self, fail_messages: bool = False) -> None:
         self.published: list[Any] = []
         self.lines: list[tuple[str, str]] = []
+        self.sites: dict[tuple[str, int], str] = {}
         self.diagnostics = 0
         self.fail_messages = fail_messages
         self.event = threading.Event()
@@ -42,11 +45,22 @@ class Node:
         self.published.append(msgs)
         self.event.set()
 
+    def logger(self, level: str) -> Callable[[str], None]:
+        """A log method that, like rclpy's logger, refuses a second severity from one call site."""
+
+        def log(line: str) -> None:
+            caller = sys._getframe(1)
+            site = (caller.f_code.co_filename, caller.f_lineno)
+            assert self.sites.setdefault(site, level) == level, f"{site} logs at {self.sites[site]} and {level}"
+            self.lines.append((level, line))
+
+        return log
+
     def outlet(self) -> PlanOutlet:
         def diagnostics() -> None:
             self.diagnostics += 1
 
-        return PlanOutlet(self.messages, self.publish, lambda level, line: self.lines.append((level, line)),
+        return PlanOutlet(self.messages, self.publish, self.logger("info"), self.logger("warning"), self.logger("error"),
                           diagnostics, lambda: 0.0, lambda: (PARAMS, EXTRA))
 
 

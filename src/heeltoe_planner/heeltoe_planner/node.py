@@ -93,8 +93,10 @@ class PlannerNode(Node):
         self.s = OnlineSession(lock, threading.Condition(lock), rh,
                                (params, extra) if self.get_parameter("initial_plan").value else None)
         self._start_client = self.create_client(Trigger, ct.SERVICE_START)
+        log = self.get_logger()
         self._worker = PlanWorker(self.s, self.robot, self.kin, PlanOutlet(
-            plan_messages, self._publish, self._log, self._publish_diagnostics, self._now, lambda: self._current({})))
+            plan_messages, self._publish, log.info, log.warning, log.error, self._publish_diagnostics, self._now,
+            lambda: self._current({})))
         self._worker.start()
         cmd_type = TwistStamped if self.get_parameter("cmd_vel_stamped").value else Twist
         for kind, topic, callback in ((PoseStamped, ct.TOPIC_GOAL_POSE, self._on_goal),
@@ -200,9 +202,6 @@ class PlannerNode(Node):
     def _publish(self, msgs: Any) -> None:
         for pub, msg in zip((self.pub_traj, self.pub_zmp, self.pub_com, self.pub_markers), msgs):
             pub.publish(msg)
-
-    def _log(self, level: str, line: str) -> None:
-        getattr(self.get_logger(), level)(line)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

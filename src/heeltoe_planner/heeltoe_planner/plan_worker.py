@@ -40,14 +40,18 @@ class PlanOutlet:
 
     messages(plan, stamp_ns, seq, base): the plan's topic messages (the node:
     :func:`heeltoe_planner.plan_topics.plan_messages`; ``base`` the plan and messages it
-    continues, or None); publish(messages): send them (called under the lock); log(level, line),
-    level 'info' | 'warning' | 'error'; diagnostics(): publish ``/diagnostics`` now; now(): the
-    node clock [s]; current(): the walk of the parameters in force (WalkParams, extra options).
+    continues, or None); publish(messages): send them (called under the lock); info / warning /
+    error(line): log at that severity (the node's logger's methods: rclpy refuses two severities
+    from one call site, so each severity has its own); diagnostics(): publish ``/diagnostics``
+    now; now(): the node clock [s]; current(): the walk of the parameters in force (WalkParams,
+    extra options).
     """
 
     messages: Callable[[Plan, int, int, Any], Any]
     publish: Callable[[Any], None]
-    log: Callable[[str, str], None]
+    info: Callable[[str], None]
+    warning: Callable[[str], None]
+    error: Callable[[str], None]
     diagnostics: Callable[[], None]
     now: Callable[[], float]
     current: Callable[[], tuple[WalkParams, dict[str, Any]]]
@@ -104,7 +108,7 @@ class PlanWorker:
             msgs = self.out.messages(plan, time.time_ns(), seq, None)
         except Exception as err:  # noqa: BLE001 - report, keep the old plan
             self.s.walk_failed(err)
-            self.out.log("error", f"replanning failed, the old plan stays published: {err}")
+            self.out.error(f"replanning failed, the old plan stays published: {err}")
             self.out.diagnostics()
             return True
         intent = Intent("goal", goal, params) if goal is not None else Intent("params", None, params)
@@ -113,7 +117,7 @@ class PlanWorker:
                 return False
             self._publish(plan, msgs, seq, intent)
             self.s.walk_published(seq if goal is not None and feet is not None else None)
-        self.out.log("info", plan.summary_line())
+        self.out.info(plan.summary_line())
         self.out.diagnostics()
         return True
 
@@ -134,7 +138,7 @@ class PlanWorker:
             late = self.s.late_update(job, plan, self.out.now())  # None: in time
             if late is not None:  # dropped (with the warning, if any)
                 if late:
-                    self.out.log("warning", late)
+                    self.out.warning(late)
                 return
             seq, base = self.s.base_messages(job)
             msgs = self.out.messages(plan, time.time_ns(), seq, base)
@@ -142,7 +146,7 @@ class PlanWorker:
         except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
             retry = self.s.online_failed(job, err)
             what = "recovery step" if job[0] == "step" else "online plan"
-            self.out.log("error", f"{what} failed, the robot keeps its plan: {err}")
+            self.out.error(f"{what} failed, the robot keeps its plan: {err}")
             if retry:
                 with self.s.wake:  # a change the walk can't continue with (e.g. its timing): a new walk
                     self.s.pending = self.out.current()
@@ -153,6 +157,6 @@ class PlanWorker:
             published = time.perf_counter()
             self.s.online_published(plan, seq, job, cmd_time)
         if job[0] == "step":
-            self.out.log("info", recovery_line(plan, seq))
-        self.out.log("info", online_line(plan, seq, intent, tic, planned, built, published, cmd_time))
+            self.out.info(recovery_line(plan, seq))
+        self.out.info(online_line(plan, seq, intent, tic, planned, built, published, cmd_time))
         self.out.diagnostics()
