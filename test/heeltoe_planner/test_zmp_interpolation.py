@@ -16,10 +16,10 @@ from heeltoe_planner.gait import Gait, plan_gait
 from heeltoe_planner.support_polygon import signed_distances
 from heeltoe_planner.zmp_interpolation import (
     ZMP_MARGIN,
-    ZmpTrajectory,
     cosine_equation_residual,
     interpolate_zmp,
 )
+from heeltoe_planner.zmp_trajectory import ZmpTrajectory
 
 ROBOT = load_robot()
 U = ROBOT.foot_width
