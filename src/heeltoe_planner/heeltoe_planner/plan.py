@@ -44,6 +44,7 @@ import numpy as np
 
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import RobotParams
+from heeltoe_planner import swing
 from heeltoe_planner.gait import Gait, plan_gait
 from heeltoe_planner.params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_planner.plan_joints import (
@@ -55,15 +56,7 @@ from heeltoe_planner.plan_joints import (
     _legs_joint_velocities,
 )
 from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_head, zmp_error_summary
-from heeltoe_planner.swing import (
-    CONTACT_FLAT,
-    CONTACT_HEEL,
-    CONTACT_SWING,
-    CONTACT_TOE,
-    SWING_HEIGHT,
-    FootTrajectory,
-    foot_trajectories,
-)
+from heeltoe_planner.swing import SWING_HEIGHT, FootTrajectory, foot_trajectories
 from heeltoe_planner.three_mass import PointMass, TrunkSolution, multi_mass_zmp, solve_trunk
 from heeltoe_planner.transition import TransitionSolution, solve_transitions
 
@@ -74,7 +67,9 @@ WHOLE_BODY_ITERATIONS = 3  # default passes of the whole-body ZMP correction (se
 WHOLE_BODY_SENSITIVITY = 0.8  # c: whole-body ZMP shift per trunk shift with the feet fixed [-]
 TRUNK_WHOLE_BODY, TRUNK_THREE_MASS = "whole_body", "three_mass"  # the trunk model a plan publishes
 UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
-CONTACT_NAMES = {CONTACT_SWING: "swing", CONTACT_FLAT: "flat", CONTACT_HEEL: "heel", CONTACT_TOE: "toe"}
+CONTACT_NAMES = {
+    swing.CONTACT_SWING: "swing", swing.CONTACT_FLAT: "flat", swing.CONTACT_HEEL: "heel", swing.CONTACT_TOE: "toe",
+}
 
 
 @dataclass(frozen=True)
