@@ -89,7 +89,7 @@ class Harness:
         """The worker publishing ``plan`` (next sequence number)."""
         seq = self.s.next_seq()
         with self.lock:
-            self.s.record(plan, ("msgs", seq), seq, intent)
+            self.s.record(plan, seq, intent)
         return seq
 
     def controller(self, state: str, seq: int | None = None, t0: float | None = None) -> None:
@@ -397,11 +397,9 @@ def test_published_plans_are_kept_by_sequence_number_and_a_new_walk_clears_the_a
     h.s.awaiting = (1, 2.0)
     for _ in range(PLANS_KEPT + 2):
         last = h.publish(fake_plan(), Intent("params", None, P))
-    assert sorted(h.s.published) == list(range(3, PLANS_KEPT + 3)) == sorted(h.s.published_msgs)
+    assert sorted(h.s.published) == list(range(3, PLANS_KEPT + 3))
     assert h.s.plans_published == PLANS_KEPT + 2 and h.s.plan is h.s.published[last][0] and h.s.awaiting is None
-    seq, base = h.s.base_messages(("update", h.s.plan))
-    assert seq == last + 1 and base == (h.s.plan, ("msgs", last))
-    assert h.s.base_messages(("rest", h.s.plan)) == (last + 1, None)
+    assert h.s.next_seq() == last + 1
 
 
 def test_an_update_with_nothing_to_change_or_failing_counts_as_planned_for_its_intent() -> None:
@@ -481,7 +479,7 @@ def test_diagnostics_with_a_plan_carry_its_summary_and_the_counters() -> None:
                "whole_body_zmp_error_rms_m": 0.0021, "whole_body_zmp_error_max_m": 0.0052}
     plan = SimpleNamespace(summary=summary, params=P, transition=SimpleNamespace(theta_i=0.1, theta_e=-0.2))
     with h.lock:
-        h.s.record(plan, (), 1, None)  # type: ignore[arg-type]
+        h.s.record(plan, 1, None)  # type: ignore[arg-type]
     h.s.accept_goal((1.0, 2.0, 0.5), (P, EXTRA), walking=True)
     h.s.refuse_change("too long")
     h.s.refuse_goal("nan")

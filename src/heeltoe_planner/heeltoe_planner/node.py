@@ -41,7 +41,7 @@ from heeltoe_planner.online import Intent, RecedingHorizon
 from heeltoe_planner.online_session import OnlineSession
 from heeltoe_planner.params import PlanningError, WalkParams
 from heeltoe_planner.plan import Plan
-from heeltoe_planner.plan_topics import plan_messages
+from heeltoe_planner.plan_topics import plan_payloads
 from heeltoe_planner.planner_jobs import check_change, checked_goal, online_line, online_plan, recovery_line, walk_plan
 from heeltoe_planner.planner_parameters import (
     ONLINE_FIELDS,
@@ -216,7 +216,7 @@ class PlannerNode(Node):
                 feet = None if goal is None else self.s.rest_feet()  # after a walk: from where it ended
                 plan = walk_plan(goal, params, extra, self.robot, self.kin, feet)
                 seq = self.s.next_seq()
-                msgs = plan_messages(plan, time.time_ns(), seq)
+                msgs = plan_payloads(plan, time.time_ns(), seq)
             except Exception as err:  # noqa: BLE001 - report, keep the old plan
                 self.s.walk_failed(err)
                 self.get_logger().error(f"replanning failed, the old plan stays published: {err}")
@@ -232,10 +232,10 @@ class PlannerNode(Node):
             self._publish_diagnostics()
 
     def _publish_plan(self, plan: Plan, msgs: Any, seq: int, intent: Any) -> None:
-        """Publish one plan's four messages (caller holds the lock) and remember it by ``seq``."""
+        """Publish one plan's four serialized messages (caller holds the lock), remember it by ``seq``."""
         for pub, msg in zip((self.pub_traj, self.pub_zmp, self.pub_com, self.pub_markers), msgs):
             pub.publish(msg)
-        self.s.record(plan, msgs, seq, intent)
+        self.s.record(plan, seq, intent)
 
     def _run_online(self, job: tuple[Any, ...], cmd_time: float | None) -> None:
         """Worker: plan an online job and publish it (an update names its splice time)."""
@@ -251,8 +251,8 @@ class PlannerNode(Node):
                 if late:
                     self.get_logger().warning(late)
                 return
-            seq, base = self.s.base_messages(job)
-            msgs = plan_messages(plan, time.time_ns(), seq, base)
+            seq = self.s.next_seq()
+            msgs = plan_payloads(plan, time.time_ns(), seq)
             built = time.perf_counter()
         except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
             retry = self.s.online_failed(job, err)

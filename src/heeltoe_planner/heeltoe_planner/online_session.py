@@ -81,7 +81,6 @@ class OnlineSession:
         self.goals_refused = 0
         self.last_goal_refusal = ""
         self.published: dict[int, tuple[Plan, Any]] = {}  # seq -> (plan, intent)
-        self.published_msgs: dict[int, tuple[Plan, Any]] = {}  # seq -> (plan, its messages): plan_messages' base
         self.mode = "params"  # what the walk follows: params | goal | cmd
         self.ctrl_state = ""
         self.ctrl_walk_start: float | None = None
@@ -337,26 +336,15 @@ class OnlineSession:
         with self.lock:
             return self.plans_published + 1
 
-    def base_messages(self, job: tuple[Any, ...]) -> tuple[int, Any]:
-        """(the next plan's sequence number, the messages of the plan ``job`` continues, or None)."""
-        with self.lock:
-            seq = self.plans_published + 1
-            # the plan it continues (an update, a recovery step): its messages' points are reused
-            base = next((v for v in self.published_msgs.values() if v[0] is job[1]), None) \
-                if job[0] in ("update", "step") else None
-        return seq, base
-
-    def record(self, plan: Plan, msgs: Any, seq: int, intent: Any) -> None:
-        """(caller holds the lock) ``plan`` (its messages ``msgs``) was published as ``seq``."""
+    def record(self, plan: Plan, seq: int, intent: Any) -> None:
+        """(caller holds the lock) ``plan`` was published as ``seq``."""
         self.plan = plan
         self.plans_published += 1
         self.published[seq] = (plan, intent)
-        self.published_msgs[seq] = (plan, msgs)
         if plan.summary.get("splice_time_s") is None:
             self.awaiting = None  # a new walk: no update of the old one is pending
         for old in sorted(self.published)[:-PLANS_KEPT]:
             del self.published[old]
-            self.published_msgs.pop(old, None)
 
     def walk_failed(self, err: Exception) -> None:
         with self.lock:

@@ -58,4 +58,22 @@ def plan_messages(
     return traj, zmp, com, markers
 
 
-__all__ = ["plan_messages"]
+def plan_payloads(plan: Plan, stamp_ns: int = 0, seq: int | None = None) -> tuple[bytes, bytes, bytes, bytes]:
+    """The serialized CDR bytes of :func:`plan_messages` ``(plan, stamp_ns, seq)``, built from
+    the plan's arrays (:mod:`heeltoe_planner.plan_wire`: a few ms instead of a Python object per
+    sample); what the planner node publishes."""
+    from heeltoe_msgs_py.plan_id import format_plan_id
+    from heeltoe_planner.plan_wire import joint_trajectory_payload, markers_payload, path_payload
+    from heeltoe_planner.support_polygon import phase_polygons
+
+    splice = plan.summary.get("splice_time_s")
+    frame = format_plan_id(str(plan.summary.get("trunk_model", "")), seq, None if splice is None else float(splice))
+    traj = joint_trajectory_payload(plan.t, plan.q, plan.dq, stamp_ns, frame)
+    zmp = path_payload(plan.t, plan.zmp, None, stamp_ns)
+    com = path_payload(plan.t, plan.trunk_pos, plan.trunk_quat, stamp_ns)
+    mode = "thesis" if plan.params.heel_toe else "hull"
+    markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp[:1])
+    return traj, zmp, com, markers_payload(markers, plan.zmp)
+
+
+__all__ = ["plan_messages", "plan_payloads"]
