@@ -1,6 +1,8 @@
-"""The planner's four topics of one plan as ROS messages (the joint trajectory, the reference
-ZMP and trunk paths, the footstep markers): :func:`plan_messages`.  ROS message types, no node;
-the planner node publishes what this builds, the tests and the fault harness build plans with it.
+"""The planner's four topics of one plan (the joint trajectory, the reference ZMP and trunk
+paths, the footstep markers): as ROS message objects, :func:`plan_messages` (the tests and the
+fault harness build plans with it), and as the same messages serialized, :func:`plan_payloads`
+(what the planner node publishes: built from the arrays, :mod:`heeltoe_planner.plan_wire`).
+ROS message types, no node.
 """
 
 from __future__ import annotations
