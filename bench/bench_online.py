@@ -5,6 +5,10 @@
   at each of its step boundaries with a velocity command (0.4 m/s, 0.1 rad/s; 3 steps ahead, then
   rest).  The node's command-to-publish latency adds the message conversion and the wait for
   the worker (its ``replan_ms_p50/_p99`` diagnostics); this is the planning part only.
+* ``online.plan_messages_serialized_ms_p50`` / ``_p99``: each of those updates' four messages
+  built as rclpy objects and serialized (what the planner node did before) and
+  ``online.plan_payloads_ms_p50`` / ``_p99``: the same messages' CDR bytes from the arrays
+  (:func:`heeltoe_planner.plan_topics.plan_payloads`, what it publishes now).
 * ``online.splice_jump_rad.<case>``: the largest tick-to-tick change of any commanded joint
   position within [-0.1, +0.3] s of the splice, walking the table 7.1 plan on PyBullet
   (tools/closed_loop.py) and splicing in, at DS_2, a continuation with step_length 0.45 m
@@ -62,6 +66,32 @@ def run(in_process: bool = True, nodes: bool = True) -> dict[str, Any]:
     return out
 
 
+def update_timings(plan: Any, robot: Any, kin: Any) -> dict[str, Any]:
+    """The planner's work per update of ``plan`` (module docstring): ``continue_plan`` and the
+    update's four messages, before (objects, serialized) and now (:func:`plan_payloads`)."""
+    from rclpy.serialization import serialize_message
+
+    from heeltoe_planner.continuation import continuation_footsteps, continue_plan, splice_times
+    from heeltoe_planner.plan_topics import plan_messages, plan_payloads
+
+    out: dict[str, Any] = {}
+    times, objects_ms, payloads_ms = [], [], []
+    for k, _ in splice_times(plan)[:-1]:
+        tic = time.perf_counter()
+        steps = continuation_footsteps(plan, k, plan.params, cmd=(0.4, 0.0, 0.1), n_steps=3, robot=robot)
+        update = continue_plan(plan, k, steps, kinematics=kin)
+        times.append(1e3 * (time.perf_counter() - tic))
+        objects_ms.append(_ms(lambda u=update: [serialize_message(m) for m in plan_messages(u, 1, 2)]))
+        payloads_ms.append(_ms(lambda u=update: plan_payloads(u, 1, 2)))
+    out["online.continue_plan_ms_p50"] = round(float(np.percentile(times, 50)), 1)
+    out["online.continue_plan_ms_p99"] = round(float(np.percentile(times, 99)), 1)
+    # an update's four messages: rclpy objects + serialize_message (before) vs plan_payloads (now)
+    for key, ms in (("plan_messages_serialized", objects_ms), ("plan_payloads", payloads_ms)):
+        out[f"online.{key}_ms_p50"] = round(float(np.percentile(ms, 50)), 1)
+        out[f"online.{key}_ms_p99"] = round(float(np.percentile(ms, 99)), 1)
+    return out
+
+
 def run_in_process() -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "tools"))
     import closed_loop  # type: ignore[import-not-found]
@@ -77,15 +107,7 @@ def run_in_process() -> dict[str, Any]:
     robot = load_robot()
     kin = RobotKinematics(robot)
     plan = make_plan(WalkParams(), robot, kinematics=kin)
-    out: dict[str, Any] = {}
-    times = []
-    for k, _ in splice_times(plan)[:-1]:
-        tic = time.perf_counter()
-        steps = continuation_footsteps(plan, k, plan.params, cmd=(0.4, 0.0, 0.1), n_steps=3, robot=robot)
-        continue_plan(plan, k, steps, kinematics=kin)
-        times.append(1e3 * (time.perf_counter() - tic))
-    out["online.continue_plan_ms_p50"] = round(float(np.percentile(times, 50)), 1)
-    out["online.continue_plan_ms_p99"] = round(float(np.percentile(times, 99)), 1)
+    out: dict[str, Any] = update_timings(plan, robot, kin)
     own = float(np.max(np.abs(np.diff(plan.q, axis=0))))
     out["online.fixed_plan_max_step_rad"] = round(own, 4)
     t_s = dict(splice_times(plan))[2]
@@ -115,6 +137,12 @@ def run_in_process() -> dict[str, Any]:
         out[f"online.{case}.fell"] = int(res["fell_at"] is not None)
         out[f"online.{case}.zmp_rms_x_mm"], out[f"online.{case}.zmp_rms_y_mm"] = res["zmp_rms_mm"]
     return out
+
+
+def _ms(fn: Any) -> float:
+    tic = time.perf_counter()
+    fn()
+    return 1e3 * (time.perf_counter() - tic)
 
 
 HALF_PI = math.pi / 2

@@ -47,7 +47,7 @@ def test_the_payloads_decode_to_the_messages_of_plan_messages(plans, which, seq)
     assert len(got[3].markers[-1].points) == plan.t.size
 
 
-def test_an_empty_zmp_strip_and_a_short_path_are_written_too() -> None:
+def test_a_short_path_and_markers_without_a_zmp_strip_are_written_too() -> None:
     from heeltoe_msgs_py.conversions import arrays_to_path, footsteps_marker_array
     from heeltoe_planner.plan_wire import markers_payload, path_payload
 
@@ -56,10 +56,8 @@ def test_an_empty_zmp_strip_and_a_short_path_are_written_too() -> None:
     msg = arrays_to_path(t, pos)
     msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 8
     assert deserialize_message(path_payload(t, pos, None, 7_000_000_008), Path) == msg
-    markers = footsteps_marker_array([np.zeros((4, 2))], [], pos[:1])
-    want = footsteps_marker_array([np.zeros((4, 2))], [], pos)
-    got = deserialize_message(markers_payload(markers, pos), MarkerArray)
-    assert got == deserialize_message(serialize_message(want), MarkerArray)
-    assert len(markers.markers[-1].points) == 1  # the caller's message is left as it was
-    none = deserialize_message(markers_payload(markers, np.zeros((0, 2))), MarkerArray)
-    assert none.markers[-1].points == []
+    polys = [np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.7]])]
+    for zmp in (None, np.zeros((0, 2)), pos):
+        want = footsteps_marker_array([np.zeros((4, 2))], polys, zmp, frame_id="map")
+        got = deserialize_message(markers_payload([np.zeros((4, 2))], polys, zmp, frame_id="map"), MarkerArray)
+        assert got == deserialize_message(serialize_message(want), MarkerArray)

@@ -74,8 +74,7 @@ def plan_payloads(plan: Plan, stamp_ns: int = 0, seq: int | None = None) -> tupl
     zmp = path_payload(plan.t, plan.zmp, None, stamp_ns)
     com = path_payload(plan.t, plan.trunk_pos, plan.trunk_quat, stamp_ns)
     mode = "thesis" if plan.params.heel_toe else "hull"
-    markers = footsteps_marker_array(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp[:1])
-    return traj, zmp, com, markers_payload(markers, plan.zmp)
+    return traj, zmp, com, markers_payload(plan.footprints(), phase_polygons(plan.gait, mode=mode), plan.zmp)
 
 
 __all__ = ["plan_messages", "plan_payloads"]

@@ -11,17 +11,18 @@ latency.  :func:`plan_payloads` writes the same messages' CDR encoding (XCDR1 li
   with an *empty* sequence (the small part), the sequence's elements are one numpy structured
   array each (every element starts 8-byte aligned after the first, so one record layout with a
   fixed stride holds them all: :func:`_records`);
-* the footstep markers: as before (:func:`heeltoe_planner.plan_topics.plan_messages`), serialized
-  by rclpy -- except the ZMP strip's points (one ``geometry_msgs/Point`` per sample), written as
-  one float64 array into the serialized markers at the place a one-point strip shows.
+* the footstep markers (``visualization_msgs/MarkerArray``, a few dozen LINE_STRIPs and the ZMP
+  strip of one point per sample): written field by field (:class:`_Cdr`, :func:`_marker`), the
+  points as float64 arrays.
 
-The bytes are those of ``serialize_message(plan_messages(...))`` exactly (unit-tested); a
+The bytes decode to exactly the messages ``plan_messages(...)`` builds (unit-tested against
+rclpy's own serializer, whose buffers differ only in uninitialised padding and trailing bytes); a
 publisher takes them as they are (``Publisher.publish(bytes)``), subscribers see the same
-messages.  Nothing here imports a message package at module level except through the functions
-(the planner node and the tests call them)."""
+messages.  The message packages are imported inside the functions that need them."""
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -149,30 +150,101 @@ def path_payload(t: np.ndarray, positions: np.ndarray, quat_xyzw: np.ndarray | N
     return _with_sequence(empty, body, n)
 
 
-# the serialized bytes of a visualization_msgs/Marker after its ``points`` length when the fields
-# after it are empty (colors, texture_resource, texture, uv_coordinates, text, mesh_resource,
-# mesh_file, mesh_use_embedded_materials; only 4-byte alignment in them, so the same anywhere)
-MARKER_TAIL = 73
+class _Cdr:
+    """A little-endian CDR payload writer (alignment relative to the payload start)."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(b"\x00\x01\x00\x00")  # the encapsulation header: CDR little endian
+
+    def _align(self, n: int) -> None:
+        self.buf += bytes(_pad(len(self.buf) - ENCAPSULATION, n))
+
+    def u32(self, *values: int) -> None:
+        self._align(4)
+        self.buf += struct.pack(f"<{len(values)}I", *values)
+
+    def i32(self, *values: int) -> None:
+        self._align(4)
+        self.buf += struct.pack(f"<{len(values)}i", *values)
+
+    def f64(self, values: np.ndarray | Sequence[float]) -> None:
+        if len(values):
+            self._align(8)
+            if isinstance(values, np.ndarray):
+                self.buf += np.ascontiguousarray(values, dtype="<f8").tobytes()
+            else:
+                self.buf += struct.pack(f"<{len(values)}d", *values)
+
+    def f32(self, *values: float) -> None:
+        self._align(4)
+        self.buf += struct.pack(f"<{len(values)}f", *values)
+
+    def string(self, s: str) -> None:
+        self._align(4)
+        self.buf += _string(s)
+
+    def boolean(self, v: bool) -> None:
+        self.buf += b"\x01" if v else b"\x00"
 
 
-def markers_payload(markers: Any, zmp_xy: np.ndarray) -> bytes:
-    """The CDR bytes of ``markers`` (a MarkerArray whose last marker is the ZMP strip; its points
-    and the fields after them are ignored, :data:`MARKER_TAIL`) with the strip's points (x, y,
-    0.001) of ``zmp_xy``."""
-    from rclpy.serialization import serialize_message
+LINE_STRIP, ADD, DELETEALL = 4, 0, 3  # visualization_msgs/Marker constants
 
-    strip = markers.markers[-1]
-    points, strip.points = strip.points, []
-    try:
-        empty = serialize_message(markers)
-    finally:
-        strip.points = points
-    at = len(empty) - MARKER_TAIL - 4  # the points' length field
-    if at % 4 or empty[at : at + 4] != bytes(4):
-        raise ValueError("the serialized markers do not end in a ZMP strip of the expected layout")
-    xyz = np.column_stack([np.asarray(zmp_xy, dtype=float)[:, :2], np.full(len(zmp_xy), 0.001)])
-    pad = _pad(at + 4 - ENCAPSULATION, 8) if len(xyz) else 0
-    return empty[:at] + np.uint32(len(xyz)).tobytes() + bytes(pad) + xyz.tobytes() + empty[at + 4 :]
+
+def _marker(w: _Cdr, frame_id: str, ns: str, idx: int, kind: int, action: int, width: float,
+            color: Sequence[float], points: np.ndarray) -> None:
+    """One visualization_msgs/Marker (Jazzy's fields, in order) with header stamp 0, the
+    identity pose, scale (width, 0, 0), ``points`` (K, 3) and every later field empty."""
+    w.i32(0)
+    w.u32(0)
+    w.string(frame_id)
+    w.string(ns)
+    w.i32(idx, kind, action)
+    w.f64((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0))  # pose: position, orientation (x, y, z, w)
+    w.f64((width, 0.0, 0.0))  # scale
+    w.f32(*color)
+    w.i32(0)
+    w.u32(0)  # lifetime
+    w.boolean(False)  # frame_locked
+    w.u32(len(points))
+    w.f64(points)
+    w.u32(0)  # colors
+    w.string("")  # texture_resource
+    w.i32(0)
+    w.u32(0)
+    w.string("")
+    w.string("")
+    w.u32(0)  # texture: header, format, data
+    w.u32(0)  # uv_coordinates
+    w.string("")  # text
+    w.string("")  # mesh_resource
+    w.string("")
+    w.u32(0)  # mesh_file: filename, data
+    w.boolean(False)  # mesh_use_embedded_materials
+
+
+def _strip_points(pts: np.ndarray, closed: bool) -> np.ndarray:
+    xy = np.asarray(pts, dtype=float)[:, :2]
+    if closed and len(xy):
+        xy = np.vstack([xy, xy[:1]])
+    return np.column_stack([xy, np.full(len(xy), 0.001)])
+
+
+def markers_payload(footprints: Sequence[np.ndarray], support_polygons: Sequence[np.ndarray] = (),
+                    zmp_xy: np.ndarray | None = None, frame_id: str = FRAME_ODOM) -> bytes:
+    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.footsteps_marker_array` ``(footprints,
+    support_polygons, zmp_xy, frame_id)`` (stamp 0): a DELETEALL marker, then the footprints,
+    the support polygons and the ZMP as LINE_STRIPs (the same colours and widths)."""
+    w = _Cdr()
+    strips = [("footprints", i, np.asarray(fp), (0.1, 0.4, 0.9, 1.0), 0.005, True) for i, fp in enumerate(footprints)]
+    strips += [("support_polygons", i, np.asarray(p), (0.9, 0.5, 0.1, 0.6), 0.003, True)
+               for i, p in enumerate(support_polygons)]
+    if zmp_xy is not None and len(zmp_xy):
+        strips.append(("zmp", 0, np.asarray(zmp_xy), (0.9, 0.1, 0.1, 1.0), 0.004, False))
+    w.u32(1 + len(strips))
+    _marker(w, "", "", 0, 0, DELETEALL, 0.0, (0.0, 0.0, 0.0, 0.0), np.zeros((0, 3)))
+    for ns, idx, pts, color, width, closed in strips:
+        _marker(w, frame_id, ns, idx, LINE_STRIP, ADD, width, color, _strip_points(pts, closed))
+    return bytes(w.buf)
 
 
 __all__ = ["joint_trajectory_payload", "markers_payload", "path_payload"]
