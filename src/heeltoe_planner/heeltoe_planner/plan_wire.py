@@ -3,14 +3,13 @@
 Building a plan's messages as rclpy objects costs a Python object per trajectory point, pose,
 header and stamp (~2 x 2000 of each for a continued plan) and rclpy then serializes them one by
 one again: 70-300 ms per plan update inside the loaded node, most of the command-to-publish
-latency.  :func:`plan_payloads` writes the same messages' CDR encoding (XCDR1 little endian, as
+latency.  :func:`heeltoe_planner.plan_topics.plan_payloads` writes the same messages' CDR encoding (XCDR1 little endian, as
 ``rclpy.serialization.serialize_message`` gives it) straight from the plan's arrays:
 
 * the joint trajectory (``trajectory_msgs/JointTrajectory``) and the two paths
-  (``nav_msgs/Path``): their header and sequence length are serialized by rclpy from a message
-  with an *empty* sequence (the small part), the sequence's elements are one numpy structured
-  array each (every element starts 8-byte aligned after the first, so one record layout with a
-  fixed stride holds them all: :func:`_records`);
+  (``nav_msgs/Path``): header and sequence length by a small writer (:class:`_Cdr`), the
+  sequence's elements as one numpy structured array each (every element starts 8-byte aligned
+  after the first, so one record layout with a fixed stride holds them all: :func:`_records`);
 * the footstep markers (``visualization_msgs/MarkerArray``, a few dozen LINE_STRIPs and the ZMP
   strip of one point per sample): written field by field (:class:`_Cdr`, :func:`_marker`), the
   points as float64 arrays.
@@ -18,7 +17,7 @@ latency.  :func:`plan_payloads` writes the same messages' CDR encoding (XCDR1 li
 The bytes decode to exactly the messages ``plan_messages(...)`` builds (unit-tested against
 rclpy's own serializer, whose buffers differ only in uninitialised padding and trailing bytes); a
 publisher takes them as they are (``Publisher.publish(bytes)``), subscribers see the same
-messages.  The message packages are imported inside the functions that need them."""
+messages.  ROS-free: numpy and :mod:`struct` only (the tests check the bytes with rclpy)."""
 
 from __future__ import annotations
 
@@ -28,8 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from heeltoe_msgs_py.contract import JOINT_NAMES
-from heeltoe_msgs_py.conversions import FRAME_ODOM
+from heeltoe_msgs_py.contract import FRAME_ODOM, JOINT_NAMES
 
 ENCAPSULATION = 4  # bytes of the CDR encapsulation header before the payload
 
@@ -104,52 +102,6 @@ def _fill(fields: Sequence[tuple[str, Any]], columns: Sequence[np.ndarray | None
     return bytes(out)
 
 
-def _with_sequence(empty: bytes, elements: bytes, n: int) -> bytes:
-    """A serialized message whose last field is a sequence, serialized with 0 elements
-    (``empty``), with its length set to ``n`` and ``elements`` appended."""
-    return empty[:-4] + np.uint32(n).tobytes() + elements
-
-
-def joint_trajectory_payload(t: np.ndarray, q: np.ndarray, dq: np.ndarray, stamp_ns: int, frame_id: str,
-                             names: Sequence[str] = JOINT_NAMES) -> bytes:
-    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.arrays_to_joint_trajectory` (with
-    velocities) stamped ``stamp_ns``, frame_id ``frame_id``."""
-    from rclpy.serialization import serialize_message
-    from trajectory_msgs.msg import JointTrajectory
-
-    q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
-    msg = JointTrajectory(joint_names=list(names))
-    msg.header.frame_id = frame_id
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    empty = serialize_message(msg)
-    j = len(names)
-    d = _durations(t)
-    fields = (("f8seq", j), ("f8seq", j), ("f8seq", 0), ("f8seq", 0), ("i4", None), ("u4", None))
-    body = _fill(fields, (q, dq, None, None, d[:, 0], d[:, 1]), len(empty) - ENCAPSULATION)
-    return _with_sequence(empty, body, len(d))
-
-
-def path_payload(t: np.ndarray, positions: np.ndarray, quat_xyzw: np.ndarray | None, stamp_ns: int,
-                 frame_id: str = FRAME_ODOM) -> bytes:
-    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.arrays_to_path` stamped ``stamp_ns``."""
-    from nav_msgs.msg import Path
-    from rclpy.serialization import serialize_message
-
-    p = np.asarray(positions, dtype=float)
-    if p.shape[1] == 2:
-        p = np.column_stack([p, np.zeros(len(p))])
-    n = len(p)
-    quat = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)) if quat_xyzw is None else np.asarray(quat_xyzw, dtype=float)
-    msg = Path()
-    msg.header.frame_id = frame_id
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    empty = serialize_message(msg)
-    d = _durations(t)
-    fields = (("i4", None), ("u4", None), ("str", frame_id), ("f8", 7))
-    body = _fill(fields, (d[:, 0], d[:, 1], None, np.column_stack([p, quat])), len(empty) - ENCAPSULATION)
-    return _with_sequence(empty, body, n)
-
-
 class _Cdr:
     """A little-endian CDR payload writer (alignment relative to the payload start)."""
 
@@ -185,6 +137,47 @@ class _Cdr:
 
     def boolean(self, v: bool) -> None:
         self.buf += b"\x01" if v else b"\x00"
+
+
+def _header(w: _Cdr, stamp_ns: int, frame_id: str) -> None:
+    """A std_msgs/Header."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    w.i32(sec)
+    w.u32(nsec)
+    w.string(frame_id)
+
+
+def joint_trajectory_payload(t: np.ndarray, q: np.ndarray, dq: np.ndarray, stamp_ns: int, frame_id: str,
+                             names: Sequence[str] = JOINT_NAMES) -> bytes:
+    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.arrays_to_joint_trajectory` (with
+    velocities) stamped ``stamp_ns``, frame_id ``frame_id``."""
+    q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+    w = _Cdr()
+    _header(w, stamp_ns, frame_id)
+    w.u32(len(names))
+    for name in names:
+        w.string(name)
+    d = _durations(t)
+    w.u32(len(d))
+    j = len(names)
+    fields = (("f8seq", j), ("f8seq", j), ("f8seq", 0), ("f8seq", 0), ("i4", None), ("u4", None))
+    return bytes(w.buf) + _fill(fields, (q, dq, None, None, d[:, 0], d[:, 1]), len(w.buf) - ENCAPSULATION)
+
+
+def path_payload(t: np.ndarray, positions: np.ndarray, quat_xyzw: np.ndarray | None, stamp_ns: int,
+                 frame_id: str = FRAME_ODOM) -> bytes:
+    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.arrays_to_path` stamped ``stamp_ns``."""
+    p = np.asarray(positions, dtype=float)
+    if p.shape[1] == 2:
+        p = np.column_stack([p, np.zeros(len(p))])
+    n = len(p)
+    quat = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)) if quat_xyzw is None else np.asarray(quat_xyzw, dtype=float)
+    w = _Cdr()
+    _header(w, stamp_ns, frame_id)
+    w.u32(n)
+    d = _durations(t)
+    fields = (("i4", None), ("u4", None), ("str", frame_id), ("f8", 7))
+    return bytes(w.buf) + _fill(fields, (d[:, 0], d[:, 1], None, np.column_stack([p, quat])), len(w.buf) - ENCAPSULATION)
 
 
 LINE_STRIP, ADD, DELETEALL = 4, 0, 3  # visualization_msgs/Marker constants
