@@ -36,7 +36,7 @@ class Node:
         self.fail_messages = fail_messages
         self.event = threading.Event()
 
-    def messages(self, plan: Any, stamp_ns: int, seq: int, base: Any) -> Any:
+    def messages(self, plan: Any, stamp_ns: int, seq: int) -> Any:
         if self.fail_messages:
             raise RuntimeError("message building failed")
         return ("messages of", seq)

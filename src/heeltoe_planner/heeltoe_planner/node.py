@@ -39,7 +39,7 @@ from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as ct
 from heeltoe_planner.online import RecedingHorizon
 from heeltoe_planner.online_session import OnlineSession
-from heeltoe_planner.plan_topics import plan_messages
+from heeltoe_planner.plan_topics import plan_payloads
 from heeltoe_planner.plan_worker import PlanOutlet, PlanWorker
 from heeltoe_planner.planner_jobs import check_change, checked_goal
 from heeltoe_planner.planner_parameters import (
@@ -94,7 +94,7 @@ class PlannerNode(Node):
         self._start_client = self.create_client(Trigger, ct.SERVICE_START)
         log = self.get_logger()
         self._worker = PlanWorker(self.s, self.robot, self.kin, PlanOutlet(
-            plan_messages, self._publish, log.info, log.warning, log.error, self._publish_diagnostics, self._now,
+            plan_payloads, self._publish, log.info, log.warning, log.error, self._publish_diagnostics, self._now,
             lambda: self._current({})))
         self._worker.start()
         cmd_type = TwistStamped if self.get_parameter("cmd_vel_stamped").value else Twist

@@ -38,16 +38,15 @@ Work = tuple[tuple[Any, ...] | None, tuple[WalkParams, dict[str, Any]] | None, A
 class PlanOutlet:
     """The node's side of the worker.
 
-    messages(plan, stamp_ns, seq, base): the plan's topic messages (the node:
-    :func:`heeltoe_planner.plan_topics.plan_messages`; ``base`` the plan and messages it
-    continues, or None); publish(messages): send them (called under the lock); info / warning /
-    error(line): log at that severity (the node's logger's methods: rclpy refuses two severities
-    from one call site, so each severity has its own); diagnostics(): publish ``/diagnostics``
-    now; now(): the node clock [s]; current(): the walk of the parameters in force (WalkParams,
-    extra options).
+    messages(plan, stamp_ns, seq): the plan's four topic messages (the node: their serialized
+    bytes, :func:`heeltoe_planner.plan_topics.plan_payloads`); publish(messages): send them
+    (called under the lock); info / warning / error(line): log at that severity (the node's
+    logger's methods: rclpy refuses two severities from one call site, so each severity has its
+    own); diagnostics(): publish ``/diagnostics`` now; now(): the node clock [s]; current(): the
+    walk of the parameters in force (WalkParams, extra options).
     """
 
-    messages: Callable[[Plan, int, int, Any], Any]
+    messages: Callable[[Plan, int, int], Any]
     publish: Callable[[Any], None]
     info: Callable[[str], None]
     warning: Callable[[str], None]
@@ -105,7 +104,7 @@ class PlanWorker:
             feet = None if goal is None else self.s.rest_feet()  # after a walk: from where it ended
             plan = walk_plan(goal, params, extra, self.robot, self.kin, feet)
             seq = self.s.next_seq()
-            msgs = self.out.messages(plan, time.time_ns(), seq, None)
+            msgs = self.out.messages(plan, time.time_ns(), seq)
         except Exception as err:  # noqa: BLE001 - report, keep the old plan
             self.s.walk_failed(err)
             self.out.error(f"replanning failed, the old plan stays published: {err}")
@@ -124,7 +123,7 @@ class PlanWorker:
     def _publish(self, plan: Plan, msgs: Any, seq: int, intent: Any) -> None:
         """Publish one plan's messages (caller holds the lock) and remember it by ``seq``."""
         self.out.publish(msgs)
-        self.s.record(plan, msgs, seq, intent)
+        self.s.record(plan, seq, intent)
 
     def _run_online(self, job: tuple[Any, ...], cmd_time: float | None) -> None:
         """Plan an online job and publish it (an update names its splice time)."""
@@ -140,8 +139,8 @@ class PlanWorker:
                 if late:
                     self.out.warning(late)
                 return
-            seq, base = self.s.base_messages(job)
-            msgs = self.out.messages(plan, time.time_ns(), seq, base)
+            seq = self.s.next_seq()
+            msgs = self.out.messages(plan, time.time_ns(), seq)
             built = time.perf_counter()
         except Exception as err:  # noqa: BLE001 - report; the robot walks on with the plan it has
             retry = self.s.online_failed(job, err)
