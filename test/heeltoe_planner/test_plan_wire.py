@@ -48,7 +48,7 @@ def test_the_payloads_decode_to_the_messages_of_plan_messages(plans, which, seq)
 
 
 def test_a_short_path_and_markers_without_a_zmp_strip_are_written_too() -> None:
-    from heeltoe_msgs_py.conversions import arrays_to_path, footsteps_marker_array
+    from heeltoe_msgs_py.plan_messages import arrays_to_path, footsteps_marker_array
     from heeltoe_planner.plan_wire import markers_payload, path_payload
 
     t = np.array([0.0, 0.01, 0.02])

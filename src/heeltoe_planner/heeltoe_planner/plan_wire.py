@@ -149,7 +149,7 @@ def _header(w: _Cdr, stamp_ns: int, frame_id: str) -> None:
 
 def joint_trajectory_payload(t: np.ndarray, q: np.ndarray, dq: np.ndarray, stamp_ns: int, frame_id: str,
                              names: Sequence[str] = JOINT_NAMES) -> bytes:
-    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.arrays_to_joint_trajectory` (with
+    """The CDR bytes of :func:`heeltoe_msgs_py.plan_messages.arrays_to_joint_trajectory` (with
     velocities) stamped ``stamp_ns``, frame_id ``frame_id``."""
     q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
     w = _Cdr()
@@ -166,7 +166,7 @@ def joint_trajectory_payload(t: np.ndarray, q: np.ndarray, dq: np.ndarray, stamp
 
 def path_payload(t: np.ndarray, positions: np.ndarray, quat_xyzw: np.ndarray | None, stamp_ns: int,
                  frame_id: str = FRAME_ODOM) -> bytes:
-    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.arrays_to_path` stamped ``stamp_ns``."""
+    """The CDR bytes of :func:`heeltoe_msgs_py.plan_messages.arrays_to_path` stamped ``stamp_ns``."""
     p = np.asarray(positions, dtype=float)
     if p.shape[1] == 2:
         p = np.column_stack([p, np.zeros(len(p))])
@@ -224,7 +224,7 @@ def _strip_points(pts: np.ndarray, closed: bool) -> np.ndarray:
 
 def markers_payload(footprints: Sequence[np.ndarray], support_polygons: Sequence[np.ndarray] = (),
                     zmp_xy: np.ndarray | None = None, frame_id: str = FRAME_ODOM) -> bytes:
-    """The CDR bytes of :func:`heeltoe_msgs_py.conversions.footsteps_marker_array` ``(footprints,
+    """The CDR bytes of :func:`heeltoe_msgs_py.plan_messages.footsteps_marker_array` ``(footprints,
     support_polygons, zmp_xy, frame_id)`` (stamp 0): a DELETEALL marker, then the footprints,
     the support polygons and the ZMP as LINE_STRIPs (the same colours and widths)."""
     w = _Cdr()
