@@ -114,10 +114,11 @@ def _reference(robot: Any, kin: Any) -> tuple[Any, float]:
 
 def run() -> dict[str, float]:
     from heeltoe_controller.controller import ControllerConfig, PreviewController
-    from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
+    from heeltoe_controller.ideal_model import IdealThreeMassWorld
     from heeltoe_controller.preview_control import PreviewLaw, gain_synthesis, output_row
     from heeltoe_msgs_py.robot import load_robot
     from heeltoe_planner.kinematics import RobotKinematics
+    from heeltoe_walk.ideal_episode import run_ideal_episode
 
     robot = load_robot()
     kin = RobotKinematics(robot)
@@ -158,7 +159,7 @@ def run() -> dict[str, float]:
 
     ctrl.update = timed_update  # type: ignore[method-assign]
     gc.collect()
-    log = run_closed_loop(ctrl, IdealThreeMassWorld(robot, ref, cfg.dt))
+    log = run_ideal_episode(ctrl, IdealThreeMassWorld(robot, ref, cfg.dt))
     us = 1e6 * log.tick_s
     out["controller.tick_us_p50"] = round(float(np.percentile(us, 50)), 1)
     out["controller.tick_us_p99"] = round(float(np.percentile(us, 99)), 1)
@@ -166,7 +167,7 @@ def run() -> dict[str, float]:
     out["controller.tick_cpu_us_p50"] = round(float(np.percentile(cpu_us, 50)), 1)
     out["controller.tick_cpu_us_p99"] = round(float(np.percentile(cpu_us, 99)), 1)
     out["controller.tick_p99_over_target"] = round(out["controller.tick_us_p99"] / TARGET_TICK_US, 3)
-    rms = 1e3 * log.rms()
+    rms = log.rms_mm()
     out["controller.ideal_rms_x_mm"] = round(float(rms[0]), 3)
     out["controller.ideal_rms_y_mm"] = round(float(rms[1]), 3)
     assert ctrl.prepared.eps is not None and ctrl.prepared.grid is not None  # a prepared walk has both
@@ -183,7 +184,7 @@ def run() -> dict[str, float]:
     out["controller.ideal_rms_y_mm_without_touchdown_ticks"] = round(float(rms_clean[1]), 3)
     for T in (0.4, 0.8, 1.2, 1.6, 2.0):
         c = PreviewController(robot, ref, cfg.with_changes(preview_time=T), kin)
-        lg = run_closed_loop(c, IdealThreeMassWorld(robot, ref, cfg.dt))
+        lg = run_ideal_episode(c, IdealThreeMassWorld(robot, ref, cfg.dt))
         e2 = np.sum(lg.true_error**2, axis=1)
         out[f"controller.rms_mm_preview_{T:.1f}"] = round(float(1e3 * np.sqrt(np.mean(e2))), 3)
     out.update(side_by_side())

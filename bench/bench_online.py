@@ -7,7 +7,7 @@
   the worker (its ``replan_ms_p50/_p99`` diagnostics); this is the planning part only.
 * ``online.splice_jump_rad.<case>``: the largest tick-to-tick change of any commanded joint
   position within [-0.1, +0.3] s of the splice, walking the table 7.1 plan on PyBullet
-  (tools/closed_loop.py) and splicing in, at DS_2, a continuation with step_length 0.45 m
+  (heeltoe_walk.episode.in_process_walk) and splicing in, at DS_2, a continuation with step_length 0.45 m
   (``shorter``) or a turn (v_x 0.3 m/s, ω_z 0.3 rad/s: ``turn``); ``online.fixed_plan_max_step_rad``:
   the fixed plan's own largest sample-to-sample change (the acceptance bound);
   ``online.<case>.fell`` (0/1) and ``online.<case>.zmp_rms_{x,y}_mm``.
@@ -63,9 +63,6 @@ def run(in_process: bool = True, nodes: bool = True) -> dict[str, Any]:
 
 
 def run_in_process() -> dict[str, Any]:
-    sys.path.insert(0, str(ROOT / "tools"))
-    import closed_loop  # type: ignore[import-not-found]
-
     from heeltoe_controller.reference import ReferenceTrajectory
     from heeltoe_controller.splice import SpliceStats, offer, prepare_update
     from heeltoe_msgs_py.robot import load_robot
@@ -73,6 +70,8 @@ def run_in_process() -> dict[str, Any]:
     from heeltoe_planner.kinematics import RobotKinematics
     from heeltoe_planner.params import WalkParams
     from heeltoe_planner.plan import make_plan
+    from heeltoe_walk.constants import SETTLE_S
+    from heeltoe_walk.episode import in_process_walk
 
     robot = load_robot()
     kin = RobotKinematics(robot)
@@ -101,19 +100,19 @@ def run_in_process() -> dict[str, Any]:
         done: dict[str, Any] = {}
 
         def hook(ctrl: Any, t: float, ref: Any = ref, stats: Any = stats, done: dict[str, Any] = done) -> None:
-            if not done and ctrl.state == "WALKING" and t >= closed_loop.SETTLE_S + t_s - 0.5 - 1e-9:
+            if not done and ctrl.state == "WALKING" and t >= SETTLE_S + t_s - 0.5 - 1e-9:
                 done["ok"] = offer(ctrl, prepare_update(ctrl, ref, t_s, seq=1), stats)
 
-        res = closed_loop.run({}, {}, plan=plan, tick_hook=hook)
-        c = res["_commands"]
+        res = in_process_walk(plan, tick_hook=hook)
+        c = res.commands
         step = np.max(np.abs(np.diff(c[:, 1:], axis=0)), axis=1)
         tt = c[1:, 0]
-        t_abs = closed_loop.SETTLE_S + t_s
+        t_abs = SETTLE_S + t_s
         near = (tt >= t_abs - 0.1) & (tt <= t_abs + 0.3)
         out[f"online.splice_jump_rad.{case}"] = round(float(step[near].max()), 4)
         out[f"online.{case}.applied"] = int(bool(done.get("ok")))
-        out[f"online.{case}.fell"] = int(res["fell_at"] is not None)
-        out[f"online.{case}.zmp_rms_x_mm"], out[f"online.{case}.zmp_rms_y_mm"] = res["zmp_rms_mm"]
+        out[f"online.{case}.fell"] = int(res.fell_at is not None)
+        out[f"online.{case}.zmp_rms_x_mm"], out[f"online.{case}.zmp_rms_y_mm"] = res.figures["zmp_rms_mm"]
     return out
 
 

@@ -1,7 +1,7 @@
 """Realism benchmark (issue #16, ``make bench BENCH_ARGS=realism``): how much imperfection the
 table 7.1 walk takes, without ground truth in the loop.
 
-Every cell is a 12-step table 7.1 walk IN PROCESS (``tools/closed_loop.py``: planner core ->
+Every cell is a 12-step table 7.1 walk IN PROCESS (:func:`heeltoe_walk.episode.in_process_walk`: planner core ->
 controller core -> backend, the lockstep nodes' tick protocol; the README's node walks agree with
 it within ~1 mm) with the controller on ``trunk_state_source = estimator`` and
 ``config/controller.yaml`` otherwise, the sim's sensors through :class:`SensorPipeline` and its
@@ -37,7 +37,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 MUJOCO_PROFILE: dict[str, Any] = {}  # the same controller configuration on both engines (docs/results.md, "MuJoCo")
 STEPS = 12
@@ -75,13 +74,11 @@ def cells(quick: bool = False) -> list[Cell]:
 
 
 def walk_cell(cell: Cell) -> dict[str, Any]:
-    import importlib
-
     import heeltoe_controller.controller as C
     from heeltoe_sim.engines import make_backend
     from heeltoe_sim.realism import ModelMismatch, SensorModel, SensorPipeline, true_robot
+    from heeltoe_walk.episode import in_process_walk, table_plan
 
-    cl: Any = importlib.import_module("closed_loop")  # tools/closed_loop.py (on sys.path above)
     mismatch = ModelMismatch(trunk_mass_scale=1.0 + cell.mass, trunk_com_shift=(cell.com_x, 0.0, 0.0),
                              ground_friction=cell.friction)
     sensors = SensorModel.nominal(cell.noise, delay_ticks=cell.delay) if cell.noise else SensorModel(delay_ticks=cell.delay)
@@ -117,14 +114,11 @@ def walk_cell(cell: Cell) -> dict[str, Any]:
             cost.append(self.estimator.last_us)
         return out
 
-    saved = cl.PyBulletBackend
-    cl.PyBulletBackend = Backend
     C.PreviewController._trunk_estimate = spy  # type: ignore[method-assign]
     try:
         ctrl = {"trunk_state_source": "estimator"} | (MUJOCO_PROFILE if cell.engine == "mujoco" else {})
-        res = cl.run({"n_steps": STEPS}, ctrl)
+        res = in_process_walk(table_plan({"n_steps": STEPS}), ctrl, backend_factory=Backend).figures
     finally:
-        cl.PyBulletBackend = saved
         C.PreviewController._trunk_estimate = orig  # type: ignore[method-assign]
     return {
         "walked": 1 if res["fell_at"] is None else 0,

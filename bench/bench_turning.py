@@ -2,7 +2,7 @@
 
 Each case is planned by :func:`heeltoe_planner.turning.plan_footsteps` (3 whole-body passes)
 from the command generators of :mod:`heeltoe_planner.commands` and walked by the controller
-core on the PyBullet backend through ``tools/closed_loop.py`` (the same tick protocol as the
+core on the PyBullet backend through :func:`heeltoe_walk.episode.in_process_walk` (the same tick protocol as the
 lockstep nodes, no ROS; the nodes do not take footstep plans yet).  Cases: ``turn90`` (goal
 (0, 0, 90°): turn in place), ``curve`` (v_x 0.4 m/s, ω_z 0.2 rad/s for 6 steps, then rest),
 ``side`` (v_y 0.1 m/s for 5 steps: 0.5 m to the left), ``goal`` (goal (1, 1, 90°)).
@@ -18,24 +18,14 @@ footsteps' final heading).
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from heeltoe_walk.constants import SETTLE_S  # walk.py's settle time, one source
-
-
-def _closed_loop() -> Any:
-    path = Path(__file__).resolve().parents[1] / "tools" / "closed_loop.py"
-    spec = importlib.util.spec_from_file_location("heeltoe_tools_closed_loop", path)
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from heeltoe_walk.episode import EpisodeResult, in_process_walk
 
 
 def _steps(case: str, robot: Any) -> list[Any]:
@@ -55,7 +45,7 @@ def _steps(case: str, robot: Any) -> list[Any]:
     return goal_footsteps(feet, RIGHT, (1.0, 1.0, 0.5 * math.pi), p, robot=robot)
 
 
-def _feet_figures(r: dict[str, Any], plan: Any, robot: Any) -> dict[str, float]:
+def _feet_figures(r: EpisodeResult, plan: Any, robot: Any) -> dict[str, float]:
     """ZMP in the actual support polygon and heel-strike / toe-off pitch errors of one walk."""
     from heeltoe_msgs_py.contract import SIDES
     from heeltoe_sim.metrics import (
@@ -70,7 +60,7 @@ def _feet_figures(r: dict[str, Any], plan: Any, robot: Any) -> dict[str, float]:
         sole_pitch,
     )
 
-    trace = r["_trace"]
+    trace = r.trace
     kin = FootKinematics(robot)
     t = np.array([obs.t for _, obs, _ in trace])
     q = np.array([obs.q for _, obs, _ in trace])
@@ -81,7 +71,7 @@ def _feet_figures(r: dict[str, Any], plan: Any, robot: Any) -> dict[str, float]:
     soles = kin.soles(bp, bq, q)
     contact = {s: fz[s] > CONTACT_FORCE_N for s in SIDES}
     corners = {s: kin.corners(*soles[s]) for s in SIDES}
-    zmp = {float(row[0]): row[2:4] for row in r["_rows"]}
+    zmp = {float(row[0]): row[2:4] for row in r.rows}
     inside = []
     for k, tk in enumerate(t):
         if float(tk) not in zmp:
@@ -115,7 +105,6 @@ def run() -> dict[str, Any]:
     from heeltoe_planner.params import WalkParams
     from heeltoe_planner.turning import plan_footsteps
 
-    cl = _closed_loop()
     robot = load_robot()
     out: dict[str, Any] = {}
     for case in ("turn90", "curve", "side", "goal"):
@@ -125,12 +114,12 @@ def run() -> dict[str, Any]:
         key = f"turning.{case}"
         out[f"{key}.plan_ms"] = round(1e3 * (time.perf_counter() - t0), 1)
         out[f"{key}.steps"] = len(steps)
-        r = cl.run({}, {}, plan=plan)
-        out[f"{key}.fell"] = int(r["fell_at"] is not None)
-        out[f"{key}.zmp_rms_x_mm"], out[f"{key}.zmp_rms_y_mm"] = r["zmp_rms_mm"]
+        r = in_process_walk(plan)
+        out[f"{key}.fell"] = int(r.fell_at is not None)
+        out[f"{key}.zmp_rms_x_mm"], out[f"{key}.zmp_rms_y_mm"] = r.figures["zmp_rms_mm"]
         out.update({f"{key}.{k}": v for k, v in _feet_figures(r, plan, robot).items()})
-        out[f"{key}.final_pos_err_cm"] = r["final_err_cm"]
-        obs = r["_trace"][-1][1]
+        out[f"{key}.final_pos_err_cm"] = r.figures["final_err_cm"]
+        obs = r.trace[-1][1]
         qx, qy, qz, qw = obs.base_orientation
         yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         goal_yaw = body_pose(plan.gait.phases[-1].feet)[2]

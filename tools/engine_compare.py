@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Per-step comparison of the table 7.1 walk on PyBullet and MuJoCo, in process (no ROS).
 
-Runs ``tools/closed_loop.py`` (config/controller.yaml, ideal sensors) on each engine and prints,
+Runs :func:`heeltoe_walk.episode.in_process_walk` (config/controller.yaml, ideal sensors) on each engine and prints,
 per step (heel strike to heel strike), the ZMP tracking RMS, the largest trunk roll / pitch, the
 largest sole pitch error against the plan, the estimator's position error at the step's end and
 the largest ankle F_z; ``--svg PATH`` also writes the ZMP error and F_z over the first seconds of
@@ -16,28 +16,20 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import closed_loop  # type: ignore[import-not-found]  # noqa: E402
-
-from heeltoe_sim.engines import ENGINES, make_backend  # noqa: E402
+from heeltoe_sim.engines import ENGINES, make_backend
+from heeltoe_walk.arguments import parse_assignments
+from heeltoe_walk.episode import EpisodeResult, in_process_walk, table_plan
 
 
-def walk(engine: str, steps: int, ctrl: dict[str, Any]) -> dict[str, Any]:
+def walk(engine: str, plan: Any, ctrl: dict[str, Any]) -> EpisodeResult:
     def backend(robot: Any, physics_rate_hz: float, control_rate_hz: float, **kw: Any) -> Any:
         return make_backend(engine, robot, physics_rate_hz=physics_rate_hz, control_rate_hz=control_rate_hz, **kw)
 
-    saved = closed_loop.PyBulletBackend
-    closed_loop.PyBulletBackend = backend
-    try:
-        return closed_loop.run({"n_steps": steps}, ctrl)
-    finally:
-        closed_loop.PyBulletBackend = saved
+    return in_process_walk(plan, ctrl, backend_factory=backend)
 
 
 def _rpy(q: np.ndarray) -> tuple[float, float]:
@@ -47,12 +39,11 @@ def _rpy(q: np.ndarray) -> tuple[float, float]:
     return roll, pitch
 
 
-def per_tick(res: dict[str, Any]) -> np.ndarray:
+def per_tick(res: EpisodeResult, plan: Any) -> np.ndarray:
     """Rows: plan tick, ZMP error x, y [m], trunk roll, pitch [rad], F_z l, r [N], sole pitch
     error l, r [rad], estimator error x, y, z [m] (NaN without an estimate)."""
-    plan = res["_plan"]
     rows = []
-    for k, obs, out in res["_trace"]:
+    for k, obs, out in res.trace:
         i = min(k, len(plan.t) - 1)
         e = out.zmp_error if out.zmp_error is not None else (math.nan, math.nan)
         est = out.trunk_position_estimate
@@ -62,8 +53,7 @@ def per_tick(res: dict[str, Any]) -> np.ndarray:
     return np.array(rows)
 
 
-def step_table(res: dict[str, Any], a: np.ndarray) -> list[dict[str, Any]]:
-    plan = res["_plan"]
+def step_table(plan: Any, a: np.ndarray) -> list[dict[str, Any]]:
     strikes = sorted(k for s in ("l_", "r_") for k in range(1, len(plan.t))
                      if plan.contact[s][k - 1] == 0 and plan.contact[s][k] != 0)
     bounds = [0, *strikes, 1 << 30]
@@ -114,15 +104,15 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--ctrl", nargs="*", default=[], help="ControllerConfig field=value")
     ap.add_argument("--svg", default="")
     ns = ap.parse_args(argv[1:])
-    ctrl = closed_loop._pairs(ns.ctrl)
+    ctrl = parse_assignments(ns.ctrl)
+    plan = table_plan({"n_steps": ns.steps})
     runs = {}
     for engine in ns.engines:
-        res = walk(engine, ns.steps, ctrl)
-        a = per_tick(res)
+        res = walk(engine, plan, ctrl)
+        a = per_tick(res, plan)
         runs[engine] = a
-        summary = {k: v for k, v in res.items() if not k.startswith("_")}
-        print(json.dumps({"engine": engine, **summary}))
-        for row in step_table(res, a):
+        print(json.dumps({"engine": engine, **res.figures}))
+        for row in step_table(plan, a):
             print("  ", json.dumps(row))
     if ns.svg:
         svg(ns.svg, runs)

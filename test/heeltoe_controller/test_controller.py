@@ -14,10 +14,11 @@ from heeltoe_controller.controller import (
     ControllerError,
     PreviewController,
 )
-from heeltoe_controller.ideal_model import IdealThreeMassWorld, run_closed_loop
+from heeltoe_controller.ideal_model import IdealThreeMassWorld
 from heeltoe_controller.preview_control import gain_synthesis, output_row
 from heeltoe_controller.reference import ReferenceTrajectory, ReferenceTrajectoryError, synthetic_walk
 from heeltoe_msgs_py.robot import stand_pose
+from heeltoe_walk.ideal_episode import run_ideal_episode
 
 DT = 0.005
 
@@ -206,7 +207,7 @@ def test_uncorrected_commands_are_the_plan_one_tick_ahead(robot, kin, walk_ref):
 def test_walk_ends_in_done_holding_the_final_pose(robot, kin, stand_ref):
     """After the last sample the state is DONE, the command is the final pose at rest and stays."""
     c = PreviewController(robot, stand_ref, _cfg(), kin)
-    log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT), settle=0.2)
+    log = run_ideal_episode(c, IdealThreeMassWorld(robot, stand_ref, DT), settle=0.2)
     assert log.states[-1] == "DONE"
     world = IdealThreeMassWorld(robot, stand_ref, DT)
     obs = world.reset()
@@ -506,7 +507,7 @@ def _tracking(robot, kin, ref, world_kw, broken=None):  # noqa: ANN001, ANN202
     c = PreviewController(robot, ref, _cfg(), kin)
     if broken:
         _broken(c, broken)
-    return run_closed_loop(c, IdealThreeMassWorld(robot, ref, DT, **world_kw))
+    return run_ideal_episode(c, IdealThreeMassWorld(robot, ref, DT, **world_kw))
 
 
 def test_zmp_tracking_on_the_synthetic_walk(robot, kin, walk_ref):
@@ -514,10 +515,10 @@ def test_zmp_tracking_on_the_synthetic_walk(robot, kin, walk_ref):
     off), 1.6 s preview: true ZMP tracking RMS <= 5 mm per axis -- and the same loop with zero gains
     (no correction: 0.6 × the COM error) or without the integral fails that bound."""
     log = _tracking(robot, kin, walk_ref, {"trunk_com_offset": PLANT_ERROR})
-    assert np.all(log.rms() <= 5e-3), log.rms()
+    assert np.all(log.rms_mm() <= 5.0), log.rms_mm()
     assert not np.any(np.isnan(log.zmp_meas_error))
     for how in ("zero", "no_integral"):
-        assert np.any(_tracking(robot, kin, walk_ref, {"trunk_com_offset": PLANT_ERROR}, how).rms() > 5e-3), how
+        assert np.any(_tracking(robot, kin, walk_ref, {"trunk_com_offset": PLANT_ERROR}, how).rms_mm() > 5.0), how
 
 
 def test_zmp_tracking_on_the_table_7_1_plan(robot, kin, table71_ref):
@@ -526,8 +527,8 @@ def test_zmp_tracking_on_the_table_7_1_plan(robot, kin, table71_ref):
     if isinstance(table71_ref, str):
         pytest.skip(f"the planner cannot plan table 7.1 yet: {table71_ref[:160]}")
     log = _tracking(robot, kin, table71_ref, {"trunk_com_offset": PLANT_ERROR})
-    assert np.all(log.rms() <= 5e-3), log.rms()
-    assert np.any(_tracking(robot, kin, table71_ref, {"trunk_com_offset": PLANT_ERROR}, "zero").rms() > 5e-3)
+    assert np.all(log.rms_mm() <= 5.0), log.rms_mm()
+    assert np.any(_tracking(robot, kin, table71_ref, {"trunk_com_offset": PLANT_ERROR}, "zero").rms_mm() > 5.0)
 
 
 def test_preview_action_corrects_a_plan_whose_trunk_does_not_fit_the_plant(robot, kin):
@@ -548,10 +549,10 @@ def test_preview_action_corrects_a_plan_whose_trunk_does_not_fit_the_plant(robot
         c = PreviewController(robot, ref, _cfg(), kin)
         if wrong is not None:
             c.apply(replace(c.prepared, gains=replace(c.gains, **wrong)))
-        return run_closed_loop(c, IdealThreeMassWorld(robot, ref, DT, **world)).rms()
+        return run_ideal_episode(c, IdealThreeMassWorld(robot, ref, DT, **world)).rms_mm()
 
     ok = run()
-    assert np.all(ok <= np.array([20e-3, 8e-3])), ok
+    assert np.all(ok <= np.array([20.0, 8.0])), ok
     for wrong in ({"G": np.zeros_like(run_gains(robot).G)}, {"K_s": 0.0}):
         bad = run(wrong)
         assert np.any(bad > 1.5 * ok), (wrong, ok, bad)
@@ -574,7 +575,7 @@ def test_integral_action_removes_a_measurement_bias_from_the_measured_zmp(robot,
     sensor bias from a real offset -- and the trunk correction is -bias · M / m_base."""
     bias = np.array([0.02, -0.02])
     c = PreviewController(robot, stand_ref, _cfg(), kin)
-    log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, zmp_bias=bias))
+    log = run_ideal_episode(c, IdealThreeMassWorld(robot, stand_ref, DT, zmp_bias=bias))
     true_e, meas_e = _steady(log)
     assert np.all(np.abs(meas_e) < 1e-3)
     assert np.allclose(true_e, -bias, atol=1e-3)
@@ -587,7 +588,7 @@ def test_integral_action_removes_a_model_error_from_the_true_zmp(robot, kin, sta
     off = (0.02, 0.01, 0.0)
     for fb, expect in ((True, np.zeros(2)), (False, 0.6 * np.array(off[:2]))):
         c = PreviewController(robot, stand_ref, _cfg(zmp_feedback=fb), kin)
-        log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=off))
+        log = run_ideal_episode(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=off))
         true_e, _ = _steady(log)
         assert np.allclose(true_e, expect, atol=1e-3), (fb, true_e)
 
@@ -596,15 +597,15 @@ def test_walking_with_a_model_error_and_noise_still_tracks(robot, kin, walk_ref)
     """Trunk COM 15 mm off plus 2 mm ZMP noise during the synthetic walk: RMS <= 5 mm."""
     c = PreviewController(robot, walk_ref, _cfg(), kin)
     world = IdealThreeMassWorld(robot, walk_ref, DT, trunk_com_offset=(0.015, -0.01, 0.0), zmp_noise_std=0.002, seed=7)
-    log = run_closed_loop(c, world)
-    assert np.all(log.rms() <= 5e-3), log.rms()
+    log = run_ideal_episode(c, world)
+    assert np.all(log.rms_mm() <= 5.0), log.rms_mm()
 
 
 def test_the_trunk_correction_never_exceeds_max_correction(robot, kin, stand_ref):
     """A 40 mm model error against a 10 mm limit: |δ| stays <= 10 mm per axis (clipped, the
     integral held), the command stays finite and the saturation is counted."""
     c = PreviewController(robot, stand_ref, _cfg(max_correction=0.01), kin)
-    log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=(0.04, -0.04, 0.0)))
+    log = run_ideal_episode(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=(0.04, -0.04, 0.0)))
     assert np.max(np.abs(log.correction)) <= 0.01 + 1e-12
     assert c.stats.saturated_corrections > 0
     assert np.allclose(np.abs(log.correction[-1]), 0.01)
@@ -614,7 +615,7 @@ def test_anti_windup_holds_only_the_saturated_axis(robot, kin, stand_ref):
     """A 40 mm model error in x against a 10 mm limit saturates x only: y's integral keeps working
     and removes y's 8 mm model error (true y error < 1 mm; held with x it would stay at 0.6 · 8 mm)."""
     c = PreviewController(robot, stand_ref, _cfg(max_correction=0.01), kin)
-    log = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=(0.04, 0.008, 0.0)))
+    log = run_ideal_episode(c, IdealThreeMassWorld(robot, stand_ref, DT, trunk_com_offset=(0.04, 0.008, 0.0)))
     true_e, _ = _steady(log)
     assert np.allclose(np.abs(log.correction[-1, 0]), 0.01)
     assert abs(true_e[1]) < 1e-3, true_e
@@ -665,7 +666,7 @@ def test_the_measured_error_fed_to_the_integral_is_clipped(robot, kin):
     logs = {}
     for lim in (1.0, 0.002):
         c = PreviewController(robot, stand_ref, _cfg(zmp_error_limit=lim), kin)
-        logs[lim] = run_closed_loop(c, IdealThreeMassWorld(robot, stand_ref, DT, zmp_bias=bias))
+        logs[lim] = run_ideal_episode(c, IdealThreeMassWorld(robot, stand_ref, DT, zmp_bias=bias))
     k = 20  # 0.1 s
     assert abs(logs[0.002].correction[k, 0]) < 0.5 * abs(logs[1.0].correction[k, 0])
     _, meas_e = _steady(logs[0.002])

@@ -1,4 +1,4 @@
-"""Push recovery (issue #15) in process: tools/push_recovery_loop.py (the controller's step watch,
+"""Push recovery (issue #15) in process: heeltoe_walk.recovery_episode (the controller's step watch,
 the planner's recovery update and the splice, as the nodes run them; PyBullet, no ROS), 4-step
 table 7.1 walk.  Deterministic (no wall clock): the same run gives the same ticks every time.
 
@@ -11,40 +11,35 @@ table 7.1 walk.  Deterministic (no wall clock): the same run gives the same tick
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
+from heeltoe_walk.recovery_episode import RecoveryResult, recovery_walk
+
 PUSH = (5.15, 275.0, 0.0)  # 27.5 N s forward for 0.1 s at mid SS_2 (25 N s falls with it too: chaotic near the limit)
 GOAL_TOLERANCE = 0.10  # [m]
 
 
-def _run(push, enabled: bool) -> dict:
-    import push_recovery_loop  # type: ignore[import-not-found]
-
-    return push_recovery_loop.run(push, steps=4, enabled=enabled)
+def _run(push, enabled: bool) -> RecoveryResult:
+    return recovery_walk(push, steps=4, enabled=enabled)
 
 
 def test_the_unpushed_walk_never_asks_and_is_bit_identical() -> None:
     on, off = _run(None, True), _run(None, False)
-    assert on["fell_at"] is None and off["fell_at"] is None
-    assert on["events"] == [] and on["splices_applied"] == 0
-    assert on["_commands"].shape == off["_commands"].shape
-    assert np.array_equal(on["_commands"], off["_commands"])
+    assert on.episode.fell_at is None and off.episode.fell_at is None
+    assert on.events == [] and on.splices_applied == 0
+    assert on.episode.commands.shape == off.episode.commands.shape
+    assert np.array_equal(on.episode.commands, off.episode.commands)
 
 
 @pytest.mark.parametrize("enabled", [False, True])
 def test_a_forward_push_falls_without_and_is_survived_with_step_adjustment(enabled: bool) -> None:
     res = _run(PUSH, enabled)
     if not enabled:
-        assert res["fell_at"] is not None and res["events"] == []
+        assert res.episode.fell_at is not None and res.events == []
         return
-    assert res["fell_at"] is None, res["events"]
-    assert res["final_err_cm"] < 100 * GOAL_TOLERANCE
+    assert res.episode.fell_at is None, res.events
+    assert res.episode.figures["final_err_cm"] < 100 * GOAL_TOLERANCE
 
 
 LEFT_PUSH = (5.15, 0.0, 225.0)  # 22.5 N s to the left (towards the swing foot) at mid SS_2
@@ -58,7 +53,7 @@ def test_a_left_push_falls_without_and_is_survived_with_step_adjustment(enabled:
     there in SS_3 with the 0.63 s tilt-rate fade, and falls without step adjustment)."""
     res = _run(LEFT_PUSH, enabled)
     if not enabled:
-        assert res["fell_at"] is not None
+        assert res.episode.fell_at is not None
         return
-    assert res["fell_at"] is None, res["events"]
-    assert res["final_err_cm"] < 100 * GOAL_TOLERANCE
+    assert res.episode.fell_at is None, res.events
+    assert res.episode.figures["final_err_cm"] < 100 * GOAL_TOLERANCE

@@ -1,6 +1,6 @@
 """Splicing a plan update into a running walk (issue #14 receding horizon), in process with PyBullet.
 
-tools/closed_loop.py's loop (planner core -> controller core -> PyBullet backend, no ROS): the
+heeltoe_walk.episode.in_process_walk (planner core -> controller core -> PyBullet backend, no ROS): the
 table 7.1 plan walks; 0.5 s before the start of its DS_2 a continuation (heeltoe_planner.
 continuation) is prepared off the tick and offered (heeltoe_controller.splice) -- once with a
 shorter step_length (0.45 m), once with a yaw turn (v_x 0.3 m/s, ω_z 0.3 rad/s) -- and the
@@ -11,16 +11,15 @@ largest sample-to-sample change.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tools"))
+from heeltoe_walk.constants import SETTLE_S
+from heeltoe_walk.episode import in_process_walk
+
 K = 2  # splice at the start of DS_2
 OFFER_LEAD = 0.5  # [s] the update is offered this long before the splice
 
@@ -40,8 +39,6 @@ def setup() -> dict[str, Any]:
 
 
 def _spliced_walk(setup: dict[str, Any], params_kw: dict[str, Any], cmd: tuple[float, float, float]) -> dict[str, Any]:
-    import closed_loop  # type: ignore[import-not-found]
-
     from heeltoe_controller.reference import ReferenceTrajectory
     from heeltoe_controller.splice import SpliceStats, offer, prepare_update
     from heeltoe_planner.continuation import continuation_footsteps, continue_plan
@@ -55,13 +52,12 @@ def _spliced_walk(setup: dict[str, Any], params_kw: dict[str, Any], cmd: tuple[f
     done: dict[str, Any] = {}
 
     def hook(ctrl: Any, t: float) -> None:
-        if not done and ctrl.state == "WALKING" and t >= closed_loop.SETTLE_S + t_s - OFFER_LEAD - 1e-9:
+        if not done and ctrl.state == "WALKING" and t >= SETTLE_S + t_s - OFFER_LEAD - 1e-9:
             done["update"] = prepare_update(ctrl, ref, t_s, seq=1)
             done["applied"] = offer(ctrl, done["update"], stats)
 
-    res = closed_loop.run({}, {}, plan=plan, tick_hook=hook)
-    res["stats"], res["new"], res["applied"] = stats, new, done.get("applied")
-    return res
+    res = in_process_walk(plan, tick_hook=hook)
+    return {"episode": res, "stats": stats, "new": new, "applied": done.get("applied")}
 
 
 @pytest.fixture(scope="module")
@@ -78,25 +74,24 @@ def turn(setup: dict[str, Any]) -> dict[str, Any]:
 def test_a_spliced_update_walks_without_a_fall_or_a_jump(
     case: str, setup: dict[str, Any], request: pytest.FixtureRequest
 ) -> None:
-    import closed_loop  # type: ignore[import-not-found]
-
     res = request.getfixturevalue(case)
     st = res["stats"]
     assert res["applied"] and (st.applied, st.late, st.refused) == (1, 0, 0), st
-    assert res["fell_at"] is None
+    ep = res["episode"]
+    assert ep.fell_at is None
     own = float(np.max(np.abs(np.diff(setup["plan"].q, axis=0))))  # the fixed plan's largest step [rad]
-    c = res["_commands"]
+    c = ep.commands
     t = c[1:, 0]
     step = np.max(np.abs(np.diff(c[:, 1:], axis=0)), axis=1)
-    t_abs = closed_loop.SETTLE_S + setup["t_s"]
+    t_abs = SETTLE_S + setup["t_s"]
     near = (t >= t_abs - 0.1) & (t <= t_abs + 0.3)
     print(f"{case}: splice-window max step {step[near].max():.4f} rad, fixed plan's own {own:.4f} rad, "
-          f"ZMP RMS {res['zmp_rms_mm']} mm")
+          f"ZMP RMS {ep.figures['zmp_rms_mm']} mm")
     assert step[near].max() < own
     assert step.max() < 1.2 * own  # and nowhere else a jump either
     # it walked the update: the walk ends where the new plan does
     assert c[-1, 0] > t_abs + 2.0
-    assert res["zmp_rms_mm"][0] < 25.0 and res["zmp_rms_mm"][1] < 25.0
+    assert ep.figures["zmp_rms_mm"][0] < 25.0 and ep.figures["zmp_rms_mm"][1] < 25.0
 
 
 def test_the_turn_turns(turn: dict[str, Any]) -> None:

@@ -1,7 +1,9 @@
 """An ideal three-mass-model world behind the same seam as the sim backend.
 
-``reset() -> Observation``, ``step(command) -> Observation``, ``close()``: the controller core
-runs against it exactly as against PyBullet, without PyBullet.
+``reset() -> Observation``, ``step(command) -> Observation``, ``push(force)`` (refused: a
+kinematic world cannot be pushed), ``close()`` (:class:`heeltoe_sim.backend_protocol.Backend`): the
+controller core runs against it exactly as against PyBullet, without PyBullet
+(:mod:`heeltoe_walk.ideal_episode` is the closed loop).
 
 What it does per step (Δt):
 
@@ -32,14 +34,13 @@ What it does per step (Δt):
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Sequence
 
 import numpy as np
 
 from heeltoe_controller.preview_control import three_mass_zmp
 from heeltoe_controller.reference import ReferenceTrajectory
+from heeltoe_controller.reference_grid import ReferenceGrid
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_msgs_py.robot import GRAVITY, RobotParams
 from heeltoe_msgs_py.rotations import quat_from_matrix
@@ -118,8 +119,23 @@ class IdealThreeMassWorld:
         self.t += self.dt
         return self._observe(q.copy(), dq.copy())
 
+    def push(self, force_xyz: Sequence[float] | np.ndarray) -> None:
+        """Refused: the world places the robot by the plan's contact schedule, a force cannot move it."""
+        raise IdealModelError(f"push {list(np.asarray(force_xyz, dtype=float))} N: the ideal world is kinematic "
+                              "(placed by the plan's contact schedule) and cannot be pushed")
+
     def close(self) -> None:
         self._hist = []
+
+    @property
+    def control_period(self) -> float:
+        """Δt [s] of one step (the sim backends' name for it)."""
+        return self.dt
+
+    @property
+    def reference_grid(self) -> ReferenceGrid:
+        """The plan sampled at Δt that the world anchors on (contact schedule, support-foot poses, ZMP)."""
+        return self._grid
 
     def start_walk(self, t: float) -> None:
         """The controller starts the walk at ``t`` [s] (plan time 0)."""
@@ -223,84 +239,3 @@ class IdealThreeMassWorld:
         # no planned contact (should not happen): the nearer foot carries the robot
         d = np.linalg.norm(centres - zmp[None, :], axis=1)
         return np.array([1.0, 0.0]) if d[0] <= d[1] else np.array([0.0, 1.0])
-
-
-# ---------------------------------------------------------------------------------------------
-# closed loop (tests, benchmarks)
-# ---------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ClosedLoopLog:
-    """One closed-loop run; rows are control ticks while WALKING (plus ``settle`` ticks after).
-
-    ``zmp_true`` is the world's three-mass ZMP at ``t_zmp`` (one tick before the observation)
-    and ``zmp_ref`` the reference at that same time, so ``zmp_true - zmp_ref`` is the true
-    tracking error; ``zmp_meas_error`` is what the controller measured (NaN when undefined).
-    """
-
-    t: np.ndarray  # (K,) observation times [s]
-    t_zmp: np.ndarray  # (K,)
-    zmp_true: np.ndarray  # (K, 2)
-    zmp_ref: np.ndarray  # (K, 2)
-    zmp_meas_error: np.ndarray  # (K, 2)
-    correction: np.ndarray  # (K, 2) trunk correction δ [m]
-    tick_s: np.ndarray  # (K,) wall time of each controller update [s]
-    states: tuple[str, ...]
-
-    @property
-    def true_error(self) -> np.ndarray:
-        return self.zmp_true - self.zmp_ref
-
-    def rms(self) -> np.ndarray:
-        """RMS of the true tracking error per axis [m]."""
-        e = self.true_error
-        return np.sqrt(np.mean(e * e, axis=0))
-
-
-def run_closed_loop(
-    controller: Any,
-    world: IdealThreeMassWorld,
-    *,
-    start_time: float = 0.0,
-    settle: float = 0.0,
-    max_time: float = 600.0,
-) -> ClosedLoopLog:
-    """reset the world, start the walk at ``start_time``, step until DONE (+ ``settle`` [s])."""
-    obs = world.reset()
-    world.start_walk(start_time)
-    dt = world.dt
-    rows: list[tuple[Any, ...]] = []
-    started = False
-    t_done: float | None = None
-    clock = time.perf_counter
-    ref_zmp = world._grid.zmp  # noqa: SLF001 - the same grid the world anchors on
-    while obs.t <= max_time:
-        if not started and obs.t >= start_time - 1e-9:
-            controller.start(obs.t)
-            started = True
-        tic = clock()
-        out = controller.update(obs, obs.t)
-        toc = clock()
-        if started and out.state == "DONE" and t_done is None:
-            t_done = obs.t
-        if started and (t_done is None or obs.t <= t_done + settle):
-            k = int(round((world.true_zmp_time - start_time) / dt))
-            k = max(0, min(k, world._grid.n_plan - 1))  # noqa: SLF001
-            me = out.zmp_error if out.zmp_error is not None else np.full(2, np.nan)
-            rows.append((obs.t, world.true_zmp_time, world.true_zmp.copy(), ref_zmp[k].copy(), me,
-                         out.trunk_command.correction.copy(), toc - tic, out.state))
-        elif t_done is not None:
-            break
-        obs = world.step(out.command)
-    if not rows:
-        raise IdealModelError("the walk never started (start_time beyond max_time?)")
-    cols = list(zip(*rows))
-    return ClosedLoopLog(
-        t=np.array(cols[0]),
-        t_zmp=np.array(cols[1]),
-        zmp_true=np.array(cols[2]),
-        zmp_ref=np.array(cols[3]),
-        zmp_meas_error=np.array(cols[4]),
-        correction=np.array(cols[5]),
-        tick_s=np.array(cols[6]),
-        states=tuple(cols[7]),
-    )

@@ -120,3 +120,12 @@ def parse_goal(text: str) -> tuple[float, float, float]:
     if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
         raise argparse.ArgumentTypeError(f"--goal {text!r}: expected three finite numbers X,Y,YAW")
     return vals[0], vals[1], vals[2]
+
+
+def parse_assignments(items: list[str]) -> dict[str, Any]:
+    """``field=value`` items (tools' ``--plan`` / ``--ctrl``) -> {field: :func:`parse_value`}."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = parse_value(value)
+    return out
