@@ -3,7 +3,7 @@
 <package format="3">
   <name>heeltoe_walk</name>
   <version>0.1.0</version>
-  <description>heeltoe walk orchestration: start the three nodes, wait until ready, reset, walk, record, summarise (walk.py is its command line)</description>
+  <description>heeltoe walk orchestration: start the three nodes, wait until ready, reset, walk, record, summarise (walk.py is its command line); the in-process closed loop (episode, no ROS)</description>
   <maintainer email="heeltoe@example.com">heeltoe developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -19,6 +19,8 @@
   <depend>diagnostic_msgs</depend>
   <depend>rosgraph_msgs</depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- pybullet (the in-process walk's default backend) comes from PyPI through heeltoe_sim; see requirements.txt -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

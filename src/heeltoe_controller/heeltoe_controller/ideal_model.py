@@ -121,16 +121,11 @@ class IdealThreeMassWorld:
 
     def push(self, force_xyz: Sequence[float] | np.ndarray) -> None:
         """Refused: the world places the robot by the plan's contact schedule, a force cannot move it."""
-        raise IdealModelError(f"push {list(np.asarray(force_xyz, dtype=float))} N: the ideal world is kinematic "
+        raise IdealModelError(f"push {np.asarray(force_xyz, dtype=float).tolist()} N: the ideal world is kinematic "
                               "(placed by the plan's contact schedule) and cannot be pushed")
 
     def close(self) -> None:
         self._hist = []
-
-    @property
-    def control_period(self) -> float:
-        """Δt [s] of one step (the sim backends' name for it)."""
-        return self.dt
 
     @property
     def reference_grid(self) -> ReferenceGrid:
