@@ -47,7 +47,6 @@ from heeltoe_controller import node_parameters as params
 from heeltoe_controller.controller import ControllerConfig, ControllerConfigError, PreviewController
 from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.node_diagnostics import NodeCounters, diagnostic_level, diagnostic_values
-from heeltoe_controller.node_parameters import NODE_APPROACH_TIME  # noqa: F401 - re-exported (tools/closed_loop.py)
 from heeltoe_controller.observation_intake import check_freshness, observation_from, stale_topics, stamp_ns
 from heeltoe_controller.plan_intake import PlanIntake
 from heeltoe_controller.plan_switch import PlanSwitch
