@@ -3,7 +3,7 @@
 <package format="3">
   <name>heeltoe_walk</name>
   <version>0.1.0</version>
-  <description>heeltoe walks: start the three nodes, wait until ready, reset, walk, record (MCAP bag), analyse (metrics, report, GIF); walk.py is its command line</description>
+  <description>heeltoe walks: start the three nodes, wait until ready, reset, walk, record (MCAP bag), analyse (metrics, report, GIF); walk.py is its command line; the in-process closed loop (episode, no ROS)</description>
   <maintainer email="heeltoe@example.com">heeltoe developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -43,7 +43,6 @@ from trajectory_msgs.msg import JointTrajectory
 from heeltoe_controller import node_parameters as params
 from heeltoe_controller.controller_config import ControllerConfig, ControllerConfigError
 from heeltoe_controller.estimator import quat_from_rotation
-from heeltoe_controller.node_parameters import NODE_APPROACH_TIME  # noqa: F401 - re-exported (tools/closed_loop.py)
 from heeltoe_controller.node_session import NodeSession, Tick
 from heeltoe_controller.observation_intake import stamp_ns
 from heeltoe_controller.plan_intake import PlanReaders
