@@ -45,7 +45,6 @@ from heeltoe_planner.planner_jobs import check_change, checked_goal
 from heeltoe_planner.planner_parameters import (
     ONLINE_FIELDS,
     PLAN_FIELDS,
-    ParameterSpec,
     parameter_specs,
     refusal_reason,
     walk_config,
@@ -53,16 +52,6 @@ from heeltoe_planner.planner_parameters import (
 
 ONLINE_PERIOD = 0.05  # [s] node clock: how often the online walk checks whether to plan (issue #14)
 LEVELS = {"ok": bn.DIAG_OK, "warn": bn.DIAG_WARN, "error": bn.DIAG_ERROR}
-
-
-def _descriptor(p: ParameterSpec) -> Any:
-    if isinstance(p.default, bool):
-        return bn.bool_descriptor(p.description, read_only=p.read_only)
-    if isinstance(p.default, str):
-        return bn.string_descriptor(p.description, read_only=p.read_only, choices=p.choices)
-    if isinstance(p.default, int):
-        return bn.int_descriptor(p.description, int(p.lo), int(p.hi), read_only=p.read_only)
-    return bn.float_descriptor(p.description, p.lo, p.hi, read_only=p.read_only)
 
 
 class PlannerNode(Node):
@@ -112,8 +101,7 @@ class PlannerNode(Node):
 
     def _declare_parameters(self) -> None:
         """Declare every planner parameter (also run by :func:`parameter_names`, on a recorder)."""
-        for p in parameter_specs(str(default_robot_config_path())):
-            self.declare_parameter(p.name, p.default, _descriptor(p))
+        bn.declare_specs(self, parameter_specs(str(default_robot_config_path())))
 
     # ---- parameters ---------------------------------------------------------------------------
     def _current(self, changes: dict[str, Any]) -> tuple[WalkParams, dict[str, Any]]:

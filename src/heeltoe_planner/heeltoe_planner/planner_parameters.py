@@ -12,11 +12,11 @@ replans; ``horizon_steps`` / ``replan_lead_time`` retune the receding horizon.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 from heeltoe_model.ik_common import IK_METHODS
 from heeltoe_model.walk_params import RANGES, WalkParams
+from heeltoe_msgs_py.parameter_names import ParameterSpec
 from heeltoe_planner.commands import CMD_VEL_TIMEOUT
 from heeltoe_planner.online import HORIZON_STEPS, LEAD_TIME
 from heeltoe_planner.plan import MAX_FOOT_PITCH, WHOLE_BODY_ITERATIONS
@@ -32,20 +32,6 @@ EXTRA_RANGES = {
 MODEL_OPTIONS = ("whole_body_iterations", "rest_correction")  # the trunk model (0 / false: the thesis')
 PLAN_FIELDS = (*WALK_FIELDS, *EXTRA_RANGES, *MODEL_OPTIONS)
 ONLINE_FIELDS = ("horizon_steps", "replan_lead_time")  # the receding horizon's (no replan of their own)
-
-
-@dataclass(frozen=True)
-class ParameterSpec:
-    """One parameter: its type is its default's (bool, int, float, str); ``lo``/``hi`` bound a
-    number, ``choices`` a string."""
-
-    name: str
-    default: bool | int | float | str
-    description: str
-    lo: float = 0.0
-    hi: float = 0.0
-    read_only: bool = False
-    choices: tuple[str, ...] | None = None
 
 
 def parameter_specs(robot_config: str) -> tuple[ParameterSpec, ...]:
