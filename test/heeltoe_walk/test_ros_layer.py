@@ -40,3 +40,24 @@ def test_the_walk_core_imports_no_message_package() -> None:
 def test_the_adapters_are_found() -> None:
     """The walk's adapters exist where the rule above expects them."""
     assert {"probe.py", "recorder.py", "run.py", "walk.py"} <= {f.name for f in (WALK / "ros").glob("*.py")}
+
+
+# the message adapters: conversions between messages and arrays (they import message packages,
+# never rclpy's node API); everything else of every package is ROS-free
+MESSAGE_ADAPTERS = {
+    "heeltoe_msgs_py/heeltoe_msgs_py/conversions.py",
+    "heeltoe_msgs_py/heeltoe_msgs_py/plan_messages.py",
+    "heeltoe_planner/heeltoe_planner/plan_topics.py",
+}
+
+
+def test_no_core_module_of_any_package_imports_a_message_package() -> None:
+    """Outside the adapters (node.py, base_node.py, heeltoe_walk/ros/) and the three message
+    adapters, no module of any package imports rclpy or a message package (also not lazily)."""
+    cores = [f for f in _modules() if not _is_adapter(f) and str(f.relative_to(SRC)) not in MESSAGE_ADAPTERS]
+    assert len(cores) > 100  # every package's modules are found (not vacuous)
+    offenders = {str(f.relative_to(SRC)): MESSAGES.findall(f.read_text()) + RCLPY.findall(f.read_text())
+                 for f in cores}
+    assert not {k: v for k, v in offenders.items() if v}
+    for name in MESSAGE_ADAPTERS:
+        assert not RCLPY.search((SRC / name).read_text()), f"{name} imports rclpy"
