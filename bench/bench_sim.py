@@ -5,7 +5,7 @@ lockstep through DDS (sim_node process <-> a hold-pose controller process).
 
 * ``sim.physics_steps_per_s``: backend alone (stand pose held), physics steps per wall second
   (``step(None)``: physics + the per-step F/T sums), best of 3 interleaved runs;
-  ``sim.physics_steps_per_s_reference_path`` the same with ``FAST_STEP = False`` (the code path
+  ``sim.physics_steps_per_s_reference_path`` the same with ``StepOptions(fast_step=False)`` (the code path
   it replaced, bit-identical results) and ``sim.stepsimulation_per_s`` PyBullet's bare
   ``stepSimulation`` (physics alone: the ceiling), side by side;
 * ``sim.lockstep_ticks_per_s_inprocess``: backend + a hold-pose controller in one process, no
@@ -35,7 +35,7 @@ ROS_WINDOW_S = 3.0  # [s] wall, lockstep ticks counted over this window
 def _physics_rates(n_ticks: int = 400, repeats: int = 3) -> dict[str, float]:
     """Physics steps per wall second, standing (stand pose held), side by side and interleaved
     (best of ``repeats``; the machine is shared): ``step(None)`` with the fast path
-    (``FAST_STEP``, the product), with the reference path it replaced, and PyBullet's bare
+    (``StepOptions.fast_step``, the product), with the reference path it replaced, and PyBullet's bare
     ``stepSimulation`` (the ceiling: physics alone, no sensors)."""
     import pybullet as p
 
@@ -43,23 +43,19 @@ def _physics_rates(n_ticks: int = 400, repeats: int = 3) -> dict[str, float]:
     from heeltoe_model.robot import load_robot
 
     best = {"fast": 0.0, "reference": 0.0, "bare": 0.0}
-    saved = backend.FAST_STEP
-    try:
-        with backend.PyBulletBackend(load_robot()) as sim:
-            for _ in range(repeats):
-                for mode in best:
-                    sim.reset()
-                    backend.FAST_STEP = mode == "fast"
-                    t0 = time.perf_counter()
-                    if mode == "bare":
-                        for _ in range(n_ticks * sim.substeps):
-                            p.stepSimulation(physicsClientId=sim.client_id)
-                    else:
-                        for _ in range(n_ticks):
-                            sim.step(None)
-                    best[mode] = max(best[mode], n_ticks * sim.substeps / (time.perf_counter() - t0))
-    finally:
-        backend.FAST_STEP = saved
+    with backend.PyBulletBackend(load_robot()) as sim:
+        for _ in range(repeats):
+            for mode in best:
+                sim.reset()
+                sim.step_options = backend.StepOptions(fast_step=mode == "fast")
+                t0 = time.perf_counter()
+                if mode == "bare":
+                    for _ in range(n_ticks * sim.substeps):
+                        p.stepSimulation(physicsClientId=sim.client_id)
+                else:
+                    for _ in range(n_ticks):
+                        sim.step(None)
+                best[mode] = max(best[mode], n_ticks * sim.substeps / (time.perf_counter() - t0))
     return {
         "sim.physics_steps_per_s": best["fast"],
         "sim.physics_steps_per_s_reference_path": best["reference"],

@@ -30,20 +30,23 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--plan", nargs="*", default=[], help="WalkParams field=value")
     ap.add_argument("--ctrl", nargs="*", default=[], help="ControllerConfig field=value")
     ap.add_argument("--push", nargs="*", default=[], help="TIME:FX,FY (sim time, N)")
-    ap.add_argument("--sim", nargs="*", default=[], help="heeltoe_sim.backend module constant=value (experiments)")
+    ap.add_argument("--sim", nargs="*", default=[], help="heeltoe_sim.backend.StepOptions field=value (experiments)")
     ap.add_argument("--effort-scale", type=float, default=1.0, help="scale the sim's joint effort limits")
     ap.add_argument("--save", default="", help="write the per-tick ZMP rows (.npy)")
     ns = ap.parse_args(argv[1:])
     pushes = [parse_push(s) for s in ns.push]
-    import heeltoe_sim.backend as backend_module
+    from dataclasses import fields, replace
 
-    for k, v in parse_assignments(ns.sim).items():
-        if not hasattr(backend_module, k):
-            raise SystemExit(f"heeltoe_sim.backend has no constant {k}")
-        setattr(backend_module, k, v)
+    from heeltoe_sim.backend import StepOptions
+
+    sim_kw = parse_assignments(ns.sim)
+    unknown = sorted(set(sim_kw) - {f.name for f in fields(StepOptions)})
+    if unknown:
+        raise SystemExit(f"--sim {unknown}: StepOptions has no such field ({[f.name for f in fields(StepOptions)]})")
+    options = replace(StepOptions(), **sim_kw)
 
     def backend(robot: Any, physics_rate_hz: float, control_rate_hz: float, **kw: Any) -> Any:
-        b = pybullet_backend(robot, physics_rate_hz, control_rate_hz, **kw)
+        b = pybullet_backend(robot, physics_rate_hz, control_rate_hz, step_options=options, **kw)
         if ns.effort_scale != 1.0:
             b._effort = [ns.effort_scale * f for f in b._effort]  # type: ignore[attr-defined]
         return b

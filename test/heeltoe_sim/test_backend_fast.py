@@ -1,11 +1,10 @@
-"""The backend's fast physics step (``FAST_STEP``: both feet's F/T sums in plain floats, one
+"""The backend's fast physics step (``StepOptions.fast_step``: both feet's F/T sums in plain floats, one
 link-state and one contact query per physics step, the servo references of a tick at once) is
 bit-identical to the reference path it replaces: every field of every observation equal."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 import heeltoe_sim.backend as backend
 from heeltoe_model.robot import load_robot
@@ -17,12 +16,12 @@ ARRAYS = (
 )
 
 
-def _episode(monkeypatch: pytest.MonkeyPatch, fast: bool, fixed_base: bool, ticks: int) -> list[Observation]:
+def _episode(fast: bool, fixed_base: bool, ticks: int) -> list[Observation]:
     """A standing robot (or one bolted in the air) driven by a moving command (a squat sine
     with its feed-forward velocity), pushed at tick 30, stepped ``ticks`` times."""
-    monkeypatch.setattr(backend, "FAST_STEP", fast)
     out = []
-    with backend.PyBulletBackend(load_robot(), fixed_base=fixed_base) as sim:
+    options = backend.StepOptions(fast_step=fast)
+    with backend.PyBulletBackend(load_robot(), fixed_base=fixed_base, step_options=options) as sim:
         out.append(sim.reset())
         hold = sim.stand_command().position
         shape = np.array([0.0, 0.0, 1.0, -2.0, 1.0, 0.0] * 2)
@@ -49,16 +48,16 @@ def _assert_identical(a: list[Observation], b: list[Observation]) -> None:
             assert np.array_equal(x.sole_pose[side], y.sole_pose[side]), (x.t, side)
 
 
-def test_fast_step_is_bit_identical_standing_moving_and_pushed(monkeypatch):
-    ref = _episode(monkeypatch, False, False, 120)
-    fast = _episode(monkeypatch, True, False, 120)
+def test_fast_step_is_bit_identical_standing_moving_and_pushed() -> None:
+    ref = _episode(False, False, 120)
+    fast = _episode(True, False, 120)
     # the command's jump at tick 10 makes the robot hop: flat, airborne and edge contacts all occur
     assert {0, 2, 4} <= {len(o.contact_points["l_"]) for o in fast}
     _assert_identical(ref, fast)
 
 
-def test_fast_step_is_bit_identical_without_contacts(monkeypatch):
-    ref = _episode(monkeypatch, False, True, 40)
-    fast = _episode(monkeypatch, True, True, 40)
+def test_fast_step_is_bit_identical_without_contacts() -> None:
+    ref = _episode(False, True, 40)
+    fast = _episode(True, True, 40)
     assert all(len(o.contact_points["l_"]) == 0 for o in fast)
     _assert_identical(ref, fast)

@@ -51,7 +51,7 @@ A command ``(q*, q̇*)`` answering the observation at ``t_k`` is the state the j
 reach at the END of the control period, ``t_k+1 = t_k + T`` (the controller computes it from the
 plan's sample k+1).  Over the period the servo reference runs along the feed-forward velocity
 INTO that point, ``q_ref(t) = q* - q̇* (t_k+1 - t)``, evaluated at the start of each physics step
-(``COMMAND_AT_END``).  Reading the command as the reference at ``t_k`` instead (extrapolated
+(``StepOptions.command_at_end``).  Reading the command as the reference at ``t_k`` instead (extrapolated
 to ``q* + q̇* T``) made every joint lead the plan by one tick: 5.9 mrad RMS / 55 mrad max joint
 error and feet rotations 3 deg ahead in double support, against 0.5 / 7 mrad now (table 7.1,
 4 steps, measured with ``tools/closed_loop.py``).  Targets are clipped into
@@ -82,7 +82,7 @@ writes ``+τ_y / F_z``: its sensor reports the foot's wrench on the ground (the 
 in its mirrored (y right) axes.
 
 The reading is the MEAN of the wrench over the physics steps of the control period
-(``WRENCH_AVERAGE``): a real sensor's ADC filters before it samples, and a point sample of
+(``StepOptions.wrench_average``): a real sensor's ADC filters before it samples, and a point sample of
 PyBullet's contact solution at a 1 kHz step aliases the heel/toe edge contact chatter into the
 200 Hz stream (measured, 12 steps of table 7.1 in closed loop: lateral ZMP error 27 -> 22 mm RMS).
 
@@ -108,6 +108,8 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -137,11 +139,25 @@ log = logging.getLogger(__name__)
 
 VELOCITY_GAIN = 1.0  # k_v [-]: Bullet velocityGain (full velocity feed-forward)
 SOLVER_ITERATIONS = 50  # Bullet's default, stated so that it cannot change under us
-CONTINUOUS_REFERENCE = False  # servo reference continuous across ticks (see "Joint servo")
-WRENCH_AVERAGE = True  # F/T reading averaged over the control period (see "Force-torque sensors")
-COMMAND_AT_END = True  # a command is the reference at the END of its control period (see "Joint servo")
-FAST_STEP = True  # step(): the per-physics-step F/T sums by _feet_fast (bit-identical to _foot_wrench, faster)
 GROUND_URDF = "plane.urdf"
+
+
+@dataclass(frozen=True)
+class StepOptions:
+    """How :meth:`PyBulletBackend.step` reads a command and the F/T sensors (the product's defaults;
+    the others are the variants that were measured and not adopted, kept as options for experiments,
+    ``tools/closed_loop.py --sim FIELD=VALUE``).
+
+    continuous_reference: the servo reference continuous across ticks (see "Joint servo");
+    command_at_end: a command is the reference at the END of its control period (see "Joint servo");
+    wrench_average: the F/T reading averaged over the control period (see "Force-torque sensors");
+    fast_step: the per-physics-step F/T sums by ``_feet_fast`` (bit-identical to ``_foot_wrench``, faster).
+    """
+
+    continuous_reference: bool = False
+    command_at_end: bool = True
+    wrench_average: bool = True
+    fast_step: bool = True
 
 
 class PyBulletBackend(BackendBase):
@@ -152,6 +168,11 @@ class PyBulletBackend(BackendBase):
     world itself has no randomness.  ``fixed_base`` bolts ``base_link`` to the world with the
     feet ``FIXED_BASE_CLEARANCE`` above the ground (joint-tracking tests with the legs in the air).
     """
+
+    def __init__(self, *args: Any, step_options: StepOptions | None = None, **kwargs: Any) -> None:
+        """:class:`BackendBase`'s arguments, and how a step reads commands and sensors (``step_options``)."""
+        self.step_options = StepOptions() if step_options is None else step_options
+        super().__init__(*args, **kwargs)
 
     def _open(self, gui: bool) -> None:
         """Connect to a PyBullet physics server (the GUI or DIRECT); the servo gains."""
@@ -263,18 +284,19 @@ class PyBulletBackend(BackendBase):
             self._hold = self.validate_command(command)
         T = self.control_period
         q_cmd, dq_ref = self._hold.position, self._hold.velocity
-        if CONTINUOUS_REFERENCE:
+        opt = self.step_options
+        if opt.continuous_reference:
             start = self._ref_end
             end = q_cmd + dq_ref * T
             slope = (end - start) / T
-        elif COMMAND_AT_END:
+        elif opt.command_at_end:
             start, end, slope = q_cmd - dq_ref * T, q_cmd, dq_ref
         else:
             start, end, slope = q_cmd, q_cmd + dq_ref * T, dq_ref
         moving = bool(np.any(slope != 0.0))
         cid = self._cid
-        acc = np.zeros(12) if WRENCH_AVERAGE else None
-        fast = FAST_STEP and acc is not None
+        acc = np.zeros(12) if opt.wrench_average else None
+        fast = opt.fast_step and acc is not None
         acc_f = [0.0] * 12
         last_feet = None
         n = self.substeps
@@ -435,7 +457,7 @@ class PyBulletBackend(BackendBase):
         exactly as :meth:`_foot_wrench` computes them (the same floating-point operations in
         the same order, tested bit for bit), with one ``getLinkStates`` and one
         ``getContactPoints`` call for both feet and plain-float arithmetic instead of small
-        numpy arrays (``FAST_STEP``).  With ``full``, also returns per foot what
+        numpy arrays (``StepOptions.fast_step``).  With ``full``, also returns per foot what
         :meth:`_observe` needs: (contact points (K, 3), sole pose) -- the observation's
         own, taken in the same state."""
         cid, body = self._cid, self._body

@@ -85,7 +85,7 @@ def servo_references(
 ) -> np.ndarray:
     """The servo reference at the start of each of the ``n`` physics steps of a control period,
     ``q_ref_i = start + slope (i dt)`` clipped into the position limits, shape (n, 12) (the
-    backends' "servo timing": ``start = q* - q̇* T``, ``slope = q̇*``, ``COMMAND_AT_END``)."""
+    backends' "servo timing": ``start = q* - q̇* T``, ``slope = q̇*``, ``StepOptions.command_at_end``)."""
     offsets = np.arange(n) * dt
     return np.clip(start + slope * offsets[:, None], lower, upper)
 

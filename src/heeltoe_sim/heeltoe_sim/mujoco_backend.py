@@ -66,7 +66,7 @@ Model
   SERVO_SOLREF`` (4 ms, 1), its target moved every physics step to ``c = q_ref + (b/k) q̇_ref``
   (``b/k = 2 d_max timeconst dampratio^2``: the lead that makes the constraint's
   ``a_ref = -b q̇ - k (q - c)`` vanish on the ramp ``q_ref``, i.e. the feed-forward velocity).
-  ``q_ref`` runs along the feed-forward into the command (``COMMAND_AT_END``), as in Bullet.
+  ``q_ref`` runs along the feed-forward into the command (``StepOptions.command_at_end``), as in Bullet.
   ``Observation.tau`` is the constraint's force (a saturated joint's: its motor torque).
 * Effort bound (``EFFORT_BOUND``): a MuJoCo equality constraint has no force bound, so the
   servo clamps by an active set around each MuJoCo step: the step is taken with every joint's
