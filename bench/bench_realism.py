@@ -74,7 +74,6 @@ def cells(quick: bool = False) -> list[Cell]:
 
 
 def walk_cell(cell: Cell) -> dict[str, Any]:
-    import heeltoe_controller.controller as C
     from heeltoe_sim.engines import make_backend
     from heeltoe_sim.realism import ModelMismatch, SensorModel, SensorPipeline, true_robot
     from heeltoe_walk.episode import in_process_walk, table_plan
@@ -105,21 +104,15 @@ def walk_cell(cell: Cell) -> dict[str, Any]:
 
     drift: list[float] = []
     cost: list[float] = []
-    orig = C.PreviewController._trunk_estimate
 
-    def spy(self: Any, obs: Any, k: int) -> Any:
-        out = orig(self, obs, k)
-        if self.estimate is not None:
-            drift.append(float(np.linalg.norm(self.estimate[1] - obs.base_position)))
-            cost.append(self.estimator.last_us)
-        return out
+    def watch(ctrl: Any, obs: Any, out: Any, t: float) -> None:
+        """After each tick: the estimator's drift from the true trunk position and its cost."""
+        if ctrl.estimate is not None:
+            drift.append(float(np.linalg.norm(ctrl.estimate[1] - obs.base_position)))
+            cost.append(ctrl.estimator.last_us)
 
-    C.PreviewController._trunk_estimate = spy  # type: ignore[method-assign]
-    try:
-        ctrl = {"trunk_state_source": "estimator"} | (MUJOCO_PROFILE if cell.engine == "mujoco" else {})
-        res = in_process_walk(table_plan({"n_steps": STEPS}), ctrl, backend_factory=Backend).figures
-    finally:
-        C.PreviewController._trunk_estimate = orig  # type: ignore[method-assign]
+    ctrl = {"trunk_state_source": "estimator"} | (MUJOCO_PROFILE if cell.engine == "mujoco" else {})
+    res = in_process_walk(table_plan({"n_steps": STEPS}), ctrl, backend_factory=Backend, post_hook=watch).figures
     return {
         "walked": 1 if res["fell_at"] is None else 0,
         "zmp_rms_x_mm": res["zmp_rms_mm"][0],
