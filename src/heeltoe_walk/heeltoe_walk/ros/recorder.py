@@ -1,7 +1,9 @@
-"""Record the contract topics of a walk into an MCAP bag (:mod:`heeltoe_walk.bag`) from an
-existing rclpy node (e.g. ``GraphProbe.node``).
+"""Record the contract topics of a walk into an MCAP bag (:mod:`heeltoe_walk.bag`) in the context
+of an existing rclpy node (e.g. ``GraphProbe.node``).
 
-Each topic is subscribed ``raw=True`` (the callback gets the CDR bytes; nothing is
+The subscriptions live on a :class:`heeltoe_walk.ros.tap.Tap` (a node of their own, drained by
+one lean loop; the probe's executor cost several times more CPU per message, on the cores the
+lockstep walk needs).  Each topic is subscribed ``raw=True`` (the callback gets the CDR bytes; nothing is
 deserialised) with the topic's contract QoS: the latched plan topics are transient-local, so a
 plan published before recording started is still delivered and recorded; ``/clock`` is best
 effort, as its publisher offers.  The history depth is raised (``history_depth``, default 1000;
@@ -30,6 +32,7 @@ from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import RECORDED_TOPICS, TopicSpec
 from heeltoe_walk import bag as _bag
 from heeltoe_walk.bag import BagError, BagWriter, iter_raw, split_type
+from heeltoe_walk.ros.tap import Tap
 
 _log = logging.getLogger(__name__)
 _STOP = object()
@@ -97,6 +100,7 @@ class Recorder:
         self.history_depth = int(history_depth)
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._subs: list[Any] = []
+        self._tap: Tap | None = None
         self._writer: BagWriter | None = None
         self._thread: threading.Thread | None = None
         self._received: dict[str, int] = {t.name: 0 for t in self.topics}
@@ -113,24 +117,25 @@ class Recorder:
             self._writer.add_topic(spec.name, spec.msg_type, spec.qos)
         self._thread = threading.Thread(target=self._drain, name="bag-writer", daemon=True)
         self._thread.start()
+        self._tap = Tap(f"{self.node.get_name()}_recorder", context=self.node.context)
         for spec in self.topics:
             cls = message_class(spec.msg_type)
             qos = qos_profile(spec)
             # the depth does not affect QoS compatibility; a deep queue rides out executor
             # hiccups on a loaded machine instead of dropping state messages
             qos.depth = max(qos.depth, self.history_depth)
-            sub = self.node.create_subscription(cls, spec.name, self._callback_for(spec.name), qos, raw=True)
-            self._subs.append(sub)
+            self._subs.append(self._tap.subscribe(spec.name, cls, qos, self._callback_for(spec.name), raw=True))
         _log.info("recording %d topics to %s", len(self.topics), self.bag_path)
         return self
 
     def stop(self) -> dict[str, int]:
         """Stop recording and close the bag; returns the messages written per topic."""
-        for sub in self._subs:
+        if self._tap is not None:
             try:
-                self.node.destroy_subscription(sub)
-            except Exception:  # noqa: BLE001 - node already destroyed: nothing left to stop
+                self._tap.close()  # its thread stops, then its subscriptions go with its node
+            except Exception:  # noqa: BLE001 - context already shut down: nothing left to stop
                 pass
+            self._tap = None
         self._subs.clear()
         if self._thread is not None:
             self._queue.put(_STOP)
