@@ -9,15 +9,18 @@ from typing import Any
 
 
 class Collector:
-    """Messages received on one topic (thread-safe list + condition)."""
+    """Messages received on one topic (thread-safe list + condition); ``keep``: only the newest that many."""
 
-    def __init__(self) -> None:
+    def __init__(self, keep: int | None = None) -> None:
         self.messages: list[Any] = []
+        self.keep = keep
         self._cond = threading.Condition()
 
     def _cb(self, msg: Any) -> None:
         with self._cond:
             self.messages.append(msg)
+            if self.keep is not None and len(self.messages) > self.keep:
+                del self.messages[:-self.keep]
             self._cond.notify_all()
 
     def wait_matched(self, n: int = 1, timeout: float = 15.0) -> None:

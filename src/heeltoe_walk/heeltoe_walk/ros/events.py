@@ -67,7 +67,7 @@ def open_inputs(w: Walk) -> None:
     if (w.param_ats or w.goal_ats or w.goal is not None) and not w.cmd_vels:
         from nav_msgs.msg import Odometry
 
-        w.odom = w.probe.collect(c.TOPIC_ODOM, Odometry)
+        w.odom = w.probe.latest(c.TOPIC_ODOM, Odometry)
     if w.cmd_vels or w.garbage_ats:
         from geometry_msgs.msg import TwistStamped
 
@@ -75,7 +75,7 @@ def open_inputs(w: Walk) -> None:
         w.wait_until(lambda: w.matched(w.cmd_pub, c.NODE_PLANNER), timeout, "planner subscribed to /cmd_vel")
         from nav_msgs.msg import Odometry
 
-        w.odom = w.probe.collect(c.TOPIC_ODOM, Odometry)
+        w.odom = w.probe.latest(c.TOPIC_ODOM, Odometry)
 
 
 def request_start(w: Walk) -> None:

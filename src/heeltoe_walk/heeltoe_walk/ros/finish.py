@@ -39,7 +39,7 @@ def stop_and_collect(w: Walk) -> None:
         w.recorder.stop()
         w.phase("close_bag")
     for sub in (w.clock, w.diag, w.zmp_meas, w.zmp_ref, w.commands, *([w.odom] if w.odom is not None else [])):
-        w.probe.node.destroy_subscription(sub.subscription)
+        w.probe.drop(sub)
     w.probe.node.destroy_publisher(w.push_pub)
 
 

@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_walk.ros.collector import Collector
+from heeltoe_walk.ros.tap import Tap
 
 
 def _name_and_profile(topic: str | TopicSpec, qos: QosSpec | QoSProfile | None) -> tuple[str, QoSProfile]:
@@ -66,6 +67,7 @@ class GraphProbe:
         else:
             executor = SingleThreadedExecutor()
         self._executor = executor
+        self._tap: Tap | None = None  # the high-rate readers of latest() (made on first use)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
         self._thread.start()
@@ -86,6 +88,8 @@ class GraphProbe:
             self._executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001
             pass
+        if self._tap is not None:
+            self._tap.close()
         self.node.destroy_node()
         if self._owns_context:
             rclpy.try_shutdown()
@@ -127,6 +131,24 @@ class GraphProbe:
         col.subscription = sub  # type: ignore[attr-defined]  # keep it alive
         self._entities.append(sub)
         return col
+
+    def latest(self, topic: str | TopicSpec, msg_type: Any, qos: QosSpec | QoSProfile | None = None) -> Collector:
+        """:meth:`collect` for a high-rate topic of which only the newest 2 messages are kept, read
+        by the probe's :class:`~heeltoe_walk.ros.tap.Tap` (a fraction of the executor's CPU per message)."""
+        if self._tap is None:
+            self._tap = Tap(f"{self.node.get_name()}_tap", context=self.node.context)
+        name, prof = _name_and_profile(topic, qos)
+        col = Collector(keep=2)
+        col.subscription = self._tap.subscribe(name, msg_type, prof, lambda m, _info: col._cb(m))  # type: ignore[attr-defined]
+        return col
+
+    def drop(self, col: Collector) -> None:
+        """Destroy the subscription of a collector made by :meth:`collect` or :meth:`latest`."""
+        sub = col.subscription  # type: ignore[attr-defined]
+        if self._tap is not None and sub in self._tap.node.subscriptions:
+            self._tap.unsubscribe(sub)
+        else:
+            self.node.destroy_subscription(sub)
 
     def publisher(self, topic: str | TopicSpec, msg_type: Any, qos: QosSpec | QoSProfile | None = None) -> Any:
         name, prof = _name_and_profile(topic, qos)

@@ -52,12 +52,13 @@ class Walk:
         self.group = ProcessGroup(run_dir / "logs", domain_id=domain_id)
         self.bag_path = run_dir / "walk.mcap" if record else None
         self.recorder: Any = None
-        self.clock = probe.collect(c.TOPIC_CLOCK, Clock)
+        # the tick-rate topics: only their newest messages are read (GraphProbe.latest: a lean reader)
+        self.clock = probe.latest(c.TOPIC_CLOCK, Clock)
         self.diag = probe.collect(c.TOPIC_DIAGNOSTICS, DiagnosticArray)
-        self.zmp_meas = probe.collect(c.TOPIC_ZMP_MEASURED, PointStamped)
-        self.zmp_ref = probe.collect(c.TOPIC_ZMP_REFERENCE, PointStamped)
+        self.zmp_meas = probe.latest(c.TOPIC_ZMP_MEASURED, PointStamped)
+        self.zmp_ref = probe.latest(c.TOPIC_ZMP_REFERENCE, PointStamped)
         self.push_pub = probe.publisher(c.TOPIC_PUSH, WrenchStamped)
-        self.commands = probe.collect(c.TOPIC_JOINT_COMMANDS, JointState)
+        self.commands = probe.latest(c.TOPIC_JOINT_COMMANDS, JointState)
         self.t_wall0 = time.monotonic()
         self.phases: dict[str, float] = {}
         self._phase_t = self.t_wall0
