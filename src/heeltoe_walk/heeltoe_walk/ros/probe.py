@@ -54,11 +54,9 @@ class GraphProbe:
         self._entities: list[Any] = []  # publishers / subscriptions made through this probe
         self._closing = False
         self.spin_errors: list[str] = []  # exceptions raised by callbacks (the spin goes on)
-        # A single-threaded executor (spun in slices by this thread): cheaper per message than
-        # the 2-thread MultiThreadedExecutor this was -- the probe shares 2 cores with the three
-        # nodes and fell seconds behind the 200 Hz streams of a lockstep walk on a slow machine.
-        # (Not the EventsExecutor: subscriptions made after it started spinning got nothing --
-        # the walk's recorder missed whole topics.)  HEELTOE_PROBE_EXECUTOR=multi: the old one.
+        # A single-threaded executor spun in slices (HEELTOE_PROBE_EXECUTOR=multi: the 2-thread one
+        # it was); the EventsExecutor missed subscriptions made after it started spinning, and
+        # takes no raw ones.  The tick-rate topics go to a Tap (latest(); the recorder's own).
         from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
 
         executor: Executor
