@@ -26,6 +26,7 @@ from std_srvs.srv import Trigger
 from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
 from heeltoe_walk.ros.collector import Collector
+from heeltoe_walk.ros.tap import Tap
 
 
 def _name_and_profile(topic: str | TopicSpec, qos: QosSpec | QoSProfile | None) -> tuple[str, QoSProfile]:
@@ -53,11 +54,9 @@ class GraphProbe:
         self._entities: list[Any] = []  # publishers / subscriptions made through this probe
         self._closing = False
         self.spin_errors: list[str] = []  # exceptions raised by callbacks (the spin goes on)
-        # A single-threaded executor (spun in slices by this thread): cheaper per message than
-        # the 2-thread MultiThreadedExecutor this was -- the probe shares 2 cores with the three
-        # nodes and fell seconds behind the 200 Hz streams of a lockstep walk on a slow machine.
-        # (Not the EventsExecutor: subscriptions made after it started spinning got nothing --
-        # the walk's recorder missed whole topics.)  HEELTOE_PROBE_EXECUTOR=multi: the old one.
+        # A single-threaded executor spun in slices (HEELTOE_PROBE_EXECUTOR=multi: the 2-thread one
+        # it was); the EventsExecutor missed subscriptions made after it started spinning, and
+        # takes no raw ones.  The tick-rate topics go to a Tap (latest(); the recorder's own).
         from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
 
         executor: Executor
@@ -66,6 +65,7 @@ class GraphProbe:
         else:
             executor = SingleThreadedExecutor()
         self._executor = executor
+        self._tap: Tap | None = None  # the high-rate readers of latest() (made on first use)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="graph-probe", daemon=True)
         self._thread.start()
@@ -86,6 +86,8 @@ class GraphProbe:
             self._executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001
             pass
+        if self._tap is not None:
+            self._tap.close()
         self.node.destroy_node()
         if self._owns_context:
             rclpy.try_shutdown()
@@ -127,6 +129,24 @@ class GraphProbe:
         col.subscription = sub  # type: ignore[attr-defined]  # keep it alive
         self._entities.append(sub)
         return col
+
+    def latest(self, topic: str | TopicSpec, msg_type: Any, qos: QosSpec | QoSProfile | None = None) -> Collector:
+        """:meth:`collect` for a high-rate topic of which only the newest 2 messages are kept, read
+        by the probe's :class:`~heeltoe_walk.ros.tap.Tap` (a fraction of the executor's CPU per message)."""
+        if self._tap is None:
+            self._tap = Tap(f"{self.node.get_name()}_tap", context=self.node.context)
+        name, prof = _name_and_profile(topic, qos)
+        col = Collector(keep=2)
+        col.subscription = self._tap.subscribe(name, msg_type, prof, lambda m, _info: col._cb(m))  # type: ignore[attr-defined]
+        return col
+
+    def drop(self, col: Collector) -> None:
+        """Destroy the subscription of a collector made by :meth:`collect` or :meth:`latest`."""
+        sub = col.subscription  # type: ignore[attr-defined]
+        if self._tap is not None and sub in self._tap.node.subscriptions:
+            self._tap.unsubscribe(sub)
+        else:
+            self.node.destroy_subscription(sub)
 
     def publisher(self, topic: str | TopicSpec, msg_type: Any, qos: QosSpec | QoSProfile | None = None) -> Any:
         name, prof = _name_and_profile(topic, qos)
