@@ -1,10 +1,8 @@
-"""End to end (issue #16): 4-step walks through the nodes without ground truth in the loop and on
-the second engine.  One walk per fixture, shared by its assertions.
+"""End to end (issue #16): a 4-step walk through the nodes on the second engine.  (The walk with
+the trunk state estimator as the controller's trunk state source and the nominal sensor noise on
+-- the shipped yaml's defaults -- is test_walk.py's shared table 7.1 walk: its every walk
+criterion and the estimator's drift are checked there, on that walk, to save a walk.)
 
-* the trunk state estimator as the controller's trunk state source with the nominal sensor
-  noise on: every walk criterion of the acceptance table, and the estimator's drift against the
-  ground truth over the walk within the bounds below (measured with absolute anchors: 2.8 mm at
-  the end, 3.0 mm max, orientation RMS 0.06 deg; 12 steps with the incremental odometry: docs/results.md, "Realism");
 * MuJoCo (``physics_engine:=mujoco``) with the same controller configuration (the shipped yaml:
   estimator, nominal sensor noise): the 4 steps without a fall, the final position within the
   5 cm criterion and the ZMP RMS within the 20 mm criterion (4 steps in process: 12.9 / 9.1 mm;
@@ -22,13 +20,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 STEPS = 4
-DRIFT_FINAL_M = 0.01  # [m] estimator position error at the end of the 4-step walk
-DRIFT_MAX_M = 0.015  # [m] at any tick of the walk
-ORIENTATION_RMS_DEG = 0.3
 MUJOCO_ZMP_RMS_MM = 20.0  # the walk criterion
 MUJOCO_DRIFT_Z_M = 1e-3  # [m] |estimator z - true z| at the end of the 4-step MuJoCo walk
 MUJOCO_FINAL_ERROR_M = 0.05  # the walk criterion
@@ -48,27 +41,6 @@ def _walk(
     path = (out / "latest").resolve() / "summary.json"
     assert path.is_file(), proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc, json.loads(path.read_text())
-
-
-@pytest.fixture(scope="module")
-def estimator_walk(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> dict[str, Any]:
-    _, summary = _walk(tmp_path_factory.mktemp("estimator"), domain_id,
-                       "sim.sensor_profile:=nominal", "controller.trunk_state_source:=estimator")
-    return summary
-
-
-def test_estimator_with_nominal_noise_meets_every_walk_criterion(estimator_walk) -> None:
-    assert estimator_walk["ok"], estimator_walk["reason"]
-    failed = {k: v for k, v in estimator_walk["metrics"]["acceptance"].items() if not v["pass"]}
-    assert not failed, failed
-
-
-def test_estimator_drift_over_the_walk_is_bounded(estimator_walk) -> None:
-    est = estimator_walk["metrics"]["estimation"]
-    assert est is not None and est["samples"] > 100, est
-    assert est["drift_final_m"] <= DRIFT_FINAL_M, est
-    assert est["drift_max_m"] <= DRIFT_MAX_M, est
-    assert est["orientation_rms_deg"] <= ORIENTATION_RMS_DEG, est
 
 
 def test_mujoco_walks_four_steps(tmp_path: Path, domain_id: int) -> None:

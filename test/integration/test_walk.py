@@ -1,8 +1,9 @@
 """End to end: `walk.py` walks heel-toe in closed loop, headless, in lockstep, and leaves its report.
 
-One module-scoped run of `walk.py --steps 4` (with the three comparison walks) is shared by the
-assertions below; a second, shorter run checks determinism.  The acceptance criteria are the
-issue's (table 7.1 gait, 4 heel-toe steps to keep `make test` short).
+One module-scoped run of `walk.py --steps 4` (with the three comparison walks, the report and the
+GIF) is shared by the assertions on the table 7.1 walk; a second module-scoped run, lockstep without
+comparison walks or report and in another gait (OTHER_GAIT), is the reference of the determinism and
+the two-namespace walks and shows that gait walks too.  4 heel-toe steps to keep `make test` short.
 """
 
 from __future__ import annotations
@@ -59,6 +60,35 @@ def test_zmp_tracking_rms_y_within_20mm(summary) -> None:
     assert m["zmp_rms_y_mm"] <= 20.0, m["zmp_rms_y_mm"]
 
 
+# issue #16, on this walk (the shipped yaml's trunk state estimator and nominal sensor noise; it was a
+# walk of its own in test_realism_walk.py, with these two parameters set explicitly)
+DRIFT_FINAL_M = 0.01  # [m] estimator position error at the end of the 4-step walk
+DRIFT_MAX_M = 0.015  # [m] at any tick of the walk
+ORIENTATION_RMS_DEG = 0.3
+
+
+def test_estimator_with_nominal_noise_meets_every_walk_criterion(summary) -> None:
+    """With the trunk state estimator (not the ground truth) in the loop and the nominal sensor
+    noise on, the walk passes every criterion of the acceptance table."""
+    p = summary["walks"]["heel_toe"]["parameters"]
+    assert p["sim"]["sensor_profile"] == "nominal" and p["controller"]["trunk_state_source"] == "estimator", p
+    assert summary["ok"], summary["reason"]
+    failed = {k: v for k, v in summary["metrics"]["acceptance"].items() if not v["pass"]}
+    assert not failed, failed
+
+
+def test_estimator_drift_over_the_walk_is_bounded(summary) -> None:
+    """The estimator's drift against the ground truth over the walk (measured with absolute
+    anchors: 2.8 mm at the end, 3.0 mm max, orientation RMS 0.06 deg)."""
+    p = summary["walks"]["heel_toe"]["parameters"]
+    assert p["sim"]["sensor_profile"] == "nominal" and p["controller"]["trunk_state_source"] == "estimator", p
+    est = summary["metrics"]["estimation"]
+    assert est is not None and est["samples"] > 100, est
+    assert est["drift_final_m"] <= DRIFT_FINAL_M, est
+    assert est["drift_max_m"] <= DRIFT_MAX_M, est
+    assert est["orientation_rms_deg"] <= ORIENTATION_RMS_DEG, est
+
+
 def test_walk_py_stops_every_node_cleanly_and_says_why(walk_run, summary) -> None:
     """Every node exits 0 when walk.py stops it; the exit code and the one-line reason agree with the summary."""
     proc, _ = walk_run
@@ -80,7 +110,7 @@ def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> No
     data = read_bag(run_dir / "walk.mcap")
     # nothing pushes this walk; the trunk estimate is published only when the estimator is the
     # controller's trunk state source (config/controller.yaml's default since issue #16; not
-    # required here, so that an odom walk passes too: test_realism_walk checks it)
+    # required here, so that an odom walk passes too: the estimator tests above check it)
     unsent = ("/heeltoe_sim/push", "/heeltoe_controller/odom")
     missing = [t.name for t in ALL_TOPICS if t.name not in unsent and not data.get(t.name)]
     assert not missing, f"bag lacks {missing}"
@@ -168,7 +198,10 @@ def test_the_thesis_pure_walk_ran_through_the_nodes_and_the_report_shows_its_fig
 # summary.json metrics that measure the wall clock or the recording's length (walk.py stops the
 # nodes some wall time after the walk is done), not the physics; every other metric must be equal
 WALL_CLOCK_METRICS = ("timing", "real_time_factor", "message_counts")
-DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward at mid single support of step 2: the push is tick-exact too
+# the determinism walks are in a gait besides table 7.1 (shorter, slower steps, twice the double
+# support), so that the reference walk also shows that another gait walks heel-toe
+OTHER_GAIT = ("planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2")
+DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward in single support of step 2: the push is tick-exact too
 # the second walk goes through a misbehaving link (tools/lockstep_relay.py): each lockstep message
 # kind dropped, duplicated and delayed past the sim's re-send interval once, in walking ticks
 RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs@5.5:0.3,delay:cmd@6.0:0.3"
@@ -176,13 +209,14 @@ RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs
 
 def _lockstep_walk(out: Path, domain_id: int, *extra: str, prefix: tuple[str, ...] = (),
                    env: dict[str, str] | None = None) -> tuple[subprocess.CompletedProcess[str], dict, dict, Path]:
-    """The determinism walk (4 steps, DETERMINISM_PUSH): its process, summary, bag and run dir."""
+    """The determinism walk (4 steps of OTHER_GAIT, DETERMINISM_PUSH): its process, summary, bag and run dir."""
     from heeltoe_walk.ros.recorder import read_bag_rclpy
 
     full_env = dict(os.environ, HEELTOE_DOMAIN_ID=str(domain_id), **(env or {}))
     proc = subprocess.run(
         [*prefix, sys.executable, str(ROOT / "walk.py"), "--steps", str(STEPS), "--out", str(out), "--quiet",
-         "--no-compare", "--no-report", "--push", DETERMINISM_PUSH, *extra],
+         "--no-compare", "--no-report", "--push", DETERMINISM_PUSH, *(a for p in OTHER_GAIT for a in ("--param", p)),
+         *extra],
         env=full_env, capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     run_dir = (out / "latest").resolve()
@@ -295,16 +329,15 @@ def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
     _assert_identical(reference_walk, run)
 
 
-OTHER_GAIT = ("planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2")
-
-
-def test_another_gait_walks_too(tmp_path: Path, domain_id: int) -> None:
+def test_another_gait_walks_too(reference_walk: tuple[Any, ...]) -> None:
     """A gait besides table 7.1 walks heel-toe too: all steps, no fall, within 5 cm of the planned end
-    point. One walk with every gait parameter changed at once (shorter, slower steps, twice the
-    double support; it was three walks, one per parameter: the suite's time goes into walks)."""
-    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-report", *(a for p in OTHER_GAIT for a in ("--param", p)))
-    s = json.loads(((tmp_path / "latest").resolve() / "summary.json").read_text())
+    point, toe-off over 20°. One walk with every gait parameter changed at once (OTHER_GAIT: shorter,
+    slower steps, twice the double support), the determinism reference walk (its 3 N s push aside):
+    the suite's time goes into walks."""
+    proc, s, _, _ = reference_walk
     assert proc.returncode == 0, s.get("reason")
+    p = s["walks"]["heel_toe"]["parameters"]["planner"]
+    assert {f"planner.{k}:={p[k]}" for k in ("step_length", "step_time", "double_support_ratio")} == set(OTHER_GAIT)
     m = s["metrics"]
     assert m["completed"] and m["steps_completed"] == STEPS
     assert m["final_position_error_m"] <= 0.05
