@@ -125,18 +125,20 @@ def kin(robot):
 FAST_EXAMPLES_SHARE = 0.25
 
 
-# `make test` runs the files on two workers (pytest-xdist, ``--dist loadfile``: a file's
-# module-scoped walks stay on one worker). The files with the longest walks go first, so that
-# neither worker is left with a long file at the end while the other idles; the rest keep
-# their order. The weights are a file's approximate seconds on the 2-core machine
-# (`--durations`, 2026-12-25); a file not listed weighs nothing.
+# `make test` runs the files on three workers (pytest-xdist, ``--dist loadfile``: a file's
+# module-scoped walks stay on one worker; a worker takes the next file of the queue when it is
+# down to its last two tests). The files with the longest walks go first, so that no worker is
+# left with a long file at the end while the others idle; the rest keep their order. The
+# weights are a file's approximate seconds on the 2-core machine in one process (`--durations`,
+# 2026-12-25; test_walk.py and test_realism_walk.py less the walk each gave up to a shared one,
+# docs/results.md "The suite on two cores"); a file not listed weighs nothing.
 FILE_WEIGHTS_S = {
     "test/integration/test_online_walk.py": 230,
-    "test/integration/test_walk.py": 185,
+    "test/integration/test_walk.py": 145,
     "test/integration/test_faults.py": 130,
-    "test/integration/test_realism_walk.py": 70,
     "test/integration/test_push_recovery.py": 65,
     "test/integration/test_malformed_messages.py": 45,
+    "test/integration/test_realism_walk.py": 35,
     "test/integration/test_goal_walk.py": 30,
     "test/integration/test_splice_walk.py": 25,
     "test/integration/test_push_recovery_inprocess.py": 25,
