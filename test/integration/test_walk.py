@@ -2,8 +2,10 @@
 
 One module-scoped run of `walk.py --steps 4` (with the three comparison walks, the report and the
 GIF) is shared by the assertions on the table 7.1 walk; a second module-scoped run, lockstep without
-comparison walks or report and in another gait (OTHER_GAIT), is the reference of the determinism and
-the two-namespace walks and shows that gait walks too.  4 heel-toe steps to keep `make test` short.
+comparison walks or report and in another gait (OTHER_GAIT), shows that gait walks too and is the
+reference of a third, the same walk through a misbehaving lockstep relay and (where the machine can
+create network namespaces) across two of them, which must be bit-identical to it.  4 heel-toe steps
+to keep `make test` short.
 """
 
 from __future__ import annotations
@@ -269,42 +271,32 @@ def _assert_identical(run1: tuple[Any, ...], run2: tuple[Any, ...]) -> None:
         assert np.isfinite(np.array([a[t] for t in common])).all()
 
 
-def test_two_lockstep_walks_are_identical(reference_walk: tuple[Any, ...], tmp_path: Path, domain_id: int) -> None:
-    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
-    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
-    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
-    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
-    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache)."""
-    run = _lockstep_walk(tmp_path, domain_id, "--lockstep-relay", RELAY_IMPAIRMENTS)
-    relay_log = (run[3] / "logs" / "lockstep_relay.log").read_text()
-    for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
-        action, _, rest = item.partition(":")
-        which, _, t = rest.partition("@")
-        assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
-    _assert_identical(reference_walk, run)
-
-
 def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=30)
 
 
-def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
-    reference_walk: tuple[Any, ...], tmp_path: Path, domain_id: int
-) -> None:
-    """Across machines: the sim in one network namespace, walk.py with the planner and the
-    controller in another, joined only by a veth pair (10.213.0.1/30 -- 10.213.0.2/30), DDS
-    discovery over that link (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, UDP only: no shared memory):
-    the lockstep walk completes bit-identical to the one-host walk, and its traffic crossed the link."""
+@pytest.fixture(scope="module")
+def impaired_walk(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> tuple[tuple[Any, ...], dict | None, str]:
+    """The reference walk again through a relay that drops, duplicates and delays single lockstep
+    messages (RELAY_IMPAIRMENTS) -- and, where the machine can create network namespaces, across
+    two of them: the sim in one, walk.py with the planner, the controller and the relay in the
+    other, joined only by a veth pair (10.213.0.1/30 -- 10.213.0.2/30), DDS discovery over that
+    link (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, UDP only: no shared memory). One walk for the two
+    tests below (they were a walk each). Returns (the walk, the sim's veth counters or None, why
+    the walk ran on one host: "" when it did not)."""
     import shutil
 
+    out = tmp_path_factory.mktemp("impaired")
+    relay = ("--lockstep-relay", RELAY_IMPAIRMENTS)
     tag = f"{os.getpid() % 100000}"
     ns_sim, ns_rest, veth_sim, veth_rest = f"htsim{tag}", f"htctl{tag}", f"hts{tag}", f"htc{tag}"
     if shutil.which("ip") is None:
-        pytest.skip("no 'ip' command (iproute2): cannot create network namespaces")
+        return _lockstep_walk(out, domain_id, *relay), None, "no 'ip' command (iproute2): cannot create network namespaces"
     try:
         _ip("netns", "add", ns_sim)
     except (subprocess.CalledProcessError, OSError) as err:
-        pytest.skip(f"cannot create network namespaces here (needs root / CAP_SYS_ADMIN): {getattr(err, 'stderr', err)}")
+        why = f"cannot create network namespaces here (needs root / CAP_SYS_ADMIN): {getattr(err, 'stderr', err)}"
+        return _lockstep_walk(out, domain_id, *relay), None, why
     try:
         _ip("netns", "add", ns_rest)
         _ip("link", "add", veth_sim, "type", "veth", "peer", "name", veth_rest)
@@ -315,17 +307,46 @@ def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
             _ip("-n", ns, "link", "set", dev, "up")
             _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", dev)  # DDS discovery multicast over the link
         run = _lockstep_walk(
-            tmp_path, domain_id, "--node-prefix", f"sim=ip netns exec {ns_sim}",
+            out, domain_id, *relay, "--node-prefix", f"sim=ip netns exec {ns_sim}",
             prefix=("ip", "netns", "exec", ns_rest),
             env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"},
         )
         stats = subprocess.run(["ip", "-n", ns_sim, "-s", "-j", "link", "show", veth_sim],
                                check=True, capture_output=True, text=True).stdout
         link = json.loads(stats)[0]["stats64"]
-        assert link["rx"]["bytes"] > 1_000_000 and link["tx"]["bytes"] > 10_000_000, link  # commands in, observations out
     finally:
         for ns in (ns_sim, ns_rest):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
+    return run, link, ""
+
+
+def test_two_lockstep_walks_are_identical(reference_walk: tuple[Any, ...], impaired_walk: tuple[Any, ...]) -> None:
+    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
+    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
+    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
+    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
+    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache). (The
+    second walk is also the two-namespace walk where the machine allows, see impaired_walk.)"""
+    run, _, _ = impaired_walk
+    relay_log = (run[3] / "logs" / "lockstep_relay.log").read_text()
+    for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
+        action, _, rest = item.partition(":")
+        which, _, t = rest.partition("@")
+        assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
+    _assert_identical(reference_walk, run)
+
+
+def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
+    reference_walk: tuple[Any, ...], impaired_walk: tuple[Any, ...]
+) -> None:
+    """Across machines: the sim in one network namespace, walk.py with the planner and the
+    controller in another, joined only by a veth pair, DDS discovery over that link (see
+    impaired_walk): the lockstep walk completes bit-identical to the one-host walk, and its traffic
+    crossed the link (the relay's impairments on the way: the protocol repairs them across hosts too)."""
+    run, link, one_host = impaired_walk
+    if one_host:
+        pytest.skip(one_host)
+    assert link["rx"]["bytes"] > 1_000_000 and link["tx"]["bytes"] > 10_000_000, link  # commands in, observations out
     _assert_identical(reference_walk, run)
 
 
