@@ -134,7 +134,7 @@ FAST_EXAMPLES_SHARE = 0.25
 # docs/results.md "The suite on two cores"); a file not listed weighs nothing.
 FILE_WEIGHTS_S = {
     "test/integration/test_online_walk.py": 230,
-    "test/integration/test_walk.py": 145,
+    "test/integration/test_walk.py": 120,
     "test/integration/test_faults.py": 130,
     "test/integration/test_push_recovery.py": 65,
     "test/integration/test_malformed_messages.py": 45,
