@@ -1,8 +1,11 @@
 """End to end: `walk.py` walks heel-toe in closed loop, headless, in lockstep, and leaves its report.
 
-One module-scoped run of `walk.py --steps 4` (with the three comparison walks) is shared by the
-assertions below; a second, shorter run checks determinism.  The acceptance criteria are the
-issue's (table 7.1 gait, 4 heel-toe steps to keep `make test` short).
+One module-scoped run of `walk.py --steps 4` (with the three comparison walks, the report and the
+GIF) is shared by the assertions on the table 7.1 walk; a second module-scoped run, lockstep without
+comparison walks or report and in another gait (OTHER_GAIT), shows that gait walks too and is the
+reference of a third, the same walk through a misbehaving lockstep relay and (where the machine can
+create network namespaces) across two of them, which must be bit-identical to it.  4 heel-toe steps
+to keep `make test` short.
 """
 
 from __future__ import annotations
@@ -59,6 +62,35 @@ def test_zmp_tracking_rms_y_within_20mm(summary) -> None:
     assert m["zmp_rms_y_mm"] <= 20.0, m["zmp_rms_y_mm"]
 
 
+# issue #16, on this walk (the shipped yaml's trunk state estimator and nominal sensor noise; it was a
+# walk of its own in test_realism_walk.py, with these two parameters set explicitly)
+DRIFT_FINAL_M = 0.01  # [m] estimator position error at the end of the 4-step walk
+DRIFT_MAX_M = 0.015  # [m] at any tick of the walk
+ORIENTATION_RMS_DEG = 0.3
+
+
+def test_estimator_with_nominal_noise_meets_every_walk_criterion(summary) -> None:
+    """With the trunk state estimator (not the ground truth) in the loop and the nominal sensor
+    noise on, the walk passes every criterion of the acceptance table."""
+    p = summary["walks"]["heel_toe"]["parameters"]
+    assert p["sim"]["sensor_profile"] == "nominal" and p["controller"]["trunk_state_source"] == "estimator", p
+    assert summary["ok"], summary["reason"]
+    failed = {k: v for k, v in summary["metrics"]["acceptance"].items() if not v["pass"]}
+    assert not failed, failed
+
+
+def test_estimator_drift_over_the_walk_is_bounded(summary) -> None:
+    """The estimator's drift against the ground truth over the walk (measured with absolute
+    anchors: 2.8 mm at the end, 3.0 mm max, orientation RMS 0.06 deg)."""
+    p = summary["walks"]["heel_toe"]["parameters"]
+    assert p["sim"]["sensor_profile"] == "nominal" and p["controller"]["trunk_state_source"] == "estimator", p
+    est = summary["metrics"]["estimation"]
+    assert est is not None and est["samples"] > 100, est
+    assert est["drift_final_m"] <= DRIFT_FINAL_M, est
+    assert est["drift_max_m"] <= DRIFT_MAX_M, est
+    assert est["orientation_rms_deg"] <= ORIENTATION_RMS_DEG, est
+
+
 def test_walk_py_stops_every_node_cleanly_and_says_why(walk_run, summary) -> None:
     """Every node exits 0 when walk.py stops it; the exit code and the one-line reason agree with the summary."""
     proc, _ = walk_run
@@ -80,7 +112,7 @@ def test_run_leaves_report_gif_and_bag_with_every_topic(walk_run, summary) -> No
     data = read_bag(run_dir / "walk.mcap")
     # nothing pushes this walk; the trunk estimate is published only when the estimator is the
     # controller's trunk state source (config/controller.yaml's default since issue #16; not
-    # required here, so that an odom walk passes too: test_realism_walk checks it)
+    # required here, so that an odom walk passes too: the estimator tests above check it)
     unsent = ("/heeltoe_sim/push", "/heeltoe_controller/odom")
     missing = [t.name for t in ALL_TOPICS if t.name not in unsent and not data.get(t.name)]
     assert not missing, f"bag lacks {missing}"
@@ -168,7 +200,10 @@ def test_the_thesis_pure_walk_ran_through_the_nodes_and_the_report_shows_its_fig
 # summary.json metrics that measure the wall clock or the recording's length (walk.py stops the
 # nodes some wall time after the walk is done), not the physics; every other metric must be equal
 WALL_CLOCK_METRICS = ("timing", "real_time_factor", "message_counts")
-DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward at mid single support of step 2: the push is tick-exact too
+# the determinism walks are in a gait besides table 7.1 (shorter, slower steps, twice the double
+# support), so that the reference walk also shows that another gait walks heel-toe
+OTHER_GAIT = ("planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2")
+DETERMINISM_PUSH = "5.15:30,0"  # 3 N s forward in single support of step 2: the push is tick-exact too
 # the second walk goes through a misbehaving link (tools/lockstep_relay.py): each lockstep message
 # kind dropped, duplicated and delayed past the sim's re-send interval once, in walking ticks
 RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs@5.5:0.3,delay:cmd@6.0:0.3"
@@ -176,13 +211,14 @@ RELAY_IMPAIRMENTS = "drop:obs@3.5,drop:cmd@4.0,dup:obs@4.5,dup:cmd@5.0,delay:obs
 
 def _lockstep_walk(out: Path, domain_id: int, *extra: str, prefix: tuple[str, ...] = (),
                    env: dict[str, str] | None = None) -> tuple[subprocess.CompletedProcess[str], dict, dict, Path]:
-    """The determinism walk (4 steps, DETERMINISM_PUSH): its process, summary, bag and run dir."""
+    """The determinism walk (4 steps of OTHER_GAIT, DETERMINISM_PUSH): its process, summary, bag and run dir."""
     from heeltoe_walk.ros.recorder import read_bag_rclpy
 
     full_env = dict(os.environ, HEELTOE_DOMAIN_ID=str(domain_id), **(env or {}))
     proc = subprocess.run(
         [*prefix, sys.executable, str(ROOT / "walk.py"), "--steps", str(STEPS), "--out", str(out), "--quiet",
-         "--no-compare", "--no-report", "--push", DETERMINISM_PUSH, *extra],
+         "--no-compare", "--no-report", "--push", DETERMINISM_PUSH, *(a for p in OTHER_GAIT for a in ("--param", p)),
+         *extra],
         env=full_env, capture_output=True, text=True, timeout=600, cwd=ROOT,
     )
     run_dir = (out / "latest").resolve()
@@ -235,42 +271,32 @@ def _assert_identical(run1: tuple[Any, ...], run2: tuple[Any, ...]) -> None:
         assert np.isfinite(np.array([a[t] for t in common])).all()
 
 
-def test_two_lockstep_walks_are_identical(reference_walk: tuple[Any, ...], tmp_path: Path, domain_id: int) -> None:
-    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
-    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
-    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
-    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
-    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache)."""
-    run = _lockstep_walk(tmp_path, domain_id, "--lockstep-relay", RELAY_IMPAIRMENTS)
-    relay_log = (run[3] / "logs" / "lockstep_relay.log").read_text()
-    for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
-        action, _, rest = item.partition(":")
-        which, _, t = rest.partition("@")
-        assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
-    _assert_identical(reference_walk, run)
-
-
 def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=30)
 
 
-def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
-    reference_walk: tuple[Any, ...], tmp_path: Path, domain_id: int
-) -> None:
-    """Across machines: the sim in one network namespace, walk.py with the planner and the
-    controller in another, joined only by a veth pair (10.213.0.1/30 -- 10.213.0.2/30), DDS
-    discovery over that link (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, UDP only: no shared memory):
-    the lockstep walk completes bit-identical to the one-host walk, and its traffic crossed the link."""
+@pytest.fixture(scope="module")
+def impaired_walk(tmp_path_factory: pytest.TempPathFactory, domain_id: int) -> tuple[tuple[Any, ...], dict | None, str]:
+    """The reference walk again through a relay that drops, duplicates and delays single lockstep
+    messages (RELAY_IMPAIRMENTS) -- and, where the machine can create network namespaces, across
+    two of them: the sim in one, walk.py with the planner, the controller and the relay in the
+    other, joined only by a veth pair (10.213.0.1/30 -- 10.213.0.2/30), DDS discovery over that
+    link (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, UDP only: no shared memory). One walk for the two
+    tests below (they were a walk each). Returns (the walk, the sim's veth counters or None, why
+    the walk ran on one host: "" when it did not)."""
     import shutil
 
+    out = tmp_path_factory.mktemp("impaired")
+    relay = ("--lockstep-relay", RELAY_IMPAIRMENTS)
     tag = f"{os.getpid() % 100000}"
     ns_sim, ns_rest, veth_sim, veth_rest = f"htsim{tag}", f"htctl{tag}", f"hts{tag}", f"htc{tag}"
     if shutil.which("ip") is None:
-        pytest.skip("no 'ip' command (iproute2): cannot create network namespaces")
+        return _lockstep_walk(out, domain_id, *relay), None, "no 'ip' command (iproute2): cannot create network namespaces"
     try:
         _ip("netns", "add", ns_sim)
     except (subprocess.CalledProcessError, OSError) as err:
-        pytest.skip(f"cannot create network namespaces here (needs root / CAP_SYS_ADMIN): {getattr(err, 'stderr', err)}")
+        why = f"cannot create network namespaces here (needs root / CAP_SYS_ADMIN): {getattr(err, 'stderr', err)}"
+        return _lockstep_walk(out, domain_id, *relay), None, why
     try:
         _ip("netns", "add", ns_rest)
         _ip("link", "add", veth_sim, "type", "veth", "peer", "name", veth_rest)
@@ -281,30 +307,58 @@ def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
             _ip("-n", ns, "link", "set", dev, "up")
             _ip("-n", ns, "route", "add", "224.0.0.0/4", "dev", dev)  # DDS discovery multicast over the link
         run = _lockstep_walk(
-            tmp_path, domain_id, "--node-prefix", f"sim=ip netns exec {ns_sim}",
+            out, domain_id, *relay, "--node-prefix", f"sim=ip netns exec {ns_sim}",
             prefix=("ip", "netns", "exec", ns_rest),
             env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"},
         )
         stats = subprocess.run(["ip", "-n", ns_sim, "-s", "-j", "link", "show", veth_sim],
                                check=True, capture_output=True, text=True).stdout
         link = json.loads(stats)[0]["stats64"]
-        assert link["rx"]["bytes"] > 1_000_000 and link["tx"]["bytes"] > 10_000_000, link  # commands in, observations out
     finally:
         for ns in (ns_sim, ns_rest):
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
+    return run, link, ""
+
+
+def test_two_lockstep_walks_are_identical(reference_walk: tuple[Any, ...], impaired_walk: tuple[Any, ...]) -> None:
+    """Determinism: the same lockstep walk (with a push) twice gives bit-identical /joint_states and
+    odometry over the walk, and every physical metric of summary.json equal (only the wall-clock
+    ones, WALL_CLOCK_METRICS, may differ) -- the second one through a relay that drops, duplicates
+    and delays single lockstep messages (RELAY_IMPAIRMENTS): the lockstep protocol repairs every
+    one (the sim re-sends the tick, the controller answers a re-sent tick from its cache). (The
+    second walk is also the two-namespace walk where the machine allows, see impaired_walk.)"""
+    run, _, _ = impaired_walk
+    relay_log = (run[3] / "logs" / "lockstep_relay.log").read_text()
+    for item in RELAY_IMPAIRMENTS.split(","):  # every impairment was applied
+        action, _, rest = item.partition(":")
+        which, _, t = rest.partition("@")
+        assert f"{action} {which} t = {float(t.split(':')[0]):.3f} s" in relay_log, (item, relay_log[-2000:])
     _assert_identical(reference_walk, run)
 
 
-OTHER_GAIT = ("planner.step_length:=0.5", "planner.step_time:=1.2", "planner.double_support_ratio:=0.2")
+def test_walk_across_two_network_namespaces_matches_the_one_host_walk(
+    reference_walk: tuple[Any, ...], impaired_walk: tuple[Any, ...]
+) -> None:
+    """Across machines: the sim in one network namespace, walk.py with the planner and the
+    controller in another, joined only by a veth pair, DDS discovery over that link (see
+    impaired_walk): the lockstep walk completes bit-identical to the one-host walk, and its traffic
+    crossed the link (the relay's impairments on the way: the protocol repairs them across hosts too)."""
+    run, link, one_host = impaired_walk
+    if one_host:
+        pytest.skip(one_host)
+    assert link["rx"]["bytes"] > 1_000_000 and link["tx"]["bytes"] > 10_000_000, link  # commands in, observations out
+    _assert_identical(reference_walk, run)
 
 
-def test_another_gait_walks_too(tmp_path: Path, domain_id: int) -> None:
+def test_another_gait_walks_too(reference_walk: tuple[Any, ...]) -> None:
     """A gait besides table 7.1 walks heel-toe too: all steps, no fall, within 5 cm of the planned end
-    point. One walk with every gait parameter changed at once (shorter, slower steps, twice the
-    double support; it was three walks, one per parameter: the suite's time goes into walks)."""
-    proc = _walk(tmp_path, domain_id, "--no-compare", "--no-report", *(a for p in OTHER_GAIT for a in ("--param", p)))
-    s = json.loads(((tmp_path / "latest").resolve() / "summary.json").read_text())
+    point, toe-off over 20°. One walk with every gait parameter changed at once (OTHER_GAIT: shorter,
+    slower steps, twice the double support), the determinism reference walk (its 3 N s push aside):
+    the suite's time goes into walks."""
+    proc, s, _, _ = reference_walk
     assert proc.returncode == 0, s.get("reason")
+    p = s["walks"]["heel_toe"]["parameters"]["planner"]
+    assert {f"planner.{k}:={p[k]}" for k in ("step_length", "step_time", "double_support_ratio")} == set(OTHER_GAIT)
     m = s["metrics"]
     assert m["completed"] and m["steps_completed"] == STEPS
     assert m["final_position_error_m"] <= 0.05
