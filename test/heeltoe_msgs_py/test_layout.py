@@ -68,6 +68,9 @@ READY_LINE = {"heeltoe_planner": "planning WalkParams", "heeltoe_controller": "c
               "heeltoe_sim": "sim ready"}  # each node's last constructor log line
 
 
+STALE_NODE_WAIT_S = 5.0  # [s] wall: how long a stale same-name node may take to leave the graph
+
+
 @pytest.mark.parametrize("pkg", sorted(EXECUTABLES))
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, probe, domain_id: int, tmp_path: Path) -> None:
@@ -81,10 +84,11 @@ def test_ros2_run_path_starts_the_node_and_it_stops_cleanly(pkg: str, sig: int, 
     # after the walks on its worker): seen there, the signal went to a process that had not even
     # installed its handlers (exit -2 / -15, an empty log)
     try:
-        probe.wait_for_node_gone(node_name)
+        probe.wait_for_node_gone(node_name, timeout=STALE_NODE_WAIT_S)
     except TimeoutError:
-        # seen once (fresh-clone run, stop 24): a /heeltoe_sim stayed in this worker's graph view
-        # for > 60 s after its walk; the readiness line below then tells the new process apart
+        # seen (fresh-clone runs, stops 24 and 25): a node of that name stayed in this worker's
+        # graph view for > 30 s after its process ended; the readiness line below tells the new
+        # process apart, so waiting longer only costs time
         pass
     log = open(tmp_path / f"{exe}.log", "wb")
     proc = subprocess.Popen(
