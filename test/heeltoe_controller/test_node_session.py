@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from controller_fakes import Log
 
 from heeltoe_controller import node_parameters as np_
 from heeltoe_controller.node_session import NodeSession
@@ -23,24 +24,10 @@ PLANS = ("traj", "zmp", "com")
 DT_NS = 5_000_000  # 200 Hz
 
 
-class _Log:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def info(self, message: str) -> None:
-        self.lines.append(("info", message))
-
-    def warning(self, message: str) -> None:
-        self.lines.append(("warning", message))
-
-    def error(self, message: str) -> None:
-        self.lines.append(("error", message))
-
-
 @pytest.fixture
-def session() -> Iterator[tuple[NodeSession, _Log]]:
+def session() -> Iterator[tuple[NodeSession, Log]]:
     values = {p.name: p.default for p in np_.parameter_specs()}
-    log = _Log()
+    log = Log()
     read = PlanReaders(joint_trajectory_to_arrays, path_to_arrays)
     s = NodeSession(load_robot(), np_.config_from(values.__getitem__, {}), values.__getitem__, SENSORS, PLANS, log, read)
     yield s, log
@@ -74,7 +61,7 @@ def _send_set(s: NodeSession, ns: int, tag: str = "e1") -> list[Next | Admit]:
     return out
 
 
-def test_a_complete_set_is_due_and_answered_in_idle(session: tuple[NodeSession, _Log]) -> None:
+def test_a_complete_set_is_due_and_answered_in_idle(session: tuple[NodeSession, Log]) -> None:
     """The set's last message makes its tick due; the tick holds IDLE (no plan) with the stand pose."""
     s, _ = session
     got = _send_set(s, 10 * DT_NS)
@@ -85,7 +72,7 @@ def test_a_complete_set_is_due_and_answered_in_idle(session: tuple[NodeSession, 
     assert s.step_request(tick) is None and s.state_changed() is None
 
 
-def test_a_resend_is_answered_from_the_cache(session: tuple[NodeSession, _Log]) -> None:
+def test_a_resend_is_answered_from_the_cache(session: tuple[NodeSession, Log]) -> None:
     """A /joint_states re-sent for the tick answered last gets the cached answer, not a new tick."""
     s, _ = session
     _send_set(s, 10 * DT_NS)
@@ -97,7 +84,7 @@ def test_a_resend_is_answered_from_the_cache(session: tuple[NodeSession, _Log]) 
     assert s.counters.ticks == 1
 
 
-def test_stamps_going_back_start_a_new_episode(session: tuple[NodeSession, _Log]) -> None:
+def test_stamps_going_back_start_a_new_episode(session: tuple[NodeSession, Log]) -> None:
     """A sim reset (stamps back to 0, a new episode tag) resets the controller and is counted and logged."""
     s, log = session
     for k in (10, 11):
@@ -109,7 +96,7 @@ def test_stamps_going_back_start_a_new_episode(session: tuple[NodeSession, _Log]
     assert any("new episode" in m for level, m in log.lines if level == "warning")
 
 
-def test_stale_sensors_fault_and_a_complete_set_recovers(session: tuple[NodeSession, _Log]) -> None:
+def test_stale_sensors_fault_and_a_complete_set_recovers(session: tuple[NodeSession, Log]) -> None:
     """No data for longer than sensor_timeout puts the controller in FAULT; the next complete set ends it."""
     s, _ = session
     _send_set(s, 10 * DT_NS)
@@ -122,7 +109,7 @@ def test_stale_sensors_fault_and_a_complete_set_recovers(session: tuple[NodeSess
     assert s.ctrl.state == "IDLE"
 
 
-def test_start_is_refused_without_a_plan(session: tuple[NodeSession, _Log]) -> None:
+def test_start_is_refused_without_a_plan(session: tuple[NodeSession, Log]) -> None:
     """The start service names what is missing; the parameter refusal names the value."""
     s, _ = session
     ok, message = s.start_request(0.0)

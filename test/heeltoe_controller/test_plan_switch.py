@@ -11,6 +11,7 @@ from concurrent.futures import Future
 from typing import Any
 
 import pytest
+from controller_fakes import Log
 
 from heeltoe_controller.controller import PreviewController
 from heeltoe_controller.controller_config import ControllerConfig, ControllerError
@@ -25,20 +26,6 @@ from heeltoe_planner.plan_topics import plan_messages
 
 TOPICS = ("traj", "zmp", "com")
 CFG = ControllerConfig(plan_zmp_model="three_mass")  # the plan below: three-mass trunk (fast to make)
-
-
-class Log:
-    def __init__(self) -> None:
-        self.lines: list[tuple[str, str]] = []
-
-    def info(self, message: str) -> None:
-        self.lines.append(("info", message))
-
-    def warning(self, message: str) -> None:
-        self.lines.append(("warning", message))
-
-    def error(self, message: str) -> None:
-        self.lines.append(("error", message))
 
 
 def submit_now(fn: Any, *args: Any) -> Future[Any]:

@@ -35,16 +35,6 @@ SIDES = ("l_", "r_")
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return load_robot()
-
-
-@pytest.fixture(scope="module")
-def kin(robot):
-    return RobotKinematics(robot)
-
-
-@pytest.fixture(scope="module")
 def analytic(robot):
     return AnalyticLegIK(robot)
 

@@ -14,22 +14,10 @@ from heeltoe_model.joint_velocities import (
     leg_joint_velocities_many,
     sole_twist_from_poses,
 )
-from heeltoe_model.kinematics import RobotKinematics
 from heeltoe_model.leg_geometry import KinematicsError
-from heeltoe_model.robot import load_robot
 from heeltoe_model.rotations import rot_y_many
 
 SIDES = ("l_", "r_")
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
-
-
-@pytest.fixture(scope="module")
-def kin(robot):
-    return RobotKinematics(robot)
 
 
 def swing_trajectory(robot, side, n=401, duration=1.0):

@@ -14,18 +14,8 @@ from hypothesis import strategies as st
 
 from heeltoe_model.kinematics import RobotKinematics
 from heeltoe_model.leg_geometry import KinematicsError, LegGeometry
-from heeltoe_model.robot import GRAVITY, load_robot, stand_pose
+from heeltoe_model.robot import GRAVITY, stand_pose
 from heeltoe_model.rotations import quat_from_matrix_many, quat_xyzw_to_wxyz, rotation_angle_between, rotation_matrix_from_quat
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
-
-
-@pytest.fixture(scope="module")
-def kin(robot):
-    return RobotKinematics(robot)
 
 
 @pytest.fixture(scope="module")

@@ -7,24 +7,12 @@ import numpy as np
 import pytest
 
 from heeltoe_model.footstep import LEFT, RIGHT, Footstep
-from heeltoe_model.kinematics import RobotKinematics
-from heeltoe_model.robot import load_robot
 from heeltoe_model.walk_params import PlanningError, WalkParams
 from heeltoe_planner import step_adjust as sa
 from heeltoe_planner.continuation import committed_footsteps
 from heeltoe_planner.plan import make_plan
 
 P = WalkParams(n_steps=4)
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
-
-
-@pytest.fixture(scope="module")
-def kin(robot):
-    return RobotKinematics(robot)
 
 
 @pytest.fixture(scope="module")
