@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,6 +29,16 @@ from std_msgs.msg import Header
 
 from heeltoe_model.rotations import rotation_matrix_from_quat  # noqa: F401 - re-exported for the nodes
 from heeltoe_msgs_py.contract import FRAME_BASE, FRAME_ODOM, JOINT_NAMES
+from heeltoe_msgs_py.samples import (  # noqa: F401 - the samples and their checks, re-exported
+    ImuSample,
+    JointSample,
+    OdomSample,
+    WrenchSample,
+    joint_sample,
+)
+from heeltoe_msgs_py.samples import check_finite as _finite
+from heeltoe_msgs_py.samples import check_unit_quat as _unit_quat
+from heeltoe_msgs_py.samples import joint_order as _joint_order  # noqa: F401 - plan_messages takes it from here
 from heeltoe_msgs_py.types import MessageError
 
 
@@ -65,52 +74,11 @@ def quat_from_msg(q: Quaternion) -> np.ndarray:
     return np.array([q.x, q.y, q.z, q.w], dtype=float)
 
 
-def _finite(name: str, values: np.ndarray) -> np.ndarray:
-    if not np.all(np.isfinite(values)):
-        bad = np.flatnonzero(~np.isfinite(np.ravel(values)))
-        raise MessageError(f"{name} has non-finite values at index {bad.tolist()}")
-    return values
-
-
-def _unit_quat(name: str, q: np.ndarray) -> np.ndarray:
-    """A finite quaternion whose norm is 1 within 1e-3 (a rotation), else MessageError."""
-    _finite(name, q)
-    n = float(np.linalg.norm(q))
-    if not abs(n - 1.0) <= 1e-3:
-        raise MessageError(f"{name} {tuple(float(v) for v in q)} has norm {n:.6g}, not a unit quaternion")
-    return q
-
-
 def _vec3(v: Vector3 | Point) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
 # ---- JointState ------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class JointSample:
-    """Positions [rad], velocities [rad/s] and efforts [N m] in :data:`JOINT_NAMES` order."""
-
-    t: float
-    position: np.ndarray
-    velocity: np.ndarray | None
-    effort: np.ndarray | None
-
-
-def _joint_order(names: Sequence[str], expected: Sequence[str]) -> np.ndarray:
-    seen: set[str] = set()
-    dups = sorted({n for n in names if n in seen or seen.add(n)})  # type: ignore[func-returns-value]
-    if dups:
-        raise MessageError(f"duplicated joint names {dups}")
-    unknown = sorted(set(names) - set(expected))
-    if unknown:
-        raise MessageError(f"unknown joint names {unknown}")
-    missing = [n for n in expected if n not in seen]
-    if missing:
-        raise MessageError(f"missing joint names {missing}")
-    index = {n: i for i, n in enumerate(names)}
-    return np.array([index[n] for n in expected], dtype=int)
-
-
 def joint_state_to_arrays(
     msg: JointState, expected: Sequence[str] = JOINT_NAMES, require_velocity: bool = False
 ) -> JointSample:
@@ -120,29 +88,8 @@ def joint_state_to_arrays(
     effort array whose length differs from ``name`` (velocity and effort may be empty), or
     any NaN/inf.
     """
-    names = list(msg.name)
-    n = len(names)
-    pos = np.asarray(msg.position, dtype=float)
-    if pos.size != n:
-        raise MessageError(f"JointState has {n} names but {pos.size} positions")
-    vel = np.asarray(msg.velocity, dtype=float)
-    eff = np.asarray(msg.effort, dtype=float)
-    if vel.size not in (0, n):
-        raise MessageError(f"JointState has {n} names but {vel.size} velocities")
-    if eff.size not in (0, n):
-        raise MessageError(f"JointState has {n} names but {eff.size} efforts")
-    if require_velocity and vel.size == 0:
-        raise MessageError("JointState has no velocities")
-    order = _joint_order(names, expected)
-    _finite("JointState.position", pos)
-    _finite("JointState.velocity", vel)
-    _finite("JointState.effort", eff)
-    return JointSample(
-        t=stamp_to_sec(msg.header.stamp),
-        position=pos[order],
-        velocity=vel[order] if vel.size else None,
-        effort=eff[order] if eff.size else None,
-    )
+    return joint_sample(stamp_to_sec(msg.header.stamp), list(msg.name), np.asarray(msg.position, dtype=float),
+                        np.asarray(msg.velocity, dtype=float), np.asarray(msg.effort, dtype=float), expected, require_velocity)
 
 
 def arrays_to_joint_state(
@@ -189,14 +136,6 @@ def point_stamped_to_array(msg: PointStamped) -> tuple[float, np.ndarray]:
 
 
 # ---- WrenchStamped ---------------------------------------------------------------------------
-@dataclass(frozen=True)
-class WrenchSample:
-    t: float
-    frame_id: str
-    force: np.ndarray  # [N]
-    torque: np.ndarray  # [N m]
-
-
 def arrays_to_wrench(
     t: float, force: Sequence[float] | np.ndarray, torque: Sequence[float] | np.ndarray, frame_id: str
 ) -> WrenchStamped:
@@ -219,14 +158,6 @@ def wrench_to_arrays(msg: WrenchStamped, expected_frame: str | None = None) -> W
 
 
 # ---- Imu -------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ImuSample:
-    t: float
-    orientation_xyzw: np.ndarray
-    angular_velocity: np.ndarray  # [rad/s] in base_link
-    linear_acceleration: np.ndarray  # [m/s^2] specific force in base_link (includes -g)
-
-
 def arrays_to_imu(
     t: float,
     orientation_xyzw: Sequence[float] | np.ndarray,
@@ -255,15 +186,6 @@ def imu_to_arrays(msg: Imu) -> ImuSample:
 
 
 # ---- Odometry --------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class OdomSample:
-    t: float
-    position: np.ndarray  # base_link origin in odom [m]
-    orientation_xyzw: np.ndarray
-    linear_velocity: np.ndarray  # [m/s] expressed in odom (see arrays_to_odometry)
-    angular_velocity: np.ndarray  # [rad/s] expressed in odom
-
-
 def arrays_to_odometry(
     t: float,
     position: Sequence[float] | np.ndarray,
