@@ -315,7 +315,10 @@ def _payloads() -> list[tuple[str, bytes, Any]]:
              lambda b: sw.joint_state_from(b, ("b", "a"), True))]
 
 
-@pytest.mark.parametrize("name, payload, read", _payloads(), ids=lambda v: v if isinstance(v, str) else "")
+PAYLOADS = _payloads()
+
+
+@pytest.mark.parametrize("name, payload, read", PAYLOADS, ids=lambda v: v if isinstance(v, str) else "")
 def test_a_payload_cut_anywhere_raises_message_error(name, payload, read) -> None:
     read(payload)  # whole: valid
     for n in range(len(payload)):
@@ -331,8 +334,9 @@ def test_the_encoders_and_decoders_round_trip() -> None:
     np.testing.assert_array_equal(js.position, q)
     np.testing.assert_array_equal(js.velocity, -q)
     quat = np.array([0.0, math.sin(0.2), 0.0, math.cos(0.2)])
-    w, _ = sw.wrench_from(sw.wrench_payload(2.5, q[:3], q[3:6], "r_ankle"), "r_ankle")
-    assert (w.t, w.frame_id) == (2.5, "r_ankle") and np.array_equal(np.r_[w.force, w.torque], q[:6])
+    for wrap in (bytes, bytearray, memoryview):  # what a raw subscription or a buffer holds
+        w, _ = sw.wrench_from(wrap(sw.wrench_payload(2.5, q[:3], q[3:6], "r_ankle")), "r_ankle")
+        assert (w.t, w.frame_id) == (2.5, "r_ankle") and np.array_equal(np.r_[w.force, w.torque], q[:6])
     imu, st_ = sw.imu_from(sw.imu_payload(-1.0, quat, q[:3], q[3:6]))
     assert st_ == (-1, 0) and np.array_equal(np.r_[imu.orientation_xyzw, imu.angular_velocity, imu.linear_acceleration],
                                              np.r_[quat, q[:6]])
@@ -366,6 +370,20 @@ def test_random_bytes_raise_message_error_or_decode(data, prefix) -> None:
             read(prefix + data)
         except MessageError:
             pass
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 5), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), min_size=1, max_size=4))
+def test_corrupted_payloads_raise_message_error_or_decode(which, flips) -> None:
+    """Bytes of a valid payload overwritten (lengths, counts, names, floats): MessageError or a sample, nothing else."""
+    _, payload, read = PAYLOADS[which]
+    data = bytearray(payload)
+    for at, value in flips:
+        data[at % len(data)] = value
+    try:
+        read(bytes(data))
+    except MessageError:
+        pass
 
 
 def test_rclpy_accepts_the_bytes_with_its_trailing_padding_and_so_do_the_decoders() -> None:

@@ -51,6 +51,7 @@ ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little endian, no options
 _E = len(ENCAPSULATION)  # payload offset 0 is byte _E of the buffer
 _HEAD = struct.Struct("<4siI")  # encapsulation, header stamp (sec int32, nanosec uint32)
 _U32 = struct.Struct("<I")
+_STAMP_LEN = struct.Struct("<iII")  # a header: sec, nanosec, frame_id length
 _INT32 = (-(2**31), 2**31)
 _COV = 9 * 8  # bytes of a zero 3x3 covariance (Imu)
 _COV6 = 36 * 8  # ... of a 6x6 one (Odometry)
@@ -101,12 +102,13 @@ class _Layout:
 
 def _stamp_of(t: float) -> tuple[int, int]:
     """(sec, nanosec) of ``t`` [s] as ``conversions.sec_to_stamp`` rounds it."""
-    if not math.isfinite(t):
-        raise MessageError(f"time {t} is not finite")
-    if not abs(t) < 1e10:  # (rclpy: OverflowError / AssertionError)
-        raise MessageError(f"time {t} is outside builtin_interfaces/Time (int32 sec)")
-    ns = int(round(t * 1e9))
-    return _check_stamp(ns // 1_000_000_000, ns % 1_000_000_000)
+    if not -1e10 < t < 1e10:  # (rclpy: OverflowError / AssertionError)
+        raise MessageError(f"time {t} is not finite" if not math.isfinite(t)
+                           else f"time {t} is outside builtin_interfaces/Time (int32 sec)")
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    if not _INT32[0] <= sec < _INT32[1]:
+        _check_stamp(sec, nanosec)
+    return sec, nanosec
 
 
 def _check_stamp(sec: int, nanosec: int) -> tuple[int, int]:
@@ -116,11 +118,20 @@ def _check_stamp(sec: int, nanosec: int) -> tuple[int, int]:
 
 
 def _head(sec: int, nanosec: int) -> bytes:
-    return _HEAD.pack(ENCAPSULATION, *_check_stamp(sec, nanosec))
+    try:
+        return _HEAD.pack(ENCAPSULATION, sec, nanosec)
+    except struct.error:
+        _check_stamp(sec, nanosec)
+        raise
+
+
+_F8 = np.dtype("<f8")
 
 
 def _f8(name: str, v: Any, n: int | None = None) -> np.ndarray:
-    a = np.asarray(v, dtype="<f8")
+    if type(v) is np.ndarray and v.dtype is _F8 and v.ndim == 1 and (n is None or v.size == n):
+        return v  # the common case: a float64 vector already
+    a = np.asarray(v, dtype=_F8)
     if a.ndim != 1 or (n is not None and a.size != n):
         raise MessageError(f"{name} has shape {a.shape}, not ({n if n is not None else 'n'},)")
     return a
@@ -303,13 +314,21 @@ def _string_at(data: bytes, i: int, what: str) -> tuple[str, int]:
 
 def _header(data: Any, kind: str) -> tuple[bytes, int, int, str, int]:
     """(data as bytes, sec, nanosec, frame_id, index after the header) of a message starting with a std_msgs/Header."""
-    if not isinstance(data, bytes):
+    if type(data) is not bytes:
         data = bytes(data)
     if len(data) < _E + 12:
         raise _short(f"{kind} header", 0, _E + 12, data)
-    if data[:2] != ENCAPSULATION[:2]:
+    if data[0] != 0 or data[1] != 1:
         raise MessageError(f"{kind}: encapsulation {data[:4].hex()} is not CDR little endian (0001....)")
-    sec, nanosec = _HEAD.unpack_from(data)[1:]
+    sec, nanosec, n = _STAMP_LEN.unpack_from(data, _E)
+    end = _E + 12 + n
+    if 0 < n and end <= len(data) and data[end - 1] == 0:  # the common case: a NUL-terminated frame_id
+        raw = data[_E + 12 : end - 1]
+        if b"\0" not in raw:
+            try:
+                return data, sec, nanosec, raw.decode(), end
+            except UnicodeDecodeError:
+                pass
     frame, i = _string_at(data, _E + 8, f"{kind}.header.frame_id")
     return data, sec, nanosec, frame, i
 
