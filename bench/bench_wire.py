@@ -9,7 +9,8 @@ least disturbed round on the shared machine):
   ``wire.encode.observation_*`` the sim's six messages of one tick together.
 * ``wire.decode.<msg>.objects_us``: ``deserialize_message`` + the ``*_to_arrays`` conversion (what
   a subscription callback pays); ``wire.decode.<msg>.bytes_us``: the ``sensor_wire`` decoder of
-  the same bytes.
+  the same bytes; ``wire.decode.joint_state.general_path_bytes_us`` the decoder of a JointState
+  as rclpy serializes it (names parsed one by one: its padding bytes are not zero).
 * ``wire.*.speedup``: objects / bytes.
 """
 
@@ -115,6 +116,14 @@ def run() -> dict[str, float]:
         b = _us(lambda d=data, f=wire_from: f(d))  # type: ignore[misc]
         out[f"wire.decode.{name}.objects_us"], out[f"wire.decode.{name}.bytes_us"] = a, b
         out[f"wire.decode.{name}.speedup"] = round(a / b, 1)
+    # a JointState as rclpy serializes it (its padding uninitialised: the general path, names parsed)
+    from rclpy.serialization import serialize_message as ser
+
+    from heeltoe_msgs_py import conversions as cv
+    from heeltoe_msgs_py import sensor_wire as sw
+
+    data = ser(cv.arrays_to_joint_state(obs.t, obs.q, obs.dq, obs.tau))
+    out["wire.decode.joint_state.general_path_bytes_us"] = _us(lambda: sw.joint_state_from(data))
     return out
 
 

@@ -214,6 +214,8 @@ def test_the_common_joint_state_takes_the_fast_path(monkeypatch) -> None:
     assert (js.t, st_, frame) == (1.25, (1, 250_000_000), "4")
     np.testing.assert_array_equal(np.stack([js.position, js.velocity, js.effort]), np.stack([q, -q, 2 * q]))
     js.position[0] = 9.0  # the arrays are the sample's own (writable copies)
+    rclpy_bytes = serialize_message(cv.arrays_to_joint_state(1.25, q, -q, 2 * q))  # padding not zeroed: names one by one
+    np.testing.assert_array_equal(sw.joint_state_from(rclpy_bytes)[0].effort, 2 * q)
     with pytest.raises(TypeError):  # reordered names: the general path
         sw.joint_state_from(sw.joint_state_payload(1.25, q, -q, 2 * q, names=JOINT_NAMES[::-1]))
 
@@ -372,6 +374,7 @@ def test_random_bytes_raise_message_error_or_decode(data, prefix) -> None:
             pass
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # check_unit_quat's norm of a huge quaternion
 @settings(max_examples=300, deadline=None)
 @given(st.integers(0, 5), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), min_size=1, max_size=4))
 def test_corrupted_payloads_raise_message_error_or_decode(which, flips) -> None:

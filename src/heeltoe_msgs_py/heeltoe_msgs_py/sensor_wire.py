@@ -1,10 +1,9 @@
 """The lockstep topics as CDR bytes: the sim's six observation messages and the controller's
 commands written from arrays, the five sensor messages read back to samples (issue #13 speed).
 
-Building rclpy message objects, converting them to C and back and reading them field by field
-costs 20-60 us per message in Python; the lockstep loop publishes ``bytes``
-(``Publisher.publish(bytes)``) and reads ``bytes`` (a ``raw=True`` subscription) instead, like
-:mod:`heeltoe_planner.plan_wire` does for the plan topics.
+rclpy message objects cost 20-60 us per message in Python (build, convert to C and back, read
+field by field); the lockstep loop publishes ``bytes`` (``Publisher.publish(bytes)``) and reads
+them (a ``raw=True`` subscription) instead, as :mod:`heeltoe_planner.plan_wire` does.
 
 Layout: XCDR1 little endian with the 4-byte encapsulation header ``00 01 00 00`` -- what
 ``rclpy.serialization.serialize_message`` writes (rmw_fastrtps / Fast-CDR): integers aligned to
@@ -105,10 +104,7 @@ def _stamp_of(t: float) -> tuple[int, int]:
     if not -1e10 < t < 1e10:  # (rclpy: OverflowError / AssertionError)
         raise MessageError(f"time {t} is not finite" if not math.isfinite(t)
                            else f"time {t} is outside builtin_interfaces/Time (int32 sec)")
-    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    if not _INT32[0] <= sec < _INT32[1]:
-        _check_stamp(sec, nanosec)
-    return sec, nanosec
+    return _check_stamp(*divmod(int(round(t * 1e9)), 1_000_000_000))
 
 
 def _check_stamp(sec: int, nanosec: int) -> tuple[int, int]:
@@ -118,22 +114,18 @@ def _check_stamp(sec: int, nanosec: int) -> tuple[int, int]:
 
 
 def _head(sec: int, nanosec: int) -> bytes:
-    try:
-        return _HEAD.pack(ENCAPSULATION, sec, nanosec)
-    except struct.error:
-        _check_stamp(sec, nanosec)
-        raise
+    return _HEAD.pack(ENCAPSULATION, *_check_stamp(sec, nanosec))
 
 
 _F8 = np.dtype("<f8")
 
 
-def _f8(name: str, v: Any, n: int | None = None) -> np.ndarray:
-    if type(v) is np.ndarray and v.dtype is _F8 and v.ndim == 1 and (n is None or v.size == n):
+def _f8(name: str, v: Any) -> np.ndarray:
+    if type(v) is np.ndarray and v.dtype is _F8 and v.ndim == 1:
         return v  # the common case: a float64 vector already
     a = np.asarray(v, dtype=_F8)
-    if a.ndim != 1 or (n is not None and a.size != n):
-        raise MessageError(f"{name} has shape {a.shape}, not ({n if n is not None else 'n'},)")
+    if a.ndim != 1:
+        raise MessageError(f"{name} has shape {a.shape}, not (n,)")
     return a
 
 
@@ -206,7 +198,7 @@ def _fixed(kind: str, frame_id: str, fmt: str, child: str | None = None) -> tupl
             w.string(child)
         mid = w.hole(1).done()[0]
         return struct.Struct(f"<4siI{len(mid)}s{fmt}"), mid
-    return _cached((kind, frame_id), build)
+    return _cached((kind, frame_id, child), build)
 
 
 _WRENCH_FMT = "6d"
@@ -231,10 +223,37 @@ def _floats(name: str, v: Any, n: int) -> list[float]:
     return vals
 
 
+def _wrench(st: tuple[int, int], force: Any, torque: Any, frame_id: str) -> bytes:
+    vals = _floats("WrenchStamped.force", force, 3) + _floats("WrenchStamped.torque", torque, 3)
+    return _pack("WrenchStamped", _WRENCH_FMT, frame_id, *st, vals)
+
+
+def _imu(st: tuple[int, int], orientation_xyzw: Any, angular_velocity: Any, linear_acceleration: Any, frame_id: str) -> bytes:
+    vals = (_floats("Imu.orientation", orientation_xyzw, 4) + _floats("Imu.angular_velocity", angular_velocity, 3)
+            + _floats("Imu.linear_acceleration", linear_acceleration, 3))
+    return _pack("Imu", _IMU_FMT, frame_id, *st, vals)
+
+
+def _odometry(st: tuple[int, int], position: Any, orientation_xyzw: Any, linear_velocity: Any, angular_velocity: Any) -> bytes:
+    vals = (_floats("Odometry.position", position, 3) + _floats("Odometry.orientation", orientation_xyzw, 4)
+            + _floats("Odometry.linear", linear_velocity, 3) + _floats("Odometry.angular", angular_velocity, 3))
+    return _pack("Odometry", _ODOM_FMT, FRAME_ODOM, *st, vals, child=FRAME_BASE)
+
+
 def wrench_payload(t: float, force: Any, torque: Any, frame_id: str) -> bytes:
     """The bytes of ``conversions.arrays_to_wrench(t, force, torque, frame_id)``."""
-    vals = _floats("WrenchStamped.force", force, 3) + _floats("WrenchStamped.torque", torque, 3)
-    return _pack("WrenchStamped", _WRENCH_FMT, frame_id, *_stamp_of(t), vals)
+    return _wrench(_stamp_of(t), force, torque, frame_id)
+
+
+def imu_payload(t: float, orientation_xyzw: Any, angular_velocity: Any, linear_acceleration: Any,
+                frame_id: str = FRAME_BASE) -> bytes:
+    """The bytes of ``conversions.arrays_to_imu(t, ...)`` (covariances zero)."""
+    return _imu(_stamp_of(t), orientation_xyzw, angular_velocity, linear_acceleration, frame_id)
+
+
+def odometry_payload(t: float, position: Any, orientation_xyzw: Any, linear_velocity: Any, angular_velocity: Any) -> bytes:
+    """The bytes of ``conversions.arrays_to_odometry(t, ...)``: odom -> base_link, covariances zero."""
+    return _odometry(_stamp_of(t), position, orientation_xyzw, linear_velocity, angular_velocity)
 
 
 def point_stamped_payload(t: float, xyz: Any, frame_id: str = FRAME_ODOM) -> bytes:
@@ -245,44 +264,19 @@ def point_stamped_payload(t: float, xyz: Any, frame_id: str = FRAME_ODOM) -> byt
     return _pack("PointStamped", _POINT_FMT, frame_id, *_stamp_of(t), [vals[0], vals[1], vals[2] if len(vals) > 2 else 0.0])
 
 
-def imu_payload(t: float, orientation_xyzw: Any, angular_velocity: Any, linear_acceleration: Any,
-                frame_id: str = FRAME_BASE) -> bytes:
-    """The bytes of ``conversions.arrays_to_imu(t, ...)`` (covariances zero)."""
-    vals = (_floats("Imu.orientation", orientation_xyzw, 4) + _floats("Imu.angular_velocity", angular_velocity, 3)
-            + _floats("Imu.linear_acceleration", linear_acceleration, 3))
-    return _pack("Imu", _IMU_FMT, frame_id, *_stamp_of(t), vals)
-
-
-def odometry_payload(t: float, position: Any, orientation_xyzw: Any, linear_velocity: Any, angular_velocity: Any) -> bytes:
-    """The bytes of ``conversions.arrays_to_odometry(t, ...)``: odom -> base_link, covariances zero."""
-    vals = (_floats("Odometry.position", position, 3) + _floats("Odometry.orientation", orientation_xyzw, 4)
-            + _floats("Odometry.linear", linear_velocity, 3) + _floats("Odometry.angular", angular_velocity, 3))
-    return _pack("Odometry", _ODOM_FMT, FRAME_ODOM, *_stamp_of(t), vals, child=FRAME_BASE)
-
-
 def observation_payloads(obs: Any, sec: int, nanosec: int, episode: str, ft_frames: Sequence[str]) -> list[bytes]:
     """The six messages of ``conversions.observation_messages(obs, Time(sec, nanosec), episode,
     ft_frames)`` in its order: /clock (``(sec, nanosec)``), odometry, IMU, left and right wrench,
     /joint_states (frame_id ``episode``); all but /clock stamped ``obs.t``."""
-    t = obs.t
-    st = _stamp_of(t)
+    st = _stamp_of(obs.t)
     return [
-        _head(sec, nanosec),
-        _pack("Odometry", _ODOM_FMT, FRAME_ODOM, *st, _floats("Odometry.position", obs.base_position, 3)
-              + _floats("Odometry.orientation", obs.base_orientation, 4)
-              + _floats("Odometry.linear", obs.base_linear_velocity, 3)
-              + _floats("Odometry.angular", obs.base_angular_velocity, 3), child=FRAME_BASE),
-        _pack("Imu", _IMU_FMT, FRAME_BASE, *st, _floats("Imu.orientation", obs.imu_orientation, 4)
-              + _floats("Imu.angular_velocity", obs.imu_angular_velocity, 3)
-              + _floats("Imu.linear_acceleration", obs.imu_linear_acceleration, 3)),
-        _pack("WrenchStamped", _WRENCH_FMT, ft_frames[0], *st, _floats("WrenchStamped.force", obs.wrench_l.force, 3)
-              + _floats("WrenchStamped.torque", obs.wrench_l.torque, 3)),
-        _pack("WrenchStamped", _WRENCH_FMT, ft_frames[1], *st, _floats("WrenchStamped.force", obs.wrench_r.force, 3)
-              + _floats("WrenchStamped.torque", obs.wrench_r.torque, 3)),
+        _head(sec, nanosec),  # rosgraph_msgs/Clock: the stamp alone
+        _odometry(st, obs.base_position, obs.base_orientation, obs.base_linear_velocity, obs.base_angular_velocity),
+        _imu(st, obs.imu_orientation, obs.imu_angular_velocity, obs.imu_linear_acceleration, FRAME_BASE),
+        _wrench(st, obs.wrench_l.force, obs.wrench_l.torque, ft_frames[0]),
+        _wrench(st, obs.wrench_r.force, obs.wrench_r.torque, ft_frames[1]),
         _joint_state(_head(*st), episode, JOINT_NAMES, _joint_arrays(obs.q, obs.dq, obs.tau, JOINT_NAMES)),
     ]
-
-
 
 
 # ---- decoders ------------------------------------------------------------------------------------
@@ -333,29 +327,44 @@ def _header(data: Any, kind: str) -> tuple[bytes, int, int, str, int]:
     return data, sec, nanosec, frame, i
 
 
-def _doubles(data: bytes, i: int, n: int, what: str) -> tuple[np.ndarray, int]:
-    """n float64s (8-aligned in the payload) from index ``i``: a read-only view, the index after."""
+def _sequence(data: bytes, i: int, what: str) -> tuple[np.ndarray, int]:
+    """A float64 sequence from index ``i``: its elements (a read-only view) and the index after."""
+    i += (-i) % 4
+    if i + 4 > len(data):
+        raise _short(f"{what} length", i, 4, data)
+    n = _U32.unpack_from(data, i)[0]
     if n == 0:
-        return _EMPTY, i
-    i += (-(i - _E)) % 8
+        return _EMPTY, i + 4
+    i += 4 + (-(i + 4 - _E)) % 8
     if i + 8 * n > len(data):
         raise _short(what, i, 8 * n, data)
     return np.frombuffer(data, "<f8", n, i), i + 8 * n
 
 
-def _sequence(data: bytes, i: int, what: str) -> tuple[np.ndarray, int]:
-    i += (-i) % 4
-    if i + 4 > len(data):
-        raise _short(f"{what} length", i, 4, data)
-    return _doubles(data, i + 4, _U32.unpack_from(data, i)[0], what)
+def _name_strings(expected: tuple[str, ...]) -> list[bytes]:
+    got: list[bytes] = _cached(("strings", expected), lambda: [_cdr_string(s) for s in expected])
+    return got
 
 
-def _names_block(expected: Sequence[str]) -> bytes | None:
+def _names_block(expected: tuple[str, ...]) -> bytes | None:
     """The bytes of a name sequence equal to ``expected`` (from a 4-aligned index, each string
     padded to 4 with zeros), None when ``expected`` repeats a name (no fast path)."""
     if len(set(expected)) != len(expected):
         return None
-    return _U32.pack(len(expected)) + b"".join(s + bytes((-len(s)) % 4) for s in map(_cdr_string, expected))
+    return _U32.pack(len(expected)) + b"".join(s + bytes((-len(s)) % 4) for s in _name_strings(expected))
+
+
+def _names_in_order(data: bytes, i: int, expected: tuple[str, ...]) -> int | None:
+    """The index after a name sequence equal to ``expected`` whatever its padding bytes, else None."""
+    if not data.startswith(_U32.pack(len(expected)), i):
+        return None
+    i += 4
+    for s in _name_strings(expected):
+        i += (-i) % 4
+        if not data.startswith(s, i):
+            return None
+        i += len(s)
+    return i
 
 
 def _names(data: bytes, i: int) -> tuple[list[str], int]:
@@ -403,13 +412,17 @@ def joint_state_from(data: Any, expected: Sequence[str] = JOINT_NAMES,
     expected = expected if isinstance(expected, tuple) else tuple(expected)
     block = _cached(("names", expected), lambda: _names_block(expected))
     i += (-i) % 4
-    if block is not None and data.startswith(block, i):  # the names are ``expected``, in order
-        arrays = _standard(data, i + len(block), len(expected))
+    in_order = block is not None and data.startswith(block, i)  # the names are ``expected``, in order (zero padding)
+    if in_order:
+        names, i = list(expected), i + len(block)
+    else:  # padding not zeroed (rclpy's serializer leaves it as it was), or other names
+        after = _names_in_order(data, i, expected) if block is not None else None
+        in_order = after is not None
+        names, i = (list(expected), after) if after is not None else _names(data, i)
+    if in_order:
+        arrays = _standard(data, i, len(expected))
         if arrays is not None:
             return JointSample(t, *arrays), (sec, nanosec), frame
-        names, i = list(expected), i + len(block)
-    else:
-        names, i = _names(data, i)
     pos, i = _sequence(data, i, "JointState.position")
     vel, i = _sequence(data, i, "JointState.velocity")
     eff, _ = _sequence(data, i, "JointState.effort")
