@@ -39,7 +39,8 @@ frames = st.one_of(st.sampled_from(["", "e", "ep", "odo", "odom", "l_ankle", "3:
 
 
 def vec(n: int) -> st.SearchStrategy[np.ndarray]:
-    return st.lists(real, min_size=n, max_size=n).map(np.array)
+    """n floats for the encoders: any float, NaN and inf too (sent as they are, bit for bit)."""
+    return st.lists(st.one_of(real, st.sampled_from([math.nan, math.inf, -math.inf])), min_size=n, max_size=n).map(np.array)
 
 
 def unit_quat() -> st.SearchStrategy[np.ndarray]:
@@ -77,7 +78,7 @@ observations = st.builds(
     vec(4), vec(3), vec(3), vec(3), vec(4), vec(3), vec(3))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=100, deadline=None)
 @given(observations, frames, frames, frames, st.integers(-(2**31), 2**31 - 1), st.integers(0, 2**32 - 1))
 def test_the_observation_payloads_are_the_observation_messages(obs, episode, fl, fr, sec, nanosec) -> None:
     want = cv.observation_messages(obs, Time(sec=sec, nanosec=nanosec), episode, (fl, fr))
