@@ -1,7 +1,6 @@
 """Lockstep message cost (issue #13 speed): rclpy objects vs :mod:`heeltoe_msgs_py.sensor_wire` bytes.
 
-Per message of the lockstep tick, in µs per call (best of ``REPEATS`` rounds of ``N`` calls: the
-least disturbed round on the shared machine):
+Per message of the lockstep tick, in µs of CPU per call (:func:`_pair`):
 
 * ``wire.encode.<msg>.objects_us``: build the message with :mod:`heeltoe_msgs_py.conversions` and
   ``rclpy.serialization.serialize_message`` it (what ``Publisher.publish(msg)`` pays on top of
@@ -9,8 +8,8 @@ least disturbed round on the shared machine):
   ``wire.encode.observation_*`` the sim's six messages of one tick together.
 * ``wire.decode.<msg>.objects_us``: ``deserialize_message`` + the ``*_to_arrays`` conversion (what
   a subscription callback pays); ``wire.decode.<msg>.bytes_us``: the ``sensor_wire`` decoder of
-  the same bytes; ``wire.decode.joint_state.general_path_bytes_us`` the decoder of a JointState
-  as rclpy serializes it (names parsed one by one: its padding bytes are not zero).
+  the same bytes; ``wire.decode.joint_state.rclpy_bytes_us`` the decoder of a JointState as rclpy
+  serializes it (its padding bytes are not zero: the names are compared one by one).
 * ``wire.*.speedup``: objects / bytes.
 """
 
@@ -22,18 +21,21 @@ from typing import Any
 
 import numpy as np
 
-N = 2000
-REPEATS = 5
+N = 1000
+ROUNDS = 9
 
 
-def _us(fn: Callable[[], Any]) -> float:
-    best = float("inf")
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        for _ in range(N):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / N)
-    return round(best * 1e6, 2)
+def _pair(fa: Callable[[], Any], fb: Callable[[], Any]) -> tuple[float, float]:
+    """µs per call of fa and fb: the CPU time of the thread (``time.thread_time``: without the
+    preemption of the shared machine), best of ``ROUNDS`` rounds of ``N`` calls, taken in turns."""
+    best = [float("inf"), float("inf")]
+    for _ in range(ROUNDS):
+        for k, fn in enumerate((fa, fb)):
+            t0 = time.thread_time()
+            for _ in range(N):
+                fn()
+            best[k] = min(best[k], (time.thread_time() - t0) / N)
+    return round(best[0] * 1e6, 2), round(best[1] * 1e6, 2)
 
 
 def _observation() -> Any:
@@ -107,23 +109,23 @@ def run() -> dict[str, float]:
     out: dict[str, float] = {}
     cases = _cases(obs)
     for name, (objects, wire) in cases.items():
-        a, b = _us(objects), _us(wire)
+        a, b = _pair(objects, wire)
         out[f"wire.encode.{name}.objects_us"], out[f"wire.encode.{name}.bytes_us"] = a, b
         out[f"wire.encode.{name}.speedup"] = round(a / b, 1)
     for name, (msg_type, to_arrays, wire_from) in _decoders().items():
         data = cases[name][1]()
-        a = _us(lambda d=data, T=msg_type, f=to_arrays: f(des(d, T)))  # type: ignore[misc]
-        b = _us(lambda d=data, f=wire_from: f(d))  # type: ignore[misc]
+        a, b = _pair(lambda d=data, T=msg_type, f=to_arrays: f(des(d, T)),  # type: ignore[misc]
+                     lambda d=data, f=wire_from: f(d))  # type: ignore[misc]
         out[f"wire.decode.{name}.objects_us"], out[f"wire.decode.{name}.bytes_us"] = a, b
         out[f"wire.decode.{name}.speedup"] = round(a / b, 1)
-    # a JointState as rclpy serializes it (its padding uninitialised: the general path, names parsed)
+    # a JointState as rclpy serializes it (its padding not zeroed)
     from rclpy.serialization import serialize_message as ser
 
     from heeltoe_msgs_py import conversions as cv
     from heeltoe_msgs_py import sensor_wire as sw
 
     data = ser(cv.arrays_to_joint_state(obs.t, obs.q, obs.dq, obs.tau))
-    out["wire.decode.joint_state.general_path_bytes_us"] = _us(lambda: sw.joint_state_from(data))
+    out["wire.decode.joint_state.rclpy_bytes_us"] = _pair(lambda: sw.joint_state_from(data), lambda: None)[0]
     return out
 
 
