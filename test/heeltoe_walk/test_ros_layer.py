@@ -11,7 +11,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[2] / "src"
 RCLPY = re.compile(r"^\s*(import rclpy|from rclpy)", re.M)
 MESSAGES = re.compile(r"^\s*(?:import|from)\s+(\w+_msgs|\w+_srvs|rcl_interfaces|builtin_interfaces)\b", re.M)
-ADAPTER_NAMES = {"node.py", "base_node.py"}
+ADAPTER_NAMES = {"node.py", "base_node.py", "lean_loop.py"}
 WALK = SRC / "heeltoe_walk" / "heeltoe_walk"
 
 

@@ -19,14 +19,18 @@ stamp, episodes (a sim reset: back to IDLE), lockstep re-sends and tick timing
 than ``sensor_timeout`` -> FAULT, the held command republished; :mod:`heeltoe_controller.observation_intake`);
 plans, plan updates and gains prepared on a worker thread (:mod:`heeltoe_controller.plan_intake`,
 :mod:`heeltoe_controller.plan_switch`, :mod:`heeltoe_controller.splice`); parameters, validated
-on-set without side effects (:mod:`heeltoe_controller.node_parameters`).  Timer (rate_hz, node clock,
-``use_sim_time`` true by default) and callbacks run on the executor thread; malformed messages
+on-set without side effects (:mod:`heeltoe_controller.node_parameters`).  Threads: the five sensor
+topics arrive as CDR bytes on a lean loop of their own (:mod:`heeltoe_msgs_py.lean_loop`, decoded
+by :mod:`heeltoe_controller.sensor_decode`), which also computes the tick a completed set asks
+for; the timer (rate_hz, node clock, ``use_sim_time`` true by default), plans, the service and
+parameters run on the executor thread; one lock around every callback.  Malformed messages
 (:class:`heeltoe_msgs_py.types.MessageError`) are dropped, counted.
 """
 
 from __future__ import annotations
 
 import functools
+import threading
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -44,8 +48,8 @@ from heeltoe_controller import node_parameters as params
 from heeltoe_controller.controller_config import ControllerConfig, ControllerConfigError
 from heeltoe_controller.estimator import quat_from_rotation
 from heeltoe_controller.node_session import NodeSession, Tick
-from heeltoe_controller.observation_intake import stamp_ns
 from heeltoe_controller.plan_intake import PlanReaders
+from heeltoe_controller.sensor_decode import decode_sensor
 from heeltoe_controller.stamp_sets import Admit, Next
 from heeltoe_controller.step_request import request_message
 from heeltoe_model.robot import load_robot
@@ -53,7 +57,9 @@ from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
 from heeltoe_msgs_py import plan_messages as pm
-from heeltoe_msgs_py.lockstep import parse_episode
+from heeltoe_msgs_py import sensor_wire as sw
+from heeltoe_msgs_py.lean_loop import LeanLoop
+from heeltoe_msgs_py.lockstep import Stamp
 from heeltoe_msgs_py.types import JointCommand, MessageError
 
 SENSOR_TOPICS = (c.TOPIC_JOINT_STATES, c.TOPIC_L_ANKLE_FT, c.TOPIC_R_ANKLE_FT, c.TOPIC_IMU, c.TOPIC_ODOM)
@@ -94,25 +100,27 @@ class ControllerNode(Node):
             pub(Odometry, c.TOPIC_CONTROLLER_ODOM), pub(PointStamped, c.TOPIC_ZMP_REFERENCE),
             pub(DiagnosticArray, c.TOPIC_DIAGNOSTICS), pub(PointStamped, c.TOPIC_STEP_REQUEST))
         sub = lambda typ, spec, cb: self.create_subscription(typ, spec.name, cb, bn.qos_profile(spec))  # noqa: E731
-        sub(JointState, c.TOPIC_JOINT_STATES, lambda m: self._on_sensor(  # the episode tag: its frame_id
-            c.TOPIC_JOINT_STATES.name, m, cv.joint_state_to_arrays, c.JOINT_NAMES, tag=parse_episode(m.header.frame_id)))
-        for ft in (c.TOPIC_L_ANKLE_FT, c.TOPIC_R_ANKLE_FT):
-            sub(WrenchStamped, ft, functools.partial(self._on_sensor, ft.name, convert=cv.wrench_to_arrays, arg=ft.frame_id))
-        sub(Imu, c.TOPIC_IMU, lambda m: self._on_sensor(c.TOPIC_IMU.name, m, cv.imu_to_arrays))
-        sub(Odometry, c.TOPIC_ODOM, lambda m: self._on_sensor(c.TOPIC_ODOM.name, m, cv.odometry_to_arrays))
+        # the lockstep's hot path: the five sensor topics as CDR bytes on a lean loop of their own
+        # (heeltoe_msgs_py.lean_loop), not on the executor; every callback holds the loop's lock
+        self._lane = LeanLoop(self, "heeltoe-controller-sensors", self.get_logger().error, threading.RLock())
+        self._locked = self._lane.locked
+        for spec, typ in zip(SENSOR_TOPICS, (JointState, WrenchStamped, WrenchStamped, Imu, Odometry), strict=True):
+            self._lane.subscribe(spec.name, typ, bn.qos_profile(spec), functools.partial(self._on_raw, spec.name), raw=True)
         for typ, spec in zip((JointTrajectory, Path, Path), PLAN_TOPICS, strict=True):
-            sub(typ, spec, functools.partial(self.s.offer_plan, spec.name))  # complete plans are built on the worker
-        self.create_service(Trigger, c.SERVICE_START, self._on_start)
-        self.add_on_set_parameters_callback(self._validate_parameters)
-        self.add_post_set_parameters_callback(self._parameters_set)
+            sub(typ, spec, self._locked(functools.partial(self.s.offer_plan, spec.name)))  # built on the worker
+        self.create_service(Trigger, c.SERVICE_START, self._locked(self._on_start))
+        self.add_on_set_parameters_callback(self._locked(self._validate_parameters))
+        self.add_post_set_parameters_callback(self._locked(self._parameters_set))
         bn.enforce_parameter_types(self)
-        self._timer = self.create_timer(config.dt, self._on_timer)
-        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._timer = self.create_timer(config.dt, self._locked(self._on_timer))
+        self._diag_timer = self.create_timer(1.0, self._locked(self._publish_diagnostics),
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         cfg, ms = config, self.s.ctrl.prepared.synthesis_ms  # ms: the gains' synthesis time
         self.get_logger().info(f"controller ready: {cfg.rate_hz:g} Hz, preview {cfg.preview_time:g} s ({cfg.preview_steps} "
                                f"steps), gains in {ms:.2f} ms, use_sim_time={self._get('use_sim_time')}")
 
     def close(self) -> None:
+        self._lane.close()  # the sensor loop's thread and subscriptions
         self.s.close()  # the preparation worker
 
     # ---- parameters ------------------------------------------------------------------------------
@@ -143,12 +151,12 @@ class ControllerNode(Node):
     def _apply_rate(self, config: ControllerConfig) -> None:
         if abs(config.dt - self.s.period) > 1e-12:
             self.destroy_timer(self._timer)
-            self._timer = self.create_timer(config.dt, self._on_timer)
+            self._timer = self.create_timer(config.dt, self._locked(self._on_timer))
             self.s.period = config.dt
 
     # ---- sensors -------------------------------------------------------------------------------------
-    def _store(self, topic: str, stamp: Any, sample: Any, tag: str | None = None) -> None:
-        ns = stamp_ns(stamp)
+    def _store(self, topic: str, stamp: Stamp, sample: Any, tag: str | None = None) -> None:
+        ns = stamp.sec * 1_000_000_000 + stamp.nanosec
         adm = self.s.admit(topic, ns, tag)
         if adm.kind is Admit.RESEND:  # a re-send of the tick answered last: the same answer again
             bn.publish(self, self._pub_cmd, adm.cached)
@@ -163,14 +171,15 @@ class ControllerNode(Node):
         elif nxt is Next.HOLD:
             self._answer_held(ns)  # FAULT: hold, but answer the tick so a lockstep sim steps on
 
-    def _on_sensor(self, topic: str, msg: Any, convert: Any, arg: Any = None, tag: str | None = None) -> None:
+    def _on_raw(self, topic: str, data: bytes, _info: Any) -> None:
+        """A sensor message as CDR bytes (the sensor loop's thread, under its lock): decoded, stored."""
         try:
-            sample = convert(msg) if arg is None else convert(msg, arg)
+            sample, stamp, tag = decode_sensor(topic, data)
         except MessageError as err:
             self.s.counters.dropped[topic] += 1
             self.get_logger().warning(f"dropped a {topic} message: {err}", throttle_duration_sec=1.0)
             return
-        self._store(topic, msg.header.stamp, sample, tag)
+        self._store(topic, stamp, sample, tag)
 
     # ---- ticks ---------------------------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -194,8 +203,8 @@ class ControllerNode(Node):
         out, t = tick.out, tick.t
         self._publish_command(ns, tick.stamp, out.command)
         if out.zmp_measured is not None:
-            bn.publish(self, self._pub_zmp, cv.point_stamped(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
-        bn.publish(self, self._pub_ref, cv.point_stamped(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
+            bn.publish(self, self._pub_zmp, sw.point_stamped_payload(t, (out.zmp_measured[0], out.zmp_measured[1], 0.0)))
+        bn.publish(self, self._pub_ref, sw.point_stamped_payload(t, (out.zmp_reference[0], out.zmp_reference[1], 0.0)))
         self._publish_estimate(tick)
         req = self.s.step_request(tick)  # after the command is out
         if req is not None:
@@ -210,12 +219,13 @@ class ControllerNode(Node):
         if est is None or est.R is None:
             return
         self.s.counters.est_us.append(est.last_us)
-        bn.publish(self, self._pub_est, cv.arrays_to_odometry(tick.t, est.p, quat_from_rotation(est.R), est.v, est.w))
+        bn.publish(self, self._pub_est, sw.odometry_payload(tick.t, est.p, quat_from_rotation(est.R), est.v, est.w))
 
-    def _publish_command(self, ns: int, stamp: Any, cmd: JointCommand) -> None:
-        msg = cv.joint_command_message(stamp, self.s.gate.episode, cmd.position, cmd.velocity)  # the episode answered
-        self.s.gate.answered(ns, msg)  # cached for re-sends
-        bn.publish(self, self._pub_cmd, msg)
+    def _publish_command(self, ns: int, stamp: Stamp, cmd: JointCommand) -> None:
+        # stamped as the observation it answers, frame_id the episode answered
+        data = sw.joint_command_payload(stamp.sec, stamp.nanosec, self.s.gate.episode, cmd.position, cmd.velocity)
+        self.s.gate.answered(ns, data)  # cached for re-sends
+        bn.publish(self, self._pub_cmd, data)
 
     def _answer_held(self, ns: int) -> None:
         """Answer the observation stamped ``ns`` with the held command (FAULT)."""

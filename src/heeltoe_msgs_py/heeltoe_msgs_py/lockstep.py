@@ -38,13 +38,20 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NamedTuple, TypeVar
 
 EPISODE_PREFIX = "episode:"
 RESEND_INTERVAL = 0.1  # [s] wall: default re-send interval of an unanswered observation
 LOCKSTEP_TIMEOUT = 5.0  # [s] wall: default wait before the sim steps a tick on the held command
 
 T = TypeVar("T")
+
+
+class Stamp(NamedTuple):
+    """A header stamp as integers (what a CDR decoder reads): seconds and nanoseconds."""
+
+    sec: int
+    nanosec: int
 
 
 def stamp_ns(stamp: Any) -> int:

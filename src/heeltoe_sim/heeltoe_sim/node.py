@@ -17,9 +17,11 @@ the diagnostics (:mod:`heeltoe_sim.sim_diagnostics`) and the parameters
 a pure function of the commands: two identical runs give bit-identical ``/joint_states``.  A
 malformed or invalid command is refused and counted (``refused_commands``), never applied.
 
-Threads: the stepping loop runs in its own thread; the executor (main thread, spun by
-:func:`heeltoe_msgs_py.base_node.run_node`) receives commands, pushes and reset requests and
-hands them over under one condition variable.  The node is its own clock source, so it never
+Threads: the stepping loop runs in its own thread and publishes the observation as CDR bytes
+(:func:`heeltoe_msgs_py.sensor_wire.observation_payloads`); the commands arrive as bytes on a lean
+loop of their own (:mod:`heeltoe_msgs_py.lean_loop`); the executor (main thread, spun by
+:func:`heeltoe_msgs_py.base_node.run_node`) receives pushes and reset requests; all hand over
+to the stepping loop under one condition variable.  The node is its own clock source, so it never
 reads its ROS clock: pacing and timeouts use ``time.monotonic``.
 """
 
@@ -43,6 +45,8 @@ from heeltoe_model.robot import load_robot
 from heeltoe_msgs_py import base_node as bn
 from heeltoe_msgs_py import contract as c
 from heeltoe_msgs_py import conversions as cv
+from heeltoe_msgs_py import sensor_wire as sw
+from heeltoe_msgs_py.lean_loop import LeanLoop
 from heeltoe_msgs_py.lockstep import parse_episode, stamp_ns
 from heeltoe_msgs_py.types import JointCommand, MessageError, Observation
 from heeltoe_sim import realism_params
@@ -99,7 +103,10 @@ class SimNode(Node):
         self._loop = SimLoop(self._robot, settings, realism, bool(self.get_parameter("gui").value), ports)
 
         sub = lambda typ, spec, cb: self.create_subscription(typ, spec.name, cb, bn.qos_profile(spec))  # noqa: E731
-        sub(JointState, c.TOPIC_JOINT_COMMANDS, self._on_command)
+        # the lockstep's hot path: the commands as CDR bytes on a lean loop (heeltoe_msgs_py.lean_loop)
+        self._lane = LeanLoop(self, "heeltoe-sim-commands", on_error=self.get_logger().error)
+        spec = c.TOPIC_JOINT_COMMANDS
+        self._lane.subscribe(spec.name, JointState, bn.qos_profile(spec), self._on_command, raw=True)
         sub(WrenchStamped, c.TOPIC_PUSH, self._on_push)
         self.create_service(Trigger, c.SERVICE_RESET, self._on_reset)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -128,16 +135,17 @@ class SimNode(Node):
             self.get_logger().info("engine, sensor or model-mismatch parameters changed: applied at the next reset")
 
     # ---- executor-thread callbacks -------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes, _info: object) -> None:
+        """A ``/joint_commands`` message as CDR bytes (the command loop's thread)."""
         try:
-            sample = cv.joint_state_to_arrays(msg, c.JOINT_NAMES)
+            sample, (sec, nanosec), frame = sw.joint_state_from(data, c.JOINT_NAMES)
             vel = sample.velocity if sample.velocity is not None else np.zeros(len(c.JOINT_NAMES))
             cmd = self._loop.backend.validate_command(JointCommand(sample.position, vel))
         except (MessageError, SimError) as err:
             self._loop.refuse_command(str(err))
             self.get_logger().warning(f"refused /joint_commands: {err}", throttle_duration_sec=1.0)
             return
-        self._loop.offer_command(stamp_ns(msg.header.stamp), parse_episode(msg.header.frame_id), cmd)
+        self._loop.offer_command(sec * 1_000_000_000 + nanosec, parse_episode(frame), cmd)
 
     def _on_push(self, msg: WrenchStamped) -> None:
         try:
@@ -187,8 +195,9 @@ class SimNode(Node):
 
     # ---- publishing ---------------------------------------------------------------------------
     def _publish(self, obs: Observation, episode: str) -> None:
-        msgs = cv.observation_messages(obs, cv.sec_to_stamp(obs.t), episode, self._ft_frames)
-        self._tick_msgs = list(zip(self._pubs, msgs, strict=True))
+        stamp = cv.sec_to_stamp(obs.t)
+        payloads = sw.observation_payloads(obs, stamp.sec, stamp.nanosec, episode, self._ft_frames)
+        self._tick_msgs = list(zip(self._pubs, payloads, strict=True))
         self._republish()
 
     def _republish(self) -> None:
@@ -203,7 +212,8 @@ class SimNode(Node):
 
     # ---- life cycle -----------------------------------------------------------------------------
     def close(self) -> None:
-        """Stop the stepping thread and the physics (called by ``run_node`` on shutdown)."""
+        """Stop the command loop, the stepping thread and the physics (called by ``run_node`` on shutdown)."""
+        self._lane.close()
         self._loop.close(self._thread)
 
 

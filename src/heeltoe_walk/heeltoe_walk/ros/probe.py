@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 
 from heeltoe_msgs_py.base_node import qos_profile
 from heeltoe_msgs_py.contract import QosSpec, TopicSpec
+from heeltoe_msgs_py.lean_loop import LeanSubscription
 from heeltoe_walk.ros.collector import Collector
 from heeltoe_walk.ros.tap import Tap
 
@@ -143,7 +144,7 @@ class GraphProbe:
     def drop(self, col: Collector) -> None:
         """Destroy the subscription of a collector made by :meth:`collect` or :meth:`latest`."""
         sub = col.subscription  # type: ignore[attr-defined]
-        if self._tap is not None and sub in self._tap.node.subscriptions:
+        if self._tap is not None and isinstance(sub, LeanSubscription):
             self._tap.unsubscribe(sub)
         else:
             self.node.destroy_subscription(sub)
