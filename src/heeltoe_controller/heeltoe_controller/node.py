@@ -102,7 +102,8 @@ class ControllerNode(Node):
         sub = lambda typ, spec, cb: self.create_subscription(typ, spec.name, cb, bn.qos_profile(spec))  # noqa: E731
         # the lockstep's hot path: the five sensor topics as CDR bytes on a lean loop of their own
         # (heeltoe_msgs_py.lean_loop), not on the executor; every callback holds the loop's lock
-        self._lane = LeanLoop(self, "heeltoe-controller-sensors", self.get_logger().error, threading.RLock())
+        self._lane = LeanLoop(self, "heeltoe-controller-sensors", self.get_logger().warning, threading.RLock(),
+                              int(self._get("thread_priority")))
         self._locked = self._lane.locked
         for spec, typ in zip(SENSOR_TOPICS, (JointState, WrenchStamped, WrenchStamped, Imu, Odometry), strict=True):
             self._lane.subscribe(spec.name, typ, bn.qos_profile(spec), functools.partial(self._on_raw, spec.name), raw=True)
@@ -248,6 +249,7 @@ class ControllerNode(Node):
     def _publish_diagnostics(self) -> None:
         self._sync()
         level, msg, values = self.s.diagnostics()
+        values["sensor_thread"] = self._lane.policy  # its scheduling: 'fifo N' or 'normal'
         bn.publish(self, self._pub_diag, bn.make_diagnostics(self, DIAG_LEVELS[level], msg, values))
 
 

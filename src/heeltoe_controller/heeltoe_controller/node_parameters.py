@@ -118,6 +118,9 @@ def parameter_specs() -> tuple[ParameterSpec, ...]:
                       choices=TRUNK_STATE_SOURCES, read_only=True),
         ParameterSpec("robot_config", "", "string",
                       "robot description YAML (empty: the default config/robot.yaml)", read_only=True),
+        ParameterSpec("thread_priority", 0, "int",
+                      "SCHED_FIFO priority of the sensor thread that computes the ticks (0: the normal scheduler; "
+                      "heeltoe_msgs_py.realtime)", 0, 99, read_only=True),
     )
 
 

@@ -5,8 +5,9 @@ and run one callback per ``spin_once``: 250-450 us of CPU per message on this 2-
 (measured: a publish / wait / answer round trip costs the waiting side 457 us through a
 ``SingleThreadedExecutor`` against 137 us waiting on the one subscription, 76 us with the
 message taken as CDR bytes).  A :class:`LeanLoop` owns one thread that waits on a wait set of
-*its* subscriptions only (and a guard condition that wakes it for changes and close) and drains
-every ready subscription (``take`` until empty) before it waits again.
+*its* subscriptions only (and a guard condition that wakes it for changes and close), drains
+every ready subscription (``take`` until empty) and hands the messages over in the order they
+arrived (the middleware's ``received_timestamp``, across topics) before it waits again.
 
 Its subscriptions are created on a node the caller owns -- the graph shows that node as their
 subscriber, exactly as with ``Node.create_subscription`` -- but they are **not registered with
@@ -21,7 +22,8 @@ Callbacks get ``(message, info)`` (``info``: the middleware's message info dict,
 :meth:`LeanLoop.subscribe` and :meth:`LeanLoop.unsubscribe` may be called at any time (the loop
 rebuilds its wait set on its next wake-up); :meth:`LeanLoop.close` stops the thread and destroys
 the subscriptions (before the node is destroyed).  An exception in a callback is kept in
-``errors`` (and handed to ``on_error``) and the loop goes on.
+``errors`` (and handed to ``on_error``) and the loop goes on.  ``priority`` > 0 runs the thread
+under ``SCHED_FIFO`` (:mod:`heeltoe_msgs_py.realtime`; a refusal goes to ``on_error``).
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.type_support import check_is_valid_msg_type
+
+from heeltoe_msgs_py.realtime import set_thread_priority, thread_policy
 
 WAIT_NS = 50_000_000  # [ns] one wait's bound: the thread sees close() at least this often
 
@@ -61,8 +65,11 @@ class LeanLoop:
     held around every callback (None: none)."""
 
     def __init__(self, node: Node, name: str, on_error: Callable[[str], None] | None = None,
-                 lock: Any = None) -> None:
+                 lock: Any = None, priority: int = 0) -> None:
         self.node = node
+        self.priority = priority  # SCHED_FIFO priority of the loop's thread (0: normal; heeltoe_msgs_py.realtime)
+        self.policy = "normal"  # the thread's scheduling policy once it runs ('fifo N' or 'normal')
+        self.priority_refused: str | None = None  # why the priority could not be set
         self.lock = lock if lock is not None else contextlib.nullcontext()
         self._lock = threading.Lock()
         self._subs: list[LeanSubscription] = []
@@ -116,6 +123,11 @@ class LeanLoop:
         self._wake.destroy_when_not_in_use()
 
     def _run(self) -> None:
+        if self.priority > 0:
+            self.priority_refused = set_thread_priority(self.priority)
+            if self.priority_refused and self._on_error is not None:
+                self._on_error(self.priority_refused)
+        self.policy = thread_policy()
         entered: list[Any] = []  # handles held open while they are in the wait set
         subs: list[LeanSubscription] = []
         ws: Any = None
@@ -143,13 +155,19 @@ class LeanLoop:
         ws.add_guard_condition(self._wake)
         ws.wait(WAIT_NS)
         ready = ws.get_ready_entities("subscription")
-        for sub in subs:
+        batch: list[tuple[int, int, LeanSubscription, Any, Any]] = []
+        for i, sub in enumerate(subs):
             if sub.handle.pointer in ready:
                 while (got := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                    try:
-                        with self.lock:
-                            sub.callback(*got)
-                    except Exception as err:  # noqa: BLE001 - one bad message must not end the loop
-                        self.errors.append(repr(err))
-                        if self._on_error is not None:
-                            self._on_error(repr(err))
+                    batch.append((int(got[1].get("received_timestamp", 0)), i, sub, *got))
+        # in the order they arrived, across topics (as an executor's event queue would hand them
+        # over): the sim's /joint_states, published last, closes a tick's set after its wrenches
+        batch.sort(key=lambda b: (b[0], b[1]))
+        for _t, _i, sub, msg, info in batch:
+            try:
+                with self.lock:
+                    sub.callback(msg, info)
+            except Exception as err:  # noqa: BLE001 - one bad message must not end the loop
+                self.errors.append(repr(err))
+                if self._on_error is not None:
+                    self._on_error(repr(err))

@@ -100,11 +100,12 @@ class SimNode(Node):
         ports = SimPorts(self._publish, self._republish, lambda: self.count_publishers(c.TOPIC_JOINT_COMMANDS.name),
                          pub_js.get_subscription_count, self._say, self.get_logger().warning, self._diagnostics,
                          lambda: realism_params.read(self, self._robot))
-        self._loop = SimLoop(self._robot, settings, realism, bool(self.get_parameter("gui").value), ports)
+        prio = int(self.get_parameter("thread_priority").value)
+        self._loop = SimLoop(self._robot, settings, realism, bool(self.get_parameter("gui").value), ports, prio)
 
         sub = lambda typ, spec, cb: self.create_subscription(typ, spec.name, cb, bn.qos_profile(spec))  # noqa: E731
         # the lockstep's hot path: the commands as CDR bytes on a lean loop (heeltoe_msgs_py.lean_loop)
-        self._lane = LeanLoop(self, "heeltoe-sim-commands", on_error=self.get_logger().error)
+        self._lane = LeanLoop(self, "heeltoe-sim-commands", self.get_logger().warning, priority=prio)
         spec = c.TOPIC_JOINT_COMMANDS
         self._lane.subscribe(spec.name, JointState, bn.qos_profile(spec), self._on_command, raw=True)
         sub(WrenchStamped, c.TOPIC_PUSH, self._on_push)

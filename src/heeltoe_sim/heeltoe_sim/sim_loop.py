@@ -26,6 +26,7 @@ import numpy as np
 
 from heeltoe_model.robot import RobotParams
 from heeltoe_msgs_py.lockstep import SimLockstep
+from heeltoe_msgs_py.realtime import set_thread_priority, thread_policy
 from heeltoe_msgs_py.types import JointCommand, Observation
 from heeltoe_sim.command_slot import CommandSlot, LoopPorts, choose_command
 from heeltoe_sim.controller_presence import ControllerPresence, Note, PublisherCount
@@ -60,8 +61,14 @@ class SimPorts:
 class SimLoop:
     """See the module docstring.  ``gui``: open the PyBullet GUI (read-only)."""
 
-    def __init__(self, robot: RobotParams, settings: SimSettings, realism: Realism, gui: bool, ports: SimPorts) -> None:
+    def __init__(self, robot: RobotParams, settings: SimSettings, realism: Realism, gui: bool, ports: SimPorts,
+                 thread_priority: int = 0) -> None:
         self.robot, self.settings, self.realism, self.gui, self.ports = robot, settings, realism, gui, ports
+        # SCHED_FIFO for the stepping thread while it waits for a controller (heeltoe_msgs_py.realtime):
+        # the lockstep's hand-overs without waiting for a core; never while it free-runs
+        self.thread_priority = thread_priority
+        self.fifo = False  # the stepping thread runs under SCHED_FIFO now
+        self.priority_refused: str | None = None
         self.pending_rebuild = False
         # hand-over between the executor thread and the stepping thread: the command slot, the
         # push schedule and the reset request are read and written under cond
@@ -152,6 +159,8 @@ class SimLoop:
         # /joint_commands publisher AND our /joint_states writer has matched a reader, so the
         # tick we are about to publish reaches it (reliable QoS) and can be answered.
         wait = self.settings.lockstep and self.controller_reachable()
+        if self.thread_priority > 0 and wait != self.fifo and self.priority_refused is None:
+            self._set_fifo(wait)
         with self.cond:
             self.slot.begin(ns)
         self.ports.publish(obs, self.lock.episode)
@@ -170,6 +179,14 @@ class SimLoop:
         self.obs = self.sensors.apply(self.backend.step(cmd))
         self.presence.commanded = self.presence.commanded or cmd is not None
         self.ticks += 1
+
+    def _set_fifo(self, on: bool) -> None:
+        """The stepping thread under SCHED_FIFO (``on``) or the normal scheduler; a refusal is logged once."""
+        self.priority_refused = set_thread_priority(self.thread_priority if on else 0)
+        if self.priority_refused:
+            self.ports.warn(self.priority_refused)
+        else:
+            self.fifo = on
 
     def _do_reset(self) -> None:
         with self.cond:
@@ -209,6 +226,7 @@ class SimLoop:
             real_time_factor=s.real_time_factor, resends=self.lock.resends, episode=self.lock.episode,
             pushes=self.pushes, resets=self.resets, backend=self.backend, pending_rebuild=self.pending_rebuild,
             realism=self.realism, refused=refused, last_refusal=last_refusal, stale=stale)
+        values["stepping_thread"] = thread_policy()  # its scheduling now: 'fifo N' or 'normal'
         self.ports.diagnostics(level, message, values, obs.t)
         self.diag.published(key, now)
 

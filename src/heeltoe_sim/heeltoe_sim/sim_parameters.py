@@ -65,6 +65,9 @@ def parameter_specs() -> tuple[ParameterSpec, ...]:
           "observation is published again [s]", *R["lockstep_resend_interval"]),
         P("robot_config", str(default_robot_config_path()), "robot description YAML (config/robot.yaml)",
           read_only=True),
+        P("thread_priority", 0, "SCHED_FIFO priority of the stepping thread while it waits for a controller in "
+          "lockstep, and of the command thread (0: the normal scheduler; heeltoe_msgs_py.realtime)", 0, 99,
+          read_only=True),
     )
 
 
