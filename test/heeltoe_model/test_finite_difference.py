@@ -4,6 +4,7 @@ quadratics at the interior samples of a non-uniform grid; the end samples use re
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from heeltoe_model.finite_difference import first_difference, second_difference
 
@@ -35,3 +36,21 @@ def test_one_dimensional_input_and_rest() -> None:
     np.testing.assert_array_equal(first_difference(T, x), first_difference(T, x[:, None])[:, 0])
     np.testing.assert_array_equal(second_difference(T, np.full(T.size, 0.7)), np.zeros(T.size))
     np.testing.assert_allclose(first_difference(T, np.full(T.size, 0.7)), np.zeros(T.size), atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "t",
+    [np.arange(301) * 0.005, np.array([0.0, 0.5, 1.0, 1.5, 2.0]), np.cumsum(np.random.default_rng(3).uniform(0.001, 0.01, 200))],
+    ids=["rounded_grid", "uniform", "random"],
+)
+def test_grid_gradient_is_numpy_gradient_bit_for_bit(t):
+    from heeltoe_model.finite_difference import GridGradient
+
+    g = GridGradient(t)
+    f = np.random.default_rng(4).normal(size=(t.size, 7))
+    ref = np.gradient(f, t, axis=0, edge_order=2)
+    assert np.array_equal(g.columns(f), ref)
+    assert np.array_equal(g.columns(f[:, 2]), np.gradient(f[:, 2], t, edge_order=2))
+    assert np.array_equal(g.rows(np.ascontiguousarray(f.T)), ref.T)
+    with pytest.raises(ValueError, match="samples"):
+        g.rows(f)

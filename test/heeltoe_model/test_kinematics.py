@@ -276,3 +276,41 @@ def test_leg_geometry_hip_points(robot):
     g = LegGeometry.from_robot(robot)
     for side in ("l_", "r_"):
         np.testing.assert_allclose(g.hip_point(side), robot.hip_offsets[side])
+
+
+def _whole_body_zmp_np_gradient(kin, t, pos, quat, q):
+    """The batched whole-body ZMP as written before the prepared evaluator (np.gradient on
+    (N, K) columns, centroidal_batched, zmp_from_momentum_rate): its bit-for-bit reference."""
+    from heeltoe_model.centroidal import centroidal_batched, zmp_from_momentum_rate
+    from heeltoe_model.whole_body_zmp import continuous_quaternions, omega_from_quat_rate
+
+    quat = continuous_quaternions(np.asarray(quat, dtype=float))
+    d_all = np.gradient(np.concatenate([pos, quat, q], axis=1), t, axis=0, edge_order=2)
+    dpos, dquat, dqj = d_all[:, :3], d_all[:, 3:7], np.ascontiguousarray(d_all[:, 7:])
+    com, ang = centroidal_batched(kin._tree, kin.total_mass, pos, quat, q, dpos, omega_from_quat_rate(quat, dquat), dqj)
+    d1 = np.gradient(np.concatenate([com, ang], axis=1), t, axis=0, edge_order=2)
+    return zmp_from_momentum_rate(kin.total_mass, com, np.gradient(d1[:, :3], t, axis=0, edge_order=2), d1[:, 3:])
+
+
+@pytest.mark.parametrize("grid", ["rounded", "uniform"])
+def test_whole_body_zmp_evaluator_is_bit_identical(kin, grid):
+    """whole_body_zmp and its prepared evaluator (one grid and orientation, many motions) equal
+    the np.gradient formulation bit for bit, upright and with a tilted, yawing, sign-flipping
+    trunk quaternion."""
+    n = 400
+    t = np.arange(n) * 0.005 if grid == "rounded" else np.arange(n) * 0.25
+    rng = np.random.default_rng(26)
+    roll, yaw = 0.05 * np.sin(3.0 * t), 0.4 * np.sin(t)
+    quat = np.column_stack([np.sin(roll / 2) * np.cos(yaw / 2), np.sin(roll / 2) * np.sin(yaw / 2),
+                            np.cos(roll / 2) * np.sin(yaw / 2), np.cos(roll / 2) * np.cos(yaw / 2)])
+    quat[::7] *= -1.0
+    for orientation in (_upright(n), quat):
+        evaluate = kin.whole_body_zmp_evaluator(t, orientation)
+        for _ in range(2):
+            pos = np.column_stack([0.2 * t, 0.02 * np.sin(5 * t), 0.7 + 0.01 * np.sin(rng.uniform(1.0, 2.0) * t)])
+            q = 0.3 * np.sin(np.outer(t, rng.uniform(0.5, 3.0, 12)) + rng.uniform(0.0, 1.0, 12))
+            ref = _whole_body_zmp_np_gradient(kin, t, pos, orientation, q)
+            assert np.array_equal(kin.whole_body_zmp(t, pos, orientation, q), ref)
+            assert np.array_equal(evaluate(pos, q), ref)
+    with pytest.raises(KinematicsError, match="samples"):
+        kin.whole_body_zmp_evaluator(t, _upright(n - 1))

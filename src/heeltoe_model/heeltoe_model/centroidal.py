@@ -92,25 +92,37 @@ def centroidal_batched(
     ``c = Σ m_i c_i / M`` and ``L = Σ m_i (c_i - c) × ċ_i + R_i I_i R_iᵀ ω_i``, summed about the
     base origin and then moved to the COM."""
 
-    # structure of arrays: vectors (3, N), rotations (3, 3, N), so every operation below runs
-    # on contiguous rows of N samples
     n = pos.shape[0]
-    buf = _rotation_buffer(len(tree), n)
-    Rb = buf[0]
-    Rb[...] = rotation_matrices_from_quat(quat).transpose(1, 2, 0)
+    Rb = np.ascontiguousarray(rotation_matrices_from_quat(quat).transpose(1, 2, 0))
     qT = np.ascontiguousarray(qj.T)
-    cos, sin, dqT = np.cos(qT), np.sin(qT), np.ascontiguousarray(dqj.T)
+    rel, ang = centroidal_soa(
+        tree, total_mass, Rb, np.ascontiguousarray(vel.T), np.ascontiguousarray(omega.T), np.cos(qT), np.sin(qT),
+        np.ascontiguousarray(dqj.T),
+    )
+    assert rel.shape == (3, n)
+    return pos + rel.T, ang.T
+
+
+def centroidal_soa(
+    tree: list[TreeBody], total_mass: float, Rb: np.ndarray, vel: np.ndarray, omega: np.ndarray, cos: np.ndarray,
+    sin: np.ndarray, dqT: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`centroidal_batched` on structure-of-arrays inputs, so every operation runs on
+    contiguous rows of N samples: the base rotations ``Rb`` (3, 3, N), its velocity ``vel`` and
+    angular velocity ``omega`` (3, N) in odom, the cosines / sines of the joint angles and the
+    joint rates ``dqT`` (12, N).  Returns the COM relative to the base origin and the angular
+    momentum about the COM (3, N) each."""
+    n = Rb.shape[-1]
+    buf = _rotation_buffer(len(tree), n)
     frames: dict[int, _Frame] = {}
     mc = np.zeros((3, n))  # Σ m_i (c_i - o_base)
     lin = np.zeros((3, n))  # Σ m_i ċ_i
     kb = np.zeros((3, n))  # Σ m_i (c_i - o_base) × ċ_i + R_i I_i R_iᵀ ω_i
-    children = {b.joint: 0 for b in tree}
-    for b in tree:
-        if b.parent in children:
-            children[b.parent] += 1
+    children = _child_counts(tree)
+    scratch = np.empty((3, n))
     for k_body, b in enumerate(tree):
         if b.joint == 1:  # o: relative to the base origin
-            R, o, w, v = Rb, np.zeros((3, n)), np.ascontiguousarray(omega.T), np.ascontiguousarray(vel.T)
+            R, o, w, v = Rb, np.zeros((3, n)), omega, vel
         else:
             R, o, w, v = _child_frame(b, frames[b.parent], buf[k_body], cos, sin, dqT)
             children[b.parent] -= 1
@@ -122,15 +134,30 @@ def centroidal_batched(
         ci, mvi, spin = _body_momentum(b, R, o, w, v)
         mc += b.mass * ci
         lin += mvi
-        kb += _cross(ci, mvi) + spin
+        kb += _cross(ci, mvi, scratch) + spin
     rel = mc / total_mass
-    return pos + rel.T, (kb - _cross(rel, lin)).T
+    return rel, kb - _cross(rel, lin, scratch)
+
+
+def _child_counts(tree: list[TreeBody]) -> dict[int, int]:
+    """joint -> number of its children in ``tree``."""
+    children = {b.joint: 0 for b in tree}
+    for b in tree:
+        if b.parent in children:
+            children[b.parent] += 1
+    return children
 
 
 # ---- the batched centroidal momentum's per-body steps (structure of arrays: (3, N), (3, 3, N)) ----
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b of (3, N) vectors, row by row."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """a × b of (3, N) vectors, row by row, written into ``out`` (3, N) if given (the same
+    operations as ``np.stack([a1 b2 - a2 b1, ...])``)."""
+    if out is None:
+        out = np.empty(a.shape)
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(a[j], b[k], out=out[i])
+        out[i] -= a[k] * b[j]
+    return out
 
 
 def _rotate(R: np.ndarray, x: np.ndarray) -> np.ndarray:

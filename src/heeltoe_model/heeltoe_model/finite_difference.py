@@ -42,3 +42,66 @@ def first_difference(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     out[0] = (x[1] - x[0]) / (2.0 * h1[0])
     out[-1] = (x[-1] - x[-2]) / (2.0 * h1[-1])
     return out
+
+
+class GridGradient:
+    """``np.gradient(f, t, axis=..., edge_order=2)`` on a fixed grid ``t`` (N,), N >= 3, with the
+    coefficients computed once: the same floating-point operations element for element as
+    NumPy's (its uniform-spacing branch too), so the results are bit-identical; for the
+    whole-body ZMP, which differentiates many motions on one grid.
+
+    :meth:`rows` differentiates (K, N) arrays along their last axis (structure of arrays:
+    contiguous rows), :meth:`columns` (N, K) or (N,) arrays along the first."""
+
+    def __init__(self, t: np.ndarray) -> None:
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 3:
+            raise ValueError(f"t has shape {t.shape}; need (N,) with N >= 3")
+        ax_dx = np.diff(t)
+        self.n = t.size
+        self.uniform = bool((ax_dx == ax_dx[0]).all())
+        if self.uniform:
+            dx = ax_dx[0]
+            self._twice = 2.0 * dx
+            self._head = (-1.5 / dx, 2.0 / dx, -0.5 / dx)
+            self._tail = (0.5 / dx, -2.0 / dx, 1.5 / dx)
+            return
+        dx1, dx2 = ax_dx[0:-1], ax_dx[1:]
+        self._abc = (-(dx2) / (dx1 * (dx1 + dx2)), (dx2 - dx1) / (dx1 * dx2), dx1 / (dx2 * (dx1 + dx2)))
+        dx1, dx2 = ax_dx[0], ax_dx[1]
+        self._head = (-(2.0 * dx1 + dx2) / (dx1 * (dx1 + dx2)), (dx1 + dx2) / (dx1 * dx2), -dx1 / (dx2 * (dx1 + dx2)))
+        dx1, dx2 = ax_dx[-2], ax_dx[-1]
+        self._tail = ((dx2) / (dx1 * (dx1 + dx2)), -(dx2 + dx1) / (dx1 * dx2), (2.0 * dx2 + dx1) / (dx2 * (dx1 + dx2)))
+
+    def rows(self, f: np.ndarray) -> np.ndarray:
+        """d f / d t of ``f`` (K, N) along its last axis."""
+        if f.shape[-1] != self.n:
+            raise ValueError(f"f has {f.shape[-1]} samples, the grid {self.n}")
+        out = np.empty_like(f)
+        if self.uniform:
+            out[:, 1:-1] = (f[:, 2:] - f[:, :-2]) / self._twice
+        else:
+            a, b, c = self._abc
+            out[:, 1:-1] = a * f[:, :-2] + b * f[:, 1:-1] + c * f[:, 2:]
+        a0, b0, c0 = self._head
+        out[:, 0] = a0 * f[:, 0] + b0 * f[:, 1] + c0 * f[:, 2]
+        a1, b1, c1 = self._tail
+        out[:, -1] = a1 * f[:, -3] + b1 * f[:, -2] + c1 * f[:, -1]
+        return out
+
+    def columns(self, f: np.ndarray) -> np.ndarray:
+        """d f / d t of ``f`` (N,) or (N, K) along its first axis."""
+        if f.shape[0] != self.n:
+            raise ValueError(f"f has {f.shape[0]} samples, the grid {self.n}")
+        out = np.empty_like(f)
+        if self.uniform:
+            out[1:-1] = (f[2:] - f[:-2]) / self._twice
+        else:
+            shape = (-1,) + (1,) * (f.ndim - 1)
+            a, b, c = (x.reshape(shape) for x in self._abc)
+            out[1:-1] = a * f[:-2] + b * f[1:-1] + c * f[2:]
+        a0, b0, c0 = self._head
+        out[0] = a0 * f[0] + b0 * f[1] + c0 * f[2]
+        a1, b1, c1 = self._tail
+        out[-1] = a1 * f[-3] + b1 * f[-2] + c1 * f[-1]
+        return out

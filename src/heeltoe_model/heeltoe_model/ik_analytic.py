@@ -178,7 +178,13 @@ class AnalyticLegIK(LegIK):
         )
 
     def solve_many(self, side: str, R: Any, p: Any, q_seed: Any = None) -> np.ndarray:
+        return self.solve_many_flagged(side, R, p)[0]
+
+    def solve_many_flagged(self, side: str, R: Any, p: Any) -> tuple[np.ndarray, bool]:
+        """:meth:`solve_many` and whether ``saturate`` changed any sample (False: the answer is
+        bit for bit that of a solver without ``saturate`` on the same model, see :meth:`same_model`)."""
         R, p = _as_targets(side, R, p)
+        saturated = False
         ah = self._ah
         hip = self.geometry.hip_point(side)
         r = np.einsum("nji,nj->ni", R, hip - p)  # Rᵀ (h - p)
@@ -188,6 +194,7 @@ class AnalyticLegIK(LegIK):
         if np.any(bad):
             far = bad & (d > self._reach) & np.isfinite(d)
             if self.saturate and not np.any(bad & ~far):
+                saturated = True
                 r[far] *= (self._reach / d[far])[:, None]
                 d = np.where(far, self._reach, d)
             else:
@@ -207,10 +214,24 @@ class AnalyticLegIK(LegIK):
             out[rows[ok]] = False
         if np.any(out):
             if self.saturate:
-                return np.clip(q, lo, hi)
+                return np.clip(q, lo, hi), True
             k, j = (int(v) for v in np.argwhere(out)[0])
             raise IKError(
                 f"sample {k} of {len(p)} ({int(out.any(axis=1).sum())} infeasible): {_fmt_target(side, p[k])}: "
                 f"joint limit violated: {side}{LEG_JOINTS[j]} = {q[k, j]:.6f} rad outside [{lo[j]}, {hi[j]}] rad"
             )
-        return q
+        return q, saturated
+
+    def same_model(self, other: Any) -> bool:
+        """True if ``other`` is an AnalyticLegIK of the same legs and joint limits (``saturate``
+        aside): both then compute the same joint angles for targets neither saturates."""
+        return (
+            type(other) is type(self)
+            and (self._lt, self._ls, self._ah) == (other._lt, other._ls, other._ah)
+            and all(
+                np.array_equal(self.geometry.hip_point(s), other.geometry.hip_point(s))
+                and np.array_equal(self.lower[s], other.lower[s])
+                and np.array_equal(self.upper[s], other.upper[s])
+                for s in SIDES
+            )
+        )

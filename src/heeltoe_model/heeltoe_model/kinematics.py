@@ -39,16 +39,17 @@ batched centroidal momentum and the ZMP from its rate in :mod:`heeltoe_model.cen
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 import pinocchio as pin
 
-from heeltoe_model.centroidal import TreeBody, build_centroidal_tree, centroidal_batched, zmp_from_momentum_rate
+from heeltoe_model.centroidal import TreeBody, build_centroidal_tree, zmp_from_momentum_rate
 from heeltoe_model.joints import JOINT_NAMES, LEG_FRAMES, SIDES
 from heeltoe_model.leg_geometry import ArrayLike, KinematicsError, LegGeometry, _as_array, _as_batch, _check_side
 from heeltoe_model.robot import RobotParams, urdf_path_for
 from heeltoe_model.rotations import rotation_matrices_from_quat
+from heeltoe_model.whole_body_zmp import WholeBodyZmp, continuous_quaternions, omega_from_quat_rate
 
 
 class RobotKinematics:
@@ -251,44 +252,51 @@ class RobotKinematics:
             base_quat: base_link orientations in odom (N, 4) (x, y, z, w).
             q: joint angles (N, 12) [rad] in JOINT_NAMES order.
         """
+        t, quat = self._check_grid(t, base_quat)
+        pos = _as_batch("base_pos", base_pos, (3,))
+        qj = _as_batch("q", q, (12,))
+        n = t.size
+        if pos.shape[0] != n or quat.shape[0] != n or qj.shape[0] != n:
+            raise KinematicsError(
+                f"t, base_pos, base_quat, q have {n}, {pos.shape[0]}, {quat.shape[0]}, {qj.shape[0]} samples"
+            )
+        if not per_sample and self._tree is not None:
+            return WholeBodyZmp(self._tree, self.total_mass, t, quat)(pos, qj)
+        # hemisphere continuity so that the finite differences of q are meaningful
+        quat = continuous_quaternions(quat)
+        dpos = np.gradient(pos, t, axis=0, edge_order=2)
+        dquat = np.gradient(quat, t, axis=0, edge_order=2)
+        dqj = np.gradient(qj, t, axis=0, edge_order=2)
+        omega_odom = omega_from_quat_rate(quat, dquat)
+        com, ang = self._centroidal_per_sample(pos, quat, qj, dpos, omega_odom, dqj)
+        ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
+        dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)
+        return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+
+    @staticmethod
+    def _check_grid(t: ArrayLike, base_quat: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
         if t.ndim != 1 or t.size < 3:
             raise KinematicsError(f"t has shape {t.shape}; need (N,) with N >= 3")
         if not np.all(np.diff(t) > 0.0):
             raise KinematicsError("t must be strictly increasing")
-        n = t.size
-        pos = _as_batch("base_pos", base_pos, (3,))
-        quat = _as_batch("base_quat", base_quat, (4,))
-        qj = _as_batch("q", q, (12,))
-        if pos.shape[0] != n or quat.shape[0] != n or qj.shape[0] != n:
-            raise KinematicsError(
-                f"t, base_pos, base_quat, q have {n}, {pos.shape[0]}, {quat.shape[0]}, {qj.shape[0]} samples"
-            )
-        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
-        # hemisphere continuity so that the finite differences of q are meaningful
-        flip = np.cumprod(np.where(np.einsum("ij,ij->i", quat[1:], quat[:-1]) < 0.0, -1.0, 1.0))
-        quat[1:] *= flip[:, None]
-        if per_sample:
-            dpos = np.gradient(pos, t, axis=0, edge_order=2)
-            dquat = np.gradient(quat, t, axis=0, edge_order=2)
-            dqj = np.gradient(qj, t, axis=0, edge_order=2)
-        else:  # one call for all columns: the same numbers (np.gradient works column by column)
-            d_all = np.gradient(np.concatenate([pos, quat, qj], axis=1), t, axis=0, edge_order=2)
-            dpos, dquat, dqj = d_all[:, :3], d_all[:, 3:7], np.ascontiguousarray(d_all[:, 7:])
-        # ω_odom = 2 vec(q̇ ⊗ q*), q = (v, w): vec(a ⊗ b*) = w_b a_v - w_a b_v - a_v × b_v
-        qv, qw = quat[:, :3], quat[:, 3:]
-        dv, dw = dquat[:, :3], dquat[:, 3:]
-        omega_odom = 2.0 * (qw * dv - dw * qv - np.cross(dv, qv))
-        tree = None if per_sample else self._tree
-        if tree is not None:
-            com_b, ang_b = centroidal_batched(tree, self.total_mass, pos, quat, qj, dpos, omega_odom, dqj)
-            d1 = np.gradient(np.concatenate([com_b, ang_b], axis=1), t, axis=0, edge_order=2)
-            ddc_b = np.gradient(d1[:, :3], t, axis=0, edge_order=2)
-            return zmp_from_momentum_rate(self.total_mass, com_b, ddc_b, d1[:, 3:])
-        com, ang = self._centroidal_per_sample(pos, quat, qj, dpos, omega_odom, dqj)
-        ddc = np.gradient(np.gradient(com, t, axis=0, edge_order=2), t, axis=0, edge_order=2)
-        dL: np.ndarray = np.gradient(ang, t, axis=0, edge_order=2)
-        return zmp_from_momentum_rate(self.total_mass, com, ddc, dL)
+        return t, _as_batch("base_quat", base_quat, (4,))
+
+    def whole_body_zmp_evaluator(self, t: ArrayLike, base_quat: ArrayLike) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+        """``f(base_pos, q)`` = :meth:`whole_body_zmp` ``(t, base_pos, base_quat, q)`` (bit-identical)
+        for many motions on one grid ``t`` with one orientation ``base_quat``: what depends on
+        those only is computed once (:class:`heeltoe_model.whole_body_zmp.WholeBodyZmp`)."""
+        t, quat = self._check_grid(t, base_quat)
+        if quat.shape[0] != t.size:
+            raise KinematicsError(f"t and base_quat have {t.size} and {quat.shape[0]} samples")
+        if self._tree is None:
+            return lambda pos, q: self.whole_body_zmp(t, pos, quat, q)
+        wb = WholeBodyZmp(self._tree, self.total_mass, t, quat)
+
+        def evaluate(base_pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+            return wb(_as_batch("base_pos", base_pos, (3,)), _as_batch("q", q, (12,)))
+
+        return evaluate
 
     def _centroidal_per_sample(
         self, pos: np.ndarray, quat: np.ndarray, qj: np.ndarray, dpos: np.ndarray, omega_odom: np.ndarray, dqj: np.ndarray
@@ -319,4 +327,15 @@ class RobotKinematics:
         return com, ang
 
 
-__all__ = ["RobotKinematics"]
+
+
+def whole_body_zmp_evaluator(kin: object, t: np.ndarray, base_quat: np.ndarray) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``f(base_pos, q)``: ``kin``'s whole-body ZMP on the grid ``t`` with the orientations
+    ``base_quat``: :meth:`RobotKinematics.whole_body_zmp_evaluator` for a :class:`RobotKinematics`,
+    else (a stand-in with its own ``whole_body_zmp``, e.g. a test's) that method per call."""
+    if isinstance(kin, RobotKinematics):
+        return kin.whole_body_zmp_evaluator(t, base_quat)
+    return lambda pos, q: kin.whole_body_zmp(t, pos, base_quat, q)  # type: ignore[attr-defined]
+
+
+__all__ = ["RobotKinematics", "whole_body_zmp_evaluator"]

@@ -42,7 +42,7 @@ import numpy as np
 from heeltoe_model.finite_difference import first_difference, second_difference
 from heeltoe_model.footstep import LEFT, RIGHT, Footstep
 from heeltoe_model.inverse_kinematics import AnalyticLegIK, IKError, make_ik
-from heeltoe_model.kinematics import RobotKinematics
+from heeltoe_model.kinematics import RobotKinematics, whole_body_zmp_evaluator
 from heeltoe_model.robot import RobotParams
 from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkParams
 from heeltoe_msgs_py.contract import SIDES
@@ -384,6 +384,7 @@ def _continued_whole_body(
     w0 = max(0, i0 - 2)  # whole-body ZMP from two samples earlier: central differences at t_{s-1}
     tw = t[w0:]
     quat_w = yaw_quaternions(base_yaw[w0:])
+    wb_of = whole_body_zmp_evaluator(kin, tw, quat_w)
     z_c = None
     feet_w = {k_: _slice_foot(f, w0) for k_, f in feet.items()}
     rotations: dict[str, np.ndarray] = {}
@@ -392,7 +393,7 @@ def _continued_whole_body(
         qw = _ik_yawed(sat, feet_w, base[w0:], base_yaw[w0:], rotations)
         if z_c is None:
             z_c = float(kin.com(base[i0], quat_w[i0 - w0], qw[i0 - w0])[2])
-        wb = kin.whole_body_zmp(tw, base[w0:], quat_w, qw)[i0 - w0 :]
+        wb = wb_of(base[w0:], qw)[i0 - w0 :]
         e = wb - zmp[i0:]
         history.append(float(np.sqrt(np.mean(np.sum(e[2:] * e[2:], axis=1)))))
         if it == iterations:

@@ -51,7 +51,6 @@ from heeltoe_planner.plan_joints import (
     IK_ORIENTATION_TOLERANCE,
     IK_POSITION_TOLERANCE,
     KNEE_SINGULAR,
-    _ik_all,
     _legs_ik,
     _legs_joint_velocities,
 )
@@ -59,14 +58,13 @@ from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_h
 from heeltoe_planner.swing import SWING_HEIGHT, FootTrajectory, foot_trajectories
 from heeltoe_planner.three_mass import PointMass, TrunkSolution, multi_mass_zmp, solve_trunk
 from heeltoe_planner.transition import TransitionSolution, solve_transitions
+from heeltoe_planner.whole_body import UPRIGHT, WHOLE_BODY_SENSITIVITY, plan_trunk, whole_body_correction
 
 _log = logging.getLogger(__name__)
 
 MAX_FOOT_PITCH = 0.6  # [rad] default limit of the toe-off / heel-strike pitch (see make_plan)
 WHOLE_BODY_ITERATIONS = 3  # default passes of the whole-body ZMP correction (see whole_body_correction)
-WHOLE_BODY_SENSITIVITY = 0.8  # c: whole-body ZMP shift per trunk shift with the feet fixed [-]
 TRUNK_WHOLE_BODY, TRUNK_THREE_MASS = "whole_body", "three_mass"  # the trunk model a plan publishes
-UPRIGHT = np.array([0.0, 0.0, 0.0, 1.0])  # trunk orientation (x, y, z, w)
 CONTACT_NAMES = {
     swing.CONTACT_SWING: "swing", swing.CONTACT_FLAT: "flat", swing.CONTACT_HEEL: "heel", swing.CONTACT_TOE: "toe",
 }
@@ -234,57 +232,6 @@ def plan_motion(
     return Motion(params, robot, gait, zmp_traj, t, zmp_ref, transition, feet, masses, trunk, zmp3, stages)
 
 
-def whole_body_correction(
-    t: np.ndarray,
-    base_pos: np.ndarray,
-    feet: Mapping[str, FootTrajectory],
-    zmp_target: np.ndarray,
-    kin: Any,
-    ik_solver: Any,
-    iterations: int,
-    sensitivity: float = WHOLE_BODY_SENSITIVITY,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
-    """Correct the trunk so the **multi-body** ZMP of the joint motion tracks the reference.
-
-    Beyond the thesis: the three-mass model lumps each whole leg (16 kg) at its foot, so the
-    real robot's ZMP (Pinocchio, on the URDF's mass distribution) misses the reference by
-    ~8 cm RMS at table 7.1, most of it in the short double support.  Like the second stage of
-    Kajita et al.'s 2003 preview pattern generator, each pass measures the error
-    ``e = p_wb(base, q) - p_ref``, shifts the trunk by ``δ`` solving the cart-table equation
-
-        c (δ - (z_c / g) δ̈) = -e        δ(t_0) = -e(t_0) / c,  δ(t_N) = -e(t_N) / c
-
-    (``z_c`` the whole-body COM height, ``c`` the ZMP shift per trunk shift with the feet held),
-    with the same banded BVP solver as eq. (4.4)-(4.7), and re-runs the IK.  The end values are
-    the static solution: at rest the crouched legs put the real COM ~31 mm ahead of the ankles,
-    so the balanced stand pose has the trunk ~4 cm behind the feet's midpoint (the controller
-    moves the robot there while it is idle).  The fixed point is the plan whose whole-body ZMP
-    equals the reference; it converges geometrically (about x2.5 per pass at table 7.1).
-
-    Returns (base_pos (N,3), q (N,12), final whole-body ZMP (N,2), RMS error per pass [m]).
-    """
-    from heeltoe_planner.three_mass import solve_trunk
-
-    pos = np.array(base_pos, dtype=float)
-    quat = np.tile(UPRIGHT, (t.size, 1))
-    rotations: dict[str, np.ndarray] = {}
-    q = _ik_all(ik_solver, feet, pos, rotations)
-    z_c = float(kin.com(pos[0], quat[0], q[0])[2])
-    history: list[float] = []
-    wb = kin.whole_body_zmp(t, pos, quat, q)
-    for _ in range(max(0, int(iterations))):
-        e = wb - zmp_target
-        history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
-        rhs = -e / sensitivity
-        delta = solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
-        pos[:, :2] += delta
-        q = _ik_all(ik_solver, feet, pos, rotations)
-        wb = kin.whole_body_zmp(t, pos, quat, q)
-    e = wb - zmp_target
-    history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
-    return pos, q, wb, history
-
-
 def make_plan(
     params: WalkParams,
     robot: RobotParams,
@@ -345,10 +292,12 @@ def make_plan(
     base_three_mass = trunk.pos
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
     correct = whole_body and whole_body_iterations > 0
-    base_pos, base_vel, base_acc, wb_zmp, wb_history = _plan_trunk(motion, kin, robot, whole_body_iterations if correct else 0)
+    base_pos, base_vel, base_acc, wb_zmp, wb_history, q_wb = plan_trunk(
+        motion, kin, robot, whole_body_iterations if correct else 0, ik_solver
+    )
     if correct:
         t0 = _lap(stages, "whole_body_correction", t0)
-    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params)
+    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params, known=q_wb)
     t0 = _lap(stages, "ik", t0)
     dq = _legs_joint_velocities(kin, feet, q, base_vel)
     t0 = _lap(stages, "joint_velocities", t0)
@@ -401,30 +350,6 @@ def _assemble_plan(
         trunk=trunk, summary=summary, trunk_pos_three_mass=trunk.pos, whole_body_zmp=wb_zmp,
         three_mass_zmp_published=zmp3_pub,
     )
-
-
-def _plan_trunk(
-    motion: Motion, kin: Any, robot: RobotParams, iterations: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, list[float]]:
-    """The trunk :func:`make_plan` publishes: the three-mass trunk of eq. (4.3)-(4.7)
-    (``iterations`` = 0) or its :func:`whole_body_correction` with discrete velocities and
-    accelerations; returns (pos, vel, acc (N, 3), the corrected whole-body ZMP or None, the
-    correction's RMS error per pass)."""
-    t, trunk = motion.t, motion.trunk
-    n = t.size
-    base_pos, base_vel, base_acc = trunk.pos, trunk.vel, trunk.acc
-    wb_zmp = None
-    wb_history: list[float] = []
-    if iterations > 0:
-        from heeltoe_model.finite_difference import first_difference, second_difference
-        from heeltoe_model.inverse_kinematics import AnalyticLegIK
-
-        # intermediate passes may graze the reach limit: saturate there, check at the end
-        sat = AnalyticLegIK(robot, saturate=True)
-        base_pos, _, wb_zmp, wb_history = whole_body_correction(t, trunk.pos, motion.feet, trunk.zmp, kin, sat, iterations)
-        base_vel = np.column_stack([first_difference(t, base_pos[:, :2]), np.zeros(n)])
-        base_acc = np.column_stack([second_difference(t, base_pos[:, :2]), np.zeros(n)])
-    return base_pos, base_vel, base_acc, wb_zmp, wb_history
 
 
 def _plan_summary(
@@ -497,4 +422,7 @@ __all__ = [
     "IK_POSITION_TOLERANCE",
     "IK_ORIENTATION_TOLERANCE",
     "KNEE_SINGULAR",
+    "UPRIGHT",
+    "WHOLE_BODY_SENSITIVITY",
+    "whole_body_correction",
 ]

@@ -148,11 +148,16 @@ def _ik_failure(
 
 
 def _ik_all(
-    ik_solver: Any, feet: Mapping[str, FootTrajectory], base_pos: np.ndarray, rotations: dict[str, np.ndarray] | None = None
+    ik_solver: Any, feet: Mapping[str, FootTrajectory], base_pos: np.ndarray, rotations: dict[str, np.ndarray] | None = None,
+    saturated: list[bool] | None = None,
 ) -> np.ndarray:
     """IK of both legs; ``rotations``: the sole orientations of :func:`_sole_targets` per side,
-    filled on the first call and reused (they depend on the feet only, not on the trunk)."""
+    filled on the first call and reused (they depend on the feet only, not on the trunk);
+    ``saturated``: gets whether the solver saturated a sample of either leg (its
+    ``solve_many_flagged``; False for a solver without it)."""
     q = np.zeros((base_pos.shape[0], 12))
+    flagged = getattr(ik_solver, "solve_many_flagged", None)
+    any_saturated = False
     for j, side in enumerate(SIDES):
         if rotations is not None and side in rotations:
             R, p_rel = rotations[side], feet[side].pose[:, :3] - base_pos
@@ -160,18 +165,25 @@ def _ik_all(
             R, p_rel = _sole_targets(feet[side].pose, base_pos)
             if rotations is not None:
                 rotations[side] = R
-        q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        if flagged is not None:
+            q[:, 6 * j : 6 * j + 6], sat = flagged(side, R, p_rel)
+            any_saturated |= sat
+        else:
+            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+    if saturated is not None:
+        saturated.append(any_saturated)
     return q
 
 
 def _legs_ik(
     ik_solver: Any, kin: Any, feet: Mapping[str, Any], base_pos: np.ndarray, t: np.ndarray, gait: Any,
-    robot: RobotParams, params: WalkParams,
+    robot: RobotParams, params: WalkParams, known: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[str, float]]:
     """Joint angles q (n, 12) by the legs' IK (6.4) of the sole targets relative to the trunk,
     each checked by FK against :data:`IK_POSITION_TOLERANCE` / :data:`IK_ORIENTATION_TOLERANCE`,
     and the worst miss {"position" [m], "orientation" [rad]}; raises InfeasibleGaitError naming
-    the sample, the leg and the miss."""
+    the sample, the leg and the miss.  ``known``: ``ik_solver``'s answer for these targets,
+    already computed (the whole-body correction's last pass), checked but not solved again."""
     from heeltoe_model.inverse_kinematics import IKError
 
     n = t.size
@@ -180,7 +192,7 @@ def _legs_ik(
     for j, side in enumerate(SIDES):
         R, p_rel = _sole_targets(feet[side].pose, base_pos)
         try:
-            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel) if known is None else known[:, 6 * j : 6 * j + 6]
         except IKError as err:
             raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
         dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel)

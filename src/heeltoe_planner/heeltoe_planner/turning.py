@@ -151,6 +151,7 @@ def whole_body_correction_yawed(
     reference (the same cart-table BVP per pass).  Returns (base_pos, whole-body ZMP, RMS error
     per pass)."""
     from heeltoe_model.inverse_kinematics import AnalyticLegIK
+    from heeltoe_model.kinematics import whole_body_zmp_evaluator
     from heeltoe_planner.plan import WHOLE_BODY_SENSITIVITY
     from heeltoe_planner.three_mass import solve_trunk
 
@@ -160,7 +161,8 @@ def whole_body_correction_yawed(
     rotations: dict[str, np.ndarray] = {}
     q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
     z_c = float(kin.com(pos[0], quat[0], q[0])[2])
-    wb = kin.whole_body_zmp(t, pos, quat, q)
+    wb_of = whole_body_zmp_evaluator(kin, t, quat)
+    wb = wb_of(pos, q)
     history: list[float] = []
     for _ in range(max(0, int(iterations))):
         e = wb - zmp_target
@@ -168,7 +170,7 @@ def whole_body_correction_yawed(
         rhs = -e / WHOLE_BODY_SENSITIVITY
         pos[:, :2] += solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
         q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
-        wb = kin.whole_body_zmp(t, pos, quat, q)
+        wb = wb_of(pos, q)
     e = wb - zmp_target
     history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
     return pos, wb, history
