@@ -101,6 +101,11 @@ class FootTrajectory:
         )
         return pos, vel, acc
 
+    def height(self, xi: float, zeta: float = 0.0) -> np.ndarray:
+        """Height (N,) [m] of the sole-frame point (ξ, 0, ζ): :meth:`point`'s z, the same operations."""
+        ph = self.pose[:, 3]
+        return self.pose[:, 2] + (-xi * np.sin(ph) + zeta * np.cos(ph))  # type: ignore[no-any-return]
+
 
 # ---- blend profiles (value, first, second derivative in τ) ------------------------------------
 def quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -310,9 +315,7 @@ def foot_trajectories(
 
 def lowest_sole_height(robot: RobotParams, foot: FootTrajectory) -> np.ndarray:
     """Height of the lowest point of the sole (N,) [m]: min over the heel and toe edges."""
-    heel = foot.point(robot.heel_offset)[0][:, 2]
-    toe = foot.point(robot.toe_offset)[0][:, 2]
-    return np.minimum(heel, toe)
+    return np.minimum(foot.height(robot.heel_offset), foot.height(robot.toe_offset))
 
 
 def contact_edge_height(robot: RobotParams, foot: FootTrajectory) -> np.ndarray:
@@ -320,8 +323,7 @@ def contact_edge_height(robot: RobotParams, foot: FootTrajectory) -> np.ndarray:
 
     Flat: the lower of heel and toe (both should be 0); heel / toe contact: that edge.
     """
-    heel = foot.point(robot.heel_offset)[0][:, 2]
-    toe = foot.point(robot.toe_offset)[0][:, 2]
+    heel, toe = foot.height(robot.heel_offset), foot.height(robot.toe_offset)
     out = np.full(foot.t.size, np.nan)
     c = foot.contact
     out[c == CONTACT_FLAT] = np.maximum(np.abs(heel), np.abs(toe))[c == CONTACT_FLAT]
