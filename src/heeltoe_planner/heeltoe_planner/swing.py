@@ -54,6 +54,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -104,7 +105,7 @@ class FootTrajectory:
     def height(self, xi: float, zeta: float = 0.0) -> np.ndarray:
         """Height (N,) [m] of the sole-frame point (ξ, 0, ζ): :meth:`point`'s z, the same operations."""
         ph = self.pose[:, 3]
-        return self.pose[:, 2] + (-xi * np.sin(ph) + zeta * np.cos(ph))  # type: ignore[no-any-return]
+        return self.pose[:, 2] + (-xi * np.sin(ph) + zeta * np.cos(ph))
 
 
 # ---- blend profiles (value, first, second derivative in τ) ------------------------------------
@@ -280,6 +281,9 @@ def foot_trajectories(
         acc = np.zeros((n, 4))
         contact = np.full(n, CONTACT_FLAT, dtype=int)
         pose[:, 1] = y_of[side]
+        # the phases by kind; each kind's samples in one call of its profile (the operations are
+        # element by element, so per-sample ends and durations give the per-phase numbers)
+        rows: dict[str, list[tuple[Any, np.ndarray, float, tuple[float, ...]]]] = {"swing": [], "toe": [], "heel": [], "flat": []}
         for k, ph, sel, dur, tau in samples:
             if ph.kind == "ss" and ph.swing == side:
                 assert ph.swing_from is not None and ph.swing_to is not None
@@ -292,25 +296,59 @@ def foot_trajectories(
                     if heel_toe and not ph.last_step
                     else EdgePose(ph.swing_to.x, 0.0, 0.0)
                 )
-                v, d1, d2 = _swing(a, b, swing_height, tau, dur)
-                contact[sel] = CONTACT_SWING
+                rows["swing"].append((sel, tau, dur, (a.x, b.x, a.z, b.z, a.pitch, b.pitch)))
             elif rotating_ds(k):
                 assert ph.rear is not None and ph.front is not None
                 if ph.rear.side == side:
-                    v, d1, d2 = _rotation(robot, ph.rear.x, 0.0, th_i, "toe", tau, dur)
-                    contact[sel] = CONTACT_TOE
+                    rows["toe"].append((sel, tau, dur, (ph.rear.x,)))
                 else:
-                    v, d1, d2 = _rotation(robot, ph.front.x, th_e, 0.0, "heel", tau, dur)
-                    contact[sel] = CONTACT_HEEL
+                    rows["heel"].append((sel, tau, dur, (ph.front.x,)))
             else:
-                x_foot = ph.feet[side].x
-                v = np.stack([np.full(tau.size, x_foot), np.zeros(tau.size), np.zeros(tau.size)])
-                d1 = d2 = np.zeros((3, tau.size))
-            pose[sel, 0], pose[sel, 2], pose[sel, 3] = v
-            vel[sel, 0], vel[sel, 2], vel[sel, 3] = d1
-            acc[sel, 0], acc[sel, 2], acc[sel, 3] = d2
+                rows["flat"].append((sel, tau, dur, (ph.feet[side].x,)))
+        _fill_side(robot, rows, n, (pose, vel, acc, contact), (th_i, th_e, swing_height))
         out[side] = FootTrajectory(side, t, pose, vel, acc, contact)
     return out
+
+
+def _gather(rows: list[tuple[Any, np.ndarray, float, tuple[float, ...]]], n: int) -> tuple[np.ndarray, ...]:
+    """The sample indices, τ, durations and per-phase values of ``rows`` as per-sample arrays."""
+    idx = np.concatenate([np.arange(n)[sel] for sel, _, _, _ in rows])
+    tau = np.concatenate([r[1] for r in rows])
+    sizes = [r[1].size for r in rows]
+    dur = np.concatenate([np.full(m, r[2]) for m, r in zip(sizes, rows)])
+    values = tuple(np.concatenate([np.full(m, r[3][j]) for m, r in zip(sizes, rows)]) for j in range(len(rows[0][3])))
+    return (idx, tau, dur) + values
+
+
+def _fill_side(
+    robot: RobotParams, rows: Mapping[str, list[tuple[Any, np.ndarray, float, tuple[float, ...]]]], n: int,
+    arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], angles: tuple[float, float, float],
+) -> None:
+    """Writes one foot's swing (eq. 4.5), toe / heel rotations (eq. 4.8) and flat stance into
+    (pose, vel, acc, contact); ``angles`` = (θ_i, θ_e, swing height)."""
+    pose, vel, acc, contact = arrays
+    th_i, th_e, height = angles
+    for kind in ("swing", "toe", "heel"):
+        if not rows[kind]:
+            continue
+        g = _gather(rows[kind], n)
+        idx, tau, dur = g[:3]
+        if kind == "swing":
+            ax, bx, az, bz, ap, bp = g[3:]
+            v, d1, d2 = cycloid_blend(((ax, bx, 0.0), (az, bz, height), (ap, bp, 0.0)), tau, dur)  # type: ignore[arg-type]
+            contact[idx] = CONTACT_SWING
+        elif kind == "toe":
+            v, d1, d2 = _rotation(robot, g[3], 0.0, th_i, "toe", tau, dur)  # type: ignore[arg-type]
+            contact[idx] = CONTACT_TOE
+        else:
+            v, d1, d2 = _rotation(robot, g[3], th_e, 0.0, "heel", tau, dur)  # type: ignore[arg-type]
+            contact[idx] = CONTACT_HEEL
+        pose[idx, 0], pose[idx, 2], pose[idx, 3] = v
+        vel[idx, 0], vel[idx, 2], vel[idx, 3] = d1
+        acc[idx, 0], acc[idx, 2], acc[idx, 3] = d2
+    if rows["flat"]:  # feet flat and still: x only (z, pitch and the rates stay 0)
+        g = _gather(rows["flat"], n)
+        pose[g[0], 0] = g[3]
 
 
 def lowest_sole_height(robot: RobotParams, foot: FootTrajectory) -> np.ndarray:
