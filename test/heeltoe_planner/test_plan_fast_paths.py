@@ -58,7 +58,7 @@ def test_make_plan_bit_identical_without_the_shortcuts(robot, kin, params):
     _assert_identical(fast, slow)
 
 
-def test_turning_and_continued_plans_bit_identical_without_the_evaluator(robot, kin):
+def test_turning_and_continued_plans_bit_identical_without_the_shortcuts(robot, kin):
     from heeltoe_planner.commands import velocity_footsteps
     from heeltoe_planner.continuation import continuation_footsteps, continue_plan
     from heeltoe_planner.plan import make_plan
@@ -73,7 +73,10 @@ def test_turning_and_continued_plans_bit_identical_without_the_evaluator(robot, 
     )
     base = make_plan(WalkParams(), robot, kinematics=kin)
     steps = continuation_footsteps(base, 3, base.params, cmd=(0.4, 0.0, 0.1), n_steps=3, robot=robot)
-    _assert_identical(continue_plan(base, 3, steps, kinematics=kin), continue_plan(base, 3, steps, kinematics=plain))
+    _assert_identical(
+        continue_plan(base, 3, steps, kinematics=kin),
+        continue_plan(base, 3, steps, kinematics=plain, ik=OtherAnalyticIK(robot)),
+    )
 
 
 def test_saturated_flag_and_same_model(robot):

@@ -165,14 +165,17 @@ def continue_plan(
     lap("trunk")
     base = pos3.copy()
     wb_history: list[float] = []
+    q_known = None
     if wb_iters > 0:
-        base, wb_history = _continued_whole_body(old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(wb_iters), T_b)
+        base, wb_history, q_known = _continued_whole_body(
+            old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(wb_iters), T_b, ik_solver
+        )
     lap("whole_body_correction")
     vel = np.column_stack([first_difference(t, base[:, :2]), np.zeros(n)])
     acc = np.column_stack([second_difference(t, base[:, :2]), np.zeros(n)])
     # IK and joint velocities after the splice; the committed samples up to t_s are copied
     j0 = s + 1
-    q, dq = _continued_joints(old, j0, feet, base, vel, base_yaw, base_yaw_rate, kin, ik_solver)
+    q, dq = _continued_joints(old, j0, feet, base, vel, base_yaw, base_yaw_rate, kin, ik_solver, q_known)
     lap("ik_joint_velocities")
     quat, sole, sole_vel, contact = _spliced_trunk_feet(old, j0, feet, base, vel, acc, base_yaw)
     trunk, zmp3, zmp3_pub = _continued_three_mass(t, pos3, base, acc, masses, robot, zmp, zmp_interp, tr)
@@ -362,12 +365,14 @@ def _continued_trunk(
 
 def _continued_whole_body(
     old: Plan, pos3: np.ndarray, old3m: np.ndarray, t: np.ndarray, s: int, zmp: np.ndarray, feet: dict[str, Any],
-    base_yaw: np.ndarray, params: WalkParams, kin: Any, iterations: int, T_b: float,
-) -> tuple[np.ndarray, list[float]]:
+    base_yaw: np.ndarray, params: WalkParams, kin: Any, iterations: int, T_b: float, ik_solver: Any,
+) -> tuple[np.ndarray, list[float], np.ndarray | None]:
     """Step 4 of the module docstring: the whole-body correction continued from t_{s-1} (the
     cart-table BVP for the trunk shift δ with δ_{s-1} = δ_s = 0, ``iterations`` passes, starting
     from the committed correction blended into its final one).  Returns the corrected trunk
-    positions and the whole-body ZMP error RMS [m] before each pass and after the last."""
+    positions, the whole-body ZMP error RMS [m] before each pass and after the last, and the
+    joint angles (N, 12) of the last pass from two samples before t_{s-1} on if it saturated no
+    sample and ``ik_solver`` is the same AnalyticLegIK model (bit for bit its answer), else None."""
 
     n = t.size
     i0 = s - 1
@@ -389,8 +394,9 @@ def _continued_whole_body(
     feet_w = {k_: _slice_foot(f, w0) for k_, f in feet.items()}
     rotations: dict[str, np.ndarray] = {}
     history: list[float] = []
+    saturated: list[bool] = []
     for it in range(iterations + 1):
-        qw = _ik_yawed(sat, feet_w, base[w0:], base_yaw[w0:], rotations)
+        qw = _ik_yawed(sat, feet_w, base[w0:], base_yaw[w0:], rotations, saturated)
         if z_c is None:
             z_c = float(kin.com(base[i0], quat_w[i0 - w0], qw[i0 - w0])[2])
         wb = wb_of(base[w0:], qw)[i0 - w0 :]
@@ -404,15 +410,19 @@ def _continued_whole_body(
             t[i0:], rhs, (), 1.0, z_c, (0.0, 0.0), (0.0, 0.0), tuple(rhs[-1]), bump_time=T_b
         ).pos[:, :2]
         base[i0:, :2] += delta
-    return base, history
+    known = None
+    if not saturated[-1] and sat.same_model(ik_solver):
+        known = np.zeros((n, 12))
+        known[w0:] = qw
+    return base, history, known
 
 
 def _continued_joints(
     old: Plan, j0: int, feet: dict[str, Any], base: np.ndarray, vel: np.ndarray, base_yaw: np.ndarray,
-    base_yaw_rate: np.ndarray, kin: Any, ik_solver: Any,
+    base_yaw_rate: np.ndarray, kin: Any, ik_solver: Any, known: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Step 5: joint angles by IK (6.4) and velocities (6.12)-(6.13) for the samples from ``j0``
-    on; the committed samples before ``j0`` are copied."""
+    on (``known``: ``ik_solver``'s angles, already solved); the committed samples before ``j0`` are copied."""
 
     n = base.shape[0]
     q = np.zeros((n, 12))
@@ -420,9 +430,11 @@ def _continued_joints(
     q[:j0], dq[:j0] = np.asarray(old.q)[:j0], np.asarray(old.dq)[:j0]
     for j, side in enumerate(SIDES):
         f = _slice_foot(feet[side], j0)
-        R, p_rel = sole_targets(f, base[j0:], base_yaw[j0:])
         try:
-            q[j0:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+            q[j0:, 6 * j : 6 * j + 6] = (
+                ik_solver.solve_many(side, *sole_targets(f, base[j0:], base_yaw[j0:]))
+                if known is None else known[j0:, 6 * j : 6 * j + 6]
+            )
         except IKError as err:
             raise InfeasibleGaitError(f"inverse kinematics (6.4) fails for the {side} leg of the continuation: {err}") from err
         twist = relative_twist(f, base[j0:], vel[j0:], base_yaw[j0:], base_yaw_rate[j0:])

@@ -117,11 +117,15 @@ def _ik_yawed(
     base_pos: np.ndarray,
     base_yaw: np.ndarray,
     rotations: dict[str, np.ndarray] | None = None,
+    saturated: list[bool] | None = None,
 ) -> np.ndarray:
     """IK of both legs for the yawed trunk; ``rotations``: the sole orientations of
     :func:`sole_targets` per side, filled on the first call and reused (they depend on the feet
-    and the trunk's yaw only, which the whole-body correction does not change)."""
+    and the trunk's yaw only, which the whole-body correction does not change); ``saturated``:
+    gets whether the solver saturated a sample (see :func:`heeltoe_planner.plan_joints._ik_all`)."""
     q = np.zeros((base_pos.shape[0], 12))
+    flagged = getattr(ik_solver, "solve_many_flagged", None)
+    any_saturated = False
     for j, side in enumerate(SIDES):
         if rotations is not None and side in rotations:
             # sole_targets' position with the kept rotations (the same arithmetic)
@@ -133,7 +137,13 @@ def _ik_yawed(
             if rotations is not None:
                 rotations[side] = R
                 rotations["cos_yaw"], rotations["sin_yaw"] = np.cos(base_yaw), np.sin(base_yaw)
-        q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        if flagged is not None:
+            q[:, 6 * j : 6 * j + 6], sat = flagged(side, R, p_rel)
+            any_saturated |= sat
+        else:
+            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+    if saturated is not None:
+        saturated.append(any_saturated)
     return q
 
 
