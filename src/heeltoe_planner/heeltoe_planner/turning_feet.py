@@ -10,14 +10,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from heeltoe_model.footstep import LEFT, RIGHT, Footstep
+from heeltoe_model.footstep import LEFT, RIGHT
 from heeltoe_model.walk_params import PlanningError
 from heeltoe_planner import swing
 from heeltoe_planner.gait import Gait
-from heeltoe_planner.swing import SWING_HEIGHT, FootTrajectory, cycloid_blend, edge_rotation, phase_samples
+from heeltoe_planner.swing import SWING_HEIGHT, FootTrajectory, _gather, cycloid_blend, edge_rotation, phase_samples
 from heeltoe_planner.transition import TransitionSolution
 
 
@@ -57,8 +58,32 @@ class YawedFootTrajectory(FootTrajectory):
         return pos, vel, acc
 
 
-def _along(foot: Footstep, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return foot.x + math.cos(foot.yaw) * s, foot.y + math.sin(foot.yaw) * s
+def _fill_yawed(
+    robot: Any, rows: Mapping[str, list[tuple[Any, np.ndarray, float, tuple[float, ...]]]], n: int,
+    arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], swing_height: float,
+) -> None:
+    """Writes one foot's swing, toe / heel rotations and resting phases into (P, V, A, contact)."""
+    P, V, A, contact = arrays
+    if rows["swing"]:
+        idx, tau, dur, xa, xb, ya, yb, za, zb, pa, pb, ya_, yb_ = _gather(rows["swing"], n)
+        ends = ((xa, xb, 0.0), (ya, yb, 0.0), (za, zb, swing_height), (pa, pb, 0.0), (ya_, yb_, 0.0))
+        v, d1, d2 = cycloid_blend(ends, tau, dur)  # type: ignore[arg-type]
+        P[idx, 0:5], V[idx, 0:5], A[idx, 0:5] = v.T, d1.T, d2.T
+        contact[idx] = swing.CONTACT_SWING
+    for about in ("toe", "heel"):
+        if not rows[about]:
+            continue
+        idx, tau, dur, phi0, phi1, fx, fy, cy, sy, yaw = _gather(rows[about], n)
+        (s, z, phi), (ds, dz, dphi), (dds, ddz, ddphi) = edge_rotation(robot, phi0, phi1, about, tau, dur)  # type: ignore[arg-type]
+        contact[idx] = swing.CONTACT_TOE if about == "toe" else swing.CONTACT_HEEL
+        P[idx, 0], P[idx, 1] = fx + cy * s, fy + sy * s  # along the foot's own x
+        V[idx, 0], V[idx, 1], A[idx, 0], A[idx, 1] = cy * ds, sy * ds, cy * dds, sy * dds
+        P[idx, 2], V[idx, 2], A[idx, 2] = z, dz, ddz
+        P[idx, 3], V[idx, 3], A[idx, 3] = phi, dphi, ddphi
+        P[idx, 4] = yaw
+    if rows["flat"]:
+        idx, _, _, fx, fy, yaw = _gather(rows["flat"], n)
+        P[idx, 0], P[idx, 1], P[idx, 4] = fx, fy, yaw
 
 
 def footstep_trajectories(
@@ -78,6 +103,8 @@ def footstep_trajectories(
         V = np.zeros((n, 6))
         A = np.zeros((n, 6))
         contact = np.full(n, swing.CONTACT_FLAT, dtype=int)
+        # per kind of phase, all its samples at once (per-sample ends: the same element operations)
+        rows: dict[str, list[tuple[Any, np.ndarray, float, tuple[float, ...]]]] = {"swing": [], "toe": [], "heel": [], "flat": []}
         for k, ph, sel, dur, tau in samples:
             if ph.kind == "ss" and ph.swing == side:
                 fa, fb = ph.swing_from, ph.swing_to
@@ -89,10 +116,7 @@ def footstep_trajectories(
                 sb, zb = (-heel * (1.0 - math.cos(pb)), -heel * math.sin(pb)) if nxt is not None else (0.0, 0.0)
                 xa, ya = fa.x + math.cos(fa.yaw) * sa, fa.y + math.sin(fa.yaw) * sa
                 xb, yb = fb.x + math.cos(fb.yaw) * sb, fb.y + math.sin(fb.yaw) * sb
-                ends = ((xa, xb, 0.0), (ya, yb, 0.0), (za, zb, swing_height), (pa, pb, 0.0), (fa.yaw, fb.yaw, 0.0))
-                v, d1, d2 = cycloid_blend(ends, tau, dur)
-                P[sel, 0:5], V[sel, 0:5], A[sel, 0:5] = v.T, d1.T, d2.T
-                contact[sel] = swing.CONTACT_SWING
+                rows["swing"].append((sel, tau, dur, (xa, xb, ya, yb, za, zb, pa, pb, fa.yaw, fb.yaw)))
             elif ph.kind == "ds" and k in rolling and ph.rear is not None and ph.front is not None and (
                 ph.rear.side == side or ph.front.side == side
             ):
@@ -100,19 +124,12 @@ def footstep_trajectories(
                 rear = ph.rear.side == side
                 foot = ph.rear if rear else ph.front
                 phi0, phi1 = (0.0, sol.theta_i) if rear else (sol.theta_e, 0.0)
-                (s, z, phi), (ds, dz, dphi), (dds, ddz, ddphi) = edge_rotation(
-                    robot, phi0, phi1, "toe" if rear else "heel", tau, dur
-                )
-                contact[sel] = swing.CONTACT_TOE if rear else swing.CONTACT_HEEL
-                cy, sy = math.cos(foot.yaw), math.sin(foot.yaw)
-                P[sel, 0], P[sel, 1] = _along(foot, s)
-                V[sel, 0], V[sel, 1], A[sel, 0], A[sel, 1] = cy * ds, sy * ds, cy * dds, sy * dds
-                P[sel, 2], V[sel, 2], A[sel, 2] = z, dz, ddz
-                P[sel, 3], V[sel, 3], A[sel, 3] = phi, dphi, ddphi
-                P[sel, 4] = foot.yaw
+                values = (phi0, phi1, foot.x, foot.y, math.cos(foot.yaw), math.sin(foot.yaw), foot.yaw)
+                rows["toe" if rear else "heel"].append((sel, tau, dur, values))
             else:
                 foot = ph.feet[side]
-                P[sel, 0], P[sel, 1], P[sel, 4] = foot.x, foot.y, foot.yaw
+                rows["flat"].append((sel, tau, dur, (foot.x, foot.y, foot.yaw)))
+        _fill_yawed(robot, rows, n, (P, V, A, contact), swing_height)
         out[side] = YawedFootTrajectory(
             side, t, P[:, :4].copy(), V[:, :4].copy(), A[:, :4].copy(), contact,
             yaw=P[:, 4].copy(), yaw_vel=V[:, 4].copy(), yaw_acc=A[:, 4].copy(),
