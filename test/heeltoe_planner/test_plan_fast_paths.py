@@ -90,3 +90,20 @@ def test_saturated_flag_and_same_model(robot):
     assert not flag and np.array_equal(q_sat, ik.solve_many("l_", R, p))
     p[7, 2] = hip[2] - 2.0  # out of reach: pulled onto the sphere
     assert sat.solve_many_flagged("l_", R, p)[1]
+
+
+def test_zmp_evaluate_memo_returns_fresh_copies(robot):
+    """ZmpTrajectory.evaluate keeps its last answer: the same numbers as evaluating anew, and
+    the caller's array is its own (writing into it changes no later answer)."""
+    from heeltoe_planner.gait import plan_gait
+    from heeltoe_planner.zmp_interpolation import interpolate_zmp
+
+    traj = interpolate_zmp(plan_gait(WalkParams(), robot), robot)
+    t = traj.gait.sample_times()
+    a = traj.evaluate(t)
+    b = traj.evaluate(t.copy())
+    assert np.array_equal(a, b) and a is not b
+    a[:] = 0.0
+    assert np.array_equal(traj.evaluate(t), b)
+    assert np.array_equal(traj.evaluate(t[::2]), b[::2])  # another grid: evaluated anew
+    assert np.array_equal(traj.evaluate(t), traj._eval(t, 0, True))

@@ -138,6 +138,7 @@ class ZmpTrajectory:
     lateral_omega: float
     end_residual: float
     _tables: Mapping[str, tuple[np.ndarray, dict[str, np.ndarray]]] = field(repr=False, default_factory=dict)
+    _last: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False, default_factory=dict)  # the last evaluate()
 
     @property
     def x_segments(self) -> list[ZmpSegment]:
@@ -166,7 +167,15 @@ class ZmpTrajectory:
         return np.column_stack((self._axis("x", t_arr, order, corrected), self._axis("y", t_arr, order, corrected)))
 
     def evaluate(self, t: np.ndarray | float) -> np.ndarray:
-        """ZMP (x, y) in odom at times t (N,) -> (N, 2) [m]."""
+        """ZMP (x, y) in odom at times t (N,) -> (N, 2) [m].  The last answer for a sample array is
+        kept: the planner asks for the same grid twice (the containment check, the plan)."""
+        if isinstance(t, np.ndarray) and t.ndim == 1 and t.dtype == float:
+            hit = self._last.get("t_zmp")  # one item: replaced atomically (planner threads)
+            if hit is not None and hit[0].shape == t.shape and np.array_equal(hit[0], t):
+                return hit[1].copy()
+            zmp = self._eval(t, 0, True)
+            self._last["t_zmp"] = (t.copy(), zmp.copy())
+            return zmp
         return self._eval(t, 0, True)
 
     def derivative(self, t: np.ndarray | float) -> np.ndarray:
