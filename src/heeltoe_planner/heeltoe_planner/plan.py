@@ -297,9 +297,10 @@ def make_plan(
     )
     if correct:
         t0 = _lap(stages, "whole_body_correction", t0)
-    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params, known=q_wb)
+    trig: dict[str, Any] = {}  # the legs' joint sines / cosines, for the joint velocities too
+    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params, known=q_wb, trig=trig)
     t0 = _lap(stages, "ik", t0)
-    dq = _legs_joint_velocities(kin, feet, q, base_vel)
+    dq = _legs_joint_velocities(kin, feet, q, base_vel, trig)
     t0 = _lap(stages, "joint_velocities", t0)
 
     summary = _plan_summary(motion, rest_correction, bool(wb_history), dq, ik_err, base_acc)

@@ -36,7 +36,23 @@ def _sole_targets(sole: np.ndarray, trunk_pos: np.ndarray) -> tuple[np.ndarray, 
 KNEE_SINGULAR = 0.02  # [rad] below this knee bend the damped inverse of joint_velocities is used
 
 
-def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) -> np.ndarray:
+def leg_trig(q6: np.ndarray) -> dict[str, np.ndarray]:
+    """The sines and cosines of one leg's joint angles (N, 6) that :func:`_fk_errors` and
+    :func:`_joint_velocities` both need (computed once for both): c1, s1, c2, s2, c6, s6 of the
+    hip yaw / roll and ankle roll, sa, ca of the hip pitch, sb, cb of b = q3 + q4, sp, cp of
+    φ = b + q5."""
+    q1, q2, q3, q4, q5, q6_ = (np.ascontiguousarray(q6[:, i]) for i in range(6))
+    b = q3 + q4
+    phi = b + q5
+    return {
+        "c1": np.cos(q1), "s1": np.sin(q1), "c2": np.cos(q2), "s2": np.sin(q2), "c6": np.cos(q6_), "s6": np.sin(q6_),
+        "sa": np.sin(q3), "ca": np.cos(q3), "sb": np.sin(b), "cb": np.cos(b), "sp": np.sin(phi), "cp": np.cos(phi),
+    }
+
+
+def _joint_velocities(
+    kin: Any, side: str, q6: np.ndarray, twist: np.ndarray, trig: dict[str, np.ndarray] | None = None
+) -> np.ndarray:
     """Eq. (6.13) ``q̇ = J⁻¹ ẋ`` for all samples, and the damped inverse of
     :func:`heeltoe_model.joint_velocities.damped_inverse_solve` where the knee is nearly
     straight (the leg's only singularity).  Same result as
@@ -53,12 +69,9 @@ def _joint_velocities(kin: Any, side: str, q6: np.ndarray, twist: np.ndarray) ->
 
     g = kin.geometry
     lt, ls, ah = g.thigh_length, g.shank_length, g.ankle_height
-    q1, q2, q3, q4, q5, q6_ = (np.ascontiguousarray(q6[:, i]) for i in range(6))
-    c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
-    c6, s6 = np.cos(q6_), np.sin(q6_)
-    b = q3 + q4
-    phi = b + q5
-    sa, ca, sb, cb, sp, cp = np.sin(q3), np.cos(q3), np.sin(b), np.cos(b), np.sin(phi), np.cos(phi)
+    tr = leg_trig(q6) if trig is None else trig
+    c1, s1, c2, s2, c6, s6 = tr["c1"], tr["s1"], tr["c2"], tr["s2"], tr["c6"], tr["s6"]
+    sa, ca, sb, cb, sp, cp = tr["sa"], tr["ca"], tr["sb"], tr["cb"], tr["sp"], tr["cp"]
     # A's columns: ax = (c1, s1, 0), ay = (-s1 c2, c1 c2, s2), az = (s1 s2, -c1 s2, c2); x' = Aᵀ x
     v0, v1, v2, w0, w1, w2 = (twist[:, i] for i in range(6))
 
@@ -90,7 +103,9 @@ IK_POSITION_TOLERANCE = 1e-3  # [m] a plan whose FK(q) misses a sole target by m
 IK_ORIENTATION_TOLERANCE = 0.01  # [rad] the same for the sole orientation (geodesic angle)
 
 
-def _fk_errors(kin: Any, side: str, q6: np.ndarray, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _fk_errors(
+    kin: Any, side: str, q6: np.ndarray, R: np.ndarray, p: np.ndarray, trig: dict[str, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """|FK(q)_p - p| [m] and the geodesic angle between FK(q)_R and R [rad], per sample (N,).
 
     FK is :meth:`heeltoe_model.leg_geometry.LegGeometry.fk_many`'s closed form (module
@@ -99,14 +114,11 @@ def _fk_errors(kin: Any, side: str, q6: np.ndarray, R: np.ndarray, p: np.ndarray
     ``M = R_fkᵀ R = Bᵀ (Aᵀ R)``: ``atan2(|vee(M - Mᵀ)| / 2, (tr M - 1) / 2)``, accurate near 0."""
     g = kin.geometry
     lt, ls, ah, hy = g.thigh_length, g.shank_length, g.ankle_height, g.hip_y[side]
-    q1, q2, q3, q4, q5, q6_ = (np.ascontiguousarray(q6[:, i]) for i in range(6))
-    c1, s1, c2, s2, c6, s6 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2), np.cos(q6_), np.sin(q6_)
-    b = q3 + q4
-    phi = b + q5
-    cp, sp = np.cos(phi), np.sin(phi)
-    ux = -lt * np.sin(q3) - ls * np.sin(b) - ah * sp * c6
+    tr = leg_trig(q6) if trig is None else trig
+    c1, s1, c2, s2, c6, s6, cp, sp = tr["c1"], tr["s1"], tr["c2"], tr["s2"], tr["c6"], tr["s6"], tr["cp"], tr["sp"]
+    ux = -lt * tr["sa"] - ls * tr["sb"] - ah * sp * c6
     uy = ah * s6
-    uz = -lt * np.cos(q3) - ls * np.cos(b) - ah * cp * c6
+    uz = -lt * tr["ca"] - ls * tr["cb"] - ah * cp * c6
     # A = [[c1, -s1 c2, s1 s2], [s1, c1 c2, -c1 s2], [0, s2, c2]]
     a00, a01, a02, a10, a11, a12, a21, a22 = c1, -s1 * c2, s1 * s2, s1, c1 * c2, -c1 * s2, s2, c2
     ex = a00 * ux + a01 * uy + a02 * uz - p[:, 0]
@@ -177,13 +189,14 @@ def _ik_all(
 
 def _legs_ik(
     ik_solver: Any, kin: Any, feet: Mapping[str, Any], base_pos: np.ndarray, t: np.ndarray, gait: Any,
-    robot: RobotParams, params: WalkParams, known: np.ndarray | None = None,
+    robot: RobotParams, params: WalkParams, known: np.ndarray | None = None, trig: dict[str, Any] | None = None,
 ) -> tuple[np.ndarray, dict[str, float]]:
     """Joint angles q (n, 12) by the legs' IK (6.4) of the sole targets relative to the trunk,
     each checked by FK against :data:`IK_POSITION_TOLERANCE` / :data:`IK_ORIENTATION_TOLERANCE`,
     and the worst miss {"position" [m], "orientation" [rad]}; raises InfeasibleGaitError naming
     the sample, the leg and the miss.  ``known``: ``ik_solver``'s answer for these targets,
-    already computed (the whole-body correction's last pass), checked but not solved again."""
+    already computed (the whole-body correction's last pass), checked but not solved again;
+    ``trig``: gets each leg's :func:`leg_trig` (for :func:`_legs_joint_velocities`)."""
     from heeltoe_model.inverse_kinematics import IKError
 
     n = t.size
@@ -195,7 +208,10 @@ def _legs_ik(
             q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel) if known is None else known[:, 6 * j : 6 * j + 6]
         except IKError as err:
             raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
-        dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel)
+        tr = leg_trig(q[:, 6 * j : 6 * j + 6])
+        if trig is not None:
+            trig[side] = tr
+        dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel, tr)
         ik_err["position"] = max(ik_err["position"], float(np.max(dp)))
         ik_err["orientation"] = max(ik_err["orientation"], float(np.max(dr)))
         bad = np.flatnonzero((dp > IK_POSITION_TOLERANCE) | (dr > IK_ORIENTATION_TOLERANCE))
@@ -212,8 +228,11 @@ def _legs_ik(
     return q, ik_err
 
 
-def _legs_joint_velocities(kin: Any, feet: Mapping[str, Any], q: np.ndarray, base_vel: np.ndarray) -> np.ndarray:
-    """Joint velocities (6.12)-(6.13) of both legs from the soles' twist relative to the trunk."""
+def _legs_joint_velocities(
+    kin: Any, feet: Mapping[str, Any], q: np.ndarray, base_vel: np.ndarray, trig: Mapping[str, Any] | None = None
+) -> np.ndarray:
+    """Joint velocities (6.12)-(6.13) of both legs from the soles' twist relative to the trunk
+    (``trig``: each leg's :func:`leg_trig` of ``q``, if already computed)."""
     n = q.shape[0]
     dq = np.zeros((n, 12))
     for j, side in enumerate(SIDES):
@@ -221,5 +240,6 @@ def _legs_joint_velocities(kin: Any, feet: Mapping[str, Any], q: np.ndarray, bas
         twist = np.zeros((n, 6))
         twist[:, :3] = f.vel[:, :3] - base_vel
         twist[:, 4] = f.vel[:, 3]
-        dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist)
+        tr = None if trig is None else trig.get(side)
+        dq[:, 6 * j : 6 * j + 6] = _joint_velocities(kin, side, q[:, 6 * j : 6 * j + 6], twist, tr)
     return dq
