@@ -139,7 +139,7 @@ def _edge_tables(
         if len(poly) >= 3:
             k = len(poly)
             a[i, :k] = poly
-            e[i, :k] = np.roll(poly, -1, axis=0) - poly
+            e[i, :k] = np.concatenate((poly[1:], poly[:1])) - poly  # np.roll(poly, -1, axis=0) - poly
             has_area[i] = True
         elif len(poly) == 2:
             k = 1
