@@ -163,13 +163,8 @@ def continue_plan(
     ik_solver = ik if ik is not None else make_ik(params.ik_method, robot)
     wb_iters = _kept_trunk_model(old, whole_body_iterations)
     lap("trunk")
-    base = pos3.copy()
-    wb_history: list[float] = []
-    q_known = None
-    if wb_iters > 0:
-        base, wb_history, q_known = _continued_whole_body(
-            old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(wb_iters), T_b, ik_solver
-        )
+    base, wb_history, q_known = _continued_whole_body(
+        old, pos3, old3m, t, s, zmp, feet, base_yaw, params, kin, int(wb_iters), T_b, ik_solver)
     lap("whole_body_correction")
     vel = np.column_stack([first_difference(t, base[:, :2]), np.zeros(n)])
     acc = np.column_stack([second_difference(t, base[:, :2]), np.zeros(n)])
@@ -372,8 +367,11 @@ def _continued_whole_body(
     from the committed correction blended into its final one).  Returns the corrected trunk
     positions, the whole-body ZMP error RMS [m] before each pass and after the last, and the
     joint angles (N, 12) of the last pass from two samples before t_{s-1} on if it saturated no
-    sample and ``ik_solver`` is the same AnalyticLegIK model (bit for bit its answer), else None."""
+    sample and ``ik_solver`` is the same AnalyticLegIK model (bit for bit its answer), else None;
+    ``iterations`` 0: (a copy of pos3, [], None)."""
 
+    if iterations <= 0:
+        return pos3.copy(), [], None
     n = t.size
     i0 = s - 1
     d_old = np.asarray(old.trunk_pos) - old3m  # the committed whole-body correction

@@ -263,8 +263,7 @@ def make_plan(
     design and the start/end rest correction; π / t_s and False: the thesis' model).
     ``summary["trunk_model"]`` names the trunk the plan publishes: ``whole_body`` (corrected)
     or ``three_mass`` (the thesis' trunk, ``whole_body_iterations`` = 0 or ``whole_body=False``).
-    ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (they are built
-    from ``robot`` otherwise).
+    ``kinematics`` / ``ik``: reuse a :class:`RobotKinematics` / leg IK solver (built from ``robot`` otherwise).
 
     Summary keys: duration_s, samples, sample_time_s, heel_toe, ik_method, min_zmp_margin_m
     (signed distance of the reference ZMP to the support polygon, > 0 inside), max_transition_
@@ -293,12 +292,10 @@ def make_plan(
     kin = kinematics if kinematics is not None else RobotKinematics(robot)
     correct = whole_body and whole_body_iterations > 0
     base_pos, base_vel, base_acc, wb_zmp, wb_history, q_wb = plan_trunk(
-        motion, kin, robot, whole_body_iterations if correct else 0, ik_solver
-    )
+        motion, kin, robot, whole_body_iterations if correct else 0, ik_solver)
     if correct:
         t0 = _lap(stages, "whole_body_correction", t0)
-    trig: dict[str, Any] = {}  # the legs' joint sines / cosines, for the joint velocities too
-    q, ik_err = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params, known=q_wb, trig=trig)
+    q, ik_err, trig = _legs_ik(ik_solver, kin, feet, base_pos, t, gait, robot, params, known=q_wb)
     t0 = _lap(stages, "ik", t0)
     dq = _legs_joint_velocities(kin, feet, q, base_vel, trig)
     t0 = _lap(stages, "joint_velocities", t0)

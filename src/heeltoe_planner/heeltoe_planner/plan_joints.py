@@ -189,28 +189,27 @@ def _ik_all(
 
 def _legs_ik(
     ik_solver: Any, kin: Any, feet: Mapping[str, Any], base_pos: np.ndarray, t: np.ndarray, gait: Any,
-    robot: RobotParams, params: WalkParams, known: np.ndarray | None = None, trig: dict[str, Any] | None = None,
-) -> tuple[np.ndarray, dict[str, float]]:
+    robot: RobotParams, params: WalkParams, known: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict[str, float], dict[str, Any]]:
     """Joint angles q (n, 12) by the legs' IK (6.4) of the sole targets relative to the trunk,
     each checked by FK against :data:`IK_POSITION_TOLERANCE` / :data:`IK_ORIENTATION_TOLERANCE`,
     and the worst miss {"position" [m], "orientation" [rad]}; raises InfeasibleGaitError naming
     the sample, the leg and the miss.  ``known``: ``ik_solver``'s answer for these targets,
-    already computed (the whole-body correction's last pass), checked but not solved again;
-    ``trig``: gets each leg's :func:`leg_trig` (for :func:`_legs_joint_velocities`)."""
+    already computed (the whole-body correction's last pass), checked but not solved again.
+    Also returns each leg's :func:`leg_trig` (side -> dict, for :func:`_legs_joint_velocities`)."""
     from heeltoe_model.inverse_kinematics import IKError
 
     n = t.size
     q = np.zeros((n, 12))
     ik_err = {"position": 0.0, "orientation": 0.0}
+    trig: dict[str, Any] = {}
     for j, side in enumerate(SIDES):
         R, p_rel = _sole_targets(feet[side].pose, base_pos)
         try:
             q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel) if known is None else known[:, 6 * j : 6 * j + 6]
         except IKError as err:
             raise _ik_failure(err, side, t, gait, p_rel, robot, params) from err
-        tr = leg_trig(q[:, 6 * j : 6 * j + 6])
-        if trig is not None:
-            trig[side] = tr
+        tr = trig[side] = leg_trig(q[:, 6 * j : 6 * j + 6])
         dp, dr = _fk_errors(kin, side, q[:, 6 * j : 6 * j + 6], R, p_rel, tr)
         ik_err["position"] = max(ik_err["position"], float(np.max(dp)))
         ik_err["orientation"] = max(ik_err["orientation"], float(np.max(dr)))
@@ -225,7 +224,7 @@ def _legs_ik(
                 ),
                 side, t, gait, p_rel, robot, params,
             )
-    return q, ik_err
+    return q, ik_err, trig
 
 
 def _legs_joint_velocities(
