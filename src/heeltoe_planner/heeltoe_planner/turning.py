@@ -117,11 +117,15 @@ def _ik_yawed(
     base_pos: np.ndarray,
     base_yaw: np.ndarray,
     rotations: dict[str, np.ndarray] | None = None,
+    saturated: list[bool] | None = None,
 ) -> np.ndarray:
     """IK of both legs for the yawed trunk; ``rotations``: the sole orientations of
     :func:`sole_targets` per side, filled on the first call and reused (they depend on the feet
-    and the trunk's yaw only, which the whole-body correction does not change)."""
+    and the trunk's yaw only, which the whole-body correction does not change); ``saturated``:
+    gets whether the solver saturated a sample (see :func:`heeltoe_planner.plan_joints._ik_all`)."""
     q = np.zeros((base_pos.shape[0], 12))
+    flagged = getattr(ik_solver, "solve_many_flagged", None)
+    any_saturated = False
     for j, side in enumerate(SIDES):
         if rotations is not None and side in rotations:
             # sole_targets' position with the kept rotations (the same arithmetic)
@@ -133,7 +137,13 @@ def _ik_yawed(
             if rotations is not None:
                 rotations[side] = R
                 rotations["cos_yaw"], rotations["sin_yaw"] = np.cos(base_yaw), np.sin(base_yaw)
-        q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        if flagged is not None:
+            q[:, 6 * j : 6 * j + 6], sat = flagged(side, R, p_rel)
+            any_saturated |= sat
+        else:
+            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+    if saturated is not None:
+        saturated.append(any_saturated)
     return q
 
 
@@ -151,6 +161,7 @@ def whole_body_correction_yawed(
     reference (the same cart-table BVP per pass).  Returns (base_pos, whole-body ZMP, RMS error
     per pass)."""
     from heeltoe_model.inverse_kinematics import AnalyticLegIK
+    from heeltoe_model.kinematics import whole_body_zmp_evaluator
     from heeltoe_planner.plan import WHOLE_BODY_SENSITIVITY
     from heeltoe_planner.three_mass import solve_trunk
 
@@ -160,7 +171,8 @@ def whole_body_correction_yawed(
     rotations: dict[str, np.ndarray] = {}
     q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
     z_c = float(kin.com(pos[0], quat[0], q[0])[2])
-    wb = kin.whole_body_zmp(t, pos, quat, q)
+    wb_of = whole_body_zmp_evaluator(kin, t, quat)
+    wb = wb_of(pos, q)
     history: list[float] = []
     for _ in range(max(0, int(iterations))):
         e = wb - zmp_target
@@ -168,7 +180,7 @@ def whole_body_correction_yawed(
         rhs = -e / WHOLE_BODY_SENSITIVITY
         pos[:, :2] += solve_trunk(t, rhs, (), 1.0, z_c, tuple(rhs[0]), tuple(rhs[-1])).pos[:, :2]
         q = _ik_yawed(sat, feet, pos, base_yaw, rotations)
-        wb = kin.whole_body_zmp(t, pos, quat, q)
+        wb = wb_of(pos, q)
     e = wb - zmp_target
     history.append(float(np.sqrt(np.mean(np.sum(e * e, axis=1)))))
     return pos, wb, history
