@@ -40,6 +40,3 @@ heeltoe_controller:
     # (heeltoe_controller.estimator); `odom` (the sim's ground truth) stays an option
     trunk_state_source: estimator
     contact_force_threshold: 20.0  # [N]
-    # SCHED_FIFO priority of the lockstep thread (heeltoe_msgs_py.realtime; 0: the normal scheduler):
-    # a tick's hand-overs then need not wait for a core (issue #13; not permitted: a warning, no change)
-    thread_priority: 20

@@ -11,6 +11,3 @@ heeltoe_sim:
     # the nominal sensor noise (issue #16; levels: README "Sensor models, model mismatch, engines");
     # the node's own default is ideal sensors (custom, all levels 0)
     sensor_profile: nominal
-    # SCHED_FIFO priority of the lockstep thread (heeltoe_msgs_py.realtime; 0: the normal scheduler):
-    # a tick's hand-overs then need not wait for a core (issue #13; not permitted: a warning, no change)
-    thread_priority: 20

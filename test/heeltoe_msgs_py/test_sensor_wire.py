@@ -35,7 +35,9 @@ SPECIAL = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.79769313486231
 real = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.sampled_from(SPECIAL))
 times = st.one_of(st.sampled_from([0.0, -0.0, 5e-10, 1.5e-9, 2.5e-9, 0.005, 1e-12, -1.0, 2_147_483_647.0, -2_147_483_648.0]),
                   st.floats(-2.1e9, 2.1e9, allow_nan=False))
-frames = st.one_of(st.sampled_from(["", "e", "ep", "odo", "odom", "l_ankle", "3:12"]), st.text(max_size=9))
+# ROS strings end at a NUL on the wire (rclpy's serializer writes it as the end): none inside
+frames = st.one_of(st.sampled_from(["", "e", "ep", "odo", "odom", "l_ankle", "3:12"]),
+                   st.text(st.characters(blacklist_characters="\x00"), max_size=9))
 
 
 def vec(n: int) -> st.SearchStrategy[np.ndarray]:

@@ -89,7 +89,8 @@ class Loop:
 
 
 def _lockstep_settings(**kw: Any) -> Any:
-    base = dict(lockstep=True, real_time_factor=1.0, lockstep_timeout=5.0, lockstep_resend_interval=0.1)
+    base = dict(lockstep=True, real_time_factor=1.0, lockstep_timeout=5.0, lockstep_resend_interval=0.1,
+                lockstep_rate_limit=0.0)
     base.update(kw)
     return SimpleNamespace(**base)
 
@@ -108,6 +109,32 @@ def test_lockstep_waits_for_the_tick_command() -> None:
     cmd = choose_command(0.005, True, _lockstep_settings(), slot, presence, Pacer(threading.Event()), _lock(), loop.ports)
     assert cmd is not None and presence.state == dg.CONTROLLER_PRESENT and not presence.silent
     assert loop.resends == 0
+
+
+class _Pacer:
+    """Records what choose_command asks of the pacer (no sleeping)."""
+
+    def __init__(self) -> None:
+        self.waits: list[tuple[float, float]] = []
+        self.resets = 0
+
+    def wait_until(self, t: float, factor: float) -> None:
+        self.waits.append((t, factor))
+
+    def reset(self) -> None:
+        self.resets += 1
+
+
+def test_lockstep_rate_limit_paces_the_answered_tick_and_zero_never_paces() -> None:
+    for limit, waits in ((1.0, [(0.005, 1.0)]), (0.0, [])):
+        slot, presence = CommandSlot(), ControllerPresence()
+        slot.begin(NS)
+        slot.offer(NS, EP, EP, _cmd(1), True)
+        pacer = _Pacer()
+        cmd = choose_command(0.005, True, _lockstep_settings(lockstep_rate_limit=limit), slot, presence, pacer,  # type: ignore[arg-type]
+                             _lock(), Loop(slot).ports)
+        assert cmd is not None
+        assert pacer.waits == waits and pacer.resets == (0 if limit else 1), (limit, pacer.waits, pacer.resets)
 
 
 def test_lockstep_times_out_on_a_silent_controller_and_holds() -> None:

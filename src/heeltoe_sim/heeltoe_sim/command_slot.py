@@ -117,7 +117,8 @@ def choose_command(t: float, wait: bool, settings: Any, slot: CommandSlot, prese
     lockstep with a controller that can get the tick (``settings``: the sim's
     :class:`heeltoe_sim.sim_parameters.SimSettings`).  Real time: the newest command since the
     last tick, paced; lockstep without a controller: free-running, paced; lockstep: wait for the
-    tick's command, re-sending the observation, until ``lockstep_timeout``."""
+    tick's command, re-sending the observation, until ``lockstep_timeout`` (and, with
+    ``lockstep_rate_limit`` > 0, never step faster than that x real time)."""
     s = settings
     if not s.lockstep:
         ports.say(presence.note(ports.publishers() > 0))
@@ -133,14 +134,23 @@ def choose_command(t: float, wait: bool, settings: Any, slot: CommandSlot, prese
         pacer.wait_until(t, s.real_time_factor)
         return None
     ports.say(presence.note(True))
-    pacer.reset()
+    if s.lockstep_rate_limit <= 0.0:
+        pacer.reset()
     lock.timeout = s.lockstep_timeout
     lock.resend_interval = s.lockstep_resend_interval
     while True:
         with ports.cond:
-            if slot.for_tick is not None:
+            got = slot.for_tick is not None
+            if got:
                 presence.silent = False
-                return slot.take_for_tick()
+                cmd = slot.take_for_tick()
+        if got:
+            if s.lockstep_rate_limit > 0.0:  # never faster than lockstep_rate_limit x real time
+                pacer.wait_until(t, s.lockstep_rate_limit)
+            return cmd
+        with ports.cond:
+            if slot.for_tick is not None:  # it came between the two sections
+                continue
             if ports.reset_requested() or ports.stop.is_set():
                 return None
             action, left = lock.poll(time.monotonic())

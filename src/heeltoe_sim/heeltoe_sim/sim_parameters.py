@@ -26,6 +26,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "stand_height": (0.3, 0.7),
     "lockstep_timeout": (0.01, 60.0),
     "lockstep_resend_interval": (0.005, 60.0),
+    "lockstep_rate_limit": (0.0, 100.0),
 }
 REBUILD_PARAMS = ("physics_rate_hz", "control_rate_hz", "stand_height")
 
@@ -40,6 +41,7 @@ class SimSettings:
     stand_height: float
     lockstep_timeout: float
     lockstep_resend_interval: float = RESEND_INTERVAL
+    lockstep_rate_limit: float = 0.0  # lockstep never faster than this x real time (0: as fast as possible)
 
 
 def parameter_specs() -> tuple[ParameterSpec, ...]:
@@ -63,6 +65,9 @@ def parameter_specs() -> tuple[ParameterSpec, ...]:
           "holding the last one [s]", *R["lockstep_timeout"]),
         P("lockstep_resend_interval", RESEND_INTERVAL, "lockstep: wall time after which an unanswered tick's "
           "observation is published again [s]", *R["lockstep_resend_interval"]),
+        P("lockstep_rate_limit", 0.0, "lockstep: never run faster than this x real time (0: as fast as the machine "
+          "allows; walk.py: 1 for walks with online inputs, whose planner latency is wall time)",
+          *R["lockstep_rate_limit"]),
         P("robot_config", str(default_robot_config_path()), "robot description YAML (config/robot.yaml)",
           read_only=True),
         P("thread_priority", 0, "SCHED_FIFO priority of the stepping thread while it waits for a controller in "
@@ -83,6 +88,7 @@ def read(node: Any) -> SimSettings:
         stand_height=float(g("stand_height")),
         lockstep_timeout=float(g("lockstep_timeout")),
         lockstep_resend_interval=float(g("lockstep_resend_interval")),
+        lockstep_rate_limit=float(g("lockstep_rate_limit")),
     )
 
 

@@ -71,7 +71,8 @@ def effective_parameters(args: argparse.Namespace, params: dict[str, dict[str, A
     wall-clock arrival could make the start tick vary; ``controller.autostart:=false`` calls
     /heeltoe_controller/start instead), --realtime and --gui, and --cmd-vel / --goal start the
     planner without a plan (else the controller could start the fixed walk before the command or
-    the goal arrives, and the goal would become an update of it)."""
+    the goal arrives, and the goal would become an update of it); a walk with online inputs runs
+    the lockstep at most at real time (:data:`ONLINE_RATE_LIMIT`)."""
     eff = {k: load_yaml_params(NODES[k][2], NODES[k][1]) for k in NODES}
     for k in NODES:
         eff[k].update(params.get(k, {}))
@@ -92,7 +93,23 @@ def effective_parameters(args: argparse.Namespace, params: dict[str, dict[str, A
         params.setdefault("sim", {})["gui"] = True
     if getattr(args, "cmd_vel", None) or getattr(args, "goal", None) is not None:
         couple("planner", "initial_plan", False)
+    if online_inputs(args):  # the planner answers them in wall time: the sim no faster than real time
+        couple("sim", "lockstep_rate_limit", ONLINE_RATE_LIMIT)
     return eff
+
+
+ONLINE_RATE_LIMIT = 1.0
+"""``sim.lockstep_rate_limit`` of a walk with online inputs (issue #13/#14): the planner plans an
+update in wall time (0.1-0.3 s in the node) for a step boundary a fixed *sim* time ahead
+(``replan_lead_time``; a recovery step 0.1 s), so a lockstep running faster than real time gives
+it less time than the robot would; at most real time keeps the budget it has on a robot."""
+
+
+def online_inputs(args: argparse.Namespace) -> bool:
+    """Whether the walk has inputs the planner answers while walking: velocity commands, goals,
+    parameter changes, or pushes (which a recovery step answers, issue #15)."""
+    return bool(getattr(args, "cmd_vel", None) or getattr(args, "goal", None) is not None
+                or getattr(args, "goal_at", None) or getattr(args, "param_at", None) or getattr(args, "push", None))
 
 
 def walk_length(eff: dict[str, dict[str, Any]], goal: tuple[float, float, float] | None) -> tuple[int, float]:

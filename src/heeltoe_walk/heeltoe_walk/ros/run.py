@@ -83,6 +83,12 @@ def poll(w: Walk) -> float | None:
         if v and time_resets(v) > w.resets_before:  # not a late one of the old episode (autostart may have walked it)
             w.ctrl_vals = v
             break
+    if w.fell_t is None and dg.state_of(w.ctrl_vals) == "FALLEN":  # when: the first FALLEN status's stamp (sim time)
+        for m in w.diag.messages[-10:]:
+            v = dg.diag_values(m, c.NODE_CONTROLLER)
+            if v and time_resets(v) > w.resets_before and dg.state_of(v) == "FALLEN":
+                w.fell_t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+                break
     w.diag.messages[:-10] = []
     w.state = dg.state_of(w.ctrl_vals)
     zmp_err = None
@@ -121,7 +127,8 @@ def fail_fallen(w: Walk) -> None:
         w.check_alive()
         time.sleep(0.02)
     why = w.ctrl_vals.get(dg.REASON, w.ctrl_vals.get(dg.MESSAGE, ""))
-    raise WalkFailed(f"fell at t = {w.sim_t - w.t_walk0:.2f} s into the walk ({why})")
+    t = w.fell_t if w.fell_t is not None else w.sim_t  # the controller's stamp; else when walk.py saw it
+    raise WalkFailed(f"fell at t = {t - w.t_walk0:.2f} s into the walk ({why})")
 
 
 def walk_loop(w: Walk) -> None:

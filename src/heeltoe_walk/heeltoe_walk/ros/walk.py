@@ -66,6 +66,7 @@ class Walk:
 
         self.state = "?"
         self.sim_t = 0.0
+        self.fell_t: float | None = None  # [s] sim time of the controller's first FALLEN status
         self.ok, self.reason = False, ""
         self.ctrl_vals: dict[str, str] = {}
         self.planner_vals: dict[str, str] = {}
