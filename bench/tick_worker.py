@@ -57,12 +57,19 @@ def ref_ticks(ref: Any, dt: float) -> int:
 
 
 def main() -> None:
-    from heeltoe_controller.controller_config import ControllerConfig
     from heeltoe_controller.reference import ReferenceTrajectory
-    from heeltoe_model.kinematics import RobotKinematics
-    from heeltoe_model.robot import load_robot
-    from heeltoe_model.walk_params import WalkParams
     from heeltoe_planner.plan import make_plan
+
+    try:  # this tree (since the redesign, stop 25)
+        from heeltoe_controller.controller_config import ControllerConfig
+        from heeltoe_model.kinematics import RobotKinematics
+        from heeltoe_model.robot import load_robot
+        from heeltoe_model.walk_params import WalkParams
+    except ImportError:  # the baseline commit's module layout
+        from heeltoe_controller.controller import ControllerConfig
+        from heeltoe_msgs_py.robot import load_robot  # type: ignore
+        from heeltoe_planner.kinematics import RobotKinematics  # type: ignore
+        from heeltoe_planner.params import WalkParams  # type: ignore
 
     robot = load_robot()
     kin = RobotKinematics(robot)
