@@ -23,6 +23,15 @@ from heeltoe_planner.swing import (
 )
 
 
+def solve_leg(ik_solver: Any, side: str, R: np.ndarray, p_rel: np.ndarray) -> tuple[np.ndarray, bool]:
+    """One leg's IK over every sample: (joint angles, whether a sample saturated) -- False for a
+    solver without saturation flags (``solve_many_flagged``)."""
+    flagged = getattr(ik_solver, "solve_many_flagged", None)
+    if flagged is not None:
+        q, sat = flagged(side, R, p_rel)
+        return q, bool(sat)
+    return ik_solver.solve_many(side, R, p_rel), False
+
 def _sole_targets(sole: np.ndarray, trunk_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(R (N,3,3), p (N,3)) of a sole relative to the upright trunk."""
     n = sole.shape[0]
@@ -168,7 +177,6 @@ def _ik_all(
     ``saturated``: gets whether the solver saturated a sample of either leg (its
     ``solve_many_flagged``; False for a solver without it)."""
     q = np.zeros((base_pos.shape[0], 12))
-    flagged = getattr(ik_solver, "solve_many_flagged", None)
     any_saturated = False
     for j, side in enumerate(SIDES):
         if rotations is not None and side in rotations:
@@ -177,11 +185,8 @@ def _ik_all(
             R, p_rel = _sole_targets(feet[side].pose, base_pos)
             if rotations is not None:
                 rotations[side] = R
-        if flagged is not None:
-            q[:, 6 * j : 6 * j + 6], sat = flagged(side, R, p_rel)
-            any_saturated |= sat
-        else:
-            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        q[:, 6 * j : 6 * j + 6], sat = solve_leg(ik_solver, side, R, p_rel)
+        any_saturated |= sat
     if saturated is not None:
         saturated.append(any_saturated)
     return q

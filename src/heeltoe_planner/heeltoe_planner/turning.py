@@ -57,6 +57,7 @@ from heeltoe_model.walk_params import InfeasibleGaitError, PlanningError, WalkPa
 from heeltoe_msgs_py.contract import SIDES
 from heeltoe_planner.gait import Gait
 from heeltoe_planner.plan import MAX_FOOT_PITCH, TRUNK_THREE_MASS, TRUNK_WHOLE_BODY
+from heeltoe_planner.plan_joints import solve_leg
 from heeltoe_planner.plan_summary import margin_summary, sole_summary, summary_head, zmp_error_summary
 from heeltoe_planner.swing import SWING_HEIGHT
 from heeltoe_planner.turning_feet import YawedFootTrajectory, footstep_trajectories
@@ -124,7 +125,6 @@ def _ik_yawed(
     and the trunk's yaw only, which the whole-body correction does not change); ``saturated``:
     gets whether the solver saturated a sample (see :func:`heeltoe_planner.plan_joints._ik_all`)."""
     q = np.zeros((base_pos.shape[0], 12))
-    flagged = getattr(ik_solver, "solve_many_flagged", None)
     any_saturated = False
     for j, side in enumerate(SIDES):
         if rotations is not None and side in rotations:
@@ -137,11 +137,8 @@ def _ik_yawed(
             if rotations is not None:
                 rotations[side] = R
                 rotations["cos_yaw"], rotations["sin_yaw"] = np.cos(base_yaw), np.sin(base_yaw)
-        if flagged is not None:
-            q[:, 6 * j : 6 * j + 6], sat = flagged(side, R, p_rel)
-            any_saturated |= sat
-        else:
-            q[:, 6 * j : 6 * j + 6] = ik_solver.solve_many(side, R, p_rel)
+        q[:, 6 * j : 6 * j + 6], sat = solve_leg(ik_solver, side, R, p_rel)
+        any_saturated |= sat
     if saturated is not None:
         saturated.append(any_saturated)
     return q
